@@ -177,9 +177,10 @@ def cmsis_anchor(g, cmsis_dir: Path | None) -> tuple[float, int] | None:
 def ours_avr(g) -> dict:
     run = avr.run(g.generated_c, [v.words() for v in g.vectors], g.probes, g.surfaces)
     assert not vectors.diff(g.expected_q15, run.results), "AVR results differ from the mirror"
-    avoid = [c for c, r in zip(run.cycles_q15, run.results) if r[10] == 1]
-    return {"lookup": _stats(run.cycles_lookup), "step_q15": _stats(run.cycles_q15), "step_q15_avoid": _stats(avoid),
-            "step_float": _stats(run.cycles_float), "elf": run.elf}
+    by_mode = {m: [c for c, r in zip(run.cycles_q15, run.results) if r[10] == m] for m in (0, 1, 2)}
+    return {"lookup": _stats(run.cycles_lookup), "step_q15": _stats(run.cycles_q15),
+            "step_q15_avoid": _stats(by_mode[1]), "step_q15_cruise": _stats(by_mode[0]),
+            "step_q15_hold": _stats(by_mode[2]), "step_float": _stats(run.cycles_float), "elf": run.elf}
 
 
 def ours_cortex(g) -> dict:
@@ -204,6 +205,12 @@ def ours_cortex(g) -> dict:
             assert res == g.expected_lookup_f32()
             r["lookup_f32"] = _stats(counts)
         out[target] = r
+    # the portable C of fz_lookup_f32 on the M4F (FZ_NO_ASM): the same bits as the assembly
+    m = cortexm.Machine(build.build("cortex-m4f", g.generated_c, extra_flags=("-DFZ_NO_ASM",), tag="no-asm"), "m4",
+                        True)
+    res, counts = cortexm.run_lookups_f32(m, g.float_points(), g.surfaces)
+    assert res == g.expected_lookup_f32(), "cortex-m4f FZ_NO_ASM lookups differ"
+    out["cortex-m4f"]["lookup_f32_c"] = _stats(counts)
     return out
 
 
@@ -251,11 +258,14 @@ def main(argv=None) -> int:
                  anchors["efll"][3]) if "efll" in anchors else "eFLL: not built",
              f"<= {GOAL_AVR_STEP}", a["step_q15"][1] <= GOAL_AVR_STEP),
             ("  same, AVOID steps (3 FPDs, 4 lookups)", "fz_step_q15", cyc(a["step_q15_avoid"]), "", "", None),
+            ("  same, CRUISE / HOLD steps (depth FPD)", "fz_step_q15",
+             f"{cyc(a['step_q15_cruise'])} / {cyc(a['step_q15_hold'])}", "", "", None),
             ("  same, float step (soft float)", "fz_step", cyc(a["step_float"]), "", "", None)]
     m4 = cm["cortex-m4f"]
     rows.append(("M4F instructions / lookup", "fz_lookup_f32", cyc(m4["lookup_f32"]),
                  f"CMSIS arm_bilinear_interp_f32: {cyc(cmsis)} (no scaling / clamping)" if cmsis
                  else "CMSIS: not built", f"<= {GOAL_M4F_LOOKUP}", m4["lookup_f32"][1] <= GOAL_M4F_LOOKUP))
+    rows.append(("  same, portable C (-DFZ_NO_ASM)", "fz_lookup_f32", cyc(m4["lookup_f32_c"]), "", "", None))
     rows.append(("  same, Q15 table", "fz_lookup_q15", cyc(cm["cortex-m4f-q15"]["lookup_q15"]), "", "", None))
     rows.append(("M4F instructions / step", "fz_step (float32)", cyc(m4["step_float"]), "", "", None))
     rows.append(("  same, fixed point", "fz_step_q15", cyc(cm["cortex-m4f-q15"]["step_q15"]), "", "", None))

@@ -53,8 +53,9 @@ double fzb_mesh_q15(const fz_mesh_q15_t *m, const int16_t *x, const int16_t *y, 
   fzb_sink_q = acc; return (fzb_now() - t0) / ((double)n * (double)reps); }
 double fzb_table_f32(uint16_t nx, const float *data, const float *x, const float *y, uint32_t n, uint32_t reps)
 { fz_table_f32_t t; uint32_t r, k; float acc = 0.0f; double t0;
-  t.nx = nx; t.ny = nx; t.x_min = -1.0f; t.x_max = 1.0f; t.y_min = -1.0f; t.y_max = 1.0f;
-  t.inv_dx = (float)(nx - 1u) / 2.0f; t.inv_dy = t.inv_dx; t.data = data; t0 = fzb_now();
+  t.nx = nx; t.ny = nx; t.x_cells = nx - 1u; t.y_cells = nx - 1u; t.x_min = -1.0f; t.x_max = 1.0f;
+  t.y_min = -1.0f; t.y_max = 1.0f; t.x_scale = 2147483648.0f; t.y_scale = 2147483648.0f; /* 2^32 / 2 */
+  t.data = data; t0 = fzb_now();
   for (r = 0; r < reps; ++r) for (k = 0; k < n; ++k) acc += fz_lookup_f32(&t, x[k], y[k]);
   fzb_sink_f = acc; return (fzb_now() - t0) / ((double)n * (double)reps); }
 """

@@ -22,8 +22,8 @@ FORMATS = {"f32": 1, "q15": 2}
 CORE_SOURCES = ("fz_table.c", "fz_mixer.c", "fz_step.c")
 
 _CDEF = r"""
-typedef struct { uint16_t nx; uint16_t ny; float x_min; float x_max; float y_min; float y_max;
-                 float inv_dx; float inv_dy; const float *data; ...; } fz_table_f32_t;
+typedef struct { uint32_t x_cells; uint32_t y_cells; float x_min; float x_scale; float y_min; float y_scale;
+                 const float *data; uint16_t nx; uint16_t ny; float x_max; float y_max; ...; } fz_table_f32_t;
 typedef struct { uint16_t nx; uint16_t ny; uint8_t shift_x; uint8_t shift_y; float x_min; float x_max;
                  float y_min; float y_max; float x_qscale; float y_qscale; float out_lsb;
                  const int16_t *data; ...; } fz_table_q15_t;

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import TABLE_ABI, __version__, sampling
 from .model import System, output_for
-from .tables import ControllerReport, SurfaceReport
+from .tables import ControllerReport, SurfaceReport, f32_axis_scale
 
 
 def c_float(value: float) -> str:
@@ -63,7 +63,8 @@ def _surface_view(prefix: str, rep: SurfaceReport) -> dict:
         "x_range": f"{ex.min:g}, {ex.max:g}", "y_range": f"{rx.min:g}, {rx.max:g}",
         "x_min": c_float(ex.min), "x_max": c_float(ex.max),
         "y_min": c_float(rx.min), "y_max": c_float(rx.max),
-        "inv_dx": c_float((nx - 1) / (ex.max - ex.min)), "inv_dy": c_float((ny - 1) / (rx.max - rx.min)),
+        "x_cells": nx - 1, "y_cells": ny - 1,
+        "x_scale": c_float(f32_axis_scale(ex.min, ex.max)), "y_scale": c_float(f32_axis_scale(rx.min, rx.max)),
         "qscale_x": c_float(sampling.q15_input_scale(c.error)),
         "qscale_y": c_float(sampling.q15_input_scale(c.rate)),
         "shift_x": sampling.q15_shift(nx) if "q15" in c.table.dtypes else 0,

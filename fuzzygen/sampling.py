@@ -118,6 +118,58 @@ def lookup_f32(table: np.ndarray, x_axis: tuple[float, float], y_axis: tuple[flo
     return np.where(bad, 0.0, v)
 
 
+def f32_axis_scale(lo: float, hi: float) -> float:
+    """``x_scale`` / ``y_scale`` of a float32 table on the axis [lo, hi]: 2^32 / (hi - lo) in float32.
+
+    ``fz_lookup_f32`` maps x to ``(x - lo) * scale`` in float32 and saturates that at 2^32 - 1,
+    so x = hi gives the last column exactly only if ``(hi - lo) * scale`` is >= 2^32 in float32
+    arithmetic: the nearest float32 is raised by an ulp until it is. The result is within
+    2 float32 roundoffs (2^-23) of 2^32 / (hi - lo) computed in float32.
+    """
+    lo32, hi32 = np.float32(lo), np.float32(hi)
+    span = np.float32(hi32 - lo32)  # what the C computes for x = hi
+    if not (np.isfinite(span) and span > 0):
+        raise ValueError(f"axis [{lo}, {hi}] has no positive float32 span")
+    scale = np.float32(2.0 ** 32 / float(span))
+    top = np.float32(2.0 ** 32)
+    with np.errstate(over="ignore"):
+        while np.float32(span * scale) < top:
+            scale = np.nextafter(scale, np.float32(np.inf))
+    if not (np.isfinite(scale) and abs(float(scale) * float(span) / 2.0 ** 32 - 1.0) < 2.0 ** -23):
+        raise ValueError(f"axis [{lo}, {hi}] cannot be scaled onto 32-bit fixed point in float32")
+    return float(scale)
+
+
+def lookup_f32_bits(table: np.ndarray, x_axis: tuple[float, float], y_axis: tuple[float, float],
+                    x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bit-exact mirror of ``fz_lookup_f32`` (float32 results), the arithmetic of fz_table.h:
+    ``U = sat_u32((x - x_min) * x_scale)`` in float32, cell and Q0.32 fraction from
+    ``U * (nx - 1)``, the fraction rounded to float32, then the bilinear blend in float32 with
+    one rounding per operation. :func:`lookup_f32` is the exact (float64) bilinear value."""
+    t = np.asarray(table, dtype=np.float32)
+    ny, nx = t.shape
+    x = np.asarray(x, dtype=np.float32)
+    y = np.asarray(y, dtype=np.float32)
+    bad = np.isnan(x) | np.isnan(y)
+
+    def axis(v, lo, hi, cells):
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = (np.where(np.isnan(v), np.float32(0.0), v) - np.float32(lo)) * np.float32(f32_axis_scale(lo, hi))
+        u = u.astype(np.float64)  # exact
+        w = np.where(u >= 2.0 ** 32, 2.0 ** 32 - 1, np.floor(np.maximum(u, 0.0)))  # VCVT.U32.F32
+        p = w.astype(np.uint64) * np.uint64(cells)
+        frac = (p & np.uint64(0xFFFFFFFF)).astype(np.float64).astype(np.float32) * np.float32(2.0 ** -32)
+        return (p >> np.uint64(32)).astype(np.int64), frac
+
+    ix, tx = axis(x, *x_axis, nx - 1)
+    iy, ty = axis(y, *y_axis, ny - 1)
+    one = np.float32(1.0)
+    ux, uy = one - tx, one - ty
+    top = ux * t[iy, ix] + tx * t[iy, ix + 1]
+    bot = ux * t[iy + 1, ix] + tx * t[iy + 1, ix + 1]
+    return np.where(bad, np.float32(0.0), uy * top + ty * bot).astype(np.float32)
+
+
 def q15_shift(points: int) -> int:
     """Bits of fraction per cell of a Q15 axis with ``points`` = 2^k + 1: 16 - k."""
     k = (points - 1).bit_length() - 1

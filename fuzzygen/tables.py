@@ -18,7 +18,7 @@ import numpy as np
 
 from . import reference, sampling
 from .model import Controller, System, Variable
-from .sampling import ErrorStats, Surface
+from .sampling import ErrorStats, Surface, f32_axis_scale
 
 #: The issue-level target for |C float32 lookup - Python float64 lookup| on generated tables.
 F32_LOOKUP_TOL = 1e-6
@@ -27,20 +27,33 @@ F32_LOOKUP_TOL = 1e-6
 def f32_lookup_bound(table: np.ndarray) -> float:
     """Worst-case |float32 C lookup - float64 Python lookup| of the same float32 table.
 
-    Two sources, with u = 2^-24 the float32 unit roundoff:
+    With u = 2^-24 the float32 unit roundoff, N = n - 1 cells along the longer axis, D the
+    largest neighbour difference of the table and M = max |table|:
 
-    * cell position: ``(x - x_min) * inv_dx`` is three roundings (subtraction, the stored
-      ``inv_dx``, the product), each <= u relative of a value <= n - 1 cells, so the position
-      is off by <= 3 (n - 1) u cells; times the largest neighbour difference D of the table;
+    * cell position, per axis: ``(x - x_min) * x_scale`` is four relative errors of a value
+      <= 2^32 (the subtraction, the float32 span the scale was derived from, the scale, <= 2u,
+      and the product), <= 5 N u cells; truncation to 32-bit fixed point and the saturation
+      at 2^32 - 1 lose < 1 unit, N 2^-32 = N u / 256 cells; converting the fraction to float32
+      is one more rounding of a value <= 1, <= u / 2. With the second-order terms (~ 10 N u^2)
+      one axis is off by <= (5.01 N + 0.5) u cells, and the interpolant moves by at most D
+      per cell of position error along each axis: 2 (5.01 N + 0.5) u D for both axes;
     * the interpolation itself: 8 float32 operations on values <= M = max |table|, each
       <= u relative, <= 8 M u (plus u for the final product: 9 M u).
 
-    Returns ``u * (3 (n - 1) D + 9 M)`` with n the larger axis.
+    Returns ``u * ((10.02 N + 1) D + 9 M)``.
     """
     t = np.asarray(table, dtype=np.float64)
     d = max(float(np.max(np.abs(np.diff(t, axis=a)))) if t.shape[a] > 1 else 0.0 for a in (0, 1))
     n = max(t.shape)
-    return 2.0 ** -24 * (3 * (n - 1) * d + 9 * float(np.max(np.abs(t))))
+    return 2.0 ** -24 * ((10.02 * (n - 1) + 1.0) * d + 9 * float(np.max(np.abs(t))))
+
+
+def f32_table_fields(nx: int, ny: int, x_axis: tuple[float, float], y_axis: tuple[float, float]) -> dict:
+    """The scalar fields of ``fz_table_f32_t`` (everything but ``data``) for an nx x ny table."""
+    return {"x_cells": nx - 1, "y_cells": ny - 1, "nx": nx, "ny": ny,
+            "x_min": float(np.float32(x_axis[0])), "x_max": float(np.float32(x_axis[1])),
+            "y_min": float(np.float32(y_axis[0])), "y_max": float(np.float32(y_axis[1])),
+            "x_scale": f32_axis_scale(*x_axis), "y_scale": f32_axis_scale(*y_axis)}
 
 Evaluate = Callable[[Controller, np.ndarray, np.ndarray], dict[str, np.ndarray]]
 

@@ -73,8 +73,12 @@ def test_generated_c_is_strict_clean_without_vehicle(tiny, fmt):
 
 
 def test_abi_handshake(tiny, tmp_path):
+    from fuzzygen import TABLE_ABI
+
     d, _ = tiny
-    hdr = (d / "a" / "tiny_tables.h").read_text().replace("FZ_TABLE_ABI != 1", "FZ_TABLE_ABI != 99")
+    hdr = (d / "a" / "tiny_tables.h").read_text()
+    assert f"FZ_TABLE_ABI != {TABLE_ABI}" in hdr
+    hdr = hdr.replace(f"FZ_TABLE_ABI != {TABLE_ABI}", "FZ_TABLE_ABI != 99")
     (tmp_path / "tiny_tables.h").write_text(hdr)
     (tmp_path / "t.c").write_text('#include "tiny_tables.h"\n')
     r = subprocess.run(["cc", "-std=c99", f"-I{ROOT / 'firmware' / 'include'}", f"-I{tmp_path}", "-c",

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fuzzygen import sampling
-from fuzzygen.tables import F32_LOOKUP_TOL, f32_lookup_bound
+from fuzzygen.tables import F32_LOOKUP_TOL, f32_lookup_bound, f32_table_fields
 
 from conftest import FIGURES, surface_ptr
 
@@ -22,8 +22,7 @@ def _inputs(rng, n=20000):
 def _c_f32(ffi, lib, table, lo=-1.0, hi=1.0):
     ny, nx = table.shape
     data = ffi.new("float[]", [float(v) for v in table.astype(np.float32).ravel()])
-    t = ffi.new("fz_table_f32_t *", {"nx": nx, "ny": ny, "x_min": lo, "x_max": hi, "y_min": lo, "y_max": hi,
-                                     "inv_dx": (nx - 1) / (hi - lo), "inv_dy": (ny - 1) / (hi - lo), "data": data})
+    t = ffi.new("fz_table_f32_t *", {**f32_table_fields(nx, ny, (lo, hi), (lo, hi)), "data": data})
     return t, data
 
 
@@ -49,6 +48,23 @@ def test_f32_lookup_matches_python(c_f32, shape):
     assert diff[i] <= f32_lookup_bound(table), f"x={x[i]!r} y={y[i]!r} C={got[i]!r} Python={want[i]!r} diff={diff[i]:.3g}"
 
 
+@pytest.mark.parametrize("axis", [(-1.0, 1.0), (-0.3, 0.7), (-3.0, 10.0)])
+@pytest.mark.parametrize("shape", [(2, 2), (3, 5), (65, 65), (17, 129), (5, 1000)])
+def test_f32_lookup_bit_exact_with_its_float32_mirror(c_f32, shape, axis):
+    ffi, lib = c_f32
+    rng = np.random.default_rng(6)
+    table = rng.uniform(-1, 1, shape).astype(np.float32)
+    lo, hi = (float(np.float32(v)) for v in axis)
+    t, _keep = _c_f32(ffi, lib, table, lo, hi)
+    x, y = _inputs(rng, 5000)
+    x, y = lo + (x + 1.0) / 2.0 * (hi - lo), lo + (y + 1.0) / 2.0 * (hi - lo)
+    x = np.concatenate([x, [lo, hi, np.nan, -0.0, 1e-45]]).astype(np.float32)
+    y = np.concatenate([y, [hi, lo, 0.0, np.nan, -1e-45]]).astype(np.float32)
+    got = np.array([lib.fz_lookup_f32(t, float(a), float(b)) for a, b in zip(x, y)], dtype=np.float32)
+    want = sampling.lookup_f32_bits(table, (lo, hi), (lo, hi), x, y)
+    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
 def test_f32_lookup_nan_is_neutral(c_f32):
     ffi, lib = c_f32
     t, _keep = _c_f32(ffi, lib, np.full((3, 3), 0.75, dtype=np.float32))
@@ -64,6 +80,20 @@ def test_f32_lookup_clamps_to_edges(c_f32):
     assert lib.fz_lookup_f32(t, np.inf, np.inf) == 8.0
     assert lib.fz_lookup_f32(t, 5.0, -7.0) == 2.0
     assert lib.fz_lookup_f32(t, 0.0, 0.0) == 4.0
+
+
+@pytest.mark.parametrize("axis", [(-1.0, 1.0), (0.0, 1.0), (-0.3, 0.7), (-3.0, 10.0), (0.1, 0.2)])
+@pytest.mark.parametrize("shape", [(2, 2), (5, 3), (65, 65), (129, 17)])
+def test_f32_lookup_corners_are_exact(c_f32, shape, axis):
+    """At and beyond the axis ends (finite or infinite) the lookup returns the corner entries
+    bit for bit, on any axis (the scale is rounded so that x_max saturates) up to 129 points."""
+    ffi, lib = c_f32
+    table = np.random.default_rng(5).uniform(-1, 1, shape).astype(np.float32)
+    lo, hi = (float(np.float32(v)) for v in axis)
+    t, _keep = _c_f32(ffi, lib, table, lo, hi)
+    for x, ix in [(lo, 0), (-np.inf, 0), (lo - 1.0, 0), (hi, -1), (np.inf, -1), (hi + 1.0, -1)]:
+        for y, iy in [(lo, 0), (-np.inf, 0), (hi, -1), (np.inf, -1)]:
+            assert np.float32(lib.fz_lookup_f32(t, x, y)) == table[iy, ix], (x, y)
 
 
 @pytest.mark.parametrize("shape", [(3, 3), (17, 33), (65, 65), (257, 5)])

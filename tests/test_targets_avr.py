@@ -53,7 +53,60 @@ def test_cycle_counts_are_recorded(run):
 
 
 def test_portable_c_on_avr_matches_too(g):
-    """-DFZ_NO_ASM: the C versions of fz_lookup_q15 / fz_q15_scale, compiled by avr-gcc."""
+    """-DFZ_NO_ASM: the portable C of fz_lookup_q15 and of the whole fz_step_q15, compiled by avr-gcc."""
     run = avr.run(g.generated_c, [v.words() for v in g.vectors], g.probes, g.surfaces, extra_flags=("-DFZ_NO_ASM",))
     assert not vectors.diff(g.expected_q15, run.results)
     assert run.lookups == g.expected_lookup_q15()
+
+
+def _variant(g, tmp_path, q15_edit=None, tables_edit=None):
+    """A copy of the generated files with one edit of the configuration or of the table headers."""
+    import shutil
+    from pathlib import Path
+
+    src = Path(g.generated_c).parent
+    for f in src.glob(f"{g.prefix}_*"):
+        shutil.copy(f, tmp_path / f.name)
+    for name, edit in ((f"{g.prefix}_q15.c", q15_edit), (f"{g.prefix}_tables.c", tables_edit)):
+        if edit:
+            p = tmp_path / name
+            p.write_text(edit(p.read_text()))
+    return tmp_path / Path(g.generated_c).name
+
+
+def _orientation_outputs(n):
+    def edit(text):
+        parts = text.split("    { /* ")  # [1] distance, [2] orientation, [3] depth
+        assert "        2u,\n" in parts[2]
+        parts[2] = parts[2].replace("        2u,\n", f"        {n}u,\n", 1)
+        return "    { /* ".join(parts)
+    return edit
+
+
+def _orientation_grids(rm, lm):
+    def edit(text):
+        for sym, head in (("rm", rm), ("lm", lm)):
+            key = f"const fz_surface_t fz_openrov_orientation_t_n2_{sym} = {{\n    65u, 65u, 10u, 10u,"
+            assert key in text
+            text = text.replace(key, key.replace("65u, 65u, 10u, 10u", head))
+        return text
+    return edit
+
+
+@pytest.mark.parametrize("case", ["orientation-1-output", "orientation-0-outputs", "lm-other-grid",
+                                  "orientation-257-columns"])
+def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
+    """The branches the OpenROV configuration never takes (fewer orientation outputs, the joint lookup
+    on two different grids or on tables above 129 points): the AVR assembly against -DFZ_NO_ASM."""
+    if g.prefix != "openrov":
+        pytest.skip("the edits assume the OpenROV files")
+    edits = {"orientation-1-output": {"q15_edit": _orientation_outputs(1)},
+             "orientation-0-outputs": {"q15_edit": _orientation_outputs(0)},
+             "lm-other-grid": {"tables_edit": _orientation_grids("65u, 65u, 10u, 10u", "33u, 65u, 11u, 10u")},
+             "orientation-257-columns": {"tables_edit": _orientation_grids("257u, 9u, 8u, 13u", "257u, 9u, 8u, 13u")}}
+    gen = _variant(g, tmp_path, **edits[case])
+    words = [v.words() for v in g.vectors]
+    asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
+    c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
+    assert asm.results == c.results
+    assert asm.lookups == c.lookups

@@ -52,3 +52,27 @@ def test_lookups_match(g, machine):
         name = "fz_lookup_f32"
     FIGURES.append(f"{target} (Unicorn): {name} {statistics.mean(counts):.1f} instructions per call "
                    f"(max {max(counts)})")
+
+
+def test_f32_lookup_bits_on_awkward_inputs(g):
+    """The M4F assembly and the portable C (host, and the M4F with -DFZ_NO_ASM) give the same bits on
+    random points, the edges, beyond them, +-Inf, NaN, signed zeros and subnormals; the count stays <= 40."""
+    import numpy as np
+
+    special = [float(v) for v in np.float32([-np.inf, -1e30, -1.0000001, -1.0, -0.99999994, -1e-40, -0.0, 0.0,
+                                             1e-45, 0.015625, 0.5, 0.99999994, 1.0, 1.0000001, 3e38, np.inf,
+                                             np.nan])]
+    rng = np.random.default_rng(11)
+    pts = [(t, x, y) for t in range(len(g.surfaces)) for x in special for y in special]
+    pts += [(int(rng.integers(len(g.surfaces))), float(np.float32(a)), float(np.float32(b)))
+            for a, b in rng.uniform(-1.1, 1.1, (400, 2))]
+    ffi, lib = g.host_f32
+    want = [vectors.f32_bits(lib.fz_lookup_f32(getattr(lib, f"fzpy_{g.surfaces[t]}")(), x, y)) for t, x, y in pts]
+    asm = cortexm.Machine(build.build("cortex-m4f", g.generated_c), "m4", True)
+    c = cortexm.Machine(build.build("cortex-m4f", g.generated_c, extra_flags=("-DFZ_NO_ASM",), tag="no-asm"), "m4",
+                        True)
+    res, counts = cortexm.run_lookups_f32(asm, pts, g.surfaces)
+    assert res == want
+    assert cortexm.run_lookups_f32(c, pts, g.surfaces)[0] == want
+    finite = [n for n, (_, x, y) in zip(counts, pts) if not (np.isnan(x) or np.isnan(y))]
+    assert max(finite) <= 40

@@ -17,7 +17,6 @@
  *    i.e. v times a 17-bit multiplier pre * (1 + mul / 2^16), pre = 2^p. The generator picks them
  *    so that q is within 0.25 count (before the floor) of the exact map floor(v / (k * units) *
  *    32768 + 0.5) the float path's fz_input_q15() computes; [lo, hi] are where q saturates.
- *    (On AVR cores with MUL fz_q15_scale() is hand-written; same results.)
  *  - Table outputs: fz_lookup_q15() (see fz_table.h), Q15 of the output span.
  *  - Thrust: Q15 of full thrust. FPD output = floor(v * k_tau_q14 / 2^14), int16, with
  *    k_tau_q14 = round(k_tau * span * 2^14) <= 2^14 (one controller commands at most full thrust).
@@ -33,6 +32,12 @@
  *  - Pulse: Q19 microseconds, base + r * span for T > 0 and base - r * span otherwise
  *    (base = neutral +- deadband in Q19, span in Q4 us); pulse_us = (pulse + 2^18) >> 19, which
  *    is the float path's (uint16_t)(pulse + 0.5f). Every pulse lies in [min_us, max_us].
+ *
+ * On AVR cores with MUL (unless FZ_NO_ASM) the stages are hand-written, with the same results:
+ * the table inputs of each FPD (fz_q15_scale() twice), the lookup (one fz_lookup2_q15() for the
+ * two orientation surfaces, which share their inputs and grid), the FPD output scale, and the
+ * whole PWM stage (commands, desaturation division, zero band, pulses); the supervisor and the
+ * sequencing stay C (docs/targets.md has the cycle counts).
  *
  * The bound against the float path (fz_step() with float32 tables) is derived in
  * docs/targets.md: away from the zero-band and deadband discontinuities the pulses differ by less

@@ -12,7 +12,8 @@
  * clip_to_bounds does), so +-Inf gives the edge value. NaN in either input gives the
  * neutral output 0 (fail-safe: no thrust from this surface).
  *
- * No heap, no libm: floor is a cast after clamping (the offset is >= 0).
+ * No heap, no libm: the float32 lookup finds its cell with an integer multiply, the Q15 one
+ * with a multiply and shifts.
  */
 #ifndef FZ_TABLE_H
 #define FZ_TABLE_H
@@ -24,7 +25,7 @@ extern "C" {
 #endif
 
 /** Layout version of the generated tables; generated files check it with #error. */
-#define FZ_TABLE_ABI 1
+#define FZ_TABLE_ABI 2
 
 #define FZ_FORMAT_F32 1 /**< float32 tables (FPU targets, host) */
 #define FZ_FORMAT_Q15 2 /**< Q15 int16 tables (AVR, Cortex-M0+) */
@@ -62,17 +63,26 @@ extern "C" {
 #define FZ_NODISCARD
 #endif
 
-/** A float32 table. */
+/**
+ * A float32 table.
+ *
+ * The fields up to nx are what fz_lookup_f32() reads, in the order it uses them (the
+ * Cortex-M4F version loads the first six words with one LDM and one VLDM); x_max, y_max
+ * describe the axes for other code.
+ */
 typedef struct {
-    uint16_t nx;        /**< points along x (error), >= 2 */
-    uint16_t ny;        /**< points along y (rate), >= 2 */
+    uint32_t x_cells;   /**< nx - 1: cells along x, >= 1 */
+    uint32_t y_cells;   /**< ny - 1: cells along y, >= 1 */
     float x_min;        /**< first grid x */
-    float x_max;        /**< last grid x */
+    float x_scale;      /**< 2^32 / (x_max - x_min) in float32, rounded up where needed so that
+                             (x_max - x_min) * x_scale >= 2^32 in float32 (fuzzygen.sampling.f32_axis_scale) */
     float y_min;        /**< first grid y */
-    float y_max;        /**< last grid y */
-    float inv_dx;       /**< (nx - 1) / (x_max - x_min) */
-    float inv_dy;       /**< (ny - 1) / (y_max - y_min) */
+    float y_scale;      /**< the same for y */
     const float *data;  /**< ny rows of nx values */
+    uint16_t nx;        /**< points along x (error), >= 2: the row length of data */
+    uint16_t ny;        /**< points along y (rate), >= 2 */
+    float x_max;        /**< last grid x */
+    float y_max;        /**< last grid y */
 } fz_table_f32_t;
 
 /**
@@ -99,6 +109,28 @@ typedef struct {
 
 /**
  * Bilinear lookup in a float32 table.
+ *
+ * Each axis is mapped onto 32-bit unsigned fixed point covering the whole axis, split into
+ * cell and fraction by one 32 x 32 -> 64 multiply, and interpolated in float32:
+ * @code
+ *   U  = sat_u32((x - x_min) * x_scale)        (float32 ops; toward zero, saturating:
+ *                                               below x_min and -Inf -> 0, x_max and above -> 2^32 - 1)
+ *   ix = (U * x_cells) >> 32                   (0 .. nx - 2)
+ *   tx = float((U * x_cells) mod 2^32) / 2^32  (rounded to nearest)
+ *   v  = (1 - ty) * ((1 - tx) * a + tx * b) + ty * ((1 - tx) * c + tx * d)
+ * @endcode
+ * with a, b = data[iy * nx + ix], data[iy * nx + ix + 1] and c, d the same one row up; every
+ * operation is a single float32 rounding (no fused multiply-add), so every build computes the
+ * same bits. Edges: x <= x_min (and -Inf) gives tx = 0, the first column exactly; x >= x_max
+ * (and +Inf) gives ix = nx - 2 and tx = float(1 - x_cells / 2^32), which is exactly 1 (the last
+ * column exactly) for up to 129 points per axis, and 1 - x_cells / 2^32 rounded beyond that.
+ * NaN in either input gives 0. Against the exact bilinear value of the table the result is
+ * within fuzzygen.tables.f32_lookup_bound (the position of each axis is off by at most
+ * about 5 (n - 1) + 0.5 float32 roundoffs of a cell; the interpolation adds 9 of the largest
+ * value). On Cortex-M4F (FPv4-SP, hard-float ABI) a hand-written version computes exactly
+ * this in 34 instructions (VCVT.U32.F32 does the saturation, VCVT.F32.U32 #32 the fraction,
+ * UMULL the split); FZ_NO_ASM selects the C. fuzzygen.sampling.lookup_f32_bits is the bit-exact
+ * Python mirror.
  *
  * @param[in] t  table
  * @param[in] x  error, normalised (clamped to the table)
@@ -129,6 +161,19 @@ float fz_lookup_f32(const fz_table_f32_t *t, float x, float y);
  * @return the interpolated value in Q15
  */
 int16_t fz_lookup_q15(const fz_table_q15_t *t, int16_t x, int16_t y);
+
+/**
+ * Two Q15 lookups at the same point: out[0] = fz_lookup_q15(a, x, y), out[1] = fz_lookup_q15(b, x, y)
+ * (the same numbers for any a and b). When both tables are on the same grid the AVR version
+ * computes the cell and the fractions once.
+ *
+ * @param[in]  a    first table
+ * @param[in]  b    second table
+ * @param[in]  x    error in Q15
+ * @param[in]  y    rate in Q15
+ * @param[out] out  the two results, in Q15
+ */
+void fz_lookup2_q15(const fz_table_q15_t *a, const fz_table_q15_t *b, int16_t x, int16_t y, int16_t out[2]);
 
 /**
  * Map a normalised input onto a Q15 axis: clamp to [lo, hi], then

@@ -13,30 +13,7 @@
 /* a * b, exact (at most 31 bits). */
 FZ_INLINE int32_t fz_mul_su(int16_t a, uint16_t b)
 {
-#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
-    int32_t r;
-    uint8_t z;
-    __asm__("clr  %[z]\n\t"
-            "mulsu %B[a], %B[b]\n\t"
-            "movw %C[r], r0\n\t"
-            "mul  %A[a], %A[b]\n\t"
-            "movw %A[r], r0\n\t"
-            "mulsu %B[a], %A[b]\n\t"
-            "sbc  %D[r], %[z]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
-            "mul  %A[a], %B[b]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
-            "clr  r1"
-            : [r] "=&r"(r), [z] "=&r"(z)
-            : [a] "a"(a), [b] "a"(b));
-    return r;
-#else
     return (int32_t)a * (int32_t)b;
-#endif
 }
 
 /* The int16 with the bits of u (a conforming conversion; compilers emit no code for it). */
@@ -60,7 +37,26 @@ FZ_INLINE int16_t fz_hi16(int32_t v)
 /* a - b saturated to int32 (overflow when a and b differ in sign and the result differs from a). */
 FZ_INLINE int32_t fz_sub_sat(int32_t a, int32_t b)
 {
-#if defined(__GNUC__) && __GNUC__ >= 5 && !defined(__clang__)
+#if defined(__AVR__) && !defined(FZ_NO_ASM)
+    /* on signed overflow (V) the wrapped result has the wrong sign: negative means a - b > INT32_MAX */
+    int32_t d;
+
+    __asm__("sub  %A0, %A2\n\t"
+            "sbc  %B0, %B2\n\t"
+            "sbc  %C0, %C2\n\t"
+            "sbc  %D0, %D2\n\t"
+            "brvc 1f\n\t"
+            "lsl  %D0\n\t"
+            "sbc  %A0, %A0\n\t"
+            "mov  %B0, %A0\n\t"
+            "mov  %C0, %A0\n\t"
+            "mov  %D0, %A0\n\t"
+            "subi %D0, 0x80\n"
+            "1:"
+            : "=d"(d)
+            : "0"(a), "r"(b));
+    return d;
+#elif defined(__GNUC__) && __GNUC__ >= 5 && !defined(__clang__)
     int32_t d;
 
     if (__builtin_sub_overflow(a, b, &d)) {
@@ -90,57 +86,75 @@ FZ_INLINE int32_t fz_clamp32(int32_t v, int32_t lo, int32_t hi)
 
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
- * AVR: fz_q15_scale() by hand (about half the cycles of the compiled C). s in r25:r24, v in
- * r23:r20; the clamp compares v with the sign-extended bounds, w * pre keeps the low 16 bits
- * (exact by construction), add + w * mul accumulates in r25:r22 from four 8 x 8 products, and
- * the 16-bit w + hi16(...) saturates on signed overflow.
+ * AVR: fz_q15_scale() by hand (about half the cycles of the compiled C), as the macro FZ_SCALE
+ * off: Z + off points at the fz_q15_scale_t, v in r23:r20, q in r25:r24; r18..r26, r0 are
+ * clobbered, r1 is cleared. The clamp takes lo or hi by the sign of v when v is outside int16
+ * and compares 16-bit words otherwise, w * pre keeps the low 16 bits (exact by construction),
+ * add + w * mul accumulates in r25:r22 from four 8 x 8 products, and the 16-bit
+ * w + hi16(...) saturates on signed overflow.
+ *
+ * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first, so
+ * e is read back from s->prev_e for the second scale. fz_fpd_q15_step1() / _step2() below are
+ * the C of the same names: the table inputs, the lookup (the joint one for two outputs) and
+ * the output scale.
  */
 #include <stddef.h>
 typedef char fz_q15_scale_layout_check[(offsetof(fz_q15_scale_t, hi) == 2 && offsetof(fz_q15_scale_t, pre) == 4
-                                        && offsetof(fz_q15_scale_t, mul) == 6 && offsetof(fz_q15_scale_t, add) == 8)
+                                        && offsetof(fz_q15_scale_t, mul) == 6 && offsetof(fz_q15_scale_t, add) == 8
+                                        && offsetof(fz_fpd_q15_config_t, de) == 12
+                                        && offsetof(fz_fpd_q15_config_t, n_out) == 24
+                                        && offsetof(fz_fpd_q15_config_t, k_tau) == 25
+                                        && offsetof(fz_fpd_q15_config_t, surface) == 29
+                                        && offsetof(fz_fpd_q15_state_t, has_prev) == 4)
                                            ? 1 : -1];
+int16_t fz_fpd_q15_step1(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e);
+uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e);
+#if defined(__AVR_HAVE_JMP_CALL__)
+#define FZ_AVR_CALL "call"
+#else
+#define FZ_AVR_CALL "rcall"
+#endif
 __asm__(
-    ".section .text.fz_q15_scale,\"ax\",@progbits\n"
-    ".global fz_q15_scale\n"
-    ".type fz_q15_scale, @function\n"
-    "fz_q15_scale:\n"
-    "    movw r30, r24\n"
-    "    ld   r18, Z\n"         /* lo */
-    "    ldd  r19, Z+1\n"
-    "    mov  r26, r19\n"
+    ".macro FZ_SCALE off\n"
+    "    mov  r26, r21\n"           /* v within int16? */
     "    lsl  r26\n"
     "    sbc  r26, r26\n"
+    "    cp   r22, r26\n"
+    "    cpc  r23, r26\n"
+    "    breq 3f\n"
+    "    ldd  r18, Z+\\off\n"       /* no: w = lo for v < 0, else hi */
+    "    ldd  r19, Z+\\off+1\n"
+    "    tst  r23\n"
+    "    brmi 1f\n"
+    "    ldd  r18, Z+\\off+2\n"
+    "    ldd  r19, Z+\\off+3\n"
+    "    rjmp 1f\n"
+    "3:  ldd  r18, Z+\\off\n"       /* lo */
+    "    ldd  r19, Z+\\off+1\n"
     "    cp   r20, r18\n"
     "    cpc  r21, r19\n"
-    "    cpc  r22, r26\n"
-    "    cpc  r23, r26\n"
-    "    brlt 1f\n"             /* v < lo: w = lo */
-    "    ldd  r18, Z+2\n"       /* hi */
-    "    ldd  r19, Z+3\n"
-    "    mov  r26, r19\n"
-    "    lsl  r26\n"
-    "    sbc  r26, r26\n"
+    "    brlt 1f\n"                 /* v < lo: w = lo */
+    "    ldd  r18, Z+\\off+2\n"     /* hi */
+    "    ldd  r19, Z+\\off+3\n"
     "    cp   r18, r20\n"
     "    cpc  r19, r21\n"
-    "    cpc  r26, r22\n"
-    "    cpc  r26, r23\n"
-    "    brlt 1f\n"             /* hi < v: w = hi */
+    "    brlt 1f\n"                 /* hi < v: w = hi */
     "    movw r18, r20\n"
-    "1:  ldd  r20, Z+4\n"       /* w *= pre, low 16 bits */
-    "    ldd  r21, Z+5\n"
+    "1:  ldd  r20, Z+\\off+4\n"     /* w *= pre, low 16 bits */
+    "    ldd  r21, Z+\\off+5\n"
     "    mul  r18, r20\n"
-    "    movw r26, r0\n"
+    "    movw r24, r0\n"
     "    mul  r18, r21\n"
-    "    add  r27, r0\n"
+    "    add  r25, r0\n"
     "    mul  r19, r20\n"
-    "    add  r27, r0\n"
-    "    movw r18, r26\n"
-    "    ldd  r20, Z+6\n"       /* mul */
-    "    ldd  r21, Z+7\n"
-    "    ldd  r22, Z+8\n"       /* acc = add */
-    "    ldd  r23, Z+9\n"
-    "    ldd  r24, Z+10\n"
-    "    ldd  r25, Z+11\n"
+    "    add  r25, r0\n"
+    "    movw r18, r24\n"
+    "    ldd  r20, Z+\\off+6\n"     /* mul */
+    "    ldd  r21, Z+\\off+7\n"
+    "    ldd  r22, Z+\\off+8\n"     /* acc = add */
+    "    ldd  r23, Z+\\off+9\n"
+    "    ldd  r24, Z+\\off+10\n"
+    "    ldd  r25, Z+\\off+11\n"
     "    clr  r26\n"
     "    mul  r18, r20\n"
     "    add  r22, r0\n"
@@ -160,16 +174,192 @@ __asm__(
     "    add  r24, r0\n"
     "    adc  r25, r1\n"
     "    clr  r1\n"
-    "    add  r24, r18\n"       /* q = w + hi16(acc) */
+    "    add  r24, r18\n"           /* q = w + hi16(acc) */
     "    adc  r25, r19\n"
     "    brvc 2f\n"
     "    ldi  r24, 0xFF\n"
     "    ldi  r25, 0x7F\n"
-    "    brmi 2f\n"             /* wrapped negative: the sum was above 32767 */
+    "    brmi 2f\n"                 /* wrapped negative: the sum was above 32767 */
     "    ldi  r24, 0x00\n"
     "    ldi  r25, 0x80\n"
-    "2:  ret\n"
+    "2:\n"
+    ".endm\n"
+    ".section .text.fz_q15_scale,\"ax\",@progbits\n"
+    ".global fz_q15_scale\n"
+    ".type fz_q15_scale, @function\n"
+    "fz_q15_scale:\n"
+    "    movw r30, r24\n"
+    "    FZ_SCALE 0\n"
+    "    ret\n"
     ".size fz_q15_scale, .-fz_q15_scale\n"
+    /* the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22 (kept in r17:r16),
+     * e r21:r18 -> qx r23:r22, qy r25:r24; r16, r17 are clobbered (the callers save them) */
+    ".macro FZ_AXES\n"
+    "    movw r30, r24\n"           /* Z = c */
+    "    movw r26, r22\n"           /* X = s */
+    "    movw r16, r22\n"
+    "    ld   r22, X+\n"            /* prev_e */
+    "    ld   r23, X+\n"
+    "    ld   r24, X+\n"
+    "    ld   r25, X+\n"
+    "    ld   r0, X\n"              /* has_prev */
+    "    inc  r1\n"
+    "    st   X, r1\n"              /* has_prev = 1 */
+    "    clr  r1\n"
+    "    st   -X, r21\n"            /* prev_e = e */
+    "    st   -X, r20\n"
+    "    st   -X, r19\n"
+    "    st   -X, r18\n"
+    "    tst  r0\n"
+    "    breq 3f\n"
+    "    sub  r18, r22\n"           /* de = e - prev_e, saturated */
+    "    sbc  r19, r23\n"
+    "    sbc  r20, r24\n"
+    "    sbc  r21, r25\n"
+    "    brvc 4f\n"
+    "    lsl  r21\n"
+    "    sbc  r18, r18\n"
+    "    mov  r19, r18\n"
+    "    mov  r20, r18\n"
+    "    mov  r21, r18\n"
+    "    subi r21, 0x80\n"
+    "4:  movw r22, r20\n"
+    "    movw r20, r18\n"
+    "    rjmp 5f\n"
+    "3:  clr  r20\n"                /* no previous e: de = 0 */
+    "    clr  r21\n"
+    "    movw r22, r20\n"
+    "5:  FZ_SCALE 12\n"             /* qy */
+    "    movw r26, r16\n"
+    "    ld   r20, X+\n"            /* e again */
+    "    ld   r21, X+\n"
+    "    ld   r22, X+\n"
+    "    ld   r23, X\n"
+    "    movw r16, r24\n"
+    "    FZ_SCALE 0\n"              /* qx */
+    "    movw r22, r24\n"
+    "    movw r24, r16\n"
+    ".endm\n"
+    /* floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, else the high word
+     * of v * 4k); r18..r23, r30, r31, r0 clobbered, r1 cleared */
+    ".macro FZ_OUT_SCALE\n"
+    "    cpi  r19, 0x40\n"
+    "    brsh 41f\n"
+    "    movw r22, r24\n"
+    "    lsl  r18\n"
+    "    rol  r19\n"
+    "    lsl  r18\n"
+    "    rol  r19\n"
+    "    clr  r21\n"
+    "    mulsu r23, r19\n"
+    "    movw r30, r0\n"
+    "    mul  r22, r18\n"
+    "    mov  r20, r1\n"
+    "    mulsu r23, r18\n"
+    "    sbc  r31, r21\n"
+    "    add  r20, r0\n"
+    "    adc  r30, r1\n"
+    "    adc  r31, r21\n"
+    "    mul  r22, r19\n"
+    "    add  r20, r0\n"
+    "    adc  r30, r1\n"
+    "    adc  r31, r21\n"
+    "    clr  r1\n"
+    "    movw r24, r30\n"
+    "41:\n"
+    ".endm\n"
+    /* fz_fpd_q15_step1 / fz_fpd_q15_step2 (see the C below): Y = c after FZ_AXES */
+    ".section .text.fz_fpd_q15_step1,\"ax\",@progbits\n"
+    ".type fz_fpd_q15_step1, @function\n"
+    "fz_fpd_q15_step1:\n"
+    "    push r16\n"
+    "    push r17\n"
+    "    push r28\n"
+    "    push r29\n"
+    "    movw r28, r24\n"
+    "    FZ_AXES\n"
+    "    ldd  r18, Y+24\n"          /* n_out */
+    "    tst  r18\n"
+    "    breq 12f\n"
+    "    movw r20, r24\n"
+    "    ldd  r24, Y+29\n"          /* surface[0] */
+    "    ldd  r25, Y+30\n"
+    "    " FZ_AVR_CALL " fz_lookup_q15\n"
+    "    ldd  r18, Y+25\n"          /* k_tau[0] */
+    "    ldd  r19, Y+26\n"
+    "    FZ_OUT_SCALE\n"
+    "    rjmp 13f\n"
+    "12: clr  r24\n"                /* no output */
+    "    clr  r25\n"
+    "13: pop  r29\n"
+    "    pop  r28\n"
+    "    pop  r17\n"
+    "    pop  r16\n"
+    "    ret\n"
+    ".size fz_fpd_q15_step1, .-fz_fpd_q15_step1\n"
+    ".section .text.fz_fpd_q15_step2,\"ax\",@progbits\n"
+    ".type fz_fpd_q15_step2, @function\n"
+    "fz_fpd_q15_step2:\n"
+    "    push r16\n"
+    "    push r17\n"
+    "    push r28\n"
+    "    push r29\n"
+    "    movw r28, r24\n"
+    "    FZ_AXES\n"
+    "    ldd  r18, Y+24\n"          /* n_out */
+    "    cpi  r18, 2\n"
+    "    brsh 14f\n"
+    "    rjmp 15f\n"
+    "14: push r1\n"                 /* int16_t v[2] on the stack */
+    "    push r1\n"
+    "    push r1\n"
+    "    push r1\n"
+    "    in   r16, __SP_L__\n"
+    "    in   r17, __SP_H__\n"
+    "    subi r16, 0xFF\n"
+    "    sbci r17, 0xFF\n"
+    "    movw r18, r24\n"           /* y */
+    "    movw r20, r22\n"           /* x */
+    "    ldd  r24, Y+29\n"          /* surface[0], surface[1] */
+    "    ldd  r25, Y+30\n"
+    "    ldd  r22, Y+31\n"
+    "    ldd  r23, Y+32\n"
+    "    " FZ_AVR_CALL " fz_lookup2_q15\n"
+    "    pop  r24\n"                /* v[0] */
+    "    pop  r25\n"
+    "    pop  r16\n"                /* v[1] */
+    "    pop  r17\n"
+    "    ldd  r18, Y+25\n"
+    "    ldd  r19, Y+26\n"
+    "    FZ_OUT_SCALE\n"            /* RM */
+    "    movw r26, r24\n"
+    "    movw r24, r16\n"
+    "    ldd  r18, Y+27\n"
+    "    ldd  r19, Y+28\n"
+    "    FZ_OUT_SCALE\n"            /* LM */
+    "    movw r22, r26\n"
+    "    rjmp 16f\n"
+    "15: clr  r26\n"                /* fewer than two outputs: RM only (0 without outputs) */
+    "    clr  r27\n"
+    "    tst  r18\n"
+    "    breq 17f\n"
+    "    movw r20, r24\n"
+    "    ldd  r24, Y+29\n"
+    "    ldd  r25, Y+30\n"
+    "    " FZ_AVR_CALL " fz_lookup_q15\n"
+    "    ldd  r18, Y+25\n"
+    "    ldd  r19, Y+26\n"
+    "    FZ_OUT_SCALE\n"
+    "    movw r26, r24\n"
+    "17: movw r22, r26\n"
+    "    clr  r24\n"
+    "    clr  r25\n"
+    "16: pop  r29\n"
+    "    pop  r28\n"
+    "    pop  r17\n"
+    "    pop  r16\n"
+    "    ret\n"
+    ".size fz_fpd_q15_step2, .-fz_fpd_q15_step2\n"
     ".text\n");
 #else
 int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v)
@@ -205,26 +395,55 @@ FZ_INLINE int16_t fz_out_scale(int16_t v, uint16_t k)
     return fz_hi16(fz_mul_su(v, (uint16_t)(k << 2)));
 }
 
-/* One FPD step; out[] has FZ_FPD_MAX_OUT entries, c->n_out of them are written. */
-FZ_INLINE void fz_fpd_q15_step(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e, int16_t out[])
+#if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
+/* The table inputs of one FPD step: qx (low half) from e, qy (high half) from de = e - e_prev (0 after a reset). */
+static uint32_t fz_fpd_q15_axes(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e)
 {
     int32_t de = 0;
-    int16_t qx;
-    int16_t qy;
-    uint8_t i;
+    uint16_t qy;
 
     if (s->has_prev) {
         de = fz_sub_sat(e, s->prev_e);
     }
     s->prev_e = e;
     s->has_prev = 1u;
-    qx = fz_q15_scale(&c->e, e);
-    qy = fz_q15_scale(&c->de, de);
-    for (i = 0u; i < c->n_out && i < (uint8_t)FZ_FPD_MAX_OUT; ++i) {
-        /* k_tau <= 2^14, so the result is in [-32768, 32767] */
-        out[i] = fz_out_scale(fz_lookup_q15(c->surface[i], qx, qy), c->k_tau[i]);
-    }
+    qy = (uint16_t)fz_q15_scale(&c->de, de);
+    return ((uint32_t)qy << 16) | (uint16_t)fz_q15_scale(&c->e, e);
 }
+
+/* One FPD step of a controller whose first output is the only one used (distance, depth). */
+static int16_t fz_fpd_q15_step1(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e)
+{
+    const uint32_t q = fz_fpd_q15_axes(c, s, e);
+    const int16_t qx = fz_s16((uint16_t)q);
+    const int16_t qy = fz_hi16(fz_s32(q));
+
+    if (c->n_out == 0u) {
+        return 0;
+    }
+    /* k_tau <= 2^14, so the result is in [-32768, 32767] */
+    return fz_out_scale(fz_lookup_q15(c->surface[0], qx, qy), c->k_tau[0]);
+}
+
+/* One FPD step of the orientation controller: RM (low half) and LM (high half) from one joint lookup. */
+static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e)
+{
+    const uint32_t q = fz_fpd_q15_axes(c, s, e);
+    const int16_t qx = fz_s16((uint16_t)q);
+    const int16_t qy = fz_hi16(fz_s32(q));
+    int16_t v[2] = {0, 0};
+
+    if (c->n_out >= 2u) {
+        fz_lookup2_q15(c->surface[0], c->surface[1], qx, qy, v);
+        v[1] = fz_out_scale(v[1], c->k_tau[1]);
+    } else if (c->n_out == 1u) {
+        v[0] = fz_lookup_q15(c->surface[0], qx, qy);
+    } else {
+        return 0u;
+    }
+    return ((uint32_t)(uint16_t)v[1] << 16) | (uint16_t)fz_out_scale(v[0], c->k_tau[0]);
+}
+#endif
 
 void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
 {
@@ -254,29 +473,7 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
 /* a * b for unsigned 16-bit operands. */
 FZ_INLINE uint32_t fz_mul_uu(uint16_t a, uint16_t b)
 {
-#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
-    uint32_t r;
-    uint8_t z;
-    __asm__("clr  %[z]\n\t"
-            "mul  %B[a], %B[b]\n\t"
-            "movw %C[r], r0\n\t"
-            "mul  %A[a], %A[b]\n\t"
-            "movw %A[r], r0\n\t"
-            "mul  %B[a], %A[b]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
-            "mul  %A[a], %B[b]\n\t"
-            "add  %B[r], r0\n\t"
-            "adc  %C[r], r1\n\t"
-            "adc  %D[r], %[z]\n\t"
-            "clr  r1"
-            : [r] "=&r"(r), [z] "=&r"(z)
-            : [a] "r"(a), [b] "r"(b));
-    return r;
-#else
     return (uint32_t)a * b;
-#endif
 }
 
 /* |t| saturated to 65535 (just under 2 full thrust), for t the sum of two int16. */
@@ -286,6 +483,12 @@ FZ_INLINE uint16_t fz_mag16(int32_t t)
         return (uint16_t)t; /* t <= 65534 */
     }
     return t < -65535L ? 65535u : (uint16_t)-t;
+}
+
+/* The ESC command m = |t| * modifier (Q28) of thrust t, |t| saturated to 65535. */
+FZ_INLINE uint32_t fz_command_q28(const fz_pwm_q15_t *p, int32_t t)
+{
+    return fz_mul_uu(fz_mag16(t), p->modifier[t > 0 ? 0 : 1]);
 }
 
 /* A command that needs no desaturation: round to Q15, at most 1.0. */
@@ -301,6 +504,59 @@ FZ_INLINE uint16_t fz_command_q15(uint32_t m)
 }
 
 /* n / d in Q15, rounded half up, for n <= d, d > 2^28: 16 quotient bits of (n >> 1) / (d >> 1). */
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+/*
+ * AVR: the same restoring division by hand, four steps per loop pass. n in r25:r22 becomes rem,
+ * d in r21:r18 becomes den; each step shifts rem, compares it with den and subtracts when it is
+ * not below, and shifts the inverted borrow into r27:r26 (so the quotient is complemented once
+ * at the end). rem < 2^31 before each shift, so four bytes hold it. r0 counts the passes; Z is
+ * left alone (fz_pwm_q15_stage() relies on it).
+ */
+uint16_t fz_ratio_q15(uint32_t n, uint32_t d);
+__asm__(
+    ".section .text.fz_ratio_q15,\"ax\",@progbits\n"
+    ".type fz_ratio_q15, @function\n"
+    "fz_ratio_q15:\n"
+    "    lsr  r21\n"
+    "    ror  r20\n"
+    "    ror  r19\n"
+    "    ror  r18\n"
+    "    lsr  r25\n"
+    "    ror  r24\n"
+    "    ror  r23\n"
+    "    ror  r22\n"
+    "    ldi  r26, 4\n"
+    "    mov  r0, r26\n"
+    "1:\n"
+    "    .rept 4\n"
+    "    lsl  r22\n"
+    "    rol  r23\n"
+    "    rol  r24\n"
+    "    rol  r25\n"
+    "    cp   r22, r18\n"
+    "    cpc  r23, r19\n"
+    "    cpc  r24, r20\n"
+    "    cpc  r25, r21\n"
+    "    brcs 2f\n"
+    "    sub  r22, r18\n"
+    "    sbc  r23, r19\n"
+    "    sbc  r24, r20\n"
+    "    sbc  r25, r21\n"
+    "2:  rol  r26\n"
+    "    rol  r27\n"
+    "    .endr\n"
+    "    dec  r0\n"
+    "    brne 1b\n"
+    "    com  r26\n"           /* q */
+    "    com  r27\n"
+    "    adiw r26, 1\n"        /* (q + 1) >> 1, the carry is bit 16 */
+    "    ror  r27\n"
+    "    ror  r26\n"
+    "    movw r24, r26\n"
+    "    ret\n"
+    ".size fz_ratio_q15, .-fz_ratio_q15\n"
+    ".text\n");
+#else
 static uint16_t fz_ratio_q15(uint32_t n, uint32_t d)
 {
     const uint32_t den = d >> 1;
@@ -318,13 +574,15 @@ static uint16_t fz_ratio_q15(uint32_t n, uint32_t d)
     }
     return (uint16_t)(((uint32_t)q + 1u) >> 1);
 }
+#endif
 
-/* Whole-us pulse of one thruster from the sign of its thrust (fwd: t > 0) and its command r (Q19 inside). */
-FZ_INLINE uint16_t fz_pulse_us(const fz_pwm_q15_t *p, uint8_t fwd, uint16_t r)
+#if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
+/* Whole-us pulse of one thruster from the sign of its thrust t (forward: t > 0) and its command r. */
+FZ_INLINE uint16_t fz_pulse_q15(const fz_pwm_q15_t *p, int32_t t, uint16_t r)
 {
     uint32_t q19;
 
-    if (fwd) {
+    if (t > 0) {
         q19 = r < p->zero_band[0] ? (uint32_t)p->neutral : (uint32_t)p->base[0] + fz_mul_uu(r, p->span[0]);
     } else {
         q19 = r < p->zero_band[1] ? (uint32_t)p->neutral : (uint32_t)p->base[1] - fz_mul_uu(r, p->span[1]);
@@ -332,50 +590,22 @@ FZ_INLINE uint16_t fz_pulse_us(const fz_pwm_q15_t *p, uint8_t fwd, uint16_t r)
     return (uint16_t)((uint16_t)((q19 + UINT32_C(262144)) >> 16) >> 3);
 }
 
-fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in,
-                        fz_output_q15_t *out)
+/* Commands and pulses of the three thrusters from the controller outputs. */
+static void fz_pwm_q15_stage(const fz_pwm_q15_t pwm[FZ_N_THRUSTERS], int16_t tn1, int16_t rm, int16_t lm, int16_t tz,
+                             fz_output_q15_t *out)
 {
-    int16_t tn1[FZ_FPD_MAX_OUT] = {0, 0};
-    int16_t tn2[FZ_FPD_MAX_OUT] = {0, 0};
-    int16_t tz[FZ_FPD_MAX_OUT] = {0, 0};
-    uint8_t mode;
-
-    if (cfg == 0 || s == 0 || in == 0 || out == 0) {
-        return FZ_ERR_NULL;
-    }
-    mode = fz_supervise_q15(cfg, s, in);
-    if (mode == (uint8_t)FZ_MODE_AVOID) {
-        fz_fpd_q15_step(&cfg->distance, &s->distance, fz_sub_sat(in->d_hat, s->d_ref), tn1);
-        fz_fpd_q15_step(&cfg->orientation, &s->orientation, fz_sub_sat(s->psi_ref, in->psi_hat), tn2);
-    } else {
-        fz_fpd_q15_reset(&s->distance);
-        fz_fpd_q15_reset(&s->orientation);
-        if (mode == (uint8_t)FZ_MODE_CRUISE) {
-            tn1[0] = s->cruise_thrust;
-        }
-    }
-    s->mode = mode;
-    if (in->depth_valid) {
-        fz_fpd_q15_step(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth), tz);
-    } else {
-        fz_fpd_q15_reset(&s->depth);
-    }
     { /* vertical: |T_z| <= 32768, no desaturation */
-        const fz_pwm_q15_t *pv = &cfg->pwm[FZ_VERTICAL];
-        const uint8_t fwd_v = (uint8_t)(tz[0] > 0);
-        const uint16_t r_v = fz_command_q15(fz_mul_uu(fwd_v ? (uint16_t)tz[0] : (uint16_t)(0u - (uint16_t)tz[0]),
-                                                      pv->modifier[fwd_v ? 0 : 1]));
+        const fz_pwm_q15_t *pv = &pwm[FZ_VERTICAL];
+        const uint16_t r_v = fz_command_q15(fz_command_q28(pv, tz));
 
-        out->pulse_us[FZ_VERTICAL] = fz_pulse_us(pv, fwd_v, r_v);
+        out->pulse_us[FZ_VERTICAL] = fz_pulse_q15(pv, tz, r_v);
         out->command[FZ_VERTICAL] = r_v;
     }
     {
-        const int32_t t_r = (int32_t)tn1[0] + tn2[0];
-        const int32_t t_l = (int32_t)tn1[0] + tn2[1];
-        const uint8_t fwd_r = (uint8_t)(t_r > 0);
-        const uint8_t fwd_l = (uint8_t)(t_l > 0);
-        const uint32_t m_r = fz_mul_uu(fz_mag16(t_r), cfg->pwm[FZ_RIGHT].modifier[fwd_r ? 0 : 1]);
-        const uint32_t m_l = fz_mul_uu(fz_mag16(t_l), cfg->pwm[FZ_LEFT].modifier[fwd_l ? 0 : 1]);
+        const int32_t t_r = (int32_t)tn1 + rm;
+        const int32_t t_l = (int32_t)tn1 + lm;
+        const uint32_t m_r = fz_command_q28(&pwm[FZ_RIGHT], t_r);
+        const uint32_t m_l = fz_command_q28(&pwm[FZ_LEFT], t_l);
         uint16_t r_r;
         uint16_t r_l;
 
@@ -386,15 +616,326 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
             r_r = fz_command_q15(m_r);
             r_l = fz_command_q15(m_l);
         }
-        out->pulse_us[FZ_RIGHT] = fz_pulse_us(&cfg->pwm[FZ_RIGHT], fwd_r, r_r);
-        out->pulse_us[FZ_LEFT] = fz_pulse_us(&cfg->pwm[FZ_LEFT], fwd_l, r_l);
+        out->pulse_us[FZ_RIGHT] = fz_pulse_q15(&pwm[FZ_RIGHT], t_r, r_r);
+        out->pulse_us[FZ_LEFT] = fz_pulse_q15(&pwm[FZ_LEFT], t_l, r_l);
         out->command[FZ_RIGHT] = r_r;
         out->command[FZ_LEFT] = r_l;
     }
-    out->t_n1 = tn1[0];
-    out->t_n2_rm = tn2[0];
-    out->t_n2_lm = tn2[1];
-    out->t_z = tz[0];
+}
+
+#else
+/*
+ * AVR: the whole PWM stage by hand. Arguments: pwm r25:r24 (kept in Z, moved from entry to
+ * entry: the ldd offsets of one entry reach 23), tn1 r23:r22, rm r21:r20, lm r19:r18, tz r17:r16,
+ * out r15:r14 (both only read). The thrusts are 24-bit (sums of two int16); r5 holds the
+ * forward flags (bit 0 right, 1 left, 2 vertical), r4:r2 t_r, r9:r6 m_l. The commands are stored
+ * in out->command first and read back for the pulses. The per-thruster steps are macros
+ * (FZ_COMMAND_Q28, FZ_COMMAND_Q15, FZ_PULSE), all with Z = the entry.
+ */
+typedef char fz_pwm_q15_layout_check[(offsetof(fz_pwm_q15_t, zero_band) == 4 && offsetof(fz_pwm_q15_t, base) == 8
+                                      && offsetof(fz_pwm_q15_t, span) == 16 && offsetof(fz_pwm_q15_t, neutral) == 20
+                                      && sizeof(fz_pwm_q15_t) == 24 && offsetof(fz_output_q15_t, command) == 6)
+                                         ? 1 : -1];
+void fz_pwm_q15_stage(const fz_pwm_q15_t pwm[FZ_N_THRUSTERS], int16_t tn1, int16_t rm, int16_t lm, int16_t tz,
+                      fz_output_q15_t *out);
+__asm__(
+    /* r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared) */
+    ".macro FZ_MUL_UU\n"
+    "    clr  r26\n"
+    "    mul  r18, r20\n"
+    "    movw r22, r0\n"
+    "    mul  r19, r21\n"
+    "    movw r24, r0\n"
+    "    mul  r18, r21\n"
+    "    add  r23, r0\n"
+    "    adc  r24, r1\n"
+    "    adc  r25, r26\n"
+    "    mul  r19, r20\n"
+    "    add  r23, r0\n"
+    "    adc  r24, r1\n"
+    "    adc  r25, r26\n"
+    "    clr  r1\n"
+    ".endm\n"
+    /* m = |t| * modifier[t > 0 ? 0 : 1], t in r22:r20 -> r25:r22, |t| saturated to 65535
+     * (t = 0 gives 0 with either modifier); Z = the entry; r18..r21, r26, r0 clobbered */
+    ".macro FZ_COMMAND_Q28\n"
+    "    ld   r18, Z\n"
+    "    ldd  r19, Z+1\n"
+    "    tst  r22\n"
+    "    brpl 1f\n"
+    "    ldd  r18, Z+2\n"
+    "    ldd  r19, Z+3\n"
+    "    com  r22\n"                /* -t, 24 bits */
+    "    com  r21\n"
+    "    neg  r20\n"
+    "    sbci r21, 0xFF\n"
+    "    sbci r22, 0xFF\n"
+    "    tst  r22\n"
+    "    breq 1f\n"
+    "    ldi  r20, 0xFF\n"          /* -t = 65536 */
+    "    ldi  r21, 0xFF\n"
+    "1:  FZ_MUL_UU\n"
+    ".endm\n"
+    /* r = m < 2^28 ? (m + 2^12) >> 13 : 2^15, m in r25:r22 -> r25:r24 (r23, r26 clobbered) */
+    ".macro FZ_COMMAND_Q15\n"
+    "    cpi  r25, 0x10\n"
+    "    brsh 31f\n"
+    "    ldi  r26, 0x10\n"          /* m + 2^12 */
+    "    add  r23, r26\n"
+    "    adc  r24, r1\n"
+    "    adc  r25, r1\n"
+    "    lsl  r23\n"                /* bits 13..28 into r25:r24 */
+    "    rol  r24\n"
+    "    rol  r25\n"
+    "    lsl  r23\n"
+    "    rol  r24\n"
+    "    rol  r25\n"
+    "    lsl  r23\n"
+    "    rol  r24\n"
+    "    rol  r25\n"
+    "    rjmp 32f\n"
+    "31: ldi  r24, 0x00\n"
+    "    ldi  r25, 0x80\n"
+    "32:\n"
+    ".endm\n"
+    /* pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered): q19 is
+     * neutral below the zero band, else base[k] +- r * span[k] */
+    ".macro FZ_PULSE\n"
+    "    brtc 33f\n"
+    "    ldd  r24, Z+4\n"           /* zero_band[0] */
+    "    ldd  r25, Z+5\n"
+    "    cp   r18, r24\n"
+    "    cpc  r19, r25\n"
+    "    brlo 35f\n"
+    "    ldd  r20, Z+16\n"          /* span[0] */
+    "    ldd  r21, Z+17\n"
+    "    FZ_MUL_UU\n"
+    "    ldd  r18, Z+8\n"           /* + base[0] */
+    "    ldd  r19, Z+9\n"
+    "    ldd  r20, Z+10\n"
+    "    ldd  r21, Z+11\n"
+    "    add  r22, r18\n"
+    "    adc  r23, r19\n"
+    "    adc  r24, r20\n"
+    "    adc  r25, r21\n"
+    "    rjmp 36f\n"
+    "33: ldd  r24, Z+6\n"           /* zero_band[1] */
+    "    ldd  r25, Z+7\n"
+    "    cp   r18, r24\n"
+    "    cpc  r19, r25\n"
+    "    brlo 35f\n"
+    "    ldd  r20, Z+18\n"          /* span[1] */
+    "    ldd  r21, Z+19\n"
+    "    FZ_MUL_UU\n"
+    "    ldd  r18, Z+12\n"          /* base[1] - r * span[1] */
+    "    ldd  r19, Z+13\n"
+    "    ldd  r20, Z+14\n"
+    "    ldd  r21, Z+15\n"
+    "    sub  r18, r22\n"
+    "    sbc  r19, r23\n"
+    "    sbc  r20, r24\n"
+    "    sbc  r21, r25\n"
+    "    movw r24, r20\n"
+    "    rjmp 36f\n"
+    "35: ldd  r24, Z+22\n"          /* neutral: only bytes 2, 3 matter for the rounding */
+    "    ldd  r25, Z+23\n"
+    "36: adiw r24, 4\n"             /* (q19 + 2^18) >> 19 from the high half */
+    "    lsr  r25\n"
+    "    ror  r24\n"
+    "    lsr  r25\n"
+    "    ror  r24\n"
+    "    lsr  r25\n"
+    "    ror  r24\n"
+    ".endm\n"
+    ".section .text.fz_pwm_q15_stage,\"ax\",@progbits\n"
+    ".type fz_pwm_q15_stage, @function\n"
+    "fz_pwm_q15_stage:\n"
+    "    push r2\n"
+    "    push r3\n"
+    "    push r4\n"
+    "    push r5\n"
+    "    push r6\n"
+    "    push r7\n"
+    "    push r8\n"
+    "    push r9\n"
+    "    movw r30, r24\n"
+    "    clr  r26\n"                /* sign extensions of tn1, rm, lm */
+    "    sbrc r23, 7\n"
+    "    com  r26\n"
+    "    clr  r4\n"
+    "    sbrc r21, 7\n"
+    "    com  r4\n"
+    "    clr  r27\n"
+    "    sbrc r19, 7\n"
+    "    com  r27\n"
+    "    movw r2, r22\n"            /* t_r = tn1 + rm */
+    "    add  r2, r20\n"
+    "    adc  r3, r21\n"
+    "    adc  r4, r26\n"
+    "    movw r20, r22\n"           /* t_l = tn1 + lm */
+    "    add  r20, r18\n"
+    "    adc  r21, r19\n"
+    "    adc  r27, r26\n"
+    "    mov  r22, r27\n"
+    "    clr  r5\n"                 /* forward flags: t > 0 */
+    "    set\n"
+    "    tst  r4\n"
+    "    brmi 1f\n"
+    "    mov  r0, r2\n"
+    "    or   r0, r3\n"
+    "    or   r0, r4\n"
+    "    breq 1f\n"
+    "    bld  r5, 0\n"
+    "1:  tst  r22\n"
+    "    brmi 1f\n"
+    "    mov  r0, r20\n"
+    "    or   r0, r21\n"
+    "    or   r0, r22\n"
+    "    breq 1f\n"
+    "    bld  r5, 1\n"
+    "1:  tst  r17\n"
+    "    brmi 1f\n"
+    "    mov  r0, r16\n"
+    "    or   r0, r17\n"
+    "    breq 1f\n"
+    "    bld  r5, 2\n"
+    "1:  adiw r30, 24\n"           /* left */
+    "    FZ_COMMAND_Q28\n"
+    "    movw r6, r22\n"            /* m_l */
+    "    movw r8, r24\n"
+    "    sbiw r30, 24\n"            /* right */
+    "    movw r20, r2\n"
+    "    mov  r22, r4\n"
+    "    FZ_COMMAND_Q28\n"         /* m_r in r25:r22 */
+    "    cpi  r22, 1\n"             /* either above 2^28: desaturate */
+    "    cpc  r23, r1\n"
+    "    cpc  r24, r1\n"
+    "    ldi  r26, 0x10\n"
+    "    cpc  r25, r26\n"
+    "    brsh 2f\n"
+    "    ldi  r26, 1\n"
+    "    cp   r6, r26\n"
+    "    cpc  r7, r1\n"
+    "    cpc  r8, r1\n"
+    "    ldi  r26, 0x10\n"
+    "    cpc  r9, r26\n"
+    "    brsh 2f\n"
+    "    FZ_COMMAND_Q15\n"         /* r_r */
+    "    movw r18, r24\n"
+    "    movw r22, r6\n"
+    "    movw r24, r8\n"
+    "    FZ_COMMAND_Q15\n"         /* r_l */
+    "    rjmp 4f\n"
+    "2:  cp   r22, r6\n"            /* m_r vs m_l */
+    "    cpc  r23, r7\n"
+    "    cpc  r24, r8\n"
+    "    cpc  r25, r9\n"
+    "    brlo 3f\n"
+    "    breq 5f\n"                 /* equal: both 1.0 */
+    "    movw r18, r22\n"           /* r_l = ratio(m_l, m_r), r_r = 1.0 */
+    "    movw r20, r24\n"
+    "    movw r22, r6\n"
+    "    movw r24, r8\n"
+    "    " FZ_AVR_CALL " fz_ratio_q15\n"
+    "    ldi  r18, 0x00\n"
+    "    ldi  r19, 0x80\n"
+    "    rjmp 4f\n"
+    "5:  ldi  r24, 0x00\n"
+    "    ldi  r25, 0x80\n"
+    "    movw r18, r24\n"
+    "    rjmp 4f\n"
+    "3:  movw r18, r6\n"            /* r_r = ratio(m_r, m_l), r_l = 1.0 */
+    "    movw r20, r8\n"
+    "    " FZ_AVR_CALL " fz_ratio_q15\n"
+    "    movw r18, r24\n"
+    "    ldi  r24, 0x00\n"
+    "    ldi  r25, 0x80\n"
+    "4:  movw r26, r14\n"           /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24) */
+    "    adiw r26, 6\n"
+    "    st   X+, r18\n"
+    "    st   X+, r19\n"
+    "    st   X+, r24\n"
+    "    st   X, r25\n"
+    "    bst  r5, 0\n"
+    "    FZ_PULSE\n"               /* pulse right */
+    "    movw r26, r14\n"
+    "    st   X+, r24\n"
+    "    st   X, r25\n"
+    "    adiw r30, 24\n"            /* left */
+    "    movw r26, r14\n"
+    "    adiw r26, 8\n"
+    "    ld   r18, X+\n"
+    "    ld   r19, X\n"
+    "    bst  r5, 1\n"
+    "    FZ_PULSE\n"
+    "    movw r26, r14\n"
+    "    adiw r26, 2\n"
+    "    st   X+, r24\n"
+    "    st   X, r25\n"
+    "    adiw r30, 24\n"            /* vertical: |T_z| <= 32768, no desaturation */
+    "    movw r20, r16\n"
+    "    clr  r22\n"
+    "    sbrc r17, 7\n"
+    "    com  r22\n"
+    "    FZ_COMMAND_Q28\n"
+    "    FZ_COMMAND_Q15\n"
+    "    movw r18, r24\n"
+    "    movw r26, r14\n"
+    "    adiw r26, 10\n"
+    "    st   X+, r24\n"
+    "    st   X, r25\n"
+    "    bst  r5, 2\n"
+    "    FZ_PULSE\n"
+    "    movw r26, r14\n"
+    "    adiw r26, 4\n"
+    "    st   X+, r24\n"
+    "    st   X, r25\n"
+    "    pop  r9\n"
+    "    pop  r8\n"
+    "    pop  r7\n"
+    "    pop  r6\n"
+    "    pop  r5\n"
+    "    pop  r4\n"
+    "    pop  r3\n"
+    "    pop  r2\n"
+    "    ret\n"
+    ".size fz_pwm_q15_stage, .-fz_pwm_q15_stage\n"
+    ".text\n");
+#endif
+
+fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in,
+                        fz_output_q15_t *out)
+{
+    int16_t tn1 = 0;
+    uint32_t tn2 = 0u; /* RM in the low half, LM in the high half */
+    int16_t tz = 0;
+    uint8_t mode;
+
+    if (cfg == 0 || s == 0 || in == 0 || out == 0) {
+        return FZ_ERR_NULL;
+    }
+    mode = fz_supervise_q15(cfg, s, in);
+    if (mode == (uint8_t)FZ_MODE_AVOID) {
+        tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, fz_sub_sat(in->d_hat, s->d_ref));
+        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, fz_sub_sat(s->psi_ref, in->psi_hat));
+    } else {
+        fz_fpd_q15_reset(&s->distance);
+        fz_fpd_q15_reset(&s->orientation);
+        if (mode == (uint8_t)FZ_MODE_CRUISE) {
+            tn1 = s->cruise_thrust;
+        }
+    }
+    s->mode = mode;
+    if (in->depth_valid) {
+        tz = fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth));
+    } else {
+        fz_fpd_q15_reset(&s->depth);
+    }
+    out->t_n1 = tn1;
+    out->t_n2_rm = fz_s16((uint16_t)tn2);
+    out->t_n2_lm = fz_hi16(fz_s32(tn2));
+    fz_pwm_q15_stage(cfg->pwm, tn1, out->t_n2_rm, out->t_n2_lm, tz, out);
+    out->t_z = tz;
     out->mode = mode;
     return FZ_OK;
 }

@@ -14,42 +14,154 @@ static float fz_clampf(float v, float lo, float hi)
     return v;
 }
 
+/*
+ * fz_lookup_f32: see fz_table.h for the arithmetic. Both versions compute the same bits.
+ */
+#if defined(__GNUC__) && defined(__thumb2__) && defined(__ARM_ARCH) && (__ARM_ARCH >= 7) && defined(__ARM_FP) \
+    && ((__ARM_FP & 4) != 0) && defined(__ARM_PCS_VFP) && !defined(FZ_NO_ASM)
+/*
+ * Thumb-2 with single-precision VFPv3 or later (Cortex-M4F, M7, M33, ...) and the hard-float
+ * ABI (t in r0, x in s0, y in s1, result in s0): VCVT.U32.F32 rounds toward zero and saturates
+ * (NaN would give 0, so NaN is caught first by one unordered compare of x with y), UMULL splits
+ * the Q0.32 axis position into cell and fraction, VCVT.F32.U32 #32 converts the fraction.
+ * Only caller-saved registers are used, so there is no stack frame.
+ */
+typedef char fz_f32_layout_check[(offsetof(fz_table_f32_t, x_cells) == 0 && offsetof(fz_table_f32_t, y_cells) == 4
+                                  && offsetof(fz_table_f32_t, x_min) == 8 && offsetof(fz_table_f32_t, x_scale) == 12
+                                  && offsetof(fz_table_f32_t, y_min) == 16 && offsetof(fz_table_f32_t, y_scale) == 20
+                                  && offsetof(fz_table_f32_t, data) == 24 && offsetof(fz_table_f32_t, nx) == 28
+                                  && sizeof(void *) == 4) ? 1 : -1];
+
+__asm__(
+    "    .pushsection .text.fz_lookup_f32,\"ax\",%progbits\n"
+    "    .syntax unified\n"
+    "    .thumb\n"
+    "    .p2align 2\n"
+    "    .global fz_lookup_f32\n"
+    "    .type fz_lookup_f32, %function\n"
+    "    .thumb_func\n"
+    "fz_lookup_f32:\n"
+    "    vcmp.f32     s0, s1\n"
+    "    vmrs         APSR_nzcv, fpscr\n"
+    "    bvs          1f\n"                 /* x or y is NaN */
+    "    ldmia        r0!, {r1, r2}\n"      /* x_cells, y_cells */
+    "    vldmia       r0!, {s2-s5}\n"       /* x_min, x_scale, y_min, y_scale; r0 = &t->data */
+    "    vsub.f32     s0, s0, s2\n"
+    "    vsub.f32     s1, s1, s4\n"
+    "    vmul.f32     s0, s0, s3\n"
+    "    vmul.f32     s1, s1, s5\n"
+    "    vcvt.u32.f32 s0, s0\n"             /* U_x: toward zero, saturating */
+    "    vcvt.u32.f32 s1, s1\n"
+    "    vmov         r3, r12, s0, s1\n"
+    "    umull        r3, r1, r3, r1\n"     /* r1 = ix, r3 = fraction (Q0.32) */
+    "    umull        r12, r2, r12, r2\n"   /* r2 = iy, r12 = fraction */
+    "    vmov         s0, s1, r3, r12\n"
+    "    vcvt.f32.u32 s0, s0, #32\n"        /* tx */
+    "    vcvt.f32.u32 s1, s1, #32\n"        /* ty */
+    "    ldrh         r3, [r0, #4]\n"       /* nx */
+    "    ldr          r0, [r0]\n"           /* data */
+    "    mla          r1, r2, r3, r1\n"     /* iy * nx + ix */
+    "    add          r0, r0, r1, lsl #2\n" /* &a */
+    "    add          r1, r0, r3, lsl #2\n" /* &c, one row up */
+    "    vldmia       r0, {s2-s3}\n"        /* a, b */
+    "    vldmia       r1, {s4-s5}\n"        /* c, d */
+    "    vmov.f32     s6, #1.0\n"
+    "    vsub.f32     s7, s6, s0\n"         /* 1 - tx */
+    "    vsub.f32     s6, s6, s1\n"         /* 1 - ty */
+    "    vmul.f32     s2, s2, s7\n"
+    "    vmla.f32     s2, s3, s0\n"         /* top = (1 - tx) a + tx b (VMLA rounds the product) */
+    "    vmul.f32     s4, s4, s7\n"
+    "    vmla.f32     s4, s5, s0\n"         /* bottom = (1 - tx) c + tx d */
+    "    vmul.f32     s0, s6, s2\n"
+    "    vmla.f32     s0, s1, s4\n"         /* (1 - ty) top + ty bottom */
+    "    bx           lr\n"
+    "1:  movs         r0, #0\n"
+    "    vmov         s0, r0\n"
+    "    bx           lr\n"
+    "    .size fz_lookup_f32, . - fz_lookup_f32\n"
+    "    .popsection\n");
+
+#else
+
+/*
+ * (x - lo) * scale -> uint32 as VCVT.U32.F32 does it: toward zero, saturating (NaN is excluded
+ * by the caller). The range tests look at the float32 bits, which soft-float targets do far
+ * faster than float compares: bits 1 .. 0x7fffffff are the positive numbers, 0x4f800000 is 2^32.
+ */
+static uint32_t fz_axis_u32(float x, float lo, float scale)
+{
+    union {
+        float f;
+        uint32_t u;
+    } v;
+    const float d = x - lo;
+
+    v.f = d * scale;
+    if (v.u - 1u >= 0x7fffffffu) {
+        return 0u; /* +-0 or negative */
+    }
+    if (v.u >= 0x4f800000u) {
+        return 0xffffffffu; /* >= 2^32 or +Inf */
+    }
+    return (uint32_t)v.f;
+}
+
+/* f / 2^32 rounded to float32 as VCVT.F32.U32 #32 does it: the correctly rounded conversion,
+ * then 32 off the exponent of a nonzero result (>= 1, so the result stays normal: exact) */
+static float fz_frac_f32(uint32_t f)
+{
+    union {
+        float f;
+        uint32_t u;
+    } v;
+
+    v.f = (float)f;
+    if (v.u != 0u) {
+        v.u -= (uint32_t)32u << 23;
+    }
+    return v.f;
+}
+
 float fz_lookup_f32(const fz_table_f32_t *t, float x, float y)
 {
-    float fx;
-    float fy;
+    uint64_t px;
+    uint64_t py;
     float tx;
     float ty;
-    float a;
-    float b;
-    float c;
-    float d;
-    uint16_t ix;
-    uint16_t iy;
-    uint32_t k;
+    float ux;
+    float uy;
+    float l;
+    float r;
+    float top;
+    float bot;
+    const float *p;
+    const float *q;
 
     if (FZ_ISNAN(x) || FZ_ISNAN(y)) {
         return 0.0f;
     }
-    fx = (fz_clampf(x, t->x_min, t->x_max) - t->x_min) * t->inv_dx;
-    fy = (fz_clampf(y, t->y_min, t->y_max) - t->y_min) * t->inv_dy;
-    ix = (uint16_t)fx; /* fx >= 0, so the cast is floor */
-    iy = (uint16_t)fy;
-    if (ix > (uint16_t)(t->nx - 2u)) {
-        ix = (uint16_t)(t->nx - 2u);
-    }
-    if (iy > (uint16_t)(t->ny - 2u)) {
-        iy = (uint16_t)(t->ny - 2u);
-    }
-    tx = fx - (float)ix;
-    ty = fy - (float)iy;
-    k = (uint32_t)iy * t->nx + ix;
-    a = FZ_READ_F32(&t->data[k]);
-    b = FZ_READ_F32(&t->data[k + 1u]);
-    c = FZ_READ_F32(&t->data[k + t->nx]);
-    d = FZ_READ_F32(&t->data[k + t->nx + 1u]);
-    return (1.0f - ty) * ((1.0f - tx) * a + tx * b) + ty * ((1.0f - tx) * c + tx * d);
+    px = (uint64_t)fz_axis_u32(x, t->x_min, t->x_scale) * t->x_cells;
+    py = (uint64_t)fz_axis_u32(y, t->y_min, t->y_scale) * t->y_cells;
+    tx = fz_frac_f32((uint32_t)px);
+    ty = fz_frac_f32((uint32_t)py);
+    p = t->data + ((size_t)(uint32_t)(py >> 32) * t->nx + (uint32_t)(px >> 32));
+    q = p + t->nx;
+    /* one rounding per operation, as in the assembly: every product is its own statement, so
+     * no compiler contracts a multiply-add into an FMA */
+    ux = 1.0f - tx;
+    uy = 1.0f - ty;
+    l = ux * FZ_READ_F32(&p[0]);
+    r = tx * FZ_READ_F32(&p[1]);
+    top = l + r;
+    l = ux * FZ_READ_F32(&q[0]);
+    r = tx * FZ_READ_F32(&q[1]);
+    bot = l + r;
+    l = uy * top;
+    r = ty * bot;
+    return l + r;
 }
+
+#endif
 
 /*
  * One interpolation stage of fz_lookup_q15(): a + floor(((b - a) * f + 2^15) / 2^16), exact for
@@ -237,8 +349,173 @@ __asm__(
     "    pop  r16\n"
     "    ret\n"
     ".size fz_lookup_q15, .-fz_lookup_q15\n"
+    /* fz_lookup2_q15: a r25:r24, b r23:r22, x r21:r20, y r19:r18, out r17:r16. Cell and fractions
+     * as above, once; the second table reads the same cell of its data (r15:r14) with the same
+     * row step (r11:r10). Different grids or larger tables go to the C. */
+    ".section .text.fz_lookup2_q15,\"ax\",@progbits\n"
+    ".global fz_lookup2_q15\n"
+    ".type fz_lookup2_q15, @function\n"
+    "fz_lookup2_q15:\n"
+    "    push r10\n"
+    "    push r11\n"
+    "    push r12\n"
+    "    push r13\n"
+    "    push r14\n"
+    "    push r15\n"
+    "    push r16\n"
+    "    push r17\n"
+    "    push r28\n"
+    "    push r29\n"
+    "    movw r12, r16\n"         /* out */
+    "    movw r10, r22\n"         /* b */
+    "    movw r30, r22\n"
+    "    ld   r16, Z\n"           /* b->nx */
+    "    ldd  r17, Z+1\n"
+    "    ldd  r28, Z+2\n"         /* b->ny */
+    "    ldd  r29, Z+3\n"
+    "    ldd  r14, Z+34\n"        /* b->data */
+    "    ldd  r15, Z+35\n"
+    "    movw r22, r20\n"         /* x */
+    "    movw r20, r18\n"         /* y */
+    "    movw r30, r24\n"         /* Z = a */
+    "    ld   r18, Z\n"           /* nx */
+    "    ldd  r19, Z+1\n"
+    "    ldd  r26, Z+2\n"         /* ny */
+    "    ldd  r27, Z+3\n"
+    "    cp   r18, r16\n"
+    "    cpc  r19, r17\n"
+    "    brne 8f\n"
+    "    cp   r26, r28\n"
+    "    cpc  r27, r29\n"
+    "    brne 8f\n"
+    "    cpi  r18, 130\n"
+    "    cpc  r19, r1\n"
+    "    brsh 8f\n"
+    "    cpi  r26, 130\n"
+    "    cpc  r27, r1\n"
+    "    brlo 7f\n"
+    "8:  movw r18, r20\n"         /* restore the arguments */
+    "    movw r20, r22\n"
+    "    movw r22, r10\n"
+    "    pop  r29\n"
+    "    pop  r28\n"
+    "    pop  r17\n"
+    "    pop  r16\n"
+    "    pop  r15\n"
+    "    pop  r14\n"
+    "    pop  r13\n"
+    "    pop  r12\n"
+    "    pop  r11\n"
+    "    pop  r10\n"
+    "    " FZ_AVR_JMP " fz_lookup2_q15_c\n"
+    "7:  clr  r28\n"
+    "    ldd  r24, Z+34\n"        /* a->data */
+    "    ldd  r25, Z+35\n"
+    "    subi r23, 0x80\n"
+    "    subi r21, 0x80\n"
+    "    dec  r26\n"
+    "    mul  r20, r26\n"
+    "    mov  r20, r0\n"
+    "    mov  r27, r1\n"
+    "    mul  r21, r26\n"
+    "    add  r27, r0\n"
+    "    mov  r21, r27\n"
+    "    mov  r31, r1\n"
+    "    adc  r31, r28\n"
+    "    mov  r26, r18\n"
+    "    dec  r26\n"
+    "    mul  r22, r26\n"
+    "    mov  r22, r0\n"
+    "    mov  r27, r1\n"
+    "    mul  r23, r26\n"
+    "    add  r27, r0\n"
+    "    mov  r23, r27\n"
+    "    mov  r26, r1\n"
+    "    adc  r26, r28\n"
+    "    mul  r31, r18\n"         /* 2 (iy nx + ix) */
+    "    add  r0, r26\n"
+    "    adc  r1, r28\n"
+    "    lsl  r0\n"
+    "    rol  r1\n"
+    "    add  r14, r0\n"          /* the cell in b */
+    "    adc  r15, r1\n"
+    "    add  r0, r24\n"          /* the cell in a */
+    "    adc  r1, r25\n"
+    "    movw r30, r0\n"
+    "    mov  r24, r18\n"
+    "    clr  r25\n"
+    "    lsl  r24\n"
+    "    rol  r25\n"
+    "    sbiw r24, 4\n"
+    "    movw r10, r24\n"         /* row step */
+    "    lpm  r26, Z+\n"
+    "    lpm  r27, Z+\n"
+    "    lpm  r18, Z+\n"
+    "    lpm  r19, Z+\n"
+    "    add  r30, r10\n"
+    "    adc  r31, r11\n"
+    "    FZ_LERP r26, r27, r18, r19, r22, r23\n"
+    "    movw r24, r26\n"
+    "    lpm  r26, Z+\n"
+    "    lpm  r27, Z+\n"
+    "    lpm  r18, Z+\n"
+    "    lpm  r19, Z\n"
+    "    FZ_LERP r26, r27, r18, r19, r22, r23\n"
+    "    movw r18, r26\n"
+    "    FZ_LERP r24, r25, r18, r19, r20, r21\n"
+    "    movw r30, r12\n"
+    "    st   Z, r24\n"           /* out[0] */
+    "    std  Z+1, r25\n"
+    "    movw r30, r14\n"
+    "    lpm  r26, Z+\n"
+    "    lpm  r27, Z+\n"
+    "    lpm  r18, Z+\n"
+    "    lpm  r19, Z+\n"
+    "    add  r30, r10\n"
+    "    adc  r31, r11\n"
+    "    FZ_LERP r26, r27, r18, r19, r22, r23\n"
+    "    movw r24, r26\n"
+    "    lpm  r26, Z+\n"
+    "    lpm  r27, Z+\n"
+    "    lpm  r18, Z+\n"
+    "    lpm  r19, Z\n"
+    "    FZ_LERP r26, r27, r18, r19, r22, r23\n"
+    "    movw r18, r26\n"
+    "    FZ_LERP r24, r25, r18, r19, r20, r21\n"
+    "    movw r30, r12\n"
+    "    std  Z+2, r24\n"         /* out[1] */
+    "    std  Z+3, r25\n"
+    "    clr  r1\n"
+    "    pop  r29\n"
+    "    pop  r28\n"
+    "    pop  r17\n"
+    "    pop  r16\n"
+    "    pop  r15\n"
+    "    pop  r14\n"
+    "    pop  r13\n"
+    "    pop  r12\n"
+    "    pop  r11\n"
+    "    pop  r10\n"
+    "    ret\n"
+    ".size fz_lookup2_q15, .-fz_lookup2_q15\n"
     ".text\n");
 #endif
+
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+/* reached only from the assembly above */
+void fz_lookup2_q15_c(const fz_table_q15_t *a, const fz_table_q15_t *b, int16_t x, int16_t y, int16_t out[2])
+    __attribute__((used));
+#define FZ_LOOKUP2_Q15_C fz_lookup2_q15_c
+#else
+#define FZ_LOOKUP2_Q15_C fz_lookup2_q15
+#endif
+
+/* The portable joint lookup: two lookups, the numbers of the AVR version by definition. */
+void FZ_LOOKUP2_Q15_C(const fz_table_q15_t *a, const fz_table_q15_t *b, int16_t x, int16_t y, int16_t out[2])
+{
+    out[0] = fz_lookup_q15(a, x, y);
+    out[1] = fz_lookup_q15(b, x, y);
+}
 
 int16_t fz_input_q15(float x, float lo, float hi, float qscale)
 {
