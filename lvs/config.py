@@ -125,6 +125,9 @@ class Detection:
     dark_mean_dn: float = 6.0
     saturated_fraction: float = 0.25
     centroid_window: float = 2.5
+    fine_centroid: bool = True
+    albedo_correction: bool = True
+    psf_sigma_px: float = 0.8
     ambiguous_d_fraction: float = 0.03
     ambiguous_psi_deg: float = 5.0
     ambiguous_score_margin: float = 4.0
@@ -144,7 +147,9 @@ class Limits:
 class Uncertainty:
     """Centroid uncertainty model."""
 
-    sigma_px_floor: float = 0.12
+    sigma_px_floor: float = 0.03
+    noise_scale: float = 5.0
+    asymmetry_tol_px: float = 0.2
     sigma_px: float | None = None
     psi_prior_sigma_deg: float | None = 30.0
 
@@ -390,6 +395,7 @@ def from_dict(data):
         val = getattr(det, name)
         if val is not None and (len(val) != 3 or not all(0 <= float(v) <= 255 for v in val)):
             raise ConfigError(f"detection.{name} must be null or three values in 0..255")
+    _num(det.psf_sigma_px, "detection.psf_sigma_px")
     lim = _section(data, "limits", Limits)
     if not 0 < lim.min_range_m < lim.max_range_m:
         raise ConfigError("limits: need 0 < min_range_m < max_range_m")
@@ -399,6 +405,8 @@ def from_dict(data):
     if unc.sigma_px is not None:
         _num(unc.sigma_px, "uncertainty.sigma_px", True)
     _num(unc.sigma_px_floor, "uncertainty.sigma_px_floor")
+    _num(unc.noise_scale, "uncertainty.noise_scale")
+    _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
     if unc.psi_prior_sigma_deg is not None:
         _num(unc.psi_prior_sigma_deg, "uncertainty.psi_prior_sigma_deg", True)
     ctl = _section(data, "control", Control)

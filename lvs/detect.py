@@ -4,9 +4,11 @@ Steps: keep image quadrants III and IV (the lower half, where the dots of
 lasers mounted below the camera fall), Gaussian blur, per-channel RGB
 thresholds (``cv2.inRange``) plus a colour-dominance test (laser channel
 minus ``dominance_gain`` times the brighter other channel), blob detection
-(``cv2.SimpleBlobDetector``) and sub-pixel centroids from intensity-weighted
+(``cv2.SimpleBlobDetector``), then sub-pixel centroids: intensity-weighted
 moments (``cv2.moments``) of the unblurred laser channel above a fitted
-background plane.
+background plane, refined by :func:`fine_centroid` (Gaussian-windowed
+centroids of the luma and the laser channel, corrected for the wall's albedo
+gradient under the dot; see ``docs/lvs.md``, *Centroid precision*).
 """
 
 from __future__ import annotations
@@ -54,6 +56,16 @@ class Blob:
         Sum of the weights above background (DN px).
     peak : float
         Highest laser-channel value in the window (DN).
+    width_px : float
+        Fitted Gaussian width (sigma) of the dot (px); NaN when the fine
+        centroid was not computed.
+    ellipticity : float
+        Ellipticity of the dot's windowed second moments (0 = round); NaN
+        when the fine centroid was not computed.
+    asymmetry_px : float
+        Distance between the centroids in a window of one and of two dot
+        widths (px): ~0 for a symmetric dot, large when something overlaps
+        it; 0 when the fine centroid was not computed.
     """
 
     u: float
@@ -62,6 +74,9 @@ class Blob:
     sigma_px: float
     flux: float
     peak: float
+    width_px: float = float("nan")
+    ellipticity: float = float("nan")
+    asymmetry_px: float = 0.0
 
 
 @dataclass
@@ -204,12 +219,16 @@ class Detector:
         return Detection(cands, mask_all, r0, mean_dn, sat)
 
     def refine(self, bgr, cand, max_half=None):
-        """Sub-pixel centroid of a candidate by intensity-weighted moments.
+        """Sub-pixel centroid of a candidate.
 
-        The window (``centroid_window`` blob radii plus the blur) is cut from
-        the unblurred laser channel; a background plane fitted to the
-        window's border is subtracted and only pixels more than two noise
-        sigmas above it are weighted.  The window is re-centred once.
+        Two stages.  A coarse centroid: intensity-weighted moments of the
+        unblurred laser channel in a window of ``centroid_window`` blob radii
+        (plus the blur) above a background plane fitted to the window's
+        border, only pixels two noise sigmas above it weighted, the window
+        re-centred once.  Then :func:`fine_centroid` on the luma and on the
+        laser channel of the same window (a Gaussian-windowed centroid with
+        the shift from the wall's albedo gradient under the dot removed),
+        the two combined by inverse variance (``detection.fine_centroid``).
 
         Parameters
         ----------
@@ -225,7 +244,8 @@ class Detector:
             None when nothing rises above the background.
         """
         H, W = bgr.shape[:2]
-        half = int(np.ceil(self.config.detection.centroid_window * cand.radius)) + 3
+        det = self.config.detection
+        half = int(np.ceil(det.centroid_window * cand.radius)) + 3
         if max_half is not None:
             half = max(min(half, int(max_half)), 3)
         u, v = cand.u, cand.v
@@ -254,7 +274,207 @@ class Detector:
             if abs(nu - u) < 1.0 and abs(nv - v) < 1.0:
                 break
             u, v = nu, nv
+        if det.fine_centroid:
+            sig2 = (m["mu20"] + m["mu02"]) / (2.0 * m["m00"])
+            fine = _combined_fine(bgr[y0c:y1c, x0c:x1c], cu, cv_, sig2,
+                                  det.psf_sigma_px, det.albedo_correction,
+                                  self.bgr_channel)
+            if fine is not None:
+                fu, fv, fsig, width, ell, asym = fine
+                # Trust the fine stage only where it stays on the dot.
+                if abs(fu - cu) < 2.0 and abs(fv - cv_) < 2.0:
+                    blob.u, blob.v = float(x0c + fu), float(y0c + fv)
+                    blob.sigma_px = float(fsig)
+                    blob.width_px = float(width)
+                    blob.ellipticity = float(ell)
+                    blob.asymmetry_px = float(asym)
         return blob
+
+
+#: Luma weights (B, G, R) of JPEG/JFIF, which stores luma at full resolution.
+_LUMA_BGR = np.array([0.114, 0.587, 0.299], np.float32)
+
+#: Pixels with a channel above this (DN) are left out of the width fit: JPEG
+#: ringing lowers clipped pixels below 255, which would flatten the profile.
+_WIDTH_FIT_MAX_DN = 180
+
+
+#: Systematic centroid error (px) of the fine centroid on the luma and on
+#: the laser channel alone (JPEG chroma subsampling), and the factor from
+#: the pixel-noise term to the texture and JPEG noise the background fit
+#: leaves; they weight the two estimates (measured on rendered frames).
+_FLOOR_LUMA, _FLOOR_LASER, _NOISE_GAIN = 0.02, 0.06, 3.0
+
+
+def _combined_fine(win, u0, v0, sig2_hint, psf_sigma, albedo, channel):
+    """Inverse-variance mean of the fine centroids on the luma and on the
+    laser channel.
+
+    The luma is free of the chroma-subsampling bias but carries more of the
+    ambient-lit wall texture (its background is ~2.5 times brighter for a
+    red laser); the laser channel the reverse.  Close up the dot outshines
+    the texture and the luma wins; on a small, dim dot far away the laser
+    channel does.  Each estimate's variance is its systematic floor plus its
+    scaled pixel-noise term.
+    """
+    lw = np.zeros(3, np.float32)
+    lw[channel] = 1.0
+    a = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo)
+    b = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo, weights=lw)
+    if a is None or b is None:
+        return a or b
+    va = _FLOOR_LUMA ** 2 + (_NOISE_GAIN * a[2]) ** 2
+    vb = _FLOOR_LASER ** 2 + (_NOISE_GAIN * b[2]) ** 2
+    wa = vb / (va + vb)
+    u = wa * a[0] + (1 - wa) * b[0]
+    v = wa * a[1] + (1 - wa) * b[1]
+    # Noise term of the mean (the floors are in the configured sigma floor).
+    su = float(np.sqrt(wa ** 2 * a[2] ** 2 + (1 - wa) ** 2 * b[2] ** 2))
+    return u, v, su, a[3], a[4], wa * a[5] + (1 - wa) * b[5]
+
+
+def _quad_design(x, y):
+    return np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1)
+
+
+def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
+                  weights=None):
+    """Precise centroid of a laser dot in a small BGR window.
+
+    * Signal: the luma ``0.299 R + 0.587 G + 0.114 B``.  JPEG keeps luma at
+      full resolution and subsamples chroma 2x2 (4:2:0), so the laser channel
+      alone inherits a sub-pixel bias that depends on the dot's phase on the
+      chroma grid (up to ~0.1 px); the luma does not.
+    * Dot width ``sigma``: weighted least-squares fit of a Gaussian (a
+      quadratic in log luma) to the pixels well above the background whose
+      channels are all unclipped.
+    * Background: quadratic surface fitted to a ring just outside the dot
+      (where the dot has decayed below ~0.3 DN), subtracted.
+    * Position: Gaussian-windowed centroid (window sigma = dot sigma),
+      iterated to convergence; the window keeps the textured background far
+      from the dot out of the estimate.
+    * Albedo: the dot is the beam profile times the wall's albedo.  With a
+      locally log-linear albedo ``a ~ exp(g . x)`` a Gaussian beam of width
+      ``s`` is imaged as the same Gaussian shifted by ``s^2 g`` (exactly, and
+      still after the optical blur and any monotonic response or clipping),
+      so the centroid is moved back by ``(sigma^2 - psf^2) grad(ln a)``, the
+      gradient taken from the ambient-lit wall in the ring (sum of the three
+      channels).
+
+    Parameters
+    ----------
+    win : numpy.ndarray
+        h x w x 3 BGR window (uint8) around the dot.
+    u0, v0 : float
+        Starting centroid (window coordinates).
+    sig2_hint : float
+        Fallback squared dot width (px^2) when the width fit fails.
+    psf_sigma : float
+        Optical blur of the camera (Gaussian sigma, px).
+    albedo : bool
+        Apply the albedo-gradient correction.
+    iters : int
+        Maximum iterations of the windowed centroid.
+    weights : sequence of 3 float, optional
+        (B, G, R) weights of the signal instead of the luma.
+
+    Returns
+    -------
+    tuple or None
+        ``(u, v, sigma_noise, sigma_dot, ellipticity, asymmetry)`` in window
+        coordinates: the centroid, its standard deviation per coordinate from
+        the pixel noise, the fitted dot width (px) and the ellipticity
+        ``|(M_xx - M_yy, 2 M_xy)| / (M_xx + M_yy)`` of the windowed second
+        moments (0 for a round dot) and the distance between the centroids
+        in windows of one and two dot widths (px, ~0 for a symmetric dot);
+        None when the window is too small.
+    """
+    h, w = win.shape[:2]
+    if h < 7 or w < 7:
+        return None
+    f = win.astype(np.float32)
+    Y = f @ (_LUMA_BGR if weights is None else np.asarray(weights, np.float32))
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    bgY, nY = _background(Y)
+    s = Y - bgY
+    # --- width: log-quadratic fit on unclipped pixels well above background
+    sel = (s > 8.0 * nY) & (win.max(axis=2) < _WIDTH_FIT_MAX_DN)
+    sig2, amp = None, None
+    if np.count_nonzero(sel) >= 8:
+        X, Yv, z, wt = xx[sel] - u0, yy[sel] - v0, np.log(s[sel]), s[sel]
+        A = np.stack([np.ones_like(X), X, Yv, X * X + Yv * Yv], axis=1)
+        c, *_ = np.linalg.lstsq(A * wt[:, None], z * wt, rcond=None)
+        if c[3] < 0:
+            sig2 = -0.5 / c[3]
+            # Peak of the fitted Gaussian (its centre may be off the fit origin).
+            amp = float(np.exp(min(c[0] + 0.5 * sig2 * (c[1] ** 2 + c[2] ** 2), 30.0)))
+    if sig2 is None or not (0.09 < sig2 < 4 * max(sig2_hint, 1.0)):
+        sig2 = max(float(sig2_hint), 0.25)
+        amp = float(max(s.max(), 1.0))
+    sig = float(np.sqrt(sig2))
+    # --- ring just outside the dot (the dot has decayed below 0.3 DN there)
+    r_in = sig * np.sqrt(2.0 * np.log(max(3.0 * amp / 0.3, 2.0)))
+    r = np.hypot(xx - u0, yy - v0)
+    r_lim = 0.5 * min(h, w) - 1.0
+    r_in = min(r_in, max(r_lim - 3.0, 2.0 * sig))
+    ring = (r >= r_in) & (r <= r_in + 6.0)
+    if np.count_nonzero(ring) < 24:
+        ring = (r >= r_in)
+    quad = np.count_nonzero(ring) >= 24
+    if quad:
+        D = _quad_design(xx[ring] - u0, yy[ring] - v0)
+        cY, *_ = np.linalg.lstsq(D, Y[ring], rcond=None)
+        s = Y - _quad_design(xx - u0, yy - v0) @ cY
+    inside = r <= r_in + 6.0
+    # --- Gaussian-windowed centroid
+    u, v = float(u0), float(v0)
+    inv = -0.5 / sig2
+    x1, y1 = xx[0], yy[:, 0]
+    s_in = s * inside
+    for _ in range(iters):
+        # The Gaussian window is separable: two 1-D exponentials.
+        g = np.exp(inv * (y1 - v) ** 2)[:, None] * np.exp(inv * (x1 - u) ** 2)[None, :]
+        wgt = s_in * g
+        m0 = float(wgt.sum())
+        if m0 <= 0:
+            return None
+        nu = float(wgt.sum(axis=0) @ x1 / m0)
+        nv = float(wgt.sum(axis=1) @ y1 / m0)
+        done = abs(nu - u) < 1e-4 and abs(nv - v) < 1e-4
+        u, v = nu, nv
+        if done:
+            break
+    g = g * inside
+    # Symmetry: a dot's profile is symmetric about its centre, so a window
+    # twice as wide must give the same centroid; a bubble or particle
+    # overlapping the dot makes them differ.
+    w2 = s_in * (np.exp(0.25 * inv * (y1 - v) ** 2)[:, None]
+                 * np.exp(0.25 * inv * (x1 - u) ** 2)[None, :])
+    m2 = float(w2.sum())
+    asym = (float(np.hypot(w2.sum(axis=0) @ x1 / m2 - u, w2.sum(axis=1) @ y1 / m2 - v))
+            if m2 > 0 else float("inf"))
+    # Noise: sum of g^2 (x - u)^2 sigma_n^2 over (sum g s)^2, doubled for
+    # the window following the data.
+    gn = g * nY
+    dx, dy = xx - u, yy - v
+    su = float(np.sqrt(2.0 * ((gn * dx) ** 2 + (gn * dy) ** 2).sum() / 2.0) / m0)
+    # Shape: ellipticity of the windowed second moments (0 for a round dot).
+    mxx, myy, mxy = (float((wgt * dx * dx).sum()), float((wgt * dy * dy).sum()),
+                     float((wgt * dx * dy).sum()))
+    tr = mxx + myy
+    ell = float(np.hypot(mxx - myy, 2.0 * mxy) / tr) if tr > 0 else 1.0
+    if albedo and quad:
+        S = f.sum(axis=2)
+        cS, *_ = np.linalg.lstsq(D, S[ring], rcond=None)
+        du, dv = u - u0, v - v0
+        a0 = cS[0] + cS[1] * du + cS[2] * dv + cS[3] * du * du + cS[4] * du * dv + cS[5] * dv * dv
+        if a0 > 3.0:
+            gx = (cS[1] + 2 * cS[3] * du + cS[4] * dv) / a0
+            gy = (cS[2] + cS[4] * du + 2 * cS[5] * dv) / a0
+            sb2 = max(sig2 - psf_sigma ** 2, 0.0)
+            u -= sb2 * gx
+            v -= sb2 * gy
+    return u, v, su, sig, ell, asym
 
 
 def _background(win):

@@ -20,7 +20,7 @@ from .config import load_config
 from .measure import Measurer
 from .render import render
 
-DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)
+DISTANCES = (0.3, 0.4, 0.5, 0.6, 0.7, 1.0, 1.5, 2.0, 3.0)
 ANGLES = (45, 60, 75, 90, 105, 120, 135)
 
 
@@ -67,29 +67,37 @@ def run_grid(distances=DISTANCES, angles=ANGLES, seeds=3, config=None, **scene):
 
 
 def table(rows, config=None):
-    """Markdown table of errors per distance."""
+    """Markdown table of errors per distance.
+
+    The predicted sigma_psi uses the median centroid sigma reported for the
+    frames at that distance (see :meth:`lvs.measure.Measurer._sigma`).
+    """
     cfg = config or load_config()
     out = ["| D (m) | ok | max abs d_axis err, psi=90 | max abs d err, psi=90 | "
-           "rms d err, all psi | rms psi err | max abs psi err | median sigma_psi | "
-           "predicted sigma_psi | abs err <= 2 sigma | abs psi err <= 1 deg |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "rms d err, all psi | max abs d err, all psi | rms psi err | "
+           "max abs psi err | median sigma_psi | predicted sigma_psi | "
+           "abs err <= 2 sigma | abs psi err <= 1 deg |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for D in sorted({r["D"] for r in rows}):
         rs = [r for r in rows if r["D"] == D]
         ok = [r for r in rs if r["status"] == "ok"]
         if not ok:
-            out.append(f"| {D:g} | 0/{len(rs)} | | | | | | | | | |")
+            out.append(f"| {D:g} | 0/{len(rs)} | | | | | | | | | | |")
             continue
         p90 = [r for r in ok if r["psi"] == 90]
-        ax = [abs(r["m"].d_axis - D) / D * 100 for r in p90]
-        dd = [abs(r["m"].d - D) / D * 100 for r in p90]
+        ax = [abs(r["m"].d_axis - D) / D * 100 for r in p90] or [math.nan]
+        dd = [abs(r["m"].d - D) / D * 100 for r in p90] or [math.nan]
         d_all = np.array([(r["m"].d - D) / D * 100 for r in ok])
         pe = np.array([r["m"].psi - r["psi"] for r in ok])
         sp = np.array([r["m"].sigma_psi for r in ok])
+        spx = float(np.median([math.hypot(r["m"].sigma_px1, r["m"].sigma_px2) / math.sqrt(2)
+                               for r in ok]))
         out.append(
             f"| {D:g} | {len(ok)}/{len(rs)} | {max(ax):.2f} % | {max(dd):.2f} % | "
-            f"{np.sqrt((d_all ** 2).mean()):.2f} % | {np.sqrt((pe ** 2).mean()):.2f} deg | "
+            f"{np.sqrt((d_all ** 2).mean()):.2f} % | {np.abs(d_all).max():.2f} % | "
+            f"{np.sqrt((pe ** 2).mean()):.2f} deg | "
             f"{np.abs(pe).max():.2f} deg | {np.median(sp):.2f} deg | "
-            f"{predicted_sigma_psi_deg(D, cfg):.2f} deg | "
+            f"{predicted_sigma_psi_deg(D, cfg, spx):.2f} deg | "
             f"{np.mean(np.abs(pe) <= 2 * sp) * 100:.0f} % | "
             f"{np.mean(np.abs(pe) <= 1.0) * 100:.0f} % |")
     return "\n".join(out)

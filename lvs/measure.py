@@ -290,7 +290,7 @@ class Measurer:
         penalty = float(det_cfg.ambiguous_score_margin) + 1.0
         pairs = []
         rejected_psi = []
-        sig_floor = max(self._sigma(cfg, None), 0.05)
+        sig_floor = max(self._sigma(cfg, None), 0.05)   # lower bound for the gate
         k_las = [math.hypot(cam.fx * ly, cam.fy * lz) for ly, lz in lasers]
         delta_lo = rig.d_h / math.tan(math.radians(lim.psi_max_deg))
         delta_hi = rig.d_h / math.tan(math.radians(lim.psi_min_deg))
@@ -306,8 +306,9 @@ class Measurer:
                 d = 0.5 * (r1 + r2) * math.sin(math.radians(psi))
                 # The angle limits apply to what the pair can be, given its
                 # noise: far away the ranges no longer resolve psi.
-                sig_delta = 3.0 * sig_floor * math.hypot(r1 * r1 / k_las[0],
-                                                         r2 * r2 / k_las[1])
+                sig_delta = 3.0 * math.hypot(
+                    max(self._sigma(cfg, blobs[j]), sig_floor) * r1 * r1 / k_las[0],
+                    max(self._sigma(cfg, blobs[k]), sig_floor) * r2 * r2 / k_las[1])
                 if not (delta_lo - sig_delta <= r1 - r2 <= delta_hi + sig_delta):
                     rejected_psi.append(psi)
                     continue
@@ -347,14 +348,19 @@ class Measurer:
         return self._pair(blobs[j], blobs[k], cfg, source, frame, n)
 
     def _sigma(self, cfg, blob):
-        """Centroid sigma: configured, or floor and noise term (blob None:
-        the floor alone)."""
+        """Centroid sigma: configured, or floor, noise and asymmetry terms
+        (blob None: the floor alone)."""
         unc = cfg.uncertainty
         if unc.sigma_px is not None:
             return float(unc.sigma_px)
         if blob is None:
             return float(unc.sigma_px_floor)
-        return float(math.hypot(unc.sigma_px_floor, blob.sigma_px))
+        # An asymmetric profile (something overlapping the dot) makes the
+        # centroid uncertain by about the asymmetry beyond what texture and
+        # noise give a lone dot.
+        extra = max(blob.asymmetry_px - unc.asymmetry_tol_px, 0.0)
+        return float(math.sqrt(unc.sigma_px_floor ** 2
+                               + (unc.noise_scale * blob.sigma_px) ** 2 + extra ** 2))
 
     def _pair(self, b1, b2, cfg, source, frame, n):
         cam, rig, unc = cfg.camera, cfg.rig, cfg.uncertainty

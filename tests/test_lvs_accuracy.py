@@ -1,7 +1,7 @@
 """Accuracy on rendered frames with noise, blur, wall texture and JPEG.
 
 Tolerances come from the acceptance criteria or from the error model
-(first-order propagation of the configured centroid sigma); the figures for
+(first-order propagation of the reported centroid sigma); the figures for
 docs/lvs.md come from ``python -m lvs.evaluate`` over a larger grid.
 """
 
@@ -11,10 +11,10 @@ import pytest
 from lvs.config import load_config
 from lvs.evaluate import predicted_sigma_psi_deg
 from lvs.measure import Measurer
-from lvs.render import render
+from lvs.render import Spot, render
 
 CFG = load_config()
-DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)
+DISTANCES = (0.3, 0.4, 0.5, 0.6, 0.7, 1.0, 1.5, 2.0, 3.0)
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +22,8 @@ def grid():
     meas = Measurer(CFG)
     cases = [(D, 90) for D in DISTANCES]
     cases += [(0.3, p) for p in (45, 60, 120, 135)]
-    cases += [(D, p) for D in (0.5, 0.7, 1.0, 1.5) for p in (45, 135)]
+    cases += [(D, p) for D in (0.4, 0.5, 0.6, 0.7, 1.0, 1.5) for p in (45, 135)]
+    cases += [(D, p) for D in (0.5, 0.7) for p in (60, 75, 105, 120)]
     cases += [(D, p) for D in (1.0, 2.0) for p in (70, 110)]
     out = []
     for i, (D, p) in enumerate(cases):
@@ -42,11 +43,11 @@ def test_axial_distance_within_one_percent_at_perpendicular(grid):
             assert abs(m.d_axis - D) / D <= 0.01, (D, m.d_axis)
 
 
-def test_perpendicular_distance_within_one_percent_up_to_one_metre(grid):
-    # Beyond ~1 m the angle is unresolved and d = d_axis sin(psi) inherits
+def test_perpendicular_distance_within_one_percent_up_to_1p5m(grid):
+    # Beyond ~1.5 m the angle is unresolved and d = d_axis sin(psi) inherits
     # its uncertainty (reported in sigma_d, see the next test).
     for D, p, _, m in grid:
-        if p == 90 and D <= 1.0:
+        if p == 90 and D <= 1.5:
             assert abs(m.d - D) / D <= 0.01, (D, m.d)
 
 
@@ -56,16 +57,41 @@ def test_sigma_d_covers_the_distance_error(grid):
     assert np.mean(z <= 2.0) >= 0.8
 
 
-def test_psi_within_one_degree_at_0p3m(grid):
+def test_psi_within_one_degree_up_to_0p6m(grid):
+    cases = [(D, p, m) for D, p, _, m in grid if D <= 0.6]
+    assert len(cases) >= 15
+    for D, p, m in cases:
+        assert abs(m.psi - p) <= 1.0, (D, p, m.psi, m.sigma_psi)
+
+
+def test_psi_rms_within_one_degree_at_0p7m(grid):
+    # At 0.7 m the RMS meets 1 deg, single frames may not (docs/lvs.md).
+    e = np.array([m.psi - p for D, p, _, m in grid if D == 0.7])
+    assert e.size >= 6
+    assert np.sqrt(np.mean(e ** 2)) <= 1.0
+
+
+def test_psi_rms_well_inside_one_degree_up_to_0p6m(grid):
+    e = np.array([m.psi - p for D, p, _, m in grid if D <= 0.6])
+    assert np.sqrt(np.mean(e ** 2)) <= 0.5
+
+
+def test_perpendicular_distance_within_one_percent_at_any_angle_up_to_0p4m(grid):
+    # d = d_axis sin(psi): at oblique angles its error is cot(psi) dpsi.
     for D, p, _, m in grid:
-        if D == 0.3:
-            assert abs(m.psi - p) <= 1.0, (p, m.psi, m.sigma_psi)
+        if D <= 0.4:
+            assert abs(m.d - D) / D <= 0.01, (D, p, m.d)
+
+
+def _rms_sigma_px(m):
+    return float(np.hypot(m.sigma_px1, m.sigma_px2) / np.sqrt(2.0))
 
 
 def test_sigma_psi_follows_the_error_model(grid):
     for D, p, _, m in grid:
         if p == 90 and D <= 1.0:       # there the prior does not matter
-            assert m.sigma_psi == pytest.approx(predicted_sigma_psi_deg(D, CFG), rel=0.1)
+            pred = predicted_sigma_psi_deg(D, CFG, _rms_sigma_px(m))
+            assert m.sigma_psi == pytest.approx(pred, rel=0.1)
 
 
 def test_sigma_psi_covers_the_error_beyond_close_range(grid):
@@ -76,14 +102,81 @@ def test_sigma_psi_covers_the_error_beyond_close_range(grid):
     assert np.median(z) >= 0.25           # and sigma is not inflated (~0.67 expected)
 
 
-def test_centroid_error_matches_configured_floor(grid):
-    e = []
-    for _, _, t, m in grid:
-        e += [m.s1_x - t["dots"][0]["u_true"], m.s1_y - t["dots"][0]["v_true"],
+def test_sigma_psi_covers_the_error_close_up(grid):
+    z = np.array([abs(m.psi - p) / m.sigma_psi for D, p, _, m in grid if D < 0.5])
+    assert np.all(z <= 4.0)
+    assert np.mean(z <= 2.0) >= 0.8
+
+
+def test_centroid_error_matches_reported_sigma(grid):
+    e, s, close = [], [], []
+    for D, _, t, m in grid:
+        fe = [m.s1_x - t["dots"][0]["u_true"], m.s1_y - t["dots"][0]["v_true"],
               m.s2_x - t["dots"][1]["u_true"], m.s2_y - t["dots"][1]["v_true"]]
+        e += fe
+        s += [m.sigma_px1, m.sigma_px1, m.sigma_px2, m.sigma_px2]
+        if D <= 0.7:
+            close += fe
     rms = float(np.sqrt(np.mean(np.square(e))))
-    floor = CFG.uncertainty.sigma_px_floor
-    assert 0.6 * floor <= rms <= 1.4 * floor
+    rms_sigma = float(np.sqrt(np.mean(np.square(s))))
+    assert 0.6 * rms_sigma <= rms <= 1.4 * rms_sigma
+    # Close up, the centroids are good to a few hundredths of a pixel.
+    assert np.sqrt(np.mean(np.square(close))) <= 0.05
+
+
+def _centroid_errors(cfg, D, psis, seeds):
+    meas = Measurer(cfg)
+    e = []
+    for psi in psis:
+        for seed in seeds:
+            fr = render(distance_m=D, psi_deg=psi, seed=seed)
+            m = meas.measure(fr.image)
+            assert m.status == "ok"
+            t = fr.truth["dots"]
+            e += [m.s1_x - t[0]["u_true"], m.s1_y - t[0]["v_true"],
+                  m.s2_x - t[1]["u_true"], m.s2_y - t[1]["v_true"]]
+    return np.array(e)
+
+
+def test_fine_centroid_beats_laser_channel_moments():
+    """The luma/laser-channel windowed centroid with the albedo correction
+    at least halves the error of plain laser-channel moments (JPEG chroma
+    bias and the wall texture under the dot)."""
+    coarse = load_config(overrides={"detection": {"fine_centroid": False}})
+    args = (0.5, (60, 90, 120), (11, 12, 13))
+    fine = _centroid_errors(CFG, *args)
+    plain = _centroid_errors(coarse, *args)
+    assert np.sqrt(np.mean(fine ** 2)) <= 0.5 * np.sqrt(np.mean(plain ** 2))
+
+
+def test_albedo_correction_removes_texture_shift():
+    off = load_config(overrides={"detection": {"albedo_correction": False}})
+    args = (0.4, (75, 105), (21, 22, 23))
+    on = _centroid_errors(CFG, *args)
+    raw = _centroid_errors(off, *args)
+    assert np.sqrt(np.mean(on ** 2)) <= 0.7 * np.sqrt(np.mean(raw ** 2))
+
+
+def test_bubble_overlapping_a_dot_raises_its_sigma():
+    """A lit bubble overlapping the wall dot merges with it into one blob.
+    Its profile is no longer symmetric, which raises the dot's sigma
+    (only partly: see docs/lvs.md, known limitations)."""
+    cam, (y1, z1) = CFG.camera, CFG.rig.right
+    D = 0.6
+    u, v = cam.cx + cam.fx * y1 / D, cam.cy + cam.fy * z1 / D
+    meas = Measurer(CFG)
+    clean = meas.measure(render(distance_m=D, psi_deg=90, seed=3).image)
+    sym = max(b.asymmetry_px for b in meas.last_blobs)
+    fr = render(distance_m=D, psi_deg=90, seed=3,
+                extras=(Spot(u + 4, v + 2, 2.5, peak_dn=400),))
+    m = meas.measure(fr.image)
+    assert m.status == "ok"
+    t = fr.truth["dots"][0]
+    assert np.hypot(m.s1_x - t["u_true"], m.s1_y - t["v_true"]) > 0.3   # biased
+    b1 = max(meas.last_blobs, key=lambda b: b.u)
+    assert b1.asymmetry_px > max(0.2, 5 * sym)
+    assert m.sigma_px1 > 1.5 * clean.sigma_px1
+    assert m.sigma_px2 == pytest.approx(clean.sigma_px2, rel=0.05)
 
 
 def test_clean_render_centroids_are_exact():

@@ -67,6 +67,21 @@ detection:
   saturated_fraction: 0.25
   # Half-size of the centroid window, in multiples of the blob radius.
   centroid_window: 2.5
+  # Fine centroid (lvs.detect.fine_centroid): Gaussian-windowed centroids
+  # of the luma (JPEG keeps it at full resolution, unlike the subsampled
+  # chroma the laser channel depends on) and of the laser channel (less
+  # ambient wall texture), combined by inverse variance.  false = the coarse
+  # laser-channel moments only.
+  fine_centroid: true
+  # Remove the shift that the wall's albedo gradient under the dot gives
+  # its centroid (gradient measured on the ambient-lit wall around the dot;
+  # assumes the wall's texture is the same in the laser's colour).
+  albedo_correction: true
+  # Optical blur of the camera (Gaussian sigma, px): the part of the dot's
+  # width that the albedo gradient does not shift.  Measure it on a point
+  # source (or fit it from dots at several ranges); 0.8 px is typical of a
+  # small camera at 1920x1080 (and the renderer's default).
+  psf_sigma_px: 0.8
   # Two plausible pairs whose distance differs by more than this fraction,
   # or psi by more than ambiguous_psi_deg, and whose scores are within
   # ambiguous_score_margin -> status ambiguous.
@@ -82,11 +97,19 @@ limits:
   psi_max_deg: 160.0
 
 uncertainty:
-  # Centroid uncertainty per coordinate (px): sqrt(floor^2 + noise^2), the
-  # noise term estimated from the background noise around each dot.  The
-  # floor covers JPEG, blur and wall-texture bias; 0.12 px is the RMS
-  # centroid error measured on rendered frames (see docs/lvs.md).
-  sigma_px_floor: 0.12
+  # Centroid uncertainty per coordinate (px):
+  # sqrt(floor^2 + (noise_scale * noise)^2), the noise term propagated from
+  # the background noise around each dot through the windowed centroid.
+  # The floor covers what stays when the dot is bright (albedo-texture
+  # residual, JPEG); noise_scale covers the wall texture and JPEG noise left
+  # by the background fit, which grow like the pixel noise relative to the
+  # dot's signal.  Both measured on rendered frames (see docs/lvs.md).
+  sigma_px_floor: 0.03
+  noise_scale: 5.0
+  # A dot's centroids in windows of one and two dot widths agree for a lone
+  # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
+  # Their distance beyond this tolerance (px) is added to the dot's sigma.
+  asymmetry_tol_px: 0.2
   # Set a number to use a fixed centroid uncertainty instead.
   sigma_px: null
   # Prior on psi: Gaussian around 90 deg with this standard deviation (the
