@@ -169,11 +169,14 @@ class ReferenceController:
         return {o.name: float(lookup(self._tables[(controller.name, o.name)], np.array([en]), np.array([den]))[0])
                 for o in controller.outputs}
 
-    def _fpd(self, role: str, controller, e: float) -> dict[str, float]:
+    def _fpd(self, role: str, controller, e: float, periods: int = 1) -> dict[str, float]:
         if not math.isfinite(e):
             self.prev[role] = None
             return {o.name: 0.0 for o in controller.outputs}
-        de = 0.0 if self.prev[role] is None else (e - self.prev[role]) / self.system.control_period_s
+        # fz_step: dt = period_s * (gap + 1) in float32 (exact for gap = 0)
+        dt = float(np.float32(self.system.control_period_s) * np.float32(periods)) if periods > 1 \
+            else self.system.control_period_s
+        de = 0.0 if self.prev[role] is None else (e - self.prev[role]) / dt
         self.prev[role] = e
         vals = self._surface(controller, e / controller.error.scale, de / controller.rate.scale)
         return {o.name: o.scale * vals[o.name] for o in controller.outputs}
@@ -181,6 +184,7 @@ class ReferenceController:
     def step(self, d_hat_m: float, psi_hat_deg: float, lvs_valid: bool, depth_m: float,
              depth_ref_m: float) -> tuple[int, int, int]:
         sup = self.v.supervisor
+        gap = self.blind_steps
         usable = bool(lvs_valid) and math.isfinite(d_hat_m) and math.isfinite(psi_hat_deg)
         if usable:
             self.blind_steps = 0
@@ -192,13 +196,13 @@ class ReferenceController:
             mode = "cruise"
         tn1 = tn2_rm = tn2_lm = 0.0
         if mode == "avoid":
-            tn1 = self._fpd("distance", self.dist, d_hat_m - self.d_ref_m)[self.dist.outputs[0].name]
-            o = self._fpd("orientation", self.orient, self.psi_ref_deg - psi_hat_deg)
+            tn1 = self._fpd("distance", self.dist, d_hat_m - self.d_ref_m, gap + 1)[self.dist.outputs[0].name]
+            o = self._fpd("orientation", self.orient, self.psi_ref_deg - psi_hat_deg, gap + 1)
             tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
-        else:
+        elif mode == "cruise":
             self.prev["distance"] = self.prev["orientation"] = None
-            if mode == "cruise":
-                tn1 = self.cruise_thrust
+            tn1 = self.cruise_thrust
+        # hold: horizontal neutral, the distance and orientation FPDs keep their last error
         self.mode = mode
         tz = self._fpd("depth", self.depth, depth_ref_m - depth_m)[self.depth.outputs[0].name]
         pwm = [self.v.pwm[t] for t in ("right", "left", "vertical")]

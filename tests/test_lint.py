@@ -89,11 +89,29 @@ def test_antisymmetry_of_table2_as_printed():
     assert len(numeric) == 1 and "up to 1 at" in numeric[0].message
 
 
-def test_point_symmetry_holds_for_distance_and_depth(system):
-    found = lint.lint(system, controllers=["distance", "depth"],
-                      point_symmetric=[lint.parse_point_symmetry("T_N1"), lint.parse_point_symmetry("depth.T_z")])
-    ok = codes(found, "FZL017")
-    assert len(ok) == 2 and not codes(found, "FZL014") and not codes(found, "FZL015")
+ED_TERMS = """          N: {mf: trapmf, params: [-1.0, -1.0, -0.1875, 0.0]}
+          Z: {mf: trimf, params: [-0.1875, 0.0, 0.5]}"""
+SYMMETRIC_ED_TERMS = """          N: {mf: trapmf, params: [-1.0, -1.0, -0.5, 0.0]}
+          Z: {mf: trimf, params: [-0.5, 0.0, 0.5]}"""
+assert ED_TERMS in SHIPPED_TEXT
+
+
+def test_point_symmetry_holds_for_depth_and_symmetric_distance_terms(system):
+    found = lint.lint(system, controllers=["depth"], point_symmetric=[lint.parse_point_symmetry("depth.T_z")])
+    assert len(codes(found, "FZL017")) == 1 and not codes(found, "FZL014") and not codes(found, "FZL015")
+    # Table 1 itself is point-symmetric: with e_d terms mirrored about 0 the surface is too
+    sym = model.loads_system(SHIPPED_TEXT.replace(ED_TERMS, SYMMETRIC_ED_TERMS), "symmetric.yaml")
+    found = lint.lint(sym, controllers=["distance"], point_symmetric=[lint.parse_point_symmetry("T_N1")])
+    assert len(codes(found, "FZL017")) == 1 and not codes(found, "FZL014") and not codes(found, "FZL015")
+
+
+def test_point_symmetry_reports_the_shipped_asymmetric_distance_terms(system):
+    """The shipped e_d terms are fitted to the reachable side e_d >= -d_ref (README
+    Deviations): the check says which terms have no mirror and how far the surface is off."""
+    found = lint.lint(system, controllers=["distance"], point_symmetric=[lint.parse_point_symmetry("T_N1")])
+    assert sorted(f.message.split("'")[1] for f in codes(found, "FZL016")) == ["N", "P", "Z"]
+    (surface,) = codes(found, "FZL015")
+    assert "T_N1(-e, -de) = -T_N1(e, de) fails" in surface.message
 
 
 def test_point_symmetry_breaks_in_table2_as_printed():

@@ -13,9 +13,10 @@
 # Membership functions: the paper shows them only as figures (Figs. 8-9) that are not in the text.
 # They are reconstructed as evenly spaced triangles on [-1, 1] (peaks at the term positions,
 # neighbouring triangles crossing at 0.5; the outer ones are half-triangles up to the edge), the
-# common default of the scikit-fuzzy tooling the paper used, with two exceptions found in
-# closed-loop simulation (docs/simulation.md): the distance error e_d has a narrow Z over
-# +-0.5 (+-1.2 m) with N and P shoulders beyond, and the distance output's NM spans +-0.5.
+# common default of the scikit-fuzzy tooling the paper used, with exceptions found in
+# closed-loop simulation (docs/simulation.md): the distance error e_d has a narrow Z (from
+# -0.45 m to +1.2 m) with N and P shoulders beyond, the distance output's NM spans +-0.5, and
+# the orientation scaling is k_e = 90 deg, k_de = 60 deg/s instead of Table 3's 180 and 30.
 # With plain triangles the surface is flat near e_d = 0 (T_N1 grows as e^2), the thrust stays
 # inside the ESC's zero band within ~15 cm of d_ref, and the vehicle drifts into the wall.
 fuzzygen: 1
@@ -35,9 +36,12 @@ controllers:
         unit: m
         scale: 2.4             # k_e, Table 3
         universe: {min: -1.0, max: 1.0, points: 201}
-        terms:                 # Z spans +-1.2 m; N and P are shoulders beyond (see the header)
-          N: {mf: trapmf, params: [-1.0, -1.0, -0.5, 0.0]}
-          Z: {mf: trimf, params: [-0.5, 0.0, 0.5]}
+        # Z rises from -0.45 m and falls to +1.2 m, N and P are shoulders beyond (see the
+        # header): e_d >= -d_ref = -0.5 m (-0.21 normalised), so N is fitted to the reachable
+        # side: it reaches 1 at 5 cm from the wall (on a grid line of the 65-point table).
+        terms:
+          N: {mf: trapmf, params: [-1.0, -1.0, -0.1875, 0.0]}
+          Z: {mf: trimf, params: [-0.1875, 0.0, 0.5]}
           P: {mf: trapmf, params: [0.0, 0.5, 1.0, 1.0]}
       de_d:
         role: rate
@@ -81,7 +85,7 @@ controllers:
         role: error
         description: e_psi = psi_ref - psi_hat
         unit: deg
-        scale: 180.0           # k_e, Table 3
+        scale: 90.0            # Table 3: 180; psi_hat lies in (0, 180) deg: |e_psi| < 90 deg at psi_ref = 90
         universe: {min: -1.0, max: 1.0, points: 201}
         terms:
           VN: {mf: trimf, params: [-1.0, -1.0, -0.5]}
@@ -93,7 +97,7 @@ controllers:
         role: rate
         description: de_psi = (e_psi[k] - e_psi[k-1]) / T
         unit: deg/s
-        scale: 30.0            # k_de, Table 3 (30 deg per second)
+        scale: 60.0            # Table 3: 30 deg/s; 60 halves the gain on the differentiated LVS noise
         universe: {min: -1.0, max: 1.0, points: 201}
         terms:
           VN: {mf: trimf, params: [-1.0, -1.0, -0.5]}

@@ -14,8 +14,10 @@
  *     - not usable, after AVOID or HOLD, for fewer than hold_steps periods: FZ_MODE_HOLD,
  *       horizontal thrusters neutral (the vehicle was near a wall and lost sight of it);
  *     - not usable otherwise: FZ_MODE_CRUISE (nothing has been detected).
- *     The FPD states are reset whenever AVOID is left, so the first step back in AVOID
- *     has de = 0.
+ *     The distance and orientation FPD states are reset in CRUISE, so the first AVOID step
+ *     after cruising has de = 0. HOLD keeps them: the first AVOID step after n HOLD periods
+ *     rates the change over the whole gap, de = (e - e_last) / ((n + 1) period_s), so a
+ *     dropped frame does not erase the closing speed while braking.
  *  2. FPD: e and de = (e - e_prev) / period_s, normalised by k_e and k_de, looked up in
  *     the tables, scaled by k_tau:
  *     - distance:    e = d_hat - d_ref        (> 0 wall far: forward)  -> T_N1

@@ -66,23 +66,26 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     float tz[FZ_FPD_MAX_OUT] = {0.0f, 0.0f};
     float tn1 = 0.0f;
     const fz_pwm_config_t *horizontal[2];
+    uint16_t gap;
     uint8_t mode;
     uint8_t i;
 
     if (cfg == 0 || s == 0 || in == 0 || out == 0) {
         return FZ_ERR_NULL;
     }
+    gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise(cfg, s, in);
     if (mode == (uint8_t)FZ_MODE_AVOID) {
-        fz_fpd_step(&cfg->distance, &s->distance, in->d_hat_m - s->d_ref_m, cfg->period_s, &tn1);
-        fz_fpd_step(&cfg->orientation, &s->orientation, s->psi_ref_deg - in->psi_hat_deg, cfg->period_s, tn2);
-    } else {
+        /* after a dropout the rate spans the whole gap since the last measurement */
+        const float dt = cfg->period_s * (float)((uint32_t)gap + 1u);
+        fz_fpd_step(&cfg->distance, &s->distance, in->d_hat_m - s->d_ref_m, dt, &tn1);
+        fz_fpd_step(&cfg->orientation, &s->orientation, s->psi_ref_deg - in->psi_hat_deg, dt, tn2);
+    } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
         fz_fpd_reset(&s->distance);
         fz_fpd_reset(&s->orientation);
-        if (mode == (uint8_t)FZ_MODE_CRUISE) {
-            tn1 = s->cruise_thrust;
-        }
+        tn1 = s->cruise_thrust;
     }
+    /* FZ_MODE_HOLD: horizontal neutral; the distance and orientation FPDs keep their last error */
     s->mode = mode;
     fz_fpd_step(&cfg->depth, &s->depth, in->depth_ref_m - in->depth_m, cfg->period_s, tz);
 

@@ -155,13 +155,21 @@ class ReferenceBatch:
     def set_cruise_thrust(self, thrust) -> None:
         self.cruise = np.array(np.broadcast_to(thrust, (self.n,)), dtype=float)
 
-    def _fpd(self, role: str, controller, e: np.ndarray, active: np.ndarray) -> dict:
-        """FPD on the rows where ``active``; other rows: output 0 and state reset."""
+    def _fpd(self, role: str, controller, e: np.ndarray, active: np.ndarray, keep=None, periods=None) -> dict:
+        """FPD on the rows where ``active``; rows where ``keep``: output 0, state kept; other
+        rows: output 0 and state reset. ``periods``: the rate's span in control periods."""
         outs = {o.name: np.zeros(self.n) for o in controller.outputs}
         act = active & np.isfinite(e)
         prev = self.prev[role]
-        de = np.where(np.isnan(prev), 0.0, (e - prev) / self.system.control_period_s)
-        self.prev[role] = np.where(act, e, np.nan)
+        T = self.system.control_period_s
+        if periods is None:
+            dt = T
+        else:   # fz_step: period_s * (gap + 1) in float32, exact for one period
+            dt = np.where(periods > 1, (np.float32(T) * periods.astype(np.float32)).astype(float), T)
+        with np.errstate(invalid="ignore"):
+            de = np.where(np.isnan(prev), 0.0, (e - prev) / dt)
+        held = np.zeros(self.n, dtype=bool) if keep is None else (keep & ~active)
+        self.prev[role] = np.where(act, e, np.where(held, prev, np.nan))
         idx = np.flatnonzero(act)
         if idx.size:
             vals = reference.evaluate(controller, e[idx] / controller.error.scale,
@@ -180,10 +188,12 @@ class ReferenceBatch:
         with np.errstate(invalid="ignore"):
             near = usable & (d_hat <= sup.detect_range_m)
         mode = np.where(near, AVOID, np.where(hold, HOLD, CRUISE)).astype(np.int8)
+        periods = self.blind + 1
         self.blind = np.where(usable, 0, np.where(hold, self.blind + 1, self.blind))
         avoid = mode == AVOID
-        dist = self._fpd("distance", self.dist, d_hat - self.d_ref, avoid)
-        orient = self._fpd("orientation", self.orient, self.psi_ref - psi_hat, avoid)
+        held = mode == HOLD
+        dist = self._fpd("distance", self.dist, d_hat - self.d_ref, avoid, held, periods)
+        orient = self._fpd("orientation", self.orient, self.psi_ref - psi_hat, avoid, held, periods)
         tn1 = np.where(avoid, dist[self.dist.outputs[0].name], np.where(mode == CRUISE, self.cruise, 0.0))
         tn2_rm = orient[self.out_rm]
         tn2_lm = orient[self.out_lm]
