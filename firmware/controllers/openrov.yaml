@@ -16,7 +16,7 @@
 # common default of the scikit-fuzzy tooling the paper used, with exceptions found in
 # closed-loop simulation (docs/simulation.md): the distance error e_d has a narrow Z (from
 # -0.45 m to +1.2 m) with N and P shoulders beyond, the distance output's NM spans +-0.5, and
-# the orientation scaling is k_e = 90 deg, k_de = 60 deg/s instead of Table 3's 180 and 30.
+# the orientation scaling is k_e = 90 deg, k_de = 180 deg/s instead of Table 3's 180 and 30.
 # With plain triangles the surface is flat near e_d = 0 (T_N1 grows as e^2), the thrust stays
 # inside the ESC's zero band within ~15 cm of d_ref, and the vehicle drifts into the wall.
 fuzzygen: 1
@@ -97,7 +97,7 @@ controllers:
         role: rate
         description: de_psi = (e_psi[k] - e_psi[k-1]) / T
         unit: deg/s
-        scale: 60.0            # Table 3: 30 deg/s; 60 halves the gain on the differentiated LVS noise
+        scale: 180.0           # Table 3: 30 deg/s, which limit-cycles at 5 Hz (README Deviations 12)
         universe: {min: -1.0, max: 1.0, points: 201}
         terms:
           VN: {mf: trimf, params: [-1.0, -1.0, -0.5]}
