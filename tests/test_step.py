@@ -127,6 +127,15 @@ def test_supervisor_modes(system):
     assert c.last["mode"] == "cruise", "never saw a wall: invalid LVS means nothing detected"
 
 
+def _recorded_bound(system, surface: str) -> float:
+    """The generated manifest's max |table - scikit-fuzzy| of one surface (float32)."""
+    import json
+
+    from conftest import GENERATED
+    man = json.loads((GENERATED / f"{system.name.lower()}.json").read_text())
+    return float(man["surfaces"][surface]["error_f32"]["max"])
+
+
 def test_first_avoid_step_has_zero_rate(system):
     """Entering AVOID the rate is 0: the output equals the table at (e/k_e, 0)."""
     from fuzzygen import reference
@@ -137,7 +146,43 @@ def test_first_avoid_step_has_zero_rate(system):
     dist = system.controllers["distance"]
     e = (0.8 - system.vehicle.supervisor.d_ref_m) / dist.error.scale
     want = dist.outputs[0].scale * reference.evaluate(dist, np.array([e]), np.array([0.0]))["T_N1"][0]
-    assert c.last["t_n1"] == pytest.approx(want, abs=0.5 * 0.0181 + 1e-6)  # k_tau * recorded table bound
+    tol = dist.outputs[0].scale * _recorded_bound(system, "distance_t_n1") + 1e-6
+    assert c.last["t_n1"] == pytest.approx(want, abs=tol)
+
+
+@pytest.mark.parametrize("lost", [1, 2, 3])
+def test_rate_after_a_dropout_spans_the_gap(system, lost):
+    """HOLD keeps the FPD states: the first AVOID step after n lost frames uses
+    de = (e - e_last) / ((n + 1) T), not de = 0 (a reset) and not (e - e_last) / T."""
+    from fuzzygen import reference
+
+    c = sil.CController(system, "f32")
+    d0, d1, psi0, psi1 = 0.70, 0.58, 100.0, 94.0
+    c.step(d0, psi0, True, 2.0, 2.0)
+    for _ in range(lost):
+        c.step(math.nan, math.nan, False, 2.0, 2.0)
+        assert c.last["mode"] == "hold"
+    c.step(d1, psi1, True, 2.0, 2.0)
+    assert c.last["mode"] == "avoid"
+    T = system.control_period_s
+    dist, orient = system.controllers["distance"], system.controllers["orientation"]
+    sup = system.vehicle.supervisor
+
+    def table(ctrl, e, de):
+        out = reference.evaluate(ctrl, np.array([e / ctrl.error.scale]), np.array([de / ctrl.rate.scale]))
+        return {o.name: o.scale * float(out[o.name][0]) for o in ctrl.outputs}
+
+    e0, e1 = d0 - sup.d_ref_m, d1 - sup.d_ref_m
+    tol = dist.outputs[0].scale * _recorded_bound(system, "distance_t_n1") + 1e-6
+    want = table(dist, e1, (e1 - e0) / ((lost + 1) * T))["T_N1"]
+    assert c.last["t_n1"] == pytest.approx(want, abs=tol)
+    for wrong in (0.0, (e1 - e0) / T):   # what a reset or the one-period rate would give
+        assert abs(table(dist, e1, wrong)["T_N1"] - want) > 2 * tol
+    p0, p1 = sup.psi_ref_deg - psi0, sup.psi_ref_deg - psi1
+    o = table(orient, p1, (p1 - p0) / ((lost + 1) * T))
+    tol_o = orient.outputs[0].scale * _recorded_bound(system, "orientation_t_n2_rm") + 1e-6
+    assert c.last["t_n2_rm"] == pytest.approx(o["T_N2_RM"], abs=tol_o)
+    assert c.last["t_n2_lm"] == pytest.approx(o["T_N2_LM"], abs=tol_o)
 
 
 def test_signs_follow_the_conventions(system):

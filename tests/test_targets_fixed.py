@@ -125,8 +125,8 @@ def test_fixed_step_within_the_derived_bound_of_the_float_path(g):
     fres = vectors.expected_fixed(g.fv, g.q15, vs)
     hf = vectors.HostFloat(*g.host_f32, f"fz_{g.prefix}_vehicle")
     bt = fixed.BoundTracker(g.system, g.fv, g.f32)
-    checked = skipped = whole_us_diff = 0
-    worst_ratio = max_bound = 0.0
+    checked = skipped = whole_us_diff = gap_checked = 0
+    worst_ratio = max_bound = gap_bound = gap_err = 0.0
     for v, fr in zip(vs, fres):
         w = hf.run([v])[0]
         b = bt.step(v, fr, tuple(hf.out.thrust))
@@ -142,16 +142,25 @@ def test_fixed_step_within_the_derived_bound_of_the_float_path(g):
                 continue
             err = abs(vectors.bits_f32(w[4 + i]) - fr["pulse_q19"][i] / 2 ** 19)
             assert err <= b.us[i], (v, i, err, b.us[i])
+            worst_ratio = max(worst_ratio, err / b.us[i])
+            checked += 1
+            if b.gap:
+                # the first AVOID step after a dropout: the fixed step rounds de over the gap to
+                # whole input units (0.5 mm / 0.005 deg per period), the bound says how much that is
+                gap_checked += 1
+                gap_bound = max(gap_bound, b.us[i])
+                gap_err = max(gap_err, err)
+                continue
             assert b.us[i] < 1.0
             assert abs(fr["pulse_us"][i] - w[i]) <= 1
             whole_us_diff += fr["pulse_us"][i] != w[i]
-            checked += 1
-            worst_ratio = max(worst_ratio, err / b.us[i])
             max_bound = max(max_bound, b.us[i])
-    assert checked > 15000 and skipped < 0.1 * checked
+    assert checked > 15000 and skipped < 0.1 * checked and gap_checked >= 9
     FIGURES.append(f"fz_step_q15 vs float path: {checked} pulses within the derived bound (max bound "
                    f"{max_bound:.3f} us, worst error/bound {worst_ratio:.2f}); whole-us pulses differ by 1 in "
-                   f"{whole_us_diff}, by more in 0; {skipped} near the zero band or out of domain")
+                   f"{whole_us_diff}, by more in 0; {skipped} near the zero band or out of domain; "
+                   f"{gap_checked} pulses of first steps after a dropout: max error {gap_err:.3f} us, "
+                   f"max bound {gap_bound:.3f} us")
 
 
 def test_not_representable_configs_render_an_error(tmp_path):

@@ -3,8 +3,9 @@
  * @brief The control step of fz_step.h in fixed point, for MCUs without an FPU (AVR, Cortex-M0+).
  *
  * fz_step_q15() makes the same decisions as fz_step() (supervisor, FPD controllers, mixing with
- * ratio-preserving desaturation, ESC map) with integers only: no float operation, no division
- * instruction, no heap. It needs a build with FZ_TABLE_FORMAT == FZ_FORMAT_Q15 (the default on
+ * ratio-preserving desaturation, ESC map) with integers only: no float operation, no heap, and
+ * no division except the rate over a dropout gap (below: only in the first AVOID step after
+ * lost frames, a shift for one lost frame). It needs a build with FZ_TABLE_FORMAT == FZ_FORMAT_Q15 (the default on
  * AVR) and the generated configuration `<name>_q15.h` / `<name>_q15.c` (fuzzygen generate).
  *
  * Number formats (all rounding listed here is what the Python mirror fuzzygen.targets.fixed
@@ -17,6 +18,9 @@
  *    i.e. v times a 17-bit multiplier pre * (1 + mul / 2^16), pre = 2^p. The generator picks them
  *    so that q is within 0.25 count (before the floor) of the exact map floor(v / (k * units) *
  *    32768 + 0.5) the float path's fz_input_q15() computes; [lo, hi] are where q saturates.
+ *  - Rate after a dropout: like fz_step(), HOLD keeps the distance and orientation FPD states,
+ *    and the first AVOID step after n HOLD periods uses de = (e - e_prev) / (n + 1), rounded to
+ *    whole input units, half away from zero (e_prev is moved before the FPD step).
  *  - Table outputs: fz_lookup_q15() (see fz_table.h), Q15 of the output span.
  *  - Thrust: Q15 of full thrust. FPD output = floor(v * k_tau_q14 / 2^14), int16, with
  *    k_tau_q14 = round(k_tau * span * 2^14) <= 2^14 (one controller commands at most full thrust).

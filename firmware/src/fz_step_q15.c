@@ -445,6 +445,37 @@ static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_
 }
 #endif
 
+/*
+ * The first AVOID step after n HOLD periods rates the change over the whole gap: e_last is
+ * moved so that the FPD's de = e - e_last is round((e - e_last) / (n + 1)), half away from
+ * zero. e - e_last' is then exact: it lies between the old e_last and e, or (when e - e_last
+ * saturated) within 2^30 of e on the side of 0. One lost frame is a shift, small differences
+ * take a 16-bit division.
+ */
+static void fz_fpd_q15_span(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
+{
+    int32_t d;
+    uint32_t m;
+    uint32_t n;
+
+    if (gap == 0u || !s->has_prev) {
+        return;
+    }
+    d = fz_sub_sat(e, s->prev_e);
+    n = (uint32_t)gap + 1u;
+    m = d < 0 ? (uint32_t)0u - (uint32_t)d : (uint32_t)d; /* <= 2^31 */
+    m += n >> 1;                                          /* <= 2^31 + 2^15 */
+    if (n == 2u) {
+        m >>= 1; /* one lost frame, the common case */
+    } else if (m <= 0xFFFFu && n <= 0xFFFFu) {
+        m = (uint16_t)m / (uint16_t)n;
+    } else {
+        m /= n;
+    }
+    /* m <= 2^30 + 2^14 for n >= 2 */
+    s->prev_e = fz_sub_sat(e, d < 0 ? -(int32_t)m : (int32_t)m);
+}
+
 void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
 {
     fz_fpd_q15_reset(&s->distance);
@@ -909,22 +940,30 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     int16_t tn1 = 0;
     uint32_t tn2 = 0u; /* RM in the low half, LM in the high half */
     int16_t tz = 0;
+    uint16_t gap;
     uint8_t mode;
 
     if (cfg == 0 || s == 0 || in == 0 || out == 0) {
         return FZ_ERR_NULL;
     }
+    gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise_q15(cfg, s, in);
     if (mode == (uint8_t)FZ_MODE_AVOID) {
-        tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, fz_sub_sat(in->d_hat, s->d_ref));
-        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, fz_sub_sat(s->psi_ref, in->psi_hat));
-    } else {
+        const int32_t e_d = fz_sub_sat(in->d_hat, s->d_ref);
+        const int32_t e_psi = fz_sub_sat(s->psi_ref, in->psi_hat);
+
+        if (gap != 0u) {
+            fz_fpd_q15_span(&s->distance, e_d, gap);
+            fz_fpd_q15_span(&s->orientation, e_psi, gap);
+        }
+        tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, e_d);
+        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, e_psi);
+    } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
         fz_fpd_q15_reset(&s->distance);
         fz_fpd_q15_reset(&s->orientation);
-        if (mode == (uint8_t)FZ_MODE_CRUISE) {
-            tn1 = s->cruise_thrust;
-        }
+        tn1 = s->cruise_thrust;
     }
+    /* FZ_MODE_HOLD: horizontal neutral; the distance and orientation FPDs keep their last error */
     s->mode = mode;
     if (in->depth_valid) {
         tz = fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth));

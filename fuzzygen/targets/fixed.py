@@ -348,8 +348,12 @@ class FixedStep:
         self.blind_steps = 0
         self.mode = 0
 
-    def _fpd(self, f: Fpd, e: int) -> list[int]:
+    def _fpd(self, f: Fpd, e: int, gap: int = 0) -> list[int]:
         prev = self.prev[f.role]
+        if gap and prev is not None:   # fz_fpd_q15_span: de over the gap, rounded half away from 0
+            d = _sub_sat(e, prev)
+            m = (abs(d) + (gap + 1) // 2) // (gap + 1)
+            prev = _sub_sat(e, -m if d < 0 else m)
         de = 0 if prev is None else _sub_sat(e, prev)
         self.prev[f.role] = e
         qx, qy = f.e(e), f.de(de)
@@ -358,6 +362,7 @@ class FixedStep:
     def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_valid: bool = True,
              depth_valid: bool = True) -> dict:
         v = self.v
+        gap = self.blind_steps
         if lvs_valid:
             self.blind_steps = 0
             mode = 1 if d_hat <= v.detect_range else 0
@@ -368,12 +373,11 @@ class FixedStep:
             mode = 0
         tn1, tn2 = [0, 0], [0, 0]
         if mode == 1:
-            tn1 = self._fpd(v.distance, _sub_sat(d_hat, self.d_ref)) + [0]
-            tn2 = self._fpd(v.orientation, _sub_sat(self.psi_ref, psi_hat))
-        else:
+            tn1 = self._fpd(v.distance, _sub_sat(d_hat, self.d_ref), gap) + [0]
+            tn2 = self._fpd(v.orientation, _sub_sat(self.psi_ref, psi_hat), gap)
+        elif mode == 0:
             self.prev["distance"] = self.prev["orientation"] = None
-            if mode == 0:
-                tn1 = [self.cruise_thrust, 0]
+            tn1 = [self.cruise_thrust, 0]
         self.mode = mode
         if depth_valid:
             tz = self._fpd(v.depth, _sub_sat(depth_ref, depth))
@@ -439,6 +443,7 @@ class StepBound:
     us: tuple[float, float, float]
     thrust: tuple[float, float, float]     # bound on |thrust_fixed - thrust_float| after desaturation
     discontinuous: tuple[bool, bool, bool]  # within the bound of the zero band or of T = 0
+    gap: int = 0                            # HOLD periods before this AVOID step (de spans them)
 
 
 class BoundTracker:
@@ -468,8 +473,9 @@ class BoundTracker:
 
     def reset(self) -> None:
         self.prev: dict[str, float | None] = {"distance": None, "orientation": None, "depth": None}
+        self.gap = 0
 
-    def _fpd(self, f: Fpd, e_units: float, inputs: tuple[float, ...]) -> list[float]:
+    def _fpd(self, f: Fpd, e_units: float, inputs: tuple[float, ...], gap: int = 0) -> list[float]:
         units = ROLE_UNITS[f.role]
         phys = [abs(x) / units for x in inputs]
         e = e_units / units
@@ -480,9 +486,16 @@ class BoundTracker:
         else:
             pe = prev / units
             err_de = err_e + _ulp_err(*phys, pe) + _ulp_err(e - pe) + 4 * U32 * abs(e - pe)
+        pos_gap = 0.0
+        if gap and prev is not None:
+            # over a gap of n periods: the float rate (e - e_last) / (T (n + 1)) has one more
+            # rounding (the product T (n + 1)); the fixed step rounds (e - e_last) / (n + 1) to
+            # whole input units (<= 0.5 unit)
+            err_de = err_de / (gap + 1) + 2 * U32 * abs(e - pe) / (gap + 1)
+            pos_gap = 0.5 * f.de.slope
         self.prev[f.role] = e_units
         pos_e = 0.75 + 0.05 + f.e.slope * units * err_e * (1 + 4 * U32)
-        pos_de = 0.75 + 0.05 + f.de.slope * units * err_de * (1 + 4 * U32)
+        pos_de = 0.75 + 0.05 + pos_gap + f.de.slope * units * err_de * (1 + 4 * U32)
         out = []
         for sym, k in zip(f.surfaces, f.k_tau):
             sl, ks = self.slopes[sym], self.ks[sym]
@@ -497,13 +510,13 @@ class BoundTracker:
         tn1, tn2 = [0.0], [0.0, 0.0]
         if vec.reset:
             self.reset()
+        gap, self.gap = self.gap, (self.gap + 1 if mode == 2 else 0)
         if mode == 1:
-            tn1 = self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref))
-            tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat))
-        else:
+            tn1 = self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), gap)
+            tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat), gap)
+        elif mode == 0:
             self.prev["distance"] = self.prev["orientation"] = None
-            if mode == 0:
-                tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
+            tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
         if vec.depth_valid:
             tz = self._fpd(v.depth, vec.depth_ref - vec.depth, (vec.depth_ref, vec.depth))
         else:
@@ -531,4 +544,4 @@ class BoundTracker:
             ft = abs(float_thrust[i])
             zb = p.spec.zero_band
             disc.append(bool(abs(ft - zb) <= dthr[i] or ft <= dthr[i]))
-        return StepBound(tuple(us), tuple(dthr), tuple(disc))
+        return StepBound(tuple(us), tuple(dthr), tuple(disc), gap if mode == 1 else 0)

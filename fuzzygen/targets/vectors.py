@@ -98,6 +98,12 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
         add(500, 9000, 2100, 2000, lvs=False, nan=(k % 2 == 0))
     for k in range(6):
         add(700 - 20 * k, 8000, 2100, 2000)
+    # dropouts while braking: the first step back after 1, 2 and 3 lost frames rates de over the gap
+    for lost in (1, 2, 3):
+        add(640 - 40 * lost, 8500 + 300 * lost, 2050, 2000)
+        for k in range(lost):
+            add(600, 9000, 2050, 2000, lvs=False, nan=(k % 2 == 1))
+        add(560 - 40 * lost - 7, 9400 - 300 * lost, 2050, 2000)
     # invalid depth (NaN on the float side): T_z = 0, FPD reset, then back
     for k in range(8):
         add(800, 9500, 2500 + 100 * k, 2000, dv=(k < 2 or k > 5))
