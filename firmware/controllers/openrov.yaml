@@ -35,7 +35,7 @@ controllers:
         description: e_d = d_hat - d_ref
         unit: m
         scale: 2.4             # k_e, Table 3
-        universe: {min: -1.0, max: 1.0, points: 201}
+        universe: {min: -1.0, max: 1.0, points: 257}   # steps of 1/128: -0.1875 is a sample
         # Z rises from -0.45 m and falls to +1.2 m, N and P are shoulders beyond (see the
         # header): e_d >= -d_ref = -0.5 m (-0.21 normalised), so N is fitted to the reachable
         # side: it reaches 1 at 5 cm from the wall (on a grid line of the 65-point table).
