@@ -227,7 +227,8 @@ def test_round_trip_of_every_construct():
 
 def test_scales_come_back_from_fuzzygen_comments_and_options_override_them(system):
     text = interop.export_controller(system, "distance", "fcl")
-    assert "(* fuzzygen e_d: role=error scale=2.4 unit=m points=201 *)" in text
+    pts = system.controllers["distance"].error.universe.points
+    assert f"(* fuzzygen e_d: role=error scale=2.4 unit=m points={pts} *)" in text
     s, _, _ = imported(text, scales={"e_d": 3.0}, points=101)
     c = s.controllers["distance"]
     assert c.error.scale == 3.0 and c.rate.scale == 0.6 and c.error.universe.points == 101
