@@ -178,8 +178,13 @@ def ours_avr(g) -> dict:
     run = avr.run(g.generated_c, [v.words() for v in g.vectors], g.probes, g.surfaces)
     assert not vectors.diff(g.expected_q15, run.results), "AVR results differ from the mirror"
     by_mode = {m: [c for c, r in zip(run.cycles_q15, run.results) if r[10] == m] for m in (0, 1, 2)}
+    # AVOID steps right after HOLD rate de over the gap (fz_fpd_q15_span), the others are plain FPD steps
+    modes = [r[10] for r in run.results]
+    after_hold = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and k > 0 and modes[k - 1] == 2]
+    plain = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and not (k > 0 and modes[k - 1] == 2)]
     return {"lookup": _stats(run.cycles_lookup), "step_q15": _stats(run.cycles_q15),
-            "step_q15_avoid": _stats(by_mode[1]), "step_q15_cruise": _stats(by_mode[0]),
+            "step_q15_avoid": _stats(by_mode[1]), "step_q15_avoid_plain": _stats(plain),
+            "step_q15_avoid_gap": _stats(after_hold), "step_q15_cruise": _stats(by_mode[0]),
             "step_q15_hold": _stats(by_mode[2]), "step_float": _stats(run.cycles_float), "elf": run.elf}
 
 
@@ -257,7 +262,11 @@ def main(argv=None) -> int:
                  anchors["efll"][0], anchors["efll"][1], anchors["efll"][2], anchors["efll"][0] / F_CPU * 1e3,
                  anchors["efll"][3]) if "efll" in anchors else "eFLL: not built",
              f"<= {GOAL_AVR_STEP}", a["step_q15"][1] <= GOAL_AVR_STEP),
-            ("  same, AVOID steps (3 FPDs, 4 lookups)", "fz_step_q15", cyc(a["step_q15_avoid"]), "", "", None),
+            ("  same, AVOID steps (3 FPDs, 4 lookups)", "fz_step_q15", cyc(a["step_q15_avoid"]), "",
+             f"<= {GOAL_AVR_STEP}", a["step_q15_avoid"][1] <= GOAL_AVR_STEP),
+            ("    of them, not right after a dropout", "fz_step_q15", cyc(a["step_q15_avoid_plain"]), "", "", None),
+            ("    of them, first after a dropout", "fz_step_q15", cyc(a["step_q15_avoid_gap"]), "", "",
+             None),
             ("  same, CRUISE / HOLD steps (depth FPD)", "fz_step_q15",
              f"{cyc(a['step_q15_cruise'])} / {cyc(a['step_q15_hold'])}", "", "", None),
             ("  same, float step (soft float)", "fz_step", cyc(a["step_float"]), "", "", None)]

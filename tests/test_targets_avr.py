@@ -93,20 +93,57 @@ def _orientation_grids(rm, lm):
     return edit
 
 
+def _k_tau(distance, orientation, depth):
+    def edit(text):
+        for old, new in (("{ 8192u, 0u }, /* k_tau", f"{{ {distance}u, 0u }}, /* k_tau"),
+                         ("{ 8192u, 8192u }, /* k_tau", f"{{ {orientation[0]}u, {orientation[1]}u }}, /* k_tau"),
+                         ("{ 16384u, 0u }, /* k_tau", f"{{ {depth}u, 0u }}, /* k_tau")):
+            assert text.count(old) == 1
+            text = text.replace(old, new)
+        return text
+    return edit
+
+
 @pytest.mark.parametrize("case", ["orientation-1-output", "orientation-0-outputs", "lm-other-grid",
-                                  "orientation-257-columns"])
+                                  "orientation-257-columns", "k-tau-other-values"])
 def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
     """The branches the OpenROV configuration never takes (fewer orientation outputs, the joint lookup
-    on two different grids or on tables above 129 points): the AVR assembly against -DFZ_NO_ASM."""
+    on two different grids or on tables above 129 points, output scales whose 4 k_tau has a nonzero
+    low byte or is a small multiple of 256): the AVR assembly against -DFZ_NO_ASM."""
     if g.prefix != "openrov":
         pytest.skip("the edits assume the OpenROV files")
     edits = {"orientation-1-output": {"q15_edit": _orientation_outputs(1)},
              "orientation-0-outputs": {"q15_edit": _orientation_outputs(0)},
              "lm-other-grid": {"tables_edit": _orientation_grids("65u, 65u, 10u, 10u", "33u, 65u, 11u, 10u")},
-             "orientation-257-columns": {"tables_edit": _orientation_grids("257u, 9u, 8u, 13u", "257u, 9u, 8u, 13u")}}
+             "orientation-257-columns": {"tables_edit": _orientation_grids("257u, 9u, 8u, 13u", "257u, 9u, 8u, 13u")},
+             "k-tau-other-values": {"q15_edit": _k_tau(12345, (16320, 100), 64)}}
     gen = _variant(g, tmp_path, **edits[case])
     words = [v.words() for v in g.vectors]
     asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
     c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
     assert asm.results == c.results
     assert asm.lookups == c.lookups
+
+
+def test_random_extremes_and_dropouts_match_the_portable_c(g, tmp_path):
+    """Random steps with extreme measurements and setpoints and LVS dropouts of 1 to 12 periods (the
+    rate over the gap with saturating differences, HOLD expiring into CRUISE, depth dropouts): the
+    AVR assembly against -DFZ_NO_ASM, word for word."""
+    import numpy as np
+
+    rng = np.random.default_rng(5)
+    big = [vectors.INT32, -vectors.INT32 - 1, 1 << 30, -(1 << 30), 40000, -40000, 2401, -2401, 121, -121, 0, 1, -1]
+    out = []
+    for k in range(400):
+        def pick(near, spread):
+            return int(rng.choice(big)) if rng.random() < 0.3 else int(near + rng.integers(-spread, spread + 1))
+        lvs = not (k % 17 < 1 + (k // 17) % 12) if k % 5 else bool(rng.random() > 0.3)
+        out.append(vectors.Vector(k % 97 == 0, pick(600, 700), pick(9000, 9000), pick(2000, 3000),
+                                  pick(2000, 3000), lvs, bool(rng.random() > 0.1),
+                                  pick(500, 0) if k % 23 == 0 else 500, pick(9000, 0) if k % 29 == 0 else 9000))
+    words = [v.words() for v in out]
+    asm = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "asm")
+    c = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
+    assert set(asm.status) == {0}
+    assert asm.results == c.results
+    assert {r[10] for r in asm.results} == {0, 1, 2}

@@ -40,8 +40,10 @@
  * On AVR cores with MUL (unless FZ_NO_ASM) the stages are hand-written, with the same results:
  * the table inputs of each FPD (fz_q15_scale() twice), the lookup (one fz_lookup2_q15() for the
  * two orientation surfaces, which share their inputs and grid), the FPD output scale, and the
- * whole PWM stage (commands, desaturation division, zero band, pulses); the supervisor and the
- * sequencing stay C (docs/targets.md has the cycle counts).
+ * whole PWM stage (commands, desaturation division, zero band, pulses), and the step around
+ * them (supervisor, errors, resets, sequencing); of the rate over a dropout gap only the
+ * one-lost-frame case is (longer gaps use the C and its division). docs/targets.md has the cycle
+ * counts.
  *
  * The bound against the float path (fz_step() with float32 tables) is derived in
  * docs/targets.md: away from the zero-band and deadband discontinuities the pulses differ by less

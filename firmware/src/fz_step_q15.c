@@ -87,16 +87,18 @@ FZ_INLINE int32_t fz_clamp32(int32_t v, int32_t lo, int32_t hi)
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
  * AVR: fz_q15_scale() by hand (about half the cycles of the compiled C), as the macro FZ_SCALE
- * off: Z + off points at the fz_q15_scale_t, v in r23:r20, q in r25:r24; r18..r26, r0 are
+ * off: Z + off points at the fz_q15_scale_t, v in r21:r18, q in r25:r24; r18..r26, r0 are
  * clobbered, r1 is cleared. The clamp takes lo or hi by the sign of v when v is outside int16
  * and compares 16-bit words otherwise, w * pre keeps the low 16 bits (exact by construction),
  * add + w * mul accumulates in r25:r22 from four 8 x 8 products, and the 16-bit
  * w + hi16(...) saturates on signed overflow.
  *
- * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first, so
- * e is read back from s->prev_e for the second scale. fz_fpd_q15_step1() / _step2() below are
- * the C of the same names: the table inputs, the lookup (the joint one for two outputs) and
- * the output scale.
+ * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first and
+ * keeps a copy of e for the second scale. fz_fpd_q15_step1 / _step2 below are the C of the same
+ * names up to the output scale, which their caller does: the table inputs and the lookup (the
+ * joint one for two outputs). They are called only from the assembly of fz_step_q15() and may
+ * clobber r2..r7, r16, r17, r28, r29 besides the call-clobbered registers: they end with a jump
+ * to fz_lookup_q15_ns() / fz_lookup2_q15_ns() (fz_table.c), the lookups without saving those.
  */
 #include <stddef.h>
 typedef char fz_q15_scale_layout_check[(offsetof(fz_q15_scale_t, hi) == 2 && offsetof(fz_q15_scale_t, pre) == 4
@@ -107,48 +109,47 @@ typedef char fz_q15_scale_layout_check[(offsetof(fz_q15_scale_t, hi) == 2 && off
                                         && offsetof(fz_fpd_q15_config_t, surface) == 29
                                         && offsetof(fz_fpd_q15_state_t, has_prev) == 4)
                                            ? 1 : -1];
-int16_t fz_fpd_q15_step1(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e);
-uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e);
 #if defined(__AVR_HAVE_JMP_CALL__)
 #define FZ_AVR_CALL "call"
+#define FZ_AVR_JMP "jmp"
 #else
 #define FZ_AVR_CALL "rcall"
+#define FZ_AVR_JMP "rjmp"
 #endif
 __asm__(
     ".macro FZ_SCALE off\n"
-    "    mov  r26, r21\n"           /* v within int16? */
+    "    mov  r26, r19\n"           /* v within int16? */
     "    lsl  r26\n"
     "    sbc  r26, r26\n"
-    "    cp   r22, r26\n"
-    "    cpc  r23, r26\n"
+    "    cp   r20, r26\n"
+    "    cpc  r21, r26\n"
     "    breq 3f\n"
-    "    ldd  r18, Z+\\off\n"       /* no: w = lo for v < 0, else hi */
-    "    ldd  r19, Z+\\off+1\n"
-    "    tst  r23\n"
+    "    ldd  r24, Z+\\off\n"       /* no: w = lo for v < 0, else hi */
+    "    ldd  r25, Z+\\off+1\n"
+    "    tst  r21\n"
     "    brmi 1f\n"
-    "    ldd  r18, Z+\\off+2\n"
-    "    ldd  r19, Z+\\off+3\n"
+    "    ldd  r24, Z+\\off+2\n"
+    "    ldd  r25, Z+\\off+3\n"
     "    rjmp 1f\n"
-    "3:  ldd  r18, Z+\\off\n"       /* lo */
-    "    ldd  r19, Z+\\off+1\n"
-    "    cp   r20, r18\n"
-    "    cpc  r21, r19\n"
+    "3:  ldd  r24, Z+\\off\n"       /* lo */
+    "    ldd  r25, Z+\\off+1\n"
+    "    cp   r18, r24\n"
+    "    cpc  r19, r25\n"
     "    brlt 1f\n"                 /* v < lo: w = lo */
-    "    ldd  r18, Z+\\off+2\n"     /* hi */
-    "    ldd  r19, Z+\\off+3\n"
-    "    cp   r18, r20\n"
-    "    cpc  r19, r21\n"
+    "    ldd  r24, Z+\\off+2\n"     /* hi */
+    "    ldd  r25, Z+\\off+3\n"
+    "    cp   r24, r18\n"
+    "    cpc  r25, r19\n"
     "    brlt 1f\n"                 /* hi < v: w = hi */
-    "    movw r18, r20\n"
+    "    movw r24, r18\n"
     "1:  ldd  r20, Z+\\off+4\n"     /* w *= pre, low 16 bits */
     "    ldd  r21, Z+\\off+5\n"
-    "    mul  r18, r20\n"
-    "    movw r24, r0\n"
-    "    mul  r18, r21\n"
-    "    add  r25, r0\n"
-    "    mul  r19, r20\n"
-    "    add  r25, r0\n"
-    "    movw r18, r24\n"
+    "    mul  r24, r20\n"
+    "    movw r18, r0\n"
+    "    mul  r24, r21\n"
+    "    add  r19, r0\n"
+    "    mul  r25, r20\n"
+    "    add  r19, r0\n"
     "    ldd  r20, Z+\\off+6\n"     /* mul */
     "    ldd  r21, Z+\\off+7\n"
     "    ldd  r22, Z+\\off+8\n"     /* acc = add */
@@ -189,23 +190,25 @@ __asm__(
     ".type fz_q15_scale, @function\n"
     "fz_q15_scale:\n"
     "    movw r30, r24\n"
+    "    movw r18, r20\n"
+    "    movw r20, r22\n"
     "    FZ_SCALE 0\n"
     "    ret\n"
     ".size fz_q15_scale, .-fz_q15_scale\n"
-    /* the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22 (kept in r17:r16),
-     * e r21:r18 -> qx r23:r22, qy r25:r24; r16, r17 are clobbered (the callers save them) */
+    /* the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18 (kept in
+     * r5:r2) -> qx r23:r22, qy r25:r24; r2..r5, r16, r17 are clobbered */
     ".macro FZ_AXES\n"
     "    movw r30, r24\n"           /* Z = c */
     "    movw r26, r22\n"           /* X = s */
-    "    movw r16, r22\n"
+    "    movw r2, r18\n"            /* e, kept for qx */
+    "    movw r4, r20\n"
     "    ld   r22, X+\n"            /* prev_e */
     "    ld   r23, X+\n"
     "    ld   r24, X+\n"
     "    ld   r25, X+\n"
     "    ld   r0, X\n"              /* has_prev */
-    "    inc  r1\n"
-    "    st   X, r1\n"              /* has_prev = 1 */
-    "    clr  r1\n"
+    "    ldi  r16, 1\n"
+    "    st   X, r16\n"             /* has_prev = 1 */
     "    st   -X, r21\n"            /* prev_e = e */
     "    st   -X, r20\n"
     "    st   -X, r19\n"
@@ -216,32 +219,28 @@ __asm__(
     "    sbc  r19, r23\n"
     "    sbc  r20, r24\n"
     "    sbc  r21, r25\n"
-    "    brvc 4f\n"
+    "    brvc 5f\n"
     "    lsl  r21\n"
     "    sbc  r18, r18\n"
     "    mov  r19, r18\n"
     "    mov  r20, r18\n"
     "    mov  r21, r18\n"
     "    subi r21, 0x80\n"
-    "4:  movw r22, r20\n"
-    "    movw r20, r18\n"
     "    rjmp 5f\n"
-    "3:  clr  r20\n"                /* no previous e: de = 0 */
-    "    clr  r21\n"
-    "    movw r22, r20\n"
+    "3:  clr  r18\n"                /* no previous e: de = 0 */
+    "    clr  r19\n"
+    "    movw r20, r18\n"
     "5:  FZ_SCALE 12\n"             /* qy */
-    "    movw r26, r16\n"
-    "    ld   r20, X+\n"            /* e again */
-    "    ld   r21, X+\n"
-    "    ld   r22, X+\n"
-    "    ld   r23, X\n"
     "    movw r16, r24\n"
+    "    movw r18, r2\n"            /* e */
+    "    movw r20, r4\n"
     "    FZ_SCALE 0\n"              /* qx */
     "    movw r22, r24\n"
     "    movw r24, r16\n"
     ".endm\n"
     /* floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, else the high word
-     * of v * 4k); r18..r23, r30, r31, r0 clobbered, r1 cleared */
+     * of v * 4k, from two products when the low byte of 4k is 0); r18..r23, r30, r31, r0
+     * clobbered, r1 cleared */
     ".macro FZ_OUT_SCALE\n"
     "    cpi  r19, 0x40\n"
     "    brsh 41f\n"
@@ -251,6 +250,8 @@ __asm__(
     "    lsl  r18\n"
     "    rol  r19\n"
     "    clr  r21\n"
+    "    tst  r18\n"
+    "    breq 42f\n"
     "    mulsu r23, r19\n"
     "    movw r30, r0\n"
     "    mul  r22, r18\n"
@@ -266,98 +267,59 @@ __asm__(
     "    adc  r31, r21\n"
     "    clr  r1\n"
     "    movw r24, r30\n"
+    "    rjmp 41f\n"
+    "42: mul  r22, r19\n"           /* (v * kh) >> 8 = v_hi * kh + ((v_lo * kh) >> 8) */
+    "    mov  r20, r1\n"
+    "    mulsu r23, r19\n"
+    "    add  r0, r20\n"
+    "    adc  r1, r21\n"
+    "    movw r24, r0\n"
+    "    clr  r1\n"
     "41:\n"
     ".endm\n"
-    /* fz_fpd_q15_step1 / fz_fpd_q15_step2 (see the C below): Y = c after FZ_AXES */
+    /* fz_fpd_q15_step1 (the lookup, before the output scale, in r25:r24) / fz_fpd_q15_step2
+     * (the two lookups before the output scales, RM in r5:r4, LM in r25:r24); see the C below.
+     * Z = c after FZ_AXES */
     ".section .text.fz_fpd_q15_step1,\"ax\",@progbits\n"
     ".type fz_fpd_q15_step1, @function\n"
     "fz_fpd_q15_step1:\n"
-    "    push r16\n"
-    "    push r17\n"
-    "    push r28\n"
-    "    push r29\n"
-    "    movw r28, r24\n"
     "    FZ_AXES\n"
-    "    ldd  r18, Y+24\n"          /* n_out */
+    "    ldd  r18, Z+24\n"          /* n_out */
     "    tst  r18\n"
     "    breq 12f\n"
     "    movw r20, r24\n"
-    "    ldd  r24, Y+29\n"          /* surface[0] */
-    "    ldd  r25, Y+30\n"
-    "    " FZ_AVR_CALL " fz_lookup_q15\n"
-    "    ldd  r18, Y+25\n"          /* k_tau[0] */
-    "    ldd  r19, Y+26\n"
-    "    FZ_OUT_SCALE\n"
-    "    rjmp 13f\n"
+    "    ldd  r24, Z+29\n"          /* surface[0] */
+    "    ldd  r25, Z+30\n"
+    "    " FZ_AVR_JMP " fz_lookup_q15_ns\n"
     "12: clr  r24\n"                /* no output */
     "    clr  r25\n"
-    "13: pop  r29\n"
-    "    pop  r28\n"
-    "    pop  r17\n"
-    "    pop  r16\n"
     "    ret\n"
     ".size fz_fpd_q15_step1, .-fz_fpd_q15_step1\n"
     ".section .text.fz_fpd_q15_step2,\"ax\",@progbits\n"
     ".type fz_fpd_q15_step2, @function\n"
     "fz_fpd_q15_step2:\n"
-    "    push r16\n"
-    "    push r17\n"
-    "    push r28\n"
-    "    push r29\n"
-    "    movw r28, r24\n"
     "    FZ_AXES\n"
-    "    ldd  r18, Y+24\n"          /* n_out */
+    "    ldd  r18, Z+24\n"          /* n_out */
     "    cpi  r18, 2\n"
-    "    brsh 14f\n"
-    "    rjmp 15f\n"
-    "14: push r1\n"                 /* int16_t v[2] on the stack */
-    "    push r1\n"
-    "    push r1\n"
-    "    push r1\n"
-    "    in   r16, __SP_L__\n"
-    "    in   r17, __SP_H__\n"
-    "    subi r16, 0xFF\n"
-    "    sbci r17, 0xFF\n"
+    "    brlo 15f\n"
     "    movw r18, r24\n"           /* y */
     "    movw r20, r22\n"           /* x */
-    "    ldd  r24, Y+29\n"          /* surface[0], surface[1] */
-    "    ldd  r25, Y+30\n"
-    "    ldd  r22, Y+31\n"
-    "    ldd  r23, Y+32\n"
-    "    " FZ_AVR_CALL " fz_lookup2_q15\n"
-    "    pop  r24\n"                /* v[0] */
-    "    pop  r25\n"
-    "    pop  r16\n"                /* v[1] */
-    "    pop  r17\n"
-    "    ldd  r18, Y+25\n"
-    "    ldd  r19, Y+26\n"
-    "    FZ_OUT_SCALE\n"            /* RM */
-    "    movw r26, r24\n"
-    "    movw r24, r16\n"
-    "    ldd  r18, Y+27\n"
-    "    ldd  r19, Y+28\n"
-    "    FZ_OUT_SCALE\n"            /* LM */
-    "    movw r22, r26\n"
-    "    rjmp 16f\n"
-    "15: clr  r26\n"                /* fewer than two outputs: RM only (0 without outputs) */
-    "    clr  r27\n"
+    "    ldd  r24, Z+29\n"          /* surface[0], surface[1] */
+    "    ldd  r25, Z+30\n"
+    "    ldd  r22, Z+31\n"
+    "    ldd  r23, Z+32\n"
+    "    " FZ_AVR_JMP " fz_lookup2_q15_ns\n"
+    "15: clr  r4\n"                 /* fewer than two outputs: RM only (0 without outputs), LM 0 */
+    "    clr  r5\n"
     "    tst  r18\n"
     "    breq 17f\n"
     "    movw r20, r24\n"
-    "    ldd  r24, Y+29\n"
-    "    ldd  r25, Y+30\n"
-    "    " FZ_AVR_CALL " fz_lookup_q15\n"
-    "    ldd  r18, Y+25\n"
-    "    ldd  r19, Y+26\n"
-    "    FZ_OUT_SCALE\n"
-    "    movw r26, r24\n"
-    "17: movw r22, r26\n"
-    "    clr  r24\n"
+    "    ldd  r24, Z+29\n"
+    "    ldd  r25, Z+30\n"
+    "    " FZ_AVR_CALL " fz_lookup_q15_ns\n"
+    "    movw r4, r24\n"
+    "17: clr  r24\n"
     "    clr  r25\n"
-    "16: pop  r29\n"
-    "    pop  r28\n"
-    "    pop  r17\n"
-    "    pop  r16\n"
     "    ret\n"
     ".size fz_fpd_q15_step2, .-fz_fpd_q15_step2\n"
     ".text\n");
@@ -452,7 +414,92 @@ static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_
  * saturated) within 2^30 of e on the side of 0. One lost frame is a shift, small differences
  * take a 16-bit division.
  */
-static void fz_fpd_q15_span(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+/*
+ * AVR: fz_fpd_q15_span() for one lost frame by hand (the same numbers), the other gaps in the C,
+ * reached only from the assembly (fz_step_q15() below): s r25:r24, e r23:r20, gap r19:r18;
+ * only call-clobbered registers are used. d = sat(e - prev_e) in r27:r24 (prev_e read byte by
+ * byte into r0; the sign of d in T), m = (|d| + 1) >> 1, prev_e = sat(e -+ m).
+ */
+void fz_fpd_q15_span_c(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap) __attribute__((used));
+#define FZ_SPAN_LINKAGE
+#define FZ_SPAN_C fz_fpd_q15_span_c
+__asm__(
+    ".section .text.fz_fpd_q15_span,\"ax\",@progbits\n"
+    ".type fz_fpd_q15_span, @function\n"
+    "fz_fpd_q15_span:\n"
+    "    cpi  r18, 1\n"
+    "    cpc  r19, r1\n"
+    "    breq 1f\n"
+    "    " FZ_AVR_JMP " fz_fpd_q15_span_c\n"
+    "1:  movw r30, r24\n"
+    "    ldd  r0, Z+4\n"            /* has_prev */
+    "    tst  r0\n"
+    "    breq 9f\n"
+    "    movw r24, r20\n"           /* d = e - prev_e, saturated */
+    "    movw r26, r22\n"
+    "    ld   r0, Z\n"
+    "    sub  r24, r0\n"
+    "    ldd  r0, Z+1\n"
+    "    sbc  r25, r0\n"
+    "    ldd  r0, Z+2\n"
+    "    sbc  r26, r0\n"
+    "    ldd  r0, Z+3\n"
+    "    sbc  r27, r0\n"
+    "    brvc 2f\n"
+    "    lsl  r27\n"
+    "    sbc  r24, r24\n"
+    "    mov  r25, r24\n"
+    "    mov  r26, r24\n"
+    "    mov  r27, r24\n"
+    "    subi r27, 0x80\n"
+    "2:  bst  r27, 7\n"
+    "    brtc 3f\n"
+    "    com  r27\n"                /* |d|, 2^31 for INT32_MIN */
+    "    com  r26\n"
+    "    com  r25\n"
+    "    neg  r24\n"
+    "    sbci r25, 0xFF\n"
+    "    sbci r26, 0xFF\n"
+    "    sbci r27, 0xFF\n"
+    "3:  adiw r24, 1\n"             /* m = (|d| + 1) >> 1 */
+    "    adc  r26, r1\n"
+    "    adc  r27, r1\n"
+    "    lsr  r27\n"
+    "    ror  r26\n"
+    "    ror  r25\n"
+    "    ror  r24\n"
+    "    brtc 4f\n"
+    "    com  r27\n"                /* -m for d < 0 */
+    "    com  r26\n"
+    "    com  r25\n"
+    "    neg  r24\n"
+    "    sbci r25, 0xFF\n"
+    "    sbci r26, 0xFF\n"
+    "    sbci r27, 0xFF\n"
+    "4:  sub  r20, r24\n"           /* prev_e = e - (+-m), saturated */
+    "    sbc  r21, r25\n"
+    "    sbc  r22, r26\n"
+    "    sbc  r23, r27\n"
+    "    brvc 5f\n"
+    "    lsl  r23\n"
+    "    sbc  r20, r20\n"
+    "    mov  r21, r20\n"
+    "    mov  r22, r20\n"
+    "    mov  r23, r20\n"
+    "    subi r23, 0x80\n"
+    "5:  st   Z, r20\n"
+    "    std  Z+1, r21\n"
+    "    std  Z+2, r22\n"
+    "    std  Z+3, r23\n"
+    "9:  ret\n"
+    ".size fz_fpd_q15_span, .-fz_fpd_q15_span\n"
+    ".text\n");
+#else
+#define FZ_SPAN_LINKAGE static
+#define FZ_SPAN_C fz_fpd_q15_span
+#endif
+FZ_SPAN_LINKAGE void FZ_SPAN_C(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
 {
     int32_t d;
     uint32_t m;
@@ -488,6 +535,7 @@ void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
     s->mode = (uint8_t)FZ_MODE_CRUISE;
 }
 
+#if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
 static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in)
 {
     if (in->lvs_valid) {
@@ -500,6 +548,7 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
     }
     return (uint8_t)FZ_MODE_CRUISE;
 }
+#endif
 
 /* a * b for unsigned 16-bit operands. */
 FZ_INLINE uint32_t fz_mul_uu(uint16_t a, uint16_t b)
@@ -656,19 +705,18 @@ static void fz_pwm_q15_stage(const fz_pwm_q15_t pwm[FZ_N_THRUSTERS], int16_t tn1
 
 #else
 /*
- * AVR: the whole PWM stage by hand. Arguments: pwm r25:r24 (kept in Z, moved from entry to
- * entry: the ldd offsets of one entry reach 23), tn1 r23:r22, rm r21:r20, lm r19:r18, tz r17:r16,
- * out r15:r14 (both only read). The thrusts are 24-bit (sums of two int16); r5 holds the
- * forward flags (bit 0 right, 1 left, 2 vertical), r4:r2 t_r, r9:r6 m_l. The commands are stored
- * in out->command first and read back for the pulses. The per-thruster steps are macros
- * (FZ_COMMAND_Q28, FZ_COMMAND_Q15, FZ_PULSE), all with Z = the entry.
+ * AVR: the whole PWM stage by hand, called only from the assembly of fz_step_q15() below:
+ * pwm in Z (the right entry for right and left, offset 24, then the vertical one; the ldd
+ * offsets of one entry reach 23), tn1 r23:r22, rm r21:r20, lm r19:r18, tz r17:r16 (only read),
+ * out in Y (only read); r2..r12 are clobbered besides the call-clobbered registers. The thrusts are 24-bit (sums of two
+ * int16); r10, r11, r12 hold SREG after 0 - t of right, left, vertical (its S bit is t > 0),
+ * r4:r2 t_r, r9:r6 m_l, then r7:r6 r_l. The per-thruster steps are macros (FZ_COMMAND_Q28,
+ * FZ_COMMAND_Q15, FZ_PULSE), with the offset of the entry from Z where they read it.
  */
 typedef char fz_pwm_q15_layout_check[(offsetof(fz_pwm_q15_t, zero_band) == 4 && offsetof(fz_pwm_q15_t, base) == 8
                                       && offsetof(fz_pwm_q15_t, span) == 16 && offsetof(fz_pwm_q15_t, neutral) == 20
                                       && sizeof(fz_pwm_q15_t) == 24 && offsetof(fz_output_q15_t, command) == 6)
                                          ? 1 : -1];
-void fz_pwm_q15_stage(const fz_pwm_q15_t pwm[FZ_N_THRUSTERS], int16_t tn1, int16_t rm, int16_t lm, int16_t tz,
-                      fz_output_q15_t *out);
 __asm__(
     /* r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared) */
     ".macro FZ_MUL_UU\n"
@@ -689,13 +737,13 @@ __asm__(
     ".endm\n"
     /* m = |t| * modifier[t > 0 ? 0 : 1], t in r22:r20 -> r25:r22, |t| saturated to 65535
      * (t = 0 gives 0 with either modifier); Z = the entry; r18..r21, r26, r0 clobbered */
-    ".macro FZ_COMMAND_Q28\n"
-    "    ld   r18, Z\n"
-    "    ldd  r19, Z+1\n"
+    ".macro FZ_COMMAND_Q28 o\n"
+    "    ldd  r18, Z+\\o\n"
+    "    ldd  r19, Z+\\o+1\n"
     "    tst  r22\n"
     "    brpl 1f\n"
-    "    ldd  r18, Z+2\n"
-    "    ldd  r19, Z+3\n"
+    "    ldd  r18, Z+\\o+2\n"
+    "    ldd  r19, Z+\\o+3\n"
     "    com  r22\n"                /* -t, 24 bits */
     "    com  r21\n"
     "    neg  r20\n"
@@ -707,10 +755,13 @@ __asm__(
     "    ldi  r21, 0xFF\n"
     "1:  FZ_MUL_UU\n"
     ".endm\n"
-    /* r = m < 2^28 ? (m + 2^12) >> 13 : 2^15, m in r25:r22 -> r25:r24 (r23, r26 clobbered) */
-    ".macro FZ_COMMAND_Q15\n"
+    /* r = m < 2^28 ? (m + 2^12) >> 13 : 2^15, m in r25:r22 -> r25:r24 (r23, r26 clobbered);
+     * sat 0: m <= 2^28 is known, where the rounding alone gives at most 2^15 */
+    ".macro FZ_COMMAND_Q15 sat\n"
+    ".if \\sat\n"
     "    cpi  r25, 0x10\n"
     "    brsh 31f\n"
+    ".endif\n"
     "    ldi  r26, 0x10\n"          /* m + 2^12 */
     "    add  r23, r26\n"
     "    adc  r24, r1\n"
@@ -724,52 +775,54 @@ __asm__(
     "    lsl  r23\n"
     "    rol  r24\n"
     "    rol  r25\n"
+    ".if \\sat\n"
     "    rjmp 32f\n"
     "31: ldi  r24, 0x00\n"
     "    ldi  r25, 0x80\n"
     "32:\n"
+    ".endif\n"
     ".endm\n"
     /* pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered): q19 is
      * neutral below the zero band, else base[k] +- r * span[k] */
-    ".macro FZ_PULSE\n"
+    ".macro FZ_PULSE o\n"
     "    brtc 33f\n"
-    "    ldd  r24, Z+4\n"           /* zero_band[0] */
-    "    ldd  r25, Z+5\n"
+    "    ldd  r24, Z+\\o+4\n"           /* zero_band[0] */
+    "    ldd  r25, Z+\\o+5\n"
     "    cp   r18, r24\n"
     "    cpc  r19, r25\n"
     "    brlo 35f\n"
-    "    ldd  r20, Z+16\n"          /* span[0] */
-    "    ldd  r21, Z+17\n"
+    "    ldd  r20, Z+\\o+16\n"          /* span[0] */
+    "    ldd  r21, Z+\\o+17\n"
     "    FZ_MUL_UU\n"
-    "    ldd  r18, Z+8\n"           /* + base[0] */
-    "    ldd  r19, Z+9\n"
-    "    ldd  r20, Z+10\n"
-    "    ldd  r21, Z+11\n"
+    "    ldd  r18, Z+\\o+8\n"           /* + base[0] */
+    "    ldd  r19, Z+\\o+9\n"
+    "    ldd  r20, Z+\\o+10\n"
+    "    ldd  r21, Z+\\o+11\n"
     "    add  r22, r18\n"
     "    adc  r23, r19\n"
     "    adc  r24, r20\n"
     "    adc  r25, r21\n"
     "    rjmp 36f\n"
-    "33: ldd  r24, Z+6\n"           /* zero_band[1] */
-    "    ldd  r25, Z+7\n"
+    "33: ldd  r24, Z+\\o+6\n"           /* zero_band[1] */
+    "    ldd  r25, Z+\\o+7\n"
     "    cp   r18, r24\n"
     "    cpc  r19, r25\n"
     "    brlo 35f\n"
-    "    ldd  r20, Z+18\n"          /* span[1] */
-    "    ldd  r21, Z+19\n"
+    "    ldd  r20, Z+\\o+18\n"          /* span[1] */
+    "    ldd  r21, Z+\\o+19\n"
     "    FZ_MUL_UU\n"
-    "    ldd  r18, Z+12\n"          /* base[1] - r * span[1] */
-    "    ldd  r19, Z+13\n"
-    "    ldd  r20, Z+14\n"
-    "    ldd  r21, Z+15\n"
+    "    ldd  r18, Z+\\o+12\n"          /* base[1] - r * span[1] */
+    "    ldd  r19, Z+\\o+13\n"
+    "    ldd  r20, Z+\\o+14\n"
+    "    ldd  r21, Z+\\o+15\n"
     "    sub  r18, r22\n"
     "    sbc  r19, r23\n"
     "    sbc  r20, r24\n"
     "    sbc  r21, r25\n"
     "    movw r24, r20\n"
     "    rjmp 36f\n"
-    "35: ldd  r24, Z+22\n"          /* neutral: only bytes 2, 3 matter for the rounding */
-    "    ldd  r25, Z+23\n"
+    "35: ldd  r24, Z+\\o+22\n"          /* neutral: only bytes 2, 3 matter for the rounding */
+    "    ldd  r25, Z+\\o+23\n"
     "36: adiw r24, 4\n"             /* (q19 + 2^18) >> 19 from the high half */
     "    lsr  r25\n"
     "    ror  r24\n"
@@ -781,15 +834,6 @@ __asm__(
     ".section .text.fz_pwm_q15_stage,\"ax\",@progbits\n"
     ".type fz_pwm_q15_stage, @function\n"
     "fz_pwm_q15_stage:\n"
-    "    push r2\n"
-    "    push r3\n"
-    "    push r4\n"
-    "    push r5\n"
-    "    push r6\n"
-    "    push r7\n"
-    "    push r8\n"
-    "    push r9\n"
-    "    movw r30, r24\n"
     "    clr  r26\n"                /* sign extensions of tn1, rm, lm */
     "    sbrc r23, 7\n"
     "    com  r26\n"
@@ -808,36 +852,23 @@ __asm__(
     "    adc  r21, r19\n"
     "    adc  r27, r26\n"
     "    mov  r22, r27\n"
-    "    clr  r5\n"                 /* forward flags: t > 0 */
-    "    set\n"
-    "    tst  r4\n"
-    "    brmi 1f\n"
-    "    mov  r0, r2\n"
-    "    or   r0, r3\n"
-    "    or   r0, r4\n"
-    "    breq 1f\n"
-    "    bld  r5, 0\n"
-    "1:  tst  r22\n"
-    "    brmi 1f\n"
-    "    mov  r0, r20\n"
-    "    or   r0, r21\n"
-    "    or   r0, r22\n"
-    "    breq 1f\n"
-    "    bld  r5, 1\n"
-    "1:  tst  r17\n"
-    "    brmi 1f\n"
-    "    mov  r0, r16\n"
-    "    or   r0, r17\n"
-    "    breq 1f\n"
-    "    bld  r5, 2\n"
-    "1:  adiw r30, 24\n"           /* left */
-    "    FZ_COMMAND_Q28\n"
+    "    cp   r1, r2\n"             /* forward flags: S of 0 - t is t > 0 */
+    "    cpc  r1, r3\n"
+    "    cpc  r1, r4\n"
+    "    in   r10, __SREG__\n"
+    "    cp   r1, r20\n"
+    "    cpc  r1, r21\n"
+    "    cpc  r1, r22\n"
+    "    in   r11, __SREG__\n"
+    "    cp   r1, r16\n"
+    "    cpc  r1, r17\n"
+    "    in   r12, __SREG__\n"
+    "    FZ_COMMAND_Q28 24\n"       /* left (Z + 24) */
     "    movw r6, r22\n"            /* m_l */
     "    movw r8, r24\n"
-    "    sbiw r30, 24\n"            /* right */
     "    movw r20, r2\n"
     "    mov  r22, r4\n"
-    "    FZ_COMMAND_Q28\n"         /* m_r in r25:r22 */
+    "    FZ_COMMAND_Q28 0\n"        /* right: m_r in r25:r22 */
     "    cpi  r22, 1\n"             /* either above 2^28: desaturate */
     "    cpc  r23, r1\n"
     "    cpc  r24, r1\n"
@@ -851,11 +882,11 @@ __asm__(
     "    ldi  r26, 0x10\n"
     "    cpc  r9, r26\n"
     "    brsh 2f\n"
-    "    FZ_COMMAND_Q15\n"         /* r_r */
+    "    FZ_COMMAND_Q15 0\n"       /* r_r (m_r, m_l <= 2^28 here) */
     "    movw r18, r24\n"
     "    movw r22, r6\n"
     "    movw r24, r8\n"
-    "    FZ_COMMAND_Q15\n"         /* r_l */
+    "    FZ_COMMAND_Q15 0\n"       /* r_l */
     "    rjmp 4f\n"
     "2:  cp   r22, r6\n"            /* m_r vs m_l */
     "    cpc  r23, r7\n"
@@ -881,59 +912,40 @@ __asm__(
     "    movw r18, r24\n"
     "    ldi  r24, 0x00\n"
     "    ldi  r25, 0x80\n"
-    "4:  movw r26, r14\n"           /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24) */
-    "    adiw r26, 6\n"
-    "    st   X+, r18\n"
-    "    st   X+, r19\n"
-    "    st   X+, r24\n"
-    "    st   X, r25\n"
-    "    bst  r5, 0\n"
-    "    FZ_PULSE\n"               /* pulse right */
-    "    movw r26, r14\n"
-    "    st   X+, r24\n"
-    "    st   X, r25\n"
-    "    adiw r30, 24\n"            /* left */
-    "    movw r26, r14\n"
-    "    adiw r26, 8\n"
-    "    ld   r18, X+\n"
-    "    ld   r19, X\n"
-    "    bst  r5, 1\n"
-    "    FZ_PULSE\n"
-    "    movw r26, r14\n"
-    "    adiw r26, 2\n"
-    "    st   X+, r24\n"
-    "    st   X, r25\n"
-    "    adiw r30, 24\n"            /* vertical: |T_z| <= 32768, no desaturation */
+    "4:  std  Y+6, r18\n"           /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24, kept in r7:r6) */
+    "    std  Y+7, r19\n"
+    "    std  Y+8, r24\n"
+    "    std  Y+9, r25\n"
+    "    movw r6, r24\n"
+    "    bst  r10, 4\n"
+    "    FZ_PULSE 0\n"              /* pulse right */
+    "    std  Y+0, r24\n"
+    "    std  Y+1, r25\n"
+    "    movw r18, r6\n"
+    "    bst  r11, 4\n"
+    "    FZ_PULSE 24\n"             /* pulse left */
+    "    std  Y+2, r24\n"
+    "    std  Y+3, r25\n"
+    "    adiw r30, 48\n"            /* vertical: |T_z| <= 32768, no desaturation */
     "    movw r20, r16\n"
     "    clr  r22\n"
     "    sbrc r17, 7\n"
     "    com  r22\n"
-    "    FZ_COMMAND_Q28\n"
-    "    FZ_COMMAND_Q15\n"
+    "    FZ_COMMAND_Q28 0\n"
+    "    FZ_COMMAND_Q15 1\n"
     "    movw r18, r24\n"
-    "    movw r26, r14\n"
-    "    adiw r26, 10\n"
-    "    st   X+, r24\n"
-    "    st   X, r25\n"
-    "    bst  r5, 2\n"
-    "    FZ_PULSE\n"
-    "    movw r26, r14\n"
-    "    adiw r26, 4\n"
-    "    st   X+, r24\n"
-    "    st   X, r25\n"
-    "    pop  r9\n"
-    "    pop  r8\n"
-    "    pop  r7\n"
-    "    pop  r6\n"
-    "    pop  r5\n"
-    "    pop  r4\n"
-    "    pop  r3\n"
-    "    pop  r2\n"
+    "    std  Y+10, r24\n"
+    "    std  Y+11, r25\n"
+    "    bst  r12, 4\n"
+    "    FZ_PULSE 0\n"
+    "    std  Y+4, r24\n"
+    "    std  Y+5, r25\n"
     "    ret\n"
     ".size fz_pwm_q15_stage, .-fz_pwm_q15_stage\n"
     ".text\n");
 #endif
 
+#if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
 fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in,
                         fz_output_q15_t *out)
 {
@@ -978,3 +990,321 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     out->mode = mode;
     return FZ_OK;
 }
+#else
+/*
+ * AVR: the step itself by hand (the C above, the same results). All callee-saved registers are
+ * saved here once, so the stages called (FPD steps, lookups, PWM stage) save none. cfg is kept
+ * in r11:r10, s in r9:r8 and in Y (restored after each FPD step), in in r13:r12, out in r15:r14;
+ * the controller outputs go to out at once (after their output scale, done here) and are read
+ * back for the PWM stage, the mode goes to s->mode and out->mode. d_hat is kept from the
+ * supervisor for e_d; after fz_fpd_q15_span() (which only moves prev_e) the errors are computed
+ * again. The PWM stage gets Y = out and Z = cfg->pwm.
+ */
+typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) == 33
+                                       && offsetof(fz_vehicle_q15_t, depth) == 66 && offsetof(fz_vehicle_q15_t, pwm) == 99
+                                       && offsetof(fz_vehicle_q15_t, detect_range) == 171
+                                       && offsetof(fz_vehicle_q15_t, hold_steps) == 185
+                                       && offsetof(fz_state_q15_t, orientation) == 5 && offsetof(fz_state_q15_t, depth) == 10
+                                       && offsetof(fz_state_q15_t, d_ref) == 15 && offsetof(fz_state_q15_t, psi_ref) == 19
+                                       && offsetof(fz_state_q15_t, cruise_thrust) == 23
+                                       && offsetof(fz_state_q15_t, blind_steps) == 25 && offsetof(fz_state_q15_t, mode) == 27
+                                       && offsetof(fz_input_q15_t, psi_hat) == 4 && offsetof(fz_input_q15_t, depth) == 8
+                                       && offsetof(fz_input_q15_t, depth_ref) == 12
+                                       && offsetof(fz_input_q15_t, lvs_valid) == 16
+                                       && offsetof(fz_input_q15_t, depth_valid) == 17
+                                       && offsetof(fz_output_q15_t, t_n1) == 12 && offsetof(fz_output_q15_t, t_n2_rm) == 14
+                                       && offsetof(fz_output_q15_t, t_n2_lm) == 16 && offsetof(fz_output_q15_t, t_z) == 18
+                                       && offsetof(fz_output_q15_t, mode) == 20 && FZ_MODE_CRUISE == 0
+                                       && FZ_MODE_AVOID == 1 && FZ_MODE_HOLD == 2 && FZ_OK == 0 && FZ_ERR_NULL == -1)
+                                          ? 1 : -1];
+__asm__(
+    /* a -= b saturated to int32 (a in upper registers) */
+    ".macro FZ_SUB_SAT a0, a1, a2, a3, b0, b1, b2, b3\n"
+    "    sub  \\a0, \\b0\n"
+    "    sbc  \\a1, \\b1\n"
+    "    sbc  \\a2, \\b2\n"
+    "    sbc  \\a3, \\b3\n"
+    "    brvc 1f\n"
+    "    lsl  \\a3\n"
+    "    sbc  \\a0, \\a0\n"
+    "    mov  \\a1, \\a0\n"
+    "    mov  \\a2, \\a0\n"
+    "    mov  \\a3, \\a0\n"
+    "    subi \\a3, 0x80\n"
+    "1:\n"
+    ".endm\n"
+    /* e_d = d_hat - d_ref into e0..e3 (Z, r24..r27 clobbered) */
+    ".macro FZ_E_D e0, e1, e2, e3\n"
+    "    movw r30, r12\n"
+    "    ld   \\e0, Z\n"
+    "    ldd  \\e1, Z+1\n"
+    "    ldd  \\e2, Z+2\n"
+    "    ldd  \\e3, Z+3\n"
+    "    ldd  r24, Y+15\n"
+    "    ldd  r25, Y+16\n"
+    "    ldd  r26, Y+17\n"
+    "    ldd  r27, Y+18\n"
+    "    FZ_SUB_SAT \\e0, \\e1, \\e2, \\e3, r24, r25, r26, r27\n"
+    ".endm\n"
+    /* e_psi = psi_ref - psi_hat into e0..e3 (Z, r24..r27 clobbered) */
+    ".macro FZ_E_PSI e0, e1, e2, e3\n"
+    "    movw r30, r12\n"
+    "    ldd  r24, Z+4\n"
+    "    ldd  r25, Z+5\n"
+    "    ldd  r26, Z+6\n"
+    "    ldd  r27, Z+7\n"
+    "    ldd  \\e0, Y+19\n"
+    "    ldd  \\e1, Y+20\n"
+    "    ldd  \\e2, Y+21\n"
+    "    ldd  \\e3, Y+22\n"
+    "    FZ_SUB_SAT \\e0, \\e1, \\e2, \\e3, r24, r25, r26, r27\n"
+    ".endm\n"
+    ".section .text.fz_step_q15,\"ax\",@progbits\n"
+    ".global fz_step_q15\n"
+    ".type fz_step_q15, @function\n"
+    "fz_step_q15:\n"
+    "    sbiw r24, 0\n"              /* NULL checks */
+    "    breq 90f\n"
+    "    cp   r22, r1\n"
+    "    cpc  r23, r1\n"
+    "    breq 90f\n"
+    "    cp   r20, r1\n"
+    "    cpc  r21, r1\n"
+    "    breq 90f\n"
+    "    cp   r18, r1\n"
+    "    cpc  r19, r1\n"
+    "    brne 91f\n"
+    "90: ldi  r24, 0xFF\n"           /* FZ_ERR_NULL */
+    "    ldi  r25, 0xFF\n"
+    "    ret\n"
+    "23: rjmp 20f\n"                /* in reach of the branches below */
+    "33: rjmp 30f\n"
+    "91: push r2\n"
+    "    push r3\n"
+    "    push r4\n"
+    "    push r5\n"
+    "    push r6\n"
+    "    push r7\n"
+    "    push r8\n"
+    "    push r9\n"
+    "    push r10\n"
+    "    push r11\n"
+    "    push r12\n"
+    "    push r13\n"
+    "    push r14\n"
+    "    push r15\n"
+    "    push r16\n"
+    "    push r17\n"
+    "    push r28\n"
+    "    push r29\n"
+    "    movw r10, r24\n"            /* cfg */
+    "    movw r28, r22\n"            /* s */
+    "    movw r8, r22\n"
+    "    movw r12, r20\n"            /* in */
+    "    movw r14, r18\n"            /* out */
+    "    movw r30, r20\n"
+    "    ldd  r24, Z+16\n"           /* lvs_valid */
+    "    tst  r24\n"
+    "    breq 23b\n"
+    "    ldd  r26, Y+25\n"           /* gap = blind_steps, then 0 */
+    "    ldd  r27, Y+26\n"
+    "    std  Y+25, r1\n"
+    "    std  Y+26, r1\n"
+    "    ld   r18, Z\n"              /* d_hat (kept for e_d) <= detect_range: AVOID, else CRUISE */
+    "    ldd  r19, Z+1\n"
+    "    ldd  r20, Z+2\n"
+    "    ldd  r21, Z+3\n"
+    "    movw r30, r10\n"
+    "    subi r30, lo8(-171)\n"
+    "    sbci r31, hi8(-171)\n"
+    "    ld   r22, Z\n"
+    "    ldd  r23, Z+1\n"
+    "    ldd  r24, Z+2\n"
+    "    ldd  r25, Z+3\n"
+    "    cp   r22, r18\n"
+    "    cpc  r23, r19\n"
+    "    cpc  r24, r20\n"
+    "    cpc  r25, r21\n"
+    "    brlt 33b\n"
+    "    ldi  r24, 1\n"              /* AVOID */
+    "    std  Y+27, r24\n"
+    "    sbiw r26, 0\n"
+    "    breq 40f\n"
+    "    movw r6, r26\n"             /* after a dropout: rate over the gap (kept in r7:r6) */
+    "    FZ_E_D r20, r21, r22, r23\n"
+    "    movw r18, r6\n"
+    "    movw r24, r28\n"
+    "    " FZ_AVR_CALL " fz_fpd_q15_span\n"
+    "    movw r18, r6\n"
+    "    FZ_E_PSI r20, r21, r22, r23\n"
+    "    movw r24, r28\n"
+    "    adiw r24, 5\n"
+    "    " FZ_AVR_CALL " fz_fpd_q15_span\n"
+    "    movw r30, r12\n"            /* d_hat again */
+    "    ld   r18, Z\n"
+    "    ldd  r19, Z+1\n"
+    "    ldd  r20, Z+2\n"
+    "    ldd  r21, Z+3\n"
+    "40: ldd  r24, Y+15\n"           /* e_d = d_hat - d_ref */
+    "    ldd  r25, Y+16\n"
+    "    ldd  r26, Y+17\n"
+    "    ldd  r27, Y+18\n"
+    "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
+    "    movw r24, r10\n"            /* &cfg->distance, &s->distance */
+    "    movw r22, r28\n"
+    "    " FZ_AVR_CALL " fz_fpd_q15_step1\n"
+    "    movw r28, r8\n"
+    "    movw r30, r10\n"
+    "    ldd  r18, Z+25\n"           /* k_tau[0] */
+    "    ldd  r19, Z+26\n"
+    "    FZ_OUT_SCALE\n"
+    "    movw r30, r14\n"
+    "    std  Z+12, r24\n"           /* t_n1 */
+    "    std  Z+13, r25\n"
+    "    FZ_E_PSI r18, r19, r20, r21\n"
+    "    movw r24, r10\n"            /* &cfg->orientation, &s->orientation */
+    "    adiw r24, 33\n"
+    "    movw r22, r28\n"
+    "    subi r22, 0xFB\n"
+    "    sbci r23, 0xFF\n"
+    "    " FZ_AVR_CALL " fz_fpd_q15_step2\n"
+    "    movw r28, r8\n"
+    "    movw r30, r10\n"           /* the output scales: LM (r25:r24) */
+    "    ldd  r18, Z+60\n"           /* orientation.k_tau[1] */
+    "    ldd  r19, Z+61\n"
+    "    FZ_OUT_SCALE\n"
+    "    movw r30, r14\n"
+    "    std  Z+16, r24\n"           /* t_n2_lm */
+    "    std  Z+17, r25\n"
+    "    movw r24, r4\n"             /* RM */
+    "    movw r30, r10\n"
+    "    ldd  r18, Z+58\n"           /* orientation.k_tau[0] */
+    "    ldd  r19, Z+59\n"
+    "    FZ_OUT_SCALE\n"
+    "    movw r30, r14\n"
+    "    std  Z+14, r24\n"           /* t_n2_rm */
+    "    std  Z+15, r25\n"
+    "    rjmp 50f\n"
+    "58: rjmp 55f\n"
+    "20: ldd  r18, Y+25\n"           /* no measurement: HOLD after AVOID or HOLD, within hold_steps */
+    "    ldd  r19, Y+26\n"
+    "    ldd  r24, Y+27\n"
+    "    subi r24, 1\n"
+    "    cpi  r24, 2\n"
+    "    brsh 31f\n"
+    "    movw r30, r10\n"
+    "    subi r30, lo8(-185)\n"
+    "    sbci r31, hi8(-185)\n"
+    "    ld   r24, Z\n"
+    "    ldd  r25, Z+1\n"
+    "    cp   r18, r24\n"
+    "    cpc  r19, r25\n"
+    "    brsh 31f\n"
+    "    subi r18, 0xFF\n"           /* blind_steps + 1 */
+    "    sbci r19, 0xFF\n"
+    "    std  Y+25, r18\n"
+    "    std  Y+26, r19\n"
+    "    ldi  r24, 2\n"              /* HOLD: horizontal neutral, the FPDs keep their state */
+    "    std  Y+27, r24\n"
+    "    movw r30, r14\n"
+    "    std  Z+12, r1\n"
+    "    std  Z+13, r1\n"
+    "    rjmp 32f\n"
+    "30:\n"
+    "31: std  Y+27, r1\n"            /* CRUISE: FPDs reset, cruise thrust */
+    "    std  Y+0, r1\n"
+    "    std  Y+1, r1\n"
+    "    std  Y+2, r1\n"
+    "    std  Y+3, r1\n"
+    "    std  Y+4, r1\n"
+    "    std  Y+5, r1\n"
+    "    std  Y+6, r1\n"
+    "    std  Y+7, r1\n"
+    "    std  Y+8, r1\n"
+    "    std  Y+9, r1\n"
+    "    ldd  r24, Y+23\n"
+    "    ldd  r25, Y+24\n"
+    "    movw r30, r14\n"
+    "    std  Z+12, r24\n"
+    "    std  Z+13, r25\n"
+    "32: std  Z+14, r1\n"
+    "    std  Z+15, r1\n"
+    "    std  Z+16, r1\n"
+    "    std  Z+17, r1\n"
+    "50: movw r30, r12\n"            /* depth */
+    "    ldd  r24, Z+17\n"           /* depth_valid */
+    "    tst  r24\n"
+    "    breq 58b\n"
+    "    ldd  r18, Z+12\n"           /* depth_ref - depth */
+    "    ldd  r19, Z+13\n"
+    "    ldd  r20, Z+14\n"
+    "    ldd  r21, Z+15\n"
+    "    ldd  r24, Z+8\n"
+    "    ldd  r25, Z+9\n"
+    "    ldd  r26, Z+10\n"
+    "    ldd  r27, Z+11\n"
+    "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
+    "    movw r24, r10\n"            /* &cfg->depth, &s->depth */
+    "    subi r24, lo8(-66)\n"
+    "    sbci r25, hi8(-66)\n"
+    "    movw r22, r28\n"
+    "    subi r22, 0xF6\n"
+    "    sbci r23, 0xFF\n"
+    "    " FZ_AVR_CALL " fz_fpd_q15_step1\n"
+    "    movw r28, r8\n"
+    "    movw r30, r10\n"
+    "    subi r30, lo8(-91)\n"       /* cfg->depth.k_tau[0] */
+    "    sbci r31, hi8(-91)\n"
+    "    ld   r18, Z\n"
+    "    ldd  r19, Z+1\n"
+    "    FZ_OUT_SCALE\n"
+    "    movw r26, r24\n"
+    "    rjmp 56f\n"
+    "55: std  Y+10, r1\n"            /* no depth: T_z = 0, FPD reset */
+    "    std  Y+11, r1\n"
+    "    std  Y+12, r1\n"
+    "    std  Y+13, r1\n"
+    "    std  Y+14, r1\n"
+    "    clr  r26\n"
+    "    clr  r27\n"
+    "56: movw r30, r14\n"            /* PWM stage: cfg->pwm, tn1, rm, lm, tz (r17:r16), out */
+    "    ldd  r22, Z+12\n"
+    "    ldd  r23, Z+13\n"
+    "    ldd  r20, Z+14\n"
+    "    ldd  r21, Z+15\n"
+    "    ldd  r18, Z+16\n"
+    "    ldd  r19, Z+17\n"
+    "    movw r16, r26\n"
+    "    ldd  r26, Y+27\n"           /* out->mode = s->mode */
+    "    std  Z+20, r26\n"
+    "    std  Z+18, r16\n"           /* t_z */
+    "    std  Z+19, r17\n"
+    "    movw r28, r14\n"            /* Y = out, Z = cfg->pwm for the PWM stage */
+    "    movw r30, r10\n"
+    "    subi r30, lo8(-99)\n"
+    "    sbci r31, hi8(-99)\n"
+    "    " FZ_AVR_CALL " fz_pwm_q15_stage\n"
+    "    clr  r24\n"                 /* FZ_OK */
+    "    clr  r25\n"
+    "    pop  r29\n"
+    "    pop  r28\n"
+    "    pop  r17\n"
+    "    pop  r16\n"
+    "    pop  r15\n"
+    "    pop  r14\n"
+    "    pop  r13\n"
+    "    pop  r12\n"
+    "    pop  r11\n"
+    "    pop  r10\n"
+    "    pop  r9\n"
+    "    pop  r8\n"
+    "    pop  r7\n"
+    "    pop  r6\n"
+    "    pop  r5\n"
+    "    pop  r4\n"
+    "    pop  r3\n"
+    "    pop  r2\n"
+    "    ret\n"
+    ".size fz_step_q15, .-fz_step_q15\n"
+    ".text\n");
+#endif
