@@ -102,7 +102,8 @@ def _vehicle_view(system: System, prefix: str) -> dict | None:
             p.min_us, p.max_us, p.neutral_us, p.deadband_us, p.forward_modifier, p.reverse_modifier, p.zero_band)]})
     s = v.supervisor
     return {"fpds": fpds, "pwm": pwm, "detect_range": c_float(s.detect_range_m), "d_ref": c_float(s.d_ref_m),
-            "psi_ref": c_float(s.psi_ref_deg), "cruise": c_float(s.cruise_thrust), "hold_steps": s.hold_steps}
+            "psi_ref": c_float(s.psi_ref_deg), "cruise": c_float(s.cruise_thrust), "hold_steps": s.hold_steps,
+            "vertical_trim": c_float(v.vertical_trim)}
 
 
 def _check_description(reports: list[ControllerReport]) -> str:

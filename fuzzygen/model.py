@@ -186,6 +186,7 @@ class VehicleSpec:
     pwm: dict[str, PwmSpec]        # thruster -> pwm
     supervisor: SupervisorSpec
     line: int = 0
+    vertical_trim: float = 0.0     # thrust added to the depth output while depth is valid
 
 
 @dataclass(frozen=True)
@@ -626,7 +627,7 @@ def _parse_pwm(node: Node | None, base: PwmSpec) -> PwmSpec:
 
 
 def _parse_vehicle(node: Node, controllers: dict[str, Controller]) -> VehicleSpec:
-    node.check_keys({"controllers", "pwm", "thrusters", "supervisor"})
+    node.check_keys({"controllers", "pwm", "thrusters", "supervisor", "vertical_trim"})
     rnode = node.require("controllers")
     rnode.check_keys(set(ROLES))
     roles = {}
@@ -668,7 +669,13 @@ def _parse_vehicle(node: Node, controllers: dict[str, Controller]) -> VehicleSpe
         sup = SupervisorSpec(**vals)
         if sup.d_ref_m >= sup.detect_range_m:
             raise snode.error(f"d_ref_m ({sup.d_ref_m:g}) must be below detect_range_m ({sup.detect_range_m:g})")
-    return VehicleSpec(roles=roles, pwm=pwm, supervisor=sup, line=node.line)
+    trim = 0.0
+    tr = node.get("vertical_trim")
+    if tr is not None:
+        trim = tr.as_number()
+        if not -1 <= trim <= 1:
+            raise tr.error(f"vertical_trim is a fraction of full thrust in [-1, 1], got {trim:g}")
+    return VehicleSpec(roles=roles, pwm=pwm, supervisor=sup, line=node.line, vertical_trim=trim)
 
 
 def _check_role_outputs(node: Node, roles: dict[str, str], controllers: dict[str, Controller]) -> None:

@@ -204,7 +204,10 @@ class ReferenceController:
             tn1 = self.cruise_thrust
         # hold: horizontal neutral, the distance and orientation FPDs keep their last error
         self.mode = mode
-        tz = self._fpd("depth", self.depth, depth_ref_m - depth_m)[self.depth.outputs[0].name]
+        e_z = depth_ref_m - depth_m
+        tz = self._fpd("depth", self.depth, e_z)[self.depth.outputs[0].name]
+        if math.isfinite(e_z):
+            tz += float(np.float32(self.v.vertical_trim))
         pwm = [self.v.pwm[t] for t in ("right", "left", "vertical")]
         thrust = [tn1 + tn2_rm, tn1 + tn2_lm, tz]
         gain = desaturate(pwm[:2], thrust)

@@ -179,3 +179,19 @@ def test_list_rules_and_negation():
         loads_system(text.replace("{if: {e: N}", "{if: {x: N}"), "t.yaml")
     with pytest.raises(FuzzygenError, match="weight must be in"):
         loads_system(text.replace("weight: 0.5", "weight: 2"), "t.yaml")
+
+
+@pytest.mark.parametrize("value, fragment", [("1.5", "vertical_trim is a fraction of full thrust in [-1, 1], got 1.5"),
+                                             ("down", "expected a number")])
+def test_bad_vertical_trim_names_its_line(tmp_path, value, fragment):
+    from conftest import CONTROLLER
+
+    text = CONTROLLER.read_text()
+    assert "  vertical_trim: 0.112\n" in text
+    bad = text.replace("  vertical_trim: 0.112\n", f"  vertical_trim: {value}\n")
+    path = tmp_path / "openrov.yaml"
+    path.write_text(bad)
+    with pytest.raises(FuzzygenError) as info:
+        load_system(path)
+    line = bad[:bad.index("  vertical_trim:")].count("\n") + 1
+    assert info.value.line == line and fragment in str(info.value), str(info.value)

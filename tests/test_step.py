@@ -113,7 +113,9 @@ def test_step_matches_python_mirror(pair, system):
 def test_supervisor_modes(system):
     c = sil.CController(system, "f32")
     sup = system.vehicle.supervisor
-    assert c.step(3.0, 90.0, True, 2.0, 2.0) == (1685, 1685, 1500)   # cruise: 0.3 forward, depth on target
+    trim_us = int(math.floor(sil.pwm_pulse(system.vehicle.pwm["vertical"], system.vehicle.vertical_trim) + 0.5))
+    # cruise: 0.3 forward; depth on target: the vertical thruster holds the trim
+    assert c.step(3.0, 90.0, True, 2.0, 2.0) == (1685, 1685, trim_us)
     assert c.last["mode"] == "cruise"
     c.step(sup.detect_range_m - 0.01, 90.0, True, 2.0, 2.0)
     assert c.last["mode"] == "avoid"
@@ -183,6 +185,20 @@ def test_rate_after_a_dropout_spans_the_gap(system, lost):
     tol_o = orient.outputs[0].scale * _recorded_bound(system, "orientation_t_n2_rm") + 1e-6
     assert c.last["t_n2_rm"] == pytest.approx(o["T_N2_RM"], abs=tol_o)
     assert c.last["t_n2_lm"] == pytest.approx(o["T_N2_LM"], abs=tol_o)
+
+
+def test_vertical_trim_is_added_while_depth_is_valid(system):
+    """T_z = vertical_trim + the depth FPD: at zero depth error and rate it is the trim; with
+    an invalid depth the vertical thruster is neutral (T_z = 0)."""
+    trim = system.vehicle.vertical_trim
+    assert trim > 0
+    c = sil.CController(system, "f32")
+    c.step(3.0, 90.0, True, 2.0, 2.0)
+    c.step(3.0, 90.0, True, 2.0, 2.0)
+    assert c.last["t_z"] == pytest.approx(trim, abs=1e-6)
+    assert c.last["pulse_us"][2] > 1500 + system.vehicle.pwm["vertical"].deadband_us
+    c.step(3.0, 90.0, True, math.nan, 2.0)
+    assert c.last["t_z"] == 0.0 and c.last["pulse_us"][2] == 1500
 
 
 def test_signs_follow_the_conventions(system):

@@ -212,6 +212,11 @@ controllers:
 
 vehicle:
   controllers: {distance: distance, orientation: orientation, depth: depth}
+  # Vertical thrust that holds the vehicle's net buoyancy, added to the depth controller's
+  # output while depth is valid, so the PD needs no steady depth error for it. Measure it by
+  # hovering (the T_z the depth loop settles to) or from (B - W) / full thrust: 0.112 for the
+  # simulated OpenROV (0.435 N positively buoyant, 3.88 N per thruster; docs/simulation.md).
+  vertical_trim: 0.112
   pwm:                         # OpenROV 2.x ESCs on the ATmega2560, 50 Hz servo frame
     min_us: 1000
     max_us: 2000

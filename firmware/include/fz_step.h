@@ -23,7 +23,9 @@
  *     - distance:    e = d_hat - d_ref        (> 0 wall far: forward)  -> T_N1
  *     - orientation: e = psi_ref - psi_hat    (> 0: turn left)        -> T_N2,RM, T_N2,LM
  *     - depth:       e = depth_ref - depth    (> 0 too shallow: down) -> T_z
- *     Depth runs in every mode while depth and depth_ref are finite; otherwise T_z = 0.
+ *     Depth runs in every mode while depth and depth_ref are finite, and its output gets
+ *     vertical_trim added (the thrust that holds the vehicle's net buoyancy, so the PD does
+ *     not need a steady error for it); otherwise T_z = 0.
  *  3. Mixing (Fig. 6): T_RM = T_N1 + T_N2,RM, T_LM = T_N1 + T_N2,LM, desaturated together
  *     with one gain (fz_mix_desaturate()), then fz_pwm_pulse_us() per thruster.
  *
@@ -92,6 +94,7 @@ typedef struct {
     float psi_ref_deg;                    /**< orientation to hold (90 = perpendicular) */
     float cruise_thrust;                  /**< thrust while nothing is in range */
     uint16_t hold_steps;                  /**< periods to hold after losing a near obstacle */
+    float vertical_trim;                  /**< thrust added to T_z while depth is valid (buoyancy) */
 } fz_vehicle_config_t;
 
 /** Measurements of one control period. */

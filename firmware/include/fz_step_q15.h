@@ -24,7 +24,8 @@
  *  - Table outputs: fz_lookup_q15() (see fz_table.h), Q15 of the output span.
  *  - Thrust: Q15 of full thrust. FPD output = floor(v * k_tau_q14 / 2^14), int16, with
  *    k_tau_q14 = round(k_tau * span * 2^14) <= 2^14 (one controller commands at most full thrust).
- *    The vertical command is the depth output (within [-1, 1), as fz_step()'s clamp).
+ *    The vertical command is the depth output plus vertical_trim (Q15, round half up of the
+ *    float), saturated to int16: within [-1, 1), as fz_step()'s clamp.
  *  - ESC command: m = |T| * modifier, |T| saturated to 65535 (just under 2 full thrust; the
  *    horizontal sums T_N1 + T_N2 reach 2 only when both saturate), modifier Q13 (< 4), so m is
  *    Q28 in uint32. Desaturation of the horizontal pair: when max(m_R, m_L) > 2^28 the larger
@@ -100,6 +101,7 @@ typedef struct {
     int32_t psi_ref;                   /**< orientation to hold, 0.01 deg */
     int16_t cruise_thrust;             /**< thrust while nothing is in range, Q15 */
     uint16_t hold_steps;               /**< periods to hold after losing a near obstacle */
+    int16_t vertical_trim;             /**< Q15 thrust added to T_z while depth is valid */
 } fz_vehicle_q15_t;
 
 /** Measurements of one control period (integers; see the file comment for the units). */

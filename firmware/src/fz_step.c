@@ -87,7 +87,14 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     }
     /* FZ_MODE_HOLD: horizontal neutral; the distance and orientation FPDs keep their last error */
     s->mode = mode;
-    fz_fpd_step(&cfg->depth, &s->depth, in->depth_ref_m - in->depth_m, cfg->period_s, tz);
+    {
+        const float e_z = in->depth_ref_m - in->depth_m;
+
+        fz_fpd_step(&cfg->depth, &s->depth, e_z, cfg->period_s, tz);
+        if (FZ_ISFINITE(e_z)) {
+            tz[0] += cfg->vertical_trim;
+        }
+    }
 
     out->mode = mode;
     out->t_n1 = tn1;

@@ -966,7 +966,10 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     /* FZ_MODE_HOLD: horizontal neutral; the distance and orientation FPDs keep their last error */
     s->mode = mode;
     if (in->depth_valid) {
-        tz = fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth));
+        int32_t t = (int32_t)fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth))
+                    + cfg->vertical_trim;
+
+        tz = (int16_t)(t > 32767 ? 32767 : (t < -32768 ? -32768 : t));
     } else {
         fz_fpd_q15_reset(&s->depth);
     }

@@ -201,6 +201,7 @@ class ReferenceBatch:
         e_z = np.asarray(depth_ref, dtype=float) - np.asarray(depth, dtype=float)
         e_z = np.broadcast_to(e_z, (n,))
         tz = self._fpd("depth", self.depth, e_z, np.ones(n, dtype=bool))[self.depth.outputs[0].name]
+        tz = np.where(np.isfinite(e_z), tz + float(np.float32(self.system.vehicle.vertical_trim)), tz)
         thrust = np.stack([tn1 + tn2_rm, tn1 + tn2_lm, tz], axis=1)
         thrust[:, :2] = np.where(np.isfinite(thrust[:, :2]), thrust[:, :2], 0.0)
         cmd = np.stack([_pwm_command(self.pwm[i], thrust[:, i]) for i in range(2)], axis=1)

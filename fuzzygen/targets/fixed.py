@@ -155,6 +155,7 @@ class FixedVehicle:
     cruise_thrust: int          # Q15
     hold_steps: int
     period_s: float
+    vertical_trim: int = 0      # Q15
 
     @property
     def fpds(self) -> tuple[Fpd, Fpd, Fpd]:
@@ -233,7 +234,8 @@ def derive(system: System) -> FixedVehicle:
         detect_range=_detect_mm(s.detect_range_m), d_ref=_round(s.d_ref_m * UNITS_PER_M),
         psi_ref=_round(s.psi_ref_deg * UNITS_PER_DEG),
         cruise_thrust=min(32767, max(-32768, _round(s.cruise_thrust * Q15_ONE))),
-        hold_steps=s.hold_steps, period_s=system.control_period_s)
+        hold_steps=s.hold_steps, period_s=system.control_period_s,
+        vertical_trim=min(32767, max(-32768, _round(v.vertical_trim * Q15_ONE))))
 
 
 # ----------------------------------------------------------------------------------------
@@ -266,7 +268,8 @@ def view(system: System) -> dict:
                                   f"{{ {p.span[0]}u, {p.span[1]}u }}, {p.neutral}L }}"}
            for t, p in zip(THRUSTERS, fv.pwm)]
     ctx.update({"fpds": fpds, "pwm": pwm, "detect_range": fv.detect_range, "d_ref": fv.d_ref,
-                "psi_ref": fv.psi_ref, "cruise": fv.cruise_thrust, "hold_steps": fv.hold_steps})
+                "psi_ref": fv.psi_ref, "cruise": fv.cruise_thrust, "hold_steps": fv.hold_steps,
+                "vertical_trim": fv.vertical_trim})
     return ctx
 
 
@@ -380,7 +383,7 @@ class FixedStep:
             tn1 = [self.cruise_thrust, 0]
         self.mode = mode
         if depth_valid:
-            tz = self._fpd(v.depth, _sub_sat(depth_ref, depth))
+            tz = [max(-32768, min(32767, self._fpd(v.depth, _sub_sat(depth_ref, depth))[0] + v.vertical_trim))]
         else:
             self.prev["depth"] = None
             tz = [0]
@@ -469,6 +472,7 @@ class BoundTracker:
                 self.slopes[sym] = SurfaceSlope.of(tables_f32[sym], sampling.output_span(o))
                 self.ks[sym] = o.scale * sampling.output_span(o)
         self.cruise_f = float(np.float32(system.vehicle.supervisor.cruise_thrust))
+        self.trim_f = float(np.float32(system.vehicle.vertical_trim))
         self.reset()
 
     def reset(self) -> None:
@@ -519,6 +523,10 @@ class BoundTracker:
             tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
         if vec.depth_valid:
             tz = self._fpd(v.depth, vec.depth_ref - vec.depth, (vec.depth_ref, vec.depth))
+            if v.vertical_trim or self.trim_f:
+                # the trim's Q15 rounding, the float sum's rounding, and the saturation at +1
+                # (float clamps to 1.0, the fixed sum to 32767 / 32768)
+                tz = [tz[0] + abs(v.vertical_trim / 32768 - self.trim_f) + 2 * U32 + 1 / 32768]
         else:
             self.prev["depth"] = None
             tz = [0.0]
