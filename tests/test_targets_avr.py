@@ -104,19 +104,33 @@ def _k_tau(distance, orientation, depth):
     return edit
 
 
+def _vertical_trim(q15):
+    def edit(text):
+        import re
+        new, n = re.subn(r"-?\d+ /\* vertical_trim, Q15 \*/", f"{q15} /* vertical_trim, Q15 */", text)
+        assert n == 1
+        return new
+    return edit
+
+
 @pytest.mark.parametrize("case", ["orientation-1-output", "orientation-0-outputs", "lm-other-grid",
-                                  "orientation-257-columns", "k-tau-other-values"])
+                                  "orientation-257-columns", "k-tau-other-values", "vertical-trim-max",
+                                  "vertical-trim-min"])
 def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
     """The branches the OpenROV configuration never takes (fewer orientation outputs, the joint lookup
     on two different grids or on tables above 129 points, output scales whose 4 k_tau has a nonzero
-    low byte or is a small multiple of 256): the AVR assembly against -DFZ_NO_ASM."""
+    low byte or is a small multiple of 256, a vertical trim that saturates T_z): the AVR assembly
+    against -DFZ_NO_ASM."""
     if g.prefix != "openrov":
         pytest.skip("the edits assume the OpenROV files")
     edits = {"orientation-1-output": {"q15_edit": _orientation_outputs(1)},
              "orientation-0-outputs": {"q15_edit": _orientation_outputs(0)},
              "lm-other-grid": {"tables_edit": _orientation_grids("65u, 65u, 10u, 10u", "33u, 65u, 11u, 10u")},
              "orientation-257-columns": {"tables_edit": _orientation_grids("257u, 9u, 8u, 13u", "257u, 9u, 8u, 13u")},
-             "k-tau-other-values": {"q15_edit": _k_tau(12345, (16320, 100), 64)}}
+             "k-tau-other-values": {"q15_edit": _k_tau(12345, (16320, 100), 64)},
+             # T_z + trim saturating at both ends of int16
+             "vertical-trim-max": {"q15_edit": _vertical_trim(32767)},
+             "vertical-trim-min": {"q15_edit": _vertical_trim(-32768)}}
     gen = _variant(g, tmp_path, **edits[case])
     words = [v.words() for v in g.vectors]
     asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")

@@ -1007,6 +1007,7 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_vehicle_q15_t, depth) == 66 && offsetof(fz_vehicle_q15_t, pwm) == 99
                                        && offsetof(fz_vehicle_q15_t, detect_range) == 171
                                        && offsetof(fz_vehicle_q15_t, hold_steps) == 185
+                                       && offsetof(fz_vehicle_q15_t, vertical_trim) == 187
                                        && offsetof(fz_state_q15_t, orientation) == 5 && offsetof(fz_state_q15_t, depth) == 10
                                        && offsetof(fz_state_q15_t, d_ref) == 15 && offsetof(fz_state_q15_t, psi_ref) == 19
                                        && offsetof(fz_state_q15_t, cruise_thrust) == 23
@@ -1261,7 +1262,19 @@ __asm__(
     "    ld   r18, Z\n"
     "    ldd  r19, Z+1\n"
     "    FZ_OUT_SCALE\n"
-    "    movw r26, r24\n"
+    "    movw r30, r10\n"            /* T_z += cfg->vertical_trim, saturated to int16 */
+    "    subi r30, lo8(-187)\n"
+    "    sbci r31, hi8(-187)\n"
+    "    ld   r18, Z\n"
+    "    ldd  r19, Z+1\n"
+    "    add  r24, r18\n"
+    "    adc  r25, r19\n"
+    "    brvc 57f\n"
+    "    ldi  r24, 0xFF\n"           /* overflow: the trim's sign says which end */
+    "    ldi  r25, 0x7F\n"
+    "    sbrc r19, 7\n"
+    "    adiw r24, 1\n"
+    "57: movw r26, r24\n"
     "    rjmp 56f\n"
     "55: std  Y+10, r1\n"            /* no depth: T_z = 0, FPD reset */
     "    std  Y+11, r1\n"
