@@ -92,6 +92,26 @@ def test_turn_away_sequence():
     assert (k_back - k_res + 1) * (t[1] - t[0]) == pytest.approx(ta.reset_after_s)
 
 
+def test_depth_hold_with_the_vertical_trim():
+    """The depth step 0.3 -> 1.5 m ends within 2 cm of the reference with the shipped trim, and
+    the same vehicle without it sits far above (the PD needs a steady error for the buoyancy)."""
+    import tempfile
+    from pathlib import Path
+
+    from fuzzygen.sim.controllers import default_controller_path
+
+    scn = sc.Scenario.from_yaml(sc.find_scenario("depth"))
+    with_trim = sc.simulate(scn).summary()
+    assert abs(with_trim["depth_error_m"]) <= 0.02, with_trim["depth_error_m"]
+    text = Path(default_controller_path()).read_text()
+    assert "  vertical_trim: 0.112\n" in text
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "no_trim.yaml"
+        p.write_text(text.replace("  vertical_trim: 0.112\n", ""))
+        without = sc.simulate(scn.with_(controller=str(p))).summary()
+    assert without["depth_error_m"] < -0.25, without["depth_error_m"]
+
+
 def test_cli_simulate_and_plot(tmp_path, capsys):
     rc = main(["simulate", "fig14", "--duration", "12", "--plot", str(tmp_path), "--json",
                str(tmp_path / "m.json")])
