@@ -58,6 +58,8 @@ def test_sigma_d_covers_the_distance_error(grid):
 
 
 def test_psi_within_one_degree_up_to_0p6m(grid):
+    # A regression check on this grid's seeds: not a guarantee for every wall texture (docs/lvs.md:
+    # on held-out evaluate seeds one frame at 0.6 m with a dot on a nearly black patch is 2.6 deg off).
     cases = [(D, p, m) for D, p, _, m in grid if D <= 0.6]
     assert len(cases) >= 15
     for D, p, m in cases:
