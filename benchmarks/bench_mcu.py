@@ -178,7 +178,7 @@ def ours_avr(g) -> dict:
     run = avr.run(g.generated_c, [v.words() for v in g.vectors], g.probes, g.surfaces)
     assert not vectors.diff(g.expected_q15, run.results), "AVR results differ from the mirror"
     by_mode = {m: [c for c, r in zip(run.cycles_q15, run.results) if r[10] == m] for m in (0, 1, 2)}
-    # AVOID steps right after HOLD rate de over the gap (fz_fpd_q15_span), the others are plain FPD steps
+    # AVOID steps right after HOLD rate de over the gap (in the FPD steps), the others are plain FPD steps
     modes = [r[10] for r in run.results]
     after_hold = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and k > 0 and modes[k - 1] == 2]
     plain = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and not (k > 0 and modes[k - 1] == 2)]

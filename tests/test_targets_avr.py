@@ -114,13 +114,13 @@ def _vertical_trim(q15):
 
 
 @pytest.mark.parametrize("case", ["orientation-1-output", "orientation-0-outputs", "lm-other-grid",
-                                  "orientation-257-columns", "k-tau-other-values", "vertical-trim-max",
+                                  "orientation-257-columns", "k-tau-other-values", "k-tau-near-half", "vertical-trim-max",
                                   "vertical-trim-min"])
 def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
     """The branches the OpenROV configuration never takes (fewer orientation outputs, the joint lookup
     on two different grids or on tables above 129 points, output scales whose 4 k_tau has a nonzero
-    low byte or is a small multiple of 256, a vertical trim that saturates T_z): the AVR assembly
-    against -DFZ_NO_ASM."""
+    low byte or is a small multiple of 256, or that are next to 2^13, a vertical trim that saturates
+    T_z): the AVR assembly against -DFZ_NO_ASM."""
     if g.prefix != "openrov":
         pytest.skip("the edits assume the OpenROV files")
     edits = {"orientation-1-output": {"q15_edit": _orientation_outputs(1)},
@@ -128,6 +128,8 @@ def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
              "lm-other-grid": {"tables_edit": _orientation_grids("65u, 65u, 10u, 10u", "33u, 65u, 11u, 10u")},
              "orientation-257-columns": {"tables_edit": _orientation_grids("257u, 9u, 8u, 13u", "257u, 9u, 8u, 13u")},
              "k-tau-other-values": {"q15_edit": _k_tau(12345, (16320, 100), 64)},
+             # next to 2^13 (k_tau * span = 1/2, a shift): the general paths with the same high byte
+             "k-tau-near-half": {"q15_edit": _k_tau(8193, (8256, 8200), 8191)},
              # T_z + trim saturating at both ends of int16
              "vertical-trim-max": {"q15_edit": _vertical_trim(32767)},
              "vertical-trim-min": {"q15_edit": _vertical_trim(-32768)}}
@@ -161,3 +163,41 @@ def test_random_extremes_and_dropouts_match_the_portable_c(g, tmp_path):
     assert set(asm.status) == {0}
     assert asm.results == c.results
     assert {r[10] for r in asm.results} == {0, 1, 2}
+
+
+def test_long_dropouts_and_gap_rate_edges_match_the_portable_c(g, tmp_path):
+    """The rate over a dropout gap on the paths the golden vectors and the random steps do not
+    reach: gaps of 30, 31 and 40 periods (hold_steps raised to 1000; the reciprocal covers gaps up
+    to 30, longer ones take the C division) and differences of either sign on both sides of 2^16
+    (where the 16-bit reciprocal hands over to the C): the AVR assembly against -DFZ_NO_ASM."""
+    import numpy as np
+
+    if g.prefix != "openrov":
+        pytest.skip("the edit assumes the OpenROV files")
+
+    def edit(text):
+        assert text.count("10u, /* hold_steps */") == 1
+        return text.replace("10u, /* hold_steps */", "1000u, /* hold_steps */")
+
+    rng = np.random.default_rng(7)
+    big = [0, 1, -1, 7, 100, 65535, 65536, 1 << 20, vectors.INT32, -vectors.INT32 - 1]
+    cases = [(2, x) for x in (65534, 65535, 65536)] + [(3, x) for x in (65533, 65534, 65535, 65536)] \
+        + [(13, x) for x in (65528, 65529, 65535)] + [(gap, int(rng.integers(-3000, 3001))) for gap in (29, 30, 31, 40)] \
+        + [(int(gap), int(x)) for gap, x in zip(rng.integers(1, 13, 20), rng.choice(big, 20))]
+    cases += [(gap, -x) for gap, x in cases[:10]]
+    out = []
+    for gap, delta in cases:  # psi_hat moves by delta over the gap, d_hat by delta / 3
+        psi, d = int(rng.integers(-30000, 30001)), int(rng.integers(200, 900))
+        out.append(vectors.Vector(False, d, psi, 2000, 2000, True, True, 500, 9000))
+        out += [vectors.Vector(False, d, psi, 2000, 2000, False, True, 500, 9000)] * gap
+        out.append(vectors.Vector(False, max(-vectors.INT32 - 1, min(900, d + delta // 3)),
+                                  max(-vectors.INT32 - 1, min(vectors.INT32, psi + delta)), 2000, 2000, True, True,
+                                  500, 9000))
+    assert len(out) <= 600  # the vectors of one image stay below 32 KB
+    gen = _variant(g, tmp_path, q15_edit=edit)
+    words = [v.words() for v in out]
+    asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
+    c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
+    assert set(asm.status) == {0}
+    assert asm.results == c.results
+    assert [r[10] for r in asm.results] == [1 if v.lvs_valid else 2 for v in out]

@@ -42,9 +42,10 @@
  * the table inputs of each FPD (fz_q15_scale() twice), the lookup (one fz_lookup2_q15() for the
  * two orientation surfaces, which share their inputs and grid), the FPD output scale, and the
  * whole PWM stage (commands, desaturation division, zero band, pulses), and the step around
- * them (supervisor, errors, resets, sequencing); of the rate over a dropout gap only the
- * one-lost-frame case is (longer gaps use the C and its division). docs/targets.md has the cycle
- * counts.
+ * them (supervisor, errors, resets, sequencing), and the rate over a dropout gap, done inside
+ * the FPD step as the de it gives: a shift for one lost frame, a reciprocal from a small table
+ * with one exact correction for gaps up to 30 periods and differences below 2^16, the C
+ * division otherwise. docs/targets.md has the cycle counts.
  *
  * The bound against the float path (fz_step() with float32 tables) is derived in
  * docs/targets.md: away from the zero-band and deadband discontinuities the pulses differ by less

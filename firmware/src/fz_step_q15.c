@@ -196,7 +196,8 @@ __asm__(
     "    ret\n"
     ".size fz_q15_scale, .-fz_q15_scale\n"
     /* the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18 (kept in
-     * r5:r2) -> qx r23:r22, qy r25:r24; r2..r5, r16, r17 are clobbered */
+     * r5:r2), the gap before this step r7:r6 (kept; de rated over it, fz_fpd_q15_gap below)
+     * -> qx r23:r22, qy r25:r24; r2..r5, r16, r17 are clobbered */
     ".macro FZ_AXES\n"
     "    movw r30, r24\n"           /* Z = c */
     "    movw r26, r22\n"           /* X = s */
@@ -219,13 +220,33 @@ __asm__(
     "    sbc  r19, r23\n"
     "    sbc  r20, r24\n"
     "    sbc  r21, r25\n"
-    "    brvc 5f\n"
+    "    brvc 6f\n"
     "    lsl  r21\n"
     "    sbc  r18, r18\n"
     "    mov  r19, r18\n"
     "    mov  r20, r18\n"
     "    mov  r21, r18\n"
     "    subi r21, 0x80\n"
+    "6:  cp   r6, r1\n"             /* after a dropout: the rate over the gap */
+    "    cpc  r7, r1\n"
+    "    breq 5f\n"
+    "    cp   r6, r16\n"            /* r16 = 1: one lost frame, de = (d + 1) >> 1 for d >= 0, */
+    "    cpc  r7, r1\n"             /* d >> 1 (= -((|d| + 1) >> 1)) for d < 0 */
+    "    brne 4f\n"
+    "    tst  r21\n"
+    "    brmi 8f\n"
+    "    subi r18, 0xFF\n"          /* d + 1 <= 2^31, shifted as unsigned */
+    "    sbci r19, 0xFF\n"
+    "    sbci r20, 0xFF\n"
+    "    sbci r21, 0xFF\n"
+    "    lsr  r21\n"
+    "    rjmp 9f\n"
+    "8:  asr  r21\n"
+    "9:  ror  r20\n"
+    "    ror  r19\n"
+    "    ror  r18\n"
+    "    rjmp 5f\n"
+    "4:  " FZ_AVR_CALL " fz_fpd_q15_gap\n"
     "    rjmp 5f\n"
     "3:  clr  r18\n"                /* no previous e: de = 0 */
     "    clr  r19\n"
@@ -238,11 +259,18 @@ __asm__(
     "    movw r22, r24\n"
     "    movw r24, r16\n"
     ".endm\n"
-    /* floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, else the high word
-     * of v * 4k, from two products when the low byte of 4k is 0); r18..r23, r30, r31, r0
-     * clobbered, r1 cleared */
+    /* floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, v >> 1 for k = 2^13,
+     * else the high word of v * 4k, from two products when the low byte of 4k is 0); r18..r23,
+     * r30, r31, r0 clobbered, r1 cleared */
     ".macro FZ_OUT_SCALE\n"
-    "    cpi  r19, 0x40\n"
+    "    cpi  r19, 0x20\n"
+    "    brne 43f\n"
+    "    tst  r18\n"
+    "    brne 43f\n"
+    "    asr  r25\n"                /* k = 2^13 (k_tau * span = 1/2) */
+    "    ror  r24\n"
+    "    rjmp 41f\n"
+    "43: cpi  r19, 0x40\n"
     "    brsh 41f\n"
     "    movw r22, r24\n"
     "    lsl  r18\n"
@@ -416,90 +444,124 @@ static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_
  */
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
- * AVR: fz_fpd_q15_span() for one lost frame by hand (the same numbers), the other gaps in the C,
- * reached only from the assembly (fz_step_q15() below): s r25:r24, e r23:r20, gap r19:r18;
- * only call-clobbered registers are used. d = sat(e - prev_e) in r27:r24 (prev_e read byte by
- * byte into r0; the sign of d in T), m = (|d| + 1) >> 1, prev_e = sat(e -+ m).
+ * AVR: the same rate inside the FPD step (FZ_AXES above), as the de it gives: since e - e_last'
+ * is exact, the FPD's de is +-m with m = (|d| + (n + 1) / 2) / (n + 1), d = sat(e - e_last), and
+ * e_last' is never stored (the step stores e). One lost frame (n = 1) is a shift in FZ_AXES;
+ * fz_fpd_q15_gap does n >= 2: d r21:r18 -> de r21:r18, n in r7:r6 (kept); r16, r17, r22..r27, r0
+ * are clobbered, Z is kept. For n + 1 <= 31 and x = |d| + (n + 1) / 2 < 2^16 the estimate
+ * floor(x * floor(2^16 / (n + 1)) / 2^16) is m or m - 1 (x * (2^16 mod (n + 1)) / (n + 1) <
+ * 2^16), and one correction by the remainder makes it m; the other cases go to
+ * fz_fpd_q15_gap_c(). The sign of d is kept in T.
  */
-void fz_fpd_q15_span_c(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap) __attribute__((used));
-#define FZ_SPAN_LINKAGE
-#define FZ_SPAN_C fz_fpd_q15_span_c
+uint32_t fz_fpd_q15_gap_c(uint32_t a, uint16_t gap) __attribute__((used));
+uint32_t fz_fpd_q15_gap_c(uint32_t a, uint16_t gap)
+{
+    const uint32_t n = (uint32_t)gap + 1u;
+
+    return (a + (n >> 1)) / n; /* a <= 2^31 */
+}
 __asm__(
-    ".section .text.fz_fpd_q15_span,\"ax\",@progbits\n"
-    ".type fz_fpd_q15_span, @function\n"
-    "fz_fpd_q15_span:\n"
-    "    cpi  r18, 1\n"
+    ".section .progmem.data.fz_gap_recip,\"a\",@progbits\n"
+    ".type fz_gap_recip, @object\n"
+    "fz_gap_recip:\n"          /* floor(2^16 / n) for n = 3 .. 31 */
+    "    .irp n, 3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20,21,22,23,24,25,26,27,28,29,30,31\n"
+    "    .word 65536 / \\n\n"
+    "    .endr\n"
+    ".size fz_gap_recip, .-fz_gap_recip\n"
+    ".section .text.fz_fpd_q15_gap,\"ax\",@progbits\n"
+    ".type fz_fpd_q15_gap, @function\n"
+    "fz_fpd_q15_gap:\n"
+    "    bst  r21, 7\n"
+    "    brtc 1f\n"
+    "    com  r21\n"                /* |d|, 2^31 for INT32_MIN */
+    "    com  r20\n"
+    "    com  r19\n"
+    "    neg  r18\n"
+    "    sbci r19, 0xFF\n"
+    "    sbci r20, 0xFF\n"
+    "    sbci r21, 0xFF\n"
+    "1:  ldi  r17, 31\n"            /* n + 1 <= 31 and |d| < 2^16 */
+    "    cp   r6, r17\n"
+    "    cpc  r7, r1\n"
+    "    brsh 7f\n"
+    "    cp   r20, r1\n"
+    "    cpc  r21, r1\n"
+    "    brne 7f\n"
+    "    mov  r22, r6\n"            /* n + 1 */
+    "    inc  r22\n"
+    "    mov  r23, r22\n"           /* x = |d| + (n + 1) / 2 */
+    "    lsr  r23\n"
+    "    add  r18, r23\n"
+    "    adc  r19, r1\n"
+    "    brcc 3f\n"
+    "    sub  r18, r23\n"           /* x >= 2^16: |d| back for the C */
+    "    sbc  r19, r1\n"
+    "    rjmp 7f\n"
+    "3:  movw r16, r30\n"           /* r25:r24 = floor(2^16 / (n + 1)) */
+    "    ldi  r30, lo8(fz_gap_recip - 6)\n"
+    "    ldi  r31, hi8(fz_gap_recip - 6)\n"
+    "    add  r30, r22\n"
+    "    adc  r31, r1\n"
+    "    add  r30, r22\n"
+    "    adc  r31, r1\n"
+    "    lpm  r24, Z+\n"
+    "    lpm  r25, Z\n"
+    "    movw r30, r16\n"
+    "    clr  r26\n"                /* q = hi16(x * r25:r24) in r21:r20 */
+    "    mul  r19, r25\n"
+    "    movw r20, r0\n"
+    "    mul  r18, r24\n"
+    "    mov  r23, r1\n"
+    "    mul  r18, r25\n"
+    "    add  r23, r0\n"
+    "    adc  r20, r1\n"
+    "    adc  r21, r26\n"
+    "    mul  r19, r24\n"
+    "    add  r23, r0\n"
+    "    adc  r20, r1\n"
+    "    adc  r21, r26\n"
+    "    mul  r20, r22\n"           /* x - q (n + 1), low 16 bits: below 2 (n + 1) */
+    "    movw r24, r0\n"
+    "    mul  r21, r22\n"
+    "    add  r25, r0\n"
+    "    clr  r1\n"
+    "    sub  r18, r24\n"
+    "    sbc  r19, r25\n"
+    "    cp   r18, r22\n"
     "    cpc  r19, r1\n"
-    "    breq 1f\n"
-    "    " FZ_AVR_JMP " fz_fpd_q15_span_c\n"
-    "1:  movw r30, r24\n"
-    "    ldd  r0, Z+4\n"            /* has_prev */
-    "    tst  r0\n"
-    "    breq 9f\n"
-    "    movw r24, r20\n"           /* d = e - prev_e, saturated */
-    "    movw r26, r22\n"
-    "    ld   r0, Z\n"
-    "    sub  r24, r0\n"
-    "    ldd  r0, Z+1\n"
-    "    sbc  r25, r0\n"
-    "    ldd  r0, Z+2\n"
-    "    sbc  r26, r0\n"
-    "    ldd  r0, Z+3\n"
-    "    sbc  r27, r0\n"
-    "    brvc 2f\n"
-    "    lsl  r27\n"
-    "    sbc  r24, r24\n"
-    "    mov  r25, r24\n"
-    "    mov  r26, r24\n"
-    "    mov  r27, r24\n"
-    "    subi r27, 0x80\n"
-    "2:  bst  r27, 7\n"
-    "    brtc 3f\n"
-    "    com  r27\n"                /* |d|, 2^31 for INT32_MIN */
-    "    com  r26\n"
-    "    com  r25\n"
-    "    neg  r24\n"
-    "    sbci r25, 0xFF\n"
-    "    sbci r26, 0xFF\n"
-    "    sbci r27, 0xFF\n"
-    "3:  adiw r24, 1\n"             /* m = (|d| + 1) >> 1 */
-    "    adc  r26, r1\n"
-    "    adc  r27, r1\n"
-    "    lsr  r27\n"
-    "    ror  r26\n"
-    "    ror  r25\n"
-    "    ror  r24\n"
-    "    brtc 4f\n"
-    "    com  r27\n"                /* -m for d < 0 */
-    "    com  r26\n"
-    "    com  r25\n"
-    "    neg  r24\n"
-    "    sbci r25, 0xFF\n"
-    "    sbci r26, 0xFF\n"
-    "    sbci r27, 0xFF\n"
-    "4:  sub  r20, r24\n"           /* prev_e = e - (+-m), saturated */
-    "    sbc  r21, r25\n"
-    "    sbc  r22, r26\n"
-    "    sbc  r23, r27\n"
-    "    brvc 5f\n"
-    "    lsl  r23\n"
-    "    sbc  r20, r20\n"
-    "    mov  r21, r20\n"
-    "    mov  r22, r20\n"
-    "    mov  r23, r20\n"
-    "    subi r23, 0x80\n"
-    "5:  st   Z, r20\n"
-    "    std  Z+1, r21\n"
-    "    std  Z+2, r22\n"
-    "    std  Z+3, r23\n"
+    "    brlo 4f\n"
+    "    subi r20, 0xFF\n"          /* q + 1 */
+    "    sbci r21, 0xFF\n"
+    "4:  movw r18, r20\n"
+    "    clr  r20\n"
+    "    clr  r21\n"
+    "8:  brtc 9f\n"
+    "    com  r21\n"                /* -m for d < 0 */
+    "    com  r20\n"
+    "    com  r19\n"
+    "    neg  r18\n"
+    "    sbci r19, 0xFF\n"
+    "    sbci r20, 0xFF\n"
+    "    sbci r21, 0xFF\n"
     "9:  ret\n"
-    ".size fz_fpd_q15_span, .-fz_fpd_q15_span\n"
+    "7:  push r30\n"                /* m = fz_fpd_q15_gap_c(|d|, n); the sign in r16 */
+    "    push r31\n"
+    "    clr  r16\n"
+    "    bld  r16, 0\n"
+    "    movw r22, r18\n"
+    "    movw r24, r20\n"
+    "    movw r20, r6\n"
+    "    " FZ_AVR_CALL " fz_fpd_q15_gap_c\n"
+    "    bst  r16, 0\n"
+    "    pop  r31\n"
+    "    pop  r30\n"
+    "    movw r18, r22\n"
+    "    movw r20, r24\n"
+    "    rjmp 8b\n"
+    ".size fz_fpd_q15_gap, .-fz_fpd_q15_gap\n"
     ".text\n");
 #else
-#define FZ_SPAN_LINKAGE static
-#define FZ_SPAN_C fz_fpd_q15_span
-#endif
-FZ_SPAN_LINKAGE void FZ_SPAN_C(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
+static void fz_fpd_q15_span(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
 {
     int32_t d;
     uint32_t m;
@@ -522,6 +584,7 @@ FZ_SPAN_LINKAGE void FZ_SPAN_C(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
     /* m <= 2^30 + 2^14 for n >= 2 */
     s->prev_e = fz_sub_sat(e, d < 0 ? -(int32_t)m : (int32_t)m);
 }
+#endif
 
 void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
 {
@@ -587,10 +650,11 @@ FZ_INLINE uint16_t fz_command_q15(uint32_t m)
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
  * AVR: the same restoring division by hand, four steps per loop pass. n in r25:r22 becomes rem,
- * d in r21:r18 becomes den; each step shifts rem, compares it with den and subtracts when it is
- * not below, and shifts the inverted borrow into r27:r26 (so the quotient is complemented once
- * at the end). rem < 2^31 before each shift, so four bytes hold it. r0 counts the passes; Z is
- * left alone (fz_pwm_q15_stage() relies on it).
+ * d in r21:r18 becomes den; each step shifts rem, compares it with den (the top bytes, all
+ * four bytes only when those are equal) and subtracts when it is not below, and shifts the
+ * inverted borrow into r27:r26 (so the quotient is complemented once at the end). rem < 2^31
+ * before each shift, so four bytes hold it. r0 counts the passes; Z is left alone
+ * (fz_pwm_q15_stage() relies on it).
  */
 uint16_t fz_ratio_q15(uint32_t n, uint32_t d);
 __asm__(
@@ -613,12 +677,15 @@ __asm__(
     "    rol  r23\n"
     "    rol  r24\n"
     "    rol  r25\n"
+    "    cp   r25, r21\n"           /* the top bytes decide unless they are equal */
+    "    brcs 2f\n"
+    "    brne 3f\n"
     "    cp   r22, r18\n"
     "    cpc  r23, r19\n"
     "    cpc  r24, r20\n"
     "    cpc  r25, r21\n"
     "    brcs 2f\n"
-    "    sub  r22, r18\n"
+    "3:  sub  r22, r18\n"
     "    sbc  r23, r19\n"
     "    sbc  r24, r20\n"
     "    sbc  r25, r21\n"
@@ -626,8 +693,9 @@ __asm__(
     "    rol  r27\n"
     "    .endr\n"
     "    dec  r0\n"
-    "    brne 1b\n"
-    "    com  r26\n"           /* q */
+    "    breq 5f\n"
+    "    rjmp 1b\n"           /* beyond the reach of a branch */
+    "5:  com  r26\n"           /* q */
     "    com  r27\n"
     "    adiw r26, 1\n"        /* (q + 1) >> 1, the carry is bit 16 */
     "    ror  r27\n"
@@ -1000,8 +1068,9 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
  * in r11:r10, s in r9:r8 and in Y (restored after each FPD step), in in r13:r12, out in r15:r14;
  * the controller outputs go to out at once (after their output scale, done here) and are read
  * back for the PWM stage, the mode goes to s->mode and out->mode. d_hat is kept from the
- * supervisor for e_d; after fz_fpd_q15_span() (which only moves prev_e) the errors are computed
- * again. The PWM stage gets Y = out and Z = cfg->pwm.
+ * supervisor for e_d. The gap (blind_steps before this step) goes to the distance and
+ * orientation FPD steps in r7:r6 (0 for depth), which rate de over it (fz_fpd_q15_gap). The PWM
+ * stage gets Y = out and Z = cfg->pwm.
  */
 typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) == 33
                                        && offsetof(fz_vehicle_q15_t, depth) == 66 && offsetof(fz_vehicle_q15_t, pwm) == 99
@@ -1036,19 +1105,6 @@ __asm__(
     "    mov  \\a3, \\a0\n"
     "    subi \\a3, 0x80\n"
     "1:\n"
-    ".endm\n"
-    /* e_d = d_hat - d_ref into e0..e3 (Z, r24..r27 clobbered) */
-    ".macro FZ_E_D e0, e1, e2, e3\n"
-    "    movw r30, r12\n"
-    "    ld   \\e0, Z\n"
-    "    ldd  \\e1, Z+1\n"
-    "    ldd  \\e2, Z+2\n"
-    "    ldd  \\e3, Z+3\n"
-    "    ldd  r24, Y+15\n"
-    "    ldd  r25, Y+16\n"
-    "    ldd  r26, Y+17\n"
-    "    ldd  r27, Y+18\n"
-    "    FZ_SUB_SAT \\e0, \\e1, \\e2, \\e3, r24, r25, r26, r27\n"
     ".endm\n"
     /* e_psi = psi_ref - psi_hat into e0..e3 (Z, r24..r27 clobbered) */
     ".macro FZ_E_PSI e0, e1, e2, e3\n"
@@ -1132,24 +1188,8 @@ __asm__(
     "    brlt 33b\n"
     "    ldi  r24, 1\n"              /* AVOID */
     "    std  Y+27, r24\n"
-    "    sbiw r26, 0\n"
-    "    breq 40f\n"
-    "    movw r6, r26\n"             /* after a dropout: rate over the gap (kept in r7:r6) */
-    "    FZ_E_D r20, r21, r22, r23\n"
-    "    movw r18, r6\n"
-    "    movw r24, r28\n"
-    "    " FZ_AVR_CALL " fz_fpd_q15_span\n"
-    "    movw r18, r6\n"
-    "    FZ_E_PSI r20, r21, r22, r23\n"
-    "    movw r24, r28\n"
-    "    adiw r24, 5\n"
-    "    " FZ_AVR_CALL " fz_fpd_q15_span\n"
-    "    movw r30, r12\n"            /* d_hat again */
-    "    ld   r18, Z\n"
-    "    ldd  r19, Z+1\n"
-    "    ldd  r20, Z+2\n"
-    "    ldd  r21, Z+3\n"
-    "40: ldd  r24, Y+15\n"           /* e_d = d_hat - d_ref */
+    "    movw r6, r26\n"             /* gap, for the distance and orientation FPD steps */
+    "    ldd  r24, Y+15\n"           /* e_d = d_hat - d_ref */
     "    ldd  r25, Y+16\n"
     "    ldd  r26, Y+17\n"
     "    ldd  r27, Y+18\n"
@@ -1248,6 +1288,8 @@ __asm__(
     "    ldd  r26, Z+10\n"
     "    ldd  r27, Z+11\n"
     "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
+    "    clr  r6\n"                 /* no gap for depth */
+    "    clr  r7\n"
     "    movw r24, r10\n"            /* &cfg->depth, &s->depth */
     "    subi r24, lo8(-66)\n"
     "    sbci r25, hi8(-66)\n"
