@@ -155,6 +155,27 @@ class NoRuleFiredError(EvaluatorError, _SkfuzzyEmptyMembershipError):
 # np.searchsorted on fixed sorted arrays, for many queries at once
 # ----------------------------------------------------------------------------------------
 
+def _finish_search(t, bucket: np.ndarray, q: np.ndarray, side: str) -> np.ndarray:
+    """The common end of both searchers: from the candidate range of each query's bucket
+    (``t.lo_tab``/``t.hi_tab``, over the packed distinct values ``t.u``) to the count of values
+    below it (``t.cnt``)."""
+    lo = t.lo_tab[bucket]
+    below = np.less if side == "left" else np.less_equal
+    u = t.u
+    if t.span <= 4:
+        # step over the (at most `span`) candidates; u is sorted, so this stops in place
+        for _ in range(t.span):
+            lo += below(u[lo], q)
+    else:
+        hi = t.hi_tab[bucket]
+        for _ in range(t.rounds):
+            mid = (lo + hi) >> 1
+            go = below(u[mid], q)
+            lo += go * (mid + 1 - lo)
+            hi -= ~go * (hi - mid)
+    return t.cnt[lo]
+
+
 class _Searcher:
     """``np.searchsorted(arrays[k], q, side)`` for a few fixed, finite, non-decreasing arrays.
 
@@ -211,22 +232,7 @@ class _Searcher:
         y += self.shift[tables][:, None]
         np.maximum(y, self.first_b[tables][:, None], out=y)
         np.minimum(y, self.last_b[tables][:, None], out=y)
-        bucket = y.astype(np.intp)
-        lo = self.lo_tab[bucket]
-        below = np.less if side == "left" else np.less_equal
-        u = self.u
-        if self.span <= 4:
-            # step over the (at most `span`) candidates; u is sorted, so this stops in place
-            for _ in range(self.span):
-                lo += below(u[lo], q)
-        else:
-            hi = self.hi_tab[bucket]
-            for _ in range(self.rounds):
-                mid = (lo + hi) >> 1
-                go = below(u[mid], q)
-                lo += go * (mid + 1 - lo)
-                hi -= ~go * (hi - mid)
-        return self.cnt[lo]
+        return _finish_search(self, y.astype(np.intp), q, side)
 
     def search1(self, table: int, q: np.ndarray, side: str = "left") -> np.ndarray:
         """``search`` for one table and a 1-D query array."""
@@ -289,20 +295,7 @@ class _LevelSearcher:
         """``np.searchsorted(arrays[tables[r]], q[r], side)`` per row r; ``buckets`` from
         :meth:`buckets` for ``q``."""
         idx = buckets + (np.asarray(tables, dtype=np.intp) * self.nb)[:, None]
-        lo = self.lo_tab[idx]
-        below = np.less if side == "left" else np.less_equal
-        u = self.u
-        if self.span <= 4:
-            for _ in range(self.span):
-                lo += below(u[lo], q)
-        else:
-            hi = self.hi_tab[idx]
-            for _ in range(self.rounds):
-                mid = (lo + hi) >> 1
-                go = below(u[mid], q)
-                lo += go * (mid + 1 - lo)
-                hi -= ~go * (hi - mid)
-        return self.cnt[lo]
+        return _finish_search(self, idx, q, side)
 
 
 # ----------------------------------------------------------------------------------------

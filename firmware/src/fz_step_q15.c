@@ -439,8 +439,7 @@ static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_
  * The first AVOID step after n HOLD periods rates the change over the whole gap: e_last is
  * moved so that the FPD's de = e - e_last is round((e - e_last) / (n + 1)), half away from
  * zero. e - e_last' is then exact: it lies between the old e_last and e, or (when e - e_last
- * saturated) within 2^30 of e on the side of 0. One lost frame is a shift, small differences
- * take a 16-bit division.
+ * saturated) within 2^30 of e on the side of 0. (On AVR the FPD step does it in assembly.)
  */
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
@@ -574,14 +573,8 @@ static void fz_fpd_q15_span(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
     n = (uint32_t)gap + 1u;
     m = d < 0 ? (uint32_t)0u - (uint32_t)d : (uint32_t)d; /* <= 2^31 */
     m += n >> 1;                                          /* <= 2^31 + 2^15 */
-    if (n == 2u) {
-        m >>= 1; /* one lost frame, the common case */
-    } else if (m <= 0xFFFFu && n <= 0xFFFFu) {
-        m = (uint16_t)m / (uint16_t)n;
-    } else {
-        m /= n;
-    }
-    /* m <= 2^30 + 2^14 for n >= 2 */
+    /* one lost frame, the common case, is a shift (no divide on M0+ and AVR) */
+    m = n == 2u ? m >> 1 : m / n;                         /* <= 2^30 + 2^14 for n >= 2 */
     s->prev_e = fz_sub_sat(e, d < 0 ? -(int32_t)m : (int32_t)m);
 }
 #endif
