@@ -337,7 +337,8 @@ class FixedStep:
 
     ``tables`` maps the C table symbols (``fz_<name>_<controller>_<output>``) to Q15 arrays
     shaped (ny, nx). :meth:`step` returns the ``fz_output_q15_t`` fields plus the unrounded
-    ``pulse_q19`` and the thrust ``t`` of each thruster.
+    ``pulse_q19`` and the thrust ``t`` of each thruster, and ``gap``, the periods without a usable
+    LVS measurement before this step.
     """
 
     def __init__(self, vehicle: FixedVehicle, tables: Mapping[str, np.ndarray]) -> None:
@@ -396,7 +397,7 @@ class FixedStep:
         pq = [pulse_q19(p, x, y) for p, x, y in zip(v.pwm, t, r)]
         return {"pulse_us": tuple((x + (1 << 18)) >> 19 for x in pq), "command": tuple(r), "t_n1": tn1[0],
                 "t_n2_rm": tn2[0], "t_n2_lm": tn2[1], "t_z": tz[0], "mode": mode, "pulse_q19": tuple(pq),
-                "t": tuple(t), "m": tuple(m)}
+                "t": tuple(t), "m": tuple(m), "gap": gap}
 
 
 __all__ = ["Scale", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
@@ -477,7 +478,6 @@ class BoundTracker:
 
     def reset(self) -> None:
         self.prev: dict[str, float | None] = {"distance": None, "orientation": None, "depth": None}
-        self.gap = 0
 
     def _fpd(self, f: Fpd, e_units: float, inputs: tuple[float, ...], gap: int = 0) -> list[float]:
         units = ROLE_UNITS[f.role]
@@ -514,7 +514,8 @@ class BoundTracker:
         tn1, tn2 = [0.0], [0.0, 0.0]
         if vec.reset:
             self.reset()
-        gap, self.gap = self.gap, (self.gap + 1 if mode == 2 else 0)
+        # periods without a usable measurement before this step, when the rate spans them
+        gap = fixed_res["gap"] if self.prev["distance"] is not None else 0
         if mode == 1:
             tn1 = self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), gap)
             tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat), gap)
