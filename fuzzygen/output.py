@@ -57,3 +57,10 @@ def write_files(files: dict[str, str], directory: str | Path) -> list[str]:
             tmp.unlink(missing_ok=True)
         raise FuzzygenError(f"cannot write output: {exc.strerror}", file=str(exc.filename or d)) from None
     return [str(d / name) for name in todo]
+
+
+def write_file(path: str | Path, text: str) -> None:
+    """Write one file the same way (temporary sibling, then rename): a failed write leaves the
+    old file whole."""
+    p = Path(path)
+    write_files({p.name: text}, p.parent)

@@ -35,12 +35,7 @@ def run(args) -> int:
     from ..sim import campaign as cp
     from ..sim import scenario as sc
 
-    try:
-        scn = sc.Scenario.from_yaml(sc.find_scenario(args.scenario))
-    except (OSError, ValueError, TypeError) as exc:
-        raise FuzzygenError(str(exc), file=args.scenario) from None
-    if args.controller:
-        scn = scn.with_(controller=args.controller)
+    scn = sc.load_scenario(args.scenario, args.controller)
     if args.replay is not None:
         res = cp.replay(scn, args.replay)
         s = res.setups[0]
@@ -71,6 +66,6 @@ def run(args) -> int:
                "metrics": {k: [None if v != v else float(v) for v in arr.tolist()] for k, arr in res.metrics.items()}}
         if res.reference:
             out["reference"] = {k: v.tolist() for k, v in res.reference.items()}
-        with open(args.json, "w") as f:
-            json.dump(out, f)
+        from ..output import write_file
+        write_file(args.json, json.dumps(out))
     return 1 if res.collisions.size else 0

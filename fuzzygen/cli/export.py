@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from .. import interop, model
+from ..output import write_file
 from ..errors import FuzzygenError
 
 #: What each format has no place for (printed unless -q; docs/interop.md).
@@ -41,10 +41,7 @@ def run(args) -> int:
     system = model.load_system(args.controller)
     text = interop.export_controller(system, args.name, fmt)
     if args.output:
-        try:
-            Path(args.output).write_text(text, encoding="utf-8")
-        except OSError as exc:
-            raise FuzzygenError(f"cannot write: {exc.strerror}", file=args.output) from None
+        write_file(args.output, text)
         if not args.quiet:
             print(f"wrote {args.output}", file=sys.stderr)
     else:

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from .. import interop
-from ..errors import FuzzygenError
+from ..output import write_file
 from ..interop.common import DEFAULT_PERIOD_S, DEFAULT_POINTS, ImportOptions
 
 
@@ -56,10 +55,7 @@ def run(args) -> int:
     for w in fs.warnings:
         print(str(w).replace(": error: ", ": warning: ", 1), file=sys.stderr)
     if args.output:
-        try:
-            Path(args.output).write_text(text, encoding="utf-8")
-        except OSError as exc:
-            raise FuzzygenError(f"cannot write: {exc.strerror}", file=args.output) from None
+        write_file(args.output, text)
         if not args.quiet:
             print(f"wrote {args.output}: controller '{fs.name}' ({len(fs.rules)} rules)", file=sys.stderr)
     else:

@@ -7,7 +7,6 @@ import json
 import math
 from dataclasses import replace
 
-from ..errors import FuzzygenError
 
 
 def add_parser(sub) -> None:
@@ -48,12 +47,7 @@ def _fmt(v) -> str:
 def run(args) -> int:
     from ..sim import scenario as sc
 
-    try:
-        scn = sc.Scenario.from_yaml(sc.find_scenario(args.scenario))
-    except (OSError, ValueError, TypeError) as exc:
-        raise FuzzygenError(str(exc), file=args.scenario) from None
-    if args.controller:
-        scn = scn.with_(controller=args.controller)
+    scn = sc.load_scenario(args.scenario, args.controller)
     run_ = scn.run
     if args.seed is not None:
         run_ = replace(run_, seed=args.seed)
@@ -99,6 +93,6 @@ def run(args) -> int:
         out = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}
         out.update(cmp_out)
         out["checks"] = [{"name": n, "passed": bool(o), "detail": d} for n, o, d in checks]
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=2, default=float)
+        from ..output import write_file
+        write_file(args.json, json.dumps(out, indent=2, default=float))
     return 0 if (ok_all or not args.check) else 1

@@ -236,7 +236,6 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     wall = scn.wall
     sensor = replace(scn.sensor, camera_x_m=vehicle.camera_x)
     scalar = n == 1
-    trig = math if scalar else np
 
     # initial state
     arr = lambda attr: np.array([float(getattr(s, attr)) for s in setups])  # noqa: E731
@@ -438,6 +437,17 @@ def find_scenario(name_or_path: str | Path) -> Path:
         return q
     raise FileNotFoundError(f"no scenario file '{name_or_path}' (packaged: "
                             f"{', '.join(sorted(x.stem for x in scenario_dir().glob('*.yaml')))})")
+
+
+def load_scenario(name_or_path: str | Path, controller: str | None = None) -> Scenario:
+    """A scenario (:func:`find_scenario`) for the command line: a bad file is a FuzzygenError
+    naming it; ``controller`` replaces the scenario's controller file."""
+    from ..errors import FuzzygenError
+    try:
+        scn = Scenario.from_yaml(find_scenario(name_or_path))
+    except (OSError, ValueError, TypeError) as exc:
+        raise FuzzygenError(str(exc), file=str(name_or_path)) from None
+    return scn.with_(controller=controller) if controller else scn
 
 
 def check_acceptance(res: Result, i: int = 0) -> list[tuple[str, bool, str]]:
