@@ -43,6 +43,24 @@ def test_c_scale_matches_mirror(g):
             assert [lib.fz_q15_scale(cs, int(v)) for v in vals] == [s(int(v)) for v in vals]
 
 
+def test_desaturation_ratio_within_its_derived_bound():
+    # the knots' neighbours differ by less than 256 (the AVR assembly subtracts low bytes only)
+    k = np.array(fixed.RECIP_Q15)
+    assert np.all(np.diff(-k) >= 0) and np.all(-np.diff(k) < 256)
+    # the reciprocal bound is exhaustive over every dh; the ratio's adds truncation (1) and rounding (0.5)
+    assert 1.0 < fixed.RECIP_ERR < 1.2 and fixed.RATIO_ERR_LSB == 1.5 + fixed.RECIP_ERR
+    rng = np.random.default_rng(5)
+    d = rng.integers((1 << 28) + 1, 1 << 32, 20000)
+    n = (rng.random(20000) * d).astype(np.int64)
+    cases = list(zip(n.tolist(), d.tolist()))
+    for dd in ((1 << 28) + 1, (1 << 29) - 1, 1 << 29, (1 << 31) - 1, 1 << 31, (1 << 32) - 1):
+        cases += [(0, dd), (1, dd), (dd - 1, dd), (dd // 2, dd), (dd // 3, dd), (2 * dd // 3, dd)]
+    err = max(abs(fixed._ratio_q15(a, b) - 32768 * a / b) for a, b in cases)
+    assert err <= fixed.RATIO_ERR_LSB
+    assert err > 1.0   # the bound is not loose by an order: the cut operands do cost a count
+    assert all(0 <= fixed._ratio_q15(a, b) <= 32768 for a, b in cases)
+
+
 def test_generated_config_is_the_derived_one(g):
     ffi, lib = g.host_q15
     c = lib.fzpy_vehicle_q15()

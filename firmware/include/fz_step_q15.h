@@ -29,9 +29,10 @@
  *  - ESC command: m = |T| * modifier, |T| saturated to 65535 (just under 2 full thrust; the
  *    horizontal sums T_N1 + T_N2 reach 2 only when both saturate), modifier Q13 (< 4), so m is
  *    Q28 in uint32. Desaturation of the horizontal pair: when max(m_R, m_L) > 2^28 the larger
- *    command becomes exactly 1 and the other r = (q + 1) >> 1 with
- *    q = floor((m >> 1) * 2^16 / (max >> 1)) (restoring division, 16 quotient bits, at most 65535);
- *    otherwise r = (m + 2^12) >> 13, capped at 32768 (= 1.0). r is Q15.
+ *    command becomes exactly 1 and the other r ~ 2^15 m / max without a division: max is
+ *    normalised to [2^31, 2^32), both cut to their top 16 bits, and r = min((m_h * V + 2^15) >> 16,
+ *    2^15) with V ~ 2^31 / max_h interpolated in a 257-knot table (fz_recip_q15); within 2.62 LSB
+ *    of the exact ratio. Otherwise r = (m + 2^12) >> 13, capped at 32768 (= 1.0). r is Q15.
  *  - Zero band: r < zb (zb = round(zero_band * modifier * 2^15)) gives exactly neutral, which is
  *    |thrust after desaturation| < zero_band of fz_pwm_pulse().
  *  - Pulse: Q19 microseconds, base + r * span for T > 0 and base - r * span otherwise

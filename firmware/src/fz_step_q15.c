@@ -639,81 +639,124 @@ FZ_INLINE uint16_t fz_command_q15(uint32_t m)
     return (uint16_t)((uint16_t)((uint16_t)(u >> 16) << 3) | (uint16_t)((uint16_t)u >> 13));
 }
 
-/* n / d in Q15, rounded half up, for n <= d, d > 2^28: 16 quotient bits of (n >> 1) / (d >> 1). */
-#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
- * AVR: the same restoring division by hand, four steps per loop pass. n in r25:r22 becomes rem,
- * d in r21:r18 becomes den; each step shifts rem, compares it with den (the top bytes, all
- * four bytes only when those are equal) and subtracts when it is not below, and shifts the
- * inverted borrow into r27:r26 (so the quotient is complemented once at the end). rem < 2^31
- * before each shift, so four bytes hold it. r0 counts the passes; Z is left alone
- * (fz_pwm_q15_stage() relies on it).
+ * n / d in Q15 for n < d, d > 2^28 (the desaturation ratio), without a division: d is normalised
+ * to [2^31, 2^32) by a left shift s <= 3, both operands are cut to their top 16 bits nh, dh, and
+ * r = min((nh * V(dh) + 2^15) >> 16, 2^15) with V(dh) ~ 2^31 / dh, the linear interpolation
+ * between the knots fz_recip_q15[j] = floor((2^31 - 1) / (2^15 + 128 j)) (j = 0..256; neighbours
+ * differ by less than 256): V = k[i] - (((k[i] - k[i + 1]) * f) >> 7), i = (dh - 2^15) >> 7,
+ * f = dh mod 128. |V - 2^31 / dh| <= 1.12 over every dh, so |r - 2^15 n / d| <= 2.62 LSB
+ * (fuzzygen.targets.fixed.RATIO_ERR_LSB: truncation 1, reciprocal 1.12, rounding 0.5).
+ */
+#define FZ_RK(j) (uint16_t)(UINT32_C(0x7FFFFFFF) / (UINT32_C(32768) + UINT32_C(128) * (uint32_t)(j)))
+#define FZ_RK4(j) FZ_RK(j), FZ_RK((j) + 1), FZ_RK((j) + 2), FZ_RK((j) + 3)
+#define FZ_RK16(j) FZ_RK4(j), FZ_RK4((j) + 4), FZ_RK4((j) + 8), FZ_RK4((j) + 12)
+#define FZ_RK64(j) FZ_RK16(j), FZ_RK16((j) + 16), FZ_RK16((j) + 32), FZ_RK16((j) + 48)
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+/* read by the assembly below only ('used' keeps it) */
+const uint16_t fz_recip_q15[257] FZ_PROGMEM __attribute__((used)) = {
+    FZ_RK64(0), FZ_RK64(64), FZ_RK64(128), FZ_RK64(192), FZ_RK(256)};
+/*
+ * AVR: the same by hand. n in r25:r22, d in r21:r18 -> r25:r24; only the top three bytes of
+ * each are shifted (the fourth cannot reach the top 16 bits for s <= 3); r0, r18..r27 are
+ * clobbered, r1 cleared; Z is left alone (fz_pwm_q15_stage() relies on it).
  */
 uint16_t fz_ratio_q15(uint32_t n, uint32_t d);
 __asm__(
     ".section .text.fz_ratio_q15,\"ax\",@progbits\n"
     ".type fz_ratio_q15, @function\n"
     "fz_ratio_q15:\n"
-    "    lsr  r21\n"
-    "    ror  r20\n"
-    "    ror  r19\n"
-    "    ror  r18\n"
-    "    lsr  r25\n"
-    "    ror  r24\n"
-    "    ror  r23\n"
-    "    ror  r22\n"
-    "    ldi  r26, 4\n"
-    "    mov  r0, r26\n"
-    "1:\n"
-    "    .rept 4\n"
-    "    lsl  r22\n"
-    "    rol  r23\n"
+    "    sbrc r21, 7\n"             /* normalise: d's bit 31 set, n shifted alike */
+    "    rjmp 2f\n"
+    "1:  lsl  r19\n"
+    "    rol  r20\n"
+    "    rol  r21\n"
+    "    lsl  r23\n"
     "    rol  r24\n"
     "    rol  r25\n"
-    "    cp   r25, r21\n"           /* the top bytes decide unless they are equal */
-    "    brcs 2f\n"
-    "    brne 3f\n"
-    "    cp   r22, r18\n"
-    "    cpc  r23, r19\n"
-    "    cpc  r24, r20\n"
-    "    cpc  r25, r21\n"
-    "    brcs 2f\n"
-    "3:  sub  r22, r18\n"
-    "    sbc  r23, r19\n"
-    "    sbc  r24, r20\n"
-    "    sbc  r25, r21\n"
-    "2:  rol  r26\n"
+    "    sbrs r21, 7\n"
+    "    rjmp 1b\n"
+    "2:  mov  r26, r20\n"           /* i = (dh - 2^15) >> 7 in r27, f = dh mod 128 in r20 */
+    "    lsl  r26\n"
+    "    mov  r27, r21\n"
     "    rol  r27\n"
-    "    .endr\n"
-    "    dec  r0\n"
-    "    breq 5f\n"
-    "    rjmp 1b\n"           /* beyond the reach of a branch */
-    "5:  com  r26\n"           /* q */
-    "    com  r27\n"
-    "    adiw r26, 1\n"        /* (q + 1) >> 1, the carry is bit 16 */
-    "    ror  r27\n"
-    "    ror  r26\n"
-    "    movw r24, r26\n"
+    "    andi r20, 0x7F\n"
+    "    movw r18, r30\n"           /* Z kept in r19:r18 */
+    "    ldi  r30, lo8(fz_recip_q15)\n"
+    "    ldi  r31, hi8(fz_recip_q15)\n"
+    "    add  r30, r27\n"
+    "    adc  r31, r1\n"
+    "    add  r30, r27\n"
+    "    adc  r31, r1\n"
+    "    lpm  r22, Z+\n"            /* k[i] in r23:r22 */
+    "    lpm  r23, Z+\n"
+    "    lpm  r26, Z\n"             /* low byte of k[i + 1]: k[i] - k[i + 1] < 256 */
+    "    movw r30, r18\n"
+    "    mov  r27, r22\n"
+    "    sub  r27, r26\n"
+    "    mul  r27, r20\n"           /* t = ((k[i] - k[i + 1]) f) >> 7 < 256, in r1 */
+    "    lsl  r0\n"
+    "    rol  r1\n"
+    "    sub  r22, r1\n"            /* V = k[i] - t in r23:r22 */
+    "    sbci r23, 0\n"
+    "    clr  r21\n"                /* p = nh * V + 2^15: bytes 1..3 in r20, r26, r27 */
+    "    mul  r24, r22\n"
+    "    mov  r20, r1\n"
+    "    mul  r25, r23\n"
+    "    movw r26, r0\n"
+    "    mul  r24, r23\n"
+    "    add  r20, r0\n"
+    "    adc  r26, r1\n"
+    "    adc  r27, r21\n"
+    "    mul  r25, r22\n"
+    "    add  r20, r0\n"
+    "    adc  r26, r1\n"
+    "    adc  r27, r21\n"
+    "    ldi  r22, 0x80\n"
+    "    add  r20, r22\n"
+    "    adc  r26, r21\n"
+    "    adc  r27, r21\n"
+    "    clr  r1\n"
+    "    cpi  r26, 1\n"             /* at most 2^15 */
+    "    cpc  r27, r22\n"
+    "    brlo 3f\n"
+    "    ldi  r26, 0x00\n"
+    "    ldi  r27, 0x80\n"
+    "3:  movw r24, r26\n"
+    "    movw r30, r18\n"
     "    ret\n"
     ".size fz_ratio_q15, .-fz_ratio_q15\n"
     ".text\n");
 #else
+static const uint16_t fz_recip_q15[257] FZ_PROGMEM = {
+    FZ_RK64(0), FZ_RK64(64), FZ_RK64(128), FZ_RK64(192), FZ_RK(256)};
+
+#if defined(__AVR__)
+#define FZ_READ_U16(p) pgm_read_word(p)
+#else
+#define FZ_READ_U16(p) (*(p))
+#endif
+
 static uint16_t fz_ratio_q15(uint32_t n, uint32_t d)
 {
-    const uint32_t den = d >> 1;
-    uint32_t rem = n >> 1;
-    uint16_t q = 0u;
-    uint8_t k;
+    uint16_t nh;
+    uint16_t dh;
+    uint16_t k0;
+    uint16_t v;
+    uint16_t r;
+    uint8_t i;
 
-    for (k = 0u; k < 16u; ++k) {
-        rem <<= 1; /* rem <= den < 2^31 before the shift */
-        q = (uint16_t)(q << 1);
-        if (rem >= den) {
-            rem -= den;
-            q |= 1u;
-        }
+    while (d < UINT32_C(0x80000000)) { /* at most 3 times: d > 2^28 */
+        d <<= 1;
+        n <<= 1;
     }
-    return (uint16_t)(((uint32_t)q + 1u) >> 1);
+    nh = (uint16_t)(n >> 16);
+    dh = (uint16_t)(d >> 16);
+    i = (uint8_t)((dh - 32768u) >> 7);
+    k0 = FZ_READ_U16(&fz_recip_q15[i]);
+    v = (uint16_t)(k0 - (uint16_t)(((uint16_t)(k0 - FZ_READ_U16(&fz_recip_q15[i + 1])) * (dh & 127u)) >> 7));
+    r = (uint16_t)((fz_mul_uu(nh, v) + UINT32_C(32768)) >> 16);
+    return r > FZ_Q15_ONE ? (uint16_t)FZ_Q15_ONE : r;
 }
 #endif
 

@@ -306,15 +306,39 @@ def _sub_sat(a: int, b: int) -> int:
     return min(max(a - b, INT32_MIN), INT32_MAX)
 
 
+#: ``fz_recip_q15``: floor((2^31 - 1) / x) at the 257 knots x = 2^15 + 128 j (C: fz_step_q15.c).
+RECIP_Q15 = tuple(((1 << 31) - 1) // ((1 << 15) + 128 * j) for j in range(257))
+
+
+def _recip_q15(dh: int) -> int:
+    """~2^31 / dh for dh in [2^15, 2^16): the knots' linear interpolation (their differences are < 256)."""
+    i, f = (dh - (1 << 15)) >> 7, dh & 127
+    return RECIP_Q15[i] - (((RECIP_Q15[i] - RECIP_Q15[i + 1]) * f) >> 7)
+
+
+def _recip_err() -> float:
+    dh = np.arange(1 << 15, 1 << 16, dtype=np.int64)
+    knots = np.array(RECIP_Q15, dtype=np.int64)
+    i = (dh - (1 << 15)) >> 7
+    v = knots[i] - (((knots[i] - knots[i + 1]) * (dh & 127)) >> 7)
+    return float(np.max(np.abs(v - (1 << 31) / dh)))
+
+
+#: max |_recip_q15(dh) - 2^31 / dh| over every dh (exhaustive).
+RECIP_ERR = _recip_err()
+#: Bound on |_ratio_q15(n, d) - 2^15 n / d| in Q15 LSB: the 16-bit operands (n and d truncated
+#: after the common normalisation: 1), the reciprocal (RECIP_ERR times nh / 2^16 < 1), the rounding (0.5).
+RATIO_ERR_LSB = 1.5 + RECIP_ERR
+
+
 def _ratio_q15(n: int, d: int) -> int:
-    den, rem, q = d >> 1, n >> 1, 0
-    for _ in range(16):
-        rem <<= 1
-        q <<= 1
-        if rem >= den:
-            rem -= den
-            q |= 1
-    return (q + 1) >> 1
+    """Q15 of n / d for n < d, d > 2^28: d normalised to [2^31, 2^32), both cut to their top 16 bits,
+    nh times the reciprocal of dh (:func:`_recip_q15`), rounded half up, at most 32768."""
+    s = 0
+    while (d << s) < 1 << 31:
+        s += 1
+    nh, dh = (n << s) >> 16, (d << s) >> 16
+    return min((nh * _recip_q15(dh) + 32768) >> 16, Q15_ONE)
 
 
 def command_q28(p: Pwm, t: int) -> int:
@@ -458,7 +482,7 @@ class BoundTracker:
     divisions), times the largest table slope per count; the Q15 table and lookup rounding
     (1.5 LSB) and the float lookup tolerance; the Q14 output scale. Then the Q13 modifier,
     the Q15 command rounding (and the desaturation ratio, which adds the other thruster's
-    error and 1.5 LSB), times the pulse span, plus 0.01 us for the float pulse arithmetic.
+    error and RATIO_ERR_LSB + 0.5 LSB), times the pulse span, plus 0.01 us for the float pulse arithmetic.
     ``tables_f32`` maps the surface symbols to the float32 tables.
     """
 
@@ -541,7 +565,7 @@ class BoundTracker:
         m_fixed = [x / Q28_ONE for x in fixed_res["m"]]
         dr = [d + 0.5 / 32768 for d in dm]
         if max(m_fixed[:2]) > 1 - max(dm[:2]):           # either path may desaturate RM / LM
-            dr[0] = dr[1] = dm[0] + dm[1] + 1.5 / 32768
+            dr[0] = dr[1] = dm[0] + dm[1] + (RATIO_ERR_LSB + 0.5) / 32768
         us, dthr, disc = [], [], []
         for i, (p, x) in enumerate(zip(v.pwm, t)):
             k = 0 if x > 0 else 1
