@@ -94,11 +94,11 @@ FZ_INLINE int32_t fz_clamp32(int32_t v, int32_t lo, int32_t hi)
  * w + hi16(...) saturates on signed overflow.
  *
  * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first and
- * keeps a copy of e for the second scale. fz_fpd_q15_step1 / _step2 below are the C of the same
- * names up to the output scale, which their caller does: the table inputs and the lookup (the
- * joint one for two outputs). They are called only from the assembly of fz_step_q15() and may
- * clobber r2..r7, r16, r17, r28, r29 besides the call-clobbered registers: they end with a jump
- * to fz_lookup_q15_ns() / fz_lookup2_q15_ns() (fz_table.c), the lookups without saving those.
+ * keeps a copy of e for the second scale. FZ_FPD1 / FZ_FPD2 below are the C functions
+ * fz_fpd_q15_step1 / _step2 up to the output scale, which the step does: the table inputs and
+ * the lookup (the joint one for two outputs), expanded in the step with the lookup bodies of
+ * fz_avr_lookup.h inline (no call, no saved register). They clobber r2..r7, r16, r17, r28, r29
+ * besides the call-clobbered registers.
  */
 #include <stddef.h>
 typedef char fz_q15_scale_layout_check[(offsetof(fz_q15_scale_t, hi) == 2 && offsetof(fz_q15_scale_t, pre) == 4
@@ -109,13 +109,7 @@ typedef char fz_q15_scale_layout_check[(offsetof(fz_q15_scale_t, hi) == 2 && off
                                         && offsetof(fz_fpd_q15_config_t, surface) == 29
                                         && offsetof(fz_fpd_q15_state_t, has_prev) == 4)
                                            ? 1 : -1];
-#if defined(__AVR_HAVE_JMP_CALL__)
-#define FZ_AVR_CALL "call"
-#define FZ_AVR_JMP "jmp"
-#else
-#define FZ_AVR_CALL "rcall"
-#define FZ_AVR_JMP "rjmp"
-#endif
+#include "fz_avr_lookup.h"
 __asm__(
     ".macro FZ_SCALE off\n"
     "    mov  r26, r19\n"           /* v within int16? */
@@ -233,16 +227,19 @@ __asm__(
     "    cp   r6, r16\n"            /* r16 = 1: one lost frame, de = (d + 1) >> 1 for d >= 0, */
     "    cpc  r7, r1\n"             /* d >> 1 (= -((|d| + 1) >> 1)) for d < 0 */
     "    brne 4f\n"
-    "    tst  r21\n"
-    "    brmi 8f\n"
+    "    sbrc r21, 7\n"
+    "    rjmp 8f\n"
     "    subi r18, 0xFF\n"          /* d + 1 <= 2^31, shifted as unsigned */
     "    sbci r19, 0xFF\n"
     "    sbci r20, 0xFF\n"
     "    sbci r21, 0xFF\n"
     "    lsr  r21\n"
-    "    rjmp 9f\n"
+    "    ror  r20\n"
+    "    ror  r19\n"
+    "    ror  r18\n"
+    "    rjmp 5f\n"
     "8:  asr  r21\n"
-    "9:  ror  r20\n"
+    "    ror  r20\n"
     "    ror  r19\n"
     "    ror  r18\n"
     "    rjmp 5f\n"
@@ -264,8 +261,7 @@ __asm__(
      * r30, r31, r0 clobbered, r1 cleared */
     ".macro FZ_OUT_SCALE\n"
     "    cpi  r19, 0x20\n"
-    "    brne 43f\n"
-    "    tst  r18\n"
+    "    cpc  r18, r1\n"
     "    brne 43f\n"
     "    asr  r25\n"                /* k = 2^13 (k_tau * span = 1/2) */
     "    ror  r24\n"
@@ -305,51 +301,51 @@ __asm__(
     "    clr  r1\n"
     "41:\n"
     ".endm\n"
-    /* fz_fpd_q15_step1 (the lookup, before the output scale, in r25:r24) / fz_fpd_q15_step2
-     * (the two lookups before the output scales, RM in r5:r4, LM in r25:r24); see the C below.
-     * Z = c after FZ_AXES */
-    ".section .text.fz_fpd_q15_step1,\"ax\",@progbits\n"
-    ".type fz_fpd_q15_step1, @function\n"
-    "fz_fpd_q15_step1:\n"
+    /* FZ_FPD1 (the lookup, before the output scale, in r25:r24) / FZ_FPD2 (the two lookups
+     * before the output scales, RM in r5:r4, LM in r25:r24): fz_fpd_q15_step1 / _step2 of the C
+     * below, expanded in the step with the lookups inline; c r25:r24, s r23:r22, e r21:r18, gap
+     * r7:r6. Z = c after FZ_AXES */
+    ".macro FZ_FPD1\n"
     "    FZ_AXES\n"
     "    ldd  r18, Z+24\n"          /* n_out */
     "    tst  r18\n"
-    "    breq 12f\n"
-    "    movw r20, r24\n"
+    "    brne 71f\n"
+    "    clr  r24\n"                /* no output */
+    "    clr  r25\n"
+    "    rjmp 72f\n"
+    "71: movw r20, r24\n"
     "    ldd  r24, Z+29\n"          /* surface[0] */
     "    ldd  r25, Z+30\n"
-    "    " FZ_AVR_JMP " fz_lookup_q15_ns\n"
-    "12: clr  r24\n"                /* no output */
-    "    clr  r25\n"
-    "    ret\n"
-    ".size fz_fpd_q15_step1, .-fz_fpd_q15_step1\n"
-    ".section .text.fz_fpd_q15_step2,\"ax\",@progbits\n"
-    ".type fz_fpd_q15_step2, @function\n"
-    "fz_fpd_q15_step2:\n"
+    "    FZ_LOOKUP1_NS\n"
+    "72:\n"
+    ".endm\n"
+    ".macro FZ_FPD2\n"
     "    FZ_AXES\n"
     "    ldd  r18, Z+24\n"          /* n_out */
     "    cpi  r18, 2\n"
-    "    brlo 15f\n"
-    "    movw r18, r24\n"           /* y */
+    "    brsh 76f\n"
+    "    rjmp 73f\n"                /* beyond the reach of a branch */
+    "76: movw r18, r24\n"           /* y */
     "    movw r20, r22\n"           /* x */
     "    ldd  r24, Z+29\n"          /* surface[0], surface[1] */
     "    ldd  r25, Z+30\n"
     "    ldd  r22, Z+31\n"
     "    ldd  r23, Z+32\n"
-    "    " FZ_AVR_JMP " fz_lookup2_q15_ns\n"
-    "15: clr  r4\n"                 /* fewer than two outputs: RM only (0 without outputs), LM 0 */
+    "    FZ_LOOKUP2 0\n"
+    "    rjmp 74f\n"
+    "73: clr  r4\n"                 /* fewer than two outputs: RM only (0 without outputs), LM 0 */
     "    clr  r5\n"
     "    tst  r18\n"
-    "    breq 17f\n"
+    "    breq 75f\n"
     "    movw r20, r24\n"
     "    ldd  r24, Z+29\n"
     "    ldd  r25, Z+30\n"
     "    " FZ_AVR_CALL " fz_lookup_q15_ns\n"
     "    movw r4, r24\n"
-    "17: clr  r24\n"
+    "75: clr  r24\n"
     "    clr  r25\n"
-    "    ret\n"
-    ".size fz_fpd_q15_step2, .-fz_fpd_q15_step2\n"
+    "74:\n"
+    ".endm\n"
     ".text\n");
 #else
 int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v)
@@ -657,28 +653,33 @@ FZ_INLINE uint16_t fz_command_q15(uint32_t m)
 const uint16_t fz_recip_q15[257] FZ_PROGMEM __attribute__((used)) = {
     FZ_RK64(0), FZ_RK64(64), FZ_RK64(128), FZ_RK64(192), FZ_RK(256)};
 /*
- * AVR: the same by hand. n in r25:r22, d in r21:r18 -> r25:r24; only the top three bytes of
- * each are shifted (the fourth cannot reach the top 16 bits for s <= 3); r0, r18..r27 are
- * clobbered, r1 cleared; Z is left alone (fz_pwm_q15_stage() relies on it).
+ * AVR: the same by hand, as the macro FZ_RATIO (expanded in the PWM stage for each of the two
+ * cases). n in r25:r22, d in r21:r18 -> r25:r24; only the top three bytes of each are shifted
+ * (the fourth cannot reach the top 16 bits for s <= 3); r0, r18..r27 are clobbered, r1
+ * cleared; Z is kept (the PWM stage relies on it).
  */
-uint16_t fz_ratio_q15(uint32_t n, uint32_t d);
 __asm__(
-    ".section .text.fz_ratio_q15,\"ax\",@progbits\n"
-    ".type fz_ratio_q15, @function\n"
-    "fz_ratio_q15:\n"
-    "    sbrc r21, 7\n"             /* normalise: d's bit 31 set, n shifted alike */
-    "    rjmp 2f\n"
-    "1:  lsl  r19\n"
-    "    rol  r20\n"
-    "    rol  r21\n"
-    "    lsl  r23\n"
-    "    rol  r24\n"
-    "    rol  r25\n"
-    "    sbrs r21, 7\n"
-    "    rjmp 1b\n"
-    "2:  mov  r26, r20\n"           /* i = (dh - 2^15) >> 7 in r27, f = dh mod 128 in r20 */
+    /* a <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 */
+    ".macro FZ_SHL24 a0, a1, a2, b0, b1, b2\n"
+    "    lsl  \\a0\n"
+    "    rol  \\a1\n"
+    "    rol  \\a2\n"
+    "    lsl  \\b0\n"
+    "    rol  \\b1\n"
+    "    rol  \\b2\n"
+    ".endm\n"
+    ".macro FZ_RATIO\n"
+    "    sbrc r21, 7\n"             /* normalise: d's bit 31 set by s = 0..3 shifts, n shifted alike */
+    "    rjmp 62f\n"
+    "    sbrc r21, 6\n"
+    "    rjmp 61f\n"
+    "    sbrc r21, 5\n"
+    "    rjmp 60f\n"
+    "    FZ_SHL24 r19, r20, r21, r23, r24, r25\n"
+    "60: FZ_SHL24 r19, r20, r21, r23, r24, r25\n"
+    "61: FZ_SHL24 r19, r20, r21, r23, r24, r25\n"
+    "62: movw r26, r20\n"           /* i = (dh - 2^15) >> 7 in r27, f = dh mod 128 in r20 */
     "    lsl  r26\n"
-    "    mov  r27, r21\n"
     "    rol  r27\n"
     "    andi r20, 0x7F\n"
     "    movw r18, r30\n"           /* Z kept in r19:r18 */
@@ -700,10 +701,13 @@ __asm__(
     "    sub  r22, r1\n"            /* V = k[i] - t in r23:r22 */
     "    sbci r23, 0\n"
     "    clr  r21\n"                /* p = nh * V + 2^15: bytes 1..3 in r20, r26, r27 */
-    "    mul  r24, r22\n"
-    "    mov  r20, r1\n"
     "    mul  r25, r23\n"
     "    movw r26, r0\n"
+    "    mul  r24, r22\n"
+    "    ldi  r20, 0x80\n"
+    "    add  r20, r1\n"
+    "    adc  r26, r21\n"
+    "    adc  r27, r21\n"
     "    mul  r24, r23\n"
     "    add  r20, r0\n"
     "    adc  r26, r1\n"
@@ -712,21 +716,16 @@ __asm__(
     "    add  r20, r0\n"
     "    adc  r26, r1\n"
     "    adc  r27, r21\n"
-    "    ldi  r22, 0x80\n"
-    "    add  r20, r22\n"
-    "    adc  r26, r21\n"
-    "    adc  r27, r21\n"
     "    clr  r1\n"
+    "    ldi  r22, 0x80\n"
     "    cpi  r26, 1\n"             /* at most 2^15 */
     "    cpc  r27, r22\n"
-    "    brlo 3f\n"
+    "    brlo 63f\n"
     "    ldi  r26, 0x00\n"
     "    ldi  r27, 0x80\n"
-    "3:  movw r24, r26\n"
+    "63: movw r24, r26\n"
     "    movw r30, r18\n"
-    "    ret\n"
-    ".size fz_ratio_q15, .-fz_ratio_q15\n"
-    ".text\n");
+    ".endm\n");
 #else
 static const uint16_t fz_recip_q15[257] FZ_PROGMEM = {
     FZ_RK64(0), FZ_RK64(64), FZ_RK64(128), FZ_RK64(192), FZ_RK(256)};
@@ -809,7 +808,7 @@ static void fz_pwm_q15_stage(const fz_pwm_q15_t pwm[FZ_N_THRUSTERS], int16_t tn1
 
 #else
 /*
- * AVR: the whole PWM stage by hand, called only from the assembly of fz_step_q15() below:
+ * AVR: the whole PWM stage by hand, the macro FZ_PWM_STAGE expanded at the end of fz_step_q15():
  * pwm in Z (the right entry for right and left, offset 24, then the vertical one; the ldd
  * offsets of one entry reach 23), tn1 r23:r22, rm r21:r20, lm r19:r18, tz r17:r16 (only read),
  * out in Y (only read); r2..r12 are clobbered besides the call-clobbered registers. The thrusts are 24-bit (sums of two
@@ -935,9 +934,7 @@ __asm__(
     "    lsr  r25\n"
     "    ror  r24\n"
     ".endm\n"
-    ".section .text.fz_pwm_q15_stage,\"ax\",@progbits\n"
-    ".type fz_pwm_q15_stage, @function\n"
-    "fz_pwm_q15_stage:\n"
+    ".macro FZ_PWM_STAGE\n"
     "    clr  r26\n"                /* sign extensions of tn1, rm, lm */
     "    sbrc r23, 7\n"
     "    com  r26\n"
@@ -996,26 +993,27 @@ __asm__(
     "    cpc  r23, r7\n"
     "    cpc  r24, r8\n"
     "    cpc  r25, r9\n"
-    "    brlo 3f\n"
-    "    breq 5f\n"                 /* equal: both 1.0 */
-    "    movw r18, r22\n"           /* r_l = ratio(m_l, m_r), r_r = 1.0 */
-    "    movw r20, r24\n"
-    "    movw r22, r6\n"
-    "    movw r24, r8\n"
-    "    " FZ_AVR_CALL " fz_ratio_q15\n"
-    "    ldi  r18, 0x00\n"
-    "    ldi  r19, 0x80\n"
-    "    rjmp 4f\n"
-    "5:  ldi  r24, 0x00\n"
-    "    ldi  r25, 0x80\n"
-    "    movw r18, r24\n"
-    "    rjmp 4f\n"
-    "3:  movw r18, r6\n"            /* r_r = ratio(m_r, m_l), r_l = 1.0 */
+    "    brlo 6f\n"
+    "    rjmp 3f\n"                 /* beyond the reach of a branch */
+    "6:  movw r18, r6\n"            /* r_r = ratio(m_r, m_l), r_l = 1.0 */
     "    movw r20, r8\n"
-    "    " FZ_AVR_CALL " fz_ratio_q15\n"
+    "    FZ_RATIO\n"
     "    movw r18, r24\n"
     "    ldi  r24, 0x00\n"
     "    ldi  r25, 0x80\n"
+    "    rjmp 4f\n"
+    "3:  brne 7f\n"
+    "    ldi  r24, 0x00\n"          /* equal: both 1.0 */
+    "    ldi  r25, 0x80\n"
+    "    movw r18, r24\n"
+    "    rjmp 4f\n"
+    "7:  movw r18, r22\n"           /* r_l = ratio(m_l, m_r), r_r = 1.0 */
+    "    movw r20, r24\n"
+    "    movw r22, r6\n"
+    "    movw r24, r8\n"
+    "    FZ_RATIO\n"
+    "    ldi  r18, 0x00\n"
+    "    ldi  r19, 0x80\n"
     "4:  std  Y+6, r18\n"           /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24, kept in r7:r6) */
     "    std  Y+7, r19\n"
     "    std  Y+8, r24\n"
@@ -1044,9 +1042,7 @@ __asm__(
     "    FZ_PULSE 0\n"
     "    std  Y+4, r24\n"
     "    std  Y+5, r25\n"
-    "    ret\n"
-    ".size fz_pwm_q15_stage, .-fz_pwm_q15_stage\n"
-    ".text\n");
+    ".endm\n");
 #endif
 
 #if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
@@ -1100,7 +1096,7 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
 #else
 /*
  * AVR: the step itself by hand (the C above, the same results). All callee-saved registers are
- * saved here once, so the stages called (FPD steps, lookups, PWM stage) save none. cfg is kept
+ * saved here once, and the stages (FPD steps, lookups, PWM stage) are expanded in place. cfg is kept
  * in r11:r10, s in r9:r8 and in Y (restored after each FPD step), in in r13:r12, out in r15:r14;
  * the controller outputs go to out at once (after their output scale, done here) and are read
  * back for the PWM stage, the mode goes to s->mode and out->mode. d_hat is kept from the
@@ -1232,7 +1228,7 @@ __asm__(
     "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
     "    movw r24, r10\n"            /* &cfg->distance, &s->distance */
     "    movw r22, r28\n"
-    "    " FZ_AVR_CALL " fz_fpd_q15_step1\n"
+    "    FZ_FPD1\n"
     "    movw r28, r8\n"
     "    movw r30, r10\n"
     "    ldd  r18, Z+25\n"           /* k_tau[0] */
@@ -1247,7 +1243,7 @@ __asm__(
     "    movw r22, r28\n"
     "    subi r22, 0xFB\n"
     "    sbci r23, 0xFF\n"
-    "    " FZ_AVR_CALL " fz_fpd_q15_step2\n"
+    "    FZ_FPD2\n"
     "    movw r28, r8\n"
     "    movw r30, r10\n"           /* the output scales: LM (r25:r24) */
     "    ldd  r18, Z+60\n"           /* orientation.k_tau[1] */
@@ -1332,7 +1328,7 @@ __asm__(
     "    movw r22, r28\n"
     "    subi r22, 0xF6\n"
     "    sbci r23, 0xFF\n"
-    "    " FZ_AVR_CALL " fz_fpd_q15_step1\n"
+    "    FZ_FPD1\n"
     "    movw r28, r8\n"
     "    movw r30, r10\n"
     "    subi r30, lo8(-91)\n"       /* cfg->depth.k_tau[0] */
@@ -1377,7 +1373,7 @@ __asm__(
     "    movw r30, r10\n"
     "    subi r30, lo8(-99)\n"
     "    sbci r31, hi8(-99)\n"
-    "    " FZ_AVR_CALL " fz_pwm_q15_stage\n"
+    "    FZ_PWM_STAGE\n"
     "    clr  r24\n"                 /* FZ_OK */
     "    clr  r25\n"
     "    pop  r29\n"
