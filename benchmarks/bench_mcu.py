@@ -188,6 +188,20 @@ def ours_avr(g) -> dict:
             "step_q15_hold": _stats(by_mode[2]), "step_float": _stats(run.cycles_float), "elf": run.elf}
 
 
+def ours_avr_extremes(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
+    """AVOID-step cycles on random extreme inputs (``vectors.random_extremes``), by the dropout gap."""
+    by = {"plain": [], "gap1": [], "gap2": []}
+    for seed in seeds:
+        vs = vectors.random_extremes(n, seed)
+        fres = vectors.expected_fixed(g.fv, g.q15, vs)
+        run = avr.run(g.generated_c, [v.words() for v in vs], g.probes, g.surfaces)
+        assert [r[:11] for r in run.results] == [vectors.fixed_words(f) for f in fres], "AVR differs from the mirror"
+        for c, f in zip(run.cycles_q15, fres):
+            if f["mode"] == 1:
+                by["plain" if f["gap"] == 0 else "gap1" if f["gap"] == 1 else "gap2"].append(c)
+    return {k: (_stats(v), sum(c > GOAL_AVR_STEP for c in v), len(v)) for k, v in by.items()}
+
+
 def ours_cortex(g) -> dict:
     out = {}
     for target, cpu, hard in (("cortex-m4f", "m4", True), ("cortex-m4f-q15", "m4", True),
@@ -247,6 +261,7 @@ def main(argv=None) -> int:
 
     g = golden.load()
     a = ours_avr(g)
+    ax = ours_avr_extremes(g)
     cm = ours_cortex(g)
     anchors = avr_anchors(g, args.efll)
     cmsis = cmsis_anchor(g, args.cmsis)
@@ -267,6 +282,12 @@ def main(argv=None) -> int:
             ("    of them, not right after a dropout", "fz_step_q15", cyc(a["step_q15_avoid_plain"]), "", "", None),
             ("    of them, first after a dropout", "fz_step_q15", cyc(a["step_q15_avoid_gap"]), "", "",
              None),
+            ("    extreme inputs, no dropout", "fz_step_q15", cyc(ax["plain"][0]),
+             f"{ax['plain'][1]} of {ax['plain'][2]} above {GOAL_AVR_STEP:,}", "", None),
+            ("    extreme inputs, 1 lost frame", "fz_step_q15", cyc(ax["gap1"][0]),
+             f"{ax['gap1'][1]} of {ax['gap1'][2]} above {GOAL_AVR_STEP:,}", "", None),
+            ("    extreme inputs, 2+ lost frames", "fz_step_q15", cyc(ax["gap2"][0]),
+             f"{ax['gap2'][1]} of {ax['gap2'][2]} above {GOAL_AVR_STEP:,}", "", None),
             ("  same, CRUISE / HOLD steps (depth FPD)", "fz_step_q15",
              f"{cyc(a['step_q15_cruise'])} / {cyc(a['step_q15_hold'])}", "", "", None),
             ("  same, float step (soft float)", "fz_step", cyc(a["step_float"]), "", "", None)]

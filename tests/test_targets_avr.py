@@ -145,18 +145,7 @@ def test_random_extremes_and_dropouts_match_the_portable_c(g, tmp_path):
     """Random steps with extreme measurements and setpoints and LVS dropouts of 1 to 12 periods (the
     rate over the gap with saturating differences, HOLD expiring into CRUISE, depth dropouts): the
     AVR assembly against -DFZ_NO_ASM, word for word."""
-    import numpy as np
-
-    rng = np.random.default_rng(5)
-    big = [vectors.INT32, -vectors.INT32 - 1, 1 << 30, -(1 << 30), 40000, -40000, 2401, -2401, 121, -121, 0, 1, -1]
-    out = []
-    for k in range(400):
-        def pick(near, spread):
-            return int(rng.choice(big)) if rng.random() < 0.3 else int(near + rng.integers(-spread, spread + 1))
-        lvs = not (k % 17 < 1 + (k // 17) % 12) if k % 5 else bool(rng.random() > 0.3)
-        out.append(vectors.Vector(k % 97 == 0, pick(600, 700), pick(9000, 9000), pick(2000, 3000),
-                                  pick(2000, 3000), lvs, bool(rng.random() > 0.1),
-                                  pick(500, 0) if k % 23 == 0 else 500, pick(9000, 0) if k % 29 == 0 else 9000))
+    out = vectors.random_extremes(400, seed=5)
     words = [v.words() for v in out]
     asm = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "asm")
     c = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))

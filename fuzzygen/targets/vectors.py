@@ -78,6 +78,23 @@ def _clip32(v: float) -> int:
     return int(max(-(1 << 31), min(INT32, round(v))))
 
 
+def random_extremes(n: int = 400, seed: int = 5) -> list[Vector]:
+    """Random steps with extreme measurements and setpoints (int32 limits, beyond the saturation
+    points) and LVS dropouts of 1 to 12 periods: the rate over the gap with saturating
+    differences, HOLD expiring into CRUISE, depth dropouts, occasional resets."""
+    rng = np.random.default_rng(seed)
+    big = [INT32, -INT32 - 1, 1 << 30, -(1 << 30), 40000, -40000, 2401, -2401, 121, -121, 0, 1, -1]
+    out = []
+    for k in range(n):
+        def pick(near, spread):
+            return int(rng.choice(big)) if rng.random() < 0.3 else int(near + rng.integers(-spread, spread + 1))
+        lvs = not (k % 17 < 1 + (k // 17) % 12) if k % 5 else bool(rng.random() > 0.3)
+        out.append(Vector(k % 97 == 0, pick(600, 700), pick(9000, 9000), pick(2000, 3000),
+                          pick(2000, 3000), lvs, bool(rng.random() > 0.1),
+                          pick(500, 0) if k % 23 == 0 else 500, pick(9000, 0) if k % 29 == 0 else 9000))
+    return out
+
+
 def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes: int = 8) -> list[Vector]:
     """The deterministic golden vector set (a few hundred control periods)."""
     rng = np.random.default_rng(seed)
