@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 from scipy.optimize import least_squares
 
-from . import frames as fr
+from . import fileio, frames as fr
 from .config import CALIB_PARAMS, Camera, Rig
 from .errors import CalibrationError, LvsError
 from .measure import Measurer
@@ -309,7 +309,9 @@ def fit(samples, config, fit_spacing="auto", skipped=()):
 def write(path, result):
     """Write the calibration file read by ``--calib``.
 
-    Only the ``camera``, ``lasers`` and ``calibration`` sections are written.
+    Only the ``camera``, ``lasers`` and ``calibration`` sections are written,
+    atomically (:mod:`lvs.fileio`): a failed write leaves an existing file
+    whole.
 
     Parameters
     ----------
@@ -322,6 +324,6 @@ def write(path, result):
     text = ("# Written by `lvs calibrate`; pass with --calib.\n"
             + yaml.safe_dump(out, sort_keys=False, default_flow_style=None))
     try:
-        Path(path).write_text(text, encoding="utf-8")
+        fileio.write_text(path, text)
     except OSError as exc:
         raise LvsError(f"cannot write calibration {path}: {exc}") from None

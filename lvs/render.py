@@ -19,6 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from . import fileio
 from .config import Camera, Rig, load_config
 from .errors import LvsError
 
@@ -160,7 +161,9 @@ class Frame:
         """Write the image to *path* and the truth to *path* with ``.json``.
 
         A ``.jpg`` path gets the exact JPEG bytes rendered; another
-        extension is written losslessly by OpenCV.
+        extension is encoded losslessly by OpenCV.  Both files are written
+        atomically (:mod:`lvs.fileio`): a failed write leaves existing files
+        whole.
 
         Parameters
         ----------
@@ -174,11 +177,21 @@ class Frame:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         if self.encoded is not None and path.suffix.lower() in (".jpg", ".jpeg"):
-            path.write_bytes(self.encoded)
-        elif not cv2.imwrite(str(path), self.image):
-            raise LvsError(f"cannot write image {path}")
+            data = self.encoded
+        else:
+            try:
+                ok, buf = cv2.imencode(path.suffix, self.image)
+            except cv2.error:
+                ok = False
+            if not ok:
+                raise LvsError(f"cannot encode image {path} (unknown extension?)")
+            data = buf.tobytes()
         jpath = path.with_suffix(".json")
-        jpath.write_text(json.dumps(self.truth, indent=2) + "\n", encoding="utf-8")
+        try:
+            fileio.write_bytes(path, data)
+            fileio.write_text(jpath, json.dumps(self.truth, indent=2) + "\n")
+        except OSError as exc:
+            raise LvsError(f"cannot write {exc.filename or path}: {exc.strerror}") from None
         return jpath
 
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 from pathlib import Path
 
+from .. import fileio
 from ..errors import LvsError
 from ..render import LASER_RGB, Scene, render
 from .common import add_config_options, config_from
@@ -111,9 +113,13 @@ def run(args):
         name = f"lvs_{i:04d}_d{d:.3f}_psi{psi:.1f}{ext}"
         render(base, distance_m=d, psi_deg=psi, seed=args.seed + i).save(out / name)
         rows.append((name, d, psi))
-    with (out / "listing.csv").open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(("file", "distance_m", "psi_deg"))
-        w.writerows(rows)
+    listing = io.StringIO()
+    w = csv.writer(listing, lineterminator="\n")
+    w.writerow(("file", "distance_m", "psi_deg"))
+    w.writerows(rows)
+    try:
+        fileio.write_text(out / "listing.csv", listing.getvalue())
+    except OSError as exc:
+        raise LvsError(f"cannot write {out / 'listing.csv'}: {exc.strerror}") from None
     print(f"wrote {len(rows)} frame(s) and listing.csv to {out}")
     return 0
