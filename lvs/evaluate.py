@@ -5,7 +5,9 @@ wall texture, JPEG), measures every frame with the default configuration
 and prints Markdown tables of the errors against the ground truth, next to
 the first-order prediction of sigma_psi.
 
-Run: ``python -m lvs.evaluate [--seeds N]``
+Run: ``python -m lvs.evaluate [--seeds N] [--first-seed K]`` (seeds K to
+K + N - 1; the constants of the uncertainty model were fitted on seeds 0-3,
+so ``--first-seed 4`` evaluates on frames they have not seen).
 """
 
 from __future__ import annotations
@@ -50,14 +52,19 @@ def predicted_sigma_psi_deg(distance_m, config, sigma_px=None):
     return math.degrees(math.sqrt(2.0) * sig_L / config.rig.d_h)
 
 
-def run_grid(distances=DISTANCES, angles=ANGLES, seeds=3, config=None, **scene):
-    """Render and measure a grid; return one dict per frame."""
+def run_grid(distances=DISTANCES, angles=ANGLES, seeds=3, config=None, first_seed=0,
+             **scene):
+    """Render and measure a grid; return one dict per frame.
+
+    Frame seeds are ``1000 s + 100 D + 7 psi`` for ``s`` in
+    ``first_seed .. first_seed + seeds - 1``.
+    """
     cfg = config or load_config()
     meas = Measurer(cfg)
     rows = []
     for D in distances:
         for psi in angles:
-            for s in range(seeds):
+            for s in range(first_seed, first_seed + seeds):
                 seed = 1000 * s + int(round(100 * D)) + 7 * int(psi)
                 fr = render(distance_m=D, psi_deg=psi, seed=seed, **scene)
                 m = meas.measure(fr.image)
@@ -76,13 +83,13 @@ def table(rows, config=None):
     out = ["| D (m) | ok | max abs d_axis err, psi=90 | max abs d err, psi=90 | "
            "rms d err, all psi | max abs d err, all psi | rms psi err | "
            "max abs psi err | median sigma_psi | predicted sigma_psi | "
-           "abs err <= 2 sigma | abs psi err <= 1 deg |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "abs err <= 2 sigma | rms err/sigma | max err/sigma | abs psi err <= 1 deg |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for D in sorted({r["D"] for r in rows}):
         rs = [r for r in rows if r["D"] == D]
         ok = [r for r in rs if r["status"] == "ok"]
         if not ok:
-            out.append(f"| {D:g} | 0/{len(rs)} | | | | | | | | | | |")
+            out.append(f"| {D:g} | 0/{len(rs)} | | | | | | | | | | | | |")
             continue
         p90 = [r for r in ok if r["psi"] == 90]
         ax = [abs(r["m"].d_axis - D) / D * 100 for r in p90] or [math.nan]
@@ -99,6 +106,7 @@ def table(rows, config=None):
             f"{np.abs(pe).max():.2f} deg | {np.median(sp):.2f} deg | "
             f"{predicted_sigma_psi_deg(D, cfg, spx):.2f} deg | "
             f"{np.mean(np.abs(pe) <= 2 * sp) * 100:.0f} % | "
+            f"{np.sqrt(np.mean((pe / sp) ** 2)):.2f} | {np.abs(pe / sp).max():.2f} | "
             f"{np.mean(np.abs(pe) <= 1.0) * 100:.0f} % |")
     return "\n".join(out)
 
@@ -118,18 +126,31 @@ def centroid_table(rows):
             f"99th percentile of |error| {np.percentile(np.abs(e), 99):.3f} px")
 
 
+def coverage_line(rows, max_distance=None):
+    """Markdown line with the normalised psi error ``(psi - psi_true) / sigma_psi``."""
+    ok = [r for r in rows if r["status"] == "ok"
+          and (max_distance is None or r["D"] <= max_distance)]
+    z = np.array([(r["m"].psi - r["psi"]) / r["m"].sigma_psi for r in ok])
+    where = "" if max_distance is None else f" up to {max_distance:g} m"
+    return (f"psi error / sigma_psi over {len(z)} frames{where}: RMS {np.sqrt(np.mean(z ** 2)):.2f}, "
+            f"{np.mean(np.abs(z) <= 2) * 100:.1f} % within 2 sigma, worst {np.abs(z).max():.2f}")
+
+
 def main(argv=None):
     """Print the accuracy tables."""
     ap = argparse.ArgumentParser(description="LVS accuracy study on rendered frames")
     ap.add_argument("--seeds", type=int, default=3, help="frames per (distance, angle)")
+    ap.add_argument("--first-seed", type=int, default=0, help="first seed index")
     ap.add_argument("--jpeg-quality", type=int, default=90)
     ap.add_argument("--texture", type=float, default=0.3, help="wall texture contrast")
     args = ap.parse_args(argv)
-    rows = run_grid(seeds=args.seeds, jpeg_quality=args.jpeg_quality,
+    rows = run_grid(seeds=args.seeds, first_seed=args.first_seed, jpeg_quality=args.jpeg_quality,
                     texture_contrast=args.texture)
     print(table(rows))
     print()
     print(centroid_table(rows))
+    print(coverage_line(rows))
+    print(coverage_line(rows, 0.7))
     bad = [r for r in rows if r["status"] != "ok"]
     for r in bad:
         print(f"  D={r['D']:g} psi={r['psi']:g} seed={r['seed']}: {r['status']}: "
