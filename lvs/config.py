@@ -147,8 +147,9 @@ class Limits:
 class Uncertainty:
     """Centroid uncertainty model."""
 
-    sigma_px_floor: float = 0.03
-    noise_scale: float = 5.0
+    sigma_px_floor: float = 0.002
+    noise_scale: float = 4.85
+    albedo_scale: float = 17.8
     asymmetry_tol_px: float = 0.2
     sigma_px: float | None = None
     psi_prior_sigma_deg: float | None = 30.0
@@ -406,6 +407,7 @@ def from_dict(data):
         _num(unc.sigma_px, "uncertainty.sigma_px", True)
     _num(unc.sigma_px_floor, "uncertainty.sigma_px_floor")
     _num(unc.noise_scale, "uncertainty.noise_scale")
+    _num(unc.albedo_scale, "uncertainty.albedo_scale")
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
     if unc.psi_prior_sigma_deg is not None:
         _num(unc.psi_prior_sigma_deg, "uncertainty.psi_prior_sigma_deg", True)

@@ -14,6 +14,7 @@ gradient under the dot; see ``docs/lvs.md``, *Centroid precision*).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -66,6 +67,10 @@ class Blob:
         Distance between the centroids in a window of one and of two dot
         widths (px): ~0 for a symmetric dot, large when something overlaps
         it; 0 when the fine centroid was not computed.
+    albedo_px : float
+        Second-order albedo term ``s_b^4 kappa^2 / R^3`` of the fine
+        centroid (px, before scaling; see :class:`FineCentroid`); 0 when the
+        fine centroid was not computed.
     """
 
     u: float
@@ -77,6 +82,42 @@ class Blob:
     width_px: float = float("nan")
     ellipticity: float = float("nan")
     asymmetry_px: float = 0.0
+    albedo_px: float = 0.0
+
+
+class FineCentroid(NamedTuple):
+    """Result of :func:`fine_centroid` (window coordinates, px).
+
+    Attributes
+    ----------
+    u, v : float
+        Centroid.
+    sigma_noise : float
+        Its standard deviation per coordinate from the pixel noise.
+    sigma_dot : float
+        Fitted Gaussian width of the dot.
+    ellipticity : float
+        ``|(M_xx - M_yy, 2 M_xy)| / (M_xx + M_yy)`` of the windowed second
+        moments (0 for a round dot).
+    asymmetry : float
+        Distance between the centroids in windows of one and two dot widths
+        (~0 for a symmetric dot).
+    albedo : float
+        ``s_b^4 kappa^2 / R^3``: the scale of the centroid shift that the
+        albedo correction leaves, from the second-order term of the
+        albedo's log (``s_b^4 g h`` for a log-albedo gradient ``g`` and
+        curvature ``h``, each taken as the wall's relative contrast
+        ``kappa`` in the ring, std / mean of the ambient-lit wall there,
+        over the ring radius ``R`` or its square).  0 without a ring fit.
+    """
+
+    u: float
+    v: float
+    sigma_noise: float
+    sigma_dot: float
+    ellipticity: float
+    asymmetry: float
+    albedo: float
 
 
 @dataclass
@@ -279,15 +320,14 @@ class Detector:
             fine = _combined_fine(bgr[y0c:y1c, x0c:x1c], cu, cv_, sig2,
                                   det.psf_sigma_px, det.albedo_correction,
                                   self.bgr_channel)
-            if fine is not None:
-                fu, fv, fsig, width, ell, asym = fine
-                # Trust the fine stage only where it stays on the dot.
-                if abs(fu - cu) < 2.0 and abs(fv - cv_) < 2.0:
-                    blob.u, blob.v = float(x0c + fu), float(y0c + fv)
-                    blob.sigma_px = float(fsig)
-                    blob.width_px = float(width)
-                    blob.ellipticity = float(ell)
-                    blob.asymmetry_px = float(asym)
+            # Trust the fine stage only where it stays on the dot.
+            if fine is not None and abs(fine.u - cu) < 2.0 and abs(fine.v - cv_) < 2.0:
+                blob.u, blob.v = float(x0c + fine.u), float(y0c + fine.v)
+                blob.sigma_px = float(fine.sigma_noise)
+                blob.width_px = float(fine.sigma_dot)
+                blob.ellipticity = float(fine.ellipticity)
+                blob.asymmetry_px = float(fine.asymmetry)
+                blob.albedo_px = float(fine.albedo)
         return blob
 
 
@@ -315,7 +355,8 @@ def _combined_fine(win, u0, v0, sig2_hint, psf_sigma, albedo, channel):
     red laser); the laser channel the reverse.  Close up the dot outshines
     the texture and the luma wins; on a small, dim dot far away the laser
     channel does.  Each estimate's variance is its systematic floor plus its
-    scaled pixel-noise term.
+    scaled pixel-noise term.  Width, ellipticity and albedo term are the
+    luma's (they describe the dot and the wall, not the signal).
     """
     lw = np.zeros(3, np.float32)
     lw[channel] = 1.0
@@ -323,18 +364,22 @@ def _combined_fine(win, u0, v0, sig2_hint, psf_sigma, albedo, channel):
     b = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo, weights=lw)
     if a is None or b is None:
         return a or b
-    va = _FLOOR_LUMA ** 2 + (_NOISE_GAIN * a[2]) ** 2
-    vb = _FLOOR_LASER ** 2 + (_NOISE_GAIN * b[2]) ** 2
+    va = _FLOOR_LUMA ** 2 + (_NOISE_GAIN * a.sigma_noise) ** 2
+    vb = _FLOOR_LASER ** 2 + (_NOISE_GAIN * b.sigma_noise) ** 2
     wa = vb / (va + vb)
-    u = wa * a[0] + (1 - wa) * b[0]
-    v = wa * a[1] + (1 - wa) * b[1]
     # Noise term of the mean (the floors are in the configured sigma floor).
-    su = float(np.sqrt(wa ** 2 * a[2] ** 2 + (1 - wa) ** 2 * b[2] ** 2))
-    return u, v, su, a[3], a[4], wa * a[5] + (1 - wa) * b[5]
+    su = float(np.sqrt(wa ** 2 * a.sigma_noise ** 2 + (1 - wa) ** 2 * b.sigma_noise ** 2))
+    return a._replace(u=wa * a.u + (1 - wa) * b.u, v=wa * a.v + (1 - wa) * b.v,
+                      sigma_noise=su, asymmetry=wa * a.asymmetry + (1 - wa) * b.asymmetry)
 
 
 def _quad_design(x, y):
     return np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1)
+
+
+def _cubic_design(x, y):
+    return np.stack([np.ones_like(x), x, y, x * x, x * y, y * y,
+                     x * x * x, x * x * y, x * y * y, y * y * y], axis=-1)
 
 
 def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
@@ -348,7 +393,7 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     * Dot width ``sigma``: weighted least-squares fit of a Gaussian (a
       quadratic in log luma) to the pixels well above the background whose
       channels are all unclipped.
-    * Background: quadratic surface fitted to a ring just outside the dot
+    * Background: cubic surface fitted to a ring just outside the dot
       (where the dot has decayed below ~0.3 DN), subtracted.
     * Position: Gaussian-windowed centroid (window sigma = dot sigma),
       iterated to convergence; the window keeps the textured background far
@@ -358,8 +403,9 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
       ``s`` is imaged as the same Gaussian shifted by ``s^2 g`` (exactly, and
       still after the optical blur and any monotonic response or clipping),
       so the centroid is moved back by ``(sigma^2 - psf^2) grad(ln a)``, the
-      gradient taken from the ambient-lit wall in the ring (sum of the three
-      channels).
+      gradient taken from a quadratic fit to the ambient-lit wall in the
+      ring (sum of the three channels).  What that leaves is measured by the
+      wall's contrast in the ring (:attr:`FineCentroid.albedo`).
 
     Parameters
     ----------
@@ -380,13 +426,7 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
 
     Returns
     -------
-    tuple or None
-        ``(u, v, sigma_noise, sigma_dot, ellipticity, asymmetry)`` in window
-        coordinates: the centroid, its standard deviation per coordinate from
-        the pixel noise, the fitted dot width (px) and the ellipticity
-        ``|(M_xx - M_yy, 2 M_xy)| / (M_xx + M_yy)`` of the windowed second
-        moments (0 for a round dot) and the distance between the centroids
-        in windows of one and two dot widths (px, ~0 for a symmetric dot);
+    FineCentroid or None
         None when the window is too small.
     """
     h, w = win.shape[:2]
@@ -422,9 +462,9 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
         ring = (r >= r_in)
     quad = np.count_nonzero(ring) >= 24
     if quad:
-        D = _quad_design(xx[ring] - u0, yy[ring] - v0)
-        cY, *_ = np.linalg.lstsq(D, Y[ring], rcond=None)
-        s = Y - _quad_design(xx - u0, yy - v0) @ cY
+        cY, *_ = np.linalg.lstsq(_cubic_design(xx[ring] - u0, yy[ring] - v0), Y[ring],
+                                 rcond=None)
+        s = Y - _cubic_design(xx - u0, yy - v0) @ cY
     inside = r <= r_in + 6.0
     # --- Gaussian-windowed centroid
     u, v = float(u0), float(v0)
@@ -463,18 +503,25 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
                      float((wgt * dx * dy).sum()))
     tr = mxx + myy
     ell = float(np.hypot(mxx - myy, 2.0 * mxy) / tr) if tr > 0 else 1.0
+    sb2 = max(sig2 - psf_sigma ** 2, 0.0)
+    # What the albedo correction leaves (FineCentroid.albedo).
+    albedo_term = 0.0
+    if quad:
+        S = f.sum(axis=2)[ring]
+        mean_S = float(S.mean())
+        if mean_S > 0:
+            kappa = float(S.std()) / mean_S
+            albedo_term = sb2 * sb2 * kappa * kappa / float(np.mean(r[ring])) ** 3
     if albedo and quad:
-        S = f.sum(axis=2)
-        cS, *_ = np.linalg.lstsq(D, S[ring], rcond=None)
+        cS, *_ = np.linalg.lstsq(_quad_design(xx[ring] - u0, yy[ring] - v0), S, rcond=None)
         du, dv = u - u0, v - v0
         a0 = cS[0] + cS[1] * du + cS[2] * dv + cS[3] * du * du + cS[4] * du * dv + cS[5] * dv * dv
         if a0 > 3.0:
             gx = (cS[1] + 2 * cS[3] * du + cS[4] * dv) / a0
             gy = (cS[2] + cS[4] * du + 2 * cS[5] * dv) / a0
-            sb2 = max(sig2 - psf_sigma ** 2, 0.0)
             u -= sb2 * gx
             v -= sb2 * gy
-    return u, v, su, sig, ell, asym
+    return FineCentroid(u, v, su, sig, ell, asym, float(albedo_term))
 
 
 def _background(win):

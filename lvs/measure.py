@@ -348,8 +348,8 @@ class Measurer:
         return self._pair(blobs[j], blobs[k], cfg, source, frame, n)
 
     def _sigma(self, cfg, blob):
-        """Centroid sigma: configured, or floor, noise and asymmetry terms
-        (blob None: the floor alone)."""
+        """Centroid sigma: configured, or floor, noise, albedo and asymmetry
+        terms (blob None: the floor alone)."""
         unc = cfg.uncertainty
         if unc.sigma_px is not None:
             return float(unc.sigma_px)
@@ -360,7 +360,8 @@ class Measurer:
         # noise give a lone dot.
         extra = max(blob.asymmetry_px - unc.asymmetry_tol_px, 0.0)
         return float(math.sqrt(unc.sigma_px_floor ** 2
-                               + (unc.noise_scale * blob.sigma_px) ** 2 + extra ** 2))
+                               + (unc.noise_scale * blob.sigma_px) ** 2
+                               + (unc.albedo_scale * blob.albedo_px) ** 2 + extra ** 2))
 
     def _pair(self, b1, b2, cfg, source, frame, n):
         cam, rig, unc = cfg.camera, cfg.rig, cfg.uncertainty

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from lvs.config import load_config
+from lvs.detect import fine_centroid
 from lvs.evaluate import predicted_sigma_psi_deg
 from lvs.measure import Measurer
 from lvs.render import Spot, render
@@ -193,3 +194,51 @@ def test_clean_render_centroids_are_exact():
     assert np.abs(err).max() < 0.02
     # psi error allowed for 0.02 px centroid errors (sigma_psi scales with sigma_px).
     assert m.psi == pytest.approx(60, abs=predicted_sigma_psi_deg(0.7, CFG, 0.02))
+
+
+def _textured_window(contrast, n=41, width=2.2, peak=180.0):
+    """A red dot and the ambient light on a wall whose albedo is a plane
+    wave of the given relative contrast (BGR window, dot centre)."""
+    yy, xx = np.mgrid[0:n, 0:n].astype(np.float64)
+    c = n // 2 + 0.3
+    albedo = 1.0 + contrast * np.cos(2 * np.pi * (xx + 0.6 * yy) / 14.0 + 0.7)
+    dot = peak * np.exp(-((xx - c) ** 2 + (yy - c) ** 2) / (2 * width ** 2))
+    light = np.array([30.0, 32.0, 10.0]) + dot[..., None] * np.array([0.04, 0.06, 1.0])
+    return np.clip(np.rint(albedo[..., None] * light), 0, 255).astype(np.uint8), c
+
+
+def test_albedo_term_grows_with_the_wall_contrast():
+    """The albedo term is s_b^4 kappa^2 / R^3: zero on a uniform wall and,
+    for the same dot and ring, proportional to the square of the contrast."""
+    psf = CFG.detection.psf_sigma_px
+    norm = []
+    for contrast in (0.0, 0.1, 0.3):
+        win, c = _textured_window(contrast)
+        fc = fine_centroid(win, c, c, 2.2 ** 2, psf)
+        norm.append(fc.albedo / (fc.sigma_dot ** 2 - psf ** 2) ** 2)
+    assert norm[0] == 0.0
+    # kappa (std / mean of the ambient wall in the ring) is proportional to
+    # the contrast; the ring radius R follows the fitted amplitude and width
+    # of the dot, which the albedo changes by a few per cent: up to ~8 % in
+    # R, ~25 % in R^3.
+    assert norm[2] / norm[1] == pytest.approx(9.0, rel=0.25)
+
+
+def test_dot_on_a_dark_uneven_patch_gets_a_larger_sigma():
+    """The frame of docs/lvs.md with the port dot on a nearly black, partly
+    cut-off patch of wall (0.6 m, 105 deg, evaluate seed 6, which the model
+    was not fitted on): the same dot on a uniform wall is reported with a
+    much smaller sigma, and on the patch its sigma keeps the psi error
+    within 3 sigma_psi (it was 4 sigma without the albedo term)."""
+    D, psi, seed = 0.6, 105, 1000 * 6 + 60 + 7 * 105
+    meas = Measurer(CFG)
+    fr = render(distance_m=D, psi_deg=psi, seed=seed)
+    m = meas.measure(fr.image)
+    blob = next(b for b in meas.last_blobs if b.u == m.s2_x)
+    uniform = meas.measure(render(distance_m=D, psi_deg=psi, seed=seed,
+                                  texture_contrast=0.0).image)
+    b_uni = next(b for b in meas.last_blobs if b.u == uniform.s2_x)
+    assert m.status == uniform.status == "ok"
+    assert blob.albedo_px > 10 * b_uni.albedo_px
+    assert m.sigma_px2 > 1.5 * uniform.sigma_px2
+    assert abs(m.psi - psi) <= 3.0 * m.sigma_psi, (m.psi, m.sigma_psi)

@@ -98,14 +98,18 @@ limits:
 
 uncertainty:
   # Centroid uncertainty per coordinate (px):
-  # sqrt(floor^2 + (noise_scale * noise)^2), the noise term propagated from
-  # the background noise around each dot through the windowed centroid.
-  # The floor covers what stays when the dot is bright (albedo-texture
-  # residual, JPEG); noise_scale covers the wall texture and JPEG noise left
-  # by the background fit, which grow like the pixel noise relative to the
-  # dot's signal.  Both measured on rendered frames (see docs/lvs.md).
-  sigma_px_floor: 0.03
-  noise_scale: 5.0
+  # sqrt(floor^2 + (noise_scale * noise)^2 + (albedo_scale * albedo)^2), the
+  # noise term propagated from the background noise around each dot through
+  # the windowed centroid, the albedo term s_b^4 kappa^2 / R^3 from the beam
+  # width s_b and the wall's relative contrast kappa in a ring of radius R
+  # around the dot (what the albedo-gradient correction leaves: large on a
+  # dark or uneven patch of wall).  noise_scale covers the wall texture and
+  # JPEG noise left by the background fit, which grow like the pixel noise
+  # relative to the dot's signal.  All three fitted (maximum likelihood) to
+  # the centroid errors on rendered frames (see docs/lvs.md).
+  sigma_px_floor: 0.002
+  noise_scale: 4.85
+  albedo_scale: 17.8
   # A dot's centroids in windows of one and two dot widths agree for a lone
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
