@@ -147,9 +147,9 @@ class Limits:
 class Uncertainty:
     """Centroid uncertainty model."""
 
-    sigma_px_floor: float = 0.002
-    noise_scale: float = 4.85
-    albedo_scale: float = 17.8
+    sigma_px_floor: float = 0.014
+    noise_scale: float = 4.6
+    albedo_scale: float = 14.0
     asymmetry_tol_px: float = 0.2
     sigma_px: float | None = None
     psi_prior_sigma_deg: float | None = 30.0

@@ -461,11 +461,13 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     if np.count_nonzero(ring) < 24:
         ring = (r >= r_in)
     quad = np.count_nonzero(ring) >= 24
+    inside = r <= r_in + 6.0
     if quad:
         cY, *_ = np.linalg.lstsq(_cubic_design(xx[ring] - u0, yy[ring] - v0), Y[ring],
                                  rcond=None)
-        s = Y - _cubic_design(xx - u0, yy - v0) @ cY
-    inside = r <= r_in + 6.0
+        # Only the pixels inside the ring's outer edge enter the centroid.
+        s = np.zeros_like(Y)
+        s[inside] = Y[inside] - _cubic_design(xx[inside] - u0, yy[inside] - v0) @ cY
     # --- Gaussian-windowed centroid
     u, v = float(u0), float(v0)
     inv = -0.5 / sig2
@@ -507,7 +509,7 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     # What the albedo correction leaves (FineCentroid.albedo).
     albedo_term = 0.0
     if quad:
-        S = f.sum(axis=2)[ring]
+        S = f[ring].sum(axis=1)
         mean_S = float(S.mean())
         if mean_S > 0:
             kappa = float(S.std()) / mean_S

@@ -105,11 +105,13 @@ uncertainty:
   # around the dot (what the albedo-gradient correction leaves: large on a
   # dark or uneven patch of wall).  noise_scale covers the wall texture and
   # JPEG noise left by the background fit, which grow like the pixel noise
-  # relative to the dot's signal.  All three fitted (maximum likelihood) to
-  # the centroid errors on rendered frames (see docs/lvs.md).
-  sigma_px_floor: 0.002
-  noise_scale: 4.85
-  albedo_scale: 17.8
+  # relative to the dot's signal.  The floor is the centroid error on an
+  # untextured wall (noise and JPEG); noise_scale and albedo_scale are
+  # maximum-likelihood fits to the centroid errors on rendered frames (see
+  # docs/lvs.md).
+  sigma_px_floor: 0.014
+  noise_scale: 4.6
+  albedo_scale: 14.0
   # A dot's centroids in windows of one and two dot widths agree for a lone
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
