@@ -460,9 +460,9 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     ring = (r >= r_in) & (r <= r_in + 6.0)
     if np.count_nonzero(ring) < 24:
         ring = (r >= r_in)
-    quad = np.count_nonzero(ring) >= 24
+    fit_ring = np.count_nonzero(ring) >= 24
     inside = r <= r_in + 6.0
-    if quad:
+    if fit_ring:
         cY, *_ = np.linalg.lstsq(_cubic_design(xx[ring] - u0, yy[ring] - v0), Y[ring],
                                  rcond=None)
         # Only the pixels inside the ring's outer edge enter the centroid.
@@ -508,13 +508,13 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     sb2 = max(sig2 - psf_sigma ** 2, 0.0)
     # What the albedo correction leaves (FineCentroid.albedo).
     albedo_term = 0.0
-    if quad:
+    if fit_ring:
         S = f[ring].sum(axis=1)
         mean_S = float(S.mean())
         if mean_S > 0:
             kappa = float(S.std()) / mean_S
             albedo_term = sb2 * sb2 * kappa * kappa / float(np.mean(r[ring])) ** 3
-    if albedo and quad:
+    if albedo and fit_ring:
         cS, *_ = np.linalg.lstsq(_quad_design(xx[ring] - u0, yy[ring] - v0), S, rcond=None)
         du, dv = u - u0, v - v0
         a0 = cS[0] + cS[1] * du + cS[2] * dv + cS[3] * du * du + cS[4] * du * dv + cS[5] * dv * dv

@@ -132,7 +132,8 @@ def coverage_line(rows, max_distance=None):
           and (max_distance is None or r["D"] <= max_distance)]
     z = np.array([(r["m"].psi - r["psi"]) / r["m"].sigma_psi for r in ok])
     where = "" if max_distance is None else f" up to {max_distance:g} m"
-    return (f"psi error / sigma_psi over {len(z)} frames{where}: RMS {np.sqrt(np.mean(z ** 2)):.2f}, "
+    return (f"psi error / sigma_psi over {len(z)} frames{where}: "
+            f"RMS {np.sqrt(np.mean(z ** 2)):.2f}, "
             f"{np.mean(np.abs(z) <= 2) * 100:.1f} % within 2 sigma, worst {np.abs(z).max():.2f}")
 
 
