@@ -157,8 +157,9 @@ def test_random_extremes_and_dropouts_match_the_portable_c(g, tmp_path):
 def test_long_dropouts_and_gap_rate_edges_match_the_portable_c(g, tmp_path):
     """The rate over a dropout gap on the paths the golden vectors and the random steps do not
     reach: gaps of 30, 31 and 40 periods (hold_steps raised to 1000; the reciprocal covers gaps up
-    to 30, longer ones take the C division) and differences of either sign on both sides of 2^16
-    (where the 16-bit reciprocal hands over to the C): the AVR assembly against -DFZ_NO_ASM."""
+    to 30, longer ones take the C division), differences of either sign on both sides of 2^16
+    (where the 16-bit reciprocal hands over) and, beyond, on both sides of the rate map's
+    saturation times n + 1 (a saturated de, else the C): the AVR assembly against -DFZ_NO_ASM."""
     import numpy as np
 
     if g.prefix != "openrov":
@@ -174,6 +175,9 @@ def test_long_dropouts_and_gap_rate_edges_match_the_portable_c(g, tmp_path):
         + [(13, x) for x in (65528, 65529, 65535)] + [(gap, int(rng.integers(-3000, 3001))) for gap in (29, 30, 31, 40)] \
         + [(int(gap), int(x)) for gap, x in zip(rng.integers(1, 13, 20), rng.choice(big, 20))]
     cases += [(gap, -x) for gap, x in cases[:10]]
+    # |d| >= 2^16: at least (n + 1) times the orientation rate map's saturation point (3600) saturates
+    # without dividing, below it (n + 1 >= 19) the C divides; both signs, at the edge of n + 1 = 19
+    cases += [(18, s * x) for x in (68399, 68400, 68401) for s in (1, -1)] + [(29, 70000), (20, -66000)]
     out = []
     for gap, delta in cases:  # psi_hat moves by delta over the gap, d_hat by delta / 3
         psi, d = int(rng.integers(-30000, 30001)), int(rng.integers(200, 900))
@@ -182,7 +186,7 @@ def test_long_dropouts_and_gap_rate_edges_match_the_portable_c(g, tmp_path):
         out.append(vectors.Vector(False, max(-vectors.INT32 - 1, min(900, d + delta // 3)),
                                   max(-vectors.INT32 - 1, min(vectors.INT32, psi + delta)), 2000, 2000, True, True,
                                   500, 9000))
-    assert len(out) <= 600  # the vectors of one image stay below 32 KB
+    assert len(out) <= 630  # the vectors of one image stay below 32 KB (52 bytes each)
     gen = _variant(g, tmp_path, q15_edit=edit)
     words = [v.words() for v in out]
     asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")

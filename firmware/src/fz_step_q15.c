@@ -445,8 +445,10 @@ static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_
  * fz_fpd_q15_gap does n >= 2: d r21:r18 -> de r21:r18, n in r7:r6 (kept); r16, r17, r22..r27, r0
  * are clobbered, Z is kept. For n + 1 <= 31 and x = |d| + (n + 1) / 2 < 2^16 the estimate
  * floor(x * floor(2^16 / (n + 1)) / 2^16) is m or m - 1 (x * (2^16 mod (n + 1)) / (n + 1) <
- * 2^16), and one correction by the remainder makes it m; the other cases go to
- * fz_fpd_q15_gap_c(). The sign of d is kept in T.
+ * 2^16), and one correction by the remainder makes it m. Otherwise, for n + 1 <= 31, a |d| of at
+ * least (n + 1) times the de map's saturation point on d's side (hi, or -lo, read from Z) gives
+ * de = that point: the rounded rate is beyond it, so the map saturates alike. The other cases go
+ * to fz_fpd_q15_gap_c(). The sign of d is kept in T.
  */
 uint32_t fz_fpd_q15_gap_c(uint32_t a, uint16_t gap) __attribute__((used));
 uint32_t fz_fpd_q15_gap_c(uint32_t a, uint16_t gap)
@@ -539,7 +541,38 @@ __asm__(
     "    sbci r20, 0xFF\n"
     "    sbci r21, 0xFF\n"
     "9:  ret\n"
-    "7:  push r30\n"                /* m = fz_fpd_q15_gap_c(|d|, n); the sign in r16 */
+    "7:  ldi  r17, 31\n"            /* n + 1 <= 31 and |d| >= (n + 1) * the de map's saturation */
+    "    cp   r6, r17\n"            /* point on d's side: de = that point gives the same table input */
+    "    cpc  r7, r1\n"
+    "    brsh 10f\n"
+    "    mov  r22, r6\n"
+    "    inc  r22\n"
+    "    brts 11f\n"
+    "    ldd  r24, Z+14\n"          /* hi >= 0 */
+    "    ldd  r25, Z+15\n"
+    "    rjmp 12f\n"
+    "11: ldd  r24, Z+12\n"          /* |lo|, lo <= 0 */
+    "    ldd  r25, Z+13\n"
+    "    com  r25\n"
+    "    neg  r24\n"
+    "    sbci r25, 0xFF\n"
+    "12: mul  r24, r22\n"           /* (n + 1) * the point, 24 bits in r23:r27:r26 */
+    "    movw r26, r0\n"
+    "    mul  r25, r22\n"
+    "    add  r27, r0\n"
+    "    clr  r23\n"
+    "    adc  r23, r1\n"
+    "    clr  r1\n"
+    "    cp   r18, r26\n"
+    "    cpc  r19, r27\n"
+    "    cpc  r20, r23\n"
+    "    cpc  r21, r1\n"
+    "    brlo 10f\n"
+    "    movw r18, r24\n"           /* de = hi, or lo after the sign below */
+    "    clr  r20\n"
+    "    clr  r21\n"
+    "    rjmp 8b\n"
+    "10: push r30\n"                /* m = fz_fpd_q15_gap_c(|d|, n); the sign in r16 */
     "    push r31\n"
     "    clr  r16\n"
     "    bld  r16, 0\n"
