@@ -692,7 +692,7 @@ const uint16_t fz_recip_q15[257] FZ_PROGMEM __attribute__((used)) = {
  * cleared; Z is kept (the PWM stage relies on it).
  */
 __asm__(
-    /* a <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 */
+    /* a <<= 1 and b <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 */
     ".macro FZ_SHL24 a0, a1, a2, b0, b1, b2\n"
     "    lsl  \\a0\n"
     "    rol  \\a1\n"
