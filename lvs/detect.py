@@ -198,12 +198,56 @@ class Detector:
         self.blob_detector = cv2.SimpleBlobDetector_create(p)
         self.ksize = int(det.blur_ksize)
         self.dom_gain = float(det.dominance_gain)
+        # Least laser-channel value (DN) of a pixel of the mask: the colour
+        # threshold, the dominance test (laser - gain * other >= min) or the
+        # white test.
+        self.min_laser_dn = min(max(int(np.floor(self.lower[self.bgr_channel])),
+                                    int(np.floor(det.min_dominance))), 250)
 
     def row0(self, height):
         """First image row of the quadrant III/IV region."""
         cy = self.config.camera.cy
         return int(np.clip(np.floor(cy) - self.config.detection.mask_margin_px,
                            0, height - 1))
+
+    def _masks(self, roi):
+        """Laser-colour mask (thresholds and dominance) and white mask of
+        the blurred *roi* (uint8, 0/255).
+
+        Both are computed only on the rows within half a blur kernel of a
+        row whose laser channel reaches ``self.min_laser_dn``: a blurred
+        pixel is at most the largest pixel under the kernel, so everywhere
+        else both masks are empty.
+        """
+        det = self.config.detection
+        mask = np.zeros(roi.shape[:2], np.uint8)
+        white = np.zeros_like(mask)
+        k = self.ksize // 2
+        hot = np.flatnonzero(roi[:, :, self.bgr_channel].max(axis=1) >= self.min_laser_dn)
+        if hot.size == 0:
+            return mask, white
+        # Runs of rows whose kernel reaches a hot row.
+        cut = np.flatnonzero(np.diff(hot) > 2 * k + 1)
+        starts = np.maximum(hot[np.r_[0, cut + 1]] - k, 0)
+        stops = np.minimum(hot[np.r_[cut, hot.size - 1]] + k + 1, roi.shape[0])
+        for a, b in zip(starts, stops):
+            # The blur reads k rows beyond the run on either side.
+            lo, hi = max(a - k, 0), min(b + k, roi.shape[0])
+            band = roi[lo:hi]
+            if self.ksize > 1:
+                band = cv2.GaussianBlur(band, (self.ksize, self.ksize), 0)
+            blur = band[a - lo:b - lo]
+            colour = cv2.inRange(blur, self.lower, self.upper)
+            chans = cv2.split(blur)
+            other = cv2.max(chans[self.others[0]], chans[self.others[1]])
+            if self.dom_gain != 1.0:
+                other = cv2.multiply(other, self.dom_gain)
+            dom = cv2.subtract(chans[self.bgr_channel], other)
+            _, dom_mask = cv2.threshold(dom, float(det.min_dominance) - 1, 255,
+                                        cv2.THRESH_BINARY)
+            mask[a:b] = cv2.bitwise_and(colour, dom_mask)
+            white[a:b] = cv2.inRange(blur, (250, 250, 250), (255, 255, 255))
+        return mask, white
 
     def detect(self, bgr):
         """Find candidate blobs in the lower half of a BGR frame.
@@ -217,28 +261,15 @@ class Detector:
         -------
         Detection
         """
-        det = self.config.detection
         r0 = self.row0(bgr.shape[0])
         roi = bgr[r0:]
         sub = roi[::4, ::4]
         mean_dn = float(sub.mean())
-        sat = float((sub.max(axis=2) == 255).mean())
-        if self.ksize > 1:
-            blur = cv2.GaussianBlur(roi, (self.ksize, self.ksize), 0)
-        else:
-            blur = roi
-        colour = cv2.inRange(blur, self.lower, self.upper)
-        chans = cv2.split(blur)
-        other = cv2.max(chans[self.others[0]], chans[self.others[1]])
-        if self.dom_gain != 1.0:
-            other = cv2.multiply(other, self.dom_gain)
-        dom = cv2.subtract(chans[self.bgr_channel], other)
-        _, dom_mask = cv2.threshold(dom, float(det.min_dominance) - 1, 255,
-                                    cv2.THRESH_BINARY)
-        mask = cv2.bitwise_and(colour, dom_mask)
+        sat = float((np.maximum(np.maximum(sub[..., 0], sub[..., 1]), sub[..., 2])
+                     == 255).mean())
+        mask, white = self._masks(roi)
         # Over-exposed laser cores turn white; keep them when they touch a
         # coloured rim (checked per blob below).
-        white = cv2.inRange(blur, (250, 250, 250), (255, 255, 255))
         has_white = cv2.countNonZero(white) > 0
         if has_white:
             mask_all = cv2.bitwise_or(mask, white)
