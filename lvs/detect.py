@@ -13,6 +13,7 @@ gradient under the dot; see ``docs/lvs.md``, *Centroid precision*).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -404,13 +405,30 @@ def _combined_fine(win, u0, v0, sig2_hint, psf_sigma, albedo, channel):
                       sigma_noise=su, asymmetry=wa * a.asymmetry + (1 - wa) * b.asymmetry)
 
 
-def _quad_design(x, y):
-    return np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1)
+#: Powers of x and y of the monomials of the ring background, a cubic; the
+#: first six (up to degree 2) fit the albedo.
+_POW_X = np.array([0, 1, 0, 2, 1, 0, 3, 2, 1, 0])
+_POW_Y = np.array([0, 0, 1, 0, 1, 2, 0, 1, 2, 3])
+
+#: Channel sum as a matrix product.
+_SUM_BGR = np.ones(3, np.float32)
 
 
-def _cubic_design(x, y):
-    return np.stack([np.ones_like(x), x, y, x * x, x * y, y * y,
-                     x * x * x, x * x * y, x * y * y, y * y * y], axis=-1)
+def _ring_fit(px, py, mom, values, n):
+    """Least-squares fit of the first *n* ring monomials to *values*.
+
+    The normal equations come from moments of the ring: ``px``, ``py`` are
+    the powers 0-6 of the column and row coordinates (w x 7, h x 7), ``mom``
+    is ``py.T @ ring @ px`` and *values* is zero off the ring.  Returns the
+    coefficients as a 4 x 4 matrix ``C`` (row: power of y, column: power of
+    x), so that the surface is ``py[:, :4] @ C @ px[:, :4].T``.
+    """
+    ix, iy = _POW_X[:n], _POW_Y[:n]
+    ata = mom[iy[:, None] + iy, ix[:, None] + ix]
+    atb = (py[:, :4].T @ values @ px[:, :4])[iy, ix]
+    C = np.zeros((4, 4))
+    C[iy, ix] = np.linalg.solve(ata, atb)
+    return C
 
 
 def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
@@ -465,16 +483,19 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
         return None
     f = win.astype(np.float32)
     Y = f @ (_LUMA_BGR if weights is None else np.asarray(weights, np.float32))
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    x1, y1 = np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64)
     bgY, nY = _background(Y)
     s = Y - bgY
     # --- width: log-quadratic fit on unclipped pixels well above background
-    sel = (s > 8.0 * nY) & (win.max(axis=2) < _WIDTH_FIT_MAX_DN)
+    peak = np.maximum(np.maximum(win[..., 0], win[..., 1]), win[..., 2])
+    iy, ix = np.nonzero((s > 8.0 * nY) & (peak < _WIDTH_FIT_MAX_DN))
     sig2, amp = None, None
-    if np.count_nonzero(sel) >= 8:
-        X, Yv, z, wt = xx[sel] - u0, yy[sel] - v0, np.log(s[sel]), s[sel]
-        A = np.stack([np.ones_like(X), X, Yv, X * X + Yv * Yv], axis=1)
-        c, *_ = np.linalg.lstsq(A * wt[:, None], z * wt, rcond=None)
+    if iy.size >= 8:
+        X, Yv, wt = x1[ix] - u0, y1[iy] - v0, s[iy, ix].astype(np.float64)
+        A = np.stack([np.ones_like(X), X, Yv, X * X + Yv * Yv], axis=1) * wt[:, None]
+        # SVD: the pixels can lie on one circle (then the minimum-norm
+        # solution, as numpy.linalg.lstsq gives).
+        c = cv2.solve(A, (np.log(wt) * wt)[:, None], flags=cv2.DECOMP_SVD)[1][:, 0]
         if c[3] < 0:
             sig2 = -0.5 / c[3]
             # Peak of the fitted Gaussian (its centre may be off the fit origin).
@@ -485,7 +506,7 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     sig = float(np.sqrt(sig2))
     # --- ring just outside the dot (the dot has decayed below 0.3 DN there)
     r_in = sig * np.sqrt(2.0 * np.log(max(3.0 * amp / 0.3, 2.0)))
-    r = np.hypot(xx - u0, yy - v0)
+    r = np.hypot(x1.astype(np.float32)[None, :] - u0, y1.astype(np.float32)[:, None] - v0)
     r_lim = 0.5 * min(h, w) - 1.0
     r_in = min(r_in, max(r_lim - 3.0, 2.0 * sig))
     ring = (r >= r_in) & (r <= r_in + 6.0)
@@ -494,85 +515,110 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     fit_ring = np.count_nonzero(ring) >= 24
     inside = r <= r_in + 6.0
     if fit_ring:
-        cY, *_ = np.linalg.lstsq(_cubic_design(xx[ring] - u0, yy[ring] - v0), Y[ring],
-                                 rcond=None)
+        # Coordinates in units of the ring's outer radius keep the normal
+        # equations well conditioned.
+        q = 1.0 / (r_in + 6.0)
+        px = (q * (x1 - u0))[:, None] ** np.arange(7)
+        py = (q * (y1 - v0))[:, None] ** np.arange(7)
+        mom = py.T @ ring @ px
         # Only the pixels inside the ring's outer edge enter the centroid.
-        s = np.zeros_like(Y)
-        s[inside] = Y[inside] - _cubic_design(xx[inside] - u0, yy[inside] - v0) @ cY
+        s = Y - py[:, :4] @ _ring_fit(px, py, mom, ring * Y, 10) @ px[:, :4].T
+    s_in = s * inside
     # --- Gaussian-windowed centroid
+    # The Gaussian window is separable: each windowed sum is (1-D window in
+    # y, times 1 or y) . signal . (1-D window in x, times 1 or x).
     u, v = float(u0), float(v0)
     inv = -0.5 / sig2
-    x1, y1 = xx[0], yy[:, 0]
-    s_in = s * inside
+    ones_x, ones_y = np.ones((w, 2)), np.ones((2, h))
+    ones_x[:, 1], ones_y[1] = x1, y1
     for _ in range(iters):
-        # The Gaussian window is separable: two 1-D exponentials.
-        g = np.exp(inv * (y1 - v) ** 2)[:, None] * np.exp(inv * (x1 - u) ** 2)[None, :]
-        wgt = s_in * g
-        m0 = float(wgt.sum())
+        gx, gy = np.exp(inv * (x1 - u) ** 2), np.exp(inv * (y1 - v) ** 2)
+        (m0, mx), (my, _) = ((ones_y * gy) @ s_in @ (ones_x * gx[:, None])).tolist()
         if m0 <= 0:
             return None
-        nu = float(wgt.sum(axis=0) @ x1 / m0)
-        nv = float(wgt.sum(axis=1) @ y1 / m0)
+        nu, nv = mx / m0, my / m0
         done = abs(nu - u) < 1e-4 and abs(nv - v) < 1e-4
         u, v = nu, nv
         if done:
             break
-    g = g * inside
     # Symmetry: a dot's profile is symmetric about its centre, so a window
     # twice as wide must give the same centroid; a bubble or particle
     # overlapping the dot makes them differ.
-    w2 = s_in * (np.exp(0.25 * inv * (y1 - v) ** 2)[:, None]
-                 * np.exp(0.25 * inv * (x1 - u) ** 2)[None, :])
-    m2 = float(w2.sum())
-    asym = (float(np.hypot(w2.sum(axis=0) @ x1 / m2 - u, w2.sum(axis=1) @ y1 / m2 - v))
-            if m2 > 0 else float("inf"))
-    # Noise: sum of g^2 (x - u)^2 sigma_n^2 over (sum g s)^2, doubled for
-    # the window following the data.
-    gn = g * nY
-    dx, dy = xx - u, yy - v
-    su = float(np.sqrt(2.0 * ((gn * dx) ** 2 + (gn * dy) ** 2).sum() / 2.0) / m0)
+    gx2, gy2 = np.exp(0.25 * inv * (x1 - u) ** 2), np.exp(0.25 * inv * (y1 - v) ** 2)
+    (m2, mx2), (my2, _) = ((ones_y * gy2) @ s_in @ (ones_x * gx2[:, None])).tolist()
+    asym = float(np.hypot(mx2 / m2 - u, my2 / m2 - v)) if m2 > 0 else float("inf")
+    dx, dy = x1 - u, y1 - v
+    # Noise: sum of g^2 (x - u)^2 sigma_n^2 over (sum g s)^2 (g the last
+    # window, inside the ring), doubled for the window following the data.
+    gx_sq, gy_sq = gx * gx, gy * gy
+    n_x, n_y = (np.stack([gy_sq, gy_sq * dy * dy]) @ inside
+                @ np.stack([gx_sq * dx * dx, gx_sq], axis=1)).diagonal()
+    su = float(nY * np.sqrt(n_x + n_y) / m0)
     # Shape: ellipticity of the windowed second moments (0 for a round dot).
-    mxx, myy, mxy = (float((wgt * dx * dx).sum()), float((wgt * dy * dy).sum()),
-                     float((wgt * dx * dy).sum()))
+    (_, _, mxx), (_, mxy, _), (myy, _, _) = (
+        np.stack([gy, gy * dy, gy * dy * dy]) @ s_in
+        @ np.stack([gx, gx * dx, gx * dx * dx], axis=1)).tolist()
     tr = mxx + myy
     ell = float(np.hypot(mxx - myy, 2.0 * mxy) / tr) if tr > 0 else 1.0
     sb2 = max(sig2 - psf_sigma ** 2, 0.0)
     # What the albedo correction leaves (FineCentroid.albedo).
     albedo_term = 0.0
     if fit_ring:
-        S = f[ring].sum(axis=1)
-        mean_S = float(S.mean())
+        S = f @ _SUM_BGR
+        ring_u8 = ring.view(np.uint8)
+        mean_S, std_S = (float(a[0, 0]) for a in cv2.meanStdDev(S, mask=ring_u8))
         if mean_S > 0:
-            kappa = float(S.std()) / mean_S
-            albedo_term = sb2 * sb2 * kappa * kappa / float(np.mean(r[ring])) ** 3
+            kappa = std_S / mean_S
+            albedo_term = sb2 * sb2 * kappa * kappa / cv2.mean(r, mask=ring_u8)[0] ** 3
     if albedo and fit_ring:
-        cS, *_ = np.linalg.lstsq(_quad_design(xx[ring] - u0, yy[ring] - v0), S, rcond=None)
-        du, dv = u - u0, v - v0
-        a0 = cS[0] + cS[1] * du + cS[2] * dv + cS[3] * du * du + cS[4] * du * dv + cS[5] * dv * dv
+        cS = _ring_fit(px, py, mom, ring * S, 6)
+        du, dv = q * (u - u0), q * (v - v0)
+        a0 = (cS[0, 0] + cS[0, 1] * du + cS[1, 0] * dv + cS[0, 2] * du * du
+              + cS[1, 1] * du * dv + cS[2, 0] * dv * dv)
         if a0 > 3.0:
-            gx = (cS[1] + 2 * cS[3] * du + cS[4] * dv) / a0
-            gy = (cS[2] + cS[4] * du + 2 * cS[5] * dv) / a0
+            gx = q * (cS[0, 1] + 2 * cS[0, 2] * du + cS[1, 1] * dv) / a0
+            gy = q * (cS[1, 0] + cS[1, 1] * du + 2 * cS[2, 0] * dv) / a0
             u -= sb2 * gx
             v -= sb2 * gy
     return FineCentroid(u, v, su, sig, ell, asym, float(albedo_term))
 
 
-def _background(win):
-    """Fit a plane to the border pixels of *win*; return it and the noise."""
-    h, w = win.shape
-    border = np.concatenate([win[0], win[-1], win[1:-1, 0], win[1:-1, -1]])
+@functools.lru_cache(maxsize=256)
+def _border_fit(h, w):
+    """Border-plane fit of an h x w window: the pseudo-inverse and design
+    of the plane on the border pixels, and the column and row coordinates."""
     ys = np.concatenate([np.zeros(w), np.full(w, h - 1),
                          np.arange(1, h - 1), np.arange(1, h - 1)])
     xs = np.concatenate([np.arange(w), np.arange(w),
                          np.zeros(h - 2), np.full(h - 2, w - 1)])
     A = np.stack([np.ones_like(xs), xs, ys], axis=1)
-    coef, *_ = np.linalg.lstsq(A, border, rcond=None)
+    out = (np.linalg.pinv(A), A, np.arange(w, dtype=np.float64)[None, :],
+           np.arange(h, dtype=np.float64)[:, None])
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def _background(win):
+    """Fit a plane to the border pixels of *win*; return it and the noise."""
+    h, w = win.shape
+    pinv, A, xs, ys = _border_fit(h, w)
+    border = np.concatenate([win[0], win[-1], win[1:-1, 0], win[1:-1, -1]])
+    coef = pinv @ border
     resid = border - A @ coef
-    noise = 1.4826 * float(np.median(np.abs(resid - np.median(resid))))
+    noise = 1.4826 * _median(np.abs(resid - _median(resid)))
     noise = max(noise, 0.5)
-    yy, xx = np.mgrid[0:h, 0:w]
-    plane = (coef[0] + coef[1] * xx + coef[2] * yy).astype(np.float32)
+    plane = (coef[0] + coef[1] * xs + coef[2] * ys).astype(np.float32)
     return plane, noise
+
+
+def _median(a):
+    """Median of a 1-D array (as numpy.median, by partition)."""
+    k = a.size // 2
+    if a.size % 2:
+        return float(np.partition(a, k)[k])
+    p = np.partition(a, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2)
 
 
 def dedupe_blobs(blobs, tol=1.0):
