@@ -529,11 +529,10 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     # y, times 1 or y) . signal . (1-D window in x, times 1 or x).
     u, v = float(u0), float(v0)
     inv = -0.5 / sig2
-    ones_x, ones_y = np.ones((w, 2)), np.ones((2, h))
-    ones_x[:, 1], ones_y[1] = x1, y1
+    bx, by = np.stack([np.ones(w), x1], axis=1), np.stack([np.ones(h), y1])
     for _ in range(iters):
         gx, gy = np.exp(inv * (x1 - u) ** 2), np.exp(inv * (y1 - v) ** 2)
-        (m0, mx), (my, _) = ((ones_y * gy) @ s_in @ (ones_x * gx[:, None])).tolist()
+        (m0, mx), (my, _) = ((by * gy) @ s_in @ (bx * gx[:, None])).tolist()
         if m0 <= 0:
             return None
         nu, nv = mx / m0, my / m0
@@ -545,7 +544,7 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     # twice as wide must give the same centroid; a bubble or particle
     # overlapping the dot makes them differ.
     gx2, gy2 = np.exp(0.25 * inv * (x1 - u) ** 2), np.exp(0.25 * inv * (y1 - v) ** 2)
-    (m2, mx2), (my2, _) = ((ones_y * gy2) @ s_in @ (ones_x * gx2[:, None])).tolist()
+    (m2, mx2), (my2, _) = ((by * gy2) @ s_in @ (bx * gx2[:, None])).tolist()
     asym = float(np.hypot(mx2 / m2 - u, my2 / m2 - v)) if m2 > 0 else float("inf")
     dx, dy = x1 - u, y1 - v
     # Noise: sum of g^2 (x - u)^2 sigma_n^2 over (sum g s)^2 (g the last
