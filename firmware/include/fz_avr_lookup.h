@@ -8,6 +8,10 @@
 #ifndef FZ_AVR_LOOKUP_H
 #define FZ_AVR_LOOKUP_H
 
+#if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__)) || defined(FZ_NO_ASM)
+#error "fz_avr_lookup.h is internal to the AVR assembly of fz_table.c and fz_step_q15.c"
+#endif
+
 #if defined(__AVR_HAVE_JMP_CALL__)
 #define FZ_AVR_JMP "jmp"
 #define FZ_AVR_CALL "call"
