@@ -220,7 +220,6 @@ class Detector:
         pixel is at most the largest pixel under the kernel, so everywhere
         else both masks are empty.
         """
-        det = self.config.detection
         mask = np.zeros(roi.shape[:2], np.uint8)
         white = np.zeros_like(mask)
         k = self.ksize // 2
@@ -237,18 +236,22 @@ class Detector:
             band = roi[lo:hi]
             if self.ksize > 1:
                 band = cv2.GaussianBlur(band, (self.ksize, self.ksize), 0)
-            blur = band[a - lo:b - lo]
-            colour = cv2.inRange(blur, self.lower, self.upper)
-            chans = cv2.split(blur)
-            other = cv2.max(chans[self.others[0]], chans[self.others[1]])
-            if self.dom_gain != 1.0:
-                other = cv2.multiply(other, self.dom_gain)
-            dom = cv2.subtract(chans[self.bgr_channel], other)
-            _, dom_mask = cv2.threshold(dom, float(det.min_dominance) - 1, 255,
-                                        cv2.THRESH_BINARY)
-            mask[a:b] = cv2.bitwise_and(colour, dom_mask)
-            white[a:b] = cv2.inRange(blur, (250, 250, 250), (255, 255, 255))
+            mask[a:b], white[a:b] = self._blurred_masks(band[a - lo:b - lo])
         return mask, white
+
+    def _blurred_masks(self, blur):
+        """Laser-colour mask (thresholds and dominance) and white mask of
+        the already blurred BGR *blur* (uint8, 0/255)."""
+        colour = cv2.inRange(blur, self.lower, self.upper)
+        chans = cv2.split(blur)
+        other = cv2.max(chans[self.others[0]], chans[self.others[1]])
+        if self.dom_gain != 1.0:
+            other = cv2.multiply(other, self.dom_gain)
+        dom = cv2.subtract(chans[self.bgr_channel], other)
+        _, dom_mask = cv2.threshold(dom, float(self.config.detection.min_dominance) - 1, 255,
+                                    cv2.THRESH_BINARY)
+        return (cv2.bitwise_and(colour, dom_mask),
+                cv2.inRange(blur, (250, 250, 250), (255, 255, 255)))
 
     def detect(self, bgr):
         """Find candidate blobs in the lower half of a BGR frame.

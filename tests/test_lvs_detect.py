@@ -15,17 +15,8 @@ CFG = load_config()
 
 def _masks_whole_region(det, roi):
     """The colour and white masks computed on every row of *roi*."""
-    d = det.config.detection
     blur = cv2.GaussianBlur(roi, (det.ksize, det.ksize), 0) if det.ksize > 1 else roi
-    colour = cv2.inRange(blur, det.lower, det.upper)
-    chans = cv2.split(blur)
-    other = cv2.max(chans[det.others[0]], chans[det.others[1]])
-    if det.dom_gain != 1.0:
-        other = cv2.multiply(other, det.dom_gain)
-    dom = cv2.subtract(chans[det.bgr_channel], other)
-    _, dom_mask = cv2.threshold(dom, float(d.min_dominance) - 1, 255, cv2.THRESH_BINARY)
-    return (cv2.bitwise_and(colour, dom_mask),
-            cv2.inRange(blur, (250, 250, 250), (255, 255, 255)))
+    return det._blurred_masks(blur)
 
 
 @pytest.fixture(scope="module")
