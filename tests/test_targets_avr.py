@@ -74,11 +74,20 @@ def _variant(g, tmp_path, q15_edit=None, tables_edit=None):
     return tmp_path / Path(g.generated_c).name
 
 
-def _orientation_outputs(n):
+def _orientation_outputs(n, mirror=False):
+    """n_out of the orientation FPD (generated: 2 | FZ_FPD_Q15_MIRROR); without the flag and with
+    two outputs the LM table is put back, for the joint lookup."""
+    import re
+
     def edit(text):
         parts = text.split("    { /* ")  # [1] distance, [2] orientation, [3] depth
-        assert "        2u,\n" in parts[2]
-        parts[2] = parts[2].replace("        2u,\n", f"        {n}u,\n", 1)
+        flag = " | FZ_FPD_Q15_MIRROR" if mirror else ""
+        parts[2], k = re.subn(r"        2u \| FZ_FPD_Q15_MIRROR,[^\n]*\n", f"        {n}u{flag},\n", parts[2])
+        assert k == 1
+        if n >= 2 and not mirror:
+            old = "{ &fz_openrov_orientation_t_n2_rm, 0 }"
+            assert old in parts[2]
+            parts[2] = parts[2].replace(old, "{ &fz_openrov_orientation_t_n2_rm, &fz_openrov_orientation_t_n2_lm }")
         return "    { /* ".join(parts)
     return edit
 
@@ -107,26 +116,33 @@ def _k_tau(distance, orientation, depth):
 def _vertical_trim(q15):
     def edit(text):
         import re
-        new, n = re.subn(r"-?\d+ /\* vertical_trim, Q15 \*/", f"{q15} /* vertical_trim, Q15 */", text)
+        new, n = re.subn(r"-?\d+, /\* vertical_trim, Q15 \*/", f"{q15}, /* vertical_trim, Q15 */", text)
         assert n == 1
         return new
     return edit
 
 
-@pytest.mark.parametrize("case", ["orientation-1-output", "orientation-0-outputs", "lm-other-grid",
-                                  "orientation-257-columns", "k-tau-other-values", "k-tau-near-half", "vertical-trim-max",
+@pytest.mark.parametrize("case", ["orientation-1-output", "orientation-0-outputs", "orientation-not-mirrored",
+                                  "mirror-flag-1-output", "mirror-flag-0-outputs", "lm-other-grid",
+                                  "orientation-257-columns", "orientation-257-columns-joint", "k-tau-other-values", "k-tau-near-half", "vertical-trim-max",
                                   "vertical-trim-min"])
 def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
-    """The branches the OpenROV configuration never takes (fewer orientation outputs, the joint lookup
-    on two different grids or on tables above 129 points, output scales whose 4 k_tau has a nonzero
+    """The branches the OpenROV configuration never takes (fewer orientation outputs, with or without
+    the mirror flag, the joint lookup of two tables, on two different grids or on tables above 129 points, output scales whose 4 k_tau has a nonzero
     low byte or is a small multiple of 256, or that are next to 2^13, a vertical trim that saturates
     T_z): the AVR assembly against -DFZ_NO_ASM."""
     if g.prefix != "openrov":
         pytest.skip("the edits assume the OpenROV files")
     edits = {"orientation-1-output": {"q15_edit": _orientation_outputs(1)},
              "orientation-0-outputs": {"q15_edit": _orientation_outputs(0)},
-             "lm-other-grid": {"tables_edit": _orientation_grids("65u, 65u, 10u, 10u", "33u, 65u, 11u, 10u")},
+             "orientation-not-mirrored": {"q15_edit": _orientation_outputs(2)},
+             "mirror-flag-1-output": {"q15_edit": _orientation_outputs(1, mirror=True)},
+             "mirror-flag-0-outputs": {"q15_edit": _orientation_outputs(0, mirror=True)},
+             "lm-other-grid": {"q15_edit": _orientation_outputs(2),
+                               "tables_edit": _orientation_grids("65u, 65u, 10u, 10u", "33u, 65u, 11u, 10u")},
              "orientation-257-columns": {"tables_edit": _orientation_grids("257u, 9u, 8u, 13u", "257u, 9u, 8u, 13u")},
+             "orientation-257-columns-joint": {"q15_edit": _orientation_outputs(2),
+                                               "tables_edit": _orientation_grids("257u, 9u, 8u, 13u", "257u, 9u, 8u, 13u")},
              "k-tau-other-values": {"q15_edit": _k_tau(12345, (16320, 100), 64)},
              # next to 2^13 (k_tau * span = 1/2, a shift): the general paths with the same high byte
              "k-tau-near-half": {"q15_edit": _k_tau(8193, (8256, 8200), 8191)},
@@ -154,32 +170,10 @@ def test_random_extremes_and_dropouts_match_the_portable_c(g, tmp_path):
     assert {r[10] for r in asm.results} == {0, 1, 2}
 
 
-def test_long_dropouts_and_gap_rate_edges_match_the_portable_c(g, tmp_path):
-    """The rate over a dropout gap on the paths the golden vectors and the random steps do not
-    reach: gaps of 30, 31 and 40 periods (hold_steps raised to 1000; the reciprocal covers gaps up
-    to 30, longer ones take the C division), differences of either sign on both sides of 2^16
-    (where the 16-bit reciprocal hands over) and, beyond, on both sides of the rate map's
-    saturation times n + 1 (a saturated de, else the C): the AVR assembly against -DFZ_NO_ASM."""
-    import numpy as np
-
-    if g.prefix != "openrov":
-        pytest.skip("the edit assumes the OpenROV files")
-
-    def edit(text):
-        assert text.count("10u, /* hold_steps */") == 1
-        return text.replace("10u, /* hold_steps */", "1000u, /* hold_steps */")
-
-    rng = np.random.default_rng(7)
-    big = [0, 1, -1, 7, 100, 65535, 65536, 1 << 20, vectors.INT32, -vectors.INT32 - 1]
-    cases = [(2, x) for x in (65534, 65535, 65536)] + [(3, x) for x in (65533, 65534, 65535, 65536)] \
-        + [(13, x) for x in (65528, 65529, 65535)] + [(gap, int(rng.integers(-3000, 3001))) for gap in (29, 30, 31, 40)] \
-        + [(int(gap), int(x)) for gap, x in zip(rng.integers(1, 13, 20), rng.choice(big, 20))]
-    cases += [(gap, -x) for gap, x in cases[:10]]
-    # |d| >= 2^16: at least (n + 1) times the orientation rate map's saturation point (3600) saturates
-    # without dividing, below it (n + 1 >= 19) the C divides; both signs, at the edge of n + 1 = 19
-    cases += [(18, s * x) for x in (68399, 68400, 68401) for s in (1, -1)] + [(29, 70000), (20, -66000)]
+def _dropout_vectors(cases, rng):
+    """One measured step, `gap` lost ones, then a step where psi_hat moved by delta (d_hat by delta / 3)."""
     out = []
-    for gap, delta in cases:  # psi_hat moves by delta over the gap, d_hat by delta / 3
+    for gap, delta in cases:
         psi, d = int(rng.integers(-30000, 30001)), int(rng.integers(200, 900))
         out.append(vectors.Vector(False, d, psi, 2000, 2000, True, True, 500, 9000))
         out += [vectors.Vector(False, d, psi, 2000, 2000, False, True, 500, 9000)] * gap
@@ -187,10 +181,67 @@ def test_long_dropouts_and_gap_rate_edges_match_the_portable_c(g, tmp_path):
                                   max(-vectors.INT32 - 1, min(vectors.INT32, psi + delta)), 2000, 2000, True, True,
                                   500, 9000))
     assert len(out) <= 630  # the vectors of one image stay below 32 KB (52 bytes each)
+    return out
+
+
+def test_long_dropouts_and_gap_rate_edges_match(tmp_path):
+    """The rate over a dropout gap on the paths the golden vectors and the random steps do not
+    reach, with hold_steps at its cap (fixed.MAX_GAP_MAPS = 64): gaps up to 64 periods, the maps
+    that drop low bits first (shift > 0: the orientation rate after 9 or more lost periods),
+    differences on both sides of each map's saturation point and of int32, both signs. The AVR
+    assembly, -DFZ_NO_ASM and the Python mirror agree word for word."""
+    import numpy as np
+
+    from fuzzygen.targets import fixed
+
+    src = (golden.cbind.firmware_dir() / "controllers" / "openrov.yaml").read_text()
+    assert src.count("hold_steps: 10 ") == 1
+    path = tmp_path / "openrov.yaml"
+    path.write_text(src.replace("hold_steps: 10 ", f"hold_steps: {fixed.MAX_GAP_MAPS} "))
+    g64 = golden.load(str(path))
+    gaps = g64.fv.orientation.gap_de
+    assert len(gaps) == fixed.MAX_GAP_MAPS and {m.shift for m in gaps} >= {0, 1, 2, 3}
+    rng = np.random.default_rng(7)
+    cases = []
+    for n in (1, 2, 8, 9, 10, 17, 33, 63, 64):
+        sat = gaps[n - 1].map.hi << gaps[n - 1].shift   # the first d whose shifted value saturates
+        edges = [sat - 1, sat + (1 << gaps[n - 1].shift), -sat - 7]
+        cases += [(n, x) for x in (edges if n < 20 else edges[1:] if n == 33 else edges[::2])]
+    big = [0, 1, -1, 7, 100, 65535, 65536, 1 << 20, vectors.INT32, -vectors.INT32 - 1]
+    cases += [(int(n), int(x)) for n, x in zip(rng.integers(1, 13, 8), rng.choice(big, 8))]
+    out = _dropout_vectors(cases, rng)
+    words = [v.words() for v in out]
+    asm = avr.run(g64.generated_c, words, g64.probes, g64.surfaces, work=tmp_path / "asm")
+    c = avr.run(g64.generated_c, words, g64.probes, g64.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
+    assert set(asm.status) == {0}
+    assert asm.results == c.results
+    assert [r[10] for r in asm.results] == [1 if v.lvs_valid else 2 for v in out]
+    expected = [vectors.fixed_words(r) for r in vectors.expected_fixed(g64.fv, g64.q15, out)]
+    assert [r[:11] for r in asm.results] == expected
+
+
+def test_no_gap_maps_rate_the_last_period(g, tmp_path):
+    """gap_de NULL (a hand-made configuration): after a dropout de spans only the last period, the
+    same in the assembly and in -DFZ_NO_ASM."""
+    import numpy as np
+
+    if g.prefix != "openrov":
+        pytest.skip("the edit assumes the OpenROV files")
+
+    def edit(text):
+        old = "{ fz_openrov_distance_gap_de, fz_openrov_orientation_gap_de }"
+        assert text.count(old) == 1
+        return text.replace(old, "{ 0, fz_openrov_orientation_gap_de }")
+
+    rng = np.random.default_rng(11)
+    out = _dropout_vectors([(int(n), int(x)) for n, x in zip(rng.integers(1, 11, 30),
+                                                             rng.integers(-20000, 20001, 30))], rng)
     gen = _variant(g, tmp_path, q15_edit=edit)
     words = [v.words() for v in out]
     asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
     c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
     assert set(asm.status) == {0}
     assert asm.results == c.results
-    assert [r[10] for r in asm.results] == [1 if v.lvs_valid else 2 for v in out]
+    normal = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "normal")
+    # the distance output differs from the generated configuration's after some dropouts
+    assert [r[6] for r in asm.results] != [r[6] for r in normal.results]

@@ -11,6 +11,35 @@
 #endif
 
 /* scales { lo, hi, pre, mul, add }: w = clamp(v, lo, hi) * pre, q = sat16(w + floor((w * mul + add) / 2^16)) */
+
+/* distance: the rate map after n lost periods, { scale, shift }: q = scale(floor((e - e_last) / 2^shift)) */
+static const fz_q15_gap_scale_t fz_openrov_distance_gap_de[10] = {
+    { { -240, 240, 128u, 4369u, 32768L }, 0u }, /* 1 lost */
+    { { -360, 360, 64u, 27671u, 32768L }, 0u }, /* 2 lost */
+    { { -480, 480, 64u, 4369u, 32768L }, 0u }, /* 3 lost */
+    { { -600, 600, 32u, 46312u, 32768L }, 0u }, /* 4 lost */
+    { { -720, 720, 32u, 27671u, 32768L }, 0u }, /* 5 lost */
+    { { -840, 840, 32u, 14356u, 32768L }, 0u }, /* 6 lost */
+    { { -960, 960, 32u, 4369u, 32768L }, 0u }, /* 7 lost */
+    { { -1080, 1080, 16u, 58740u, 32768L }, 0u }, /* 8 lost */
+    { { -1200, 1200, 16u, 46312u, 32768L }, 0u }, /* 9 lost */
+    { { -1320, 1320, 16u, 36144u, 32768L }, 0u }, /* 10 lost */
+};
+
+/* orientation: the rate map after n lost periods, { scale, shift }: q = scale(floor((e - e_last) / 2^shift)) */
+static const fz_q15_gap_scale_t fz_openrov_orientation_gap_de[10] = {
+    { { -7200, 7200, 4u, 9029u, 32768L }, 0u }, /* 1 lost */
+    { { -10800, 10800, 2u, 33885u, 32768L }, 0u }, /* 2 lost */
+    { { -14400, 14400, 2u, 9029u, 32768L }, 0u }, /* 3 lost */
+    { { -18000, 18000, 1u, 53769u, 32768L }, 0u }, /* 4 lost */
+    { { -21600, 21599, 1u, 33885u, 32768L }, 0u }, /* 5 lost */
+    { { -25200, 25199, 1u, 19682u, 32768L }, 0u }, /* 6 lost */
+    { { -28800, 28799, 1u, 9029u, 32768L }, 0u }, /* 7 lost */
+    { { -32400, 32399, 1u, 744u, 32768L }, 0u }, /* 8 lost */
+    { { -18000, 18000, 1u, 53769u, 32768L }, 1u }, /* 9 lost */
+    { { -19800, 19800, 1u, 42923u, 32768L }, 1u }, /* 10 lost */
+};
+
 const fz_vehicle_q15_t fz_openrov_vehicle_q15 = {
     { /* distance: distance (T_N1) */
         { -2400, 2400, 8u, 46312u, 32768L }, /* e */
@@ -22,9 +51,9 @@ const fz_vehicle_q15_t fz_openrov_vehicle_q15 = {
     { /* orientation: orientation (T_N2_RM, T_N2_LM) */
         { -9000, 9000, 2u, 53769u, 32768L }, /* e */
         { -3600, 3600, 8u, 9029u, 32768L }, /* de per period */
-        2u,
+        2u | FZ_FPD_Q15_MIRROR, /* T_N2_LM = -T_N2_RM (rule base antisymmetric) */
         { 8192u, 8192u }, /* k_tau * span, Q14 */
-        { &fz_openrov_orientation_t_n2_rm, &fz_openrov_orientation_t_n2_lm }
+        { &fz_openrov_orientation_t_n2_rm, 0 }
     },
     { /* depth: depth (T_z) */
         { -5000, 5000, 4u, 41838u, 32768L }, /* e */
@@ -43,5 +72,6 @@ const fz_vehicle_q15_t fz_openrov_vehicle_q15 = {
     9000L, /* psi_ref, 0.01 deg */
     9830, /* cruise_thrust, Q15 */
     10u, /* hold_steps */
-    3670 /* vertical_trim, Q15 */
+    3670, /* vertical_trim, Q15 */
+    { fz_openrov_distance_gap_de, fz_openrov_orientation_gap_de } /* gap_de: distance, orientation */
 };

@@ -3,10 +3,8 @@
  * @brief The control step of fz_step.h in fixed point, for MCUs without an FPU (AVR, Cortex-M0+).
  *
  * fz_step_q15() makes the same decisions as fz_step() (supervisor, FPD controllers, mixing with
- * ratio-preserving desaturation, ESC map) with integers only: no float operation, no heap, and
- * no division except the rate over a dropout gap (below: only in the first AVOID step after
- * lost frames, a shift for one lost frame). It needs a build with FZ_TABLE_FORMAT == FZ_FORMAT_Q15 (the default on
- * AVR) and the generated configuration `<name>_q15.h` / `<name>_q15.c` (fuzzygen generate).
+ * ratio-preserving desaturation, ESC map) with integers only: no float operation, no heap, no
+ * division. It needs a build with FZ_TABLE_FORMAT == FZ_FORMAT_Q15 (the default on AVR) and the generated configuration `<name>_q15.h` / `<name>_q15.c` (fuzzygen generate).
  *
  * Number formats (all rounding listed here is what the Python mirror fuzzygen.targets.fixed
  * reproduces bit for bit):
@@ -19,9 +17,11 @@
  *    so that q is within 0.25 count (before the floor) of the exact map floor(v / (k * units) *
  *    32768 + 0.5) the float path's fz_input_q15() computes; [lo, hi] are where q saturates.
  *  - Rate after a dropout: like fz_step(), HOLD keeps the distance and orientation FPD states,
- *    and the first AVOID step after n HOLD periods uses de = (e - e_prev) / (n + 1), rounded to
- *    whole input units, half away from zero (e_prev is moved before the FPD step).
- *  - Table outputs: fz_lookup_q15() (see fz_table.h), Q15 of the output span.
+ *    and the first AVOID step after n HOLD periods maps the change e - e_prev over the n + 1
+ *    periods with the gap's own rate map (fz_q15_gap_scale_t, gap_de[k][n - 1]; n is capped at
+ *    hold_steps).
+ *  - Table outputs: fz_lookup_q15() (see fz_table.h), Q15 of the output span. A mirrored second
+ *    output (FZ_FPD_Q15_MIRROR) takes -y of the first's lookup y, saturated to 32767.
  *  - Thrust: Q15 of full thrust. FPD output = floor(v * k_tau_q14 / 2^14), int16, with
  *    k_tau_q14 = round(k_tau * span * 2^14) <= 2^14 (one controller commands at most full thrust).
  *    The vertical command is the depth output plus vertical_trim (Q15, round half up of the
@@ -40,13 +40,11 @@
  *    is the float path's (uint16_t)(pulse + 0.5f). Every pulse lies in [min_us, max_us].
  *
  * On AVR cores with MUL (unless FZ_NO_ASM) the stages are hand-written, with the same results:
- * the table inputs of each FPD (fz_q15_scale() twice), the lookup (one fz_lookup2_q15() for the
- * two orientation surfaces, which share their inputs and grid), the FPD output scale, and the
- * whole PWM stage (commands, desaturation division, zero band, pulses), and the step around
- * them (supervisor, errors, resets, sequencing), and the rate over a dropout gap, done inside
- * the FPD step as the de it gives: a shift for one lost frame, a reciprocal from a small table
- * with one exact correction for gaps up to 30 periods and differences below 2^16, the C
- * division otherwise. docs/targets.md has the cycle counts.
+ * the table inputs of each FPD (fz_q15_scale() twice, the rate through the gap's map after a
+ * dropout), the lookup (one for a mirrored pair, else one fz_lookup2_q15() for the two
+ * orientation surfaces, which share their inputs and grid), the FPD output scale, and the whole
+ * PWM stage (commands, desaturation ratio, zero band, pulses), and the step around them
+ * (supervisor, errors, resets, sequencing). docs/targets.md has the cycle counts.
  *
  * The bound against the float path (fz_step() with float32 tables) is derived in
  * docs/targets.md: away from the zero-band and deadband discontinuities the pulses differ by less
@@ -76,11 +74,20 @@ typedef struct {
     int32_t add;  /**< offset and rounding (0.5 count), times 2^16 */
 } fz_q15_scale_t;
 
+/**
+ * Flag in fz_fpd_q15_config_t::n_out: with two outputs, the second is the first's negation (its
+ * lookup value is -y, 32767 for y = -32768) and surface[1] is not read. The generator sets it
+ * when the rule base makes the outputs antisymmetric by construction (fuzzygen.lint
+ * antisymmetric_outputs: mirrored output terms, universe and rules, as the paper's RM / LM pair).
+ */
+#define FZ_FPD_Q15_MIRROR 0x80u
+#define FZ_FPD_Q15_N_OUT 0x7Fu /**< the number of outputs in n_out */
+
 /** One FPD controller in fixed point. */
 typedef struct {
     fz_q15_scale_t e;                             /**< e (input units) -> table x */
     fz_q15_scale_t de;                            /**< e - e_prev (input units per period) -> table y */
-    uint8_t n_out;                                /**< number of outputs */
+    uint8_t n_out;                                /**< number of outputs, | FZ_FPD_Q15_MIRROR */
     uint16_t k_tau[FZ_FPD_MAX_OUT];               /**< k_tau * output span, Q14, at most 2^14 */
     const fz_table_q15_t *surface[FZ_FPD_MAX_OUT]; /**< one table per output */
 } fz_fpd_q15_config_t;
@@ -94,6 +101,17 @@ typedef struct {
     int32_t neutral;       /**< neutral, Q19 us */
 } fz_pwm_q15_t;
 
+/**
+ * The rate map of the first AVOID step after n lost periods: the change d = e - e_last over the
+ * n + 1 periods goes straight to the table axis, q = fz_q15_scale(&map, floor(d / 2^shift)), with
+ * map the rate map's slope divided by n + 1 (times 2^shift: the fewest bits that keep at least
+ * one count per input unit). One rounding, no division.
+ */
+typedef struct {
+    fz_q15_scale_t map; /**< the rate map over n + 1 periods */
+    uint8_t shift;      /**< low bits of d dropped first (arithmetic shift) */
+} fz_q15_gap_scale_t;
+
 /** Everything fz_step_q15() needs that is fixed at build time (generated). */
 typedef struct {
     fz_fpd_q15_config_t distance;      /**< 1 output: T_N1 */
@@ -106,6 +124,9 @@ typedef struct {
     int16_t cruise_thrust;             /**< thrust while nothing is in range, Q15 */
     uint16_t hold_steps;               /**< periods to hold after losing a near obstacle */
     int16_t vertical_trim;             /**< Q15 thrust added to T_z while depth is valid */
+    /** distance, orientation: the rate maps after n = 1 .. hold_steps lost periods (hold_steps
+     *  entries; NULL: the rate spans only the last period) */
+    const fz_q15_gap_scale_t *gap_de[2];
 } fz_vehicle_q15_t;
 
 /** Measurements of one control period (integers; see the file comment for the units). */

@@ -111,45 +111,45 @@ typedef char fz_q15_scale_layout_check[(offsetof(fz_q15_scale_t, hi) == 2 && off
                                            ? 1 : -1];
 #include "fz_avr_lookup.h"
 __asm__(
-    ".macro FZ_SCALE off\n"
+    ".macro FZ_SCALE off, base=Z\n"
     "    mov  r26, r19\n"           /* v within int16? */
     "    lsl  r26\n"
     "    sbc  r26, r26\n"
     "    cp   r20, r26\n"
     "    cpc  r21, r26\n"
     "    breq 3f\n"
-    "    ldd  r24, Z+\\off\n"       /* no: w = lo for v < 0, else hi */
-    "    ldd  r25, Z+\\off+1\n"
+    "    ldd  r24, \\base+\\off\n"       /* no: w = lo for v < 0, else hi */
+    "    ldd  r25, \\base+\\off+1\n"
     "    tst  r21\n"
     "    brmi 1f\n"
-    "    ldd  r24, Z+\\off+2\n"
-    "    ldd  r25, Z+\\off+3\n"
+    "    ldd  r24, \\base+\\off+2\n"
+    "    ldd  r25, \\base+\\off+3\n"
     "    rjmp 1f\n"
-    "3:  ldd  r24, Z+\\off\n"       /* lo */
-    "    ldd  r25, Z+\\off+1\n"
+    "3:  ldd  r24, \\base+\\off\n"       /* lo */
+    "    ldd  r25, \\base+\\off+1\n"
     "    cp   r18, r24\n"
     "    cpc  r19, r25\n"
     "    brlt 1f\n"                 /* v < lo: w = lo */
-    "    ldd  r24, Z+\\off+2\n"     /* hi */
-    "    ldd  r25, Z+\\off+3\n"
+    "    ldd  r24, \\base+\\off+2\n"     /* hi */
+    "    ldd  r25, \\base+\\off+3\n"
     "    cp   r24, r18\n"
     "    cpc  r25, r19\n"
     "    brlt 1f\n"                 /* hi < v: w = hi */
     "    movw r24, r18\n"
-    "1:  ldd  r20, Z+\\off+4\n"     /* w *= pre, low 16 bits */
-    "    ldd  r21, Z+\\off+5\n"
+    "1:  ldd  r20, \\base+\\off+4\n"     /* w *= pre, low 16 bits */
+    "    ldd  r21, \\base+\\off+5\n"
     "    mul  r24, r20\n"
     "    movw r18, r0\n"
     "    mul  r24, r21\n"
     "    add  r19, r0\n"
     "    mul  r25, r20\n"
     "    add  r19, r0\n"
-    "    ldd  r20, Z+\\off+6\n"     /* mul */
-    "    ldd  r21, Z+\\off+7\n"
-    "    ldd  r22, Z+\\off+8\n"     /* acc = add */
-    "    ldd  r23, Z+\\off+9\n"
-    "    ldd  r24, Z+\\off+10\n"
-    "    ldd  r25, Z+\\off+11\n"
+    "    ldd  r20, \\base+\\off+6\n"     /* mul */
+    "    ldd  r21, \\base+\\off+7\n"
+    "    ldd  r22, \\base+\\off+8\n"     /* acc = add */
+    "    ldd  r23, \\base+\\off+9\n"
+    "    ldd  r24, \\base+\\off+10\n"
+    "    ldd  r25, \\base+\\off+11\n"
     "    clr  r26\n"
     "    mul  r18, r20\n"
     "    add  r22, r0\n"
@@ -190,9 +190,10 @@ __asm__(
     "    ret\n"
     ".size fz_q15_scale, .-fz_q15_scale\n"
     /* the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18 (kept in
-     * r5:r2), the gap before this step r7:r6 (kept; de rated over it, fz_fpd_q15_gap below)
-     * -> qx r23:r22, qy r25:r24; r2..r5, r16, r17 are clobbered */
-    ".macro FZ_AXES\n"
+     * r5:r2), the lost periods before this step r7:r6 (kept; then de goes through the map
+     * gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
+     * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered */
+    ".macro FZ_AXES gapoff\n"
     "    movw r30, r24\n"           /* Z = c */
     "    movw r26, r22\n"           /* X = s */
     "    movw r2, r18\n"            /* e, kept for qx */
@@ -209,8 +210,9 @@ __asm__(
     "    st   -X, r19\n"
     "    st   -X, r18\n"
     "    tst  r0\n"
-    "    breq 3f\n"
-    "    sub  r18, r22\n"           /* de = e - prev_e, saturated */
+    "    brne 60f\n"
+    "    rjmp 64f\n"
+    "60: sub  r18, r22\n"           /* de = e - prev_e, saturated */
     "    sbc  r19, r23\n"
     "    sbc  r20, r24\n"
     "    sbc  r21, r25\n"
@@ -221,35 +223,47 @@ __asm__(
     "    mov  r20, r18\n"
     "    mov  r21, r18\n"
     "    subi r21, 0x80\n"
-    "6:  cp   r6, r1\n"             /* after a dropout: the rate over the gap */
-    "    cpc  r7, r1\n"
-    "    breq 5f\n"
-    "    cp   r6, r16\n"            /* r16 = 1: one lost frame, de = (d + 1) >> 1 for d >= 0, */
-    "    cpc  r7, r1\n"             /* d >> 1 (= -((|d| + 1) >> 1)) for d < 0 */
-    "    brne 4f\n"
-    "    sbrc r21, 7\n"
-    "    rjmp 8f\n"
-    "    subi r18, 0xFF\n"          /* d + 1 <= 2^31, shifted as unsigned */
-    "    sbci r19, 0xFF\n"
-    "    sbci r20, 0xFF\n"
-    "    sbci r21, 0xFF\n"
-    "    lsr  r21\n"
+    "6:  cp   r6, r1\n"             /* after a dropout (n = r7:r6 lost periods, at most hold_steps): */
+    "    cpc  r7, r1\n"             /* the gap's rate map, gap_de[k][n - 1] */
+    "    brne 61f\n"
+    "    rjmp 5f\n"
+    "61: movw r28, r10\n"           /* cfg (the step's r11:r10) */
+    "    subi r28, lo8(-(\\gapoff))\n"
+    "    sbci r29, hi8(-(\\gapoff))\n"
+    "    ld   r16, Y\n"
+    "    ldd  r17, Y+1\n"
+    "    movw r28, r16\n"
+    "    cp   r28, r1\n"             /* NULL: the rate of the last period */
+    "    cpc  r29, r1\n"
+    "    brne 66f\n"
+    "    rjmp 5f\n"
+    "66:\n"
+    "    movw r16, r6\n"            /* Y += 13 (n - 1) */
+    "    subi r16, 1\n"
+    "    sbc  r17, r1\n"
+    "    ldi  r26, 13\n"
+    "    mul  r17, r26\n"
+    "    add  r29, r0\n"
+    "    mul  r16, r26\n"
+    "    add  r28, r0\n"
+    "    adc  r29, r1\n"
+    "    clr  r1\n"
+    "    ldd  r16, Y+12\n"          /* d >>= shift (arithmetic) */
+    "    andi r16, 31\n"
+    "    breq 63f\n"
+    "62: asr  r21\n"
     "    ror  r20\n"
     "    ror  r19\n"
     "    ror  r18\n"
-    "    rjmp 5f\n"
-    "8:  asr  r21\n"
-    "    ror  r20\n"
-    "    ror  r19\n"
-    "    ror  r18\n"
-    "    rjmp 5f\n"
-    "4:  " FZ_AVR_CALL " fz_fpd_q15_gap\n"
-    "    rjmp 5f\n"
-    "3:  clr  r18\n"                /* no previous e: de = 0 */
+    "    dec  r16\n"
+    "    brne 62b\n"
+    "63: FZ_SCALE 0, Y\n"          /* qy */
+    "    rjmp 65f\n"
+    "64: clr  r18\n"                /* no previous e: de = 0 */
     "    clr  r19\n"
     "    movw r20, r18\n"
     "5:  FZ_SCALE 12\n"             /* qy */
-    "    movw r16, r24\n"
+    "65: movw r16, r24\n"
     "    movw r18, r2\n"            /* e */
     "    movw r20, r4\n"
     "    FZ_SCALE 0\n"              /* qx */
@@ -305,10 +319,10 @@ __asm__(
      * before the output scales, RM in r5:r4, LM in r25:r24): fz_fpd_q15_step1 / _step2 of the C
      * below, expanded in the step with the lookups inline; c r25:r24, s r23:r22, e r21:r18, gap
      * r7:r6. Z = c after FZ_AXES */
-    ".macro FZ_FPD1\n"
-    "    FZ_AXES\n"
-    "    ldd  r18, Z+24\n"          /* n_out */
-    "    tst  r18\n"
+    ".macro FZ_FPD1 gapoff=0\n"
+    "    FZ_AXES \\gapoff\n"
+    "    ldd  r18, Z+24\n"          /* n_out, without FZ_FPD_Q15_MIRROR */
+    "    andi r18, 0x7F\n"
     "    brne 71f\n"
     "    clr  r24\n"                /* no output */
     "    clr  r25\n"
@@ -319,9 +333,29 @@ __asm__(
     "    FZ_LOOKUP1_NS\n"
     "72:\n"
     ".endm\n"
-    ".macro FZ_FPD2\n"
-    "    FZ_AXES\n"
+    ".macro FZ_FPD2 gapoff\n"
+    "    FZ_AXES \\gapoff\n"
     "    ldd  r18, Z+24\n"          /* n_out */
+    "    sbrs r18, 7\n"
+    "    rjmp 70f\n"
+    "    andi r18, 0x7F\n"          /* FZ_FPD_Q15_MIRROR with two outputs: RM's lookup, LM = -RM */
+    "    cpi  r18, 2\n"
+    "    brsh 68f\n"
+    "    rjmp 70f\n"
+    "68: movw r20, r24\n"           /* y */
+    "    ldd  r24, Z+29\n"          /* surface[0] */
+    "    ldd  r25, Z+30\n"
+    "    FZ_LOOKUP1_NS\n"
+    "    movw r4, r24\n"
+    "    com  r25\n"                /* -RM, 32767 for -32768 */
+    "    neg  r24\n"
+    "    sbci r25, 0xFF\n"
+    "    brvs 69f\n"
+    "    rjmp 74f\n"
+    "69: ldi  r24, 0xFF\n"
+    "    ldi  r25, 0x7F\n"
+    "    rjmp 74f\n"
+    "70: andi r18, 0x7F\n"
     "    cpi  r18, 2\n"
     "    brsh 76f\n"
     "    rjmp 73f\n"                /* beyond the reach of a branch */
@@ -382,29 +416,43 @@ FZ_INLINE int16_t fz_out_scale(int16_t v, uint16_t k)
 }
 
 #if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
-/* The table inputs of one FPD step: qx (low half) from e, qy (high half) from de = e - e_prev (0 after a reset). */
-static uint32_t fz_fpd_q15_axes(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e)
+/* floor(v / 2^n) without relying on the implementation-defined shift of a negative value */
+FZ_INLINE int32_t fz_asr32(int32_t v, uint8_t n)
+{
+    return v >= 0 ? (int32_t)((uint32_t)v >> n) : (int32_t)~(~(uint32_t)v >> n);
+}
+
+/*
+ * The table inputs of one FPD step: qx (low half) from e, qy (high half) from de = e - e_prev
+ * (0 after a reset), through the gap's rate map after a dropout (gap non-NULL).
+ */
+static uint32_t fz_fpd_q15_axes(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e,
+                                const fz_q15_gap_scale_t *gap)
 {
     int32_t de = 0;
     uint16_t qy;
 
     if (s->has_prev) {
         de = fz_sub_sat(e, s->prev_e);
+    } else {
+        gap = 0;
     }
     s->prev_e = e;
     s->has_prev = 1u;
-    qy = (uint16_t)fz_q15_scale(&c->de, de);
+    qy = gap != 0 ? (uint16_t)fz_q15_scale(&gap->map, fz_asr32(de, (uint8_t)(gap->shift & 31u)))
+                  : (uint16_t)fz_q15_scale(&c->de, de);
     return ((uint32_t)qy << 16) | (uint16_t)fz_q15_scale(&c->e, e);
 }
 
 /* One FPD step of a controller whose first output is the only one used (distance, depth). */
-static int16_t fz_fpd_q15_step1(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e)
+static int16_t fz_fpd_q15_step1(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e,
+                                const fz_q15_gap_scale_t *gap)
 {
-    const uint32_t q = fz_fpd_q15_axes(c, s, e);
+    const uint32_t q = fz_fpd_q15_axes(c, s, e, gap);
     const int16_t qx = fz_s16((uint16_t)q);
     const int16_t qy = fz_hi16(fz_s32(q));
 
-    if (c->n_out == 0u) {
+    if ((c->n_out & FZ_FPD_Q15_N_OUT) == 0u) {
         return 0;
     }
     /* k_tau <= 2^14, so the result is in [-32768, 32767] */
@@ -412,199 +460,27 @@ static int16_t fz_fpd_q15_step1(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t
 }
 
 /* One FPD step of the orientation controller: RM (low half) and LM (high half) from one joint lookup. */
-static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e)
+static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e,
+                                 const fz_q15_gap_scale_t *gap)
 {
-    const uint32_t q = fz_fpd_q15_axes(c, s, e);
+    const uint32_t q = fz_fpd_q15_axes(c, s, e, gap);
     const int16_t qx = fz_s16((uint16_t)q);
     const int16_t qy = fz_hi16(fz_s32(q));
+    const uint8_t n = c->n_out & FZ_FPD_Q15_N_OUT;
     int16_t v[2] = {0, 0};
 
-    if (c->n_out >= 2u) {
+    if (n >= 2u && (c->n_out & FZ_FPD_Q15_MIRROR) != 0u) {
+        v[0] = fz_lookup_q15(c->surface[0], qx, qy);
+        v[1] = fz_out_scale(v[0] == INT16_MIN ? INT16_MAX : (int16_t)-v[0], c->k_tau[1]);
+    } else if (n >= 2u) {
         fz_lookup2_q15(c->surface[0], c->surface[1], qx, qy, v);
         v[1] = fz_out_scale(v[1], c->k_tau[1]);
-    } else if (c->n_out == 1u) {
+    } else if (n == 1u) {
         v[0] = fz_lookup_q15(c->surface[0], qx, qy);
     } else {
         return 0u;
     }
     return ((uint32_t)(uint16_t)v[1] << 16) | (uint16_t)fz_out_scale(v[0], c->k_tau[0]);
-}
-#endif
-
-/*
- * The first AVOID step after n HOLD periods rates the change over the whole gap: e_last is
- * moved so that the FPD's de = e - e_last is round((e - e_last) / (n + 1)), half away from
- * zero. e - e_last' is then exact: it lies between the old e_last and e, or (when e - e_last
- * saturated) within 2^30 of e on the side of 0. (On AVR the FPD step does it in assembly.)
- */
-#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
-/*
- * AVR: the same rate inside the FPD step (FZ_AXES above), as the de it gives: since e - e_last'
- * is exact, the FPD's de is +-m with m = (|d| + (n + 1) / 2) / (n + 1), d = sat(e - e_last), and
- * e_last' is never stored (the step stores e). One lost frame (n = 1) is a shift in FZ_AXES;
- * fz_fpd_q15_gap does n >= 2: d r21:r18 -> de r21:r18, n in r7:r6 (kept); r16, r17, r22..r27, r0
- * are clobbered, Z is kept. For n + 1 <= 31 and x = |d| + (n + 1) / 2 < 2^16 the estimate
- * floor(x * floor(2^16 / (n + 1)) / 2^16) is m or m - 1 (x * (2^16 mod (n + 1)) / (n + 1) <
- * 2^16), and one correction by the remainder makes it m. Otherwise, for n + 1 <= 31, a |d| of at
- * least (n + 1) times the de map's saturation point on d's side (hi, or -lo, read from Z) gives
- * de = that point: the rounded rate is beyond it, so the map saturates alike. The other cases go
- * to fz_fpd_q15_gap_c(). The sign of d is kept in T.
- */
-uint32_t fz_fpd_q15_gap_c(uint32_t a, uint16_t gap) __attribute__((used));
-uint32_t fz_fpd_q15_gap_c(uint32_t a, uint16_t gap)
-{
-    const uint32_t n = (uint32_t)gap + 1u;
-
-    return (a + (n >> 1)) / n; /* a <= 2^31 */
-}
-__asm__(
-    ".section .progmem.data.fz_gap_recip,\"a\",@progbits\n"
-    ".type fz_gap_recip, @object\n"
-    "fz_gap_recip:\n"          /* floor(2^16 / n) for n = 3 .. 31 */
-    "    .irp n, 3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20,21,22,23,24,25,26,27,28,29,30,31\n"
-    "    .word 65536 / \\n\n"
-    "    .endr\n"
-    ".size fz_gap_recip, .-fz_gap_recip\n"
-    ".section .text.fz_fpd_q15_gap,\"ax\",@progbits\n"
-    ".type fz_fpd_q15_gap, @function\n"
-    "fz_fpd_q15_gap:\n"
-    "    bst  r21, 7\n"
-    "    brtc 1f\n"
-    "    com  r21\n"                /* |d|, 2^31 for INT32_MIN */
-    "    com  r20\n"
-    "    com  r19\n"
-    "    neg  r18\n"
-    "    sbci r19, 0xFF\n"
-    "    sbci r20, 0xFF\n"
-    "    sbci r21, 0xFF\n"
-    "1:  ldi  r17, 31\n"            /* n + 1 <= 31 and |d| < 2^16 */
-    "    cp   r6, r17\n"
-    "    cpc  r7, r1\n"
-    "    brsh 7f\n"
-    "    cp   r20, r1\n"
-    "    cpc  r21, r1\n"
-    "    brne 7f\n"
-    "    mov  r22, r6\n"            /* n + 1 */
-    "    inc  r22\n"
-    "    mov  r23, r22\n"           /* x = |d| + (n + 1) / 2 */
-    "    lsr  r23\n"
-    "    add  r18, r23\n"
-    "    adc  r19, r1\n"
-    "    brcc 3f\n"
-    "    sub  r18, r23\n"           /* x >= 2^16: |d| back for the C */
-    "    sbc  r19, r1\n"
-    "    rjmp 7f\n"
-    "3:  movw r16, r30\n"           /* r25:r24 = floor(2^16 / (n + 1)) */
-    "    ldi  r30, lo8(fz_gap_recip - 6)\n"
-    "    ldi  r31, hi8(fz_gap_recip - 6)\n"
-    "    add  r30, r22\n"
-    "    adc  r31, r1\n"
-    "    add  r30, r22\n"
-    "    adc  r31, r1\n"
-    "    lpm  r24, Z+\n"
-    "    lpm  r25, Z\n"
-    "    movw r30, r16\n"
-    "    clr  r26\n"                /* q = hi16(x * r25:r24) in r21:r20 */
-    "    mul  r19, r25\n"
-    "    movw r20, r0\n"
-    "    mul  r18, r24\n"
-    "    mov  r23, r1\n"
-    "    mul  r18, r25\n"
-    "    add  r23, r0\n"
-    "    adc  r20, r1\n"
-    "    adc  r21, r26\n"
-    "    mul  r19, r24\n"
-    "    add  r23, r0\n"
-    "    adc  r20, r1\n"
-    "    adc  r21, r26\n"
-    "    mul  r20, r22\n"           /* x - q (n + 1), low 16 bits: below 2 (n + 1) */
-    "    movw r24, r0\n"
-    "    mul  r21, r22\n"
-    "    add  r25, r0\n"
-    "    clr  r1\n"
-    "    sub  r18, r24\n"
-    "    sbc  r19, r25\n"
-    "    cp   r18, r22\n"
-    "    cpc  r19, r1\n"
-    "    brlo 4f\n"
-    "    subi r20, 0xFF\n"          /* q + 1 */
-    "    sbci r21, 0xFF\n"
-    "4:  movw r18, r20\n"
-    "    clr  r20\n"
-    "    clr  r21\n"
-    "8:  brtc 9f\n"
-    "    com  r21\n"                /* -m for d < 0 */
-    "    com  r20\n"
-    "    com  r19\n"
-    "    neg  r18\n"
-    "    sbci r19, 0xFF\n"
-    "    sbci r20, 0xFF\n"
-    "    sbci r21, 0xFF\n"
-    "9:  ret\n"
-    "7:  ldi  r17, 31\n"            /* n + 1 <= 31 and |d| >= (n + 1) * the de map's saturation */
-    "    cp   r6, r17\n"            /* point on d's side: de = that point gives the same table input */
-    "    cpc  r7, r1\n"
-    "    brsh 10f\n"
-    "    mov  r22, r6\n"
-    "    inc  r22\n"
-    "    brts 11f\n"
-    "    ldd  r24, Z+14\n"          /* hi >= 0 */
-    "    ldd  r25, Z+15\n"
-    "    rjmp 12f\n"
-    "11: ldd  r24, Z+12\n"          /* |lo|, lo <= 0 */
-    "    ldd  r25, Z+13\n"
-    "    com  r25\n"
-    "    neg  r24\n"
-    "    sbci r25, 0xFF\n"
-    "12: mul  r24, r22\n"           /* (n + 1) * the point, 24 bits in r23:r27:r26 */
-    "    movw r26, r0\n"
-    "    mul  r25, r22\n"
-    "    add  r27, r0\n"
-    "    clr  r23\n"
-    "    adc  r23, r1\n"
-    "    clr  r1\n"
-    "    cp   r18, r26\n"
-    "    cpc  r19, r27\n"
-    "    cpc  r20, r23\n"
-    "    cpc  r21, r1\n"
-    "    brlo 10f\n"
-    "    movw r18, r24\n"           /* de = hi, or lo after the sign below */
-    "    clr  r20\n"
-    "    clr  r21\n"
-    "    rjmp 8b\n"
-    "10: push r30\n"                /* m = fz_fpd_q15_gap_c(|d|, n); the sign in r16 */
-    "    push r31\n"
-    "    clr  r16\n"
-    "    bld  r16, 0\n"
-    "    movw r22, r18\n"
-    "    movw r24, r20\n"
-    "    movw r20, r6\n"
-    "    " FZ_AVR_CALL " fz_fpd_q15_gap_c\n"
-    "    bst  r16, 0\n"
-    "    pop  r31\n"
-    "    pop  r30\n"
-    "    movw r18, r22\n"
-    "    movw r20, r24\n"
-    "    rjmp 8b\n"
-    ".size fz_fpd_q15_gap, .-fz_fpd_q15_gap\n"
-    ".text\n");
-#else
-static void fz_fpd_q15_span(fz_fpd_q15_state_t *s, int32_t e, uint16_t gap)
-{
-    int32_t d;
-    uint32_t m;
-    uint32_t n;
-
-    if (gap == 0u || !s->has_prev) {
-        return;
-    }
-    d = fz_sub_sat(e, s->prev_e);
-    n = (uint32_t)gap + 1u;
-    m = d < 0 ? (uint32_t)0u - (uint32_t)d : (uint32_t)d; /* <= 2^31 */
-    m += n >> 1;                                          /* <= 2^31 + 2^15 */
-    /* one lost frame, the common case, is a shift (no divide on M0+ and AVR) */
-    m = n == 2u ? m >> 1 : m / n;                         /* <= 2^30 + 2^14 for n >= 2 */
-    s->prev_e = fz_sub_sat(e, d < 0 ? -(int32_t)m : (int32_t)m);
 }
 #endif
 
@@ -1097,12 +973,18 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         const int32_t e_d = fz_sub_sat(in->d_hat, s->d_ref);
         const int32_t e_psi = fz_sub_sat(s->psi_ref, in->psi_hat);
 
-        if (gap != 0u) {
-            fz_fpd_q15_span(&s->distance, e_d, gap);
-            fz_fpd_q15_span(&s->orientation, e_psi, gap);
+        const fz_q15_gap_scale_t *gd = 0;
+        const fz_q15_gap_scale_t *go = 0;
+
+        if (gap > cfg->hold_steps) {
+            gap = cfg->hold_steps; /* only a corrupted state has more */
         }
-        tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, e_d);
-        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, e_psi);
+        if (gap != 0u) {
+            gd = cfg->gap_de[0] != 0 ? &cfg->gap_de[0][gap - 1u] : 0;
+            go = cfg->gap_de[1] != 0 ? &cfg->gap_de[1][gap - 1u] : 0;
+        }
+        tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, e_d, gd);
+        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, e_psi, go);
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
         fz_fpd_q15_reset(&s->distance);
         fz_fpd_q15_reset(&s->orientation);
@@ -1111,7 +993,7 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     /* FZ_MODE_HOLD: horizontal neutral; the distance and orientation FPDs keep their last error */
     s->mode = mode;
     if (in->depth_valid) {
-        int32_t t = (int32_t)fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth))
+        int32_t t = (int32_t)fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth), 0)
                     + cfg->vertical_trim;
 
         tz = (int16_t)(t > 32767 ? 32767 : (t < -32768 ? -32768 : t));
@@ -1133,8 +1015,8 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
  * in r11:r10, s in r9:r8 and in Y (restored after each FPD step), in in r13:r12, out in r15:r14;
  * the controller outputs go to out at once (after their output scale, done here) and are read
  * back for the PWM stage, the mode goes to s->mode and out->mode. d_hat is kept from the
- * supervisor for e_d. The gap (blind_steps before this step) goes to the distance and
- * orientation FPD steps in r7:r6 (0 for depth), which rate de over it (fz_fpd_q15_gap). The PWM
+ * supervisor for e_d. The gap (blind_steps before this step, at most hold_steps) goes to the
+ * distance and orientation FPD steps in r7:r6 (0 for depth), which map de with its rate map. The PWM
  * stage gets Y = out and Z = cfg->pwm.
  */
 typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) == 33
@@ -1142,6 +1024,9 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_vehicle_q15_t, detect_range) == 171
                                        && offsetof(fz_vehicle_q15_t, hold_steps) == 185
                                        && offsetof(fz_vehicle_q15_t, vertical_trim) == 187
+                                       && offsetof(fz_vehicle_q15_t, gap_de) == 189
+                                       && sizeof(fz_q15_gap_scale_t) == 13
+                                       && offsetof(fz_q15_gap_scale_t, shift) == 12
                                        && offsetof(fz_state_q15_t, orientation) == 5 && offsetof(fz_state_q15_t, depth) == 10
                                        && offsetof(fz_state_q15_t, d_ref) == 15 && offsetof(fz_state_q15_t, psi_ref) == 19
                                        && offsetof(fz_state_q15_t, cruise_thrust) == 23
@@ -1253,7 +1138,19 @@ __asm__(
     "    brlt 33b\n"
     "    ldi  r24, 1\n"              /* AVOID */
     "    std  Y+27, r24\n"
-    "    movw r6, r26\n"             /* gap, for the distance and orientation FPD steps */
+    "    cp   r26, r1\n"             /* gap, for the distance and orientation FPD steps: */
+    "    cpc  r27, r1\n"             /* at most hold_steps (more only in a corrupted state) */
+    "    breq 59f\n"
+    "    movw r30, r10\n"
+    "    subi r30, lo8(-185)\n"
+    "    sbci r31, hi8(-185)\n"
+    "    ld   r24, Z\n"
+    "    ldd  r25, Z+1\n"
+    "    cp   r24, r26\n"
+    "    cpc  r25, r27\n"
+    "    brsh 59f\n"
+    "    movw r26, r24\n"
+    "59: movw r6, r26\n"
     "    ldd  r24, Y+15\n"           /* e_d = d_hat - d_ref */
     "    ldd  r25, Y+16\n"
     "    ldd  r26, Y+17\n"
@@ -1261,7 +1158,7 @@ __asm__(
     "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
     "    movw r24, r10\n"            /* &cfg->distance, &s->distance */
     "    movw r22, r28\n"
-    "    FZ_FPD1\n"
+    "    FZ_FPD1 189\n"              /* gap_de[0] at cfg + 189 */
     "    movw r28, r8\n"
     "    movw r30, r10\n"
     "    ldd  r18, Z+25\n"           /* k_tau[0] */
@@ -1276,7 +1173,7 @@ __asm__(
     "    movw r22, r28\n"
     "    subi r22, 0xFB\n"
     "    sbci r23, 0xFF\n"
-    "    FZ_FPD2\n"
+    "    FZ_FPD2 191\n"              /* gap_de[1] at cfg + 191 */
     "    movw r28, r8\n"
     "    movw r30, r10\n"           /* the output scales: LM (r25:r24) */
     "    ldd  r18, Z+60\n"           /* orientation.k_tau[1] */

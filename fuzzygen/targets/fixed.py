@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import sampling
+from ..lint import antisymmetric_outputs
 from ..model import Controller, PwmSpec, System, Variable, output_for
 
 UNITS_PER_M = 1000
@@ -109,6 +110,35 @@ def derive_scale(slope: float, offset: float, what: str) -> Scale:
 
 
 @dataclass(frozen=True)
+class GapScale:
+    """``fz_q15_gap_scale_t``: the rate map of the first AVOID step after n lost periods,
+    ``q = map(floor(d / 2^shift))`` with d = e - e_last over the n + 1 periods."""
+
+    map: Scale
+    shift: int
+
+    def __call__(self, d: int) -> int:
+        return self.map(d >> self.shift)
+
+
+#: Longest LVS dropout (hold_steps) the fixed-point step keeps a rate map for.
+MAX_GAP_MAPS = 64
+
+
+def derive_gap_scales(de: Scale, n_max: int, what: str) -> tuple[GapScale, ...]:
+    """The rate maps for gaps of n = 1 .. n_max lost periods: ``de``'s exact map with the slope
+    divided by n + 1, on d shifted right by the fewest bits that keep 1 count per input unit."""
+    out = []
+    for n in range(1, n_max + 1):
+        shift = 0
+        while de.slope * (1 << shift) / (n + 1) < 1.0:
+            shift += 1
+        out.append(GapScale(derive_scale(de.slope * (1 << shift) / (n + 1), de.offset, f"{what} over {n + 1} periods"),
+                            shift))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class Fpd:
     """One FPD controller (``fz_fpd_q15_config_t``)."""
 
@@ -119,6 +149,11 @@ class Fpd:
     k_tau: tuple[int, ...]      # Q14 of k_tau * span
     surfaces: tuple[str, ...]   # C symbols of the tables, e.g. fz_openrov_distance_t_n1
     outputs: tuple[str, ...]    # output names
+    #: the second output is the first's negation by construction (lint.antisymmetric_outputs):
+    #: fz_step_q15 reads only the first table and negates its lookup (FZ_FPD_Q15_MIRROR)
+    mirror: bool = False
+    #: rate maps after 1 .. hold_steps lost periods (distance and orientation; empty for depth)
+    gap_de: tuple[GapScale, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -192,8 +227,16 @@ def _fpd(system: System, role: str) -> Fpd:
                                    "must be in (0, 1] (one controller commands at most full thrust)")
         k_tau.append(k)
     prefix = system.name.lower()
+    mirror = len(outs) == 2 and antisymmetric_outputs(c, outs[0].name, outs[1].name)
+    gaps = ()
+    if role != "depth":
+        hold = system.vehicle.supervisor.hold_steps
+        if hold > MAX_GAP_MAPS:
+            raise NotRepresentable(f"vehicle.supervisor.hold_steps = {hold}: the fixed-point step keeps one rate "
+                                   f"map per dropout length, at most {MAX_GAP_MAPS}")
+        gaps = derive_gap_scales(de, hold, f"{c.name}.{c.rate.name}")
     return Fpd(role, c.name, e, de, tuple(k_tau), tuple(f"fz_{prefix}_{c.name}_{o.name}".lower() for o in outs),
-               tuple(o.name for o in outs))
+               tuple(o.name for o in outs), mirror, gaps)
 
 
 def _pwm(p: PwmSpec, thruster: str) -> Pwm:
@@ -260,14 +303,25 @@ def view(system: System) -> dict:
     for f in fv.fpds:
         k = list(f.k_tau) + [0] * (2 - len(f.k_tau))
         surf = [f"&{s}" for s in f.surfaces] + ["0"] * (2 - len(f.surfaces))
+        n_out = f"{len(f.surfaces)}u"
+        if f.mirror:   # the second table is not read: a step-only build leaves it out
+            surf[1] = "0"
+            n_out = f"{n_out} | FZ_FPD_Q15_MIRROR, /* {f.outputs[1]} = -{f.outputs[0]} (rule base antisymmetric) */"
+        else:
+            n_out += ","
         fpds.append({"comment": f"{f.role}: {f.controller} ({', '.join(f.outputs)})", "e": _scale_c(f.e),
-                     "de": _scale_c(f.de), "n_out": len(f.surfaces), "k_tau": ", ".join(f"{x}u" for x in k),
+                     "de": _scale_c(f.de), "n_out": n_out, "k_tau": ", ".join(f"{x}u" for x in k),
                      "surfaces": ", ".join(surf)})
     pwm = [{"comment": t, "text": f"{{ {{ {p.modifier[0]}u, {p.modifier[1]}u }}, {{ {p.zero_band[0]}u, "
                                   f"{p.zero_band[1]}u }}, {{ {p.base[0]}L, {p.base[1]}L }}, "
                                   f"{{ {p.span[0]}u, {p.span[1]}u }}, {p.neutral}L }}"}
            for t, p in zip(THRUSTERS, fv.pwm)]
-    ctx.update({"fpds": fpds, "pwm": pwm, "detect_range": fv.detect_range, "d_ref": fv.d_ref,
+    gaps = []
+    for f in (fv.distance, fv.orientation):
+        sym = f"fz_{prefix}_{f.role}_gap_de"
+        rows = [f"{{ {_scale_c(g.map)}, {g.shift}u }}, /* {n} lost */" for n, g in enumerate(f.gap_de, start=1)]
+        gaps.append({"symbol": sym if rows else "0", "rows": rows, "role": f.role})
+    ctx.update({"fpds": fpds, "pwm": pwm, "gaps": gaps, "detect_range": fv.detect_range, "d_ref": fv.d_ref,
                 "psi_ref": fv.psi_ref, "cruise": fv.cruise_thrust, "hold_steps": fv.hold_steps,
                 "vertical_trim": fv.vertical_trim})
     return ctx
@@ -378,13 +432,14 @@ class FixedStep:
 
     def _fpd(self, f: Fpd, e: int, gap: int = 0) -> list[int]:
         prev = self.prev[f.role]
-        if gap and prev is not None:   # fz_fpd_q15_span: de over the gap, rounded half away from 0
-            d = _sub_sat(e, prev)
-            m = (abs(d) + (gap + 1) // 2) // (gap + 1)
-            prev = _sub_sat(e, -m if d < 0 else m)
         de = 0 if prev is None else _sub_sat(e, prev)
         self.prev[f.role] = e
-        qx, qy = f.e(e), f.de(de)
+        gap = min(gap, len(f.gap_de))
+        # after a dropout the change over the whole gap goes through that gap's rate map
+        qx, qy = f.e(e), (f.gap_de[gap - 1](de) if gap and prev is not None else f.de(de))
+        if f.mirror:   # FZ_FPD_Q15_MIRROR: the second lookup is the first's negation, saturated
+            y = lookup_q15(self.tables[f.surfaces[0]], qx, qy)
+            return [(y * f.k_tau[0]) >> 14, (min(-y, 32767) * f.k_tau[1]) >> 14]
         return [(lookup_q15(self.tables[s], qx, qy) * k) >> 14 for s, k in zip(f.surfaces, f.k_tau)]
 
     def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_valid: bool = True,
@@ -424,7 +479,7 @@ class FixedStep:
                 "t": tuple(t), "m": tuple(m), "gap": gap}
 
 
-__all__ = ["Scale", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
+__all__ = ["Scale", "GapScale", "MAX_GAP_MAPS", "derive_gap_scales", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
            "view", "render", "lookup_q15", "UNITS_PER_M", "UNITS_PER_DEG", "ROLE_UNITS"]
 
 
@@ -496,6 +551,13 @@ class BoundTracker:
                 o = c.output(name)
                 self.slopes[sym] = SurfaceSlope.of(tables_f32[sym], sampling.output_span(o))
                 self.ks[sym] = o.scale * sampling.output_span(o)
+        # a mirrored output is the first's lookup negated: add how far the float tables are from
+        # negations of each other, and the saturation of -(-32768) to 32767 (1 LSB)
+        self.mirror_dev: dict[str, float] = {}
+        for f in fv.fpds:
+            if f.mirror:
+                a, b = (np.asarray(tables_f32[x], dtype=np.float64) for x in f.surfaces)
+                self.mirror_dev[f.surfaces[1]] = float(np.abs(a + b).max()) + self.slopes[f.surfaces[0]].span / 32768
         self.cruise_f = float(np.float32(system.vehicle.supervisor.cruise_thrust))
         self.trim_f = float(np.float32(system.vehicle.vertical_trim))
         self.reset()
@@ -517,17 +579,19 @@ class BoundTracker:
         pos_gap = 0.0
         if gap and prev is not None:
             # over a gap of n periods: the float rate (e - e_last) / (T (n + 1)) has one more
-            # rounding (the product T (n + 1)); the fixed step rounds (e - e_last) / (n + 1) to
-            # whole input units (<= 0.5 unit)
+            # rounding (the product T (n + 1)); the fixed step maps e - e_last through the gap's
+            # map, within 0.75 count like the others, after dropping `shift` low bits
+            g = f.gap_de[min(gap, len(f.gap_de)) - 1]
             err_de = err_de / (gap + 1) + 2 * U32 * abs(e - pe) / (gap + 1)
-            pos_gap = 0.5 * f.de.slope
+            pos_gap = ((1 << g.shift) - 1) * f.de.slope / (gap + 1)
         self.prev[f.role] = e_units
         pos_e = 0.75 + 0.05 + f.e.slope * units * err_e * (1 + 4 * U32)
         pos_de = 0.75 + 0.05 + pos_gap + f.de.slope * units * err_de * (1 + 4 * U32)
         out = []
         for sym, k in zip(f.surfaces, f.k_tau):
             sl, ks = self.slopes[sym], self.ks[sym]
-            dv = sl.gx * pos_e + sl.gy * pos_de + LOOKUP_Q15_LSB * sl.span / 32768 + F32_LOOKUP_TOL
+            dv = (sl.gx * pos_e + sl.gy * pos_de + LOOKUP_Q15_LSB * sl.span / 32768 + F32_LOOKUP_TOL
+                  + self.mirror_dev.get(sym, 0.0))
             out.append(ks / sl.span * dv + abs(k / 16384.0 - ks) + 1 / 32768 + U32)
         return out
 
