@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fuzzygen import lint, model
@@ -87,6 +88,37 @@ def test_antisymmetry_of_table2_as_printed():
     assert cells == ["VP/N", "VP/Z", "Z/N"]          # (e_psi, de_psi)
     numeric = codes(found, "FZL013")
     assert len(numeric) == 1 and "up to 1 at" in numeric[0].message
+
+
+def test_antisymmetric_outputs_by_construction(system):
+    """lint.antisymmetric_outputs (what lets the fixed-point step evaluate LM as -RM): true for the
+    shipped Table 2, false for each way the construction can break, and the outputs it accepts are
+    negations of each other on the reference surface."""
+    from fuzzygen.reference import evaluate
+
+    c = system.controllers["orientation"]
+    assert lint.antisymmetric_outputs(c, "T_N2_RM", "T_N2_LM")
+    assert lint.antisymmetric_outputs(c, "T_N2_LM", "T_N2_RM")
+    assert not lint.antisymmetric_outputs(system.controllers["distance"], "T_N1", "T_N1")
+    assert not lint.antisymmetric_outputs(c, "T_N2_RM", "missing")
+    e, de = np.meshgrid(np.linspace(-1, 1, 41), np.linspace(-1, 1, 37))
+    res = evaluate(c, e.ravel(), de.ravel())
+    assert np.abs(res["T_N2_RM"] + res["T_N2_LM"]).max() < 1e-12
+    lm = SHIPPED_TEXT.index("      T_N2_LM:")
+    broken = {
+        "a cell of Table 2 as printed": SHIPPED_TEXT.replace(Z_ROW, PAPER_Z_ROW),
+        "another defuzzification": SHIPPED_TEXT[:lm] + SHIPPED_TEXT[lm:].replace(
+            "defuzzify: centroid", "defuzzify: bisector", 1),
+        "som, which mirrors to lom": SHIPPED_TEXT.replace("defuzzify: centroid", "defuzzify: som"),
+        "an output term not mirrored": SHIPPED_TEXT[:lm] + SHIPPED_TEXT[lm:].replace(
+            "SF: {mf: trimf, params: [0.0, 0.5, 1.0]}", "SF: {mf: trimf, params: [0.0, 0.45, 1.0]}", 1),
+        "an output universe not mirrored": SHIPPED_TEXT[:lm] + SHIPPED_TEXT[lm:].replace(
+            "universe: {min: -1.0, max: 1.0, points: 201}", "universe: {min: -1.0, max: 1.0, points: 101}", 1),
+    }
+    for why, text in broken.items():
+        assert text != SHIPPED_TEXT, why
+        s = model.loads_system(text, "x.yaml")
+        assert not lint.antisymmetric_outputs(s.controllers["orientation"], "T_N2_RM", "T_N2_LM"), why
 
 
 ED_TERMS = """          N: {mf: trapmf, params: [-1.0, -1.0, -0.1875, 0.0]}

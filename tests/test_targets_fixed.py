@@ -181,6 +181,37 @@ def test_fixed_step_within_the_derived_bound_of_the_float_path(g):
                    f"max bound {gap_bound:.3f} us")
 
 
+def test_mirror_and_gap_maps_of_the_shipped_controller(g):
+    """The orientation pair is mirrored (its LM table is not referenced by the Q15 config); the
+    gap maps divide the rate map's slope by n + 1 and keep at least one count per input unit."""
+    from fuzzygen.targets import fixed
+
+    assert g.fv.orientation.mirror and not g.fv.distance.mirror and not g.fv.depth.mirror
+    text = (GENERATED / "openrov_q15.c").read_text()
+    assert "2u | FZ_FPD_Q15_MIRROR" in text and "&fz_openrov_orientation_t_n2_lm" not in text
+    assert not g.fv.depth.gap_de
+    for f in (g.fv.distance, g.fv.orientation):
+        assert len(f.gap_de) == g.fv.hold_steps
+        for n, m in enumerate(f.gap_de, start=1):
+            assert math.isclose(m.map.slope, f.de.slope * (1 << m.shift) / (n + 1))
+            assert m.map.slope >= 1.0 and (m.shift == 0 or m.map.slope < 2.0)
+            # a rate of r units per period over n + 1 periods maps like r through the rate map
+            for r in (0, 7, -13, 100):
+                assert abs(m(r * (n + 1)) - f.de(r)) <= 1 + ((1 << m.shift) - 1) * f.de.slope / (n + 1)
+
+
+def test_hold_steps_beyond_the_gap_maps_is_not_representable():
+    from fuzzygen.targets import fixed
+
+    text = (GENERATED.parent / "controllers" / "openrov.yaml").read_text()
+    bad = text.replace("hold_steps: 10 ", f"hold_steps: {fixed.MAX_GAP_MAPS + 1} ")
+    assert bad != text
+    system = model.loads_system(bad, "bad.yaml")
+    with pytest.raises(fixed.NotRepresentable, match="hold_steps = 65.*at most 64"):
+        fixed.derive(system)
+    assert "hold_steps" in fixed.view(system)["error"]
+
+
 def test_not_representable_configs_render_an_error(tmp_path):
     text = (GENERATED.parent / "controllers" / "openrov.yaml").read_text()
     bad = text.replace("scale: 1.0             # k_tau, Table 3 (-1.00 to 1.00)",

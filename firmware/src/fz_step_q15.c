@@ -87,16 +87,18 @@ FZ_INLINE int32_t fz_clamp32(int32_t v, int32_t lo, int32_t hi)
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
  * AVR: fz_q15_scale() by hand (about half the cycles of the compiled C), as the macro FZ_SCALE
- * off: Z + off points at the fz_q15_scale_t, v in r21:r18, q in r25:r24; r18..r26, r0 are
+ * off, base: base + off (base Z unless given) points at the fz_q15_scale_t, v in r21:r18, q in
+ * r25:r24; r18..r26, r0 are
  * clobbered, r1 is cleared. The clamp takes lo or hi by the sign of v when v is outside int16
  * and compares 16-bit words otherwise, w * pre keeps the low 16 bits (exact by construction),
  * add + w * mul accumulates in r25:r22 from four 8 x 8 products, and the 16-bit
  * w + hi16(...) saturates on signed overflow.
  *
  * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first and
- * keeps a copy of e for the second scale. FZ_FPD1 / FZ_FPD2 below are the C functions
- * fz_fpd_q15_step1 / _step2 up to the output scale, which the step does: the table inputs and
- * the lookup (the joint one for two outputs), expanded in the step with the lookup bodies of
+ * keeps a copy of e for the second scale (after a dropout the rate's on Y = the gap's map).
+ * FZ_FPD1 / FZ_FPD2 below are the C functions fz_fpd_q15_step1 / _step2 up to the output scale,
+ * which the step does: the table inputs and the lookup (one for a mirrored pair, the joint one
+ * for two independent outputs), expanded in the step with the lookup bodies of
  * fz_avr_lookup.h inline (no call, no saved register). They clobber r2..r7, r16, r17, r28, r29
  * besides the call-clobbered registers.
  */
@@ -315,9 +317,10 @@ __asm__(
     "    clr  r1\n"
     "41:\n"
     ".endm\n"
-    /* FZ_FPD1 (the lookup, before the output scale, in r25:r24) / FZ_FPD2 (the two lookups
-     * before the output scales, RM in r5:r4, LM in r25:r24): fz_fpd_q15_step1 / _step2 of the C
-     * below, expanded in the step with the lookups inline; c r25:r24, s r23:r22, e r21:r18, gap
+    /* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
+     * lookups before the output scales, RM in r5:r4, LM in r25:r24; LM = -RM, saturated, with
+     * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of the C below, expanded in the step with
+     * the lookups inline; gapoff: offset of the FPD's gap_de pointer in cfg; c r25:r24, s r23:r22, e r21:r18, gap
      * r7:r6. Z = c after FZ_AXES */
     ".macro FZ_FPD1 gapoff=0\n"
     "    FZ_AXES \\gapoff\n"
@@ -459,7 +462,8 @@ static int16_t fz_fpd_q15_step1(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t
     return fz_out_scale(fz_lookup_q15(c->surface[0], qx, qy), c->k_tau[0]);
 }
 
-/* One FPD step of the orientation controller: RM (low half) and LM (high half) from one joint lookup. */
+/* One FPD step of the orientation controller: RM (low half) and LM (high half), from one lookup when
+ * mirrored (LM = -RM before its output scale), else from one joint lookup. */
 static uint32_t fz_fpd_q15_step2(const fz_fpd_q15_config_t *c, fz_fpd_q15_state_t *s, int32_t e,
                                  const fz_q15_gap_scale_t *gap)
 {
