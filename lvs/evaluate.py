@@ -5,9 +5,11 @@ wall texture, JPEG), measures every frame with the default configuration
 and prints Markdown tables of the errors against the ground truth, next to
 the first-order prediction of sigma_psi.
 
-Run: ``python -m lvs.evaluate [--seeds N] [--first-seed K]`` (seeds K to
-K + N - 1; the constants of the uncertainty model were fitted on seeds 0-3,
-so ``--first-seed 4`` evaluates on frames they have not seen).
+Run: ``python -m lvs.evaluate [--seeds N] [--first-seed K] [--spacing-mm B]
+[--fx F]`` (seeds K to K + N - 1; the constants of the uncertainty model were
+fitted on seeds 0-3, so ``--first-seed 4`` evaluates on frames they have not
+seen; ``--spacing-mm`` and ``--fx`` evaluate another laser spacing or focal
+length, to size a rig).
 """
 
 from __future__ import annotations
@@ -60,6 +62,9 @@ def run_grid(distances=DISTANCES, angles=ANGLES, seeds=3, config=None, first_see
     ``first_seed .. first_seed + seeds - 1``.
     """
     cfg = config or load_config()
+    # frames rendered with the rig and camera being evaluated
+    scene.setdefault("camera", cfg.camera)
+    scene.setdefault("rig", cfg.rig)
     meas = Measurer(cfg)
     rows = []
     for D in distances:
@@ -144,10 +149,33 @@ def main(argv=None):
     ap.add_argument("--first-seed", type=int, default=0, help="first seed index")
     ap.add_argument("--jpeg-quality", type=int, default=90)
     ap.add_argument("--texture", type=float, default=0.3, help="wall texture contrast")
+    ap.add_argument("--distances", type=float, nargs="+", default=list(DISTANCES), metavar="M",
+                    help="wall distances (m)")
+    ap.add_argument("--angles", type=float, nargs="+", default=list(ANGLES), metavar="DEG",
+                    help="wall angles psi (deg)")
+    ap.add_argument("--spacing-mm", type=float, default=None,
+                    help="laser spacing d_H (default: the configuration's, 50 mm), to size a rig")
+    ap.add_argument("--fx", type=float, default=None, help="focal length in px (default: the configuration's)")
     args = ap.parse_args(argv)
-    rows = run_grid(seeds=args.seeds, first_seed=args.first_seed, jpeg_quality=args.jpeg_quality,
+    overrides = {}
+    base = load_config()
+    if args.spacing_mm is not None:
+        if not args.spacing_mm > 0:
+            ap.error("--spacing-mm must be positive")
+        h = args.spacing_mm / 2000.0
+        (_, zr), (_, zl) = base.rig.right, base.rig.left
+        overrides["lasers"] = {"right": {"y": h, "z": zr}, "left": {"y": -h, "z": zl}}
+    if args.fx is not None:
+        if not args.fx > 0:
+            ap.error("--fx must be positive")
+        overrides["camera"] = {"fx": args.fx, "fy": args.fx * base.camera.fy / base.camera.fx}
+    cfg = load_config(overrides=overrides) if overrides else base
+    if not all(d > 0 for d in args.distances) or not all(0 < a < 180 for a in args.angles):
+        ap.error("distances must be positive and angles within (0, 180) deg")
+    rows = run_grid(distances=tuple(args.distances), angles=tuple(args.angles), seeds=args.seeds,
+                    first_seed=args.first_seed, config=cfg, jpeg_quality=args.jpeg_quality,
                     texture_contrast=args.texture)
-    print(table(rows))
+    print(table(rows, config=cfg))
     print()
     print(centroid_table(rows))
     print(coverage_line(rows))

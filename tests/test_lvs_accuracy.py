@@ -244,3 +244,27 @@ def test_dot_on_a_dark_uneven_patch_gets_a_larger_sigma():
     no_term = Measurer(load_config(overrides={"uncertainty": {"albedo_scale": 0.0}}))
     m0 = no_term.measure(fr.image)
     assert abs(m.psi - psi) / m.sigma_psi < abs(m0.psi - psi) / m0.sigma_psi
+
+
+def test_evaluate_sizes_another_rig(capsys):
+    """``python -m lvs.evaluate --spacing-mm``: frames rendered and measured with that spacing
+    (a wider rig resolves psi better: its predicted sigma_psi is smaller); bad values are refused."""
+    from lvs import evaluate
+
+    args = ["--seeds", "1", "--distances", "0.5", "--angles", "90"]
+    rows = {}
+    for spacing in ("50", "100"):
+        assert evaluate.main(args + ["--spacing-mm", spacing]) == 0
+        out = capsys.readouterr().out
+        row = next(line for line in out.splitlines() if line.startswith("| 0.5 |"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[1] == "1/1"                     # the frame was measured
+        rows[spacing] = cells
+    head = next(line for line in out.splitlines() if line.startswith("| D (m)"))
+    k = [c.strip() for c in head.strip("|").split("|")].index("predicted sigma_psi")
+    pred = {s: float(c[k].split()[0].rstrip("°")) for s, c in rows.items()}
+    assert pred["100"] < 0.7 * pred["50"]
+    for bad in (["--spacing-mm", "0"], ["--fx", "-1"], ["--distances", "-1"]):
+        with pytest.raises(SystemExit) as exc:
+            evaluate.main(args[:2] + bad)
+        assert exc.value.code == 2
