@@ -202,6 +202,42 @@ def ours_avr_extremes(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
     return {k: (_stats(v), sum(c > GOAL_AVR_STEP for c in v), len(v)) for k, v in by.items()}
 
 
+def unmirrored_sources(g, tmp: Path) -> Path:
+    """A copy of the generated files whose orientation pair is two independent tables (no
+    FZ_FPD_Q15_MIRROR): what a controller without the antisymmetry costs, on the same vectors."""
+    import re
+    import shutil
+
+    src = Path(g.generated_c).parent
+    for f in src.glob(f"{g.prefix}_*"):
+        shutil.copy(f, tmp / f.name)
+    q = tmp / f"{g.prefix}_q15.c"
+    o = g.fv.orientation
+    text, n = re.subn(r"2u \| FZ_FPD_Q15_MIRROR,[^\n]*\n", "2u,\n", q.read_text())
+    old = f"{{ &{o.surfaces[0]}, 0 }}"
+    if n != 1 or old not in text:
+        raise SystemExit("the generated orientation pair is not mirrored")
+    q.write_text(text.replace(old, f"{{ &{o.surfaces[0]}, &{o.surfaces[1]} }}"))
+    return tmp / Path(g.generated_c).name
+
+
+def ours_avr_unmirrored(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
+    """AVOID-step cycles with the orientation pair as two tables: golden vectors and random extremes."""
+    import dataclasses
+
+    fv = dataclasses.replace(g.fv, orientation=dataclasses.replace(g.fv.orientation, mirror=False))
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = unmirrored_sources(g, Path(tmp))
+        out = {}
+        for name, vs in [("golden", g.vectors)] + [(f"x{s}", vectors.random_extremes(n, s)) for s in seeds]:
+            fres = vectors.expected_fixed(fv, g.q15, vs)
+            run = avr.run(gen, [v.words() for v in vs], g.probes, g.surfaces, work=Path(tmp) / name)
+            assert [r[:11] for r in run.results] == [vectors.fixed_words(f) for f in fres], "AVR differs"
+            out.setdefault("golden" if name == "golden" else "extremes", []).extend(
+                c for c, f in zip(run.cycles_q15, fres) if f["mode"] == 1)
+    return {k: (_stats(v), sum(c > GOAL_AVR_STEP for c in v), len(v)) for k, v in out.items()}
+
+
 def ours_cortex(g) -> dict:
     out = {}
     for target, cpu, hard in (("cortex-m4f", "m4", True), ("cortex-m4f-q15", "m4", True),
@@ -262,6 +298,7 @@ def main(argv=None) -> int:
     g = golden.load()
     a = ours_avr(g)
     ax = ours_avr_extremes(g)
+    au = ours_avr_unmirrored(g) if g.fv.orientation.mirror else None
     cm = ours_cortex(g)
     anchors = avr_anchors(g, args.efll)
     cmsis = cmsis_anchor(g, args.cmsis)
@@ -283,14 +320,22 @@ def main(argv=None) -> int:
             ("    of them, first after a dropout", "fz_step_q15", cyc(a["step_q15_avoid_gap"]), "", "",
              None),
             ("    extreme inputs, no dropout", "fz_step_q15", cyc(ax["plain"][0]),
-             f"{ax['plain'][1]} of {ax['plain'][2]} above {GOAL_AVR_STEP:,}", "", None),
+             f"{ax['plain'][1]} of {ax['plain'][2]} above {GOAL_AVR_STEP:,}", f"<= {GOAL_AVR_STEP}",
+             ax["plain"][1] == 0),
             ("    extreme inputs, 1 lost frame", "fz_step_q15", cyc(ax["gap1"][0]),
-             f"{ax['gap1'][1]} of {ax['gap1'][2]} above {GOAL_AVR_STEP:,}", "", None),
+             f"{ax['gap1'][1]} of {ax['gap1'][2]} above {GOAL_AVR_STEP:,}", f"<= {GOAL_AVR_STEP}",
+             ax["gap1"][1] == 0),
             ("    extreme inputs, 2+ lost frames", "fz_step_q15", cyc(ax["gap2"][0]),
-             f"{ax['gap2'][1]} of {ax['gap2'][2]} above {GOAL_AVR_STEP:,}", "", None),
-            ("  same, CRUISE / HOLD steps (depth FPD)", "fz_step_q15",
-             f"{cyc(a['step_q15_cruise'])} / {cyc(a['step_q15_hold'])}", "", "", None),
-            ("  same, float step (soft float)", "fz_step", cyc(a["step_float"]), "", "", None)]
+             f"{ax['gap2'][1]} of {ax['gap2'][2]} above {GOAL_AVR_STEP:,}", f"<= {GOAL_AVR_STEP}",
+             ax["gap2"][1] == 0)]
+    if au:
+        rows += [("    orientation pair as 2 tables, golden", "fz_step_q15", cyc(au["golden"][0]),
+                  f"{au['golden'][1]} of {au['golden'][2]} above {GOAL_AVR_STEP:,} (not antisymmetric)", "", None),
+                 ("    same, extreme inputs", "fz_step_q15", cyc(au["extremes"][0]),
+                  f"{au['extremes'][1]} of {au['extremes'][2]} above {GOAL_AVR_STEP:,}", "", None)]
+    rows += [("  same, CRUISE / HOLD steps (depth FPD)", "fz_step_q15",
+              f"{cyc(a['step_q15_cruise'])} / {cyc(a['step_q15_hold'])}", "", "", None),
+             ("  same, float step (soft float)", "fz_step", cyc(a["step_float"]), "", "", None)]
     m4 = cm["cortex-m4f"]
     rows.append(("M4F instructions / lookup", "fz_lookup_f32", cyc(m4["lookup_f32"]),
                  f"CMSIS arm_bilinear_interp_f32: {cyc(cmsis)} (no scaling / clamping)" if cmsis
