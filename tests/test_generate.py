@@ -93,3 +93,20 @@ def test_cli_version_and_help():
     assert r.returncode == 0 and r.stdout.strip() == f"fuzzygen {__version__}"
     r = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "--output" in r.stdout and "--check" in r.stdout
+
+
+def test_a_config_the_fixed_point_step_cannot_take_is_reported(tmp_path):
+    """hold_steps above fixed.MAX_GAP_MAPS: the float files are generated, the Q15 configuration is
+    an #error, and the generator says so with the file, the vehicle section's line and the field."""
+    src = (ROOT / "firmware" / "controllers" / "openrov.yaml").read_text()
+    bad = src.replace("hold_steps: 10 ", "hold_steps: 65 ")
+    assert bad != src
+    path = tmp_path / "openrov.yaml"
+    path.write_text(bad)
+    r = _gen(path, tmp_path / "out")
+    assert r.returncode == 0, r.stderr
+    line = next(i for i, t in enumerate(bad.splitlines(), 1) if "hold_steps: 65" in t)
+    assert f"openrov.yaml:{line}: warning: vehicle: no fixed-point configuration" in r.stderr
+    assert "hold_steps = 65" in r.stderr and "at most 64" in r.stderr
+    assert "#error" in (tmp_path / "out" / "openrov_q15.c").read_text()
+    assert "Traceback" not in r.stderr

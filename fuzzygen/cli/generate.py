@@ -30,6 +30,23 @@ def run(args) -> int:
     log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
     reports = tables.tabulate(system, progress=log)
     files = codegen.render(system, reports)
+    if system.vehicle is not None:
+        from ..targets import fixed
+
+        try:
+            fixed.derive(system)
+        except fixed.NotRepresentable as exc:  # printed even with -q: part of the output is an #error
+            line = system.vehicle.line
+            if exc.field:
+                from ..yamlio import load as load_yaml
+
+                node = load_yaml(system.source)
+                for key in exc.field.split("."):
+                    node = node.get(key) if node is not None and node.is_map else None
+                line = node.line if node is not None else line
+            print(f"{system.source}:{line}: warning: vehicle: no fixed-point configuration: {exc}; "
+                  f"{system.name.lower()}_q15.c holds an #error, so only a build that uses fz_step_q15 fails",
+                  file=sys.stderr)
     missed: list[str] = []
     if any(c.table.scheme != "uniform" for c in system.controllers.values()):
         from .. import meshgen

@@ -35,7 +35,12 @@ INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 
 
 class NotRepresentable(ValueError):
-    """The configuration does not fit the fixed-point formats (the message says which part)."""
+    """The configuration does not fit the fixed-point formats (the message says which part;
+    ``field``, when set, is the dotted path of the controller file's field at fault)."""
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
 
 
 # ----------------------------------------------------------------------------------------
@@ -233,7 +238,8 @@ def _fpd(system: System, role: str) -> Fpd:
         hold = system.vehicle.supervisor.hold_steps
         if hold > MAX_GAP_MAPS:
             raise NotRepresentable(f"vehicle.supervisor.hold_steps = {hold}: the fixed-point step keeps one rate "
-                                   f"map per dropout length, at most {MAX_GAP_MAPS}")
+                                   f"map per dropout length, at most {MAX_GAP_MAPS}",
+                                   field="vehicle.supervisor.hold_steps")
         gaps = derive_gap_scales(de, hold, f"{c.name}.{c.rate.name}")
     return Fpd(role, c.name, e, de, tuple(k_tau), tuple(f"fz_{prefix}_{c.name}_{o.name}".lower() for o in outs),
                tuple(o.name for o in outs), mirror, gaps)
