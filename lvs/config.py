@@ -151,6 +151,8 @@ class Uncertainty:
     noise_scale: float = 4.6
     albedo_scale: float = 14.0
     asymmetry_tol_px: float = 0.2
+    line_scale: float = 3.0
+    line_tol_px: float = 0.05
     sigma_px: float | None = None
     psi_prior_sigma_deg: float | None = 30.0
 
@@ -409,6 +411,8 @@ def from_dict(data):
     _num(unc.noise_scale, "uncertainty.noise_scale")
     _num(unc.albedo_scale, "uncertainty.albedo_scale")
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
+    _num(unc.line_scale, "uncertainty.line_scale")
+    _num(unc.line_tol_px, "uncertainty.line_tol_px")
     if unc.psi_prior_sigma_deg is not None:
         _num(unc.psi_prior_sigma_deg, "uncertainty.psi_prior_sigma_deg", True)
     ctl = _section(data, "control", Control)

@@ -347,25 +347,35 @@ class Measurer:
         _, j, k, _, _ = best
         return self._pair(blobs[j], blobs[k], cfg, source, frame, n)
 
-    def _sigma(self, cfg, blob):
-        """Centroid sigma: configured, or floor, noise, albedo and asymmetry
-        terms (blob None: the floor alone)."""
+    def _sigma(self, cfg, blob, side=None):
+        """Centroid sigma: configured, or floor, noise, albedo, asymmetry and
+        off-line terms (blob None: the floor alone; side: the laser whose dot
+        the blob is, 0 right, 1 left, for the off-line term)."""
         unc = cfg.uncertainty
         if unc.sigma_px is not None:
             return float(unc.sigma_px)
         if blob is None:
             return float(unc.sigma_px_floor)
+        lone2 = (unc.sigma_px_floor ** 2 + (unc.noise_scale * blob.sigma_px) ** 2
+                 + (unc.albedo_scale * blob.albedo_px) ** 2)
         # An asymmetric profile (something overlapping the dot) makes the
         # centroid uncertain by about the asymmetry beyond what texture and
         # noise give a lone dot.
         extra = max(blob.asymmetry_px - unc.asymmetry_tol_px, 0.0)
-        return float(math.sqrt(unc.sigma_px_floor ** 2
-                               + (unc.noise_scale * blob.sigma_px) ** 2
-                               + (unc.albedo_scale * blob.albedo_px) ** 2 + extra ** 2))
+        line = 0.0
+        if side is not None and unc.line_scale > 0:
+            # A dot off its laser's image line by more than the lone-dot model
+            # allows is biased (an overlapping bubble) or the rig is off.
+            cam = cfg.camera
+            ly, lz = (cfg.rig.right, cfg.rig.left)[side]
+            _, e = geometry.inverse_range(blob.u - cam.cx, blob.v - cam.cy, cam.fx, cam.fy, ly, lz)
+            tol = unc.line_tol_px + 2.0 * float(cfg.calibration.get("rms_px", 0.0) or 0.0)
+            line = unc.line_scale * max(abs(float(e)) - 3.0 * math.sqrt(lone2) - tol, 0.0)
+        return float(math.sqrt(lone2 + extra ** 2 + line ** 2))
 
     def _pair(self, b1, b2, cfg, source, frame, n):
         cam, rig, unc = cfg.camera, cfg.rig, cfg.uncertainty
-        s1, s2 = self._sigma(cfg, b1), self._sigma(cfg, b2)
+        s1, s2 = self._sigma(cfg, b1, 0), self._sigma(cfg, b2, 1)
         vals, sig, cov = geometry.propagate(b1.u, b1.v, b2.u, b2.v, s1, s2, cam, rig,
                                             cfg.calib_cov)
         c11, c22, c12 = cov[0, 0], cov[1, 1], cov[0, 1]
@@ -405,7 +415,7 @@ class Measurer:
 
     def _one_dot(self, blob, side, rng, cfg, source, frame, n):
         cam, rig = cfg.camera, cfg.rig
-        s = self._sigma(cfg, blob)
+        s = self._sigma(cfg, blob, side)
         ly, lz = (rig.right, rig.left)[side]
         k = math.hypot(cam.fx * ly, cam.fy * lz)
         m = Measurement(source=source, frame=frame, status=st.ONE_DOT, n_blobs=n,

@@ -5,6 +5,8 @@ Tolerances come from the acceptance criteria or from the error model
 docs/lvs.md come from ``python -m lvs.evaluate`` over a larger grid.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -161,9 +163,11 @@ def test_albedo_correction_removes_texture_shift():
 
 
 def test_bubble_overlapping_a_dot_raises_its_sigma():
-    """A lit bubble overlapping the wall dot merges with it into one blob.
-    Its profile is no longer symmetric, which raises the dot's sigma
-    (only partly: see docs/lvs.md, known limitations)."""
+    """A lit bubble overlapping the wall dot merges with it into one blob and
+    pulls its centroid off the laser's image line: the off-line term raises
+    that dot's sigma until sigma_psi covers the psi error, and the controller
+    input marks psi invalid.  Without the term (line_scale 0) only the
+    asymmetry term is left, which sees little of it (docs/lvs.md)."""
     cam, (y1, z1) = CFG.camera, CFG.rig.right
     D = 0.6
     u, v = cam.cx + cam.fx * y1 / D, cam.cy + cam.fy * z1 / D
@@ -178,8 +182,33 @@ def test_bubble_overlapping_a_dot_raises_its_sigma():
     assert np.hypot(m.s1_x - t["u_true"], m.s1_y - t["v_true"]) > 0.3   # biased
     b1 = max(meas.last_blobs, key=lambda b: b.u)
     assert b1.asymmetry_px > max(0.2, 5 * sym)
-    assert m.sigma_px1 > 1.5 * clean.sigma_px1
+    assert abs(m.psi - 90) > 2.0                                         # far off
+    assert abs(m.psi - 90) <= 2 * m.sigma_psi                            # and said so
+    assert m.sigma_psi > CFG.control.max_sigma_psi_deg                  # psi invalid for the controller
     assert m.sigma_px2 == pytest.approx(clean.sigma_px2, rel=0.05)
+    off = Measurer(load_config(overrides={"uncertainty": {"line_scale": 0.0}})).measure(fr.image)
+    assert clean.sigma_px1 < off.sigma_px1 < 0.1 * m.sigma_px1
+    assert abs(off.psi - 90) > 4 * off.sigma_psi                         # over-confident without it
+
+
+def test_off_line_term_leaves_lone_dots_and_flags_a_wrong_rig():
+    """Lone dots sit on their lines within the lone-dot sigma (no change); a
+    configuration whose laser height is 2 mm off the rendered rig puts every
+    dot off its line, which raises sigma; a calibration's RMS residual widens
+    the tolerance."""
+    fr = render(distance_m=0.5, psi_deg=80, seed=21)
+    base = Measurer(CFG).measure(fr.image)
+    off = Measurer(load_config(overrides={"uncertainty": {"line_scale": 0.0}})).measure(fr.image)
+    assert base.status == off.status == "ok"
+    assert (base.sigma_px1, base.sigma_px2) == (off.sigma_px1, off.sigma_px2)
+    (yr, zr), (yl, zl) = CFG.rig.right, CFG.rig.left
+    wrong = {"lasers": {"right": {"y": yr, "z": zr + 0.002}, "left": {"y": yl, "z": zl + 0.002}}}
+    m = Measurer(load_config(overrides=wrong)).measure(fr.image)
+    assert m.status == "ok" and min(m.sigma_px1, m.sigma_px2) > 10 * max(base.sigma_px1, base.sigma_px2)
+    # a calibration whose residual is 5 px RMS tolerates the 2 mm (2.3 px) off the line
+    cal = Measurer(dataclasses.replace(load_config(overrides=wrong), calibration={"rms_px": 5.0})).measure(fr.image)
+    plain = Measurer(load_config(overrides={**wrong, "uncertainty": {"line_scale": 0.0}})).measure(fr.image)
+    assert (cal.sigma_px1, cal.sigma_px2) == (plain.sigma_px1, plain.sigma_px2)
 
 
 def test_clean_render_centroids_are_exact():

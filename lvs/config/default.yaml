@@ -116,6 +116,16 @@ uncertainty:
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
   asymmetry_tol_px: 0.2
+  # A dot lies on its laser's image line (lasers parallel to the camera
+  # axis).  A distance |e| from the line beyond 3 sigma of the lone-dot model
+  # plus line_tol_px means something overlaps the dot (a bubble merged with
+  # it) or the rig is not what the configuration says; line_scale times the
+  # excess is added to the dot's sigma (the bias along the line is not seen
+  # directly: 3 covers about two thirds of simulated merged bubbles within
+  # 2 sigma, see docs/lvs.md).  After `lvs calibrate` twice the calibration's
+  # RMS residual is added to the tolerance.  line_scale: 0 turns it off.
+  line_scale: 3.0
+  line_tol_px: 0.05
   # Set a number to use a fixed centroid uncertainty instead.
   sigma_px: null
   # Prior on psi: Gaussian around 90 deg with this standard deviation (the
