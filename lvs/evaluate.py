@@ -22,7 +22,7 @@ import numpy as np
 
 from .config import load_config
 from .measure import Measurer
-from .render import render
+from .render import Spot, render
 
 DISTANCES = (0.3, 0.4, 0.5, 0.6, 0.7, 1.0, 1.5, 2.0, 3.0)
 ANGLES = (45, 60, 75, 90, 105, 120, 135)
@@ -76,6 +76,60 @@ def run_grid(distances=DISTANCES, angles=ANGLES, seeds=3, config=None, first_see
                 rows.append({"D": D, "psi": psi, "seed": seed, "status": m.status,
                              "m": m, "truth": fr.truth})
     return rows
+
+
+def bubble_grid(seed=3, distances=(0.4, 0.5, 0.6, 0.7, 1.0), offsets=(1.0, 2.0, 3.0, 4.0, 6.0, 8.0),
+                radii=(1.5, 2.5, 4.0), peaks=(150, 400, 1200), config=None):
+    """Frames with a lit bubble merged into the starboard dot; one dict per frame.
+
+    For each (distance, offset, radius, peak) a bubble (:class:`lvs.render.Spot`)
+    is placed ``offset`` px from the dot's true centroid in a random direction,
+    on a wall at a random angle of 60-120 deg (the figures of docs/lvs.md,
+    "Known limitation").  Each record has the dot's centroid error per
+    coordinate (``err``, px), its reported ``sigma_px``, and the psi error and
+    sigma_psi (deg); ``m`` is None when the frame was not measured ``ok``.
+    """
+    cfg = config or load_config()
+    meas = Measurer(cfg)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for D in distances:
+        for off in offsets:
+            for rad in radii:
+                for peak in peaks:
+                    psi = float(rng.choice([60, 75, 90, 105, 120]))
+                    s = int(rng.integers(1 << 30))
+                    clean = render(distance_m=D, psi_deg=psi, seed=s, jpeg_quality=None, read_noise_dn=0,
+                                   shot_gain=0, texture_contrast=0, camera=cfg.camera, rig=cfg.rig)
+                    t = clean.truth["dots"][0]
+                    a = rng.uniform(0, 2 * math.pi)
+                    spot = Spot(t["u_true"] + off * math.cos(a), t["v_true"] + off * math.sin(a), rad, peak_dn=peak)
+                    fr = render(distance_m=D, psi_deg=psi, seed=s, extras=(spot,), camera=cfg.camera, rig=cfg.rig)
+                    m = meas.measure(fr.image)
+                    row = {"D": D, "offset": off, "radius": rad, "peak": peak, "m": None}
+                    if m.status == "ok":
+                        t = fr.truth["dots"][0]
+                        row.update(m=m, err=math.hypot(m.s1_x - t["u_true"], m.s1_y - t["v_true"]) / math.sqrt(2),
+                                   sigma_px=m.sigma_px1, psi_err=m.psi - psi, sigma_psi=m.sigma_psi)
+                    rows.append(row)
+    return rows
+
+
+def bubble_line(rows, config=None):
+    """One line: how well the reported sigmas cover merged-bubble errors."""
+    cfg = config or load_config()
+    ok = [r for r in rows if r["m"] is not None]
+    if not ok:
+        return "merged bubbles: no frame measured"
+    err = np.array([r["err"] for r in ok])
+    sig = np.array([r["sigma_px"] for r in ok])
+    pe = np.abs([r["psi_err"] for r in ok])
+    sp = np.array([r["sigma_psi"] for r in ok])
+    valid_off = np.mean((pe > 1.0) & (sp <= cfg.control.max_sigma_psi_deg))
+    return (f"merged bubbles over {len(ok)} of {len(rows)} frames measured ok: dot error within 2 sigma_px "
+            f"{np.mean(err <= 2 * sig) * 100:.0f} %, psi error within 2 sigma_psi {np.mean(pe <= 2 * sp) * 100:.0f} %, "
+            f"psi valid (sigma_psi <= {cfg.control.max_sigma_psi_deg:g} deg) but more than 1 deg off "
+            f"{valid_off * 100:.0f} %")
 
 
 def table(rows, config=None):
@@ -156,6 +210,9 @@ def main(argv=None):
     ap.add_argument("--spacing-mm", type=float, default=None,
                     help="laser spacing d_H (default: the configuration's, 50 mm), to size a rig")
     ap.add_argument("--fx", type=float, default=None, help="focal length in px (default: the configuration's)")
+    ap.add_argument("--bubbles", action="store_true",
+                    help="instead: frames with a lit bubble merged into a dot (bubble_grid) and how the "
+                         "reported sigmas cover their errors")
     args = ap.parse_args(argv)
     overrides = {}
     base = load_config()
@@ -170,6 +227,9 @@ def main(argv=None):
             ap.error("--fx must be positive")
         overrides["camera"] = {"fx": args.fx, "fy": args.fx * base.camera.fy / base.camera.fx}
     cfg = load_config(overrides=overrides) if overrides else base
+    if args.bubbles:
+        print(bubble_line(bubble_grid(config=cfg), cfg))
+        return 0
     if not all(d > 0 for d in args.distances) or not all(0 < a < 180 for a in args.angles):
         ap.error("distances must be positive and angles within (0, 180) deg")
     rows = run_grid(distances=tuple(args.distances), angles=tuple(args.angles), seeds=args.seeds,

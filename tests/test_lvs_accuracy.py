@@ -297,3 +297,16 @@ def test_evaluate_sizes_another_rig(capsys):
         with pytest.raises(SystemExit) as exc:
             evaluate.main(args[:2] + bad)
         assert exc.value.code == 2
+
+
+def test_bubble_study_records_and_summary():
+    """``python -m lvs.evaluate --bubbles`` on a one-frame grid: the record and the summary line."""
+    from lvs import evaluate
+
+    rows = evaluate.bubble_grid(distances=(0.6,), offsets=(4.0,), radii=(2.5,), peaks=(400,))
+    assert len(rows) == 1 and rows[0]["m"] is not None
+    r = rows[0]
+    assert r["err"] > 0 and r["sigma_px"] > 0 and r["sigma_psi"] > 0
+    line = evaluate.bubble_line(rows)
+    assert line.startswith("merged bubbles over 1 of 1 frames measured ok")
+    assert evaluate.bubble_line([{"m": None}]) == "merged bubbles: no frame measured"
