@@ -14,6 +14,8 @@ reference points at one stage. Both have the same interface::
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -27,11 +29,24 @@ from .output import write_files
 MODES = ("cruise", "avoid", "hold")
 
 
+@functools.lru_cache(maxsize=1)
+def generator_fingerprint() -> str:
+    """SHA-256 of the generator's own sources (the package's .py and template files): part of
+    the key of generated files cached outside ``firmware/generated``, so that a changed generator
+    never reuses files an older one wrote."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".j2") and "__pycache__" not in p.parts):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 def generated_sources(system: System, generated_dir: str | Path | None = None) -> Path:
     """The generated ``<name>_tables.c`` for ``system``.
 
     Uses ``generated_dir`` (default ``firmware/generated``) when its manifest matches the
-    controller file's hash; otherwise generates into ``build/gen/<sha>/`` once and reuses it.
+    controller file's hash (``make test`` checks that those files are what the generator writes);
+    otherwise generates into ``build/gen/<sha>-<generator>/`` once and reuses it.
     """
     name = system.name.lower()
     candidates = []
@@ -39,7 +54,7 @@ def generated_sources(system: System, generated_dir: str | Path | None = None) -
         candidates.append(Path(generated_dir))
     else:
         candidates.append(cbind.firmware_dir() / "generated")
-    cache = cbind.cache_dir().parent / "gen" / system.sha256[:16]
+    cache = cbind.cache_dir().parent / "gen" / f"{system.sha256[:16]}-{generator_fingerprint()[:12]}"
     candidates.append(cache)
     for d in candidates:
         man = d / f"{name}.json"

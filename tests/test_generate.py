@@ -110,3 +110,17 @@ def test_a_config_the_fixed_point_step_cannot_take_is_reported(tmp_path):
     assert "hold_steps = 65" in r.stderr and "at most 64" in r.stderr
     assert "#error" in (tmp_path / "out" / "openrov_q15.c").read_text()
     assert "Traceback" not in r.stderr
+
+
+def test_cached_generation_is_keyed_by_the_generator(tmp_path, monkeypatch):
+    """Files generated outside firmware/generated are cached per controller hash and generator
+    sources: another generator does not reuse them."""
+    from fuzzygen import model, sil
+
+    system = model.loads_system(GOOD, "tiny.yaml")
+    a = sil.generated_sources(system, generated_dir=tmp_path / "none")
+    assert a.exists() and sil.generator_fingerprint()[:12] in a.parent.name
+    assert sil.generated_sources(system, generated_dir=tmp_path / "none") == a      # reused
+    monkeypatch.setattr(sil, "generator_fingerprint", lambda: "0" * 64)
+    b = sil.generated_sources(system, generated_dir=tmp_path / "none")
+    assert b.exists() and b.parent != a.parent
