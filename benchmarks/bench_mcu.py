@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fuzzygen import cbind  # noqa: E402
-from fuzzygen.targets import avr, build, cortexm, golden, sanitize, vectors  # noqa: E402
+from fuzzygen.targets import avr, build, cortexm, fixed, golden, sanitize, vectors  # noqa: E402
 
 F_CPU = 16e6
 GOAL_AVR_LOOKUP, GOAL_AVR_STEP, GOAL_M4F_LOOKUP = 200, 2000, 40
@@ -202,32 +202,16 @@ def ours_avr_extremes(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
     return {k: (_stats(v), sum(c > GOAL_AVR_STEP for c in v), len(v)) for k, v in by.items()}
 
 
-def unmirrored_sources(g, tmp: Path) -> Path:
-    """A copy of the generated files whose orientation pair is two independent tables (no
-    FZ_FPD_Q15_MIRROR): what a controller without the antisymmetry costs, on the same vectors."""
-    import re
-    import shutil
-
-    src = Path(g.generated_c).parent
-    for f in src.glob(f"{g.prefix}_*"):
-        shutil.copy(f, tmp / f.name)
-    q = tmp / f"{g.prefix}_q15.c"
-    o = g.fv.orientation
-    text, n = re.subn(r"2u \| FZ_FPD_Q15_MIRROR,[^\n]*\n", "2u,\n", q.read_text())
-    old = f"{{ &{o.surfaces[0]}, 0 }}"
-    if n != 1 or old not in text:
-        raise SystemExit("the generated orientation pair is not mirrored")
-    q.write_text(text.replace(old, f"{{ &{o.surfaces[0]}, &{o.surfaces[1]} }}"))
-    return tmp / Path(g.generated_c).name
-
-
 def ours_avr_unmirrored(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
-    """AVOID-step cycles with the orientation pair as two tables: golden vectors and random extremes."""
-    import dataclasses
+    """AVOID-step cycles with the orientation pair as two tables (generated with q15_mirror=False:
+    what a controller without the antisymmetry costs): golden vectors and random extremes."""
+    from fuzzygen import codegen, tables
+    from fuzzygen.output import write_files
 
-    fv = dataclasses.replace(g.fv, orientation=dataclasses.replace(g.fv.orientation, mirror=False))
+    fv = fixed.derive(g.system, mirror=False)
     with tempfile.TemporaryDirectory() as tmp:
-        gen = unmirrored_sources(g, Path(tmp))
+        write_files(codegen.render(g.system, tables.tabulate(g.system), q15_mirror=False), tmp)
+        gen = Path(tmp) / Path(g.generated_c).name
         out = {}
         for name, vs in [("golden", g.vectors)] + [(f"x{s}", vectors.random_extremes(n, s)) for s in seeds]:
             fres = vectors.expected_fixed(fv, g.q15, vs)

@@ -213,7 +213,7 @@ def _round(x: float) -> int:
     return int(math.floor(x + 0.5))
 
 
-def _fpd(system: System, role: str) -> Fpd:
+def _fpd(system: System, role: str, mirror: bool = True) -> Fpd:
     c: Controller = system.controllers[system.vehicle.roles[role]]
     units = ROLE_UNITS[role]
     outs = [output_for(c, "right"), output_for(c, "left")] if role == "orientation" else list(c.outputs)
@@ -232,7 +232,7 @@ def _fpd(system: System, role: str) -> Fpd:
                                    "must be in (0, 1] (one controller commands at most full thrust)")
         k_tau.append(k)
     prefix = system.name.lower()
-    mirror = len(outs) == 2 and antisymmetric_outputs(c, outs[0].name, outs[1].name)
+    mirror = mirror and len(outs) == 2 and antisymmetric_outputs(c, outs[0].name, outs[1].name)
     gaps = ()
     if role != "depth":
         hold = system.vehicle.supervisor.hold_steps
@@ -270,15 +270,18 @@ def _detect_mm(detect_m: float) -> int:
     return k
 
 
-def derive(system: System) -> FixedVehicle:
-    """The fixed-point configuration of ``system``; :class:`NotRepresentable` says what does not fit."""
+def derive(system: System, mirror: bool = True) -> FixedVehicle:
+    """The fixed-point configuration of ``system``; :class:`NotRepresentable` says what does not fit.
+
+    ``mirror=False`` keeps an antisymmetric output pair as two tables (what a controller without
+    the antisymmetry costs; the benchmark measures it)."""
     if system.vehicle is None:
         raise NotRepresentable("the controller file has no 'vehicle' section")
     v = system.vehicle
     s = v.supervisor
     return FixedVehicle(
         name=system.name.lower(),
-        distance=_fpd(system, "distance"), orientation=_fpd(system, "orientation"), depth=_fpd(system, "depth"),
+        distance=_fpd(system, "distance"), orientation=_fpd(system, "orientation", mirror), depth=_fpd(system, "depth"),
         pwm=tuple(_pwm(v.pwm[t], t) for t in THRUSTERS),
         detect_range=_detect_mm(s.detect_range_m), d_ref=_round(s.d_ref_m * UNITS_PER_M),
         psi_ref=_round(s.psi_ref_deg * UNITS_PER_DEG),
@@ -295,13 +298,13 @@ def _scale_c(s: Scale) -> str:  # noqa: D103
     return f"{{ {s.lo}, {s.hi}, {s.pre}u, {s.mul}u, {s.add}L }}"
 
 
-def view(system: System) -> dict:
+def view(system: System, mirror: bool = True) -> dict:
     """Template context of ``q15.h.j2`` / ``q15.c.j2``: ``error`` is set when nothing can be generated."""
     prefix = system.name.lower()
     ctx = {"symbol": f"fz_{prefix}_vehicle_q15", "tables_header": f"{prefix}_tables.h",
            "guard": f"FZ_GEN_{prefix.upper()}_Q15_H", "error": None}
     try:
-        fv = derive(system)
+        fv = derive(system, mirror)
     except NotRepresentable as exc:
         ctx["error"] = str(exc).replace('"', "'")
         return ctx
@@ -333,11 +336,11 @@ def view(system: System) -> dict:
     return ctx
 
 
-def render(system: System, env, base: dict) -> dict[str, str]:
+def render(system: System, env, base: dict, mirror: bool = True) -> dict[str, str]:
     """``{<name>_q15.h: text, <name>_q15.c: text}`` (called by :func:`fuzzygen.codegen.render`)."""
     prefix = system.name.lower()
     ctx = dict(base)
-    ctx.update(view(system))
+    ctx.update(view(system, mirror))
     files = {}
     for name, template in ((f"{prefix}_q15.h", "q15.h.j2"), (f"{prefix}_q15.c", "q15.c.j2")):
         ctx["file"] = name
