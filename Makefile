@@ -1,5 +1,6 @@
 # fuzzygen: two commands set everything up.
-#   make firmware   set up, regenerate the tables, build host / Cortex-M4F / ATmega2560, print sizes
+#   make firmware   set up, regenerate the tables, build host / Cortex-M4F / Cortex-M0+ / ATmega2560,
+#                   print the datasheet (sizes, cycles per step, table errors)
 #   make test       set up, check the generated files are current, run the test suite
 #   make arduino    the Arduino library folder build/arduino/FuzzygenOpenROV, its example built for the Mega 2560
 #
@@ -43,11 +44,11 @@ AVR_CC := avr-gcc
 AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -ffunction-sections -fdata-sections
 AVR_LDFLAGS := -Wl,--gc-sections
 
-.PHONY: firmware test setup toolchains generate check-generated host cortex-m4f atmega2560 sizes arduino clean
+.PHONY: firmware test setup toolchains generate check-generated host cortex-m4f cortex-m0plus atmega2560 datasheet sizes arduino clean
 
-firmware: setup generate host cortex-m4f atmega2560 sizes
+firmware: setup generate host cortex-m4f cortex-m0plus atmega2560 datasheet
 
-test: setup check-generated host cortex-m4f atmega2560
+test: setup check-generated host cortex-m4f cortex-m0plus atmega2560
 	$(PY) -m pytest -q
 
 # --- setup -----------------------------------------------------------------------------------
@@ -100,18 +101,30 @@ $(BUILD)/host/libfz.a: $(BUILD)/host/fz_table.o $(BUILD)/host/fz_mixer.o $(BUILD
 $(BUILD)/host/fz_demo: firmware/host/fz_demo.c $(BUILD)/host/libfz.a
 	$(HOST_CC) $(HOST_CFLAGS) $(INCS) $< $(BUILD)/host/libfz.a -o $@
 
+# The images of `make firmware` (firmware/targets/fz_target_main.c): every MCU runs the integer
+# step fz_step_q15() on Q15 tables -- on the Cortex-M4F too, where it takes fewer instructions than
+# the float step (the datasheet below measures both and says which one is shipped).
+Q15_SRC := $(CORE_SRC) firmware/src/fz_step_q15.c $(GEN_DIR)/openrov_tables.c $(GEN_DIR)/openrov_q15.c \
+           firmware/targets/fz_target_main.c
+Q15_DEF := -DFZ_TABLE_FORMAT=FZ_FORMAT_Q15
+ARM_M0P_CFLAGS := $(WARN) -Os -mcpu=cortex-m0plus -mthumb -mfloat-abi=soft -ffunction-sections -fdata-sections
+
 cortex-m4f: $(GEN)
 	@if command -v $(ARM_CC) >/dev/null; then \
 	  mkdir -p $(BUILD)/cortex-m4f && \
-	  $(ARM_CC) $(ARM_CFLAGS) $(INCS) $(CORE_SRC) $(GEN_DIR)/openrov_tables.c firmware/targets/fz_target_main.c \
-	    $(ARM_LDFLAGS) -o $(BUILD)/cortex-m4f/fz_openrov.elf; \
+	  $(ARM_CC) $(ARM_CFLAGS) $(Q15_DEF) $(INCS) $(Q15_SRC) $(ARM_LDFLAGS) -o $(BUILD)/cortex-m4f/fz_openrov.elf; \
 	else echo "skipping Cortex-M4F build: $(ARM_CC) not installed"; fi
+
+cortex-m0plus: $(GEN)
+	@if command -v $(ARM_CC) >/dev/null; then \
+	  mkdir -p $(BUILD)/cortex-m0plus && \
+	  $(ARM_CC) $(ARM_M0P_CFLAGS) $(Q15_DEF) $(INCS) $(Q15_SRC) $(ARM_LDFLAGS) -o $(BUILD)/cortex-m0plus/fz_openrov.elf; \
+	else echo "skipping Cortex-M0+ build: $(ARM_CC) not installed"; fi
 
 atmega2560: $(GEN)
 	@if command -v $(AVR_CC) >/dev/null; then \
 	  mkdir -p $(BUILD)/atmega2560 && \
-	  $(AVR_CC) $(AVR_CFLAGS) $(INCS) $(CORE_SRC) $(GEN_DIR)/openrov_tables.c firmware/targets/fz_target_main.c \
-	    $(AVR_LDFLAGS) -o $(BUILD)/atmega2560/fz_openrov.elf; \
+	  $(AVR_CC) $(AVR_CFLAGS) $(Q15_DEF) $(INCS) $(Q15_SRC) $(AVR_LDFLAGS) -o $(BUILD)/atmega2560/fz_openrov.elf; \
 	else echo "skipping ATmega2560 build: $(AVR_CC) not installed"; fi
 
 # --- Arduino library (generated into build/, not committed) ------------------------------------
@@ -122,6 +135,11 @@ ARDUINO_LIB := $(BUILD)/arduino/$(ARDUINO_NAME)
 arduino: setup check-generated
 	$(PY) -m fuzzygen.arduino $(CONTROLLER) -o $(ARDUINO_LIB) --name $(ARDUINO_NAME) \
 	  --build $(BUILD)/arduino/build
+
+# the datasheet of what was built: flash / RAM per image, cycles and instructions per control step
+# (simavr, Unicorn), and per surface its scheme, bytes and bounded error
+datasheet: host cortex-m4f cortex-m0plus atmega2560
+	@$(PY) -m fuzzygen.datasheet $(CONTROLLER) --build $(BUILD)
 
 sizes: host
 	@$(PY) -m fuzzygen.sizes $(BUILD)

@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fuzzygen import cbind  # noqa: E402
-from fuzzygen.targets import avr, build, cortexm, fixed, golden, sanitize, vectors  # noqa: E402
+from fuzzygen.targets import avr, build, cortexm, fixed, golden, measure, sanitize, vectors  # noqa: E402
 
 F_CPU = 16e6
 GOAL_AVR_LOOKUP, GOAL_AVR_STEP, GOAL_M4F_LOOKUP = 200, 2000, 40
@@ -174,32 +174,24 @@ def cmsis_anchor(g, cmsis_dir: Path | None) -> tuple[float, int] | None:
 # ours
 # ----------------------------------------------------------------------------------------
 
+def _t(st) -> tuple[float, int]:
+    return st.mean, st.max
+
+
 def ours_avr(g) -> dict:
-    run = avr.run(g.generated_c, [v.words() for v in g.vectors], g.probes, g.surfaces)
-    assert not vectors.diff(g.expected_q15, run.results), "AVR results differ from the mirror"
-    by_mode = {m: [c for c, r in zip(run.cycles_q15, run.results) if r[10] == m] for m in (0, 1, 2)}
-    # AVOID steps right after HOLD rate de over the gap (in the FPD steps), the others are plain FPD steps
-    modes = [r[10] for r in run.results]
-    after_hold = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and k > 0 and modes[k - 1] == 2]
-    plain = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and not (k > 0 and modes[k - 1] == 2)]
-    return {"lookup": _stats(run.cycles_lookup), "step_q15": _stats(run.cycles_q15),
-            "step_q15_avoid": _stats(by_mode[1]), "step_q15_avoid_plain": _stats(plain),
-            "step_q15_avoid_gap": _stats(after_hold), "step_q15_cruise": _stats(by_mode[0]),
-            "step_q15_hold": _stats(by_mode[2]), "step_float": _stats(run.cycles_float), "elf": run.elf}
+    a = measure.avr_golden(g)
+    return {"lookup": _t(a["lookup"]), "step_q15": _t(a["step"]), "step_q15_avoid": _t(a["avoid"]),
+            "step_q15_avoid_plain": _t(a["avoid_plain"]), "step_q15_avoid_gap": _t(a["avoid_gap"]),
+            "step_q15_cruise": _t(a["cruise"]), "step_q15_hold": _t(a["hold"]), "step_float": _t(a["float"]),
+            "elf": a["elf"]}
 
 
-def ours_avr_extremes(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
-    """AVOID-step cycles on random extreme inputs (``vectors.random_extremes``), by the dropout gap."""
-    by = {"plain": [], "gap1": [], "gap2": []}
-    for seed in seeds:
-        vs = vectors.random_extremes(n, seed)
-        fres = vectors.expected_fixed(g.fv, g.q15, vs)
-        run = avr.run(g.generated_c, [v.words() for v in vs], g.probes, g.surfaces)
-        assert [r[:11] for r in run.results] == [vectors.fixed_words(f) for f in fres], "AVR differs from the mirror"
-        for c, f in zip(run.cycles_q15, fres):
-            if f["mode"] == 1:
-                by["plain" if f["gap"] == 0 else "gap1" if f["gap"] == 1 else "gap2"].append(c)
-    return {k: (_stats(v), sum(c > GOAL_AVR_STEP for c in v), len(v)) for k, v in by.items()}
+def ours_avr_extremes(g) -> dict:
+    """AVOID-step cycles on random extreme inputs (``vectors.random_extremes``, the datasheet's seeds), by
+    the dropout gap: ((mean, max), steps over the goal, steps)."""
+    by: dict[str, list[int]] = {"plain": [], "gap1": [], "gap2": []}
+    x = measure.avr_extremes(g)
+    return {k: (_t(x[k]), x[k].over(GOAL_AVR_STEP), x[k].n) for k in by}
 
 
 def ours_avr_unmirrored(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
@@ -224,26 +216,8 @@ def ours_avr_unmirrored(g, n: int = 400, seeds=(5, 6, 7)) -> dict:
 
 def ours_cortex(g) -> dict:
     out = {}
-    for target, cpu, hard in (("cortex-m4f", "m4", True), ("cortex-m4f-q15", "m4", True),
-                              ("cortex-m0plus", "m0", False), ("cortex-m0plus-f32", "m0", False)):
-        elf = build.build(target, g.generated_c)
-        m = cortexm.Machine(elf, cpu, hard)
-        q = build.TARGETS[target].has_fixed
-        run = cortexm.run_vectors(m, g.vectors, g.prefix, q)
-        assert not vectors.diff(g.expected_q15 if q else g.expected_f32, run.results), f"{target} differs"
-        r = {"step_float": _stats(run.instr_float), "elf": elf}
-        if q:
-            res, counts = cortexm.run_lookups_q15(m, g.probes, g.surfaces)
-            assert res == g.expected_lookup_q15()
-            r["lookup_q15"] = _stats(counts)
-            r["step_q15"] = _stats(run.instr_q15)
-            avoid = [c for c, w in zip(run.instr_q15, run.results) if w[10] == 1]
-            r["step_q15_avoid"] = _stats(avoid)
-        else:
-            res, counts = cortexm.run_lookups_f32(m, g.float_points(), g.surfaces)
-            assert res == g.expected_lookup_f32()
-            r["lookup_f32"] = _stats(counts)
-        out[target] = r
+    for target, r in measure.cortex(g, ("cortex-m4f", "cortex-m4f-q15", "cortex-m0plus", "cortex-m0plus-f32")).items():
+        out[target] = {k: (_t(v) if isinstance(v, measure.Stats) else v) for k, v in r.items()}
     # the portable C of fz_lookup_f32 on the M4F (FZ_NO_ASM): the same bits as the assembly
     m = cortexm.Machine(build.build("cortex-m4f", g.generated_c, extra_flags=("-DFZ_NO_ASM",), tag="no-asm"), "m4",
                         True)

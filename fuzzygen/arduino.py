@@ -90,7 +90,10 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
         raise FuzzygenError(f"{header} was generated from another version of {system.basename} "
                             f"(SHA-256 {m.group(1).decode()[:12]}..., the file is {system.sha256[:12]}...): "
                             f"regenerate with fuzzygen generate", file=str(generated / header))
-    files: dict[str, bytes] = {f"src/{header}": gen_h, f"src/{tables_c}": _read(generated / tables_c)}
+    q15_header, q15_c = f"{prefix}_q15.h", f"{prefix}_q15.c"
+    files: dict[str, bytes] = {f"src/{header}": gen_h, f"src/{tables_c}": _read(generated / tables_c),
+                               f"src/{q15_header}": _read(generated / q15_header),
+                               f"src/{q15_c}": _read(generated / q15_c)}
     for sub, pattern in CORE_GLOBS:
         for p in sorted((firmware / sub).glob(pattern)):
             if p.is_file():
@@ -104,6 +107,7 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
     view = {
         "name": name, "version": __version__, "system": system.name, "source": system.basename,
         "sha256": system.sha256, "header": header, "tables_c": tables_c, "url": url,
+        "q15_header": q15_header,
         "guard": re.sub(r"[^A-Za-z0-9]", "_", name).upper() + "_H",
         "vehicle": f"fz_{prefix}_vehicle", "example": EXAMPLE, "period_ms": period_ms,
         "period_macro": f"FZ_{prefix.upper()}_PERIOD_S = {system.control_period_s:g} s",

@@ -30,15 +30,15 @@ def test_layout(library):
     assert {"src/fz_table.h", "src/fz_mixer.h", "src/fz_step.h", "src/fz_table.c", "src/fz_mixer.c",
             "src/fz_step.c"} <= set(core)
     assert files == sorted(["library.properties", "README.md", f"src/{NAME}.h", *core,
-                            "src/openrov_tables.h", "src/openrov_tables.c",
-                            "examples/SerialThrusters/SerialThrusters.ino"])
+                            "src/openrov_tables.h", "src/openrov_tables.c", "src/openrov_q15.h",
+                            "src/openrov_q15.c", "examples/SerialThrusters/SerialThrusters.ino"])
 
 
 def test_sources_are_copied_verbatim(library):
     for sub, pattern in arduino.CORE_GLOBS:
         for p in (ROOT / "firmware" / sub).glob(pattern):
             assert (library / "src" / p.name).read_bytes() == p.read_bytes()
-    for g in ("openrov_tables.h", "openrov_tables.c"):
+    for g in ("openrov_tables.h", "openrov_tables.c", "openrov_q15.h", "openrov_q15.c"):
         assert (library / "src" / g).read_bytes() == (GENERATED / g).read_bytes()
 
 
@@ -49,13 +49,15 @@ def test_library_properties(library):
     assert props["architectures"] == "*" and props["depends"] == "Servo"
     assert props["includes"] == f"{NAME}.h"
     assert {"author", "maintainer", "sentence", "paragraph", "category"} <= set(props)
-    assert '#include "openrov_tables.h"' in (library / "src" / f"{NAME}.h").read_text()
+    assert '#include "openrov_q15.h"' in (library / "src" / f"{NAME}.h").read_text()
 
 
 def test_example_sketch(library):
     ino = (library / "examples" / "SerialThrusters" / "SerialThrusters.ino").read_text()
     assert "#include <Servo.h>" in ino and f"#include <{NAME}.h>" in ino
-    assert "writeMicroseconds" in ino and "fz_step(&fz_openrov_vehicle" in ino
+    # the integer step, and no float arithmetic of the sketch's own
+    assert "writeMicroseconds" in ino and "fz_step_q15(&fz_openrov_vehicle_q15" in ino
+    assert "fz_step(" not in ino and "float" not in ino and "strtod" not in ino
     assert "Serial.begin(115200)" in ino and "void setup()" in ino and "void loop()" in ino
     assert "PERIOD_MS = 200UL" in ino
 
@@ -111,3 +113,45 @@ def test_example_builds_for_the_mega_2560(library, tmp_path, use_core):
     # the four Q15 tables (4 x 65 x 65 x 2 bytes) are in flash, and everything fits
     assert 4 * 65 * 65 * 2 < r.flash <= arduino.MEGA_FLASH
     assert r.ram <= arduino.MEGA_RAM // 2
+
+
+PARSE_CASES = [  # text, decimals, expected value (None: refused), rest of the text after the number
+    ("0.80", 3, 800, ""), ("-1.2345", 3, -1235, ""), ("1.2344", 3, 1234, ""), ("85", 2, 8500, ""),
+    ("  +2.5 x", 3, 2500, " x"), (".5", 2, 50, ""), ("-0.0004", 3, 0, ""), ("1", 0, 1, ""),
+    ("99999999999", 3, 2147483647, ""), ("-99999999999", 3, -2147483647, ""), ("abc", 3, None, "abc"),
+    ("-", 3, None, "-"), ("", 3, None, ""), ("1.2.3", 3, 1200, ".3"),
+]
+
+
+@pytest.mark.skipif(shutil.which("c++") is None, reason="no host C++ compiler")
+def test_example_number_parser_on_the_host(library, tmp_path):
+    """The sketch's integer decimal parser (parse_fixed), compiled on the host from the sketch's text."""
+    import re
+    import subprocess
+
+    ino = (library / "examples" / "SerialThrusters" / "SerialThrusters.ino").read_text()
+    m = re.search(r"static bool parse_fixed\(.*?\n}\n", ino, re.S)
+    assert m, "parse_fixed not found in the sketch"
+    cases = "\n".join(f'    run("{t}", {d});' for t, d, _, _ in PARSE_CASES)
+    src = tmp_path / "parse.cpp"
+    src.write_text("#include <stdint.h>\n#include <stdio.h>\n" + m.group(0) + """
+static void run(const char *t, uint8_t d)
+{
+    const char *p = t;
+    int32_t v = 0;
+    bool ok = parse_fixed(&p, d, &v);
+    printf("%d %ld|%s|\\n", ok ? 1 : 0, (long)v, p);
+}
+int main(void)
+{
+""" + cases + "\n    return 0;\n}\n")
+    exe = tmp_path / "parse"
+    subprocess.run(["c++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-Wconversion", str(src), "-o", str(exe)],
+                   check=True)
+    lines = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.splitlines()
+    for (text, _, want, rest), line in zip(PARSE_CASES, lines, strict=True):
+        ok, value, got_rest = line.split(" ", 1)[0], int(line.split(" ", 1)[1].split("|")[0]), line.split("|")[1]
+        if want is None:
+            assert ok == "0" and got_rest == text, (text, line)
+        else:
+            assert ok == "1" and value == want and got_rest == rest, (text, line)
