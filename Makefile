@@ -44,11 +44,11 @@ AVR_CC := avr-gcc
 AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -ffunction-sections -fdata-sections
 AVR_LDFLAGS := -Wl,--gc-sections
 
-.PHONY: firmware test setup toolchains generate check-generated host cortex-m4f cortex-m0plus atmega2560 datasheet sizes arduino clean
+.PHONY: firmware test setup toolchains generate check-generated verify host cortex-m4f cortex-m0plus atmega2560 datasheet arduino clean
 
-firmware: setup generate host cortex-m4f cortex-m0plus atmega2560 datasheet
+firmware: setup generate verify host cortex-m4f cortex-m0plus atmega2560 datasheet
 
-test: setup check-generated host cortex-m4f cortex-m0plus atmega2560
+test: setup check-generated verify host cortex-m4f cortex-m0plus atmega2560
 	$(PY) -m pytest -q
 
 # --- setup -----------------------------------------------------------------------------------
@@ -81,6 +81,10 @@ generate: $(VENV)/.installed
 
 check-generated: $(VENV)/.installed
 	$(FUZZYGEN) generate $(CONTROLLER) -o $(GEN_DIR) --check -q
+
+# every error claim of the generated files re-checked against the reference (exit 1 if exceeded)
+verify: $(VENV)/.installed
+	$(FUZZYGEN) verify $(CONTROLLER) $(GEN_DIR) -q
 
 # --- builds ----------------------------------------------------------------------------------
 
@@ -140,9 +144,6 @@ arduino: setup check-generated
 # (simavr, Unicorn), and per surface its scheme, bytes and bounded error
 datasheet: host cortex-m4f cortex-m0plus atmega2560
 	@$(PY) -m fuzzygen.datasheet $(CONTROLLER) --build $(BUILD)
-
-sizes: host
-	@$(PY) -m fuzzygen.sizes $(BUILD)
 
 clean:
 	rm -rf $(BUILD)

@@ -45,8 +45,8 @@ def _rows(items: list[str], per_line: int) -> list[str]:
     return [line + ("," if i < len(lines) - 1 else "") for i, line in enumerate(lines)]
 
 
-def _err(stats, rep: SurfaceReport) -> str:
-    return f"{stats.max:.3g} ({rep.us(stats.max):.3g} us)"
+def _err(value: float, rep: SurfaceReport) -> str:
+    return f"{value:.3g} ({rep.us(value):.3g} us)"
 
 
 def _surface_view(prefix: str, rep: SurfaceReport) -> dict:
@@ -71,8 +71,8 @@ def _surface_view(prefix: str, rep: SurfaceReport) -> dict:
         "shift_y": sampling.q15_shift(ny) if "q15" in c.table.dtypes else 0,
         "span": f"{surf.span:g}", "lsb": c_float(surf.span / sampling.Q15_ONE),
         "bytes_f32": 4 * nx * ny, "bytes_q15": 2 * nx * ny,
-        "err_f32": _err(rep.f32, rep), "err_q15": _err(rep.q15, rep),
-        "max_f32": c_float(rep.f32.max), "max_q15": c_float(rep.q15.max),
+        "err_f32": _err(rep.claim_f32, rep), "err_q15": _err(rep.claim_q15, rep),
+        "max_f32": c_float(_up6(rep.claim_f32)), "max_q15": c_float(_up6(rep.claim_q15)),
         "data_f32": _rows([c_float(v) for v in surf.f32.ravel()], 8),
         "data_q15": _rows([str(int(v)) for v in surf.q15.ravel()], 12),
         "has_q15": "q15" in c.table.dtypes, "has_f32": "float32" in c.table.dtypes,
@@ -113,13 +113,13 @@ def _check_description(reports: list[ControllerReport]) -> str:
 
 
 def _error_table(reports: list[ControllerReport]) -> list[str]:
-    head = f"{'surface':<26} {'grid':>7}  {'float32 max':<22} {'Q15 max':<22}"
+    head = f"{'surface':<22} {'grid':>7}  {'float32 bound':<20} {'Q15 bound':<20} {'Q15 check max'}"
     lines = [head, "-" * len(head)]
     for r in reports:
         for s in r.surfaces:
             ny, nx = s.surface.values.shape
-            lines.append(f"{r.controller.name + '.' + s.surface.output.name:<26} {f'{nx}x{ny}':>7}  "
-                         f"{_err(s.f32, s):<22} {_err(s.q15, s):<22}".rstrip())
+            lines.append(f"{r.controller.name + '.' + s.surface.output.name:<22} {f'{nx}x{ny}':>7}  "
+                         f"{_err(s.claim_f32, s):<20} {_err(s.claim_q15, s):<20} {_err(s.q15.max, s):<20}".rstrip())
     return lines
 
 
@@ -139,6 +139,13 @@ def _stats(st) -> dict:
     return {k: (_up6(v) if isinstance(v, float) else v) for k, v in asdict(st).items()}
 
 
+def _bound(b) -> dict:
+    d = b.as_dict()
+    d["value"], d["found"], d["rho"] = _up6(b.value), _up6(b.found), _up6(b.rho)
+    d["where"] = [round(w, 6) for w in b.where]
+    return d
+
+
 def manifest(system: System, reports: list[ControllerReport]) -> dict:
     """Machine-readable record of what was generated (read by tests and tools)."""
     surfaces = {}
@@ -150,6 +157,8 @@ def manifest(system: System, reports: list[ControllerReport]) -> dict:
                 "nx": nx, "ny": ny, "span": s.surface.span, "us_per_unit": s.us_per_unit,
                 "check_points": r.check_points,
                 "error_f32": _stats(s.f32), "error_q15": _stats(s.q15),
+                **({"bound_f32": _bound(s.bound_f32)} if s.bound_f32 else {}),
+                **({"bound_q15": _bound(s.bound_q15)} if s.bound_q15 else {}),
                 "bytes_f32": 4 * nx * ny, "bytes_q15": 2 * nx * ny,
             }
     return {"generator": f"fuzzygen {__version__}", "table_abi": TABLE_ABI, "source": system.basename,

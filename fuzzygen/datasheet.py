@@ -66,7 +66,7 @@ def surface_rows(manifest: dict) -> list[dict]:
     rows = []
     for name, s in sorted(manifest["surfaces"].items()):
         q = s["error_q15"]
-        bound = s.get("bound_q15")
+        bound = s.get("bound_q15", {}).get("value")
         rows.append({"name": name, "scheme": s.get("scheme", "bilinear"), "grid": f"{s['nx']}x{s['ny']}",
                      "bytes": s["bytes_q15"], "us_per_unit": s["us_per_unit"], "sample_max": q["max"],
                      "bound": bound, "mirrored": s.get("mirrored_by")})

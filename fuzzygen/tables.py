@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import reference, sampling
+from . import bound, reference, sampling
+from .bound import Bound
 from .model import Controller, System, Variable
 from .sampling import ErrorStats, Surface, f32_axis_scale
 
@@ -66,6 +67,17 @@ class SurfaceReport:
     f32: ErrorStats
     q15: ErrorStats
     us_per_unit: float
+    bound_f32: Bound | None = None   # sup |C float32 lookup - reference| over the domain
+    bound_q15: Bound | None = None   # sup |C Q15 lookup - reference| over the domain
+
+    @property
+    def claim_f32(self) -> float:
+        """The maximum error the generated files state: the bound (the check-set max without one)."""
+        return self.bound_f32.value if self.bound_f32 else self.f32.max
+
+    @property
+    def claim_q15(self) -> float:
+        return self.bound_q15.value if self.bound_q15 else self.q15.max
 
     @property
     def name(self) -> str:
@@ -88,9 +100,33 @@ def _reference_eval(controller: Controller, e: np.ndarray, de: np.ndarray) -> di
     return reference.evaluate_fast(controller, e, de)
 
 
+def surface_bounds(controller: Controller, surfaces: list[Surface], evaluate: Evaluate = _reference_eval
+                   ) -> tuple[dict[str, Bound], dict[str, Bound]]:
+    """(float32, Q15) error bounds of the uniform tables of ``controller`` (:mod:`fuzzygen.bound`)."""
+    xr, yr = _range(controller.error), _range(controller.rate)
+    f32, q15, rho32, rho15 = {}, {}, {}, {}
+    for s in surfaces:
+        name = s.output.name
+        v32 = s.f32.astype(np.float64)
+        v15 = s.q15.astype(np.float64) * (s.span / sampling.Q15_ONE)
+        f32[name] = (lambda v: lambda x, y: bound.bilinear(v, xr, yr, x, y))(v32)
+        q15[name] = (lambda v: lambda x, y: bound.bilinear(v, xr, yr, x, y))(v15)
+        rho32[name] = f32_lookup_bound(s.f32)
+        rho15[name] = bound.q15_rho(v15, s.span, xr, yr)
+    nodes = controller.table.points
+    truth = evaluate(controller, *bound.dense_grid(controller, nodes))
+    b32 = (bound.search(controller, f32, evaluate, nodes, rho=rho32, truth=truth)
+           if "float32" in controller.table.dtypes else {})
+    b15 = (bound.search(controller, q15, evaluate, nodes, rho=rho15, truth=truth)
+           if "q15" in controller.table.dtypes else {})
+    return b32, b15
+
+
 def tabulate(system: System, evaluate: Evaluate = _reference_eval,
-             progress: Callable[[str], None] | None = None) -> list[ControllerReport]:
-    """Sample and measure every controller of ``system`` (in file order)."""
+             progress: Callable[[str], None] | None = None, bounds: bool = True) -> list[ControllerReport]:
+    """Sample and measure every controller of ``system`` (in file order); ``bounds``: also bound
+    each table's error over the whole domain (:func:`surface_bounds`), which the generated files
+    state as its maximum error."""
     reports = []
     for controller in system.controllers.values():
         t0 = time.perf_counter()
@@ -102,14 +138,21 @@ def tabulate(system: System, evaluate: Evaluate = _reference_eval,
         if progress:
             progress(f"measuring {controller.name} on {ce.size} check points")
         truth = evaluate(controller, ce, cd)
+        surfs = [Surface(controller, out, snap_zero(on_grid[out.name])) for out in controller.outputs]
+        b32, b15 = {}, {}
+        if bounds:
+            if progress:
+                progress(f"bounding the error of {controller.name} over its domain")
+            b32, b15 = surface_bounds(controller, surfs, evaluate)
         surfaces = []
-        for out in controller.outputs:
-            surf = Surface(controller, out, snap_zero(on_grid[out.name]))
+        for surf in surfs:
+            out = surf.output
             surfaces.append(SurfaceReport(
                 surface=surf,
                 f32=ErrorStats.of(lookup_f32(surf, ce, cd) - truth[out.name]),
                 q15=ErrorStats.of(lookup_q15(surf, ce, cd) - truth[out.name]),
-                us_per_unit=sampling.us_per_unit(system, controller, out)))
+                us_per_unit=sampling.us_per_unit(system, controller, out),
+                bound_f32=b32.get(out.name), bound_q15=b15.get(out.name)))
         reports.append(ControllerReport(controller, tuple(surfaces), int(ce.size), time.perf_counter() - t0))
     return reports
 

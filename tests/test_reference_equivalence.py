@@ -90,4 +90,5 @@ def test_recorded_bounds_are_in_generated_header(manifest):
     assert manifest["sha256"] in text
     for name, s in manifest["surfaces"].items():
         assert f"FZ_OPENROV_{name.upper()}_MAX_ERR_F32" in text
-        assert f"{s['error_f32']['max']:.3g} (" in text
+        assert f"{s['bound_f32']['value']:.3g} (" in text and f"{s['bound_q15']['value']:.3g} (" in text
+        assert f"{s['error_q15']['max']:.3g} (" in text  # the check-set maximum beside the bound

@@ -130,12 +130,12 @@ def test_supervisor_modes(system):
 
 
 def _recorded_bound(system, surface: str) -> float:
-    """The generated manifest's max |table - scikit-fuzzy| of one surface (float32)."""
+    """The generated manifest's bound of |table - scikit-fuzzy| of one surface (float32)."""
     import json
 
     from conftest import GENERATED
     man = json.loads((GENERATED / f"{system.name.lower()}.json").read_text())
-    return float(man["surfaces"][surface]["error_f32"]["max"])
+    return float(man["surfaces"][surface]["bound_f32"]["value"])
 
 
 def test_first_avoid_step_has_zero_rate(system):

@@ -4,18 +4,20 @@
  * Source SHA-256 (canonicalised YAML): 53262762e89f55c9bbdeccb7d43be5d6a4a815b7cf03e1023964c2f8a5963b5b
  * Table ABI: 2   Regenerate: fuzzygen generate openrov.yaml -o <dir>
  *
- * Measured error of each table against the scikit-fuzzy reference: max |table - reference|
- * over the check set (random points, cell centres and edge midpoints, MF breakpoints and domain edges:
- * distance 23444, orientation 23636, depth 23636 points),
- * in normalised output units and in us of ESC pulse (k_tau * the steepest slope of the
- * thruster's PWM map):
+ * Error of each table's C lookup against the scikit-fuzzy reference, in normalised output
+ * units and in us of ESC pulse (k_tau * the steepest slope of the thruster's PWM map).
+ * "bound" is an upper bound of |lookup - reference| over the whole input domain (dense grid,
+ * branch and bound on its boxes, plus the C arithmetic: fuzzygen.bound; `fuzzygen verify`
+ * re-checks it); the *_MAX_ERR_* macros are these bounds. "check max" is the largest error on
+ * the check set (random points, cell centres and edge midpoints, MF breakpoints and domain edges:
+ * distance 23444, orientation 23636, depth 23636 points).
  *
- * surface                       grid  float32 max            Q15 max               
- * ---------------------------------------------------------------------------------
- * distance.T_N1                65x65  0.0306 (13.8 us)       0.0306 (13.8 us)
- * orientation.T_N2_RM          65x65  0.0178 (8.01 us)       0.0178 (8.01 us)
- * orientation.T_N2_LM          65x65  0.0178 (8.01 us)       0.0178 (8.01 us)
- * depth.T_z                    65x65  0.0189 (17 us)         0.0189 (17 us)
+ * surface                   grid  float32 bound        Q15 bound            Q15 check max
+ * ---------------------------------------------------------------------------------------
+ * distance.T_N1            65x65  0.0326 (14.7 us)     0.0329 (14.8 us)     0.0306 (13.8 us)
+ * orientation.T_N2_RM      65x65  0.018 (8.09 us)      0.0182 (8.17 us)     0.0178 (8.01 us)
+ * orientation.T_N2_LM      65x65  0.018 (8.09 us)      0.0182 (8.17 us)     0.0178 (8.01 us)
+ * depth.T_z                65x65  0.0191 (17.2 us)     0.0193 (17.4 us)     0.0189 (17 us)
  */
 #include "openrov_tables.h"
 

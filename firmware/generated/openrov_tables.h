@@ -4,18 +4,20 @@
  * Source SHA-256 (canonicalised YAML): 53262762e89f55c9bbdeccb7d43be5d6a4a815b7cf03e1023964c2f8a5963b5b
  * Table ABI: 2   Regenerate: fuzzygen generate openrov.yaml -o <dir>
  *
- * Measured error of each table against the scikit-fuzzy reference: max |table - reference|
- * over the check set (random points, cell centres and edge midpoints, MF breakpoints and domain edges:
- * distance 23444, orientation 23636, depth 23636 points),
- * in normalised output units and in us of ESC pulse (k_tau * the steepest slope of the
- * thruster's PWM map):
+ * Error of each table's C lookup against the scikit-fuzzy reference, in normalised output
+ * units and in us of ESC pulse (k_tau * the steepest slope of the thruster's PWM map).
+ * "bound" is an upper bound of |lookup - reference| over the whole input domain (dense grid,
+ * branch and bound on its boxes, plus the C arithmetic: fuzzygen.bound; `fuzzygen verify`
+ * re-checks it); the *_MAX_ERR_* macros are these bounds. "check max" is the largest error on
+ * the check set (random points, cell centres and edge midpoints, MF breakpoints and domain edges:
+ * distance 23444, orientation 23636, depth 23636 points).
  *
- * surface                       grid  float32 max            Q15 max               
- * ---------------------------------------------------------------------------------
- * distance.T_N1                65x65  0.0306 (13.8 us)       0.0306 (13.8 us)
- * orientation.T_N2_RM          65x65  0.0178 (8.01 us)       0.0178 (8.01 us)
- * orientation.T_N2_LM          65x65  0.0178 (8.01 us)       0.0178 (8.01 us)
- * depth.T_z                    65x65  0.0189 (17 us)         0.0189 (17 us)
+ * surface                   grid  float32 bound        Q15 bound            Q15 check max
+ * ---------------------------------------------------------------------------------------
+ * distance.T_N1            65x65  0.0326 (14.7 us)     0.0329 (14.8 us)     0.0306 (13.8 us)
+ * orientation.T_N2_RM      65x65  0.018 (8.09 us)      0.0182 (8.17 us)     0.0178 (8.01 us)
+ * orientation.T_N2_LM      65x65  0.018 (8.09 us)      0.0182 (8.17 us)     0.0178 (8.01 us)
+ * depth.T_z                65x65  0.0191 (17.2 us)     0.0193 (17.4 us)     0.0189 (17 us)
  */
 #ifndef FZ_GEN_OPENROV_TABLES_H
 #define FZ_GEN_OPENROV_TABLES_H
@@ -35,38 +37,38 @@ extern "C" {
 
 /* distance.T_N1: 65 x 65 points; x = e_d [-1, 1], y = de_d [-1, 1]
  * normalised; 16900 bytes as float32, 8450 bytes as Q15.
- * Max error: float32 0.0306 (13.8 us), Q15 0.0306 (13.8 us). */
+ * Max error (bound over the domain): float32 0.0326 (14.7 us), Q15 0.0329 (14.8 us). */
 #define FZ_OPENROV_DISTANCE_T_N1_NX 65u
 #define FZ_OPENROV_DISTANCE_T_N1_NY 65u
-#define FZ_OPENROV_DISTANCE_T_N1_MAX_ERR_F32 0.0305584501f
-#define FZ_OPENROV_DISTANCE_T_N1_MAX_ERR_Q15 0.0305613689f
+#define FZ_OPENROV_DISTANCE_T_N1_MAX_ERR_F32 0.0326347984f
+#define FZ_OPENROV_DISTANCE_T_N1_MAX_ERR_Q15 0.0328650996f
 extern const fz_surface_t fz_openrov_distance_t_n1;
 
 /* orientation.T_N2_RM: 65 x 65 points; x = e_psi [-1, 1], y = de_psi [-1, 1]
  * normalised; 16900 bytes as float32, 8450 bytes as Q15.
- * Max error: float32 0.0178 (8.01 us), Q15 0.0178 (8.01 us). */
+ * Max error (bound over the domain): float32 0.018 (8.09 us), Q15 0.0182 (8.17 us). */
 #define FZ_OPENROV_ORIENTATION_T_N2_RM_NX 65u
 #define FZ_OPENROV_ORIENTATION_T_N2_RM_NY 65u
-#define FZ_OPENROV_ORIENTATION_T_N2_RM_MAX_ERR_F32 0.0177907832f
-#define FZ_OPENROV_ORIENTATION_T_N2_RM_MAX_ERR_Q15 0.0178044923f
+#define FZ_OPENROV_ORIENTATION_T_N2_RM_MAX_ERR_F32 0.0179686006f
+#define FZ_OPENROV_ORIENTATION_T_N2_RM_MAX_ERR_Q15 0.0181526002f
 extern const fz_surface_t fz_openrov_orientation_t_n2_rm;
 
 /* orientation.T_N2_LM: 65 x 65 points; x = e_psi [-1, 1], y = de_psi [-1, 1]
  * normalised; 16900 bytes as float32, 8450 bytes as Q15.
- * Max error: float32 0.0178 (8.01 us), Q15 0.0178 (8.01 us). */
+ * Max error (bound over the domain): float32 0.018 (8.09 us), Q15 0.0182 (8.17 us). */
 #define FZ_OPENROV_ORIENTATION_T_N2_LM_NX 65u
 #define FZ_OPENROV_ORIENTATION_T_N2_LM_NY 65u
-#define FZ_OPENROV_ORIENTATION_T_N2_LM_MAX_ERR_F32 0.0177907832f
-#define FZ_OPENROV_ORIENTATION_T_N2_LM_MAX_ERR_Q15 0.0178044923f
+#define FZ_OPENROV_ORIENTATION_T_N2_LM_MAX_ERR_F32 0.0179686006f
+#define FZ_OPENROV_ORIENTATION_T_N2_LM_MAX_ERR_Q15 0.0181526002f
 extern const fz_surface_t fz_openrov_orientation_t_n2_lm;
 
 /* depth.T_z: 65 x 65 points; x = e_z [-1, 1], y = de_z [-1, 1]
  * normalised; 16900 bytes as float32, 8450 bytes as Q15.
- * Max error: float32 0.0189 (17 us), Q15 0.0189 (17 us). */
+ * Max error (bound over the domain): float32 0.0191 (17.2 us), Q15 0.0193 (17.4 us). */
 #define FZ_OPENROV_DEPTH_T_Z_NX 65u
 #define FZ_OPENROV_DEPTH_T_Z_NY 65u
-#define FZ_OPENROV_DEPTH_T_Z_MAX_ERR_F32 0.0189010371f
-#define FZ_OPENROV_DEPTH_T_Z_MAX_ERR_Q15 0.0189154018f
+#define FZ_OPENROV_DEPTH_T_Z_MAX_ERR_F32 0.0191105995f
+#define FZ_OPENROV_DEPTH_T_Z_MAX_ERR_Q15 0.0193326008f
 extern const fz_surface_t fz_openrov_depth_t_z;
 
 /** The vehicle configuration: controllers, ESC maps, supervisor. */

@@ -66,8 +66,9 @@ def run(args) -> int:
     if not args.quiet:
         for r in reports:
             for s in r.surfaces:
-                print(f"{r.controller.name}.{s.surface.output.name}: max error float32 {s.f32.max:.3g} "
-                      f"({s.us(s.f32.max):.3g} us), Q15 {s.q15.max:.3g} ({s.us(s.q15.max):.3g} us)")
+                print(f"{r.controller.name}.{s.surface.output.name}: max error (bound over the domain) float32 "
+                      f"{s.claim_f32:.3g} ({s.us(s.claim_f32):.3g} us), Q15 {s.claim_q15:.3g} "
+                      f"({s.us(s.claim_q15):.3g} us)")
         for name in written:
             print(f"wrote {name}")
     if missed:

@@ -75,9 +75,10 @@ def run(args) -> int:
                                 budget=args.budget, dtypes=dtypes,
                                 progress=lambda msg: bar.show(msg))
     bar.close()
-    print(f"{system.name}: configured uniform tables (bilinear, check set of the controller)")
+    print(f"{system.name}: configured uniform tables (bilinear; max / rms / p99.9 on the check set, Q15 bound "
+          f"over the whole domain: fuzzygen.bound)")
     head = (f"{'surface':<20} {'grid':>7} {'bytes f32':>9} {'bytes Q15':>9}  {'f32 max':>9} {'rms':>9} "
-            f"{'p99.9':>9}  {'Q15 max':>9}  {'max us':>7} {'us@span':>7} {'time':>5}")
+            f"{'p99.9':>9}  {'Q15 bound':>9}  {'max us':>7} {'us@span':>7} {'time':>5}")
     print(head)
     print("-" * len(head))
     for r in reports:
@@ -86,7 +87,7 @@ def run(args) -> int:
             span_us = sizing.us_per_unit_span(system, s.surface.output)
             print(f"{r.controller.name + '.' + s.surface.output.name:<20} {f'{nx}x{ny}':>7} "
                   f"{4 * nx * ny:>9} {2 * nx * ny:>9}  {s.f32.max:9.3g} {s.f32.rms:9.3g} {s.f32.p999:9.3g}  "
-                  f"{s.q15.max:9.3g}  {s.us(s.q15.max):7.3f} {s.q15.max * span_us:7.3f} {r.seconds:4.1f}s")
+                  f"{s.claim_q15:9.3g}  {s.us(s.claim_q15):7.3f} {s.claim_q15 * span_us:7.3f} {r.seconds:4.1f}s")
     print()
     print(f"{system.name}: smallest tables meeting the tolerance (mesh = crease-aligned triangle mesh, "
           f"fz_mesh.h; 'uniform' = smallest 2^k+1 bilinear table that meets it)")
