@@ -159,8 +159,11 @@ def _run(args) -> int:
         print(f"  Cortex-M4F, Unicorn: fz_step_q15 AVOID mean {m4q['avoid_q15'].mean:,.0f}, max "
               f"{m4q['avoid_q15'].max:,} instructions; fz_step (float32) mean {m4f['avoid_float'].mean:,.0f}, "
               f"max {m4f['avoid_float'].max:,}: shipped fz_step_q15 ({'the faster' if faster == 'fz_step_q15' else 'NOT the faster'})")
+        print(f"  {'':<21}one lookup: fz_lookup_q15 (shipped) {m4q['lookup_q15'].max} instructions, fz_lookup_f32 "
+              f"{m4f['lookup_f32'].max}")
         print(f"  Cortex-M0+, Unicorn: fz_step_q15 AVOID mean {m0['avoid_q15'].mean:,.0f}, max {m0['avoid_q15'].max:,} "
-              f"instructions (soft-float fz_step: mean {m0['avoid_float'].mean:,.0f})")
+              f"instructions (soft-float fz_step: mean {m0['avoid_float'].mean:,.0f}); one lookup "
+              f"{m0['lookup_q15'].max} instructions")
         if faster != "fz_step_q15":
             failed.append("the Cortex-M4F image does not ship its faster step")
     else:
