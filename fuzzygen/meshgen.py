@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, sampling, sizing
-from .codegen import _env, _rows, c_float
+from .codegen import _env, _rows, _up6, c_float
 from .model import Controller, System, Variable
 from .sampling import ErrorStats
 
@@ -42,6 +42,14 @@ class SurfaceSizing:
     uniform: dict[str, UniformSizing]    # dtype -> smallest uniform table meeting it (or the best tried)
     discretisation: ErrorStats
     scheme: str                 # chosen per the YAML: "mesh" (or "uniform" when auto finds it smaller)
+    bounds: dict = None         # dtype -> bound.Bound of the design: what its files claim
+
+    def bound(self, dt: str) -> float:
+        """The design's claimed maximum error: its bound over the domain."""
+        return self.bounds[dt].value
+
+    def bound_met(self, dt: str) -> bool:
+        return self.bounds[dt].value <= self.tolerance
 
     @property
     def title(self) -> str:
@@ -105,7 +113,8 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
             if getattr(spec, "scheme", "mesh") == "auto" and all(
                     u.met and (not designs[dt].met or u.bytes < designs[dt].bytes) for dt, u in uniform.items()):
                 scheme = "uniform"
-            out_list.append(SurfaceSizing(c, out, tol, b, designs, uniform, disc[out.name], scheme))
+            bounds = {dt: mesh_bound(d) for dt, d in designs.items()}
+            out_list.append(SurfaceSizing(c, out, tol, b, designs, uniform, disc[out.name], scheme, bounds))
     return out_list
 
 
@@ -115,17 +124,19 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
 
 def report_lines(system: System, sized: list[SurfaceSizing]) -> list[str]:
     head = (f"{'surface':<20} {'dtype':<7} {'scheme':<6} {'grid':>7} {'bytes':>7}  {'max':>9} {'rms':>9} "
-            f"{'p99.9':>9}  {'max us':>7} {'us@span':>7}  {'tol us':>6}  {'ref disc.':>9}  {'uniform':>13} {'time':>5}")
+            f"{'p99.9':>9}  {'max us':>7} {'us@span':>7}  {'bound us':>8}  {'tol us':>6}  {'ref disc.':>9}  "
+            f"{'uniform':>13} {'time':>5}")
     lines = [head, "-" * len(head)]
     for s in sized:
         for dt, d in s.designs.items():
             u = s.uniform[dt]
             uni = f"{u.points}^2 {u.bytes}B" if u.met else f">{u.points}^2"
-            flag = "" if d.met else "  NOT MET"
+            flag = "" if d.met and s.bound_met(dt) else "  NOT MET" if not d.met else "  NOT MET (bound)"
             lines.append(
                 f"{s.title:<20} {dt:<7} {d.scheme:<6} {f'{d.points[0]}x{d.points[1]}':>7} {d.bytes:>7}  "
                 f"{d.stats.max:9.3g} {d.stats.rms:9.3g} {d.stats.p999:9.3g}  "
                 f"{d.stats.max * d.us_per_unit:7.3f} {d.stats.max * d.us_per_unit_span:7.3f}  "
+                f"{s.bound(dt) * d.us_per_unit:8.3f}  "
                 f"{s.tolerance * d.us_per_unit:6.3g}  {s.discretisation.max:9.3g}  {uni:>13} {d.seconds:4.1f}s{flag}")
     return lines
 
@@ -149,10 +160,11 @@ def _surface_view(prefix: str, s: SurfaceSizing, dt: str) -> dict:
         "title": s.title, "dtype": dt, "symbol": sym, "macro": sym.upper(),
         "surface_symbol": f"fz_{prefix}_{d.name}",
         "ctype": "fz_mesh_q15_t" if dt == "q15" else "fz_mesh_f32_t",
-        "nx": nx, "ny": ny, "count": nx * ny, "bytes": d.bytes, "met": d.met,
-        "err": f"{d.stats.max:.3g} ({d.stats.max * d.us_per_unit:.3g} us)",
+        "nx": nx, "ny": ny, "count": nx * ny, "bytes": d.bytes, "met": d.met and s.bound_met(dt),
+        "err": f"{s.bound(dt):.3g} ({s.bound(dt) * d.us_per_unit:.3g} us; check-set max "
+               f"{d.stats.max * d.us_per_unit:.3g} us)",
         "tol": f"{s.tolerance:.3g} ({s.tolerance * d.us_per_unit:.3g} us)",
-        "max_err": c_float(d.stats.max), "tol_c": c_float(s.tolerance),
+        "max_err": c_float(_up6(s.bound(dt))), "tol_c": c_float(s.tolerance),
         "x_name": c.error.name, "y_name": c.rate.name, "span": f"{m.span:g}",
         "x_min": c_float(m.xb[0]), "x_max": c_float(m.xb[-1]), "y_min": c_float(m.yb[0]), "y_max": c_float(m.yb[-1]),
         "diag_n": bits.size, "diag": _ints(bits, 16),
@@ -281,3 +293,25 @@ def symbol_of(system: System, s: SurfaceSizing, dtype: str) -> str:
 
 
 __all__ = ["size_system", "render", "load", "c_eval", "report_lines", "SurfaceSizing"]
+
+
+def mesh_bound(d: sizing.Design) -> "bound.Bound":
+    """Sup |C mesh lookup - reference| over the domain (:mod:`fuzzygen.bound`): the exact
+    interpolation of the stored node values against the reference, by branch and bound on the
+    mesh's own nodes, plus the C arithmetic (:func:`fuzzygen.sizing.q15_slack` / ``f32_slack``)."""
+    from . import bound
+
+    m, c = d.mesh, d.controller
+    if d.dtype == "q15":
+        vals = sampling.to_q15(m.values, m.span).astype(np.float64) * (m.span / sampling.Q15_ONE)
+        rho = sizing.q15_slack(m)
+
+        def interp(x, y):
+            return sizing.interp_any(m.order, m.xb, m.yb, vals, m.diag, x, y)
+    else:
+        rho = sizing.f32_slack(m)
+
+        def interp(x, y):
+            return sizing.mesh_lookup_f32(m, x, y)
+    name = d.output.name
+    return bound.search(c, {name: interp}, sizing.fast_evaluate, (m.xb, m.yb), rho={name: rho})[name]

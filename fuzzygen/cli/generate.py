@@ -54,7 +54,7 @@ def run(args) -> int:
         log("sizing error-bounded meshes (table.scheme: mesh/auto)")
         sized = meshgen.size_system(system, progress=None if args.quiet else log)
         files.update(meshgen.render(system, sized))
-        missed = [f"{s.title} ({dt})" for s in sized for dt, d in s.designs.items() if not d.met]
+        missed = [f"{s.title} ({dt})" for s in sized for dt, d in s.designs.items() if not (d.met and s.bound_met(dt))]
     if args.check:
         from ..output import stale_files
 

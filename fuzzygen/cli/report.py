@@ -95,7 +95,8 @@ def run(args) -> int:
           "ref disc. = reference with 10x finer universes vs the configured ones (max, normalised)")
     for line in meshgen.report_lines(system, sized):
         print(line)
-    missed = [f"{s.title} ({dt})" for s in sized for dt, d in s.designs.items() if not d.met]
+    missed = [f"{s.title} ({dt}{'' if d.met else ', check set'})" for s in sized for dt, d in s.designs.items()
+              if not (d.met and s.bound_met(dt))]
     print(f"total {time.perf_counter() - t0:.1f}s")
     if args.emit:
         for name in write_files(meshgen.render(system, sized), args.emit):
