@@ -47,17 +47,18 @@ AVR_LDFLAGS := -Wl,--gc-sections
 
 firmware: setup generate host cortex-m4f atmega2560 sizes
 
+# PYTEST_ARGS: e.g. make test PYTEST_ARGS="-m 'not slow'" for a quicker local run (CI runs everything)
+PYTEST_ARGS ?=
 test: setup check-generated host cortex-m4f atmega2560
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto $(PYTEST_ARGS)
 
 # --- setup -----------------------------------------------------------------------------------
 
 setup: $(VENV)/.installed toolchains
 
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.installed: pyproject.toml constraints.txt setup.py
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q --disable-pip-version-check -c constraints.txt -e '.[test]'
 	@touch $@
 
 toolchains:

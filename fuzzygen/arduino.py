@@ -38,7 +38,6 @@ import jinja2
 from . import __version__, model
 from .errors import FuzzygenError
 
-ROOT = Path(__file__).resolve().parent.parent
 #: What is copied from the firmware tree: every core header and source (C and AVR assembly).
 CORE_GLOBS = (("include", "*.h"), ("src", "*.c"), ("src", "*.S"))
 EXAMPLE = "SerialThrusters"
@@ -120,7 +119,11 @@ def package(controller: str | Path, out: str | Path, *, generated: str | Path | 
             firmware: str | Path | None = None, name: str | None = None, url: str = "") -> Path:
     """Write the library folder ``out`` and return it (see the module docstring)."""
     system = model.load_system(controller)
-    firmware = Path(firmware) if firmware else ROOT / "firmware"
+    if not firmware:
+        from .cbind import firmware_dir
+
+        firmware = firmware_dir()
+    firmware = Path(firmware)
     generated = Path(generated) if generated else firmware / "generated"
     name = name or default_name(system.name)
     files = library_files(system, generated, firmware, name, url)

@@ -61,19 +61,59 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
 """
 
 
+#: The package directory; an installed wheel carries the firmware tree in ``_firmware``.
+PACKAGE = Path(__file__).resolve().parent
+
+
+def source_tree() -> Path | None:
+    """The source checkout this package is imported from (editable install or ``python -m``
+    in the tree), or None for an installed wheel."""
+    root = PACKAGE.parent
+    return root if (root / "pyproject.toml").is_file() and (root / "firmware" / "src").is_dir() else None
+
+
 def firmware_dir() -> Path:
-    """The firmware tree: ``$FUZZYGEN_FIRMWARE`` or ``firmware/`` beside the package."""
+    """The firmware tree (C core, targets, shipped controller and its generated files).
+
+    ``$FUZZYGEN_FIRMWARE`` if set; else ``fuzzygen/_firmware`` inside an installed wheel; else
+    ``firmware/`` of the source checkout the package is imported from.
+    """
     env = os.environ.get("FUZZYGEN_FIRMWARE")
-    d = Path(env) if env else Path(__file__).resolve().parent.parent / "firmware"
-    if not (d / "src" / "fz_table.c").is_file():
-        raise FuzzygenError("the C core was not found; install fuzzygen from its source tree "
-                            "(pip install -e .) or set FUZZYGEN_FIRMWARE", file=str(d))
-    return d
+    if env:
+        candidates = [Path(env)]
+    else:
+        candidates = [PACKAGE / "_firmware"]
+        if source_tree() is not None:
+            candidates.insert(0, source_tree() / "firmware")
+    for d in candidates:
+        if (d / "src" / "fz_table.c").is_file():
+            return d
+    raise FuzzygenError("the C core was not found (neither in the installed package nor in a source "
+                        "checkout); reinstall fuzzygen or set FUZZYGEN_FIRMWARE to a firmware/ tree",
+                        file=str(candidates[0]))
+
+
+def cache_root() -> Path:
+    """Where compiled bindings, target images and generated files are cached.
+
+    ``$FUZZYGEN_CACHE`` if set; else ``build/`` of the source checkout; else the user cache
+    directory ``$XDG_CACHE_HOME/fuzzygen`` (``~/.cache/fuzzygen``). Never inside the installed
+    package. Entries are keyed by the hash of their inputs, so one cache can be shared.
+    """
+    env = os.environ.get("FUZZYGEN_CACHE")
+    if env:
+        return Path(env).expanduser()
+    tree = source_tree()
+    if tree is not None:
+        return tree / "build"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg and Path(xdg).is_absolute() else Path.home() / ".cache"
+    return base / "fuzzygen"
 
 
 def cache_dir() -> Path:
-    env = os.environ.get("FUZZYGEN_CACHE")
-    return Path(env) if env else Path(__file__).resolve().parent.parent / "build" / "cffi"
+    """The compiled cffi modules: ``cache_root()/cffi``."""
+    return cache_root() / "cffi"
 
 
 def load(generated_c: str | Path, fmt: str = "f32", *, extra_cflags: tuple[str, ...] = (),

@@ -54,7 +54,7 @@ def generated_sources(system: System, generated_dir: str | Path | None = None) -
         candidates.append(Path(generated_dir))
     else:
         candidates.append(cbind.firmware_dir() / "generated")
-    cache = cbind.cache_dir().parent / "gen" / f"{system.sha256[:16]}-{generator_fingerprint()[:12]}"
+    cache = cbind.cache_root() / "gen" / f"{system.sha256[:16]}-{generator_fingerprint()[:12]}"
     candidates.append(cache)
     for d in candidates:
         man = d / f"{name}.json"

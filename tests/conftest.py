@@ -43,12 +43,37 @@ def surface_ptr(lib, system_name: str, c_name: str):
     return getattr(lib, f"fzpy_fz_{system_name}_{c_name}")()
 
 
-#: Figures tests want shown at the end of the run (e.g. measured errors), even under -q.
+#: Figures tests want shown at the end of the run (e.g. measured errors), even under -q. Tests
+#: append to it; the lines travel on the test reports, so they reach the summary under
+#: pytest-xdist (-n) too.
 FIGURES: list[str] = []
+_SHOWN: list[str] = []
+_sent = 0
+
+
+def pytest_report_header(config):
+    import fuzzygen
+
+    where = "source tree" if Path(fuzzygen.__file__).resolve().parent.parent == ROOT else "installed package"
+    return f"fuzzygen {fuzzygen.__version__} under test: {Path(fuzzygen.__file__).parent} ({where})"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    global _sent
+    outcome = yield
+    rep = outcome.get_result()
+    if len(FIGURES) > _sent:
+        rep.user_properties = [*rep.user_properties, *(("fuzzygen_figure", f) for f in FIGURES[_sent:])]
+        _sent = len(FIGURES)
+
+
+def pytest_runtest_logreport(report):
+    _SHOWN.extend(v for k, v in getattr(report, "user_properties", ()) if k == "fuzzygen_figure")
 
 
 def pytest_terminal_summary(terminalreporter):
-    if FIGURES:
+    if _SHOWN:
         terminalreporter.section("measured figures")
-        for line in FIGURES:
+        for line in _SHOWN:
             terminalreporter.write_line(line)

@@ -24,6 +24,7 @@ COMMANDS = {
     "plot": "plot",
     "campaign": "campaign",
     "report": "report",
+    "paths": "paths",
 }
 
 

@@ -81,7 +81,7 @@ def run(generated_c: str | Path, vector_words: list[list[int]], probes: list[tup
     """
     gen = Path(generated_c).resolve()
     prefix = gen.name[: -len("_tables.c")]
-    work = work or cbind.cache_dir().parent / "targets" / "avr-data"
+    work = work or cbind.cache_root() / "targets" / "avr-data"
     work.mkdir(parents=True, exist_ok=True)
     header = work / "fzt_data.h"
     build.write_avr_data(header, prefix, vector_words, probes, tables)

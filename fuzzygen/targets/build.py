@@ -142,7 +142,7 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
             ([Path(data_header)] if data_header else []):
         if p.exists():
             h.update(p.read_bytes())
-    out = (out_root or cbind.cache_dir().parent / "targets") / f"{target}{('-' + tag) if tag else ''}-{h.hexdigest()[:12]}"
+    out = (out_root or cbind.cache_root() / "targets") / f"{target}{('-' + tag) if tag else ''}-{h.hexdigest()[:12]}"
     elf = out / "image.elf"
     if elf.exists():
         return elf

@@ -62,7 +62,7 @@ def build_check(generated_c: str | Path, fmt: str, fuzzer: bool = False) -> Path
     h = hashlib.sha256(" ".join([cc, *flags]).encode())
     for p in src + sorted((fw / "include").glob("*.h")) + sorted((fw / "targets" / "common").glob("*.h")):
         h.update(p.read_bytes())
-    out = cbind.cache_dir().parent / "sanitize" / f"{'fuzz' if fuzzer else 'asan'}-{fmt}-{h.hexdigest()[:12]}"
+    out = cbind.cache_root() / "sanitize" / f"{'fuzz' if fuzzer else 'asan'}-{fmt}-{h.hexdigest()[:12]}"
     exe = out / "fzt_host_check"
     if exe.exists():
         return exe
