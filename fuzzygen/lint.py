@@ -621,6 +621,46 @@ def lint(system: System, *, controllers: list[str] | None = None,
     return sorted(findings, key=lambda f: (f.line, order[f.severity], f.code, f.message))
 
 
+def declared(system: System, controllers: list[str] | None = None) -> tuple[list[Antisymmetry], list[PointSymmetry]]:
+    """The symmetries of the file's ``lint:`` section (restricted to ``controllers`` if given);
+    a malformed or unknown entry is an error naming its line."""
+    anti: list[Antisymmetry] = []
+    point: list[PointSymmetry] = []
+    spec = system.lint
+    if spec is None:
+        return anti, point
+    for kind, items, parse, out in (("antisymmetric", spec.antisymmetric, parse_antisymmetry, anti),
+                                    ("point_symmetric", spec.point_symmetric, parse_point_symmetry, point)):
+        for i, (text, line) in enumerate(items):
+            where = dict(file=system.source, line=line, field=f"lint.{kind}[{i}]")
+            try:
+                s = parse(text)
+                outs = [s.a, s.b] if kind == "antisymmetric" else [s.output]
+                owner = _owner_of(system, s.controller, outs)
+            except FuzzygenError as exc:
+                msg = exc.message.replace("--antisymmetric ", "").replace("--point-symmetric ", "")
+                raise FuzzygenError(msg, **where) from None
+            if controllers is None or owner in controllers:
+                out.append(s)
+    return anti, point
+
+
+def _owner_of(system: System, ctrl: str | None, outs: list[str]) -> str:
+    if ctrl is not None:
+        if ctrl not in system.controllers:
+            raise FuzzygenError(f"no controller named '{ctrl}' (controllers: {', '.join(system.controllers)})")
+        have = {v.name for v in system.controllers[ctrl].outputs}
+        missing = [o for o in outs if o not in have]
+        if missing:
+            raise FuzzygenError(f"controller '{ctrl}' has no output '{missing[0]}' (outputs: {', '.join(sorted(have))})")
+        return ctrl
+    have = [n for n, c in system.controllers.items() if set(outs) <= {v.name for v in c.outputs}]
+    if len(have) != 1:
+        raise FuzzygenError(f"{'no' if not have else 'several'} controller(s) with output(s) {', '.join(outs)}; "
+                            f"write CONTROLLER.OUTPUT")
+    return have[0]
+
+
 def summary(findings: list[Finding]) -> str:
     counts = {s: sum(1 for f in findings if f.severity == s) for s in SEVERITIES}
     return ", ".join(f"{n} {s}{'s' if n != 1 else ''}" for s, n in counts.items())
@@ -634,5 +674,5 @@ def exit_status(findings: list[Finding], strict: bool = False) -> int:
     return 0
 
 
-__all__ = ["Antisymmetry", "Finding", "PointSymmetry", "centre", "exit_status", "lint", "mirror_term",
+__all__ = ["Antisymmetry", "Finding", "PointSymmetry", "centre", "declared", "exit_status", "lint", "mirror_term",
            "parse_antisymmetry", "parse_point_symmetry", "summary"]

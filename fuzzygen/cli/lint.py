@@ -14,6 +14,8 @@ def add_parser(sub) -> None:
         "lint", help="check rule bases: completeness, coverage, monotonicity, symmetry, duplicates, unused terms",
         description="Check every controller of CONTROLLER.yaml (or those given with --controller) and "
                     "print one line per finding: file:line: severity: code controller: message. "
+                    "The symmetries listed in the file's lint: section (antisymmetric, point_symmetric) "
+                    "are checked as if given on the command line. "
                     "Exit status 1 if there are errors (or warnings, with --strict).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("controller", help="controller YAML file")
@@ -24,6 +26,8 @@ def add_parser(sub) -> None:
                         "repeatable (e.g. T_N2_RM=-T_N2_LM for a pure rotation controller)")
     p.add_argument("--point-symmetric", action="append", default=[], metavar="[CTRL.]OUT",
                    help="check OUT(-e, -de) = -OUT(e, de) on the rule table and on the surface; repeatable")
+    p.add_argument("--no-declared", action="store_true",
+                   help="skip the symmetries the file's own lint: section asks for")
     p.add_argument("--grid", type=int, default=21, help="points per axis of the surface symmetry checks (default: 21)")
     p.add_argument("--tol", type=float, default=1e-9, help="tolerance of the surface symmetry checks (default: 1e-9)")
     p.add_argument("--strict", action="store_true", help="exit 1 on warnings too")
@@ -34,9 +38,13 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     system = model.load_system(args.controller)
-    findings = lint.lint(system, controllers=args.names,
-                         antisymmetric=[lint.parse_antisymmetry(s) for s in args.antisymmetric],
-                         point_symmetric=[lint.parse_point_symmetry(s) for s in args.point_symmetric],
+    anti = [lint.parse_antisymmetry(s) for s in args.antisymmetric]
+    point = [lint.parse_point_symmetry(s) for s in args.point_symmetric]
+    if system.lint is not None and not args.no_declared:
+        da, dp = lint.declared(system, args.names)
+        anti += [s for s in da if s not in anti]
+        point += [s for s in dp if s not in point]
+    findings = lint.lint(system, controllers=args.names, antisymmetric=anti, point_symmetric=point,
                          grid=args.grid, tol=args.tol)
     if args.format == "json":
         json.dump({"file": args.controller, "findings": [f.as_dict() for f in findings],
