@@ -315,6 +315,7 @@ def reference(name: str):
 # ----------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", list(FACTORIES))
+@pytest.mark.slow
 def test_matches_skfuzzy(name):
     system, points, want = reference(name)
     ev = Evaluator.from_control_system(system)
@@ -330,6 +331,7 @@ def test_matches_skfuzzy(name):
 
 
 @pytest.mark.parametrize("name", list(FACTORIES))
+@pytest.mark.slow
 def test_general_path_matches_skfuzzy(name):
     """With the fast centroid path off, the results follow skfuzzy operation by operation."""
     system, points, want = reference(name)

@@ -18,6 +18,7 @@ RUNS = {"q15": 4000, "f32": 3000}
 
 
 @pytest.mark.parametrize("fmt", ["q15", "f32"])
+@pytest.mark.slow
 def test_libfuzzer_budget_runs_clean(fmt, tmp_path):
     g = golden.load()
     exe = sanitize.build_check(g.generated_c, fmt, fuzzer=True)

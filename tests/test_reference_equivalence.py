@@ -54,6 +54,7 @@ def _surfaces(system):
 
 
 @pytest.mark.parametrize("fmt", ["f32", "q15"])
+@pytest.mark.slow
 def test_c_tables_within_recorded_bound(system, manifest, truth, c_f32, c_q15, fmt):
     ffi, lib = c_f32 if fmt == "f32" else c_q15
     lines = []

@@ -28,6 +28,7 @@ def test_golden_vectors_under_asan_ubsan(g, fmt, tmp_path):
 
 
 @pytest.mark.parametrize("fmt", ["q15", "f32"])
+@pytest.mark.slow
 def test_random_steps_under_asan_ubsan(g, fmt):
     exe = sanitize.build_check(g.generated_c, fmt)
     steps = sanitize.run_random(exe, 100_000, seed=3 if fmt == "q15" else 4)

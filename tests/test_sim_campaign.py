@@ -46,6 +46,7 @@ def test_campaign_records_seeds_and_replay_reproduces_a_run(scn, result):
         assert f"--replay {int(seed)}" in line
 
 
+@pytest.mark.slow
 def test_campaign_compares_c_with_the_reference(scn):
     res = cp.run_campaign(scn.with_(duration_s=8.0), n=2, base_seed=5, workers=1, batch=2, compare_reference=2)
     dd = res.reference["max_abs_diff_m"]

@@ -52,6 +52,7 @@ def test_fig14_acceptance_with_the_c_controller(fig14_c):
     assert m["min_distance_m"] >= 0.4          # never closer than 0.4 m
 
 
+@pytest.mark.slow
 def test_fig14_c_tables_vs_scikit_fuzzy_in_the_loop(fig14, fig14_c):
     # the same scenario (same noise) with sil.ReferenceController (scikit-fuzzy surfaces, float64)
     ref = sc.simulate(fig14, kind="reference-scalar")

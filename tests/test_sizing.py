@@ -73,6 +73,7 @@ def test_quadratic_meets_one_us_in_q15_within_16k_everywhere(sized):
 
 
 @pytest.mark.parametrize("dtype", ["q15", "float32"])
+@pytest.mark.slow
 def test_c_mesh_within_recorded_tolerance(sized, system, dtype):
     result, (ffi, lib) = sized
     for s in result:
@@ -110,6 +111,7 @@ def test_c_q15_lookup_bit_exact_on_raw_inputs(sized, system):
 
 
 @pytest.mark.parametrize("dtype", ["q15", "float32"])
+@pytest.mark.slow
 def test_binary_search_equals_coarse_map(sized, system, dtype):
     result, (ffi, lib) = sized
     rng = np.random.default_rng(4)
@@ -166,6 +168,7 @@ def test_mesh_build_format_serves_fz_surface_eval(sized, system, tmp_path, fmt, 
         assert np.array_equal(got, want), s.title
 
 
+@pytest.mark.slow
 def test_crease_aligned_mesh_converges_faster_than_bilinear(system):
     c = system.controllers["orientation"]
     out = c.outputs[0]

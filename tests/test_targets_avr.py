@@ -157,6 +157,7 @@ def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
     assert asm.lookups == c.lookups
 
 
+@pytest.mark.slow
 def test_random_extremes_and_dropouts_match_the_portable_c(g, tmp_path):
     """Random steps with extreme measurements and setpoints and LVS dropouts of 1 to 12 periods (the
     rate over the gap with saturating differences, HOLD expiring into CRUISE, depth dropouts): the
