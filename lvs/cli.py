@@ -1,39 +1,37 @@
 """Command-line entry point ``lvs``.
 
-Subcommands live in :mod:`lvs.commands` (one module each).  User errors are
-reported as ``lvs: error: <message>`` with exit status 2; ``--debug`` shows
-the traceback.  ``lvs measure`` exits with 1 when a frame failed hard.
+Subcommands live in :mod:`lvs.commands` (one module each), imported only when they run, so
+``lvs --version`` and ``lvs --help`` stay fast. The convention is the one of ``fuzzygen``
+(:mod:`fuzzygen.cliutil`): ``--debug`` and ``-q`` before or after the subcommand; exit status 0 ok,
+1 user error (``lvs: error: <message>``; ``lvs measure``: a frame failed hard), 2 usage error,
+3 goal not met; ``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
 
-import argparse
-import os
 import sys
-import traceback
+
+from fuzzygen.cliutil import EXIT_USER, build_parser as _build, run_main
 
 from . import __version__
-from .commands import calibrate, measure, render
-from .errors import LvsError
 
-EXIT_OK, EXIT_FRAMES, EXIT_USAGE = 0, 1, 2
+#: Subcommand name -> (module, one-line help).
+COMMANDS = {
+    "measure": ("commands.measure", "measure distance and angle in frames"),
+    "calibrate": ("commands.calibrate", "calibrate from frames at known distances"),
+    "render": ("commands.render", "render synthetic frames (or a video) with ground truth"),
+}
+
+DESCRIPTION = "Laser vision system: distance and angle to a wall from two parallel laser dots."
 
 
-def build_parser():
-    """Return the argument parser with all subcommands."""
-    parser = argparse.ArgumentParser(
-        prog="lvs", description="Laser vision system: distance and angle to a wall "
-        "from two parallel laser dots.")
-    parser.add_argument("--version", action="version", version=f"lvs {__version__}")
-    parser.add_argument("--debug", action="store_true",
-                        help="show tracebacks of errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for mod in (measure, calibrate, render):
-        p = mod.add_parser(sub)
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show tracebacks of errors")
-        p.set_defaults(run=mod.run)
-    return parser
+def _register(mod, sub):
+    mod.add_parser(sub).set_defaults(run=mod.run)
+
+
+def build_parser(argv=None):
+    """The parser; with ``argv``, only the subcommand it names is built (None: all of them)."""
+    return _build("lvs", DESCRIPTION, __version__, __name__.rpartition(".")[0], COMMANDS, argv, _register)
 
 
 def main(argv=None):
@@ -49,31 +47,20 @@ def main(argv=None):
     int
         Exit status.
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    from .errors import LvsError
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     try:
-        return int(args.run(args))
-    except LvsError as exc:
-        if args.debug:
-            traceback.print_exc()
-        print(f"lvs: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except BrokenPipeError:
-        # The reader went away (e.g. `| head`): stop quietly.
-        try:
-            sys.stdout = open(os.devnull, "w")
-        except OSError:
-            pass
-        return EXIT_FRAMES
-    except KeyboardInterrupt:
-        print("lvs: interrupted", file=sys.stderr)
-        return 130
+        return run_main("lvs", parser, argv, (LvsError,), format_error=lambda e: f"lvs: error: {e}")
+    except SystemExit:
+        raise
     except Exception as exc:  # an unexpected failure: short report unless --debug
-        if args.debug:
-            traceback.print_exc()
+        if "--debug" in argv:
+            raise
         print(f"lvs: error: internal error: {type(exc).__name__}: {exc} "
               "(run with --debug for the traceback)", file=sys.stderr)
-        return EXIT_USAGE
+        return EXIT_USER
 
 
 if __name__ == "__main__":   # pragma: no cover

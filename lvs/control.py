@@ -17,7 +17,7 @@ from .errors import ControlError
 STEP_KEYS = ("d_hat_m", "psi_hat_deg", "lvs_valid")
 
 #: Extra record fields written by ``lvs measure --control``.
-PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_valid", "rm_us", "lm_us", "vm_us")
+PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_valid", "depth_m", "depth_ref_m", "rm_us", "lm_us", "vm_us")
 
 
 def _get(m, key):

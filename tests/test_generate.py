@@ -58,7 +58,7 @@ def test_check_mode(tiny):
     c = d / "a" / "tiny_tables.c"
     c.write_text(c.read_text() + "\n")
     r = _gen(src, d / "a", "--check")
-    assert r.returncode == 1 and "tiny_tables.c: out of date" in r.stderr
+    assert r.returncode == 3 and "tiny_tables.c: out of date" in r.stderr
     assert _gen(src, d / "a").returncode == 0
     assert _gen(src, d / "a", "--check").returncode == 0
 

@@ -237,7 +237,7 @@ def test_comment_lines_are_skipped():
 # ------------------------------------------------------------------------------------------
 
 def test_export_needs_a_controller_name_when_there_are_several(system):
-    with pytest.raises(FuzzygenError, match="3 controllers .*--controller NAME"):
+    with pytest.raises(FuzzygenError, match="3 controllers .*--fpd NAME"):
         interop.export_controller(system, None, "fis")
     with pytest.raises(FuzzygenError, match="no controller named 'yaw'"):
         interop.export_controller(system, "yaw", "fis")
@@ -278,7 +278,7 @@ def test_cli_errors_have_file_and_line_and_no_traceback(tmp_path):
     assert "Traceback" not in proc.stderr
     proc = subprocess.run([sys.executable, "-m", "fuzzygen", "export", str(SHIPPED), "--to", "fis"],
                           capture_output=True, text=True)
-    assert proc.returncode == 1 and "--controller NAME" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == 1 and "--fpd NAME" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_names_yaml_would_read_as_booleans_are_quoted():

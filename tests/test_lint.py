@@ -381,7 +381,7 @@ def test_cli_text_and_exit_status(capsys, tmp_path):
     assert len(lines) >= 4 and all(line.startswith(f"{paper}:") and ": warning: FZL006 orientation: " in line
                                    for line in lines)
     assert f"0 errors, {len(lines)} warnings, 0 infos" in err
-    assert main(["lint", str(paper), "--strict"]) == 1
+    assert main(["lint", str(paper), "--strict"]) == 3
     capsys.readouterr()
     assert main(["lint", str(paper), "--controller", "depth", "--strict"]) == 0
 
@@ -390,9 +390,9 @@ def test_cli_json(capsys, tmp_path):
     p = tmp_path / "gap.yaml"
     p.write_text(tiny(e_terms={"N": ("trimf", "[-1.0, -1.0, 0.0]"), "Z": ("trimf", "[-1.0, 0.0, 0.1]"),
                                "P": ("trimf", "[0.2, 1.0, 1.0]")}))
-    assert main(["lint", str(p), "--format", "json"]) == 1
+    assert main(["lint", str(p), "--format", "json"]) == 3
     data = json.loads(capsys.readouterr().out)
-    assert data["status"] == 1
+    assert data["status"] == 3
     assert {f["code"] for f in data["findings"]} == {"FZL002", "FZL003", "FZL005"}
     assert all({"severity", "code", "controller", "message", "line", "subject"} <= set(f) for f in data["findings"])
 
@@ -452,7 +452,7 @@ def test_a_changed_cell_fails_the_declared_check_not_the_file(tmp_path, capsys):
     row_z = line_of(text, PAPER_Z_ROW)
     assert f"c.yaml:{row_z}: warning: FZL012 orientation" in out
     assert "FZL013" in out and "FZL014" in out
-    assert main(["lint", path, "--strict"]) == 1
+    assert main(["lint", path, "--strict"]) == 3
 
 
 @pytest.mark.parametrize("section, field, message", [

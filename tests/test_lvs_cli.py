@@ -104,7 +104,7 @@ def test_calibrate_recovers_the_camera(tmp_path, capsys):
     (["calibrate", "/nonexistent.csv", "-o", "c.yaml"], "listing not found"),
 ])
 def test_user_errors(argv, needle, capsys):
-    assert main(argv) == 2
+    assert main(argv) == 1
     err = capsys.readouterr().err
     assert err.startswith("lvs: error: ") and needle in err and "Traceback" not in err
 
@@ -112,20 +112,20 @@ def test_user_errors(argv, needle, capsys):
 def test_bad_config_and_debug(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("camera: {fx: [1, 2]\n")
-    assert main(["measure", "x.jpg", "--config", str(bad)]) == 2
+    assert main(["measure", "x.jpg", "--config", str(bad)]) == 1
     assert "not valid YAML" in capsys.readouterr().err
     typo = tmp_path / "typo.yaml"
     typo.write_text("detection: {blur_ksize: 4}\n")
-    assert main(["--debug", "measure", "x.jpg", "--config", str(typo)]) == 2
+    assert main(["--debug", "measure", "x.jpg", "--config", str(typo)]) == 1
     err = capsys.readouterr().err
     assert "Traceback" in err and "lvs: error: detection.blur_ksize must be a positive odd" in err
 
 
 def test_empty_directory_and_too_few_calibration_frames(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
-    assert main(["measure", str(tmp_path / "empty")]) == 2
+    assert main(["measure", str(tmp_path / "empty")]) == 1
     assert "contains no image files" in capsys.readouterr().err
     render(distance_m=0.5, psi_deg=90, seed=1).save(tmp_path / "a.jpg")
     (tmp_path / "l.csv").write_text("file,distance_m\na.jpg,0.5\n")
-    assert main(["calibrate", str(tmp_path / "l.csv"), "-o", str(tmp_path / "c.yaml")]) == 2
+    assert main(["calibrate", str(tmp_path / "l.csv"), "-o", str(tmp_path / "c.yaml")]) == 1
     assert "at least 3" in capsys.readouterr().err

@@ -101,12 +101,31 @@ def test_cli_control_path_with_stand_in_bindings(tmp_path, monkeypatch, near):
     assert rec["d_hat_m"] == pytest.approx(d) and rec["lvs_valid"] is True
 
 
+def test_cli_control_takes_depth_and_depth_ref(tmp_path, monkeypatch, capsys):
+    fake = types.ModuleType("fuzzygen.sil")
+    fake.CController = _FakeController
+    monkeypatch.setitem(sys.modules, "fuzzygen.sil", fake)
+    render(distance_m=0.4, psi_deg=100, seed=1).save(tmp_path / "f.jpg")
+    out = tmp_path / "o.jsonl"
+    assert main(["measure", str(tmp_path / "f.jpg"), "--control", "ctl.yaml", "--depth", "2.0",
+                 "--depth-ref", "2.5", "--format", "jsonl", "-o", str(out)]) == 0
+    assert _FakeController.calls[-1][3:] == (2.0, 2.5)
+    rec = json.loads(out.read_text())
+    assert (rec["depth_m"], rec["depth_ref_m"]) == (2.0, 2.5)
+    # --depth alone holds that depth
+    assert main(["measure", str(tmp_path / "f.jpg"), "--control", "ctl.yaml", "--depth", "1.2",
+                 "-o", str(out)]) == 0
+    assert _FakeController.calls[-1][3:] == (1.2, 1.2)
+    assert main(["measure", str(tmp_path / "f.jpg"), "--control", "ctl.yaml", "--depth", "nan"]) == 1
+    assert "--depth must be a finite number" in capsys.readouterr().err
+
+
 def test_cli_control_without_bindings_is_a_user_error(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "fuzzygen.sil", None)      # import fails
     render(distance_m=0.4, psi_deg=100, seed=1).save(tmp_path / "f.jpg")
     rc = main(["measure", str(tmp_path / "f.jpg"), "--control", str(CONTROLLER)])
     err = capsys.readouterr().err
-    assert rc == 2 and "lvs: error: --control needs the fuzzygen C bindings" in err
+    assert rc == 1 and "lvs: error: --control needs the fuzzygen C bindings" in err
     assert "Traceback" not in err
 
 
@@ -130,3 +149,12 @@ def test_real_bindings(tmp_path):
     header, row = out.read_text().splitlines()
     rec = dict(zip(header.split(","), row.split(",")))
     assert all(1000 <= float(rec[k]) <= 2000 for k in ("rm_us", "lm_us", "vm_us"))
+    # the depth reaches the C step: 0.5 m too shallow pushes down (pulse above neutral), as
+    # CController.step gives for the same inputs
+    assert main(["measure", str(tmp_path / "f.jpg"), "--control", str(CONTROLLER), "--depth", "2.0",
+                 "--depth-ref", "2.5", "-o", str(out)]) == 0
+    header, row = out.read_text().splitlines()
+    rec = dict(zip(header.split(","), row.split(",")))
+    ctl.reset()
+    want = ctl.step(float(rec["d_hat_m"]), float(rec["psi_hat_deg"]), rec["lvs_valid"] == "True", 2.0, 2.5)
+    assert int(float(rec["vm_us"])) == want[2] > 1500

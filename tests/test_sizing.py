@@ -191,7 +191,7 @@ def test_report_cli_says_when_the_budget_is_too_small(capsys):
 
     rc = main(["report", str(CONTROLLER), "--budget", "4096", "--tolerance-us", "0.05", "--dtype", "q15", "-q"])
     captured = capsys.readouterr()
-    assert rc == 2
+    assert rc == 3
     assert "NOT MET" in captured.out and "tolerance not met" in captured.err
     assert "ref disc." in captured.out and "us@span" in captured.out
 
@@ -256,4 +256,4 @@ def test_generate_emits_meshes_when_the_yaml_asks(tmp_path, capsys):
     assert "Source SHA-256" in (out / "openrov_mesh.h").read_text()
     # depth keeps the default 1 us / 16 KB: met in Q15, not in float32 (README, docs/tables.md)
     err = capsys.readouterr().err
-    assert rc == 2 and "depth.T_z (float32)" in err and "distance" not in err
+    assert rc == 3 and "depth.T_z (float32)" in err and "distance" not in err

@@ -1,59 +1,47 @@
 """The ``fuzzygen`` command line: one module per subcommand.
 
-Each subcommand module has ``add_parser(subparsers)`` and ``run(args) -> int``. User errors
-(:class:`~fuzzygen.errors.FuzzygenError`) print ``file:line: error: ...`` and exit 1;
-``--debug`` shows the traceback instead.
+Each subcommand module has ``add_parser(subparsers)`` and ``run(args) -> int``; only the module of
+the command being run is imported (``fuzzygen --version`` and ``--help`` import none). The
+convention shared with ``lvs`` (``--debug`` and ``-q`` anywhere, exit statuses 0 ok / 1 user error /
+2 usage / 3 goal not met) is in :mod:`fuzzygen.cliutil`. User errors
+(:class:`~fuzzygen.errors.FuzzygenError`) print ``file:line: error: ...`` and exit 1; ``--debug``
+shows the traceback too.
 """
 
 from __future__ import annotations
 
-import argparse
-import importlib
 import sys
 
 from .. import __version__
-from ..errors import FuzzygenError
+from ..cliutil import build_parser as _build, run_main
 
-#: Subcommand name -> module (imported lazily so ``--help`` stays fast).
+#: Subcommand name -> (module, one-line help); the module is imported only when it runs.
 COMMANDS = {
-    "generate": "generate",
-    "import": "import_cmd",
-    "export": "export",
-    "lint": "lint",
-    "simulate": "simulate",
-    "plot": "plot",
-    "campaign": "campaign",
-    "report": "report",
-    "paths": "paths",
+    "generate": ("generate", "generate C tables and configuration from a controller file"),
+    "report": ("report", "error and size of the configured tables, and of tables sized to a tolerance"),
+    "lint": ("lint", "check rule bases: completeness, coverage, monotonicity, symmetry, duplicates, unused terms"),
+    "simulate": ("simulate", "closed-loop simulation of the ROV with the controller in the loop"),
+    "campaign": ("campaign", "randomised closed-loop safety campaign (C controller in the loop)"),
+    "plot": ("plot", "plot the membership functions and control surfaces of a controller"),
+    "arduino": ("arduino_cmd", "write the Arduino library of a controller and build its example"),
+    "import": ("import_cmd", "convert a MATLAB .fis or IEC 61131-7 .fcl system into controller YAML"),
+    "export": ("export", "write one controller as a MATLAB .fis or IEC 61131-7 .fcl file"),
+    "paths": ("paths", "print where the C core (headers, sources) and the caches are"),
 }
 
+DESCRIPTION = "Mamdani fuzzy controllers in YAML -> interpolation tables, C headers and a heap-free C core."
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="fuzzygen",
-        description="Mamdani fuzzy controllers in YAML -> interpolation tables, C headers and a heap-free C core.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"fuzzygen {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, module in COMMANDS.items():
-        importlib.import_module(f"{__name__}.{module}").add_parser(sub)
-    return parser
+
+def build_parser(argv: list[str] | None = None):
+    """The parser; with ``argv``, only the subcommand it names is built (None: all of them)."""
+    return _build("fuzzygen", DESCRIPTION, __version__, __name__, COMMANDS, argv)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.run(args) or 0)
-    except FuzzygenError as exc:
-        if args.debug:
-            raise
-        print(str(exc), file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("fuzzygen: interrupted", file=sys.stderr)
-        return 130
+    from ..errors import FuzzygenError
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return run_main("fuzzygen", build_parser(argv), argv, (FuzzygenError,))
 
 
 if __name__ == "__main__":  # pragma: no cover

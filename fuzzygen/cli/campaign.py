@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from ..cliutil import EXIT_NOT_MET
 from ..errors import FuzzygenError
 
 
@@ -14,9 +15,8 @@ def add_parser(sub) -> None:
                                    "scenario: approach and hold) with initial distance, orientation, current, "
                                    "LVS noise and dropouts drawn per run from the run's seed; report "
                                    "collisions, the minimum-distance distribution and the settling times. "
-                                   "Exits 1 when a run collides, printing the seed that reproduces it "
-                                   "(--replay SEED).",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                                   "Exit status 3 when a run collides, printing the seed that reproduces it "
+                                   "(--replay SEED).")
     p.add_argument("scenario", nargs="?", default="campaign", help="scenario YAML file or packaged name")
     p.add_argument("-n", "--runs", type=int, default=1000, help="number of runs")
     p.add_argument("--seed", type=int, default=1, help="seed of the first run (runs use seed, seed + 1, ...)")
@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
     p.add_argument("--batch", type=int, default=250, help="runs per vectorised batch")
     p.add_argument("--compare-reference", type=int, default=0, metavar="M",
                    help="repeat the first M runs with the scikit-fuzzy reference and compare (slow)")
-    p.add_argument("--controller", help="controller YAML (default: the scenario's)")
+    p.add_argument("--controller", metavar="YAML", help="controller YAML file (default: the scenario's)")
     p.add_argument("--replay", type=int, metavar="SEED", help="run only the run of SEED and show it")
     p.add_argument("--plot", metavar="DIR", help="write the campaign plot (or, with --replay, the run's plots)")
     p.add_argument("--json", metavar="FILE", help="write per-run metrics and seeds as JSON")
@@ -49,11 +49,15 @@ def run(args) -> int:
             from ..sim import plots
             print(f"wrote {plots.waveforms(res, f'{args.plot}/seed{args.replay}_waveforms.png')}")
             print(f"wrote {plots.trajectory(res, f'{args.plot}/seed{args.replay}_trajectory.png')}")
-        return 1 if res.metric("collided") else 0
+        return EXIT_NOT_MET if res.metric("collided") else 0
     if args.runs < 1:
         raise FuzzygenError("--runs must be at least 1")
+    from ..cliutil import progress
+
     res = cp.run_campaign(scn, n=args.runs, base_seed=args.seed, workers=args.workers, batch=args.batch,
-                          compare_reference=args.compare_reference)
+                          compare_reference=args.compare_reference,
+                          progress=lambda it, total: progress(it, total=total, desc="campaign", unit="batch",
+                                                              quiet=args.quiet))
     print(res.report())
     for line in res.failures():
         print(line)
@@ -68,4 +72,4 @@ def run(args) -> int:
             out["reference"] = {k: v.tolist() for k, v in res.reference.items()}
         from ..output import write_file
         write_file(args.json, json.dumps(out))
-    return 1 if res.collisions.size else 0
+    return EXIT_NOT_MET if res.collisions.size else 0

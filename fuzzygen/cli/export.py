@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import interop, model
-from ..output import write_file
 from ..errors import FuzzygenError
+
+#: interop.FORMATS (checked by tests/test_cli.py; not imported here to keep --help fast)
+FORMATS = ("fis", "fcl")
 
 #: What each format has no place for (printed unless -q; docs/interop.md).
 LOST = {
@@ -24,15 +25,19 @@ def add_parser(sub) -> None:
                     "function block on the normalised universes.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("controller", help="controller YAML file")
-    p.add_argument("--to", choices=interop.FORMATS, help="output format (default: from the -o extension)")
-    p.add_argument("--controller", dest="name", metavar="NAME",
-                   help="the controller to export (required when the file has several)")
+    p.add_argument("--to", choices=FORMATS, help="output format (default: from the -o extension)")
+    p.add_argument("--fpd", "--controller", dest="name", metavar="NAME",
+                   help="the FPD controller of the file to export (required when the file has several; "
+                        "--controller is the old spelling)")
     p.add_argument("-o", "--output", help="file to write (default: standard output)")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
+    from .. import interop, model
+    from ..output import write_file
+
     fmt = args.to
     if fmt is None:
         if args.output is None:

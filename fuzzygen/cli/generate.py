@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import codegen, model, tables
-from ..output import write_files
+from ..cliutil import EXIT_NOT_MET
+
 
 
 def add_parser(sub) -> None:
@@ -15,17 +15,21 @@ def add_parser(sub) -> None:
                                    "against the scikit-fuzzy reference and write <name>_tables.h, "
                                    "<name>_tables.c and <name>.json into DIR; with a table.scheme of "
                                    "mesh or auto also <name>_mesh.{h,c} (error-bounded meshes, exit "
-                                   "status 2 if a tolerance is not met within its budget).",
+                                   "status 3 if a tolerance is not met within its budget). With --check, "
+                                   "exit status 3 if the files in DIR are out of date.",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("controller", help="controller YAML file")
     p.add_argument("-o", "--output", default=".", help="output directory (created if missing)")
     p.add_argument("--check", action="store_true",
-                   help="write nothing; exit 1 if the files in DIR differ from what would be generated")
+                   help="write nothing; exit 3 if the files in DIR differ from what would be generated")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
+    from .. import codegen, model, tables
+    from ..output import write_files
+
     system = model.load_system(args.controller)
     log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
     reports = tables.tabulate(system, progress=log)
@@ -61,7 +65,7 @@ def run(args) -> int:
         stale = stale_files(files, args.output)
         for name in stale:
             print(f"{args.output}/{name}: out of date (regenerate with fuzzygen generate)", file=sys.stderr)
-        return 1 if stale else 0
+        return EXIT_NOT_MET if stale else 0
     written = write_files(files, args.output)
     if not args.quiet:
         for r in reports:
@@ -73,5 +77,5 @@ def run(args) -> int:
     if missed:
         print(f"fuzzygen: tolerance not met within the budget for: {', '.join(missed)}; the mesh files "
               f"hold the best tables reached (see 'fuzzygen report')", file=sys.stderr)
-        return 2
+        return EXIT_NOT_MET
     return 0

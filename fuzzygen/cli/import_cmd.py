@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import interop
-from ..output import write_file
-from ..interop.common import DEFAULT_PERIOD_S, DEFAULT_POINTS, ImportOptions
+#: interop.FORMATS, interop.common.DEFAULT_POINTS / DEFAULT_PERIOD_S (checked by tests/test_cli.py;
+#: not imported here so that --help stays fast)
+FORMATS = ("fis", "fcl")
+DEFAULT_POINTS = 201
+DEFAULT_PERIOD_S = 0.1
 
 
 def _scale(text: str) -> tuple[str, float]:
@@ -29,7 +31,7 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", help="the .fis or .fcl file")
     p.add_argument("-o", "--output", help="controller YAML to write (default: standard output)")
-    p.add_argument("--format", choices=interop.FORMATS, help="input format (default: from the extension)")
+    p.add_argument("--format", choices=FORMATS, help="input format (default: from the extension)")
     p.add_argument("--error", metavar="INPUT", help="the input that is the error (default: the first)")
     p.add_argument("--rate", metavar="INPUT", help="the input that is the rate (default: the second)")
     p.add_argument("--points", type=int, metavar="N",
@@ -49,6 +51,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from .. import interop
+    from ..interop.common import ImportOptions
+    from ..output import write_file
+
     opts = ImportOptions(error=args.error, rate=args.rate, points=args.points, period=args.period,
                          scales=dict(args.scale), rules=args.rules, system_name=args.system_name)
     text, fs = interop.import_file(args.file, args.format, opts)

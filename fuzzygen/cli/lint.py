@@ -6,7 +6,6 @@ import argparse
 import json
 import sys
 
-from .. import lint, model
 
 
 def add_parser(sub) -> None:
@@ -16,11 +15,11 @@ def add_parser(sub) -> None:
                     "print one line per finding: file:line: severity: code controller: message. "
                     "The symmetries listed in the file's lint: section (antisymmetric, point_symmetric) "
                     "are checked as if given on the command line. "
-                    "Exit status 1 if there are errors (or warnings, with --strict).",
+                    "Exit status 3 if there are errors (or warnings, with --strict).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("controller", help="controller YAML file")
-    p.add_argument("--controller", dest="names", action="append", metavar="NAME",
-                   help="lint only this controller (repeatable)")
+    p.add_argument("--fpd", "--controller", dest="names", action="append", metavar="NAME",
+                   help="lint only this FPD controller of the file (repeatable; --controller is the old spelling)")
     p.add_argument("--antisymmetric", action="append", default=[], metavar="[CTRL.]A=-B",
                    help="check A(e, de) = -B(e, de) on the rule table (by term mirror) and on the surface; "
                         "repeatable (e.g. T_N2_RM=-T_N2_LM for a pure rotation controller)")
@@ -30,13 +29,16 @@ def add_parser(sub) -> None:
                    help="skip the symmetries the file's own lint: section asks for")
     p.add_argument("--grid", type=int, default=21, help="points per axis of the surface symmetry checks (default: 21)")
     p.add_argument("--tol", type=float, default=1e-9, help="tolerance of the surface symmetry checks (default: 1e-9)")
-    p.add_argument("--strict", action="store_true", help="exit 1 on warnings too")
+    p.add_argument("--strict", action="store_true", help="exit 3 on warnings too")
     p.add_argument("--format", choices=("text", "json"), default="text", help="output format (default: text)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors and warnings only, no summary")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
+    from .. import lint, model
+    from ..cliutil import EXIT_NOT_MET
+
     system = model.load_system(args.controller)
     anti = [lint.parse_antisymmetry(s) for s in args.antisymmetric]
     point = [lint.parse_point_symmetry(s) for s in args.point_symmetric]
@@ -48,7 +50,7 @@ def run(args) -> int:
                          grid=args.grid, tol=args.tol)
     if args.format == "json":
         json.dump({"file": args.controller, "findings": [f.as_dict() for f in findings],
-                   "status": lint.exit_status(findings, args.strict)}, sys.stdout, indent=2)
+                   "status": EXIT_NOT_MET if lint.exit_status(findings, args.strict) else 0}, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         for f in findings:
@@ -57,4 +59,4 @@ def run(args) -> int:
             print(f.format(args.controller))
         if not args.quiet:
             print(f"{args.controller}: {lint.summary(findings)}", file=sys.stderr)
-    return lint.exit_status(findings, args.strict)
+    return EXIT_NOT_MET if lint.exit_status(findings, args.strict) else 0

@@ -10,10 +10,9 @@ def add_parser(sub) -> None:
                        description="Write <name>_mfs.png (every controller's membership functions, the "
                                    "paper's Figs. 8-9) and <name>_surfaces.png (each output surface: the "
                                    "scikit-fuzzy reference, the generated table and their difference, "
-                                   "Fig. 11) into DIR.",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("controller", nargs="?", help="controller YAML (default: firmware/controllers/openrov.yaml)")
-    p.add_argument("-o", "--output", default=".", help="output directory")
+                                   "Fig. 11) into DIR.")
+    p.add_argument("controller", nargs="?", help="controller YAML file (default: the shipped openrov.yaml)")
+    p.add_argument("-o", "--output", default=".", help="output directory (default: the current one)")
     p.add_argument("--points", type=int, default=41, help="grid points per axis of the surface plots")
     p.set_defaults(run=run)
 
@@ -24,7 +23,14 @@ def run(args) -> int:
     from ..sim.controllers import default_controller_path
 
     system = model.load_system(args.controller or default_controller_path())
+    from ..cliutil import progress
+
     name = system.name.lower()
-    print(f"wrote {plots.membership(system, f'{args.output}/{name}_mfs.png')}")
-    print(f"wrote {plots.surfaces(system, f'{args.output}/{name}_surfaces.png', points=args.points)}")
+    bar = progress(total=2, desc="plot", unit="figure", quiet=args.quiet)
+    mfs = plots.membership(system, f"{args.output}/{name}_mfs.png")
+    bar.update(1)
+    surf = plots.surfaces(system, f"{args.output}/{name}_surfaces.png", points=args.points)
+    bar.update(1)
+    bar.close()
+    print(f"wrote {mfs}\nwrote {surf}")
     return 0

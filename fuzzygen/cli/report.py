@@ -6,9 +6,13 @@ import argparse
 import sys
 import time
 
-from .. import meshgen, model, sizing, tables
+from ..cliutil import EXIT_NOT_MET
 from ..errors import FuzzygenError
-from ..output import write_files
+
+#: meshgen.DEFAULT_TOLERANCE_US / DEFAULT_BUDGET (checked by tests/test_cli.py; not imported here
+#: so that --help stays fast)
+DEFAULT_TOLERANCE_US = 1.0
+DEFAULT_BUDGET = 16384
 
 
 def add_parser(sub) -> None:
@@ -17,56 +21,53 @@ def add_parser(sub) -> None:
         description="For every surface: the configured uniform table (grid, bytes, max / RMS / 99.9th-percentile "
                     "error against the exact reference, normalised and in us of ESC pulse), the reference's "
                     "own discretisation error, and the smallest crease-aligned triangle mesh (fz_mesh.h) that "
-                    "meets the tolerance within the memory budget, for float32 and Q15. Exit status 2 when a "
+                    "meets the tolerance within the memory budget, for float32 and Q15. Exit status 3 when a "
                     "tolerance cannot be met within the budget.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("controller", help="controller YAML file")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--tolerance-us", type=float, default=None,
                    help="max error in us of ESC pulse (k_tau x steepest PWM slope); default: the YAML's "
-                        f"table.tolerance, else {meshgen.DEFAULT_TOLERANCE_US}")
+                        f"table.tolerance, else {DEFAULT_TOLERANCE_US}")
     g.add_argument("--tolerance", type=float, default=None, help="max error in normalised output units")
     p.add_argument("--budget", type=int, default=None,
-                   help=f"bytes per surface; default: the YAML's table.budget_bytes, else {meshgen.DEFAULT_BUDGET}")
+                   help=f"bytes per surface; default: the YAML's table.budget_bytes, else {DEFAULT_BUDGET}")
     p.add_argument("--dtype", choices=("q15", "float32", "both"), default="both", help="table formats to size")
-    p.add_argument("--emit", metavar="DIR", default=None,
+    p.add_argument("-o", "--output", "--emit", dest="emit", metavar="DIR", default=None,
                    help="also write the sized meshes as <name>_mesh.h / <name>_mesh.c into DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
 
 class Progress:
-    """A one-line progress bar on stderr (only when it is a terminal, or forced)."""
+    """The tqdm bar of the report's steps (off with -q or when stderr is not a terminal)."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.done, self.enabled = total, 0, enabled
-        self.t0 = time.perf_counter()
+    def __init__(self, total: int, quiet: bool) -> None:
+        from ..cliutil import progress
+
+        self.bar = progress(total=total, desc="report", quiet=quiet, unit="step")
 
     def step(self, label: str) -> None:
-        self.done += 1
+        self.bar.update(1)
         self.show(label)
 
     def show(self, label: str) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        fill = int(width * min(self.done, self.total) / max(self.total, 1))
-        sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} "
-                         f"{time.perf_counter() - self.t0:5.1f}s {label[:60]:<60}")
-        sys.stderr.flush()
+        self.bar.set_postfix_str(label[:60], refresh=True)
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+        self.bar.close()
 
 
 def run(args) -> int:
+    from .. import meshgen, model, sizing, tables
+    from ..output import write_files
+
     system = model.load_system(args.controller)
     if args.tolerance is not None and args.tolerance <= 0 or args.tolerance_us is not None and args.tolerance_us <= 0:
         raise FuzzygenError("the tolerance must be positive")
     dtypes = ("float32", "q15") if args.dtype == "both" else (args.dtype,)
     n_surf = sum(len(c.outputs) for c in system.controllers.values())
-    bar = Progress(len(system.controllers) + n_surf * len(dtypes), enabled=not args.quiet and sys.stderr.isatty())
+    bar = Progress(len(system.controllers) + n_surf * len(dtypes), quiet=args.quiet)
     t0 = time.perf_counter()
     bar.show("uniform tables")
     reports = tables.tabulate(system, evaluate=sizing.fast_evaluate,
@@ -102,5 +103,5 @@ def run(args) -> int:
     if missed:
         print(f"fuzzygen: tolerance not met within the budget for: {', '.join(missed)} "
               f"(the best figure reached is shown; raise budget_bytes or the tolerance)", file=sys.stderr)
-        return 2
+        return EXIT_NOT_MET
     return 0

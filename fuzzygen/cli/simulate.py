@@ -14,11 +14,11 @@ def add_parser(sub) -> None:
                        description="Run a scenario (a file, or the name of a packaged one: fig14, fig15, depth, "
                                    "campaign) with the generated C step (through cffi) or the scikit-fuzzy "
                                    "reference in the loop, print its metrics and acceptance checks, and "
-                                   "optionally plot the waveforms and the trajectory.",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                                   "optionally plot the waveforms and the trajectory. With --check, exit "
+                                   "status 3 if an acceptance check fails.")
     p.add_argument("scenario", help="scenario YAML file or packaged scenario name")
-    p.add_argument("--controller", help="controller YAML (default: the scenario's, else "
-                                        "firmware/controllers/openrov.yaml)")
+    p.add_argument("--controller", metavar="YAML", help="controller YAML file (default: the scenario's, else "
+                                                        "the shipped openrov.yaml)")
     p.add_argument("--kind", choices=("c", "c-q15", "reference", "reference-scalar"), default=None,
                    help="controller in the loop: generated C (float32 or Q15 tables) or the "
                         "scikit-fuzzy reference (vectorised mirror, or sil.ReferenceController); "
@@ -32,7 +32,7 @@ def add_parser(sub) -> None:
     p.add_argument("--duration", type=float, help="simulated time in seconds")
     p.add_argument("--json", metavar="FILE", help="write the metrics as JSON")
     p.add_argument("--describe-vehicle", action="store_true", help="print the scaled vehicle parameters")
-    p.add_argument("--check", action="store_true", help="exit 1 if an acceptance check fails")
+    p.add_argument("--check", action="store_true", help="exit 3 if an acceptance check fails")
     p.set_defaults(run=run)
 
 
@@ -60,7 +60,14 @@ def run(args) -> int:
     vehicle = sc.load_vehicle(scn)
     if args.describe_vehicle:
         print(vehicle.describe())
+    from ..cliutil import progress
+
+    stages = ["closed loop"] + (["scikit-fuzzy reference in the loop"] if args.compare else []) + \
+        (["plots"] if args.plot else [])
+    bar = progress(total=len(stages), desc=f"simulate {scn.name}", unit="stage", quiet=args.quiet)
+    bar.set_postfix_str(stages[0])
     res = sc.simulate(scn, kind=args.kind, system=system, vehicle=vehicle)
+    bar.update(1)
     print(f"scenario {scn.name} ({res.kind} in the loop): {scn.description}")
     print(f"  {scn.duration_s:g} s simulated in {res.elapsed_s:.3f} s")
     m = res.summary()
@@ -73,26 +80,35 @@ def run(args) -> int:
     checks = sc.check_acceptance(res)
     cmp_out = {}
     if args.compare:
+        bar.set_postfix_str(stages[1])
         ref = sc.simulate(scn, kind="reference-scalar", system=system, vehicle=vehicle)
+        bar.update(1)
         diff = float(abs(res.signals["d_true"][0] - ref.signals["d_true"][0]).max())
         cmp_out = {"reference_elapsed_s": ref.elapsed_s, "max_distance_difference_m": diff}
         lim = float((scn.acceptance or {}).get("max_compare_diff_m", 0.01))
         checks.append((f"C vs reference: max |d_C - d_ref| <= {lim * 100:g} cm", diff <= lim,
                        f"{diff * 1e3:.3f} mm (reference run {ref.elapsed_s:.1f} s)"))
+    if args.plot:
+        from ..sim import plots
+        bar.set_postfix_str("plots")
+        written = [plots.waveforms(res, f"{args.plot}/{scn.name}_waveforms.png"),
+                   plots.trajectory(res, f"{args.plot}/{scn.name}_trajectory.png", vehicle=vehicle)]
+        if args.compare:
+            written.append(plots.compare(res, ref, f"{args.plot}/{scn.name}_compare.png"))
+        bar.update(1)
+    bar.close()
     for name, ok, detail in checks:
         ok_all &= ok
         print(f"  [{'PASS' if ok else 'FAIL'}] {name}: {detail}")
     if args.plot:
-        from ..sim import plots
-        w = plots.waveforms(res, f"{args.plot}/{scn.name}_waveforms.png")
-        tr = plots.trajectory(res, f"{args.plot}/{scn.name}_trajectory.png", vehicle=vehicle)
-        print(f"wrote {w}\nwrote {tr}")
-        if args.compare:
-            print(f"wrote {plots.compare(res, ref, f'{args.plot}/{scn.name}_compare.png')}")
+        for w in written:
+            print(f"wrote {w}")
     if args.json:
         out = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}
         out.update(cmp_out)
         out["checks"] = [{"name": n, "passed": bool(o), "detail": d} for n, o, d in checks]
         from ..output import write_file
         write_file(args.json, json.dumps(out, indent=2, default=float))
-    return 0 if (ok_all or not args.check) else 1
+    from ..cliutil import EXIT_NOT_MET
+
+    return 0 if (ok_all or not args.check) else EXIT_NOT_MET

@@ -93,7 +93,7 @@ def pick_controller(system, name: str | None):
         if len(names) == 1:
             return system.controllers[names[0]]
         raise FuzzygenError(f"the file has {len(names)} controllers ({', '.join(names)}); "
-                            f"a .fis or .fcl holds one: pick it with --controller NAME",
+                            f"a .fis or .fcl holds one: pick it with --fpd NAME",
                             file=system.source)
     if name not in system.controllers:
         raise FuzzygenError(f"no controller named '{name}' (controllers: {', '.join(names)})",

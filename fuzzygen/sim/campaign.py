@@ -132,6 +132,7 @@ def run_campaign(scn: Scenario, n: int = 1000, base_seed: int = 1, ranges: Range
 
     ``compare_reference``: repeat the first that many runs with the scikit-fuzzy reference in
     the loop (slow: ~0.1 s of scikit-fuzzy per control period and batch) and compare.
+    ``progress(iterable, total)``: wraps the batches as they complete (the CLI's progress bar).
     """
     t0 = time.perf_counter()
     seeds = np.arange(base_seed, base_seed + n, dtype=np.int64)
@@ -156,9 +157,9 @@ def run_campaign(scn: Scenario, n: int = 1000, base_seed: int = 1, ranges: Range
     CBatch(load_system(scn), 1)
     if workers > 1 and len(all_jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            outs = list(ex.map(_chunk, all_jobs))
+            outs = list(_progress(ex.map(_chunk, all_jobs), len(all_jobs), progress))
     else:
-        outs = [_chunk(j) for j in all_jobs]
+        outs = [_chunk(j) for j in _progress(all_jobs, len(all_jobs), progress)]
     ref_outs, c_outs = outs[:len(ref_jobs)], outs[len(ref_jobs):]
     metrics = {k: np.concatenate([o[k] for o in c_outs]) for k in KEEP}
     reference = {}
@@ -171,6 +172,11 @@ def run_campaign(scn: Scenario, n: int = 1000, base_seed: int = 1, ranges: Range
     return CampaignResult(scenario=scn, ranges=ranges, seeds=seeds, setups=setups, metrics=metrics,
                           elapsed_s=time.perf_counter() - t0, workers=workers if len(all_jobs) > 1 else 1,
                           reference=reference)
+
+
+def _progress(it, total, progress):
+    """``progress(iterable, total)`` (e.g. a tqdm bar) around the batches, if given."""
+    return it if progress is None else progress(it, total)
 
 
 def replay(scn: Scenario, seed: int, ranges: Ranges = Ranges(), kind: str = "c"):

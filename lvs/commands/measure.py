@@ -34,9 +34,15 @@ def add_parser(sub):
     p.add_argument("-o", "--output", metavar="FILE", help="write records here (default stdout)")
     p.add_argument("--annotate", metavar="DIR",
                    help="write annotated frames (mask, dots, figures) to DIR")
-    p.add_argument("--control", metavar="YAML",
-                   help="run the controller (fuzzygen C bindings) on each frame and "
-                   "add its three pulse widths to the record")
+    p.add_argument("--controller", "--control", dest="control", metavar="YAML",
+                   help="controller YAML file: run its C step (fuzzygen C bindings) on each "
+                   "frame and add the step inputs and the three pulse widths to the record")
+    p.add_argument("--depth", type=float, default=0.0, metavar="M",
+                   help="vehicle depth given to the controller with --controller (m, positive down; "
+                   "the LVS does not measure it)")
+    p.add_argument("--depth-ref", type=float, default=None, metavar="M",
+                   help="depth setpoint of the controller with --controller (m; default: --depth, "
+                   "i.e. hold the current depth)")
     p.add_argument("--rescale", action="store_true",
                    help="accept frames of another size with the same aspect ratio by "
                    "scaling the intrinsics")
@@ -61,6 +67,11 @@ def run(args):
     """Run ``lvs measure``; return the exit status."""
     cfg = config_from(args)
     controller = control.load_controller(args.control) if args.control else None
+    depth = args.depth
+    depth_ref = depth if args.depth_ref is None else args.depth_ref
+    for name, v in (("--depth", depth), ("--depth-ref", depth_ref)):
+        if v != v or v in (float("inf"), float("-inf")):
+            raise LvsError(f"{name} must be a finite number of metres, got {v}")
     sources = _sources(args)
     ann_dir = None
     if args.annotate:
@@ -78,16 +89,18 @@ def run(args):
     writer = RecordWriter(out, args.format, fields)
     n, hard, bad = 0, 0, []
     try:
-        for name, idx, img, fail in sources:
+        from fuzzygen.cliutil import progress
+
+        for name, idx, img, fail in progress(sources, desc="measure", unit="frame", quiet=args.quiet):
             if fail is not None:
                 m = failed(fail[0], fail[1], name, idx)
             else:
                 m = meas.measure(img, name, idx)
             if controller is not None:
                 inputs = control.to_step_inputs(m, cfg)
-                rm, lm, vm = control.step(controller, inputs)
+                rm, lm, vm = control.step(controller, inputs, depth, depth_ref)
                 m.extra.update(inputs)
-                m.extra.update({"rm_us": rm, "lm_us": lm, "vm_us": vm})
+                m.extra.update({"depth_m": depth, "depth_ref_m": depth_ref, "rm_us": rm, "lm_us": lm, "vm_us": vm})
             writer.write(m.record())
             n += 1
             if m.hard_failure:

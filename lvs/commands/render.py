@@ -32,7 +32,7 @@ def _colour(text):
 
 def add_parser(sub):
     """Register the subcommand."""
-    p = sub.add_parser("render", help="render synthetic frames with ground truth",
+    p = sub.add_parser("render", help="render synthetic frames (or a video) with ground truth",
                        description="Render a wall at a given distance and angle lit by "
                        "the two lasers, seen by the configured camera.  The ground truth "
                        "is written beside each image as JSON.  Several distances/angles "
@@ -44,6 +44,10 @@ def add_parser(sub):
                    help="wall angle(s), 90 = perpendicular, > 90 nose to port")
     p.add_argument("-o", "--output", metavar="FILE", help="image to write (single frame)")
     p.add_argument("--output-dir", metavar="DIR", help="directory for a grid of frames")
+    p.add_argument("--video", metavar="FILE",
+                   help="write the frames (in grid order: distances outer, angles inner) as a "
+                   "video file (.mp4 or .avi; a sample input for lvs measure --video)")
+    p.add_argument("--fps", type=float, default=5.0, help="frame rate of --video (default 5, the control rate)")
     p.add_argument("--colour", "--color", default="red", type=_colour,
                    help="laser colour: red, green, blue or R,G,B sensor response")
     p.add_argument("--spot-mm", type=float, default=Scene.spot_mm, help="beam FWHM at the laser")
@@ -98,6 +102,8 @@ def run(args):
         raise LvsError("--distance and --psi need at least one value")
     ext = ".png" if args.lossless else ".jpg"
     grid = list(itertools.product(dists, psis))
+    if args.video:
+        return _video(args, base, grid)
     if len(grid) == 1 and args.output:
         d, psi = grid[0]
         frame = render(base, distance_m=d, psi_deg=psi, seed=args.seed)
@@ -109,7 +115,9 @@ def run(args):
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for i, (d, psi) in enumerate(grid):
+    from fuzzygen.cliutil import progress
+
+    for i, (d, psi) in enumerate(progress(grid, desc="render", unit="frame", quiet=args.quiet)):
         name = f"lvs_{i:04d}_d{d:.3f}_psi{psi:.1f}{ext}"
         render(base, distance_m=d, psi_deg=psi, seed=args.seed + i).save(out / name)
         rows.append((name, d, psi))
@@ -122,4 +130,34 @@ def run(args):
     except OSError as exc:
         raise LvsError(f"cannot write {out / 'listing.csv'}: {exc.strerror}") from None
     print(f"wrote {len(rows)} frame(s) and listing.csv to {out}")
+    return 0
+
+
+def _video(args, base, grid):
+    """Render ``grid`` into the video file ``args.video`` (written beside, then renamed)."""
+    import os
+
+    import cv2
+
+    path = Path(args.video)
+    fourcc = {".mp4": "mp4v", ".avi": "MJPG"}.get(path.suffix.lower())
+    if fourcc is None:
+        raise LvsError(f"--video {path}: give a .mp4 or .avi file")
+    if args.fps <= 0:
+        raise LvsError("--fps must be > 0")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    size = (base.camera.width, base.camera.height)
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), args.fps, size)
+    if not writer.isOpened():
+        raise LvsError(f"cannot write video {path} (no {fourcc} encoder in this OpenCV)")
+    try:
+        from fuzzygen.cliutil import progress
+
+        for i, (d, psi) in enumerate(progress(grid, desc="render", unit="frame", quiet=args.quiet)):
+            writer.write(render(base, distance_m=d, psi_deg=psi, seed=args.seed + i).image)
+    finally:
+        writer.release()
+    os.replace(tmp, path)
+    print(f"wrote {len(grid)} frame(s) to {path}")
     return 0

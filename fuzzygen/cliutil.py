@@ -1,0 +1,124 @@
+"""The command-line convention shared by ``fuzzygen`` and ``lvs`` (stdlib only: imported to build
+the parsers, so ``--version`` and ``--help`` stay fast).
+
+* ``--debug`` (tracebacks) and ``-q`` / ``--quiet`` on every command, accepted before or after
+  the subcommand;
+* exit status 0 ok, 1 user error, 2 usage error, 3 goal not met (:data:`EXIT_STATUS`);
+* help texts show a default only where the help does not already say it, never ``None``;
+* long commands show a progress bar on standard error when it is a terminal (:func:`progress`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+EXIT_OK = 0
+EXIT_USER = 1
+EXIT_USAGE = 2
+EXIT_NOT_MET = 3
+
+#: The exit statuses, as the README table and every ``--help`` give them.
+EXIT_STATUS = {
+    EXIT_OK: "ok",
+    EXIT_USER: "user error: a bad input file, value or path (file:line: error: ... on stderr)",
+    EXIT_USAGE: "usage error: unknown command or option, missing argument",
+    EXIT_NOT_MET: "goal not met: the command ran and what it checks failed (a tolerance NOT MET, "
+                  "an acceptance check, a collision, lint findings, stale generated files)",
+}
+EPILOG = "exit status:\n" + "\n".join(f"  {k}  {v}" for k, v in EXIT_STATUS.items())
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps description layout; appends ``(default: X)`` only when the help does not mention a
+    default already and there is a meaningful one."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text.lower() or not action.option_strings:
+            return text
+        if action.default in (None, False, True, argparse.SUPPRESS) or action.default == []:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+def add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:
+    """``--debug`` and ``-q`` on ``p``. On subcommands their default is SUPPRESS, so a flag given
+    before the subcommand is not reset by the subparser; a command's own ``-q`` is kept (it then
+    decides what quiet means), else quiet silences standard output."""
+    default = False if top else argparse.SUPPRESS
+    have = {s for a in p._actions for s in a.option_strings}
+    if "--debug" not in have:
+        p.add_argument("--debug", action="store_true", default=default, help="show tracebacks of errors")
+    if "-q" in have:
+        for a in p._actions:
+            if "-q" in a.option_strings:
+                a.default = default
+        p.set_defaults(own_quiet=True)
+    else:
+        p.add_argument("-q", "--quiet", action="store_true", default=default,
+                       help="print nothing but errors" if not top else "print nothing but errors (any command)")
+    p.formatter_class = HelpFormatter
+    if not top:
+        p.epilog = EPILOG
+
+
+def build_parser(prog: str, description: str, version: str, package: str,
+                 commands: dict[str, tuple[str, str]], argv: list[str] | None,
+                 register=None) -> argparse.ArgumentParser:
+    """A parser whose subcommands are imported lazily: only the subcommand named in ``argv`` is
+    built from its module (``commands``: name -> (module, one-line help)); the others are
+    placeholders with their help line, enough for ``--help`` and ``--version``. ``argv=None``
+    builds them all. ``register(module, sub)`` adds one command (default ``module.add_parser``)."""
+    parser = argparse.ArgumentParser(prog=prog, description=description, epilog=EPILOG,
+                                     formatter_class=HelpFormatter)
+    parser.add_argument("--version", action="version", version=f"{prog} {version}")
+    add_common(parser, top=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    # the subcommand is the first word that names one (the global options take no values)
+    wanted = set(commands) if argv is None else {next((a for a in argv if a in commands), None)}
+    for name, (module, help_line) in commands.items():
+        if name in wanted:
+            mod = importlib.import_module(f"{package}.{module}")
+            (register or (lambda m, s: m.add_parser(s)))(mod, sub)
+            add_common(sub.choices[name])
+        else:
+            sub.add_parser(name, help=help_line, add_help=False)
+    return parser
+
+
+def run_main(prog: str, parser: argparse.ArgumentParser, argv, user_errors: tuple[type, ...],
+             format_error=str) -> int:
+    """Parse, run ``args.run(args)`` and map errors to the exit statuses (a user error prints
+    ``format_error(exc)``, with the traceback first under ``--debug``)."""
+    import contextlib
+    import os
+    import traceback
+
+    args = parser.parse_args(argv)
+    try:
+        if args.quiet and not getattr(args, "own_quiet", False):
+            with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+                return int(args.run(args) or 0)
+        return int(args.run(args) or 0)
+    except user_errors as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(format_error(exc), file=sys.stderr)
+        return EXIT_USER
+    except BrokenPipeError:  # the reader went away (e.g. `| head`): stop quietly
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")
+        return EXIT_USER
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+def progress(iterable=None, *, total: int | None = None, desc: str = "", quiet: bool = False, unit: str = "it"):
+    """A tqdm bar on standard error, off under ``-q`` or when standard error is not a terminal."""
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False, file=sys.stderr,
+                disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True)
