@@ -10,7 +10,7 @@ def add_parser(sub) -> None:
                                    "controller file with a vehicle section; with --build also compile the "
                                    "example for the Mega 2560 against the Arduino AVR core and print its "
                                    "size. Copy the folder into a sketchbook's libraries/ or a PlatformIO lib/.")
-    p.add_argument("controller", help="controller YAML file (with a vehicle section)")
+    p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file (with a vehicle section)")
     p.add_argument("-o", "--output", required=True, help="library folder to write (replaced if fuzzygen wrote it)")
     p.add_argument("--name", help="library name (default: Fuzzygen<System>)")
     p.add_argument("--generated", metavar="DIR",

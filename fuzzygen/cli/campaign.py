@@ -17,7 +17,7 @@ def add_parser(sub) -> None:
                                    "collisions, the minimum-distance distribution and the settling times. "
                                    "Exit status 3 when a run collides, printing the seed that reproduces it "
                                    "(--replay SEED).")
-    p.add_argument("scenario", nargs="?", default="campaign", help="scenario YAML file or packaged name")
+    p.add_argument("scenario", nargs="?", default="campaign", metavar="SCENARIO", help="scenario YAML file or packaged name")
     p.add_argument("-n", "--runs", type=int, default=1000, help="number of runs")
     p.add_argument("--seed", type=int, default=1, help="seed of the first run (runs use seed, seed + 1, ...)")
     p.add_argument("--workers", type=int, default=2, help="worker processes")

@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
         description="Write one controller of CONTROLLER.yaml as a MATLAB .fis or IEC 61131-7 FCL "
                     "function block on the normalised universes.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("controller", help="controller YAML file")
+    p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
     p.add_argument("--to", choices=FORMATS, help="output format (default: from the -o extension)")
     p.add_argument("--fpd", "--controller", dest="name", metavar="NAME",
                    help="the FPD controller of the file to export (required when the file has several; "

@@ -17,7 +17,7 @@ def add_parser(sub) -> None:
                     "are checked as if given on the command line. "
                     "Exit status 3 if there are errors (or warnings, with --strict).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("controller", help="controller YAML file")
+    p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
     p.add_argument("--fpd", "--controller", dest="names", action="append", metavar="NAME",
                    help="lint only this FPD controller of the file (repeatable; --controller is the old spelling)")
     p.add_argument("--antisymmetric", action="append", default=[], metavar="[CTRL.]A=-B",

@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
                     "meets the tolerance within the memory budget, for float32 and Q15. Exit status 3 when a "
                     "tolerance cannot be met within the budget.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("controller", help="controller YAML file")
+    p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--tolerance-us", type=float, default=None,
                    help="max error in us of ESC pulse (k_tau x steepest PWM slope); default: the YAML's "

@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
                                    "reference in the loop, print its metrics and acceptance checks, and "
                                    "optionally plot the waveforms and the trajectory. With --check, exit "
                                    "status 3 if an acceptance check fails.")
-    p.add_argument("scenario", help="scenario YAML file or packaged scenario name")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario YAML file or packaged scenario name")
     p.add_argument("--controller", metavar="YAML", help="controller YAML file (default: the scenario's, else "
                                                         "the shipped openrov.yaml)")
     p.add_argument("--kind", choices=("c", "c-q15", "reference", "reference-scalar"), default=None,

@@ -1,0 +1,47 @@
+"""Start-up time of the command lines: ``fuzzygen --version`` / ``--help`` and ``lvs --version`` /
+``--help`` (goal < 0.3 s), beside the anchor ``python -c pass`` (the interpreter alone) in the same
+run, as separate processes from the source tree. Median and max of N runs each.
+
+Run: ``python benchmarks/bench_cli.py [-n 15]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+GOAL_S = 0.3
+
+
+def _time(argv, n):
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, *argv], cwd=ROOT, stdout=subprocess.DEVNULL, check=True)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), max(ts)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-n", type=int, default=15, help="runs per command")
+    args = ap.parse_args(argv)
+    print(f"load average {os.getloadavg()[0]:.2f}; {args.n} runs each")
+    anchor = _time(["-c", "pass"], args.n)
+    print(f"{'command':<22} {'median s':>9} {'max s':>7}  {'goal':>6}  met")
+    print(f"{'python -c pass':<22} {anchor[0]:9.3f} {anchor[1]:7.3f}  {'':>6}  (anchor)")
+    ok = True
+    for cmd in (["fuzzygen", "--version"], ["fuzzygen", "--help"], ["lvs", "--version"], ["lvs", "--help"]):
+        med, mx = _time(["-m", *cmd], args.n)
+        ok &= med < GOAL_S
+        print(f"{' '.join(cmd):<22} {med:9.3f} {mx:7.3f}  {GOAL_S:6.2f}  {'yes' if med < GOAL_S else 'no'}")
+    return 0 if ok else 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())
