@@ -79,6 +79,33 @@ def _surface_view(prefix: str, rep: SurfaceReport) -> dict:
     }
 
 
+#: fz_fpd_config_t holds up to this many outputs (FZ_FPD_MAX_OUT in fz_step.h)
+FPD_MAX_OUT = 2
+
+
+def _controllers_view(system: System, prefix: str) -> list[dict]:
+    """Per controller: its scales (macros in every header) and, for a system without a vehicle
+    section, its ``fz_fpd_config_t`` (outputs in YAML order) for ``fz_fpd_step``."""
+    out = []
+    for c in system.controllers.values():
+        macro = f"FZ_{prefix.upper()}_{c.name.upper()}"
+        outs = list(c.outputs)
+        fits = len(outs) <= FPD_MAX_OUT
+        out.append({
+            "name": c.name, "macro": macro, "symbol": f"fz_{prefix}_{c.name}_fpd".lower(),
+            "k_e": c_float(c.error.scale), "k_de": c_float(c.rate.scale),
+            "e_unit": c.error.unit or "1", "de_unit": c.rate.unit or "1",
+            "outputs": [{"name": o.name, "macro": f"{macro}_{o.name.upper()}_K_TAU", "k_tau": c_float(o.scale),
+                         "unit": o.unit or "1"} for o in outs],
+            "fpd": fits and system.vehicle is None, "n_out": len(outs),
+            "k_tau": [c_float(o.scale) for o in outs] + ["0.0f"] * (FPD_MAX_OUT - len(outs)) if fits else [],
+            "surfaces": ([f"&fz_{prefix}_{c.name}_{o.name}".lower() for o in outs]
+                         + ["0"] * (FPD_MAX_OUT - len(outs))) if fits else [],
+            "too_many": not fits,
+        })
+    return out
+
+
 def _vehicle_view(system: System, prefix: str) -> dict | None:
     v = system.vehicle
     if v is None:
@@ -168,6 +195,8 @@ def render(system: System, reports: list[ControllerReport], q15_mirror: bool = T
         "prefix": f"FZ_{prefix.upper()}", "surfaces": surfaces, "header": header, "mesh_source": f"{prefix}_mesh.c",
         "vehicle": _vehicle_view(system, prefix), "vehicle_symbol": f"fz_{prefix}_vehicle",
         "period": c_float(system.control_period_s), "guard": f"FZ_GEN_{prefix.upper()}_TABLES_H",
+        "controllers": _controllers_view(system, prefix), "tables_c": f"{prefix}_tables.c",
+        "has_q15_step": system.vehicle is not None,
     }
     env = _env()
     files = {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -124,3 +125,80 @@ def test_cached_generation_is_keyed_by_the_generator(tmp_path, monkeypatch):
     monkeypatch.setattr(sil, "generator_fingerprint", lambda: "0" * 64)
     b = sil.generated_sources(system, generated_dir=tmp_path / "none")
     assert b.exists() and b.parent != a.parent
+
+
+def _listed_sources(header: str, key: str) -> list[str]:
+    """The sources the generated header's comment lists for ``key`` (e.g. 'fz_fpd_step')."""
+    line = next(line for line in header.splitlines() if line.startswith(" *   ") and key in line.split(":")[0])
+    return line.split(":", 1)[1].split()
+
+
+def _compile(tmp_path, main_c: str, sources: list[str], gen_dir, name: str, flags=()):
+    fw = ROOT / "firmware"
+    paths = [str(fw / "src" / s) if (fw / "src" / s).exists() else str(gen_dir / s) for s in sources]
+    (tmp_path / f"{name}.c").write_text(main_c)
+    exe = tmp_path / name
+    r = subprocess.run(["cc", *STRICT, *flags, "-O1", f"-I{fw / 'include'}", f"-I{gen_dir}", str(tmp_path / f"{name}.c"),
+                        *paths, "-o", str(exe)], capture_output=True, text=True)
+    assert r.returncode == 0, f"linking {sources} failed:\n{r.stderr}"
+    return exe
+
+
+def test_header_without_vehicle_has_scales_and_fpd_config_and_its_sources_link(tiny, tmp_path):
+    """A controller file without a vehicle section: the header carries k_e, k_de, k_tau and an
+    fz_fpd_config_t per controller; the sources its comment lists for fz_fpd_step link on their
+    own, and the step gives k_tau * table(e / k_e, de / k_de) (float32 vs the Python float64
+    lookup: within the README's 1e-6 bound, times k_tau)."""
+    import numpy as np
+
+    from fuzzygen import model, tables
+
+    d, src = tiny
+    header = (d / "a" / "tiny_tables.h").read_text()
+    assert "#define FZ_TINY_DIST_K_E 2.4" in header and "#define FZ_TINY_DIST_K_DE 0.6" in header
+    assert "#define FZ_TINY_DIST_T_K_TAU 0.5f" in header
+    assert "extern const fz_fpd_config_t fz_tiny_dist_fpd;" in header
+    assert "fz_vehicle_config_t" not in header
+    srcs = _listed_sources(header, "fz_fpd_step")
+    assert srcs == ["fz_table.c", "fz_mixer.c", "fz_step.c", "tiny_tables.c"]
+    es = [-3.0, -1.0, -0.3, 0.0, 0.25, 0.7, 1.9, 5.0]
+    main_c = ('#include <stdio.h>\n#include "tiny_tables.h"\nint main(void) {\n'
+              f'    static const float es[{len(es)}] = {{{", ".join(f"{e}f" for e in es)}}};\n'
+              '    unsigned i;\n    for (i = 0; i < sizeof es / sizeof es[0]; i++) {\n'
+              '        fz_fpd_state_t s; float out[2] = {0.0f, 0.0f};\n        fz_fpd_reset(&s);\n'
+              '        fz_fpd_step(&fz_tiny_dist_fpd, &s, 0.2f, FZ_TINY_PERIOD_S, out);\n'
+              '        fz_fpd_step(&fz_tiny_dist_fpd, &s, es[i], FZ_TINY_PERIOD_S, out);\n'
+              '        printf("%.9g\\n", (double)out[0]);\n    }\n    return 0;\n}\n')
+    exe = _compile(tmp_path, main_c, srcs, d / "a", "fpd")
+    got = np.array([float(x) for x in subprocess.run([str(exe)], capture_output=True, text=True,
+                                                    check=True).stdout.split()])
+    system = model.load_system(src)
+    (rep,) = tables.tabulate(system)
+    c = system.controllers["dist"]
+    (s,) = rep.surfaces
+    e = np.array(es)
+    de = (e - 0.2) / system.control_period_s
+    want = s.surface.output.scale * tables.lookup_f32(s.surface, e / c.error.scale, de / c.rate.scale)
+    assert np.max(np.abs(got - want)) <= 1e-6 * s.surface.output.scale
+    assert np.ptp(got) > 0.1                         # the inputs reach different cells
+
+
+def test_shipped_header_lists_sources_that_link(tmp_path):
+    """The sources the shipped header lists for fz_step and for fz_step_q15 link without others."""
+    gen = ROOT / "firmware" / "generated"
+    header = (gen / "openrov_tables.h").read_text()
+    cases = {
+        "fz_fpd_step": ('#include "openrov_tables.h"\nint main(void) {\n    fz_state_t s; fz_output_t o;\n'
+                        '    fz_input_t in = {0.8f, 80.0f, 1u, 2.0f, 2.5f};\n    fz_state_init(&s, &fz_openrov_vehicle);\n'
+                        '    return fz_step(&fz_openrov_vehicle, &s, &in, &o) == FZ_OK ? 0 : 1;\n}\n'),
+        "fz_step_q15": ('#include "openrov_q15.h"\nint main(void) {\n    fz_state_q15_t s; fz_output_q15_t o;\n'
+                        '    fz_input_q15_t in;\n    unsigned char *p = (unsigned char *)&in; unsigned i;\n'
+                        '    for (i = 0; i < sizeof in; i++) p[i] = 0u;\n'
+                        '    fz_state_q15_init(&s, &fz_openrov_vehicle_q15);\n'
+                        '    return fz_step_q15(&fz_openrov_vehicle_q15, &s, &in, &o) == FZ_OK ? 0 : 1;\n}\n'),
+    }
+    for key, main_c in cases.items():
+        line = next(x for x in header.splitlines() if x.startswith(" *   ") and key in x.split(":")[0])
+        flags = re.findall(r"-DFZ_TABLE_FORMAT=\w+", line.split(":")[0])
+        exe = _compile(tmp_path, main_c, _listed_sources(header, key), gen, key, flags)
+        assert subprocess.run([str(exe)]).returncode == 0, key

@@ -17,6 +17,14 @@
  * orientation.T_N2_LM          65x65  0.0178 (8.01 us)       0.0178 (8.01 us)
  * depth.T_z                    65x65  0.0189 (17 us)         0.0189 (17 us)
  */
+/*
+ * Sources to compile with this header (firmware/include on the include path):
+ *   lookups (fz_surface_eval, fz_lookup_*): fz_table.c openrov_tables.c
+ *   fz_fpd_step, fz_step: fz_table.c fz_mixer.c fz_step.c openrov_tables.c
+ *   fz_step_q15 (integer step, -DFZ_TABLE_FORMAT=FZ_FORMAT_Q15): fz_table.c fz_step_q15.c openrov_tables.c openrov_q15.c
+ *   mesh builds (FZ_TABLE_FORMAT = FZ_FORMAT_MESH_*): also fz_mesh.c openrov_mesh.c
+ * (fz_step.c also holds fz_step, which calls the mixer: link fz_mixer.c with it.)
+ */
 #ifndef FZ_GEN_OPENROV_TABLES_H
 #define FZ_GEN_OPENROV_TABLES_H
 
@@ -68,6 +76,22 @@ extern const fz_surface_t fz_openrov_orientation_t_n2_lm;
 #define FZ_OPENROV_DEPTH_T_Z_MAX_ERR_F32 0.0189010371f
 #define FZ_OPENROV_DEPTH_T_Z_MAX_ERR_Q15 0.0189154018f
 extern const fz_surface_t fz_openrov_depth_t_z;
+
+/* distance: e = distance error / k_e [m], de = its rate / k_de [m/s], output = k_tau * surface */
+#define FZ_OPENROV_DISTANCE_K_E 2.4000001f
+#define FZ_OPENROV_DISTANCE_K_DE 0.600000024f
+#define FZ_OPENROV_DISTANCE_T_N1_K_TAU 0.5f
+
+/* orientation: e = orientation error / k_e [deg], de = its rate / k_de [deg/s], output = k_tau * surface */
+#define FZ_OPENROV_ORIENTATION_K_E 90.0f
+#define FZ_OPENROV_ORIENTATION_K_DE 180.0f
+#define FZ_OPENROV_ORIENTATION_T_N2_RM_K_TAU 0.5f
+#define FZ_OPENROV_ORIENTATION_T_N2_LM_K_TAU 0.5f
+
+/* depth: e = depth error / k_e [m], de = its rate / k_de [m/s], output = k_tau * surface */
+#define FZ_OPENROV_DEPTH_K_E 5.0f
+#define FZ_OPENROV_DEPTH_K_DE 1.25f
+#define FZ_OPENROV_DEPTH_T_Z_K_TAU 1.0f
 
 /** The vehicle configuration: controllers, ESC maps, supervisor. */
 extern const fz_vehicle_config_t fz_openrov_vehicle;
