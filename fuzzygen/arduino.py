@@ -43,6 +43,10 @@ CORE_GLOBS = (("include", "*.h"), ("src", "*.c"), ("src", "*.S"))
 EXAMPLE = "SerialThrusters"
 MARKER = "sentence=Fuzzy control of a three-thruster ROV"
 STANDIN = Path(__file__).resolve().parent / "templates" / "arduino" / "standin"
+#: library.properties url= and maintainer= unless given (the Arduino library specification needs
+#: both; its linter wants an email in maintainer)
+PROJECT_URL = "https://github.com/fuzzygen/fuzzygen"
+MAINTAINER = "fuzzygen developers <fuzzygen@users.noreply.github.com>"
 
 #: Where Debian's arduino-core-avr installs the AVR core.
 DEFAULT_CORE = Path("/usr/share/arduino/hardware/arduino/avr")
@@ -70,7 +74,7 @@ def _read(path: Path) -> bytes:
 
 
 def library_files(system: model.System, generated: Path, firmware: Path, name: str,
-                  url: str = "") -> dict[str, bytes]:
+                  url: str = "", maintainer: str = "") -> dict[str, bytes]:
     """``{relative path: content}`` of the library (pure apart from reading the sources)."""
     if system.vehicle is None:
         raise FuzzygenError("the example sketch drives a vehicle: the controller file needs a "
@@ -102,7 +106,8 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
                             f"milliseconds, which the example's millis() scheduling needs", file=system.source)
     view = {
         "name": name, "version": __version__, "system": system.name, "source": system.basename,
-        "sha256": system.sha256, "header": header, "tables_c": tables_c, "url": url,
+        "sha256": system.sha256, "header": header, "tables_c": tables_c, "url": url or PROJECT_URL,
+        "maintainer": maintainer or MAINTAINER,
         "guard": re.sub(r"[^A-Za-z0-9]", "_", name).upper() + "_H",
         "vehicle": f"fz_{prefix}_vehicle", "example": EXAMPLE, "period_ms": period_ms,
         "period_macro": f"FZ_{prefix.upper()}_PERIOD_S = {system.control_period_s:g} s",
@@ -116,7 +121,8 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
 
 
 def package(controller: str | Path, out: str | Path, *, generated: str | Path | None = None,
-            firmware: str | Path | None = None, name: str | None = None, url: str = "") -> Path:
+            firmware: str | Path | None = None, name: str | None = None, url: str = "",
+            maintainer: str = "") -> Path:
     """Write the library folder ``out`` and return it (see the module docstring)."""
     system = model.load_system(controller)
     if not firmware:
@@ -126,7 +132,7 @@ def package(controller: str | Path, out: str | Path, *, generated: str | Path | 
     firmware = Path(firmware)
     generated = Path(generated) if generated else firmware / "generated"
     name = name or default_name(system.name)
-    files = library_files(system, generated, firmware, name, url)
+    files = library_files(system, generated, firmware, name, url, maintainer)
     out = Path(out)
     if out.exists():
         props = out / "library.properties"
@@ -136,6 +142,9 @@ def package(controller: str | Path, out: str | Path, *, generated: str | Path | 
                                 file=str(out))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)   # mkdtemp makes it 0700; the library gets a normal folder's mode
     try:
         for rel, data in files.items():
             p = tmp / rel
@@ -288,13 +297,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--name", help="library name (default: Fuzzygen<System>)")
     p.add_argument("--generated", help="folder of the generated tables (default: firmware/generated)")
     p.add_argument("--firmware", help="the firmware folder with include/ and src/ (default: this tree's)")
-    p.add_argument("--url", default="", help="url= of library.properties")
+    p.add_argument("--url", default="", help="url= of library.properties (default: the project's)")
+    p.add_argument("--maintainer", default="", help="author= and maintainer=, 'NAME <EMAIL>' (default: the project's)")
     p.add_argument("--build", metavar="DIR",
                    help="also compile the example for the ATmega2560 in DIR and print its size")
     args = p.parse_args(argv)
     try:
         out = package(args.controller, args.output, generated=args.generated, firmware=args.firmware,
-                      name=args.name, url=args.url)
+                      name=args.name, url=args.url, maintainer=args.maintainer)
         print(f"wrote Arduino library {out}")
         if args.build:
             if shutil.which("avr-g++") is None:

@@ -46,7 +46,8 @@ def test_library_properties(library):
     props = dict(line.split("=", 1) for line in (library / "library.properties").read_text().splitlines())
     assert props["name"] == NAME
     assert props["version"].count(".") == 2
-    assert props["architectures"] == "*" and props["depends"] == "Servo"
+    assert props["architectures"] == "*" and "depends" not in props   # Servo: the example's, not the library's
+    assert props["url"] == arduino.PROJECT_URL and props["maintainer"] == arduino.MAINTAINER
     assert props["includes"] == f"{NAME}.h"
     assert {"author", "maintainer", "sentence", "paragraph", "category"} <= set(props)
     assert '#include "openrov_tables.h"' in (library / "src" / f"{NAME}.h").read_text()
@@ -111,3 +112,119 @@ def test_example_builds_for_the_mega_2560(library, tmp_path, use_core):
     # the four Q15 tables (4 x 65 x 65 x 2 bytes) are in flash, and everything fits
     assert 4 * 65 * 65 * 2 < r.flash <= arduino.MEGA_FLASH
     assert r.ram <= arduino.MEGA_RAM // 2
+
+
+# ------------------------------------------------------------------------------------------
+# The Arduino library specification (arduino.github.io/arduino-cli/latest/library-specification,
+# 1.5 format) and the Library Manager / arduino-lint rules it implies
+# ------------------------------------------------------------------------------------------
+
+REQUIRED = ("name", "version", "author", "maintainer", "sentence", "paragraph", "category", "url", "architectures")
+CATEGORIES = {"Display", "Communication", "Signal Input/Output", "Sensors", "Device Control", "Timing",
+              "Data Storage", "Data Processing", "Other", "Uncategorized"}
+
+
+def spec_violations(root: Path) -> list[str]:
+    """What breaks the library specification's rules (empty: none)."""
+    import re
+    import stat
+
+    bad = []
+    props_path = root / "library.properties"
+    if not props_path.is_file():
+        return ["no library.properties in the library root"]
+    text = props_path.read_bytes()
+    try:
+        lines = text.decode("utf-8").splitlines()
+    except UnicodeDecodeError:
+        return ["library.properties is not UTF-8"]
+    props = {}
+    for line in lines:
+        if line.strip() and not line.startswith("#"):
+            if "=" not in line:
+                bad.append(f"library.properties: not key=value: {line!r}")
+                continue
+            k, v = line.split("=", 1)
+            if k in props:
+                bad.append(f"library.properties: duplicate field {k}")
+            props[k] = v
+    bad += [f"library.properties: missing {k}" for k in REQUIRED if not props.get(k)]
+    name = props.get("name", "")
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9 _.\-]{0,62}", name):
+        bad.append(f"name {name!r}: letters, digits, spaces, _ . - only, starting with a letter or digit, <= 63")
+    if name.startswith("Arduino"):
+        bad.append("name: the Arduino prefix is reserved")
+    if root.name != name:
+        bad.append(f"the folder ({root.name}) is not named after the library ({name})")
+    if not re.fullmatch(r"\d+\.\d+\.\d+(-[0-9A-Za-z.-]+)?", props.get("version", "")):
+        bad.append(f"version {props.get('version')!r} is not semver")
+    if props.get("category") not in CATEGORIES:
+        bad.append(f"category {props.get('category')!r} is not one of the specification's")
+    if not re.fullmatch(r"https?://[^\s/]+\.[^\s/]+(/\S*)?", props.get("url", "")):
+        bad.append(f"url {props.get('url')!r} is not an http(s) URL")
+    for who in ("author", "maintainer"):
+        if not re.search(r"<[^<>@\s]+@[^<>@\s]+\.[^<>@\s]+>", props.get(who, "")):
+            bad.append(f"{who} has no <email>")
+    if not re.fullmatch(r"\*|[a-z0-9_]+(\s*,\s*[a-z0-9_]+)*", props.get("architectures", "")):
+        bad.append("architectures: * or a comma-separated list")
+    src = root / "src"
+    if not src.is_dir():
+        bad.append("no src/ folder (1.5 layout)")
+    else:
+        if (root / "utility").exists():
+            bad.append("utility/ is not allowed next to src/")
+        for h in filter(None, (x.strip() for x in props.get("includes", "").split(","))):
+            if not (src / h).is_file():
+                bad.append(f"includes: src/{h} does not exist")
+        included = set()
+        for f in src.rglob("*"):
+            if f.suffix in (".h", ".c", ".cpp", ".S"):
+                included |= set(re.findall(r"#\s*include\s*[<\"]([^>\"]+)\.h[>\"]", f.read_text(errors="replace")))
+        for dep in filter(None, (d.strip().split(" ")[0] for d in props.get("depends", "").split(","))):
+            if dep not in included:
+                bad.append(f"depends={dep}: the library's sources do not use it (an example's dependency)")
+    for ex in (root / "examples").iterdir() if (root / "examples").is_dir() else ():
+        if not (ex / f"{ex.name}.ino").is_file():
+            bad.append(f"examples/{ex.name}: no {ex.name}.ino")
+    if (root / ".development").exists():
+        bad.append(".development must not be published")
+    for p in [root, *root.rglob("*")]:
+        mode = p.lstat().st_mode
+        if stat.S_ISLNK(mode):
+            bad.append(f"{p.relative_to(root)}: symlink")
+        elif p.is_dir() and (mode & 0o055) != 0o055:
+            bad.append(f"{p.relative_to(root) if p != root else '.'}: folder mode {oct(mode & 0o777)} (others cannot list it)")
+        elif p.is_file() and not mode & 0o044:
+            bad.append(f"{p.relative_to(root)}: file mode {oct(mode & 0o777)} (others cannot read it)")
+    return bad
+
+
+def test_library_meets_the_arduino_library_specification(library):
+    assert spec_violations(library) == []
+
+
+def test_the_specification_check_catches_what_the_old_library_had(library, tmp_path):
+    """The checker fails on each fault the library used to have (no url, maintainer without an
+    email, depends=Servo for the example, root folder drwx------)."""
+    import os
+
+    bad = tmp_path / NAME
+    shutil.copytree(library, bad)
+    props = (bad / "library.properties").read_text()
+    text = props.replace(f"url={arduino.PROJECT_URL}\n", "").replace(f"maintainer={arduino.MAINTAINER}", "maintainer=fuzzygen")
+    (bad / "library.properties").write_text(text + "depends=Servo\n")
+    os.chmod(bad, 0o700)
+    found = "\n".join(spec_violations(bad))
+    os.chmod(bad, 0o755)
+    for needle in ("missing url", "maintainer has no <email>", "depends=Servo", "folder mode 0o700"):
+        assert needle in found, needle
+
+
+def test_cli_arduino(tmp_path, capsys):
+    from fuzzygen.cli import main
+
+    out = tmp_path / NAME
+    assert main(["arduino", str(CONTROLLER), "-o", str(out), "--maintainer", "A B <a@b.org>"]) == 0
+    assert f"wrote Arduino library {out}" in capsys.readouterr().out
+    assert "maintainer=A B <a@b.org>" in (out / "library.properties").read_text()
+    assert spec_violations(out) == []
