@@ -124,4 +124,11 @@ def test_cli_simulate_and_plot(tmp_path, capsys):
         assert p.stat().st_size < 300_000
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # --check fails on a failed acceptance check: after 2 s the vehicle is still cruising at 2 m
-    assert main(["simulate", "fig14", "--duration", "2", "--check"]) == 1
+    assert main(["simulate", "fig14", "--duration", "2", "--check"]) == 3          # goal not met
+    # a scenario without the wall in view prints its depth figures, not NaN distances
+    capsys.readouterr()
+    assert main(["simulate", "depth", "--duration", "25"]) == 0
+    out = capsys.readouterr().out
+    assert "depth_rise_s" in out and "depth_error_m" in out and "settle_after_detect_s" not in out
+    rise = float(next(line.split()[1] for line in out.splitlines() if line.split()[:1] == ["depth_rise_s"]))
+    assert 5.0 < rise < 25.0

@@ -71,9 +71,14 @@ def run(args) -> int:
     print(f"scenario {scn.name} ({res.kind} in the loop): {scn.description}")
     print(f"  {scn.duration_s:g} s simulated in {res.elapsed_s:.3f} s")
     m = res.summary()
-    keys = ("t_detect", "settle_s", "settle_after_detect_s", "final_error_m", "final_band_m", "min_distance_m",
-            "min_clearance_m", "collided", "t_collision_s", "depth_error_m", "t_turn_s", "t_lost_s", "t_resume_s",
-            "final_distance_m", "final_psi_true_deg")
+    wall_keys = ("t_detect", "settle_s", "settle_after_detect_s", "final_error_m", "final_band_m", "min_distance_m",
+                 "min_clearance_m", "collided", "t_collision_s", "t_turn_s", "t_lost_s", "t_resume_s",
+                 "final_distance_m", "final_psi_true_deg")
+    depth_keys = ("depth_error_m", "depth_rise_s", "depth_settle_s")
+    saw_wall = not math.isnan(m["t_detect"]) or bool(m["collided"])
+    # a scenario without the wall in view (the depth step) gets its depth figures, not NaN distances
+    keys = (wall_keys if saw_wall else ()) + tuple(k for k in depth_keys if not math.isnan(m[k])) + \
+        (() if saw_wall else ("min_distance_m", "collided"))
     for k in keys:
         print(f"  {k:24s} {_fmt(m[k])}")
     ok_all = True

@@ -160,8 +160,13 @@ def trajectory(res, path, vehicle=None, i: int = 0, every_s: float = 2.0) -> Pat
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     wall = res.scenario.wall
     n0, n1 = wall.normal
-    span = max(np.ptp(y), np.ptp(x), 1.0) + 1.0
-    cy, cx = np.mean(y), np.mean(x)
+    # centred on the path's extent (not its mean, which a long hold pulls away from the start), with
+    # room for the hull at both ends; the wall's point nearest the final position too, when near
+    gap = x[-1] * n0 + y[-1] * n1 - wall.offset_m
+    gap = gap if abs(gap) <= 3.0 else 0.0
+    ex, ey = np.append(x, x[-1] - gap * n0), np.append(y, y[-1] - gap * n1)
+    span = max(np.ptp(ey), np.ptp(ex), 1.0) + 1.0
+    cy, cx = (np.min(ey) + np.max(ey)) / 2, (np.min(ex) + np.max(ex)) / 2
     # wall line: points p = offset n + s t
     s = np.linspace(-3 * span, 3 * span, 2)
     wx = wall.offset_m * n0 - s * n1
@@ -251,6 +256,9 @@ def surfaces(system, path, points: int = 61) -> Path:
 
     from .. import reference, sampling, tables
     items = [(c, o) for c in system.controllers.values() for o in c.outputs]
+    # the figure generate reports (max over its check set, float32 table), for the caption
+    checked = {(r.controller.name, sr.surface.output.name): sr.f32.max for r in tables.tabulate(system)
+               for sr in r.surfaces}
     fig = plt.figure(figsize=(12, 3.3 * len(items)))
     for r, (c, o) in enumerate(items):
         ge, gd = sampling.grid(c)
@@ -277,7 +285,9 @@ def surfaces(system, path, points: int = 61) -> Path:
                        extent=(xe[0] * c.error.scale, xe[-1] * c.error.scale, xd[0] * c.rate.scale,
                                xd[-1] * c.rate.scale))
         fig.colorbar(im, ax=ax, shrink=0.8)
-        ax.set_title(f"table - reference (max {lim:.2g})", fontsize=8)
+        cs = checked[(c.name, o.name)]
+        ax.set_title(f"table - reference (x k_tau): max {lim:.2g} on this {points}x{points} grid;\n"
+                     f"{cs * o.scale:.3g} on generate's check set ({cs:.3g} normalised)", fontsize=7)
         ax.set_xlabel(c.error.name, fontsize=7)
         ax.set_ylabel(c.rate.name, fontsize=7)
         ax.tick_params(labelsize=6)
@@ -313,7 +323,8 @@ def campaign(cres, path) -> Path:
         ax.legend(fontsize=8)
     ax = axes[1, 1]
     cur = np.array([s.current_mps * np.cos(np.radians(s.current_dir_deg)) for s in cres.setups])
-    ax.scatter(cur, m["final_error_m"], s=8, c=np.array([s.sigma_px for s in cres.setups]), cmap="plasma")
+    sc2 = ax.scatter(cur, m["final_error_m"], s=8, c=np.array([s.sigma_px for s in cres.setups]), cmap="plasma")
+    fig.colorbar(sc2, ax=ax, label="LVS centroid noise sigma [px]")
     ax.scatter(cur[col], m["final_error_m"][col], marker="x", color="red", s=30)
     ax.set_xlabel("current component towards the wall [m/s]")
     ax.set_ylabel("final d - d_ref [m] (colour: noise px)")

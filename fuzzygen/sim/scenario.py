@@ -387,7 +387,7 @@ def _metrics(scn, S, t, d_ref, min_d, min_clear, t_collide, t_turn, t_lost, t_re
     band = scn.settle_band_m
     m = {k: np.full(n, np.nan) for k in ("t_detect", "settle_s", "settle_after_detect_s", "final_error_m",
                                           "final_band_m", "window_end_s", "depth_error_m", "depth_settle_s",
-                                          "min_distance_hold_m")}
+                                          "depth_rise_s", "min_distance_hold_m")}
     tail = 5.0
     for i in range(n):
         avoid = np.flatnonzero(S["mode"][i] == ctl.AVOID)
@@ -410,6 +410,12 @@ def _metrics(scn, S, t, d_ref, min_d, min_clear, t_collide, t_turn, t_lost, t_re
             ez = S["z"][i] - depth_ref[i]
             m["depth_error_m"][i] = float(np.mean(ez[t >= t[-1] - tail]))
             m["depth_settle_s"][i] = settling_time(t, ez - m["depth_error_m"][i], 0.02)
+            # rise time: first time 90 % of the depth step is covered (NaN without a step)
+            step = depth_ref[i] - S["z"][i][0]
+            if abs(step) > 1e-6:
+                done = np.flatnonzero((S["z"][i] - S["z"][i][0]) / step >= 0.9)
+                if done.size:
+                    m["depth_rise_s"][i] = float(t[done[0]])
     m["min_distance_m"] = min_d
     m["min_clearance_m"] = min_clear
     m["collided"] = np.isfinite(t_collide)
