@@ -129,3 +129,22 @@ def test_empty_directory_and_too_few_calibration_frames(tmp_path, capsys):
     (tmp_path / "l.csv").write_text("file,distance_m\na.jpg,0.5\n")
     assert main(["calibrate", str(tmp_path / "l.csv"), "-o", str(tmp_path / "c.yaml")]) == 1
     assert "at least 3" in capsys.readouterr().err
+
+
+def test_render_video_is_a_sample_input_for_measure(tmp_path, capsys):
+    """lvs render --video writes the grid as a short video that lvs measure --video reads back:
+    one record per frame, each measured near its rendered distance."""
+    import csv
+    import io
+
+    video = tmp_path / "dive.mp4"
+    assert main(["render", "--distance", "1.0,0.8,0.6", "--psi", "90", "--video", str(video)]) == 0
+    assert "wrote 3 frame(s)" in capsys.readouterr().out and video.stat().st_size > 0
+    assert main(["measure", "--video", str(video), "-q"]) == 0
+    rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    assert [r["frame"] for r in rows] == ["0", "1", "2"]
+    for r, d in zip(rows, (1.0, 0.8, 0.6)):
+        assert r["status"] == "ok" and abs(float(r["d_axis"]) - d) < 0.02 * d, r
+    assert main(["render", "--video", str(tmp_path / "x.mkv")]) == 1
+    assert "give a .mp4 or .avi file" in capsys.readouterr().err
+    assert not list(tmp_path.glob(".*tmp*"))      # written beside and renamed
