@@ -46,8 +46,16 @@ def run(args) -> int:
         da, dp = lint.declared(system, args.names)
         anti += [s for s in da if s not in anti]
         point += [s for s in dp if s not in point]
-    findings = lint.lint(system, controllers=args.names, antisymmetric=anti, point_symmetric=point,
-                         grid=args.grid, tol=args.tol)
+    from ..cliutil import progress
+
+    names = args.names or list(system.controllers)
+    findings = []
+    # one controller at a time, for the progress bar (the surface symmetry checks take seconds)
+    for name in progress(names, desc="lint", unit="controller", quiet=args.quiet or args.format == "json"):
+        findings += lint.lint(system, controllers=[name], antisymmetric=anti, point_symmetric=point,
+                              grid=args.grid, tol=args.tol)
+    order = {s: i for i, s in enumerate(lint.SEVERITIES)}
+    findings.sort(key=lambda f: (f.line, order[f.severity], f.code, f.message))
     if args.format == "json":
         json.dump({"file": args.controller, "findings": [f.as_dict() for f in findings],
                    "status": EXIT_NOT_MET if lint.exit_status(findings, args.strict) else 0}, sys.stdout, indent=2)
