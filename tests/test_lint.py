@@ -1,4 +1,9 @@
-"""fuzzygen lint: the findings on the shipped controller, the paper's Table 2 slip, and each check."""
+"""fuzzygen lint: the findings on the OpenROV controller, the paper's Table 2 slip, each check, and
+the lint: section a controller file opts into.
+
+The OpenROV tests lint a frozen copy (tests/data/openrov_lint.yaml), not the shipped file: a
+designer who changes a cell of firmware/controllers/openrov.yaml gets `fuzzygen lint` findings
+(its lint: section; `fuzzygen lint --strict` in .ci/run), not a failing generic test suite."""
 
 from __future__ import annotations
 
@@ -13,7 +18,7 @@ from fuzzygen.cli import main
 from fuzzygen.errors import FuzzygenError
 
 ROOT = Path(__file__).resolve().parent.parent
-SHIPPED = ROOT / "firmware" / "controllers" / "openrov.yaml"
+SHIPPED = ROOT / "tests" / "data" / "openrov_lint.yaml"   # frozen copy, see the docstring
 SHIPPED_TEXT = SHIPPED.read_text()
 Z_ROW = "          Z:  [SR/SF, SR/SF, NM/NM, SF/SR, SF/SR]"
 PAPER_Z_ROW = "          Z:  [SR/SF, SR/SF, NM/NM, SF/SR, SR/SR]"   # Table 2 as printed
@@ -28,6 +33,12 @@ def line_of(text: str, needle: str) -> int:
     return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
 
 
+@pytest.fixture(scope="module")
+def system():
+    """The frozen OpenROV controller (overrides conftest's shipped one in this module)."""
+    return model.load_system(SHIPPED)
+
+
 def codes(findings, code=None):
     return [f for f in findings if code is None or f.code == code]
 
@@ -36,8 +47,8 @@ def codes(findings, code=None):
 # The shipped controller
 # ------------------------------------------------------------------------------------------
 
-def test_shipped_controller_is_clean(system):
-    """The shipped controller (Table 2 with its three corrected cells) has no findings, and its
+def test_openrov_controller_is_clean(system):
+    """The OpenROV controller (Table 2 with its three corrected cells) has no findings, and its
     orientation outputs are exactly antisymmetric and point-symmetric."""
     assert lint.lint(system) == []
     found = lint.lint(system, controllers=["orientation"],
@@ -137,7 +148,7 @@ def test_point_symmetry_holds_for_depth_and_symmetric_distance_terms(system):
     assert len(codes(found, "FZL017")) == 1 and not codes(found, "FZL014") and not codes(found, "FZL015")
 
 
-def test_point_symmetry_reports_the_shipped_asymmetric_distance_terms(system):
+def test_point_symmetry_reports_the_asymmetric_distance_terms(system):
     """The shipped e_d terms are fitted to the reachable side e_d >= -d_ref (README
     Deviations): the check says which terms have no mirror and how far the surface is off."""
     found = lint.lint(system, controllers=["distance"], point_symmetric=[lint.parse_point_symmetry("T_N1")])
@@ -370,7 +381,7 @@ def test_cli_text_and_exit_status(capsys, tmp_path):
     assert len(lines) >= 4 and all(line.startswith(f"{paper}:") and ": warning: FZL006 orientation: " in line
                                    for line in lines)
     assert f"0 errors, {len(lines)} warnings, 0 infos" in err
-    assert main(["lint", str(paper), "--strict"]) == 1
+    assert main(["lint", str(paper), "--strict"]) == 3
     capsys.readouterr()
     assert main(["lint", str(paper), "--controller", "depth", "--strict"]) == 0
 
@@ -379,9 +390,9 @@ def test_cli_json(capsys, tmp_path):
     p = tmp_path / "gap.yaml"
     p.write_text(tiny(e_terms={"N": ("trimf", "[-1.0, -1.0, 0.0]"), "Z": ("trimf", "[-1.0, 0.0, 0.1]"),
                                "P": ("trimf", "[0.2, 1.0, 1.0]")}))
-    assert main(["lint", str(p), "--format", "json"]) == 1
+    assert main(["lint", str(p), "--format", "json"]) == 3
     data = json.loads(capsys.readouterr().out)
-    assert data["status"] == 1
+    assert data["status"] == 3
     assert {f["code"] for f in data["findings"]} == {"FZL002", "FZL003", "FZL005"}
     assert all({"severity", "code", "controller", "message", "line", "subject"} <= set(f) for f in data["findings"])
 
@@ -395,3 +406,67 @@ def test_cli_symmetry_options(capsys, tmp_path):
     assert "FZL012" in out and "FZL013" in out and "FZL017" not in out   # -q hides infos
     assert main(["lint", str(SHIPPED), "--antisymmetric", "T_N2_RM"]) == 1
     assert "expected [CONTROLLER.]A=-B" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------
+# The lint: section of a controller file
+# ------------------------------------------------------------------------------------------
+
+DECLARED = """
+lint:
+  antisymmetric: [orientation.T_N2_RM=-T_N2_LM]
+  point_symmetric: [orientation.T_N2_RM, depth.T_z]
+"""
+
+
+def _write(tmp_path, text, name="c.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+def test_declared_symmetries_are_checked_and_not_hashed(tmp_path, capsys):
+    plain = model.loads_system(SHIPPED_TEXT, "a.yaml")
+    with_lint = model.loads_system(SHIPPED_TEXT + DECLARED, "b.yaml")
+    assert plain.lint is None and with_lint.lint is not None
+    assert with_lint.sha256 == plain.sha256          # the section changes no generated byte
+    assert [t for t, _ in with_lint.lint.point_symmetric] == ["orientation.T_N2_RM", "depth.T_z"]
+    assert main(["lint", _write(tmp_path, SHIPPED_TEXT + DECLARED), "--strict"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("FZL017") == 3 and "T_N2_RM = -T_N2_LM holds" in out and "depth: T_z(-e, -de)" in out
+    assert main(["lint", _write(tmp_path, SHIPPED_TEXT + DECLARED), "--no-declared"]) == 0
+    assert "FZL017" not in capsys.readouterr().out
+    # --controller restricts the declared checks too
+    assert main(["lint", _write(tmp_path, SHIPPED_TEXT + DECLARED), "--controller", "depth"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("FZL017") == 1 and "depth:" in out
+
+
+def test_a_changed_cell_fails_the_declared_check_not_the_file(tmp_path, capsys):
+    """Table 2's Z/VP cell as printed breaks the declared antisymmetry: warnings (exit 0), and
+    exit 1 under --strict, at the cell's line."""
+    text = SHIPPED_TEXT.replace(Z_ROW, PAPER_Z_ROW) + DECLARED
+    path = _write(tmp_path, text)
+    assert main(["lint", path]) == 0
+    out = capsys.readouterr().out
+    row_z = line_of(text, PAPER_Z_ROW)
+    assert f"c.yaml:{row_z}: warning: FZL012 orientation" in out
+    assert "FZL013" in out and "FZL014" in out
+    assert main(["lint", path, "--strict"]) == 3
+
+
+@pytest.mark.parametrize("section, field, message", [
+    ("lint:\n  antisymmetric: [T_N2_RM]\n", "lint.antisymmetric[0]", "expected [CONTROLLER.]A=-B"),
+    ("lint:\n  point_symmetric: [depth.T_N1]\n", "lint.point_symmetric[0]", "controller 'depth' has no output 'T_N1'"),
+    ("lint:\n  point_symmetric: [nowhere.T_z]\n", "lint.point_symmetric[0]", "no controller named 'nowhere'"),
+    ("lint:\n  symmetric: [T_z]\n", "lint.symmetric", "unknown field 'symmetric'"),
+    ("lint:\n  point_symmetric: T_z\n", "lint.point_symmetric", "list"),
+])
+def test_declared_section_errors_name_file_and_line(tmp_path, capsys, section, field, message):
+    text = SHIPPED_TEXT + "\n" + section
+    path = _write(tmp_path, text)
+    assert main(["lint", path]) == 1
+    err = capsys.readouterr().err
+    line = len(text.splitlines())                    # every entry sits on the section's last line
+    assert err.startswith(f"{path}:{line}: error: ") and "error:" in err and field in err and message in err, err
+    assert "Traceback" not in err

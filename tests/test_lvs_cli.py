@@ -104,7 +104,7 @@ def test_calibrate_recovers_the_camera(tmp_path, capsys):
     (["calibrate", "/nonexistent.csv", "-o", "c.yaml"], "listing not found"),
 ])
 def test_user_errors(argv, needle, capsys):
-    assert main(argv) == 2
+    assert main(argv) == 1
     err = capsys.readouterr().err
     assert err.startswith("lvs: error: ") and needle in err and "Traceback" not in err
 
@@ -112,20 +112,39 @@ def test_user_errors(argv, needle, capsys):
 def test_bad_config_and_debug(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("camera: {fx: [1, 2]\n")
-    assert main(["measure", "x.jpg", "--config", str(bad)]) == 2
+    assert main(["measure", "x.jpg", "--config", str(bad)]) == 1
     assert "not valid YAML" in capsys.readouterr().err
     typo = tmp_path / "typo.yaml"
     typo.write_text("detection: {blur_ksize: 4}\n")
-    assert main(["--debug", "measure", "x.jpg", "--config", str(typo)]) == 2
+    assert main(["--debug", "measure", "x.jpg", "--config", str(typo)]) == 1
     err = capsys.readouterr().err
     assert "Traceback" in err and "lvs: error: detection.blur_ksize must be a positive odd" in err
 
 
 def test_empty_directory_and_too_few_calibration_frames(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
-    assert main(["measure", str(tmp_path / "empty")]) == 2
+    assert main(["measure", str(tmp_path / "empty")]) == 1
     assert "contains no image files" in capsys.readouterr().err
     render(distance_m=0.5, psi_deg=90, seed=1).save(tmp_path / "a.jpg")
     (tmp_path / "l.csv").write_text("file,distance_m\na.jpg,0.5\n")
-    assert main(["calibrate", str(tmp_path / "l.csv"), "-o", str(tmp_path / "c.yaml")]) == 2
+    assert main(["calibrate", str(tmp_path / "l.csv"), "-o", str(tmp_path / "c.yaml")]) == 1
     assert "at least 3" in capsys.readouterr().err
+
+
+def test_render_video_is_a_sample_input_for_measure(tmp_path, capsys):
+    """lvs render --video writes the grid as a short video that lvs measure --video reads back:
+    one record per frame, each measured near its rendered distance."""
+    import csv
+    import io
+
+    video = tmp_path / "dive.mp4"
+    assert main(["render", "--distance", "1.0,0.8,0.6", "--psi", "90", "--video", str(video)]) == 0
+    assert "wrote 3 frame(s)" in capsys.readouterr().out and video.stat().st_size > 0
+    assert main(["measure", "--video", str(video), "-q"]) == 0
+    rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    assert [r["frame"] for r in rows] == ["0", "1", "2"]
+    for r, d in zip(rows, (1.0, 0.8, 0.6)):
+        assert r["status"] == "ok" and abs(float(r["d_axis"]) - d) < 0.02 * d, r
+    assert main(["render", "--video", str(tmp_path / "x.mkv")]) == 1
+    assert "give a .mp4 or .avi file" in capsys.readouterr().err
+    assert not list(tmp_path.glob(".*tmp*"))      # written beside and renamed

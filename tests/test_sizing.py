@@ -73,6 +73,7 @@ def test_quadratic_meets_one_us_in_q15_within_16k_everywhere(sized):
 
 
 @pytest.mark.parametrize("dtype", ["q15", "float32"])
+@pytest.mark.slow
 def test_c_mesh_within_recorded_tolerance(sized, system, dtype):
     result, (ffi, lib) = sized
     for s in result:
@@ -110,6 +111,7 @@ def test_c_q15_lookup_bit_exact_on_raw_inputs(sized, system):
 
 
 @pytest.mark.parametrize("dtype", ["q15", "float32"])
+@pytest.mark.slow
 def test_binary_search_equals_coarse_map(sized, system, dtype):
     result, (ffi, lib) = sized
     rng = np.random.default_rng(4)
@@ -166,6 +168,7 @@ def test_mesh_build_format_serves_fz_surface_eval(sized, system, tmp_path, fmt, 
         assert np.array_equal(got, want), s.title
 
 
+@pytest.mark.slow
 def test_crease_aligned_mesh_converges_faster_than_bilinear(system):
     c = system.controllers["orientation"]
     out = c.outputs[0]
@@ -188,7 +191,7 @@ def test_report_cli_says_when_the_budget_is_too_small(capsys):
 
     rc = main(["report", str(CONTROLLER), "--budget", "4096", "--tolerance-us", "0.05", "--dtype", "q15", "-q"])
     captured = capsys.readouterr()
-    assert rc == 2
+    assert rc == 3
     assert "NOT MET" in captured.out and "tolerance not met" in captured.err
     assert "ref disc." in captured.out and "us@span" in captured.out
 
@@ -253,4 +256,4 @@ def test_generate_emits_meshes_when_the_yaml_asks(tmp_path, capsys):
     assert "Source SHA-256" in (out / "openrov_mesh.h").read_text()
     # depth keeps the default 1 us / 16 KB: met in Q15, not in float32 (README, docs/tables.md)
     err = capsys.readouterr().err
-    assert rc == 2 and "depth.T_z (float32)" in err and "distance" not in err
+    assert rc == 3 and "depth.T_z (float32)" in err and "distance" not in err

@@ -6,7 +6,6 @@ import argparse
 import json
 import sys
 
-from .. import lint, model
 
 
 def add_parser(sub) -> None:
@@ -14,33 +13,52 @@ def add_parser(sub) -> None:
         "lint", help="check rule bases: completeness, coverage, monotonicity, symmetry, duplicates, unused terms",
         description="Check every controller of CONTROLLER.yaml (or those given with --controller) and "
                     "print one line per finding: file:line: severity: code controller: message. "
-                    "Exit status 1 if there are errors (or warnings, with --strict).",
+                    "The symmetries listed in the file's lint: section (antisymmetric, point_symmetric) "
+                    "are checked as if given on the command line. "
+                    "Exit status 3 if there are errors (or warnings, with --strict).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("controller", help="controller YAML file")
-    p.add_argument("--controller", dest="names", action="append", metavar="NAME",
-                   help="lint only this controller (repeatable)")
+    p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
+    p.add_argument("--fpd", "--controller", dest="names", action="append", metavar="NAME",
+                   help="lint only this FPD controller of the file (repeatable; --controller is the old spelling)")
     p.add_argument("--antisymmetric", action="append", default=[], metavar="[CTRL.]A=-B",
                    help="check A(e, de) = -B(e, de) on the rule table (by term mirror) and on the surface; "
                         "repeatable (e.g. T_N2_RM=-T_N2_LM for a pure rotation controller)")
     p.add_argument("--point-symmetric", action="append", default=[], metavar="[CTRL.]OUT",
                    help="check OUT(-e, -de) = -OUT(e, de) on the rule table and on the surface; repeatable")
+    p.add_argument("--no-declared", action="store_true",
+                   help="skip the symmetries the file's own lint: section asks for")
     p.add_argument("--grid", type=int, default=21, help="points per axis of the surface symmetry checks (default: 21)")
     p.add_argument("--tol", type=float, default=1e-9, help="tolerance of the surface symmetry checks (default: 1e-9)")
-    p.add_argument("--strict", action="store_true", help="exit 1 on warnings too")
+    p.add_argument("--strict", action="store_true", help="exit 3 on warnings too")
     p.add_argument("--format", choices=("text", "json"), default="text", help="output format (default: text)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors and warnings only, no summary")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
+    from .. import lint, model
+    from ..cliutil import EXIT_NOT_MET
+
     system = model.load_system(args.controller)
-    findings = lint.lint(system, controllers=args.names,
-                         antisymmetric=[lint.parse_antisymmetry(s) for s in args.antisymmetric],
-                         point_symmetric=[lint.parse_point_symmetry(s) for s in args.point_symmetric],
-                         grid=args.grid, tol=args.tol)
+    anti = [lint.parse_antisymmetry(s) for s in args.antisymmetric]
+    point = [lint.parse_point_symmetry(s) for s in args.point_symmetric]
+    if system.lint is not None and not args.no_declared:
+        da, dp = lint.declared(system, args.names)
+        anti += [s for s in da if s not in anti]
+        point += [s for s in dp if s not in point]
+    from ..cliutil import progress
+
+    names = args.names or list(system.controllers)
+    findings = []
+    # one controller at a time, for the progress bar (the surface symmetry checks take seconds)
+    for name in progress(names, desc="lint", unit="controller", quiet=args.quiet or args.format == "json"):
+        findings += lint.lint(system, controllers=[name], antisymmetric=anti, point_symmetric=point,
+                              grid=args.grid, tol=args.tol)
+    order = {s: i for i, s in enumerate(lint.SEVERITIES)}
+    findings.sort(key=lambda f: (f.line, order[f.severity], f.code, f.message))
     if args.format == "json":
         json.dump({"file": args.controller, "findings": [f.as_dict() for f in findings],
-                   "status": lint.exit_status(findings, args.strict)}, sys.stdout, indent=2)
+                   "status": EXIT_NOT_MET if lint.exit_status(findings, args.strict) else 0}, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         for f in findings:
@@ -49,4 +67,4 @@ def run(args) -> int:
             print(f.format(args.controller))
         if not args.quiet:
             print(f"{args.controller}: {lint.summary(findings)}", file=sys.stderr)
-    return lint.exit_status(findings, args.strict)
+    return EXIT_NOT_MET if lint.exit_status(findings, args.strict) else 0

@@ -9,10 +9,11 @@ def add_parser(sub) -> None:
     p = sub.add_parser("verify", help="re-check the generated files' error claims against the reference",
                        description="Read the tables back from DIR/<name>_tables.c and the claims from the header "
                                    "and the manifest; compare the C lookups with the reference on a dense grid and "
-                                   "prove each claim by branch and bound (fuzzygen.bound). Exit 1 when a claim is "
-                                   "exceeded or cannot be confirmed.")
-    p.add_argument("controller", help="controller YAML file")
-    p.add_argument("directory", help="folder of the generated files (e.g. firmware/generated)")
+                                   "prove each claim by branch and bound (fuzzygen.bound). Exit status 1 when a claim is "
+                                   "exceeded or cannot be confirmed (the generated files are then a bad input: "
+                                   "regenerate them).")
+    p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
+    p.add_argument("directory", metavar="DIR", help="folder of the generated files (e.g. firmware/generated)")
     p.add_argument("-q", "--quiet", action="store_true", help="print only failures")
     p.set_defaults(run=run)
 
