@@ -19,7 +19,9 @@ def add_parser(sub) -> None:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("scenario", nargs="?", default="campaign", help="scenario YAML file or packaged name")
     p.add_argument("-n", "--runs", type=int, default=1000, help="number of runs")
-    p.add_argument("--seed", type=int, default=1, help="seed of the first run (runs use seed, seed + 1, ...)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="seed of the first run (runs use seed, seed + 1, ...); default 1, with --stress the "
+                        "held-out 50001")
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--batch", type=int, default=250, help="runs per vectorised batch")
     p.add_argument("--compare-reference", type=int, default=0, metavar="M",
@@ -28,6 +30,12 @@ def add_parser(sub) -> None:
     p.add_argument("--replay", type=int, metavar="SEED", help="run only the run of SEED and show it")
     p.add_argument("--plot", metavar="DIR", help="write the campaign plot (or, with --replay, the run's plots)")
     p.add_argument("--json", metavar="FILE", help="write per-run metrics and seeds as JSON")
+    p.add_argument("--stress", action="store_true",
+                   help="stress campaign: every stress condition (or --condition) next to the baseline on the "
+                        "same seeds (default seeds: the held-out 50001..; see docs/simulation.md)")
+    p.add_argument("--condition", action="append", metavar="NAME",
+                   help="with --stress: only this condition (repeatable); with --replay: replay under it")
+    p.add_argument("--check", action="store_true", help="with --stress: exit 1 on any collision")
     p.set_defaults(run=run)
 
 
@@ -36,6 +44,8 @@ def run(args) -> int:
     from ..sim import scenario as sc
 
     scn = sc.load_scenario(args.scenario, args.controller)
+    if args.stress:
+        return _stress(args, scn)
     if args.replay is not None:
         res = cp.replay(scn, args.replay)
         s = res.setups[0]
@@ -52,7 +62,7 @@ def run(args) -> int:
         return 1 if res.metric("collided") else 0
     if args.runs < 1:
         raise FuzzygenError("--runs must be at least 1")
-    res = cp.run_campaign(scn, n=args.runs, base_seed=args.seed, workers=args.workers, batch=args.batch,
+    res = cp.run_campaign(scn, n=args.runs, base_seed=1 if args.seed is None else args.seed, workers=args.workers, batch=args.batch,
                           compare_reference=args.compare_reference)
     print(res.report())
     for line in res.failures():
@@ -69,3 +79,39 @@ def run(args) -> int:
         from ..output import write_file
         write_file(args.json, json.dumps(out))
     return 1 if res.collisions.size else 0
+
+
+def _stress(args, scn) -> int:
+    from ..sim import stress as st
+
+    conds = args.condition
+    for c in conds or []:
+        if c not in st.BY_NAME:
+            raise FuzzygenError(f"--condition: unknown stress condition '{c}' (one of {', '.join(st.BY_NAME)})")
+    if args.replay is not None:
+        name = conds[0] if conds else None
+        res = st.replay(scn, args.replay, name)
+        from .simulate import _fmt
+        print(f"run seed {args.replay} under {name or 'baseline'}: {res.setups[0]}")
+        for k, v in res.summary().items():
+            print(f"  {k:24s} {_fmt(v)}")
+        if args.plot:
+            from ..sim import plots
+            tag = f"seed{args.replay}_{name or 'baseline'}"
+            print(f"wrote {plots.waveforms(res, f'{args.plot}/{tag}_waveforms.png')}")
+            print(f"wrote {plots.trajectory(res, f'{args.plot}/{tag}_trajectory.png')}")
+        return 1 if res.metric("collided") else 0
+    if args.runs < 1:
+        raise FuzzygenError("--runs must be at least 1")
+    seed = st.HELD_OUT_SEEDS[0] if args.seed is None else args.seed
+    res = st.run_stress(scn, conds, n=args.runs, base_seed=seed, workers=args.workers, batch=args.batch)
+    print(res.report())
+    for line in res.failures()[:10]:
+        print(line)
+    if args.json:
+        out = {"seeds": res.seeds.tolist(), "rows": res.rows(),
+               "metrics": {c: {k: [None if v != v else float(v) for v in arr.tolist()] for k, arr in m.items()}
+                           for c, m in res.metrics.items()}}
+        from ..output import write_file
+        write_file(args.json, json.dumps(out))
+    return 1 if (args.check and res.n_collisions) else 0

@@ -71,6 +71,22 @@ class RunSetup:
     sigma_px: float = 0.1          # LVS centroid noise
     dropout: float = 0.0           # LVS frame dropout probability
     seed: int = 0
+    # --- stress conditions (fuzzygen.sim.stress); the defaults change nothing. Their random
+    # draws come from SeedSequence([seed, 0x57E5]), so the baseline noise of a seed is unchanged.
+    mass_factor: float = 1.0       # mass, I_z, weight and buoyancy (the trim kept)
+    added_mass_factor: float = 1.0  # X_udot, Y_vdot, Z_wdot, N_rdot
+    drag_factor: float = 1.0       # every linear and quadratic damping coefficient
+    thrust_gain: tuple = (1.0, 1.0, 1.0)   # right, left, vertical thrust / nominal
+    munk_factor: float | None = None       # None: the vehicle file's
+    lag_s: float | None = None             # thruster time constant; None: the vehicle file's
+    reverse_ratio: float | None = None     # ESC reverse / forward thrust; None: the vehicle file's
+    esc_exponent: float | None = None      # ESC map exponent (2: quadratic); None: the file's
+    burst_rate: float = 0.0        # probability per frame that a dropout burst starts
+    burst_max: int = 0             # burst length drawn uniformly in 1..burst_max frames
+    outlier_rate: float = 0.0      # probability per frame that one dot is moved
+    outlier_px: tuple = (2.0, 40.0)  # how far (uniform, random direction in the image)
+    period_jitter: float = 0.0     # each control interval is T (1 + jitter U(-1, 1))
+    delay_s: float = 0.0           # transport delay of the pulses (<= one control period)
 
 
 @dataclass(frozen=True)
@@ -198,6 +214,59 @@ def _noise(setups: list[RunSetup], n_steps: int) -> tuple[np.ndarray, np.ndarray
     return normals, drops
 
 
+STRESS_FIELDS = ("mass_factor", "added_mass_factor", "drag_factor", "munk_factor", "lag_s", "reverse_ratio",
+                 "esc_exponent")
+
+
+def _stress_noise(setups: list[RunSetup], n_steps: int) -> dict:
+    """Per-run stress draws (bursts, outliers, period jitter) from SeedSequence([seed, 0x57E5])."""
+    n = len(setups)
+    burst = np.zeros((n, n_steps), dtype=bool)
+    outlier = np.zeros((n, n_steps, 4))
+    jitter = np.zeros((n, n_steps))
+    for i, s in enumerate(setups):
+        rng = np.random.default_rng(np.random.SeedSequence([int(s.seed), 0x57E5]))
+        starts = rng.random(n_steps) < s.burst_rate
+        lengths = rng.integers(1, max(1, int(s.burst_max)) + 1, n_steps)
+        if s.burst_max > 0:
+            for k in np.flatnonzero(starts):
+                burst[i, k:k + lengths[k]] = True
+        hit = rng.random(n_steps) < s.outlier_rate
+        dot = rng.integers(0, 2, n_steps)
+        mag = rng.uniform(s.outlier_px[0], s.outlier_px[1], n_steps)
+        ang = rng.uniform(0.0, 2 * np.pi, n_steps)
+        for k in np.flatnonzero(hit):
+            outlier[i, k, 2 * dot[k]] = mag[k] * np.cos(ang[k])
+            outlier[i, k, 2 * dot[k] + 1] = mag[k] * np.sin(ang[k])
+        jitter[i] = s.period_jitter * rng.uniform(-1.0, 1.0, n_steps)
+    return {"burst": burst, "outlier": outlier, "jitter": jitter}
+
+
+def perturbed_vehicle(vehicle: Vehicle, setups: list[RunSetup]) -> Vehicle:
+    """The vehicle with each run's model factors (arrays over runs; floats for one run)."""
+    if all(getattr(s, f) == getattr(RunSetup, f) for s in setups for f in STRESS_FIELDS):
+        return vehicle
+    one = len(setups) == 1
+
+    def col(name, default):
+        a = np.array([default if getattr(s, name) is None else float(getattr(s, name)) for s in setups])
+        return float(a[0]) if one else a
+
+    mf, am, dr = col("mass_factor", 1.0), col("added_mass_factor", 1.0), col("drag_factor", 1.0)
+    kw = {"mass": vehicle.mass * mf, "I_z": vehicle.I_z * mf, "weight": vehicle.weight * mf,
+          "buoyancy": vehicle.buoyancy * mf, "munk_factor": col("munk_factor", vehicle.munk_factor)}
+    for c in ("X_udot", "Y_vdot", "Z_wdot", "N_rdot"):
+        kw[c] = getattr(vehicle, c) * am
+    for c in ("X_u", "Y_v", "Z_w", "N_r", "X_uu", "Y_vv", "Z_ww", "N_rr"):
+        kw[c] = getattr(vehicle, c) * dr
+    th, esc = vehicle.thrusters, vehicle.thrusters.esc
+    shape = (lambda a: a) if one else (lambda a: a[:, None])      # (n, 1) against pulses (n, 3)
+    esc = replace(esc, reverse_ratio=shape(col("reverse_ratio", esc.reverse_ratio)),
+                  exponent=shape(col("esc_exponent", esc.exponent)))
+    th = replace(th, esc=esc, time_constant_s=col("lag_s", th.time_constant_s))
+    return replace(vehicle, thrusters=th, **kw)
+
+
 def _clearance(vehicle: Vehicle, wall: Wall, x, y, psi, trig):
     """Minimum distance of the hull's corners to the wall (<= 0: contact)."""
     c, s = trig.cos(psi), trig.sin(psi)
@@ -231,6 +300,16 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     n_sub = max(1, int(round(T / scn.integration_step_s)))
     h = T / n_sub
     K = int(round(scn.duration_s / T)) + 1
+    vehicle = perturbed_vehicle(vehicle, setups)
+    gains = np.array([[float(g) for g in s.thrust_gain] for s in setups])          # (n, 3)
+    stress = _stress_noise(setups, K)
+    delays = np.array([float(s.delay_s) for s in setups])
+    if np.any(delays > T + 1e-12) or np.any(delays < 0):
+        raise ValueError("delay_s must be within [0, control period]")
+    n_delay = np.rint(delays / h).astype(int)                                       # substeps
+    f_prev = np.zeros((n, 3))
+    t_now = 0.0
+    t_act = np.zeros((n, K))
     sup = system.vehicle.supervisor
     d_ref = float(sup.d_ref_m)
     wall = scn.wall
@@ -253,6 +332,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     cur = [arr("current_mps") * np.cos(cdir), arr("current_mps") * np.sin(cdir), np.zeros(n)]
     sig_px, p_drop = arr("sigma_px"), arr("dropout")
     normals, drops = _noise(setups, K)
+    drops = np.where(stress["burst"], -1.0, drops)      # a burst frame is always dropped
     depth_ref = np.full(n, np.nan if scn.depth_ref_m is None else float(scn.depth_ref_m))
 
     names = ("x", "y", "z", "heading_deg", "u", "v", "w", "r_deg_s", "f_right", "f_left", "f_vertical",
@@ -275,11 +355,16 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     last_mode = np.zeros(n, dtype=np.int8)
     cruised = np.zeros(n)
 
+    jitter = stress["jitter"]
+    stressed = bool(np.any(jitter != 0.0) or np.any(n_delay > 0) or np.any(gains != 1.0))
+    t_run = np.zeros(n)             # each run's own clock (control intervals jitter per run)
     for k in range(K):
         t = k * T
+        t_act[:, k] = t_run
         x, y, z, psi = (np.asarray(state[i], dtype=float).reshape(n) for i in range(4))
         d_hat, psi_hat, valid, _, _ = sensor.measure(x, y, psi, wall, normals[:, k, :4], drops[:, k],
-                                                     sigma_px=sig_px, dropout=p_drop)
+                                                     sigma_px=sig_px, dropout=p_drop,
+                                                     outlier_px=stress["outlier"][:, k, :])
         depth_meas = scn.depth_sensor.measure(z, normals[:, k, 4])
 
         if ta is not None:
@@ -330,8 +415,8 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
 
         if k == K - 1:
             break
-        f_cmd = vehicle.thrusters.command_N(out["pulse_us"])       # (n, 3)
-        if scalar:
+        f_cmd = vehicle.thrusters.command_N(out["pulse_us"]) * gains      # (n, 3)
+        if scalar and not stressed:
             s_ = [float(np.asarray(v).reshape(-1)[0]) for v in state]
             fc = [float(f_cmd[0, j]) for j in range(3)]
             cu = [float(c[0]) for c in cur]
@@ -352,10 +437,13 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
                     t_collide[0] = t + (i + 1) * h
             min_d[0], min_clear[0] = md, mc
             state = [np.array([v]) for v in s_]
+            t_run = t_run + T
         else:
-            fc = [f_cmd[:, 0], f_cmd[:, 1], f_cmd[:, 2]]
+            hk = h * (1.0 + jitter[:, k]) if stressed else h       # per-run step length
             for i in range(n_sub):
-                new = vehicle.rk4(state, fc, cur, h, np)
+                late = (i < n_delay)[:, None]                      # the transport delay
+                fa = np.where(late, f_prev, f_cmd)
+                new = vehicle.rk4(state, [fa[:, 0], fa[:, 1], fa[:, 2]], cur, hk, np)
                 stuck = np.isfinite(t_collide)
                 if stuck.any():            # a vehicle that hit the wall stays where it hit
                     new = [np.where(stuck, a, b) for a, b in zip(state, new)]
@@ -366,9 +454,14 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
                 np.minimum(min_clear, cl, out=min_clear)
                 hit = (cl <= 0.0) & np.isnan(t_collide)
                 if hit.any():
-                    t_collide[hit] = t + (i + 1) * h
+                    t0 = t_run if stressed else t
+                    t_collide[hit] = (t0 + (i + 1) * hk * np.ones(n))[hit]
+            t_run = t_run + n_sub * hk
+            f_prev = f_cmd
     tt = np.arange(K) * T
-    metrics = _metrics(scn, S, tt, d_ref, min_d, min_clear, t_collide, t_turn, t_lost, t_resume, depth_ref)
+    S["t_actual"] = t_act
+    metrics = _metrics(scn, S, tt, d_ref, min_d, min_clear, t_collide, t_turn, t_lost, t_resume, depth_ref,
+                       tuple(float(system.vehicle.pwm[k].neutral_us) for k in ("right", "left")))
     return Result(scenario=scn, kind=batch.kind, setups=setups, t=tt, signals=S, metrics=metrics,
                   d_ref_m=d_ref, elapsed_s=time.perf_counter() - t_start)
 
@@ -382,12 +475,13 @@ def settling_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
     return float("nan") if last == t.size - 1 else float(t[last + 1])
 
 
-def _metrics(scn, S, t, d_ref, min_d, min_clear, t_collide, t_turn, t_lost, t_resume, depth_ref) -> dict:
+def _metrics(scn, S, t, d_ref, min_d, min_clear, t_collide, t_turn, t_lost, t_resume, depth_ref,
+             neutral_us=(1500.0, 1500.0)) -> dict:
     n = S["d_true"].shape[0]
     band = scn.settle_band_m
     m = {k: np.full(n, np.nan) for k in ("t_detect", "settle_s", "settle_after_detect_s", "final_error_m",
                                           "final_band_m", "window_end_s", "depth_error_m", "depth_settle_s",
-                                          "min_distance_hold_m")}
+                                          "min_distance_hold_m", "in_band_5cm_20s", "crossings_per_min")}
     tail = 5.0
     for i in range(n):
         avoid = np.flatnonzero(S["mode"][i] == ctl.AVOID)
@@ -406,6 +500,22 @@ def _metrics(scn, S, t, d_ref, min_d, min_clear, t_collide, t_turn, t_lost, t_re
         m["final_band_m"][i] = float(np.max(np.abs(err[last])))
         if avoid.size:
             m["min_distance_hold_m"][i] = float(np.min(S["d_true"][i, w][t[w] >= t[avoid[0]]]))
+            # the acceptance figure of the stress campaign: within +-5 cm from 20 s after detection
+            # to the end of the hold window (0 when that window is empty)
+            late = w & (t >= t[avoid[0]] + 20.0)
+            m["in_band_5cm_20s"][i] = float(late.any() and bool(np.all(np.abs(S["d_true"][i, late] - d_ref) <= 0.05)))
+            # neutral crossings per minute: forward <-> reverse changes of each horizontal pulse
+            # after detection (neutral samples skipped), the larger of the two thrusters
+            after = w & (t >= t[avoid[0]])
+            span = max(float(t[after][-1] - t[after][0]), 1e-9) if after.sum() > 1 else float("nan")
+            rates = []
+            for key, nu in zip(("pulse_rm", "pulse_lm"), neutral_us):
+                p_ = S[key][i, after] - nu
+                sg = np.sign(p_[p_ != 0])
+                rates.append(60.0 * float(np.count_nonzero(np.diff(sg))) / span)
+            m["crossings_per_min"][i] = max(rates)
+        else:
+            m["in_band_5cm_20s"][i] = 0.0
         if np.isfinite(depth_ref[i]):
             ez = S["z"][i] - depth_ref[i]
             m["depth_error_m"][i] = float(np.mean(ez[t >= t[-1] - tail]))

@@ -164,11 +164,12 @@ class LaserSensor:
         """Perpendicular distance of the laser midpoint (camera) to the wall."""
         return wall.distance(x + self.camera_x_m * np.cos(psi), y + self.camera_x_m * np.sin(psi))
 
-    def measure(self, x, y, psi, wall: Wall, noise, drop, sigma_px=None, dropout=None):
+    def measure(self, x, y, psi, wall: Wall, noise, drop, sigma_px=None, dropout=None, outlier_px=None):
         """One LVS frame for arrays of vehicle poses.
 
         ``noise`` (n, 4) standard normals for (u1, v1, u2, v2), ``drop`` (n,) uniforms in
-        [0, 1); ``sigma_px``/``dropout`` optional per-run arrays overriding the sensor's.
+        [0, 1); ``sigma_px``/``dropout`` optional per-run arrays overriding the sensor's;
+        ``outlier_px`` (n, 4) optional centroid displacements (outlier frames, stress campaign).
         Returns ``d_hat``, ``psi_hat`` (NaN where invalid), ``valid`` (bool) and the true L1, L2.
         """
         sig = self.sigma_px if sigma_px is None else np.asarray(sigma_px)
@@ -186,6 +187,9 @@ class LaserSensor:
         v1 = f * self.laser_z_m / L1s + sig * noise[:, 1]
         u2 = f * self.left_y_m / L2s + sig * noise[:, 2]
         v2 = f * self.laser_z_m / L2s + sig * noise[:, 3]
+        if outlier_px is not None:
+            u1, v1 = u1 + outlier_px[:, 0], v1 + outlier_px[:, 1]
+            u2, v2 = u2 + outlier_px[:, 2], v2 + outlier_px[:, 3]
         out = solve_centroids(u1, v1, u2, v2, f, 0.0, 0.0, self.right_y_m, self.laser_z_m,
                               self.left_y_m, self.laser_z_m)
         with np.errstate(invalid="ignore"):
