@@ -57,6 +57,7 @@ float fz_mix_desaturate(const fz_pwm_config_t *const pwm[], float thrust[], uint
 void fz_fpd_reset(fz_fpd_state_t *s);
 void fz_fpd_step(const fz_fpd_config_t *c, fz_fpd_state_t *s, float e, float period_s, float out[]);
 void fz_state_init(fz_state_t *s, const fz_vehicle_config_t *cfg);
+void fz_forget_obstacle(fz_state_t *s);
 fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_input_t *in, fz_output_t *out);
 """
 

@@ -93,6 +93,10 @@ class CController:
     def reset(self) -> None:
         self.lib.fz_state_init(self.state, self.cfg)
 
+    def forget_obstacle(self) -> None:
+        """``fz_forget_obstacle``: lost frames give CRUISE again instead of HOLD."""
+        self.lib.fz_forget_obstacle(self.state)
+
     @property
     def psi_ref_deg(self) -> float:
         return self.state.psi_ref_deg
@@ -173,6 +177,10 @@ class ReferenceController:
         self.blind_steps = 0
         self.mode = "cruise"
 
+    def forget_obstacle(self) -> None:
+        """Mirror of ``fz_forget_obstacle``."""
+        self.prev["distance"] = self.prev["orientation"] = None
+
     def _surface(self, controller, en: float, den: float) -> dict[str, float]:
         if self.mode_surfaces == "reference":
             if math.isnan(en) or math.isnan(den):
@@ -204,20 +212,28 @@ class ReferenceController:
         if usable:
             self.blind_steps = 0
             mode = "avoid" if d_hat_m <= sup.detect_range_m else "cruise"
-        elif self.mode in ("avoid", "hold") and self.blind_steps < sup.hold_steps:
-            self.blind_steps += 1
+        elif self.prev["distance"] is not None:   # a wall seen is not forgotten: hold
+            self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"
         else:
             mode = "cruise"
+        gap = min(gap, sup.hold_steps)             # a longer gap is rated over hold_steps + 1
         tn1 = tn2_rm = tn2_lm = 0.0
         if mode == "avoid":
             tn1 = self._fpd("distance", self.dist, d_hat_m - self.d_ref_m, gap + 1)[self.dist.outputs[0].name]
             o = self._fpd("orientation", self.orient, self.psi_ref_deg - psi_hat_deg, gap + 1)
             tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
         elif mode == "cruise":
-            self.prev["distance"] = self.prev["orientation"] = None
+            if usable:   # a wall beyond detect_range: its errors recorded for the first AVOID rate
+                self.prev["distance"] = d_hat_m - self.d_ref_m
+                self.prev["orientation"] = self.psi_ref_deg - psi_hat_deg
+            else:
+                self.prev["distance"] = self.prev["orientation"] = None
             tn1 = self.cruise_thrust
-        # hold: horizontal neutral, the distance and orientation FPDs keep their last error
+        elif self.blind_steps <= sup.hold_steps:
+            # hold, first hold_steps periods: the distance table at (e_last, de = 0), reverse only
+            tn1 = min(0.0, self._fpd("distance", self.dist, self.prev["distance"])[self.dist.outputs[0].name])
+        # hold: no yaw action; the distance and orientation FPDs keep their last error
         self.mode = mode
         e_z = depth_ref_m - depth_m
         tz = self._fpd("depth", self.depth, e_z)[self.depth.outputs[0].name]

@@ -119,14 +119,44 @@ def test_supervisor_modes(system):
     assert c.last["mode"] == "cruise"
     c.step(sup.detect_range_m - 0.01, 90.0, True, 2.0, 2.0)
     assert c.last["mode"] == "avoid"
-    for k in range(sup.hold_steps):
-        assert c.step(math.nan, 90.0, True, 2.0, 2.0)[:2] == (1500, 1500)
+    # a dead sensor next to the wall: HOLD (horizontal neutral, depth held) for as long as the
+    # frames stay lost -- far beyond hold_steps -- never cruise forward into what it last saw
+    for k in range(10 * sup.hold_steps + 7):
+        assert c.step(math.nan, 90.0, True, 2.0, 2.0) == (1500, 1500, trim_us)
         assert c.last["mode"] == "hold"
     c.step(0.7, 90.0, False, 2.0, 2.0)
-    assert c.last["mode"] == "cruise", "after hold_steps blind periods the vehicle cruises again"
-    c.reset()
+    assert c.last["mode"] == "hold", "an invalid frame after a sighting is not 'nothing in range'"
+    c.step(2.5, 90.0, True, 2.0, 2.0)
+    assert c.last["mode"] == "cruise", "a usable frame beyond detect_range cruises again"
     c.step(0.7, 90.0, False, 2.0, 2.0)
-    assert c.last["mode"] == "cruise", "never saw a wall: invalid LVS means nothing detected"
+    assert c.last["mode"] == "hold", "a wall seen beyond detect_range is not forgotten either"
+    c.reset()
+    for _ in range(3):
+        c.step(0.7, 90.0, False, 2.0, 2.0)
+        assert c.last["mode"] == "cruise", "never saw a wall: invalid LVS means nothing detected"
+
+
+def test_hold_keeps_reverse_thrust_only_and_ends_neutral(system):
+    """HOLD inside d_ref: for hold_steps periods the distance table at (e_last, 0) -- reverse,
+    the thrust that held the vehicle off the wall -- then neutral; never forward, no yaw."""
+    from fuzzygen import reference
+
+    sup = system.vehicle.supervisor
+    dist = system.controllers["distance"]
+    for kind in ("c", "mirror"):
+        c = sil.CController(system, "f32") if kind == "c" else sil.ReferenceController(system)
+        c.step(0.36, 97.0, True, 2.0, 2.0)
+        e = (0.36 - sup.d_ref_m) / dist.error.scale
+        want = dist.outputs[0].scale * reference.evaluate(dist, np.array([e]), np.array([0.0]))["T_N1"][0]
+        assert want < -0.05
+        for k in range(sup.hold_steps):
+            c.step(math.nan, math.nan, False, 2.0, 2.0)
+            assert c.last["mode"] == "hold"
+            assert c.last["t_n1"] == pytest.approx(want, abs=0.01) and c.last["t_n2_rm"] == c.last["t_n2_lm"] == 0
+            assert c.last["pulse_us"][0] == c.last["pulse_us"][1] < 1450
+        for k in range(3):
+            c.step(math.nan, math.nan, False, 2.0, 2.0)
+            assert c.last["mode"] == "hold" and c.last["pulse_us"][:2] == (1500, 1500)
 
 
 def _recorded_bound(system, surface: str) -> float:
@@ -138,18 +168,33 @@ def _recorded_bound(system, surface: str) -> float:
     return float(man["surfaces"][surface]["error_f32"]["max"])
 
 
-def test_first_avoid_step_has_zero_rate(system):
-    """Entering AVOID the rate is 0: the output equals the table at (e/k_e, 0)."""
+def test_first_avoid_step_has_zero_rate_only_without_a_sighting(system):
+    """Entering AVOID with no earlier sighting the rate is 0: the output equals the table at
+    (e/k_e, 0); after a sighting in CRUISE it is the closing rate over the period."""
     from fuzzygen import reference
 
-    c = sil.CController(system, "f32")
-    c.step(3.0, 90.0, True, 2.0, 2.0)
-    c.step(0.8, 90.0, True, 2.0, 2.0)
     dist = system.controllers["distance"]
-    e = (0.8 - system.vehicle.supervisor.d_ref_m) / dist.error.scale
-    want = dist.outputs[0].scale * reference.evaluate(dist, np.array([e]), np.array([0.0]))["T_N1"][0]
+    T = system.control_period_s
     tol = dist.outputs[0].scale * _recorded_bound(system, "distance_t_n1") + 1e-6
+
+    def table(e, de):
+        out = reference.evaluate(dist, np.array([e / dist.error.scale]), np.array([de / dist.rate.scale]))
+        return dist.outputs[0].scale * out["T_N1"][0]
+
+    d_ref = system.vehicle.supervisor.d_ref_m
+    c = sil.CController(system, "f32")
+    c.step(0.8, 90.0, False, 2.0, 2.0)
+    c.step(0.8, 90.0, True, 2.0, 2.0)
+    assert c.last["mode"] == "avoid"
+    assert c.last["t_n1"] == pytest.approx(table(0.8 - d_ref, 0.0), abs=tol)
+    c.reset()
+    c.step(1.1, 90.0, True, 2.0, 2.0)
+    assert c.last["mode"] == "cruise"
+    c.step(0.98, 90.0, True, 2.0, 2.0)
+    assert c.last["mode"] == "avoid"
+    want = table(0.98 - d_ref, (0.98 - 1.1) / T)
     assert c.last["t_n1"] == pytest.approx(want, abs=tol)
+    assert abs(want - table(0.98 - d_ref, 0.0)) > 10 * tol, "the test must tell the two rates apart"
 
 
 @pytest.mark.parametrize("lost", [1, 2, 3])

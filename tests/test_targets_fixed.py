@@ -227,3 +227,26 @@ def test_not_representable_configs_render_an_error(tmp_path):
     s = fixed.derive_scale(1.0, 0.5, "unit")
     assert s(0) == 0 and s(32767) == 32767 and s(-32768) == -32768 and s(100) == 100
     assert math.isclose(s.ideal(10), 10.5)
+
+
+def test_a_wall_seen_is_not_forgotten_in_fixed_point(g):
+    """fz_step_q15 (C and mirror): a lost frame after any sighting holds -- neutral horizontal,
+    depth held -- for as long as the frames stay lost, and blind_steps saturates at 0xFFFF."""
+    fv = g.fv
+    for step in (host.HostFixed(*g.host_q15), fixed.FixedStep(fv, g.q15)):
+        step.step(fv.detect_range + 500, 9000, 2000, 2000)          # seen beyond detect_range
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 2
+        for _ in range(5 * fv.hold_steps):
+            r = step.step(0, 0, 2000, 2000, lvs_valid=False)
+            assert r["mode"] == 2 and r["t_n1"] == 0 and r["t_n2_rm"] == r["t_n2_lm"] == 0
+        assert step.step(fv.detect_range + 500, 9000, 2000, 2000)["mode"] == 0
+        step.reset()
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0   # nothing seen: cruise
+    c = host.HostFixed(*g.host_q15)
+    c.step(500, 9000, 2000, 2000)
+    c.state.blind_steps = 0xFFFE
+    for _ in range(3):
+        assert c.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 2
+    assert c.state.blind_steps == 0xFFFF
+    c.lib.fz_forget_obstacle_q15(c.state)
+    assert c.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0

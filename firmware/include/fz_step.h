@@ -5,19 +5,23 @@
  *
  * One call of fz_step() per control period turns the measurements into three ESC pulses:
  *
- *  1. Supervisor (the paper's Fig. 10). The LVS measurement is usable when lvs_valid is set
- *     and d_hat and psi_hat are finite.
+ *  1. Supervisor (the paper's Fig. 10, with a memory of the wall). The LVS measurement is
+ *     usable when lvs_valid is set and d_hat and psi_hat are finite.
  *     - usable and d_hat <= detect_range_m: FZ_MODE_AVOID, the distance and orientation
  *       FPD controllers drive the horizontal thrusters;
  *     - usable and d_hat > detect_range_m: FZ_MODE_CRUISE, both horizontal thrusters get
- *       cruise_thrust;
- *     - not usable, after AVOID or HOLD, for fewer than hold_steps periods: FZ_MODE_HOLD,
- *       horizontal thrusters neutral (the vehicle was near a wall and lost sight of it);
- *     - not usable otherwise: FZ_MODE_CRUISE (nothing has been detected).
- *     The distance and orientation FPD states are reset in CRUISE, so the first AVOID step
- *     after cruising has de = 0. HOLD keeps them: the first AVOID step after n HOLD periods
- *     rates the change over the whole gap, de = (e - e_last) / ((n + 1) period_s), so a
- *     dropped frame does not erase the closing speed while braking.
+ *       cruise_thrust; the errors e_d and e_psi of the wall seen are recorded as the FPDs'
+ *       previous errors (a wall seen is not forgotten);
+ *     - not usable after any usable measurement (the distance FPD has a previous error):
+ *       FZ_MODE_HOLD, horizontal thrusters neutral, depth held, for as long as the frames stay
+ *       lost -- a dead sensor ends here, never in CRUISE towards what it last saw; only a
+ *       usable measurement (or fz_forget_obstacle()) leaves HOLD;
+ *     - not usable otherwise: FZ_MODE_CRUISE (nothing has been seen).
+ *     The first AVOID step after CRUISE or HOLD rates the change since the last usable
+ *     measurement, de = (e - e_last) / ((n + 1) period_s) after n lost periods (n capped at
+ *     hold_steps), so neither a dropped frame nor the entry into AVOID erases the closing
+ *     speed while braking. Only after fz_state_init() or fz_forget_obstacle() does the first
+ *     AVOID step have de = 0.
  *  2. FPD: e and de = (e - e_prev) / period_s, normalised by k_e and k_de, looked up in
  *     the tables, scaled by k_tau:
  *     - distance:    e = d_hat - d_ref        (> 0 wall far: forward)  -> T_N1
@@ -93,7 +97,7 @@ typedef struct {
     float d_ref_m;                        /**< distance to hold */
     float psi_ref_deg;                    /**< orientation to hold (90 = perpendicular) */
     float cruise_thrust;                  /**< thrust while nothing is in range */
-    uint16_t hold_steps;                  /**< periods to hold after losing a near obstacle */
+    uint16_t hold_steps;                  /**< longest gap (lost periods) whose rate spans the gap */
     float vertical_trim;                  /**< thrust added to T_z while depth is valid (buoyancy) */
 } fz_vehicle_config_t;
 
@@ -147,6 +151,13 @@ void fz_fpd_step(const fz_fpd_config_t *c, fz_fpd_state_t *s, float e, float per
 
 /** Initialise the state from the config (setpoints, mode CRUISE, FPD reset). */
 void fz_state_init(fz_state_t *s, const fz_vehicle_config_t *cfg);
+
+/**
+ * Forget the wall last seen (the mission's decision, e.g. after a turn-away has put it beside
+ * the vehicle): the distance and orientation FPDs are reset, so lost frames give CRUISE again
+ * instead of HOLD. Setpoints and depth are kept.
+ */
+void fz_forget_obstacle(fz_state_t *s);
 
 /**
  * One control step: measurements -> three ESC pulses (see the file comment).

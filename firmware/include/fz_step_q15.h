@@ -122,7 +122,7 @@ typedef struct {
     int32_t d_ref;                     /**< distance to hold, mm */
     int32_t psi_ref;                   /**< orientation to hold, 0.01 deg */
     int16_t cruise_thrust;             /**< thrust while nothing is in range, Q15 */
-    uint16_t hold_steps;               /**< periods to hold after losing a near obstacle */
+    uint16_t hold_steps;               /**< longest gap (lost periods) with its own rate map */
     int16_t vertical_trim;             /**< Q15 thrust added to T_z while depth is valid */
     /** distance, orientation: the rate maps after n = 1 .. hold_steps lost periods (hold_steps
      *  entries; NULL: the rate spans only the last period) */
@@ -164,7 +164,7 @@ typedef struct {
     int32_t d_ref;          /**< distance setpoint, mm (initialised from the config) */
     int32_t psi_ref;        /**< orientation setpoint, 0.01 deg */
     int16_t cruise_thrust;  /**< thrust in FZ_MODE_CRUISE, Q15 */
-    uint16_t blind_steps;   /**< periods without a usable LVS measurement */
+    uint16_t blind_steps;   /**< periods without a usable LVS measurement (saturates at 0xFFFF) */
     uint8_t mode;           /**< fz_mode_t of the last step */
 } fz_state_q15_t;
 
@@ -173,6 +173,9 @@ int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v);
 
 /** Initialise the state from the config (setpoints, mode CRUISE, FPD reset). */
 void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg);
+
+/** fz_forget_obstacle() of the fixed-point state: lost frames give CRUISE again. */
+void fz_forget_obstacle_q15(fz_state_q15_t *s);
 
 /**
  * One control step in fixed point: measurements -> three ESC pulses.

@@ -45,6 +45,19 @@ void fz_state_init(fz_state_t *s, const fz_vehicle_config_t *cfg)
     s->mode = (uint8_t)FZ_MODE_CRUISE;
 }
 
+/*
+ * A wall seen is not forgotten: after a usable measurement (the distance FPD has a previous
+ * error, set in AVOID and recorded in CRUISE) a lost frame gives HOLD -- horizontal neutral,
+ * depth held -- for as long as the frames stay lost; only a usable measurement leaves HOLD.
+ */
+void fz_forget_obstacle(fz_state_t *s)
+{
+    if (s != 0) {
+        fz_fpd_reset(&s->distance);
+        fz_fpd_reset(&s->orientation);
+    }
+}
+
 static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_input_t *in)
 {
     const int usable = in->lvs_valid && FZ_ISFINITE(in->d_hat_m) && FZ_ISFINITE(in->psi_hat_deg);
@@ -53,8 +66,10 @@ static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const
         s->blind_steps = 0u;
         return (uint8_t)(in->d_hat_m <= cfg->detect_range_m ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
     }
-    if ((s->mode == (uint8_t)FZ_MODE_AVOID || s->mode == (uint8_t)FZ_MODE_HOLD) && s->blind_steps < cfg->hold_steps) {
-        s->blind_steps++;
+    if (s->distance.has_prev) {
+        if (s->blind_steps < 0xFFFFu) {
+            s->blind_steps++;
+        }
         return (uint8_t)FZ_MODE_HOLD;
     }
     return (uint8_t)FZ_MODE_CRUISE;
@@ -75,17 +90,37 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     }
     gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise(cfg, s, in);
+    if (gap > cfg->hold_steps) {
+        gap = cfg->hold_steps; /* the rate of a longer gap is taken over hold_steps + 1 periods */
+    }
     if (mode == (uint8_t)FZ_MODE_AVOID) {
         /* after a dropout the rate spans the whole gap since the last measurement */
         const float dt = cfg->period_s * (float)((uint32_t)gap + 1u);
         fz_fpd_step(&cfg->distance, &s->distance, in->d_hat_m - s->d_ref_m, dt, &tn1);
         fz_fpd_step(&cfg->orientation, &s->orientation, s->psi_ref_deg - in->psi_hat_deg, dt, tn2);
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
-        fz_fpd_reset(&s->distance);
-        fz_fpd_reset(&s->orientation);
+        if (in->lvs_valid && FZ_ISFINITE(in->d_hat_m) && FZ_ISFINITE(in->psi_hat_deg)) {
+            /* a wall seen beyond detect_range: its errors are recorded, so the first AVOID
+             * step has the closing rate and a lost frame afterwards holds */
+            s->distance.prev_e = in->d_hat_m - s->d_ref_m;
+            s->distance.has_prev = 1u;
+            s->orientation.prev_e = s->psi_ref_deg - in->psi_hat_deg;
+            s->orientation.has_prev = 1u;
+        } else {
+            fz_fpd_reset(&s->distance);
+            fz_fpd_reset(&s->orientation);
+        }
         tn1 = s->cruise_thrust;
+    } else if (s->blind_steps <= cfg->hold_steps) {
+        /* FZ_MODE_HOLD, the first hold_steps periods: the distance table at the last error with
+         * de = 0 (the thrust that held the vehicle there, e.g. against a current), reverse only,
+         * never forward; no yaw action. The FPD states keep their last error. */
+        fz_fpd_step(&cfg->distance, &s->distance, s->distance.prev_e, cfg->period_s, &tn1);
+        if (tn1 > 0.0f) {
+            tn1 = 0.0f;
+        }
     }
-    /* FZ_MODE_HOLD: horizontal neutral; the distance and orientation FPDs keep their last error */
+    /* FZ_MODE_HOLD after hold_steps: horizontal neutral (a dead sensor ends here) */
     s->mode = mode;
     {
         const float e_z = in->depth_ref_m - in->depth_m;

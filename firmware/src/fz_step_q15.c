@@ -500,6 +500,14 @@ void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
     s->mode = (uint8_t)FZ_MODE_CRUISE;
 }
 
+void fz_forget_obstacle_q15(fz_state_q15_t *s)
+{
+    if (s != 0) {
+        fz_fpd_q15_reset(&s->distance);
+        fz_fpd_q15_reset(&s->orientation);
+    }
+}
+
 #if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
 static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in)
 {
@@ -507,8 +515,10 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
         s->blind_steps = 0u;
         return (uint8_t)(in->d_hat <= cfg->detect_range ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
     }
-    if ((s->mode == (uint8_t)FZ_MODE_AVOID || s->mode == (uint8_t)FZ_MODE_HOLD) && s->blind_steps < cfg->hold_steps) {
-        s->blind_steps++;
+    if (s->distance.has_prev) { /* a wall seen is not forgotten: hold until a usable frame */
+        if (s->blind_steps < 0xFFFFu) {
+            s->blind_steps++;
+        }
         return (uint8_t)FZ_MODE_HOLD;
     }
     return (uint8_t)FZ_MODE_CRUISE;
@@ -981,7 +991,7 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         const fz_q15_gap_scale_t *go = 0;
 
         if (gap > cfg->hold_steps) {
-            gap = cfg->hold_steps; /* only a corrupted state has more */
+            gap = cfg->hold_steps; /* a longer gap is rated over hold_steps + 1 periods */
         }
         if (gap != 0u) {
             gd = cfg->gap_de[0] != 0 ? &cfg->gap_de[0][gap - 1u] : 0;
@@ -990,11 +1000,24 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, e_d, gd);
         tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, e_psi, go);
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
-        fz_fpd_q15_reset(&s->distance);
-        fz_fpd_q15_reset(&s->orientation);
+        if (in->lvs_valid) { /* a wall seen beyond detect_range: record its errors */
+            s->distance.prev_e = fz_sub_sat(in->d_hat, s->d_ref);
+            s->distance.has_prev = 1u;
+            s->orientation.prev_e = fz_sub_sat(s->psi_ref, in->psi_hat);
+            s->orientation.has_prev = 1u;
+        } else {
+            fz_fpd_q15_reset(&s->distance);
+            fz_fpd_q15_reset(&s->orientation);
+        }
         tn1 = s->cruise_thrust;
+    } else if (s->blind_steps <= cfg->hold_steps) {
+        /* FZ_MODE_HOLD, first hold_steps periods: the distance table at (e_last, de = 0), reverse only */
+        tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, s->distance.prev_e, 0);
+        if (tn1 > 0) {
+            tn1 = 0;
+        }
     }
-    /* FZ_MODE_HOLD: horizontal neutral; the distance and orientation FPDs keep their last error */
+    /* FZ_MODE_HOLD after hold_steps: horizontal neutral; the FPDs keep their last error */
     s->mode = mode;
     if (in->depth_valid) {
         int32_t t = (int32_t)fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth), 0)
@@ -1143,7 +1166,7 @@ __asm__(
     "    ldi  r24, 1\n"              /* AVOID */
     "    std  Y+27, r24\n"
     "    cp   r26, r1\n"             /* gap, for the distance and orientation FPD steps: */
-    "    cpc  r27, r1\n"             /* at most hold_steps (more only in a corrupted state) */
+    "    cpc  r27, r1\n"             /* at most hold_steps (a longer gap: over hold_steps + 1) */
     "    breq 59f\n"
     "    movw r30, r10\n"
     "    subi r30, lo8(-185)\n"
@@ -1160,7 +1183,7 @@ __asm__(
     "    ldd  r26, Y+17\n"
     "    ldd  r27, Y+18\n"
     "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
-    "    movw r24, r10\n"            /* &cfg->distance, &s->distance */
+    "44: movw r24, r10\n"            /* &cfg->distance, &s->distance (HOLD joins here) */
     "    movw r22, r28\n"
     "    FZ_FPD1 189\n"              /* gap_de[0] at cfg + 189 */
     "    movw r28, r8\n"
@@ -1169,7 +1192,11 @@ __asm__(
     "    ldd  r19, Z+26\n"
     "    FZ_OUT_SCALE\n"
     "    movw r30, r14\n"
-    "    std  Z+12, r24\n"           /* t_n1 */
+    "    ldd  r18, Y+27\n"           /* HOLD: reverse only, no orientation step */
+    "    cpi  r18, 2\n"
+    "    brne 46f\n"
+    "    rjmp 45f\n"
+    "46: std  Z+12, r24\n"           /* t_n1 */
     "    std  Z+13, r25\n"
     "    FZ_E_PSI r18, r19, r20, r21\n"
     "    movw r24, r10\n"            /* &cfg->orientation, &s->orientation */
@@ -1195,33 +1222,67 @@ __asm__(
     "    std  Z+14, r24\n"           /* t_n2_rm */
     "    std  Z+15, r25\n"
     "    rjmp 50f\n"
+    "45: sbrc r25, 7\n"             /* HOLD: T_N1 kept when negative, else 0 */
+    "    rjmp 47f\n"
+    "    clr  r24\n"
+    "    clr  r25\n"
+    "47: std  Z+12, r24\n"
+    "    std  Z+13, r25\n"
+    "    rjmp 32f\n"
+    "30: ldd  r24, Y+15\n"           /* CRUISE with a usable frame: e_d and e_psi recorded */
+    "    ldd  r25, Y+16\n"           /* as the FPDs' previous errors (has_prev = 1) */
+    "    ldd  r26, Y+17\n"
+    "    ldd  r27, Y+18\n"
+    "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
+    "    std  Y+0, r18\n"
+    "    std  Y+1, r19\n"
+    "    std  Y+2, r20\n"
+    "    std  Y+3, r21\n"
+    "    FZ_E_PSI r18, r19, r20, r21\n"
+    "    std  Y+5, r18\n"
+    "    std  Y+6, r19\n"
+    "    std  Y+7, r20\n"
+    "    std  Y+8, r21\n"
+    "    ldi  r24, 1\n"
+    "    std  Y+4, r24\n"
+    "    std  Y+9, r24\n"
+    "    std  Y+27, r1\n"
+    "    rjmp 37f\n"
     "58: rjmp 55f\n"
-    "20: ldd  r18, Y+25\n"           /* no measurement: HOLD after AVOID or HOLD, within hold_steps */
+    "20: ldd  r24, Y+4\n"            /* no measurement: HOLD once a wall has been seen */
+    "    tst  r24\n"                 /* (distance has_prev), as long as the frames stay lost */
+    "    breq 31f\n"
+    "    ldd  r18, Y+25\n"
     "    ldd  r19, Y+26\n"
-    "    ldd  r24, Y+27\n"
-    "    subi r24, 1\n"
-    "    cpi  r24, 2\n"
-    "    brsh 31f\n"
-    "    movw r30, r10\n"
-    "    subi r30, lo8(-185)\n"
+    "    subi r18, 0xFF\n"           /* blind_steps + 1, saturated at 0xFFFF */
+    "    sbci r19, 0xFF\n"
+    "    brne 21f\n"
+    "    ldi  r18, 0xFF\n"
+    "    ldi  r19, 0xFF\n"
+    "21: std  Y+25, r18\n"
+    "    std  Y+26, r19\n"
+    "    ldi  r24, 2\n"              /* HOLD: the FPDs keep their state */
+    "    std  Y+27, r24\n"
+    "    movw r30, r10\n"            /* blind_steps <= hold_steps: the distance FPD at */
+    "    subi r30, lo8(-185)\n"      /* e = e_last (de = 0, no gap), reverse only */
     "    sbci r31, hi8(-185)\n"
     "    ld   r24, Z\n"
     "    ldd  r25, Z+1\n"
-    "    cp   r18, r24\n"
-    "    cpc  r19, r25\n"
-    "    brsh 31f\n"
-    "    subi r18, 0xFF\n"           /* blind_steps + 1 */
-    "    sbci r19, 0xFF\n"
-    "    std  Y+25, r18\n"
-    "    std  Y+26, r19\n"
-    "    ldi  r24, 2\n"              /* HOLD: horizontal neutral, the FPDs keep their state */
-    "    std  Y+27, r24\n"
-    "    movw r30, r14\n"
+    "    cp   r24, r18\n"
+    "    cpc  r25, r19\n"
+    "    brlo 22f\n"
+    "    ld   r18, Y\n"
+    "    ldd  r19, Y+1\n"
+    "    ldd  r20, Y+2\n"
+    "    ldd  r21, Y+3\n"
+    "    clr  r6\n"
+    "    clr  r7\n"
+    "    rjmp 44b\n"
+    "22: movw r30, r14\n"            /* later: horizontal neutral */
     "    std  Z+12, r1\n"
     "    std  Z+13, r1\n"
     "    rjmp 32f\n"
-    "30:\n"
-    "31: std  Y+27, r1\n"            /* CRUISE: FPDs reset, cruise thrust */
+    "31: std  Y+27, r1\n"            /* CRUISE, nothing seen: FPDs reset, cruise thrust */
     "    std  Y+0, r1\n"
     "    std  Y+1, r1\n"
     "    std  Y+2, r1\n"
@@ -1232,7 +1293,7 @@ __asm__(
     "    std  Y+7, r1\n"
     "    std  Y+8, r1\n"
     "    std  Y+9, r1\n"
-    "    ldd  r24, Y+23\n"
+    "37: ldd  r24, Y+23\n"
     "    ldd  r25, Y+24\n"
     "    movw r30, r14\n"
     "    std  Z+12, r24\n"

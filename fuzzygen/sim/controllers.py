@@ -9,7 +9,8 @@
   costs tens of ms per step, almost all of it per-call overhead). It follows
   ``ReferenceController.step`` line by line; tests hold the two to the same pulses.
 
-Every batch has ``n``, ``reset()``, ``set_psi_ref(array)``, ``set_cruise_thrust(array)`` and
+Every batch has ``n``, ``reset()``, ``set_psi_ref(array)``, ``set_cruise_thrust(array)``,
+``forget_obstacle(mask)`` (``fz_forget_obstacle`` on the runs where mask is true) and
 ``step(d_hat, psi_hat, valid, depth, depth_ref) -> dict`` of arrays: ``mode`` (0 cruise,
 1 avoid, 2 hold as ``fz_mode_t``), ``t_n1``, ``t_n2_rm``, ``t_n2_lm``, ``t_z``, ``gain``,
 ``thrust`` (n, 3), ``pulse`` (n, 3) and ``pulse_us`` (n, 3).
@@ -64,6 +65,11 @@ class CBatch:
         for p, v in zip(self._ptrs, np.broadcast_to(thrust, (self.n,))):
             p.cruise_thrust = float(v)
 
+    def forget_obstacle(self, mask) -> None:
+        for p, m in zip(self._ptrs, np.broadcast_to(mask, (self.n,))):
+            if m:
+                self.lib.fz_forget_obstacle(p)
+
     def step(self, d_hat, psi_hat, valid, depth, depth_ref) -> dict:
         res = _empty(self.n)
         i_, o = self._in, self._out
@@ -104,6 +110,11 @@ class ScalarBatch:
     def set_cruise_thrust(self, thrust) -> None:
         for c, v in zip(self.ctrls, np.broadcast_to(thrust, (self.n,))):
             c.cruise_thrust = float(v)
+
+    def forget_obstacle(self, mask) -> None:
+        for c, m in zip(self.ctrls, np.broadcast_to(mask, (self.n,))):
+            if m:
+                c.forget_obstacle()
 
     def step(self, d_hat, psi_hat, valid, depth, depth_ref) -> dict:
         res = _empty(self.n)
@@ -155,6 +166,11 @@ class ReferenceBatch:
     def set_cruise_thrust(self, thrust) -> None:
         self.cruise = np.array(np.broadcast_to(thrust, (self.n,)), dtype=float)
 
+    def forget_obstacle(self, mask) -> None:
+        m = np.broadcast_to(np.asarray(mask, dtype=bool), (self.n,))
+        for role in ("distance", "orientation"):
+            self.prev[role] = np.where(m, np.nan, self.prev[role])
+
     def _fpd(self, role: str, controller, e: np.ndarray, active: np.ndarray, keep=None, periods=None) -> dict:
         """FPD on the rows where ``active``; rows where ``keep``: output 0, state kept; other
         rows: output 0 and state reset. ``periods``: the rate's span in control periods."""
@@ -183,18 +199,27 @@ class ReferenceBatch:
         d_hat = np.asarray(d_hat, dtype=float)
         psi_hat = np.asarray(psi_hat, dtype=float)
         usable = np.asarray(valid, dtype=bool) & np.isfinite(d_hat) & np.isfinite(psi_hat)
-        was_near = (self.mode == AVOID) | (self.mode == HOLD)
-        hold = ~usable & was_near & (self.blind < sup.hold_steps)
+        seen = ~np.isnan(self.prev["distance"])       # a wall seen is not forgotten: hold
+        hold = ~usable & seen
         with np.errstate(invalid="ignore"):
             near = usable & (d_hat <= sup.detect_range_m)
         mode = np.where(near, AVOID, np.where(hold, HOLD, CRUISE)).astype(np.int8)
-        periods = self.blind + 1
-        self.blind = np.where(usable, 0, np.where(hold, self.blind + 1, self.blind))
+        periods = np.minimum(self.blind, sup.hold_steps) + 1   # a longer gap: over hold_steps + 1
+        self.blind = np.where(usable, 0, np.where(hold, np.minimum(self.blind + 1, 0xFFFF), self.blind))
         avoid = mode == AVOID
         held = mode == HOLD
-        dist = self._fpd("distance", self.dist, d_hat - self.d_ref, avoid, held, periods)
-        orient = self._fpd("orientation", self.orient, self.psi_ref - psi_hat, avoid, held, periods)
-        tn1 = np.where(avoid, dist[self.dist.outputs[0].name], np.where(mode == CRUISE, self.cruise, 0.0))
+        e_d, e_psi = d_hat - self.d_ref, self.psi_ref - psi_hat
+        # HOLD, first hold_steps periods: the distance table at (e_last, de = 0), reverse only
+        hold_fpd = held & (self.blind <= sup.hold_steps)
+        e_dist = np.where(hold_fpd, self.prev["distance"], e_d)
+        dist = self._fpd("distance", self.dist, e_dist, avoid | hold_fpd, held & ~hold_fpd, periods)
+        orient = self._fpd("orientation", self.orient, e_psi, avoid, held, periods)
+        # CRUISE with a usable frame: the errors of the wall beyond detect_range are recorded
+        rec = (mode == CRUISE) & usable
+        self.prev["distance"] = np.where(rec, e_d, self.prev["distance"])
+        self.prev["orientation"] = np.where(rec, e_psi, self.prev["orientation"])
+        t_d = dist[self.dist.outputs[0].name]
+        tn1 = np.where(avoid, t_d, np.where(hold_fpd, np.minimum(t_d, 0.0), np.where(mode == CRUISE, self.cruise, 0.0)))
         tn2_rm = orient[self.out_rm]
         tn2_lm = orient[self.out_lm]
         self.mode = mode

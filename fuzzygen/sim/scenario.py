@@ -21,9 +21,11 @@ its normal pointing north, the vehicle south of it. Each control period (the con
 The turn-away (the paper's Figs. 15-16): once the vehicle has held d_ref within ``band_m`` for
 ``hold_s`` seconds (in AVOID, judged on the measurements), psi_ref ramps from its value up to
 ``psi_ref_max_deg`` at ``rate_deg_s`` (psi > 90 deg is nose to port, so this turns left). When
-the LVS loses the wall the C goes HOLD and then CRUISE by itself. psi_ref stays turned while it
+the LVS loses the wall the C goes HOLD. psi_ref stays turned while it
 cruises away (if the wall comes back into view the C avoids again with the turned psi_ref, so
-the turn continues); after ``reset_after_s`` of cruising, psi_ref is set back to
+the turn continues); the C itself holds for as long as the wall stays lost, so the mission
+calls ``fz_forget_obstacle`` after the C has held for ``hold_steps`` periods while turning (the
+decision to leave is the mission's); after ``reset_after_s`` of cruising, psi_ref is set back to
 ``resume_psi_ref_deg`` for the next obstacle and the cycle re-arms.
 """
 
@@ -354,6 +356,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     t_resume = np.full(n, np.nan)
     last_mode = np.zeros(n, dtype=np.int8)
     cruised = np.zeros(n)
+    blind_held = np.zeros(n, dtype=np.int64)
 
     jitter = stress["jitter"]
     stressed = bool(np.any(jitter != 0.0) or np.any(n_delay > 0) or np.any(gains != 1.0))
@@ -377,6 +380,10 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
             psi_ref = np.where(turning, np.minimum(psi_ref + ta.rate_deg_s * T, ta.psi_ref_max_deg), psi_ref)
             lost = turning & (last_mode == ctl.HOLD)
             t_lost = np.where(lost & np.isnan(t_lost), t, t_lost)
+            # the C holds while the frames stay lost (it never drives blind by itself); having
+            # turned the vehicle away, the mission decides to leave after hold_steps lost periods
+            blind_held = np.where(lost, blind_held + 1, 0)
+            batch.forget_obstacle(blind_held >= int(sup.hold_steps))
             resumed = turning & (last_mode == ctl.CRUISE)
             t_resume = np.where(resumed & np.isnan(t_resume), t, t_resume)
             phase = np.where(resumed, RESUMED, phase)

@@ -458,8 +458,8 @@ class FixedStep:
         if lvs_valid:
             self.blind_steps = 0
             mode = 1 if d_hat <= v.detect_range else 0
-        elif self.mode in (1, 2) and self.blind_steps < v.hold_steps:
-            self.blind_steps += 1
+        elif self.prev["distance"] is not None:   # a wall seen is not forgotten: hold
+            self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2
         else:
             mode = 0
@@ -468,8 +468,14 @@ class FixedStep:
             tn1 = self._fpd(v.distance, _sub_sat(d_hat, self.d_ref), gap) + [0]
             tn2 = self._fpd(v.orientation, _sub_sat(self.psi_ref, psi_hat), gap)
         elif mode == 0:
-            self.prev["distance"] = self.prev["orientation"] = None
+            if lvs_valid:   # a wall beyond detect_range: its errors recorded for the rate
+                self.prev["distance"] = _sub_sat(d_hat, self.d_ref)
+                self.prev["orientation"] = _sub_sat(self.psi_ref, psi_hat)
+            else:
+                self.prev["distance"] = self.prev["orientation"] = None
             tn1 = [self.cruise_thrust, 0]
+        elif self.blind_steps <= v.hold_steps:   # HOLD: distance table at (e_last, 0), reverse only
+            tn1 = [min(0, self._fpd(v.distance, self.prev["distance"])[0]), 0]
         self.mode = mode
         if depth_valid:
             tz = [max(-32768, min(32767, self._fpd(v.depth, _sub_sat(depth_ref, depth))[0] + v.vertical_trim))]
@@ -586,6 +592,8 @@ class BoundTracker:
             pe = prev / units
             err_de = err_e + _ulp_err(*phys, pe) + _ulp_err(e - pe) + 4 * U32 * abs(e - pe)
         pos_gap = 0.0
+        if f.gap_de:
+            gap = min(gap, len(f.gap_de))     # a longer gap is rated over hold_steps + 1 periods
         if gap and prev is not None:
             # over a gap of n periods: the float rate (e - e_last) / (T (n + 1)) has one more
             # rounding (the product T (n + 1)); the fixed step maps e - e_last through the gap's
@@ -617,8 +625,17 @@ class BoundTracker:
             tn1 = self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), gap)
             tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat), gap)
         elif mode == 0:
-            self.prev["distance"] = self.prev["orientation"] = None
+            if vec.lvs_valid:   # fz_step records the errors of a wall beyond detect_range
+                self.prev["distance"] = vec.d_hat - vec.d_ref
+                self.prev["orientation"] = vec.psi_ref - vec.psi_hat
+            else:
+                self.prev["distance"] = self.prev["orientation"] = None
             tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
+        elif mode == 2 and fixed_res["gap"] + 1 <= v.hold_steps and self.prev["distance"] is not None:
+            # HOLD within hold_steps: the distance FPD at e_last with de = 0 on both sides (min(0, .)
+            # does not widen the difference)
+            pe = self.prev["distance"]
+            tn1 = self._fpd(v.distance, pe, (pe + vec.d_ref, vec.d_ref), 0)
         if vec.depth_valid:
             tz = self._fpd(v.depth, vec.depth_ref - vec.depth, (vec.depth_ref, vec.depth))
             if v.vertical_trim or self.trim_f:

@@ -34,6 +34,7 @@ typedef struct { fz_fpd_q15_state_t distance; fz_fpd_q15_state_t orientation; fz
                  ...; } fz_state_q15_t;
 int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v);
 void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg);
+void fz_forget_obstacle_q15(fz_state_q15_t *s);
 fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in,
                         fz_output_q15_t *out);
 const fz_vehicle_q15_t *fzpy_vehicle_q15(void);

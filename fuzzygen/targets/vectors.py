@@ -110,11 +110,22 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
     # turn-away manoeuvre: new heading setpoint near the wall, then back
     for k in range(16):
         add(450 + 10 * k, 9000 + 400 * k, 2000, 2000, psi_ref=15000 if k < 10 else 9000)
-    # LVS dropout next to the wall: hold for hold_steps, then cruise; NaN measurements on the float side
-    for k in range(fv.hold_steps + 4):
+    # LVS dead next to the wall: HOLD for as long as the frames stay lost (three times hold_steps),
+    # then the first step back rates the change over hold_steps + 1 periods; NaN on the float side
+    for k in range(3 * fv.hold_steps + 4):
         add(500, 9000, 2100, 2000, lvs=False, nan=(k % 2 == 0))
     for k in range(6):
         add(700 - 20 * k, 8000, 2100, 2000)
+    # a wall seen beyond detect_range and lost: HOLD (not cruise); the first AVOID step has the rate
+    # from the CRUISE sightings; without any sighting (reset) an invalid frame cruises
+    add(fv.detect_range + 300, 8800, 2000, 2000, reset=True)
+    add(fv.detect_range + 200, 9100, 2000, 2000)
+    add(fv.detect_range + 100, 9100, 2000, 2000, lvs=False, nan=True)
+    add(fv.detect_range + 100, 9100, 2000, 2000, lvs=False)
+    add(fv.detect_range + 40, 9300, 2000, 2000)
+    add(fv.detect_range - 60, 9200, 2000, 2000)
+    add(fv.detect_range - 150, 9000, 2000, 2000, lvs=False, reset=True)
+    add(fv.detect_range - 150, 9000, 2000, 2000)
     # dropouts while braking: the first step back after 1, 2 and 3 lost frames rates de over the gap
     for lost in (1, 2, 3):
         add(640 - 40 * lost, 8500 + 300 * lost, 2050, 2000)
