@@ -176,6 +176,7 @@ class ReferenceController:
         self.d_ref_m, self.psi_ref_deg, self.cruise_thrust = s.d_ref_m, s.psi_ref_deg, s.cruise_thrust
         self.blind_steps = 0
         self.mode = "cruise"
+        self.seen_far = False      # distance has_prev 2 (FZ_SEEN_FAR) rather than 1
 
     def forget_obstacle(self) -> None:
         """Mirror of ``fz_forget_obstacle``."""
@@ -212,14 +213,20 @@ class ReferenceController:
         if usable:
             self.blind_steps = 0
             mode = "avoid" if d_hat_m <= sup.detect_range_m else "cruise"
-        elif self.prev["distance"] is not None:   # a wall seen is not forgotten: hold
+        elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"
+        elif self.prev["distance"] is not None and self.blind_steps < sup.hold_steps:   # a far wall
+            self.blind_steps += 1
+            mode = "hold"
         else:
+            if self.prev["distance"] is not None:   # a far wall lost for hold_steps periods: cruise
+                self.prev["distance"] = self.prev["orientation"] = None
             mode = "cruise"
         gap = min(gap, sup.hold_steps)             # a longer gap is rated over hold_steps + 1
         tn1 = tn2_rm = tn2_lm = 0.0
         if mode == "avoid":
+            self.seen_far = False
             tn1 = self._fpd("distance", self.dist, d_hat_m - self.d_ref_m, gap + 1)[self.dist.outputs[0].name]
             o = self._fpd("orientation", self.orient, self.psi_ref_deg - psi_hat_deg, gap + 1)
             tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
@@ -227,11 +234,12 @@ class ReferenceController:
             if usable:   # a wall beyond detect_range: its errors recorded for the first AVOID rate
                 self.prev["distance"] = d_hat_m - self.d_ref_m
                 self.prev["orientation"] = self.psi_ref_deg - psi_hat_deg
+                self.seen_far = True
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = self.cruise_thrust
-        elif self.blind_steps <= sup.hold_steps:
-            # hold, first hold_steps periods: the distance table at (e_last, de = 0), reverse only
+        elif not self.seen_far and self.blind_steps <= sup.hold_steps:
+            # hold near the wall, first hold_steps periods: distance table at (e_last, 0), reverse only
             tn1 = min(0.0, self._fpd("distance", self.dist, self.prev["distance"])[self.dist.outputs[0].name])
         # hold: no yaw action; the distance and orientation FPDs keep their last error
         self.mode = mode

@@ -128,8 +128,14 @@ def test_supervisor_modes(system):
     assert c.last["mode"] == "hold", "an invalid frame after a sighting is not 'nothing in range'"
     c.step(2.5, 90.0, True, 2.0, 2.0)
     assert c.last["mode"] == "cruise", "a usable frame beyond detect_range cruises again"
-    c.step(0.7, 90.0, False, 2.0, 2.0)
-    assert c.last["mode"] == "hold", "a wall seen beyond detect_range is not forgotten either"
+    # a wall seen beyond detect_range and lost: HOLD (neutral: slow down) for hold_steps periods,
+    # then CRUISE (it may be out of view, e.g. turned away)
+    for k in range(sup.hold_steps):
+        assert c.step(0.7, 90.0, False, 2.0, 2.0)[:2] == (1500, 1500)
+        assert c.last["mode"] == "hold"
+    for k in range(3):
+        c.step(0.7, 90.0, False, 2.0, 2.0)
+        assert c.last["mode"] == "cruise"
     c.reset()
     for _ in range(3):
         c.step(0.7, 90.0, False, 2.0, 2.0)

@@ -234,12 +234,15 @@ def test_a_wall_seen_is_not_forgotten_in_fixed_point(g):
     depth held -- for as long as the frames stay lost, and blind_steps saturates at 0xFFFF."""
     fv = g.fv
     for step in (host.HostFixed(*g.host_q15), fixed.FixedStep(fv, g.q15)):
-        step.step(fv.detect_range + 500, 9000, 2000, 2000)          # seen beyond detect_range
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 2
+        step.step(fv.detect_range - 100, 9000, 2000, 2000)          # seen within detect_range
         for _ in range(5 * fv.hold_steps):
             r = step.step(0, 0, 2000, 2000, lvs_valid=False)
             assert r["mode"] == 2 and r["t_n1"] == 0 and r["t_n2_rm"] == r["t_n2_lm"] == 0
         assert step.step(fv.detect_range + 500, 9000, 2000, 2000)["mode"] == 0
+        for _ in range(fv.hold_steps):                              # seen beyond: hold_steps, then cruise
+            assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 2
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0
         step.reset()
         assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0   # nothing seen: cruise
     c = host.HostFixed(*g.host_q15)

@@ -12,15 +12,20 @@
  *     - usable and d_hat > detect_range_m: FZ_MODE_CRUISE, both horizontal thrusters get
  *       cruise_thrust; the errors e_d and e_psi of the wall seen are recorded as the FPDs'
  *       previous errors (a wall seen is not forgotten);
- *     - not usable after any usable measurement (the distance FPD has a previous error):
- *       FZ_MODE_HOLD, horizontal thrusters neutral, depth held, for as long as the frames stay
- *       lost -- a dead sensor ends here, never in CRUISE towards what it last saw; only a
- *       usable measurement (or fz_forget_obstacle()) leaves HOLD;
+ *     - not usable after a usable measurement within detect_range_m (the distance FPD's
+ *       has_prev is 1): FZ_MODE_HOLD for as long as the frames stay lost -- for the first
+ *       hold_steps periods T_N1 = min(0, distance table at (e_last, de = 0)), the thrust that held
+ *       the vehicle off the wall, reverse only; then horizontal neutral, depth held. A camera
+ *       that dies near a wall ends here, never in CRUISE towards what it last saw; only a usable
+ *       measurement (or fz_forget_obstacle()) leaves HOLD;
+ *     - not usable after a usable measurement beyond detect_range_m (has_prev 2): FZ_MODE_HOLD,
+ *       horizontal neutral, for hold_steps periods, then the wall is forgotten (FPDs reset);
  *     - not usable otherwise: FZ_MODE_CRUISE (nothing has been seen).
  *     The first AVOID step after CRUISE or HOLD rates the change since the last usable
  *     measurement, de = (e - e_last) / ((n + 1) period_s) after n lost periods (n capped at
  *     hold_steps), so neither a dropped frame nor the entry into AVOID erases the closing
- *     speed while braking. Only after fz_state_init() or fz_forget_obstacle() does the first
+ *     speed while braking. Only with nothing seen (after fz_state_init(), fz_forget_obstacle()
+ *     or a far wall forgotten) does the first
  *     AVOID step have de = 0.
  *  2. FPD: e and de = (e - e_prev) / period_s, normalised by k_e and k_de, looked up in
  *     the tables, scaled by k_tau:

@@ -16,10 +16,13 @@
  *    i.e. v times a 17-bit multiplier pre * (1 + mul / 2^16), pre = 2^p. The generator picks them
  *    so that q is within 0.25 count (before the floor) of the exact map floor(v / (k * units) *
  *    32768 + 0.5) the float path's fz_input_q15() computes; [lo, hi] are where q saturates.
+ *  - Supervisor: the same rules as fz_step() (a usable frame beyond detect_range records the
+ *    errors, distance has_prev 2; a lost frame after a near sighting holds while the frames stay
+ *    lost, with min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one for hold_steps).
  *  - Rate after a dropout: like fz_step(), HOLD keeps the distance and orientation FPD states,
  *    and the first AVOID step after n HOLD periods maps the change e - e_prev over the n + 1
  *    periods with the gap's own rate map (fz_q15_gap_scale_t, gap_de[k][n - 1]; n is capped at
- *    hold_steps).
+ *    hold_steps; a longer gap uses the hold_steps map).
  *  - Table outputs: fz_lookup_q15() (see fz_table.h), Q15 of the output span. A mirrored second
  *    output (FZ_FPD_Q15_MIRROR) takes -y of the first's lookup y, saturated to 32767.
  *  - Thrust: Q15 of full thrust. FPD output = floor(v * k_tau_q14 / 2^14), int16, with

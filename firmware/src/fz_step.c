@@ -1,6 +1,10 @@
 /* FPD controllers, supervisor and control step: see fz_step.h. */
 #include "fz_step.h"
 
+/* distance.has_prev after a usable frame: 1 within detect_range (set by the FPD step), 2 beyond */
+#define FZ_SEEN_NEAR 1u
+#define FZ_SEEN_FAR 2u
+
 void fz_fpd_reset(fz_fpd_state_t *s)
 {
     s->prev_e = 0.0f;
@@ -66,11 +70,20 @@ static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const
         s->blind_steps = 0u;
         return (uint8_t)(in->d_hat_m <= cfg->detect_range_m ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
     }
-    if (s->distance.has_prev) {
+    if (s->distance.has_prev == FZ_SEEN_NEAR) {
         if (s->blind_steps < 0xFFFFu) {
             s->blind_steps++;
         }
         return (uint8_t)FZ_MODE_HOLD;
+    }
+    if (s->distance.has_prev == FZ_SEEN_FAR) {
+        if (s->blind_steps < cfg->hold_steps) {
+            s->blind_steps++;
+            return (uint8_t)FZ_MODE_HOLD;
+        }
+        /* a far wall lost for hold_steps periods (out of view, e.g. turned away): cruise */
+        fz_fpd_reset(&s->distance);
+        fz_fpd_reset(&s->orientation);
     }
     return (uint8_t)FZ_MODE_CRUISE;
 }
@@ -103,7 +116,7 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
             /* a wall seen beyond detect_range: its errors are recorded, so the first AVOID
              * step has the closing rate and a lost frame afterwards holds */
             s->distance.prev_e = in->d_hat_m - s->d_ref_m;
-            s->distance.has_prev = 1u;
+            s->distance.has_prev = FZ_SEEN_FAR;
             s->orientation.prev_e = s->psi_ref_deg - in->psi_hat_deg;
             s->orientation.has_prev = 1u;
         } else {
@@ -111,7 +124,7 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
             fz_fpd_reset(&s->orientation);
         }
         tn1 = s->cruise_thrust;
-    } else if (s->blind_steps <= cfg->hold_steps) {
+    } else if (s->distance.has_prev == FZ_SEEN_NEAR && s->blind_steps <= cfg->hold_steps) {
         /* FZ_MODE_HOLD, the first hold_steps periods: the distance table at the last error with
          * de = 0 (the thrust that held the vehicle there, e.g. against a current), reverse only,
          * never forward; no yaw action. The FPD states keep their last error. */

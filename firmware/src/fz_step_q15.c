@@ -403,6 +403,10 @@ int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v)
 }
 #endif
 
+/* distance.has_prev after a usable frame: 1 within detect_range (set by the FPD step), 2 beyond */
+#define FZ_SEEN_NEAR 1u
+#define FZ_SEEN_FAR 2u
+
 static void fz_fpd_q15_reset(fz_fpd_q15_state_t *s)
 {
     s->prev_e = 0;
@@ -515,11 +519,19 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
         s->blind_steps = 0u;
         return (uint8_t)(in->d_hat <= cfg->detect_range ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
     }
-    if (s->distance.has_prev) { /* a wall seen is not forgotten: hold until a usable frame */
+    if (s->distance.has_prev == FZ_SEEN_NEAR) { /* a near wall is not forgotten: hold */
         if (s->blind_steps < 0xFFFFu) {
             s->blind_steps++;
         }
         return (uint8_t)FZ_MODE_HOLD;
+    }
+    if (s->distance.has_prev == FZ_SEEN_FAR) {
+        if (s->blind_steps < cfg->hold_steps) {
+            s->blind_steps++;
+            return (uint8_t)FZ_MODE_HOLD;
+        }
+        fz_fpd_q15_reset(&s->distance); /* a far wall lost for hold_steps periods: cruise */
+        fz_fpd_q15_reset(&s->orientation);
     }
     return (uint8_t)FZ_MODE_CRUISE;
 }
@@ -1002,7 +1014,7 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
         if (in->lvs_valid) { /* a wall seen beyond detect_range: record its errors */
             s->distance.prev_e = fz_sub_sat(in->d_hat, s->d_ref);
-            s->distance.has_prev = 1u;
+            s->distance.has_prev = FZ_SEEN_FAR;
             s->orientation.prev_e = fz_sub_sat(s->psi_ref, in->psi_hat);
             s->orientation.has_prev = 1u;
         } else {
@@ -1010,8 +1022,9 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
             fz_fpd_q15_reset(&s->orientation);
         }
         tn1 = s->cruise_thrust;
-    } else if (s->blind_steps <= cfg->hold_steps) {
-        /* FZ_MODE_HOLD, first hold_steps periods: the distance table at (e_last, de = 0), reverse only */
+    } else if (s->distance.has_prev == FZ_SEEN_NEAR && s->blind_steps <= cfg->hold_steps) {
+        /* FZ_MODE_HOLD near the wall, first hold_steps periods: the distance table at (e_last, de = 0),
+         * reverse only */
         tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, s->distance.prev_e, 0);
         if (tn1 > 0) {
             tn1 = 0;
@@ -1244,32 +1257,39 @@ __asm__(
     "    std  Y+7, r20\n"
     "    std  Y+8, r21\n"
     "    ldi  r24, 1\n"
-    "    std  Y+4, r24\n"
     "    std  Y+9, r24\n"
+    "    ldi  r24, 2\n"              /* distance has_prev = FZ_SEEN_FAR */
+    "    std  Y+4, r24\n"
     "    std  Y+27, r1\n"
     "    rjmp 37f\n"
-    "58: rjmp 55f\n"
-    "20: ldd  r24, Y+4\n"            /* no measurement: HOLD once a wall has been seen */
-    "    tst  r24\n"                 /* (distance has_prev), as long as the frames stay lost */
-    "    breq 31f\n"
-    "    ldd  r18, Y+25\n"
-    "    ldd  r19, Y+26\n"
-    "    subi r18, 0xFF\n"           /* blind_steps + 1, saturated at 0xFFFF */
+    "20: ldd  r24, Y+4\n"            /* no measurement: distance has_prev 1 (near wall): HOLD */
+    "    ldd  r18, Y+25\n"           /* as long as the frames stay lost; 2 (far wall): HOLD for */
+    "    ldd  r19, Y+26\n"           /* hold_steps periods, then CRUISE; 0: CRUISE */
+    "    movw r30, r10\n"
+    "    subi r30, lo8(-185)\n"
+    "    sbci r31, hi8(-185)\n"
+    "    ld   r22, Z\n"              /* hold_steps */
+    "    ldd  r23, Z+1\n"
+    "    cpi  r24, 1\n"
+    "    breq 24f\n"
+    "    cpi  r24, 2\n"
+    "    brne 31f\n"
+    "    cp   r18, r22\n"
+    "    cpc  r19, r23\n"
+    "    brsh 31f\n"                 /* far wall lost for hold_steps periods: forget it, CRUISE */
+    "24: subi r18, 0xFF\n"           /* blind_steps + 1, saturated at 0xFFFF */
     "    sbci r19, 0xFF\n"
     "    brne 21f\n"
     "    ldi  r18, 0xFF\n"
     "    ldi  r19, 0xFF\n"
     "21: std  Y+25, r18\n"
     "    std  Y+26, r19\n"
-    "    ldi  r24, 2\n"              /* HOLD: the FPDs keep their state */
-    "    std  Y+27, r24\n"
-    "    movw r30, r10\n"            /* blind_steps <= hold_steps: the distance FPD at */
-    "    subi r30, lo8(-185)\n"      /* e = e_last (de = 0, no gap), reverse only */
-    "    sbci r31, hi8(-185)\n"
-    "    ld   r24, Z\n"
-    "    ldd  r25, Z+1\n"
-    "    cp   r24, r18\n"
-    "    cpc  r25, r19\n"
+    "    ldi  r25, 2\n"              /* HOLD: the FPDs keep their state */
+    "    std  Y+27, r25\n"
+    "    cpi  r24, 1\n"              /* near, blind_steps <= hold_steps: the distance FPD at */
+    "    brne 22f\n"                 /* e = e_last (de = 0, no gap), reverse only */
+    "    cp   r22, r18\n"
+    "    cpc  r23, r19\n"
     "    brlo 22f\n"
     "    ld   r18, Y\n"
     "    ldd  r19, Y+1\n"
@@ -1305,7 +1325,9 @@ __asm__(
     "50: movw r30, r12\n"            /* depth */
     "    ldd  r24, Z+17\n"           /* depth_valid */
     "    tst  r24\n"
-    "    breq 58b\n"
+    "    brne 51f\n"
+    "    rjmp 55f\n"
+    "51:\n"
     "    ldd  r18, Z+12\n"           /* depth_ref - depth */
     "    ldd  r19, Z+13\n"
     "    ldd  r20, Z+14\n"

@@ -159,6 +159,7 @@ class ReferenceBatch:
         self.cruise = np.full(n, self.sup.cruise_thrust)
         self.blind = np.zeros(n, dtype=np.int64)
         self.mode = np.zeros(n, dtype=np.int8)
+        self.far = np.zeros(n, dtype=bool)     # distance has_prev 2 (FZ_SEEN_FAR) rather than 1
 
     def set_psi_ref(self, psi_ref) -> None:
         self.psi_ref = np.array(np.broadcast_to(psi_ref, (self.n,)), dtype=float)
@@ -199,8 +200,12 @@ class ReferenceBatch:
         d_hat = np.asarray(d_hat, dtype=float)
         psi_hat = np.asarray(psi_hat, dtype=float)
         usable = np.asarray(valid, dtype=bool) & np.isfinite(d_hat) & np.isfinite(psi_hat)
-        seen = ~np.isnan(self.prev["distance"])       # a wall seen is not forgotten: hold
-        hold = ~usable & seen
+        seen = ~np.isnan(self.prev["distance"])
+        # a near wall is not forgotten (HOLD while the frames stay lost); a far one for hold_steps
+        hold = ~usable & seen & (~self.far | (self.blind < sup.hold_steps))
+        forget = ~usable & seen & ~hold
+        for role in ("distance", "orientation"):
+            self.prev[role] = np.where(forget, np.nan, self.prev[role])
         with np.errstate(invalid="ignore"):
             near = usable & (d_hat <= sup.detect_range_m)
         mode = np.where(near, AVOID, np.where(hold, HOLD, CRUISE)).astype(np.int8)
@@ -210,7 +215,7 @@ class ReferenceBatch:
         held = mode == HOLD
         e_d, e_psi = d_hat - self.d_ref, self.psi_ref - psi_hat
         # HOLD, first hold_steps periods: the distance table at (e_last, de = 0), reverse only
-        hold_fpd = held & (self.blind <= sup.hold_steps)
+        hold_fpd = held & ~self.far & (self.blind <= sup.hold_steps)
         e_dist = np.where(hold_fpd, self.prev["distance"], e_d)
         dist = self._fpd("distance", self.dist, e_dist, avoid | hold_fpd, held & ~hold_fpd, periods)
         orient = self._fpd("orientation", self.orient, e_psi, avoid, held, periods)
@@ -218,6 +223,7 @@ class ReferenceBatch:
         rec = (mode == CRUISE) & usable
         self.prev["distance"] = np.where(rec, e_d, self.prev["distance"])
         self.prev["orientation"] = np.where(rec, e_psi, self.prev["orientation"])
+        self.far = np.where(rec, True, np.where(avoid, False, self.far))
         t_d = dist[self.dist.outputs[0].name]
         tn1 = np.where(avoid, t_d, np.where(hold_fpd, np.minimum(t_d, 0.0), np.where(mode == CRUISE, self.cruise, 0.0)))
         tn2_rm = orient[self.out_rm]

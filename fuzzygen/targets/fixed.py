@@ -438,6 +438,7 @@ class FixedStep:
         self.d_ref, self.psi_ref, self.cruise_thrust = self.v.d_ref, self.v.psi_ref, self.v.cruise_thrust
         self.blind_steps = 0
         self.mode = 0
+        self.seen_far = False      # distance has_prev 2 (FZ_SEEN_FAR) rather than 1
 
     def _fpd(self, f: Fpd, e: int, gap: int = 0) -> list[int]:
         prev = self.prev[f.role]
@@ -458,23 +459,32 @@ class FixedStep:
         if lvs_valid:
             self.blind_steps = 0
             mode = 1 if d_hat <= v.detect_range else 0
-        elif self.prev["distance"] is not None:   # a wall seen is not forgotten: hold
+        elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2
+        elif self.prev["distance"] is not None and self.blind_steps < v.hold_steps:   # a far wall
+            self.blind_steps += 1
+            mode = 2
         else:
+            if self.prev["distance"] is not None:   # a far wall lost for hold_steps periods: cruise
+                self.prev["distance"] = self.prev["orientation"] = None
             mode = 0
         tn1, tn2 = [0, 0], [0, 0]
+        hold_fpd = False
         if mode == 1:
+            self.seen_far = False
             tn1 = self._fpd(v.distance, _sub_sat(d_hat, self.d_ref), gap) + [0]
             tn2 = self._fpd(v.orientation, _sub_sat(self.psi_ref, psi_hat), gap)
         elif mode == 0:
             if lvs_valid:   # a wall beyond detect_range: its errors recorded for the rate
                 self.prev["distance"] = _sub_sat(d_hat, self.d_ref)
                 self.prev["orientation"] = _sub_sat(self.psi_ref, psi_hat)
+                self.seen_far = True
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = [self.cruise_thrust, 0]
-        elif self.blind_steps <= v.hold_steps:   # HOLD: distance table at (e_last, 0), reverse only
+        elif not self.seen_far and self.blind_steps <= v.hold_steps:   # HOLD near: (e_last, 0), reverse only
+            hold_fpd = True
             tn1 = [min(0, self._fpd(v.distance, self.prev["distance"])[0]), 0]
         self.mode = mode
         if depth_valid:
@@ -491,7 +501,7 @@ class FixedStep:
         pq = [pulse_q19(p, x, y) for p, x, y in zip(v.pwm, t, r)]
         return {"pulse_us": tuple((x + (1 << 18)) >> 19 for x in pq), "command": tuple(r), "t_n1": tn1[0],
                 "t_n2_rm": tn2[0], "t_n2_lm": tn2[1], "t_z": tz[0], "mode": mode, "pulse_q19": tuple(pq),
-                "t": tuple(t), "m": tuple(m), "gap": gap}
+                "t": tuple(t), "m": tuple(m), "gap": gap, "hold_fpd": hold_fpd}
 
 
 __all__ = ["Scale", "GapScale", "MAX_GAP_MAPS", "derive_gap_scales", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
@@ -631,7 +641,7 @@ class BoundTracker:
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
-        elif mode == 2 and fixed_res["gap"] + 1 <= v.hold_steps and self.prev["distance"] is not None:
+        elif fixed_res.get("hold_fpd"):
             # HOLD within hold_steps: the distance FPD at e_last with de = 0 on both sides (min(0, .)
             # does not widen the difference)
             pe = self.prev["distance"]

@@ -116,9 +116,12 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
         add(500, 9000, 2100, 2000, lvs=False, nan=(k % 2 == 0))
     for k in range(6):
         add(700 - 20 * k, 8000, 2100, 2000)
-    # a wall seen beyond detect_range and lost: HOLD (not cruise); the first AVOID step has the rate
-    # from the CRUISE sightings; without any sighting (reset) an invalid frame cruises
+    # a wall seen beyond detect_range and lost: HOLD for hold_steps periods, then CRUISE (forgotten);
+    # seen again, lost briefly, then within range: the first AVOID step has the rate from the CRUISE
+    # sightings over the gap; without any sighting (reset) an invalid frame cruises
     add(fv.detect_range + 300, 8800, 2000, 2000, reset=True)
+    for k in range(fv.hold_steps + 3):
+        add(fv.detect_range + 100, 9100, 2000, 2000, lvs=False, nan=(k % 2 == 0))
     add(fv.detect_range + 200, 9100, 2000, 2000)
     add(fv.detect_range + 100, 9100, 2000, 2000, lvs=False, nan=True)
     add(fv.detect_range + 100, 9100, 2000, 2000, lvs=False)
