@@ -120,3 +120,14 @@ def test_cli_stress_check_exits_1_on_a_collision(tmp_path, capsys):
     assert rc == (1 if "collision in" in out else 0)
     rc = main(["campaign", "--stress", "--condition", "nosuch"])
     assert rc != 0 and "unknown stress condition 'nosuch'" in capsys.readouterr().err
+
+
+def test_stress_replay_reproduces_the_batch_run(scn):
+    """``--stress --condition C --replay SEED`` gives exactly the run of SEED inside its batch."""
+    from fuzzygen.sim.scenario import simulate
+    short = scn.with_(duration_s=10.0)
+    for c in ("model40", "jitter", "outliers"):
+        ss = [st.stress_setup(st.BY_NAME[c], s, short.run) for s in (30072, 30073, 30074)]
+        batch = simulate(short, ss).signals["d_true"][1]
+        alone = st.replay(short, 30073, c).signals["d_true"][0]
+        assert np.array_equal(batch, alone), c
