@@ -63,7 +63,8 @@ def test_fig14_c_tables_vs_scikit_fuzzy_in_the_loop(fig14, fig14_c):
 
 def test_turn_away_sequence():
     # noise-free, hold band widened so that the shipped controller (which stops ~10 cm short of
-    # d_ref) qualifies: hold -> psi_ref ramp -> LVS loses the wall -> C holds -> C cruises
+    # d_ref) qualifies: hold -> psi_ref ramp -> LVS loses the wall -> C holds -> the scenario calls
+    # fz_forget_obstacle() after hold_steps periods -> C cruises
     scn = sc.Scenario.from_yaml(sc.find_scenario("fig15"))
     scn = scn.with_(run=replace(scn.run, sigma_px=0.0), turn_away=replace(scn.turn_away, band_m=0.15),
                     duration_s=30.0)
@@ -78,7 +79,7 @@ def test_turn_away_sequence():
     steps = np.diff(psi_ref[k_turn:int(round(m["t_resume_s"] / (t[1] - t[0])))])
     assert np.all((np.abs(steps - ta.rate_deg_s * (t[1] - t[0])) < 1e-9) | (steps == 0.0))
     assert psi_ref[k_turn:].max() <= ta.psi_ref_max_deg
-    # the C goes HOLD when the wall is lost and CRUISE after hold_steps periods, by itself
+    # the C goes HOLD when the wall is lost, CRUISE after hold_steps periods (fz_forget_obstacle)
     k_lost = int(round(m["t_lost_s"] / (t[1] - t[0])))
     assert mode[k_lost - 1] == 2 and mode[k_lost - 2] == 1
     k_res = int(round(m["t_resume_s"] / (t[1] - t[0])))
