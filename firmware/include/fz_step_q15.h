@@ -16,10 +16,13 @@
  *    i.e. v times a 17-bit multiplier pre * (1 + mul / 2^16), pre = 2^p. The generator picks them
  *    so that q is within 0.25 count (before the floor) of the exact map floor(v / (k * units) *
  *    32768 + 0.5) the float path's fz_input_q15() computes; [lo, hi] are where q saturates.
+ *  - Supervisor: the same rules as fz_step() (a usable frame beyond detect_range records the
+ *    errors, distance has_prev 2; a lost frame after a near sighting holds while the frames stay
+ *    lost, with min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one for hold_steps).
  *  - Rate after a dropout: like fz_step(), HOLD keeps the distance and orientation FPD states,
  *    and the first AVOID step after n HOLD periods maps the change e - e_prev over the n + 1
  *    periods with the gap's own rate map (fz_q15_gap_scale_t, gap_de[k][n - 1]; n is capped at
- *    hold_steps).
+ *    hold_steps; a longer gap uses the hold_steps map).
  *  - Table outputs: fz_lookup_q15() (see fz_table.h), Q15 of the output span. A mirrored second
  *    output (FZ_FPD_Q15_MIRROR) takes -y of the first's lookup y, saturated to 32767.
  *  - Thrust: Q15 of full thrust. FPD output = floor(v * k_tau_q14 / 2^14), int16, with
@@ -122,7 +125,7 @@ typedef struct {
     int32_t d_ref;                     /**< distance to hold, mm */
     int32_t psi_ref;                   /**< orientation to hold, 0.01 deg */
     int16_t cruise_thrust;             /**< thrust while nothing is in range, Q15 */
-    uint16_t hold_steps;               /**< periods to hold after losing a near obstacle */
+    uint16_t hold_steps;               /**< longest gap (lost periods) with its own rate map */
     int16_t vertical_trim;             /**< Q15 thrust added to T_z while depth is valid */
     /** distance, orientation: the rate maps after n = 1 .. hold_steps lost periods (hold_steps
      *  entries; NULL: the rate spans only the last period) */
@@ -164,7 +167,7 @@ typedef struct {
     int32_t d_ref;          /**< distance setpoint, mm (initialised from the config) */
     int32_t psi_ref;        /**< orientation setpoint, 0.01 deg */
     int16_t cruise_thrust;  /**< thrust in FZ_MODE_CRUISE, Q15 */
-    uint16_t blind_steps;   /**< periods without a usable LVS measurement */
+    uint16_t blind_steps;   /**< periods without a usable LVS measurement (saturates at 0xFFFF) */
     uint8_t mode;           /**< fz_mode_t of the last step */
 } fz_state_q15_t;
 
@@ -173,6 +176,9 @@ int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v);
 
 /** Initialise the state from the config (setpoints, mode CRUISE, FPD reset). */
 void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg);
+
+/** fz_forget_obstacle() of the fixed-point state: lost frames give CRUISE again. */
+void fz_forget_obstacle_q15(fz_state_q15_t *s);
 
 /**
  * One control step in fixed point: measurements -> three ESC pulses.
