@@ -167,7 +167,7 @@ def render(system: System, reports: list[ControllerReport], q15_mirror: bool = T
         "check_desc": _check_description(reports), "error_table": _error_table(reports),
         "prefix": f"FZ_{prefix.upper()}", "surfaces": surfaces, "header": header, "mesh_source": f"{prefix}_mesh.c",
         "vehicle": _vehicle_view(system, prefix), "vehicle_symbol": f"fz_{prefix}_vehicle",
-        "period": c_float(system.control_period_s), "guard": f"FZ_GEN_{prefix.upper()}_TABLES_H",
+        "period": c_float(system.control_period_s) if system.control_period_s is not None else None, "guard": f"FZ_GEN_{prefix.upper()}_TABLES_H",
     }
     env = _env()
     files = {}

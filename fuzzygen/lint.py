@@ -12,7 +12,8 @@ FZL001  warning   an (error term, rate term) combination no rule concludes on fo
 FZL002  error     a gap in an input universe: no term has membership > 0 there
 FZL003  info      weak coverage: the best term stays below 0.5 somewhere in an input universe
 FZL004  warning   a gap in an output universe (values no term can produce)
-FZL005  error     input points where no rule fires for an output (nothing to defuzzify)
+FZL005  error     input points where no rule fires for an output (nothing to defuzzify; a warning
+                   when the output has a ``default``)
 FZL006  warning   a rule-table step against the trend of its output along an input
 FZL007  info      an output with no monotone trend along an input (up and down steps balance)
 FZL008  warning   duplicate rules (same condition, same conclusion)
@@ -110,16 +111,33 @@ def centre(mf: MF) -> float:
     p = mf.params
     if mf.kind == "trimf":
         return p[1]
-    if mf.kind == "trapmf":
+    if mf.kind in ("trapmf", "pimf"):
         return (p[1] + p[2]) / 2
-    return p[0]
+    if mf.kind == "gbellmf":
+        return p[2]
+    if mf.kind in ("gauss2mf", "dsigmf", "psigmf"):
+        return (p[0] + p[2]) / 2
+    if mf.kind == "smf":
+        return p[1]
+    return p[0]      # gaussmf mean, sigmf centre, zmf shoulder
 
 
 def mirror_mf(mf: MF) -> MF:
+    """``mf`` reflected about 0 (x -> -x), in the same or the mirrored kind."""
     p = mf.params
     if mf.kind == "gaussmf":
         return MF("gaussmf", (-p[0], p[1]))
-    return MF(mf.kind, tuple(-v for v in reversed(p)))
+    if mf.kind == "gbellmf":
+        return MF("gbellmf", (p[0], p[1], -p[2]))
+    if mf.kind == "gauss2mf":
+        return MF("gauss2mf", (-p[2], p[3], -p[0], p[1]))
+    if mf.kind == "sigmf":
+        return MF("sigmf", (-p[0], -p[1]))
+    if mf.kind in ("dsigmf", "psigmf"):
+        return MF(mf.kind, (-p[0], -p[1], -p[2], -p[3]))
+    if mf.kind in ("smf", "zmf"):
+        return MF("zmf" if mf.kind == "smf" else "smf", (-p[1], -p[0]))
+    return MF(mf.kind, tuple(-v for v in reversed(p)))     # trimf, trapmf, pimf
 
 
 def _same_mf(a: MF, b: MF, tol: float = 1e-12) -> bool:
@@ -356,12 +374,14 @@ class _Linter:
             dead = fire <= 0.0
             if dead.any():
                 iy, ix = np.nonzero(dead)
-                self.add("error", "FZL005",
+                what = ("there is nothing to defuzzify" if out.default is None
+                        else f"the output is its default {_fmt(out.default)} there")
+                self.add("error" if out.default is None else "warning", "FZL005",
                          f"no rule concluding on '{out.name}' fires at {int(dead.sum())} of {dead.size} "
                          f"points with {c.error.name} in [{_fmt(ex[ix.min()])}, {_fmt(ex[ix.max()])}] and "
                          f"{c.rate.name} in [{_fmt(rx[iy.min()])}, {_fmt(rx[iy.max()])}] (e.g. "
-                         f"{c.error.name} = {_fmt(ex[ix[0]])}, {c.rate.name} = {_fmt(rx[iy[0]])}): there is "
-                         f"nothing to defuzzify", out.line, out.name)
+                         f"{c.error.name} = {_fmt(ex[ix[0]])}, {c.rate.name} = {_fmt(rx[iy[0]])}): {what}",
+                         out.line, out.name)
 
     # -- monotonicity ---------------------------------------------------------------------
     def monotonicity(self) -> None:

@@ -14,7 +14,7 @@ those, :mod:`fuzzygen.sampling` samples them, :mod:`fuzzygen.codegen` renders C.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from . import yamlio
@@ -23,8 +23,18 @@ from .yamlio import Node
 
 FORMAT_VERSION = 1
 
-#: Membership function types and their parameter counts (scikit-fuzzy names and order).
-MF_PARAMS = {"trimf": 3, "trapmf": 4, "gaussmf": 2}
+#: Membership function types and their parameter counts (MATLAB's and scikit-fuzzy's names,
+#: scikit-fuzzy's parameter order: ``sigmf [center, slope]`` where MATLAB writes ``[slope center]``).
+MF_PARAMS = {"trimf": 3, "trapmf": 4, "gaussmf": 2, "gbellmf": 3, "gauss2mf": 4, "sigmf": 2,
+             "dsigmf": 4, "psigmf": 4, "pimf": 4, "smf": 2, "zmf": 2}
+#: Parameter names per membership function, for messages and docs.
+MF_PARAM_NAMES = {"trimf": "a b c", "trapmf": "a b c d", "gaussmf": "mean sigma", "gbellmf": "a b c",
+                  "gauss2mf": "mean1 sigma1 mean2 sigma2", "sigmf": "center slope",
+                  "dsigmf": "center1 slope1 center2 slope2", "psigmf": "center1 slope1 center2 slope2",
+                  "pimf": "a b c d", "smf": "a b", "zmf": "a b"}
+#: Rule operators (``operators`` of a controller) scikit-fuzzy's Mamdani inference can run.
+OPERATORS = {"and": ("min", "prod"), "or": ("max", "probor"), "implication": ("min",),
+             "accumulation": ("max", "sum", "probor")}
 DEFUZZ_METHODS = ("centroid", "bisector", "mom", "som", "lom")
 DTYPES = ("float32", "q15")
 THRUSTERS = ("right", "left", "vertical")
@@ -43,8 +53,17 @@ class MF:
     params: tuple[float, ...]
 
     def breakpoints(self) -> tuple[float, ...]:
-        """Where the function has a corner (empty for gaussmf)."""
-        return () if self.kind == "gaussmf" else tuple(sorted(set(self.params)))
+        """Where the function has a corner or changes formula (empty for the smooth ones)."""
+        p = self.params
+        if self.kind in ("trimf", "trapmf"):
+            return tuple(sorted(set(p)))
+        if self.kind in ("smf", "zmf"):
+            return tuple(sorted({p[0], (p[0] + p[1]) / 2, p[1]}))
+        if self.kind == "pimf":
+            return tuple(sorted({*p, (p[0] + p[1]) / 2, (p[2] + p[3]) / 2}))
+        if self.kind == "gauss2mf":
+            return tuple(sorted({p[0], p[2]}))
+        return ()
 
 
 @dataclass(frozen=True)
@@ -85,6 +104,8 @@ class Variable:
     defuzzify: str = "centroid"  # outputs only
     thrusters: tuple[str, ...] = ()  # outputs only
     line: int = 0
+    #: outputs only: the value where no rule gives the output any membership (None: an error)
+    default: float | None = None
 
     def term(self, name: str) -> Term | None:
         return next((t for t in self.terms if t.name == name), None)
@@ -131,6 +152,27 @@ class TableSpec:
 
 
 @dataclass(frozen=True)
+class Operators:
+    """How a controller's rules combine (scikit-fuzzy's Mamdani inference).
+
+    ``and`` / ``or``: the antecedent connectives (min / prod, max / probor = a + b - ab);
+    ``implication``: how a rule's activation cuts its consequent term (min only: scikit-fuzzy's
+    control API has no other); ``accumulation``: how several rules concluding on the same term
+    combine (max / sum / probor; scikit-fuzzy's ``accumulation_method``). The output membership
+    is then always the max over the cut terms.
+    """
+
+    and_: str = "min"
+    or_: str = "max"
+    implication: str = "min"
+    accumulation: str = "max"
+
+    @property
+    def is_default(self) -> bool:
+        return self == Operators()
+
+
+@dataclass(frozen=True)
 class Controller:
     name: str
     description: str
@@ -140,6 +182,10 @@ class Controller:
     rules: tuple[Rule, ...]
     table: TableSpec
     line: int = 0
+    operators: Operators = Operators()
+    #: the inputs have roles error / rate (needed where the controller is a vehicle's FPD)
+    roles_given: bool = True
+    source: str = field(default="", compare=False)   # the file it was read from, for messages
 
     @property
     def inputs(self) -> tuple[Variable, Variable]:
@@ -193,7 +239,7 @@ class VehicleSpec:
 class System:
     name: str
     description: str
-    control_period_s: float
+    control_period_s: float | None     # required with a vehicle section
     controllers: dict[str, Controller]
     vehicle: VehicleSpec | None
     source: str                   # path as given
@@ -247,10 +293,12 @@ def parse_system(root: Node, source: str) -> System:
     name = name_node.as_str()
     _check_name(name_node, name, "system name")
     description = _opt_str(root, "description")
-    period_node = root.require("control_period_s")
-    period = period_node.as_number()
-    if period <= 0:
-        raise period_node.error(f"must be > 0 seconds, got {period}")
+    period_node = root.get("control_period_s")
+    period = None
+    if period_node is not None:
+        period = period_node.as_number()
+        if not period > 0:
+            raise period_node.error(f"must be > 0 seconds, got {period}")
     ctrl_node = root.require("controllers")
     ctrls = ctrl_node.expect_map("a mapping of controller name -> controller")
     if not ctrls:
@@ -261,7 +309,11 @@ def parse_system(root: Node, source: str) -> System:
         controllers[cname] = _parse_controller(cname, cnode)
     vehicle = None
     if root.get("vehicle") is not None:
-        vehicle = _parse_vehicle(root.require("vehicle"), controllers)
+        vnode = root.require("vehicle")
+        vehicle = _parse_vehicle(vnode, controllers)
+        if period is None:
+            raise root.error("control_period_s is required with a vehicle section: the FPD controllers "
+                             "rate their error over it", path="control_period_s")
     return System(name=name, description=description, control_period_s=period,
                   controllers=controllers, vehicle=vehicle, source=source,
                   sha256=yamlio.canonical_hash(root), data=root.plain())
@@ -291,6 +343,10 @@ def _parse_universe(node: Node) -> Universe:
     return Universe(lo, hi, pts)
 
 
+def _fmt(params) -> str:
+    return "[" + ", ".join(f"{p:g}" for p in params) + "]"
+
+
 def _parse_mf(node: Node, universe: Universe, term_name: str) -> MF:
     node.check_keys({"mf", "params"})
     kind_node = node.require("mf")
@@ -300,30 +356,78 @@ def _parse_mf(node: Node, universe: Universe, term_name: str) -> MF:
     pnode = node.require("params")
     items = pnode.expect_seq(f"a list of {MF_PARAMS[kind]} numbers")
     if len(items) != MF_PARAMS[kind]:
-        raise pnode.error(f"{kind} takes {MF_PARAMS[kind]} parameters, got {len(items)}")
+        raise pnode.error(f"{kind} takes {MF_PARAMS[kind]} parameters, got {len(items)} ({kind} [{MF_PARAM_NAMES[kind]}])")
     params = tuple(p.as_number() for p in items)
+    if not all(math.isfinite(p) for p in params):
+        raise pnode.error(f"{kind} parameters must be finite numbers, got {_fmt(params)}")
     lo, hi = universe.min, universe.max
     if kind in ("trimf", "trapmf"):
         if list(params) != sorted(params):
             raise pnode.error(f"{kind} parameters must be sorted (a <= b <= ...), got {list(params)}")
         core = (params[1], params[-2])
-        if params[0] == params[-1]:
-            raise pnode.error(f"{kind} has zero width ({list(params)})")
         if core[1] < lo or core[0] > hi:
             raise pnode.error(
                 f"term '{term_name}' peaks at {core[0]:g}..{core[1]:g}, outside its universe [{lo:g}, {hi:g}]")
-    else:
+        if params[0] == params[-1]:
+            # a singleton: scikit-fuzzy's trimf / trapmf are 1 exactly at x == b, 0 elsewhere
+            import numpy as np
+
+            if not np.any(np.linspace(lo, hi, universe.points) == params[0]):
+                raise pnode.error(
+                    f"term '{term_name}' has zero width ({_fmt(params)}): a singleton, which scikit-fuzzy "
+                    f"samples as 1 at x = {params[0]:g} only, but {params[0]:g} is not a sample of the universe "
+                    f"[{lo:g}, {hi:g}] with {universe.points} points; choose points so that it is "
+                    f"(step {universe.step:g})")
+        return MF(kind, params)
+    if kind == "gaussmf":
         mean, sigma = params
         if sigma <= 0:
             raise pnode.error(f"gaussmf sigma must be > 0, got {sigma:g}")
         if not lo <= mean <= hi:
             raise pnode.error(f"term '{term_name}' is centred at {mean:g}, outside its universe [{lo:g}, {hi:g}]")
+        return MF(kind, params)
+    problem = mf_problem(MF(kind, params), universe, term_name)
+    if problem:
+        raise pnode.error(problem)
     return MF(kind, params)
+
+
+def mf_problem(mf: MF, universe: Universe, term_name: str) -> str | None:
+    """What is wrong with a smooth membership function (gbellmf ... zmf) on ``universe``, or None."""
+    import numpy as np
+
+    from .reference import membership
+
+    kind, p = mf.kind, mf.params
+    ok, why = {
+        "gbellmf": (lambda: p[0] > 0 and p[1] > 0, "width a and slope b must be > 0"),
+        "gauss2mf": (lambda: p[1] > 0 and p[3] > 0 and p[0] <= p[2], "sigmas must be > 0 and mean1 <= mean2"),
+        "sigmf": (lambda: p[1] != 0, "the slope must not be 0"),
+        "dsigmf": (lambda: p[1] != 0 and p[3] != 0, "the slopes must not be 0"),
+        "psigmf": (lambda: p[1] != 0 and p[3] != 0, "the slopes must not be 0"),
+        "pimf": (lambda: p[0] < p[1] <= p[2] < p[3], "needs a < b <= c < d"),
+        "smf": (lambda: p[0] < p[1], "needs a < b (foot, then shoulder)"),
+        "zmf": (lambda: p[0] < p[1], "needs a < b (shoulder, then foot)"),
+    }[kind]
+    if not ok():
+        return f"{kind} {_fmt(p)} ({MF_PARAM_NAMES[kind]}): {why}"
+    x = np.linspace(universe.min, universe.max, universe.points)
+    with np.errstate(all="ignore"):
+        m = membership(mf, x)
+    where = f"term '{term_name}' ({kind} {_fmt(p)})"
+    if not np.all(np.isfinite(m)):
+        return f"{where} is not finite on the universe"
+    if m.min() < -1e-12 or m.max() > 1 + 1e-12:
+        i = int(np.argmin(m)) if m.min() < -1e-12 else int(np.argmax(m))
+        return f"{where} is {m[i]:.3g} at {x[i]:g}: a membership must stay within [0, 1]"
+    if m.max() <= 0:
+        return f"{where} is 0 at every sample of its universe [{universe.min:g}, {universe.max:g}]"
+    return None
 
 
 def _parse_variable(name: str, node: Node, line: int, *, is_output: bool) -> Variable:
     allowed = {"description", "unit", "scale", "universe", "terms"}
-    allowed |= {"defuzzify", "thrusters"} if is_output else {"role"}
+    allowed |= {"defuzzify", "thrusters", "default"} if is_output else {"role"}
     node.expect_map()
     node.check_keys(allowed)
     scale_node = node.require("scale")
@@ -343,7 +447,14 @@ def _parse_variable(name: str, node: Node, line: int, *, is_output: bool) -> Var
     role = ""
     defuzz = "centroid"
     thrusters: tuple[str, ...] = ()
+    default = None
     if is_output:
+        dfn = node.get("default")
+        if dfn is not None:
+            default = dfn.as_number()
+            if not (math.isfinite(default) and universe.min <= default <= universe.max):
+                raise dfn.error(f"default {default:g} (the output where no rule fires) must lie in the "
+                                f"universe [{universe.min:g}, {universe.max:g}]")
         dnode = node.get("defuzzify")
         if dnode is not None:
             defuzz = dnode.as_str()
@@ -357,28 +468,37 @@ def _parse_variable(name: str, node: Node, line: int, *, is_output: bool) -> Var
                 if t not in THRUSTERS:
                     raise i.error(f"unknown thruster '{t}'; known: {', '.join(THRUSTERS)}")
     else:
-        rnode = node.require("role")
-        role = rnode.as_str()
-        if role not in ("error", "rate"):
-            raise rnode.error(f"role must be 'error' or 'rate', got '{role}'")
+        rnode = node.get("role")
+        if rnode is not None:
+            role = rnode.as_str()
+            if role not in ("error", "rate"):
+                raise rnode.error(f"role must be 'error' or 'rate', got '{role}'")
     return Variable(name=name, unit=_opt_str(node, "unit", "1"), scale=scale, universe=universe,
                     terms=tuple(terms), description=_opt_str(node, "description"), role=role,
-                    defuzzify=defuzz, thrusters=thrusters, line=line)
+                    defuzzify=defuzz, thrusters=thrusters, line=line, default=default)
 
 
 def _parse_controller(name: str, node: Node) -> Controller:
     node.expect_map()
-    node.check_keys({"description", "inputs", "outputs", "rules", "table"})
+    node.check_keys({"description", "inputs", "outputs", "rules", "table", "operators"})
     in_node = node.require("inputs")
     inputs = [_parse_variable(k, v, in_node.key_lines[k], is_output=False)
               for k, v in in_node.expect_map("a mapping of input name -> input").items()]
     for v in inputs:
         _check_name(in_node, v.name, "input name", line=v.line)
-    roles = [v.role for v in inputs]
-    if sorted(roles) != ["error", "rate"]:
+    if len(inputs) != 2:
         raise in_node.error(
-            "an FPD controller has exactly two inputs, one with role 'error' and one with role 'rate'; "
-            f"got roles {roles}")
+            f"the controller has {len(inputs)} input(s) ({', '.join(v.name for v in inputs) or 'none'}); "
+            f"fuzzygen's tables have exactly two inputs (columns, rows)")
+    roles = [v.role for v in inputs]
+    roles_given = any(roles)
+    if roles_given and sorted(roles) != ["error", "rate"]:
+        raise in_node.error(
+            "give both inputs a role (one 'error', one 'rate') or neither; "
+            f"got roles {[r or '(none)' for r in roles]}")
+    if not roles_given:
+        # not an FPD controller: the first input is the table's columns, the second its rows
+        inputs = [replace(inputs[0], role="error"), replace(inputs[1], role="rate")]
     error = next(v for v in inputs if v.role == "error")
     rate = next(v for v in inputs if v.role == "rate")
     out_node = node.require("outputs")
@@ -392,8 +512,31 @@ def _parse_controller(name: str, node: Node) -> Controller:
             raise out_node.error(f"output '{v.name}' has the same name as an input", line=v.line)
     rules = _parse_rules(node.require("rules"), error, rate, outputs)
     table = _parse_table(node.get("table"), node)
+    operators = _parse_operators(node.get("operators"))
     return Controller(name=name, description=_opt_str(node, "description"), error=error, rate=rate,
-                      outputs=outputs, rules=rules, table=table, line=node.line)
+                      outputs=outputs, rules=rules, table=table, line=node.line, operators=operators,
+                      roles_given=roles_given, source=node.file)
+
+
+def _parse_operators(node: Node | None) -> Operators:
+    if node is None:
+        return Operators()
+    node.expect_map("a mapping {and: min|prod, or: max|probor, implication: min, accumulation: max|sum|probor}")
+    node.check_keys(set(OPERATORS))
+    vals = {}
+    for key, allowed in OPERATORS.items():
+        sub = node.get(key)
+        if sub is None:
+            continue
+        v = sub.as_str()
+        if key == "implication" and v == "prod":
+            raise sub.error("implication 'prod' (scaling each consequent by its rule's activation) cannot be "
+                            "expressed in scikit-fuzzy, fuzzygen's reference: its control API cuts every "
+                            "consequent with min; use implication: min")
+        if v not in allowed:
+            raise sub.error(f"unknown {key} operator '{v}'; supported: {', '.join(allowed)}")
+        vals[{"and": "and_", "or": "or_"}.get(key, key)] = v
+    return Operators(**vals)
 
 
 def _parse_table(node: Node | None, parent: Node) -> TableSpec:
@@ -637,6 +780,9 @@ def _parse_vehicle(node: Node, controllers: dict[str, Controller]) -> VehicleSpe
         if cname not in controllers:
             raise cn.error(f"no controller named '{cname}' (controllers: {', '.join(controllers)})")
         roles[role] = cname
+        if not controllers[cname].roles_given:
+            raise cn.error(f"the {role} controller '{cname}' is an FPD controller of the vehicle: give its "
+                           f"inputs the roles 'error' and 'rate'")
     _check_role_outputs(rnode, roles, controllers)
     base = _parse_pwm(node.get("pwm"), PwmSpec())
     pwm = {t: base for t in THRUSTERS}

@@ -30,30 +30,54 @@ def universe_array(var: Variable) -> np.ndarray:
 
 def membership(mf: MF, x: np.ndarray) -> np.ndarray:
     """Evaluate a membership function with scikit-fuzzy's own implementation."""
+    p = mf.params
     if mf.kind == "trimf":
-        return fuzz.trimf(x, list(mf.params))
+        return fuzz.trimf(x, list(p))
     if mf.kind == "trapmf":
-        return fuzz.trapmf(x, list(mf.params))
-    if mf.kind == "gaussmf":
-        return fuzz.gaussmf(x, mf.params[0], mf.params[1])
+        return fuzz.trapmf(x, list(p))
+    if mf.kind in _SKFUZZY_MF:
+        return getattr(fuzz, mf.kind)(x, *p)
     raise FuzzygenError(f"unsupported membership function '{mf.kind}'")
 
 
-def _variable(var: Variable, cls):
+#: Membership functions scikit-fuzzy takes as ``f(x, *params)`` (its parameter order).
+_SKFUZZY_MF = ("gaussmf", "gbellmf", "gauss2mf", "sigmf", "dsigmf", "psigmf", "pimf", "smf", "zmf")
+
+
+def probor(a, b):
+    """Probabilistic OR (MATLAB's ``probor``): a + b - a b."""
+    return np.subtract(np.add(a, b), np.multiply(a, b))
+
+
+#: Operator names of the model -> the functions scikit-fuzzy calls.
+AND_FUNCS = {"min": np.fmin, "prod": np.multiply}
+OR_FUNCS = {"max": np.fmax, "probor": probor}
+ACCUMULATION_FUNCS = {"max": np.fmax, "sum": np.add, "probor": probor}
+
+
+def _variable(var: Variable, cls, accumulation: str = "max"):
     kwargs = {"defuzzify_method": var.defuzzify} if cls is ctrl.Consequent else {}
     v = cls(universe_array(var), var.name, **kwargs)
+    if cls is ctrl.Consequent and accumulation != "max":
+        v.accumulation_method = ACCUMULATION_FUNCS[accumulation]
     x = v.universe
     for term in var.terms:
         v[term.name] = membership(term.mf, x)
     return v
 
 
-def build(controller: Controller) -> ctrl.ControlSystem:
-    """Build the scikit-fuzzy control system of one controller."""
+def build(controller: Controller, outputs: tuple[str, ...] | None = None) -> ctrl.ControlSystem:
+    """Build the scikit-fuzzy control system of one controller (``outputs``: only the rules'
+    conclusions on these outputs, and the rules that have some)."""
+    ops = controller.operators
     variables = {v.name: _variable(v, ctrl.Antecedent) for v in controller.inputs}
-    variables.update({v.name: _variable(v, ctrl.Consequent) for v in controller.outputs})
+    variables.update({v.name: _variable(v, ctrl.Consequent, ops.accumulation) for v in controller.outputs
+                      if outputs is None or v.name in outputs})
+    and_func, or_func = AND_FUNCS[ops.and_], OR_FUNCS[ops.or_]
     rules = []
     for rule in controller.rules:
+        if outputs is not None and not any(c.variable in outputs for c in rule.consequents):
+            continue
         ante = None
         for clause in rule.antecedents:
             t = variables[clause.variable][clause.term]
@@ -62,15 +86,53 @@ def build(controller: Controller) -> ctrl.ControlSystem:
             ante = t if ante is None else (ante & t if rule.connective == "and" else ante | t)
         cons = []
         for clause in rule.consequents:
+            if outputs is not None and clause.variable not in outputs:
+                continue
             t = variables[clause.variable][clause.term]
             cons.append(t % rule.weight if rule.weight != 1.0 else t)
-        rules.append(ctrl.Rule(antecedent=ante, consequent=cons, label=rule.origin or None))
+        rules.append(ctrl.Rule(antecedent=ante, consequent=cons, label=rule.origin or None,
+                               and_func=and_func, or_func=or_func))
     return ctrl.ControlSystem(rules)
+
+
+def no_rule_error(controller: Controller, output: Variable, inputs: Mapping[str, np.ndarray],
+                  empty: np.ndarray) -> FuzzygenError:
+    """The error for points where no rule fires and the output has no ``default``."""
+    return FuzzygenError(
+        f"no rule fires for output '{output.name}' {region(controller, inputs, empty)}, so it has no "
+        f"value there; add rules that cover it, or give the output a 'default:' (the value used where "
+        f"no rule fires; MATLAB uses the middle of the range, "
+        f"{(output.universe.min + output.universe.max) / 2:g})",
+        file=controller.source or None, line=output.line or None,
+        field=f"controllers.{controller.name}.outputs.{output.name}")
+
+
+def region(controller: Controller, inputs: Mapping[str, np.ndarray], mask: np.ndarray) -> str:
+    """Words for the points of ``mask``: how many, and the box of inputs that holds them."""
+    mask = np.asarray(mask, dtype=bool).ravel()
+    n = int(mask.sum())
+    box = ", ".join(f"{v.name} in [{np.min(np.ravel(inputs[v.name])[mask]):.4g}, "
+                    f"{np.max(np.ravel(inputs[v.name])[mask]):.4g}]" for v in controller.inputs)
+    return f"at {n} of {mask.size} point(s), within {box}"
+
+
+def empty_masks(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
+    """Per output, the points where no rule gives it any membership (its ``default`` applies)."""
+    out = _evaluator(controller).evaluate({controller.error.name: np.asarray(e, dtype=float),
+                                           controller.rate.name: np.asarray(de, dtype=float)},
+                                          on_empty="nan")
+    return {k: np.isnan(v) for k, v in out.items()}
 
 
 def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
              system: ctrl.ControlSystem | None = None, chunk: int = 2048) -> dict[str, np.ndarray]:
     """Run the scikit-fuzzy reference on normalised inputs.
+
+    Where no rule gives an output any membership, the output is its ``default`` (scikit-fuzzy
+    itself raises there, or for mom / som / lom returns a statistic of the whole universe): such
+    points are found with :func:`empty_masks` and each output with some is computed by a
+    system of only the rules that conclude on it, on its other points. Without a ``default``
+    that is a :class:`FuzzygenError` naming the region.
 
     Parameters
     ----------
@@ -92,9 +154,32 @@ def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
     de = np.asarray(de, dtype=float)
     if e.shape != de.shape:
         raise ValueError("e and de must have the same shape")
-    system = system or build(controller)
+    masks = empty_masks(controller, e, de) if e.size else {}
+    if not any(m.any() for m in masks.values()):
+        return _simulate(controller, system or build(controller), e, de, chunk,
+                         [o.name for o in controller.outputs])
+    out = {}
+    for o in controller.outputs:
+        m = masks[o.name]
+        if not m.any():
+            sub = build(controller, (o.name,))
+            out[o.name] = _simulate(controller, sub, e, de, chunk, [o.name])[o.name]
+            continue
+        if o.default is None:
+            raise no_rule_error(controller, o, {controller.error.name: e, controller.rate.name: de}, m)
+        v = np.full(e.shape, float(o.default))
+        keep = ~m
+        if keep.any():
+            sub = build(controller, (o.name,))
+            v[keep] = _simulate(controller, sub, e[keep], de[keep], chunk, [o.name])[o.name]
+        out[o.name] = v
+    return out
+
+
+def _simulate(controller: Controller, system: ctrl.ControlSystem, e: np.ndarray, de: np.ndarray,
+              chunk: int, names: list[str]) -> dict[str, np.ndarray]:
     flat_e, flat_de = e.ravel(), de.ravel()
-    out = {o.name: np.empty(flat_e.size) for o in controller.outputs}
+    out = {n: np.empty(flat_e.size) for n in names}
     for start in range(0, flat_e.size, chunk):
         sl = slice(start, start + chunk)
         sim = ctrl.ControlSystemSimulation(system, clip_to_bounds=True, cache=False)
@@ -107,28 +192,44 @@ def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
         except (ValueError, AssertionError) as exc:
             raise FuzzygenError(f"controller '{controller.name}': scikit-fuzzy could not evaluate "
                                 f"the rule base ({exc}); check that the rules cover every input") from None
-        for o in controller.outputs:
-            out[o.name][sl] = np.asarray(sim.output[o.name], dtype=float)
+        for n in names:
+            out[n][sl] = np.asarray(sim.output[n], dtype=float)
     return {k: v.reshape(e.shape) for k, v in out.items()}
 
 
 _EVALUATORS: dict[int, tuple[Controller, object]] = {}
 
 
-def evaluate_fast(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
-    """:func:`evaluate` through :class:`fuzzygen.evaluator.Evaluator`: the same values (it
-    reproduces ``ControlSystemSimulation`` to ~1e-14; ``tests/test_evaluator.py``), a few
-    hundred times faster. The generator samples and measures with this; tests compare the C
-    with :func:`evaluate` itself."""
+def _evaluator(controller: Controller):
     from .evaluator import Evaluator
 
     hit = _EVALUATORS.get(id(controller))
     if hit is None or hit[0] is not controller:
         hit = (controller, Evaluator.from_control_system(build(controller)))
         _EVALUATORS[id(controller)] = hit
-    out = hit[1].evaluate({controller.error.name: np.asarray(e, dtype=float),
-                           controller.rate.name: np.asarray(de, dtype=float)})
-    return {k: np.asarray(v, dtype=float) for k, v in out.items()}
+    return hit[1]
+
+
+def evaluate_fast(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`evaluate` through :class:`fuzzygen.evaluator.Evaluator`: the same values (it
+    reproduces ``ControlSystemSimulation`` to ~1e-14; ``tests/test_evaluator.py``), a few
+    hundred times faster. The generator samples and measures with this; tests compare the C
+    with :func:`evaluate` itself. Where no rule fires an output is its ``default``."""
+    e = np.asarray(e, dtype=float)
+    de = np.asarray(de, dtype=float)
+    out = _evaluator(controller).evaluate({controller.error.name: e, controller.rate.name: de},
+                                          on_empty="nan")
+    res = {}
+    for o in controller.outputs:
+        v = np.asarray(out[o.name], dtype=float)
+        bad = np.isnan(v)
+        if bad.any():
+            if o.default is None:
+                b = np.broadcast_arrays(e, de)
+                raise no_rule_error(controller, o, {controller.error.name: b[0], controller.rate.name: b[1]}, bad)
+            v = np.where(bad, float(o.default), v)
+        res[o.name] = v
+    return res
 
 
 def evaluate_inputs(controller: Controller, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -82,6 +82,8 @@ class ControllerReport:
     surfaces: tuple[SurfaceReport, ...]
     check_points: int
     seconds: float
+    #: (output, words for the grid points where no rule fires and the table holds its default)
+    defaults: tuple[tuple[Variable, str], ...] = ()
 
 
 def _reference_eval(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
@@ -110,7 +112,14 @@ def tabulate(system: System, evaluate: Evaluate = _reference_eval,
                 f32=ErrorStats.of(lookup_f32(surf, ce, cd) - truth[out.name]),
                 q15=ErrorStats.of(lookup_q15(surf, ce, cd) - truth[out.name]),
                 us_per_unit=sampling.us_per_unit(system, controller, out)))
-        reports.append(ControllerReport(controller, tuple(surfaces), int(ce.size), time.perf_counter() - t0))
+        defaults = []
+        if any(o.default is not None for o in controller.outputs):
+            for name, mask in reference.empty_masks(controller, ge, gd).items():
+                if mask.any():
+                    defaults.append((controller.output(name), reference.region(
+                        controller, {controller.error.name: ge, controller.rate.name: gd}, mask)))
+        reports.append(ControllerReport(controller, tuple(surfaces), int(ce.size), time.perf_counter() - t0,
+                                        tuple(defaults)))
     return reports
 
 

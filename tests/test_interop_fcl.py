@@ -197,7 +197,7 @@ def test_points_that_cannot_be_represented(pts, why):
 
 def _strip_lines(obj):
     if dataclasses.is_dataclass(obj):
-        return {f.name: _strip_lines(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name != "line"}
+        return {f.name: _strip_lines(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.compare and f.name != "line"}
     if isinstance(obj, (list, tuple)):
         return [_strip_lines(v) for v in obj]
     if isinstance(obj, dict):

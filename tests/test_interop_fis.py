@@ -98,9 +98,13 @@ def test_constructs_evaluate_like_scikit_fuzzy(method):
 
 
 def test_constructs_round_trip_to_the_same_fis():
-    """.fis -> YAML -> .fis reproduces the hand-written file byte for byte."""
+    """.fis -> YAML -> .fis reproduces the hand-written file byte for byte, plus the '% fuzzygen:'
+    comment lines that carry what a .fis has no field for."""
     s, _, _ = imported(CONSTRUCTS, "constructs.fis")
-    assert interop.export_controller(s, None, "fis") == CONSTRUCTS
+    text = interop.export_controller(s, None, "fis")
+    assert "\n".join(x for x in text.split("\n") if not x.startswith("% fuzzygen:")) == CONSTRUCTS
+    assert "% fuzzygen: points=201 scale=1 role=error\n" in text
+    assert "% fuzzygen: points=201 scale=1 default=0\n" in text
 
 
 @pytest.mark.parametrize("name", ["distance", "orientation", "depth"])
@@ -159,23 +163,20 @@ def test_option_errors():
 
 MALFORMED = [
     ("Type='mamdani'", "Type='sugeno'", 3, "Mamdani systems only"),
-    ("AndMethod='min'", "AndMethod='prod'", 8, "AndMethod='prod' is not supported"),
-    ("OrMethod='max'", "OrMethod='probor'", 9, "OrMethod='probor' is not supported"),
     ("ImpMethod='min'", "ImpMethod='prod'", 10, "ImpMethod='prod' is not supported"),
     ("AggMethod='max'", "AggMethod='sum'", 11, "AggMethod='sum' is not supported"),
     ("DefuzzMethod='centroid'", "DefuzzMethod='wtaver'", 12, "DefuzzMethod='wtaver'"),
-    ("MF3='pos':'trimf',[0 2 2]", "MF3='pos':'gbellmf',[1 2 2]", 20, "'gbellmf' (term 'pos') is a MATLAB type"),
+    ("MF3='pos':'trimf',[0 2 2]", "MF3='pos':'linsmf',[1 2]", 20, "'linsmf' (term 'pos') is a MATLAB type"),
+    ("AggMethod='max'", "AggMethod='probor'", 11, "AggMethod='probor' is not supported: MATLAB combines"),
     ("MF3='pos':'trimf',[0 2 2]", "MF3='pos':'trimf',[0 2 2 2]", 20, "trimf takes 3 parameters, got 4"),
     ("MF3='pos':'trimf',[0 2 2]", "MF3='pos':'trimf',[2 0 2]", 20, "must be sorted"),
     ("MF3='pos':'trimf',[0 2 2]", "MF3='pos':'trimf',[2.5 3 3]", 20, "outside the range [-2, 2]"),
     ("MF3='pos':'trimf',[0 2 2]", "MF3='pos':'trimf',[0 2 2", 20, "expected MF3='name':'type',[params]"),
-    ("MF3='pos':'trimf',[0 2 2]", "MF3='p s':'trimf',[0 2 2]", 20, "term name 'p s' must be a C identifier"),
     ("MF3='pos':'trimf',[0 2 2]", "MF3='neg':'trimf',[0 2 2]", 20, "term 'neg' of 'err' is defined twice"),
     ("MF2='zero':'gaussmf',[0.5 0]", "MF2='zero':'gaussmf',[0 0]", 19, "sigma must be > 0"),
     ("Range=[-2 2]", "Range=[2 -2]", 16, "must have min < max"),
     ("Range=[-2 2]", "Range=[-2 2 3]", 16, "Range takes [min max]"),
     ("NumMFs=3\nMF1='neg':'trapmf'", "NumMFs=4\nMF1='neg':'trapmf'", 17, "NumMFs=4 but [Input1] defines MF1, MF2, MF3"),
-    ("NumRules=7", "NumRules=8", 7, "NumRules=8 but [Rules] has 7"),
     ("1 1, 1 1 (1) : 1", "1 1, -1 1 (1) : 1", 46, "negated conclusion"),
     ("1 1, 1 1 (1) : 1", "1 4, 1 1 (1) : 1", 46, "index 4 is out of range"),
     ("1 1, 1 1 (1) : 1", "1 1, 1 1 (0) : 1", 46, "weight 0 is outside (0, 1]"),
@@ -188,7 +189,6 @@ MALFORMED = [
     ("1 1, 1 1 (1) : 1", "1 1, 0 0 (1) : 1", 46, "no conclusion"),
     ("Version=2.0", "Colour='blue'", 4, "unknown key 'Colour' in [System]"),
     ("[Rules]", "[Rulez]", 45, "unknown section [Rulez]"),
-    ("Name='err'", "Name='e-r-r'", 15, "variable name 'e-r-r' must be a C identifier"),
     ("Name='rate'", "Name='err'", 23, "variable 'err' is defined twice"),
     ("Range=[-1 1]\nNumMFs=3\nMF1='neg':'trimf',[-1 -1 0]", "NumMFs=3\nMF1='neg':'trimf',[-1 -1 0]", 22,
      "[Input2] has no Range="),
@@ -264,7 +264,8 @@ def test_cli_import_and_export(tmp_path, capsys):
     fis_out = tmp_path / "d.fis"
     assert main(["export", str(SHIPPED), "--controller", "distance", "-o", str(fis_out)]) == 0
     assert fis_out.read_text().startswith("[System]\nName='distance'")
-    assert "not written to .fis: scales" in capsys.readouterr().err
+    assert "not written to .fis: units" in capsys.readouterr().err
+    assert "% fuzzygen: points=257 scale=2.4 role=error" in fis_out.read_text()
     assert main(["export", str(SHIPPED), "--controller", "depth", "--to", "fis"]) == 0
     assert "Name='depth'" in capsys.readouterr().out
 

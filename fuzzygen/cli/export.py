@@ -11,8 +11,8 @@ from ..errors import FuzzygenError
 
 #: What each format has no place for (printed unless -q; docs/interop.md).
 LOST = {
-    "fis": "scales, units, descriptions, thrusters, universe points, control period, table spec "
-           "and the vehicle section (a .fis has no comments)",
+    "fis": "units, descriptions, thrusters, table spec and the vehicle section (universe points, scales, "
+           "roles, defaults and the control period are kept in '% fuzzygen:' comment lines)",
     "fcl": "the vehicle section and the other controllers (the rest is kept in fuzzygen comments)",
 }
 

@@ -30,6 +30,11 @@ def run(args) -> int:
     log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
     reports = tables.tabulate(system, progress=log)
     files = codegen.render(system, reports)
+    for r in reports:   # printed even with -q: the table holds a value no rule gave
+        for out, where in r.defaults:
+            print(f"{system.source}:{out.line}: warning: controllers.{r.controller.name}.outputs.{out.name}.default: "
+                  f"no rule fires {where} of the table grid; the table holds the default {out.default:g} there",
+                  file=sys.stderr)
     if system.vehicle is not None:
         from ..targets import fixed
 

@@ -16,6 +16,7 @@ import math
 import re
 from dataclasses import dataclass, field
 
+import numpy as np
 import yaml
 
 from ..errors import FuzzygenError
@@ -172,12 +173,16 @@ def check_term(fs: FuzzySystem, var: FuzzyVar, t: FuzzyTerm) -> None:
     if t.kind in ("trimf", "trapmf"):
         if list(p) != sorted(p):
             raise fs.error(f"{t.kind} parameters must be sorted (a <= b <= ...), got "
-                           f"{[compact_num(v) for v in p]}", t.line, t.label)
-        if p[0] == p[-1]:
-            raise fs.error(f"term '{t.name}' has zero width ({[compact_num(v) for v in p]})", t.line, t.label)
+                           f"[{' '.join(compact_num(v) for v in p)}]", t.line, t.label)
         if p[-2] < var.lo or p[1] > var.hi:
             raise fs.error(f"term '{t.name}' peaks at {p[1]:g}..{p[-2]:g}, outside the range "
                            f"[{var.lo:g}, {var.hi:g}] of '{var.name}'", t.line, t.label)
+    elif t.kind != "gaussmf":
+        from ..model import MF, Universe, mf_problem
+
+        problem = mf_problem(MF(t.kind, tuple(p)), Universe(var.lo, var.hi, DEFAULT_POINTS), t.name)
+        if problem:
+            raise fs.error(problem, t.line, t.label)
     else:
         mean, sigma = p
         if sigma <= 0:
@@ -307,6 +312,29 @@ def _table_rules(fs: FuzzySystem, rows: FuzzyVar, cols: FuzzyVar):
     return (cells, rest), ""
 
 
+#: The most universe points an import chooses by itself to put every breakpoint on a sample.
+MAX_ALIGNED_POINTS = 20001
+
+
+def aligned_points(v: FuzzyVar, least: int = DEFAULT_POINTS) -> int:
+    """Universe points for ``v``: the fewest from ``least`` on such that every membership-function
+    breakpoint inside the range is a sample (a singleton must be one to be seen at all, and a
+    corner between samples is smoothed by scikit-fuzzy's interpolation); ``least`` if none up to
+    :data:`MAX_ALIGNED_POINTS` does."""
+    from ..model import MF
+
+    span = v.hi - v.lo
+    fr = sorted({(b - v.lo) / span for t in v.terms for b in MF(t.kind, tuple(t.params)).breakpoints()
+                 if v.lo < b < v.hi})
+    if not fr:
+        return least
+    f = np.array(fr)
+    cells = np.arange(least - 1, MAX_ALIGNED_POINTS)
+    k = f[None, :] * cells[:, None]
+    ok = np.all(np.abs(k - np.round(k)) <= 1e-9 * cells[:, None], axis=1)
+    return int(cells[np.argmax(ok)] + 1) if ok.any() else least
+
+
 def _mf_yaml(t: FuzzyTerm) -> str:
     return f"{{mf: {t.kind}, params: [{', '.join(fnum(p) for p in t.params)}]}}"
 
@@ -325,9 +353,17 @@ def _var_yaml(v: FuzzyVar, role: str | None, scale: float, points: int, indent: 
         if v.meta.get("thrusters"):
             lines.append(f"{i2}thrusters: [{', '.join(v.meta['thrusters'])}]")
         lines.append(f"{i2}defuzzify: {v.defuzzify}")
+        if v.meta.get("default") is not None:
+            lines.append(f"{i2}default: {fnum(float(v.meta['default']))}")
     lines.append(f"{i2}universe: {{min: {fnum(v.lo)}, max: {fnum(v.hi)}, points: {points}}}")
     lines.append(f"{i2}terms:")
+    x = np.linspace(v.lo, v.hi, points)
     for t in v.terms:
+        if t.kind in ("trimf", "trapmf") and t.params[0] == t.params[-1]:
+            # a singleton is seen only on a sample: put it exactly on the nearest one
+            k = int(np.argmin(np.abs(x - t.params[0])))
+            if abs(x[k] - t.params[0]) <= 1e-9 * (v.hi - v.lo):
+                t = FuzzyTerm(t.name, t.kind, (float(x[k]),) * len(t.params), t.line, t.label)
         lines.append(f"{i2}  {ystr(t.name)}: {_mf_yaml(t)}")
     return lines
 
@@ -375,8 +411,9 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
             return opts.points
         if v.meta.get("points") is not None:
             return int(v.meta["points"])
-        point_notes.append(v.name)
-        return DEFAULT_POINTS
+        n = aligned_points(v)
+        point_notes.append(f"{v.name} {n}")
+        return n
 
     if opts.points is not None and not 3 <= opts.points <= 100001:
         raise FuzzygenError(f"--points {opts.points}: must be between 3 and 100001")
@@ -418,9 +455,19 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
     body.append("    inputs:")
     for v, role in ((err, "error"), (rate, "rate")):
         body += _var_yaml(v, role, scale_of(v), points_of(v), "      ")
+    ops = fs.meta.get("operators") or {}
+    if ops:
+        body.append(f"    operators: {{{', '.join(f'{k}: {v}' for k, v in ops.items())}}}")
     body.append("    outputs:")
+    default_notes: list[str] = []
     for v in fs.outputs:
-        body += _var_yaml(v, None, scale_of(v), points_of(v), "      ")
+        n = points_of(v)
+        # a .fis defines the output where no rule fires as the middle of its range; one that
+        # fuzzygen wrote says in its comments whether there is a default
+        if v.meta.get("default") is None and fs.fmt == "MATLAB FIS" and "points" not in v.meta:
+            v.meta["default"] = (v.lo + v.hi) / 2
+            default_notes.append(f"{v.name} {fnum(v.meta['default'])}")
+        body += _var_yaml(v, None, scale_of(v), n, "      ")
     body.append("    rules:")
     if table is not None:
         cells, rest = table
@@ -472,7 +519,10 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
     if defaults:
         notes.append(f"scale 1.0 for {', '.join(defaults)} (the source ranges are the universes)")
     if point_notes:
-        notes.append(f"universe points {DEFAULT_POINTS}")
+        notes.append(f"universe points (every membership-function breakpoint a sample): {', '.join(point_notes)}")
+    if default_notes:
+        notes.append(f"default where no rule fires (MATLAB's convention, the middle of the range): "
+                     f"{', '.join(default_notes)}")
     if notes:
         head.append("# Not in the source file, set by the importer (review them):")
         head += [f"#   {n}" for n in notes]
@@ -500,9 +550,10 @@ def from_controller(system: System, c: Controller) -> FuzzySystem:
         meta = {"scale": v.scale, "unit": v.unit, "points": v.universe.points,
                 "description": v.description}
         if kind == "inputs":
-            meta["role"] = v.role
+            meta["role"] = v.role if c.roles_given else None
         else:
             meta["thrusters"] = list(v.thrusters)
+            meta["default"] = v.default
         return FuzzyVar(v.name, v.universe.min, v.universe.max, terms, v.line, label,
                         defuzzify=v.defuzzify, defuzzify_line=v.line, meta=meta)
 
@@ -515,6 +566,10 @@ def from_controller(system: System, c: Controller) -> FuzzySystem:
     meta = {"system": system.name, "control_period_s": system.control_period_s,
             "system_description": system.description, "controller_description": c.description,
             "table_points": list(c.table.points), "table_dtype": list(c.table.dtypes)}
+    ops = c.operators
+    meta["operators"] = {k: v for k, v, d in (("and", ops.and_, "min"), ("or", ops.or_, "max"),
+                                              ("implication", ops.implication, "min"),
+                                              ("accumulation", ops.accumulation, "max")) if v != d}
     table_rows = next((r.antecedents[0].variable for r in c.rules if r.origin.startswith("rule table")), None)
     if table_rows:
         meta["table_rows"] = table_rows

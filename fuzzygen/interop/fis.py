@@ -10,10 +10,16 @@ An input index of 0 means "don't care", a negative one "NOT"; an output index of
 rule says nothing about that output. MATLAB's ``gaussmf`` takes ``[sigma c]``; scikit-fuzzy and
 the YAML take ``(mean, sigma)``: the reader and writer swap them.
 
-Only what scikit-fuzzy computes is accepted: ``Type='mamdani'``, ``AndMethod='min'``,
-``OrMethod='max'``, ``ImpMethod='min'``, ``AggMethod='max'``, the five defuzzification methods,
-and ``trimf``, ``trapmf``, ``gaussmf`` terms. Anything else is an error naming the line.
-Blank lines and lines starting with ``%`` or ``#`` are skipped.
+Only what scikit-fuzzy computes is accepted: ``Type='mamdani'``, ``AndMethod`` min / prod,
+``OrMethod`` max / probor, ``ImpMethod='min'``, ``AggMethod='max'``, the five defuzzification
+methods, and the membership functions trimf, trapmf, gaussmf, gbellmf, gauss2mf, sigmf, dsigmf,
+psigmf, pimf, smf, zmf (parameters reordered to scikit-fuzzy's). Anything else is an error naming
+the line. What MATLAB accepts and the model cannot hold as written is repaired, with a warning
+naming the line: a ``NumRules`` that does not match the rule lines, float noise at the edges
+(``-1.11e-16`` for 0), names that are not C identifiers (mapped, the mapping printed).
+Blank lines and lines starting with ``%`` or ``#`` are skipped, except ``% fuzzygen: key=value ...``
+lines, which fuzzygen's export writes (universe points, scale, role, default, control period: what a
+.fis has no field for) and the reader takes back.
 """
 
 from __future__ import annotations
@@ -25,8 +31,27 @@ from ..errors import FuzzygenError
 from ..model import DEFUZZ_METHODS
 from .common import FuzzyClause, FuzzyRule, FuzzySystem, FuzzyTerm, FuzzyVar, compact_num
 
-#: Methods fuzzygen's reference (scikit-fuzzy's Mamdani inference) computes.
-SUPPORTED = {"AndMethod": "min", "OrMethod": "max", "ImpMethod": "min", "AggMethod": "max"}
+#: Methods fuzzygen's reference (scikit-fuzzy's Mamdani inference) computes, and the model's
+#: operator each sets.
+SUPPORTED = {"AndMethod": ("and", ("min", "prod")), "OrMethod": ("or", ("max", "probor")),
+             "ImpMethod": ("implication", ("min",)), "AggMethod": ("aggregation", ("max",))}
+#: Why a MATLAB method fuzzygen cannot reproduce is refused.
+_UNSUPPORTED_WHY = {
+    ("ImpMethod", "prod"): "scikit-fuzzy, fuzzygen's reference, cuts every consequent with min (its control "
+                           "API has no product implication)",
+    ("AggMethod", "sum"): "MATLAB adds the implied sets of all rules; scikit-fuzzy, fuzzygen's reference, "
+                          "combines the rules of one term and then takes the max over the terms, which "
+                          "differs wherever two output terms overlap",
+    ("AggMethod", "probor"): "MATLAB combines the implied sets of all rules with probor; scikit-fuzzy, "
+                             "fuzzygen's reference, combines the rules of one term and then takes the max "
+                             "over the terms, which differs wherever two output terms overlap",
+}
+#: MATLAB parameter order -> scikit-fuzzy's (indices into the MATLAB vector) and counts.
+_REORDER = {"trimf": (0, 1, 2), "trapmf": (0, 1, 2, 3), "gaussmf": (1, 0), "gbellmf": (0, 1, 2),
+            "gauss2mf": (1, 0, 3, 2), "sigmf": (1, 0), "dsigmf": (1, 0, 3, 2), "psigmf": (1, 0, 3, 2),
+            "pimf": (0, 1, 2, 3), "smf": (0, 1), "zmf": (0, 1)}
+#: Relative size of what is taken as float noise (of the variable's range).
+NOISE = 1e-12
 _SYSTEM_KEYS = {"Name", "Type", "Version", "NumInputs", "NumOutputs", "NumRules", "AndMethod", "OrMethod",
                 "ImpMethod", "AggMethod", "DefuzzMethod", "DisableStructuralChecks"}
 _VAR_KEYS = {"Name", "Range", "NumMFs"}
@@ -48,6 +73,7 @@ class _Section:
         self.values: dict[str, tuple[str, int]] = {}
         self.mfs: dict[int, tuple[str, int]] = {}
         self.rules: list[tuple[str, int]] = []
+        self.meta: dict[str, tuple[str, int]] = {}    # from '% fuzzygen: key=value' lines
 
 
 def _err(name: str, line: int | None, label: str | None, message: str) -> FuzzygenError:
@@ -92,6 +118,11 @@ def _sections(text: str, name: str) -> list[_Section]:
     cur: _Section | None = None
     for lineno, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
+        if line.startswith("% fuzzygen:") and cur is not None:
+            for item in line[len("% fuzzygen:"):].split():
+                k, _, v = item.partition("=")
+                cur.meta[k] = (v, lineno)
+            continue
         if not line or line[0] in "%#":
             continue
         m = _SECTION.match(line)
@@ -146,13 +177,55 @@ def _require(sec: _Section, key: str, name: str) -> tuple[str, int]:
     return sec.values[key]
 
 
-def _variable(sec: _Section, name: str, is_output: bool) -> FuzzyVar:
+def _identifier(text: str) -> str:
+    """``text`` as a C identifier: other characters become '_', a leading digit gets a '_'."""
+    out = re.sub(r"[^A-Za-z0-9_]", "_", text.strip()) or "_"
+    return "_" + out if out[0].isdigit() else out
+
+
+def _ident(text: str, taken: set[str], what: str, name: str, line: int, label: str,
+           warnings: list) -> str:
+    """A C identifier for ``text`` not in ``taken``; a warning when it had to be changed."""
+    new = _identifier(text)
+    if new == text:         # a valid name stays as written (a repeated one is an error later)
+        taken.add(new)
+        return new
+    base, k = new, 2
+    while new in taken:
+        new, k = f"{base}_{k}", k + 1
+    taken.add(new)
+    if new != text:
+        warnings.append(_err(name, line, label, f"{what.format(text=text)} is not a C identifier; "
+                                                f"imported as '{new}'"))
+    return new
+
+
+def _denoise(values: list[float], lo: float, hi: float, name: str, line: int, label: str,
+             warnings: list) -> list[float]:
+    """Values within NOISE of the range's span from 0 or an edge, snapped to it (with a warning)."""
+    tol = NOISE * max(hi - lo, abs(lo), abs(hi))
+    out = []
+    for v in values:
+        for target in (0.0, lo, hi):
+            if v != target and abs(v - target) <= tol:
+                warnings.append(_err(name, line, label, f"{v!r} is {target:g} up to float noise "
+                                                        f"(|difference| {abs(v - target):.3g}); read as {target:g}"))
+                v = target
+                break
+        out.append(v)
+    return out
+
+
+def _variable(sec: _Section, name: str, is_output: bool, warnings: list, taken: set[str]) -> FuzzyVar:
     vname, vline = _require(sec, "Name", name)
     vname = _string(vname, name, vline, f"{sec.label} Name")
+    vname = _ident(vname, taken, "variable name '{text}'", name, vline, f"{sec.label} Name", warnings)
     rtext, rline = _require(sec, "Range", name)
     rng = _vector(rtext, name, rline, f"{sec.label} Range")
     if len(rng) != 2:
         raise _err(name, rline, f"{sec.label} Range", f"Range takes [min max], got {len(rng)} numbers")
+    if rng[0] < rng[1]:
+        rng = _denoise(rng, rng[0], rng[1], name, rline, f"{sec.label} Range", warnings)
     ntext, nline = _require(sec, "NumMFs", name)
     nmfs = _int(ntext, name, nline, f"{sec.label} NumMFs")
     if sorted(sec.mfs) != list(range(1, nmfs + 1)):
@@ -160,6 +233,7 @@ def _variable(sec: _Section, name: str, is_output: bool) -> FuzzyVar:
         raise _err(name, nline, f"{sec.label} NumMFs",
                    f"NumMFs={nmfs} but {sec.label} defines {have}; expected MF1..MF{nmfs}")
     terms = []
+    term_names: set[str] = set()
     for j in range(1, nmfs + 1):
         text, line = sec.mfs[j]
         label = f"{sec.label} MF{j}"
@@ -168,17 +242,36 @@ def _variable(sec: _Section, name: str, is_output: bool) -> FuzzyVar:
             raise _err(name, line, label, f"expected MF{j}='name':'type',[params], got {text!r}")
         tname, kind, ptext = m.group(1), m.group(2), m.group(3)
         params = _vector(ptext, name, line, label)
-        if kind not in ("trimf", "trapmf", "gaussmf"):
+        if kind not in _REORDER:
             known = "a MATLAB" if kind in _MATLAB_MFS else "an unknown"
             raise _err(name, line, label, f"membership function '{kind}' (term '{tname}') is {known} "
-                                          f"type fuzzygen cannot represent; supported: trimf, trapmf, gaussmf")
-        need = {"trimf": 3, "trapmf": 4, "gaussmf": 2}[kind]
+                                          f"type fuzzygen cannot represent; supported: {', '.join(_REORDER)}")
+        need = len(_REORDER[kind])
         if len(params) != need:
             raise _err(name, line, label, f"{kind} takes {need} parameters, got {len(params)}")
-        if kind == "gaussmf":           # MATLAB [sigma c] -> (mean, sigma)
-            params = [params[1], params[0]]
+        params = [params[i] for i in _REORDER[kind]]       # MATLAB order -> scikit-fuzzy's
+        if rng[0] < rng[1]:
+            params = _denoise(params, rng[0], rng[1], name, line, label, warnings)
+        tname = _ident(tname, term_names, "term '{text}' of '" + vname + "'", name, line, label, warnings)
         terms.append(FuzzyTerm(tname, kind, tuple(params), line, label))
-    return FuzzyVar(vname, rng[0], rng[1], terms, vline, sec.label, range_line=rline)
+    v = FuzzyVar(vname, rng[0], rng[1], terms, vline, sec.label, range_line=rline)
+    for key, (value, line) in sec.meta.items():
+        v.meta[key] = _meta_value(key, value, name, line)
+    return v
+
+
+_META_KEYS = {"points": int, "scale": float, "role": str, "default": float, "control_period_s": float}
+
+
+def _meta_value(key: str, value: str, name: str, line: int):
+    kind = _META_KEYS.get(key)
+    if kind is None:
+        raise _err(name, line, f"% fuzzygen: {key}", f"unknown fuzzygen comment key '{key}'; known: "
+                                                   f"{', '.join(_META_KEYS)}")
+    if kind is str:
+        return value
+    v = _number(value, name, line, f"% fuzzygen: {key}")
+    return _int(value, name, line, f"% fuzzygen: {key}") if kind is int else v
 
 
 def parse(text: str, name: str = "<string>") -> FuzzySystem:
@@ -195,14 +288,19 @@ def parse(text: str, name: str = "<string>") -> FuzzySystem:
         raise _err(name, tline, "[System] Type",
                    f"Type='{ftype}': fuzzygen reads Mamdani systems only (a Sugeno system's outputs "
                    f"are functions of the inputs, not fuzzy sets)")
-    for key, want in SUPPORTED.items():
+    warnings: list[FuzzygenError] = []
+    operators = {}
+    for key, (op, allowed) in SUPPORTED.items():
         if key in system.values:
             vtext, vline = system.values[key]
-            value = _string(vtext, name, vline, f"[System] {key}")
-            if value.lower() != want:
+            value = _string(vtext, name, vline, f"[System] {key}").lower()
+            if value not in allowed:
+                why = _UNSUPPORTED_WHY.get((key, value))
                 raise _err(name, vline, f"[System] {key}",
-                           f"{key}='{value}' is not supported: fuzzygen's inference uses {key}='{want}' "
-                           f"(scikit-fuzzy's Mamdani min/max)")
+                           f"{key}='{value}' is not supported: " + (
+                               why if why else f"fuzzygen's inference takes {key} {' or '.join(allowed)}"))
+            if value != allowed[0] and op in ("and", "or"):
+                operators[op] = value
     dtext, dline = system.values.get("DefuzzMethod", ("'centroid'", system.line))
     defuzz = _string(dtext, name, dline, "[System] DefuzzMethod").lower()
     if defuzz not in DEFUZZ_METHODS:
@@ -221,8 +319,9 @@ def parse(text: str, name: str = "<string>") -> FuzzySystem:
             have = ", ".join(s.label for s in secs) or "none"
             raise _err(name, vline, f"[System] {key}",
                        f"{key}={n} but the file has {have}; expected [{kind}1]..[{kind}{n}]")
-    inputs = [_variable(s, name, False) for s in inputs_s]
-    outputs = [_variable(s, name, True) for s in outputs_s]
+    taken: set[str] = set()
+    inputs = [_variable(s, name, False, warnings, taken) for s in inputs_s]
+    outputs = [_variable(s, name, True, warnings, taken) for s in outputs_s]
     for o in outputs:
         o.defuzzify, o.defuzzify_line = defuzz, dline
 
@@ -235,10 +334,16 @@ def parse(text: str, name: str = "<string>") -> FuzzySystem:
         rtext, rline = system.values["NumRules"]
         n = _int(rtext, name, rline, "[System] NumRules")
         if n != len(rules):
-            raise _err(name, rline, "[System] NumRules",
-                       f"NumRules={n} but [Rules] has {len(rules)} rule line(s)")
+            warnings.append(_err(name, rline, "[System] NumRules",
+                                 f"NumRules={n} but [Rules] has {len(rules)} rule line(s); all "
+                                 f"{len(rules)} are imported"))
+    sname = _ident(sname, set(), "system name '{text}'", name, sline, "[System] Name", warnings)
     fs = FuzzySystem(sname, inputs, outputs, rules, name, "MATLAB FIS", line=sline,
-                     rules_line=rules_s.line if rules_s else system.line)
+                     rules_line=rules_s.line if rules_s else system.line, warnings=warnings)
+    if operators:
+        fs.meta["operators"] = operators
+    for key, (value, line) in system.meta.items():
+        fs.meta[key] = _meta_value(key, value, name, line)
     if len(inputs) != 2:
         raise _err(name, counts["NumInputs"][1], "[System] NumInputs",
                    f"NumInputs={len(inputs)}: a fuzzygen controller is an FPD controller with exactly "
@@ -302,6 +407,11 @@ def write(fs: FuzzySystem) -> str:
         for t in v.terms:
             if "'" in t.name or "'" in v.name:
                 raise FuzzygenError("names cannot contain a quote in a .fis", file=fs.file, line=t.line, field=t.label)
+    ops = fs.meta.get("operators") or {}
+    if ops.get("accumulation", "max") != "max":
+        raise FuzzygenError(f"accumulation '{ops['accumulation']}' cannot be written to a .fis: MATLAB's "
+                            f"AggMethod combines the implied sets of all rules, scikit-fuzzy's accumulation "
+                            f"only the rules of one term", file=fs.file, line=fs.line)
     lines = [
         "[System]",
         f"Name={_q(fs.name)}",
@@ -310,19 +420,28 @@ def write(fs: FuzzySystem) -> str:
         f"NumInputs={len(fs.inputs)}",
         f"NumOutputs={len(fs.outputs)}",
         f"NumRules={len(fs.rules)}",
-        "AndMethod='min'",
-        "OrMethod='max'",
+        f"AndMethod={_q(ops.get('and', 'min'))}",
+        f"OrMethod={_q(ops.get('or', 'max'))}",
         "ImpMethod='min'",
         "AggMethod='max'",
         f"DefuzzMethod={_q(fs.outputs[0].defuzzify)}",
     ]
+    if fs.meta.get("control_period_s") is not None:
+        lines.append(f"% fuzzygen: control_period_s={compact_num(fs.meta['control_period_s'])}")
     for kind, vars_ in (("Input", fs.inputs), ("Output", fs.outputs)):
         for i, v in enumerate(vars_, 1):
             lines += ["", f"[{kind}{i}]", f"Name={_q(v.name)}",
                       f"Range=[{compact_num(v.lo)} {compact_num(v.hi)}]", f"NumMFs={len(v.terms)}"]
             for j, t in enumerate(v.terms, 1):
-                params = t.params if t.kind != "gaussmf" else (t.params[1], t.params[0])
+                order = _REORDER[t.kind]
+                params = [0.0] * len(order)
+                for sk, mat in enumerate(order):    # scikit-fuzzy order -> MATLAB's
+                    params[mat] = t.params[sk]
                 lines.append(f"MF{j}={_q(t.name)}:{_q(t.kind)},[{' '.join(compact_num(p) for p in params)}]")
+            extra = [f"{k}={compact_num(v.meta[k]) if k != 'role' else v.meta[k]}"
+                     for k in ("points", "scale", "role", "default") if v.meta.get(k) not in (None, "")]
+            if extra:   # what a .fis has no field for, in a comment (MATLAB skips '%' lines)
+                lines.append(f"% fuzzygen: {' '.join(extra)}")
     lines += ["", "[Rules]"]
     for r in fs.rules:
         a = {c.var: c for c in r.antecedents}
