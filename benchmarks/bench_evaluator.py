@@ -7,6 +7,12 @@ both, points per second, the speed-up and the largest difference between them.
     python benchmarks/bench_evaluator.py            # skfuzzy on the whole grid (~30-60 s)
     python benchmarks/bench_evaluator.py --quick    # skfuzzy on a subset, scaled per point
     python benchmarks/bench_evaluator.py --openrov  # the orientation controller of openrov.yaml
+    python benchmarks/bench_evaluator.py --cases    # one row per case off the fast path (see CASES)
+
+``--cases`` times the evaluator on the whole 257 x 257 grid (best of 3) and scikit-fuzzy on a
+random subset of the same grid (--subset points, scaled per point) for each variant of the 5x5
+controller in :data:`CASES` (gaussian output terms, each defuzzification method, the new
+membership functions, prod / probor), all in one run, with the largest difference / range.
 """
 
 from __future__ import annotations
@@ -72,6 +78,113 @@ def orientation_controller() -> ctrl.ControlSystem:
     return ctrl.ControlSystem(rules)
 
 
+def variant(out_terms: str = "tri", defuzz: str = "centroid", in_terms: str = "tri",
+            and_func=np.fmin, or_func=np.fmax, accumulation=None) -> ctrl.ControlSystem:
+    """The 5x5 orientation controller with other output / input terms, method and operators.
+
+    ``out_terms`` / ``in_terms``: ``tri`` (the evenly spaced partition), ``gauss`` (gaussmf of
+    sigma = step / 2 at the same centres), ``bell`` (gbellmf, a = step / 2, b = 2), ``sig``
+    (sigmf / psigmf: shoulders sigmf, inner terms psigmf).
+    """
+    u = np.linspace(-1, 1, 201)
+
+    def partition(var, names, kind):
+        step = 2.0 / (len(names) - 1)
+        for k, name in enumerate(names):
+            c = -1 + k * step
+            if kind == "gauss":
+                var[name] = fuzz.gaussmf(u, c, step / 2)
+            elif kind == "bell":
+                var[name] = fuzz.gbellmf(u, step / 2, 2.0, c)
+            elif kind == "sig":
+                if k == 0:
+                    var[name] = fuzz.sigmf(u, c + step / 2, -8.0 / step)
+                elif k == len(names) - 1:
+                    var[name] = fuzz.sigmf(u, c - step / 2, 8.0 / step)
+                else:
+                    var[name] = fuzz.psigmf(u, c - step / 2, 8.0 / step, c + step / 2, -8.0 / step)
+            elif k == 0:
+                var[name] = fuzz.trapmf(u, [-1 - 2 * step, -1 - step, -1, -1 + step])
+            elif k == len(names) - 1:
+                var[name] = fuzz.trapmf(u, [1 - step, 1, 1 + step, 1 + 2 * step])
+            else:
+                var[name] = fuzz.trimf(u, [c - step, c, c + step])
+
+    e, de = ctrl.Antecedent(u, "e"), ctrl.Antecedent(u, "de")
+    rm = ctrl.Consequent(u, "RM", defuzzify_method=defuzz)
+    lm = ctrl.Consequent(u, "LM", defuzzify_method=defuzz)
+    if accumulation is not None:
+        rm.accumulation_method = lm.accumulation_method = accumulation
+    names = ["VN", "N", "Z", "P", "VP"]
+    for var in (e, de):
+        partition(var, names, in_terms)
+    for var in (rm, lm):
+        partition(var, ["R", "SR", "NM", "SF", "F"], out_terms)
+    base = orientation_controller()
+    rules = []
+    for r in base.rules:
+        (a1, a2), cons = _rule_parts(r)
+        rules.append(ctrl.Rule(de[a1] & e[a2], (rm[cons[0]], lm[cons[1]]), and_func=and_func, or_func=or_func))
+    return ctrl.ControlSystem(rules)
+
+
+def _rule_parts(rule):
+    ant = rule.antecedent
+    return (ant.term1.label, ant.term2.label), [c.term.label for c in rule.consequent]
+
+
+def _probor(a, b):
+    return a + b - a * b
+
+
+#: The cases of --cases: label -> keyword arguments of :func:`variant`.
+CASES = {
+    "centroid, triangles (fast path)": {},
+    "centroid, gaussian output terms": {"out_terms": "gauss"},
+    "centroid, gbellmf output terms": {"out_terms": "bell"},
+    "bisector, triangles": {"defuzz": "bisector"},
+    "mom, triangles": {"defuzz": "mom"},
+    "som, triangles": {"defuzz": "som"},
+    "lom, triangles": {"defuzz": "lom"},
+    "centroid, sigmf/psigmf inputs": {"in_terms": "sig"},
+    "centroid, and prod / or probor": {"and_func": np.multiply, "or_func": _probor},
+    "centroid, accumulation sum": {"accumulation": np.add},
+}
+
+
+def run_cases(args) -> int:
+    rng = np.random.default_rng(0)
+    print(f"python {platform.python_version()}, numpy {np.__version__}, scikit-fuzzy {fuzz.__version__}, "
+          f"{platform.machine()}; grid {args.grid} x {args.grid}; scikit-fuzzy on {args.subset} random grid "
+          f"points, scaled per point")
+    head = f"{'case':<34} {'evaluator pts/s':>16} {'skfuzzy pts/s':>14} {'speed-up':>9} {'max diff/range':>15}"
+    print(head)
+    print("-" * len(head))
+    worst = float("inf")
+    for label, kw in CASES.items():
+        system = variant(**kw)
+        axes = [np.linspace(-1, 1, args.grid)] * 2
+        mesh = np.meshgrid(*axes, indexing="ij")
+        points = {a.label: m.ravel() for a, m in zip(system.antecedents, mesh)}
+        n = mesh[0].size
+        ev = Evaluator.from_control_system(system)
+        ours = ev.evaluate(points, chunk=args.chunk)
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            ours = ev.evaluate(points, chunk=args.chunk)
+            times.append(time.perf_counter() - t0)
+        t_ours = min(times)
+        idx = np.sort(rng.choice(n, size=min(args.subset, n), replace=False))
+        ref, t_sk = run_skfuzzy(system, {k: v[idx] for k, v in points.items()})
+        ratio = (t_sk / idx.size) / (t_ours / n)
+        worst = min(worst, ratio)
+        diff = max(float(np.max(np.abs(ours[k][idx] - ref[k]))) for k in ref) / 2.0
+        print(f"{label:<34} {n / t_ours:16,.0f} {idx.size / t_sk:14,.0f} {ratio:8.0f}x {diff:15.2e}")
+    print(f"smallest speed-up {worst:.0f}x (goal >= 100x: {'met' if worst >= 100 else 'NOT met'})")
+    return 0
+
+
 def openrov_orientation() -> ctrl.ControlSystem:
     from fuzzygen.model import load_system
     from fuzzygen.reference import build
@@ -101,7 +214,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--chunk", type=int, default=4096, help="Evaluator.evaluate chunk")
     ap.add_argument("--openrov", action="store_true",
                     help="use the orientation controller of firmware/controllers/openrov.yaml")
+    ap.add_argument("--cases", action="store_true", help="one row per case of CASES, in one run")
     args = ap.parse_args(argv)
+    if args.cases:
+        if args.subset == 4096:
+            args.subset = 1024
+        return run_cases(args)
 
     system = openrov_orientation() if args.openrov else orientation_controller()
     label = "openrov.yaml orientation" if args.openrov else "orientation (paper Table 2)"
