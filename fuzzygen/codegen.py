@@ -46,6 +46,8 @@ def _rows(items: list[str], per_line: int) -> list[str]:
 
 
 def _err(stats, rep: SurfaceReport) -> str:
+    if not rep.thrusters:
+        return f"{stats.max:.3g} ({rep.pct(stats.max):.3g} % of range)"
     return f"{stats.max:.3g} ({rep.us(stats.max):.3g} us)"
 
 

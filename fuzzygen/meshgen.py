@@ -21,6 +21,9 @@ from .sampling import ErrorStats
 
 #: Defaults when neither the YAML nor the command line gives them.
 DEFAULT_TOLERANCE_US = 1.0
+#: ... for outputs that drive no thruster: % of the output range (about what 1 µs is on the
+#: shipped controller, k_tau 0.5 to 1 over a range of 2: 0.06 % to 0.11 %).
+DEFAULT_TOLERANCE_PCT = 0.1
 DEFAULT_BUDGET = 16384
 
 
@@ -42,6 +45,7 @@ class SurfaceSizing:
     uniform: dict[str, UniformSizing]    # dtype -> smallest uniform table meeting it (or the best tried)
     discretisation: ErrorStats
     scheme: str                 # chosen per the YAML: "mesh" (or "uniform" when auto finds it smaller)
+    thrusters: bool = True      # the output drives a thruster (errors in µs); else in % of range
 
     @property
     def title(self) -> str:
@@ -52,10 +56,20 @@ def resolve_tolerance(system: System, c: Controller, out: Variable, tolerance_us
                       tolerance: float | None) -> float:
     if tolerance is not None:
         return float(tolerance)
+    thrusters = sampling.drives_thrusters(system, out)
     if tolerance_us is not None:
+        if not thrusters:
+            from .errors import FuzzygenError
+
+            raise FuzzygenError(f"a tolerance in us needs outputs that drive thrusters; {c.name}.{out.name} "
+                                f"drives none: give --tolerance-pct or --tolerance")
         return tolerance_us / sampling.us_per_unit(system, c, out)
     t = sizing.tolerance_of(system, c, out)
-    return t if t is not None else DEFAULT_TOLERANCE_US / sampling.us_per_unit(system, c, out)
+    if t is not None:
+        return t
+    if not thrusters:
+        return DEFAULT_TOLERANCE_PCT / 100.0 * (out.universe.max - out.universe.min)
+    return DEFAULT_TOLERANCE_US / sampling.us_per_unit(system, c, out)
 
 
 def size_uniform(c: Controller, out: Variable, tolerance: float, budget: int, dtype: str,
@@ -76,6 +90,7 @@ def size_uniform(c: Controller, out: Variable, tolerance: float, budget: int, dt
 
 
 def size_system(system: System, *, tolerance_us: float | None = None, tolerance: float | None = None,
+                tolerance_pct: float | None = None,
                 budget: int | None = None, dtypes: tuple[str, ...] | None = None,
                 progress: Callable[[str], None] | None = None,
                 orders: tuple[int, ...] = (1, 2)) -> list[SurfaceSizing]:
@@ -94,6 +109,8 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
         truth = sizing.fast_evaluate(c, ce, cd)
         for out in c.outputs:
             tol = resolve_tolerance(system, c, out, tolerance_us, tolerance)
+            if tolerance_pct is not None:
+                tol = tolerance_pct / 100.0 * (out.universe.max - out.universe.min)
             designs, uniform = {}, {}
             for dt in kinds:
                 tries = [sizing.design_mesh(system, c, out, tol, b, dt, progress=progress, order=o)
@@ -105,7 +122,8 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
             if getattr(spec, "scheme", "mesh") == "auto" and all(
                     u.met and (not designs[dt].met or u.bytes < designs[dt].bytes) for dt, u in uniform.items()):
                 scheme = "uniform"
-            out_list.append(SurfaceSizing(c, out, tol, b, designs, uniform, disc[out.name], scheme))
+            out_list.append(SurfaceSizing(c, out, tol, b, designs, uniform, disc[out.name], scheme,
+                                          sampling.drives_thrusters(system, out)))
     return out_list
 
 
@@ -115,9 +133,11 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
 
 def report_lines(system: System, sized: list[SurfaceSizing]) -> list[str]:
     head = (f"{'surface':<20} {'dtype':<7} {'scheme':<6} {'grid':>7} {'bytes':>7}  {'max':>9} {'rms':>9} "
-            f"{'p99.9':>9}  {'max us':>7} {'us@span':>7}  {'tol us':>6}  {'ref disc.':>9}  {'uniform':>13} {'time':>5}")
+            f"{'p99.9':>9}  {'% range':>7}  {'max us':>7} {'us@span':>7}  {'tol us':>6}  {'ref disc.':>9}  "
+            f"{'uniform':>13} {'time':>5}")
     lines = [head, "-" * len(head)]
     for s in sized:
+        us = s.thrusters
         for dt, d in s.designs.items():
             u = s.uniform[dt]
             uni = f"{u.points}^2 {u.bytes}B" if u.met else f">{u.points}^2"
@@ -125,14 +145,22 @@ def report_lines(system: System, sized: list[SurfaceSizing]) -> list[str]:
             lines.append(
                 f"{s.title:<20} {dt:<7} {d.scheme:<6} {f'{d.points[0]}x{d.points[1]}':>7} {d.bytes:>7}  "
                 f"{d.stats.max:9.3g} {d.stats.rms:9.3g} {d.stats.p999:9.3g}  "
-                f"{d.stats.max * d.us_per_unit:7.3f} {d.stats.max * d.us_per_unit_span:7.3f}  "
-                f"{s.tolerance * d.us_per_unit:6.3g}  {s.discretisation.max:9.3g}  {uni:>13} {d.seconds:4.1f}s{flag}")
+                f"{sampling.percent_of_range(s.output, d.stats.max):7.3g}  "
+                + (f"{d.stats.max * d.us_per_unit:7.3f} {d.stats.max * d.us_per_unit_span:7.3f}  "
+                   f"{s.tolerance * d.us_per_unit:6.3g}  " if us else f"{'-':>7} {'-':>7}  {'-':>6}  ")
+                + f"{s.discretisation.max:9.3g}  {uni:>13} {d.seconds:4.1f}s{flag}")
     return lines
 
 
 # ----------------------------------------------------------------------------------------
 # C sources
 # ----------------------------------------------------------------------------------------
+
+def _with_unit(s: SurfaceSizing, value: float, us_per_unit: float) -> str:
+    if s.thrusters:
+        return f"{value:.3g} ({value * us_per_unit:.3g} us)"
+    return f"{value:.3g} ({sampling.percent_of_range(s.output, value):.3g} % of range)"
+
 
 def _ints(values, per_line: int) -> list[str]:
     return _rows([str(int(v)) for v in values], per_line)
@@ -150,8 +178,8 @@ def _surface_view(prefix: str, s: SurfaceSizing, dt: str) -> dict:
         "surface_symbol": f"fz_{prefix}_{d.name}",
         "ctype": "fz_mesh_q15_t" if dt == "q15" else "fz_mesh_f32_t",
         "nx": nx, "ny": ny, "count": nx * ny, "bytes": d.bytes, "met": d.met,
-        "err": f"{d.stats.max:.3g} ({d.stats.max * d.us_per_unit:.3g} us)",
-        "tol": f"{s.tolerance:.3g} ({s.tolerance * d.us_per_unit:.3g} us)",
+        "err": _with_unit(s, d.stats.max, d.us_per_unit),
+        "tol": _with_unit(s, s.tolerance, d.us_per_unit),
         "max_err": c_float(d.stats.max), "tol_c": c_float(s.tolerance),
         "x_name": c.error.name, "y_name": c.rate.name, "span": f"{m.span:g}",
         "x_min": c_float(m.xb[0]), "x_max": c_float(m.xb[-1]), "y_min": c_float(m.yb[0]), "y_max": c_float(m.yb[-1]),

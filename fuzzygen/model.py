@@ -146,7 +146,8 @@ class TableSpec:
     line: int = 0
     #: error-bounded sizing (fuzzygen.sizing): "uniform" (the fixed grid above), "mesh" or "auto"
     scheme: str = "uniform"
-    #: ("us", µs of ESC pulse) or ("value", normalised output units); None: not sized
+    #: ("us", µs of ESC pulse), ("percent", of the output range) or ("value", normalised output
+    #: units); None: not sized
     tolerance: tuple[str, float] | None = None
     budget_bytes: int | None = None
 
@@ -598,10 +599,11 @@ def _parse_sizing(node: Node) -> tuple[str, tuple[str, float] | None, int | None
     tolerance = None
     tnode = node.get("tolerance")
     if tnode is not None:
-        items = tnode.expect_map("a mapping {us: X} or {value: X}")
-        tnode.check_keys({"us", "value"})
+        items = tnode.expect_map("a mapping {us: X}, {percent: X} or {value: X}")
+        tnode.check_keys({"us", "value", "percent"})
         if len(items) != 1:
-            raise tnode.error("tolerance takes exactly one of 'us' (µs of ESC pulse) or 'value' (output units)")
+            raise tnode.error("tolerance takes exactly one of 'us' (µs of ESC pulse), 'percent' (of the "
+                              "output range) or 'value' (output units)")
         (kind, vnode), = items.items()
         value = vnode.as_number()
         if value <= 0:

@@ -265,6 +265,16 @@ class ErrorStats:
         return cls(float(a.max()), float(np.sqrt(np.mean(a * a))), float(np.quantile(a, 0.999)), int(a.size))
 
 
+def drives_thrusters(system: System, output: Variable) -> bool:
+    """Whether errors of ``output`` are worth µs: it drives a thruster through the vehicle's ESC map."""
+    return system.vehicle is not None and bool(output.thrusters)
+
+
+def percent_of_range(output: Variable, value: float) -> float:
+    """A normalised output error as % of the output universe's range."""
+    return 100.0 * value / (output.universe.max - output.universe.min)
+
+
 def us_per_unit(system: System, controller: Controller, output: Variable) -> float:
     """Microseconds of ESC pulse per unit of normalised output, at the steepest PWM slope.
 
@@ -283,4 +293,5 @@ def us_per_unit(system: System, controller: Controller, output: Variable) -> flo
 
 
 __all__ = ["Surface", "ErrorStats", "grid", "axis", "check_set", "lookup_f32", "lookup_q15",
-           "to_q15", "input_to_q15", "q15_shift", "us_per_unit", "output_for", "Q15_ONE"]
+           "to_q15", "input_to_q15", "q15_shift", "us_per_unit", "output_for", "Q15_ONE",
+           "drives_thrusters", "percent_of_range"]

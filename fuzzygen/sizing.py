@@ -722,6 +722,15 @@ def tolerance_of(system: System, controller: Controller, out: Variable) -> float
     if tol is None:
         return None
     kind, value = tol
+    if kind == "percent":
+        return value / 100.0 * (out.universe.max - out.universe.min)
+    if kind == "us" and not sampling.drives_thrusters(system, out):
+        from .errors import FuzzygenError
+
+        raise FuzzygenError(f"table.tolerance in us needs outputs that drive thrusters through the vehicle's "
+                            f"ESC map; '{out.name}' does not: give {{percent: X}} or {{value: X}}",
+                            file=controller.source or None, line=controller.table.line or None,
+                            field=f"controllers.{controller.name}.table.tolerance")
     return value / sampling.us_per_unit(system, controller, out) if kind == "us" else value
 
 

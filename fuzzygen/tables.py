@@ -66,10 +66,21 @@ class SurfaceReport:
     f32: ErrorStats
     q15: ErrorStats
     us_per_unit: float
+    #: the output drives a thruster through the vehicle's ESC map: errors are also worth µs
+    thrusters: bool = True
 
     @property
     def name(self) -> str:
         return self.surface.c_name
+
+    def pct(self, value: float) -> float:
+        """Normalised output error -> % of the output range."""
+        return sampling.percent_of_range(self.surface.output, value)
+
+    def describe(self, value: float) -> str:
+        """``value`` in output units with % of range, and µs for a thruster output."""
+        us = f", {self.us(value):.3g} us" if self.thrusters else ""
+        return f"{value:.3g} ({self.pct(value):.3g} % of range{us})"
 
     def us(self, value: float) -> float:
         """Normalised output error -> µs of ESC pulse (steepest slope of the PWM map)."""
@@ -111,7 +122,8 @@ def tabulate(system: System, evaluate: Evaluate = _reference_eval,
                 surface=surf,
                 f32=ErrorStats.of(lookup_f32(surf, ce, cd) - truth[out.name]),
                 q15=ErrorStats.of(lookup_q15(surf, ce, cd) - truth[out.name]),
-                us_per_unit=sampling.us_per_unit(system, controller, out)))
+                us_per_unit=sampling.us_per_unit(system, controller, out),
+                thrusters=sampling.drives_thrusters(system, out)))
         defaults = []
         if any(o.default is not None for o in controller.outputs):
             for name, mask in reference.empty_masks(controller, ge, gd).items():

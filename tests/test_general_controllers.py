@@ -460,3 +460,46 @@ def test_commands_where_no_rule_fires(tmp_path, with_default):
         assert "no rule fires for output 'u'" in p.stderr and not (tmp_path / "gen").exists()
     p = run_cli("plot", str(f), "-o", str(tmp_path / "plots"))
     assert "Traceback" not in p.stderr and p.returncode == (0 if with_default else 1), p.stderr
+
+
+# ------------------------------------------------------------------------------------------
+# Units: µs only for outputs that drive a thruster
+# ------------------------------------------------------------------------------------------
+
+def test_errors_in_percent_of_range_without_thrusters(tmp_path):
+    from fuzzygen import meshgen, tables
+
+    s = model.loads_system(controller_yaml(roles=False, period=False), str(tmp_path / "probe.yaml"))
+    (rep,) = tables.tabulate(s)
+    (surf,) = rep.surfaces
+    assert not surf.thrusters
+    assert surf.describe(0.02) == "0.02 (1 % of range)"
+    files = __import__("fuzzygen.codegen", fromlist=["render"]).render(s, [rep])
+    header = files["probe_tables.h"]
+    assert "% of range" in header and " us)" not in header and "PERIOD_S" not in header
+    c = s.controllers["c"]
+    assert meshgen.resolve_tolerance(s, c, c.output("u"), None, None) == pytest.approx(0.002)  # 0.1 % of 2
+    with pytest.raises(FuzzygenError, match="needs outputs that drive thrusters"):
+        meshgen.resolve_tolerance(s, c, c.output("u"), 1.0, None)
+
+
+def test_shipped_controller_keeps_its_us(system):
+    from fuzzygen import sampling
+
+    for c in system.controllers.values():
+        for o in c.outputs:
+            assert sampling.drives_thrusters(system, o)
+
+
+def test_tolerance_in_percent_of_range():
+    text = controller_yaml().replace("table: {points: [17, 17], check_points: 200}",
+                                     "table: {points: [17, 17], check_points: 200, scheme: mesh, tolerance: {percent: 0.5}}")
+    s = model.loads_system(text, "probe.yaml")
+    c = s.controllers["c"]
+    from fuzzygen import sizing
+
+    assert sizing.tolerance_of(s, c, c.output("u")) == pytest.approx(0.01)
+    bad = text.replace("tolerance: {percent: 0.5}", "tolerance: {us: 1}")
+    s2 = model.loads_system(bad, "probe.yaml")
+    with pytest.raises(FuzzygenError, match="in us needs outputs that drive thrusters"):
+        sizing.tolerance_of(s2, s2.controllers["c"], s2.controllers["c"].output("u"))

@@ -71,8 +71,8 @@ def run(args) -> int:
     if not args.quiet:
         for r in reports:
             for s in r.surfaces:
-                print(f"{r.controller.name}.{s.surface.output.name}: max error float32 {s.f32.max:.3g} "
-                      f"({s.us(s.f32.max):.3g} us), Q15 {s.q15.max:.3g} ({s.us(s.q15.max):.3g} us)")
+                print(f"{r.controller.name}.{s.surface.output.name}: max error float32 {s.describe(s.f32.max)}, "
+                      f"Q15 {s.describe(s.q15.max)}")
         for name in written:
             print(f"wrote {name}")
     if missed:

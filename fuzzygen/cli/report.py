@@ -26,6 +26,9 @@ def add_parser(sub) -> None:
                    help="max error in us of ESC pulse (k_tau x steepest PWM slope); default: the YAML's "
                         f"table.tolerance, else {meshgen.DEFAULT_TOLERANCE_US}")
     g.add_argument("--tolerance", type=float, default=None, help="max error in normalised output units")
+    g.add_argument("--tolerance-pct", type=float, default=None,
+                   help="max error in %% of each output's range; default for outputs that drive no thruster: "
+                        f"{meshgen.DEFAULT_TOLERANCE_PCT}")
     p.add_argument("--budget", type=int, default=None,
                    help=f"bytes per surface; default: the YAML's table.budget_bytes, else {meshgen.DEFAULT_BUDGET}")
     p.add_argument("--dtype", choices=("q15", "float32", "both"), default="both", help="table formats to size")
@@ -62,7 +65,7 @@ class Progress:
 
 def run(args) -> int:
     system = model.load_system(args.controller)
-    if args.tolerance is not None and args.tolerance <= 0 or args.tolerance_us is not None and args.tolerance_us <= 0:
+    if any(t is not None and t <= 0 for t in (args.tolerance, args.tolerance_us, args.tolerance_pct)):
         raise FuzzygenError("the tolerance must be positive")
     dtypes = ("float32", "q15") if args.dtype == "both" else (args.dtype,)
     n_surf = sum(len(c.outputs) for c in system.controllers.values())
@@ -72,25 +75,28 @@ def run(args) -> int:
     reports = tables.tabulate(system, evaluate=sizing.fast_evaluate,
                               progress=lambda msg: bar.step(msg) if msg.startswith("measuring") else None)
     sized = meshgen.size_system(system, tolerance_us=args.tolerance_us, tolerance=args.tolerance,
+                                tolerance_pct=args.tolerance_pct,
                                 budget=args.budget, dtypes=dtypes,
                                 progress=lambda msg: bar.show(msg))
     bar.close()
     print(f"{system.name}: configured uniform tables (bilinear, check set of the controller)")
     head = (f"{'surface':<20} {'grid':>7} {'bytes f32':>9} {'bytes Q15':>9}  {'f32 max':>9} {'rms':>9} "
-            f"{'p99.9':>9}  {'Q15 max':>9}  {'max us':>7} {'us@span':>7} {'time':>5}")
+            f"{'p99.9':>9}  {'Q15 max':>9}  {'% range':>7}  {'max us':>7} {'us@span':>7} {'time':>5}")
     print(head)
     print("-" * len(head))
     for r in reports:
         for s in r.surfaces:
             ny, nx = s.surface.values.shape
             span_us = sizing.us_per_unit_span(system, s.surface.output)
+            us = (f"{s.us(s.q15.max):7.3f} {s.q15.max * span_us:7.3f}" if s.thrusters else f"{'-':>7} {'-':>7}")
             print(f"{r.controller.name + '.' + s.surface.output.name:<20} {f'{nx}x{ny}':>7} "
                   f"{4 * nx * ny:>9} {2 * nx * ny:>9}  {s.f32.max:9.3g} {s.f32.rms:9.3g} {s.f32.p999:9.3g}  "
-                  f"{s.q15.max:9.3g}  {s.us(s.q15.max):7.3f} {s.q15.max * span_us:7.3f} {r.seconds:4.1f}s")
+                  f"{s.q15.max:9.3g}  {s.pct(max(s.f32.max, s.q15.max)):7.3g}  {us} {r.seconds:4.1f}s")
     print()
     print(f"{system.name}: smallest tables meeting the tolerance (mesh = crease-aligned triangle mesh, "
           f"fz_mesh.h; 'uniform' = smallest 2^k+1 bilinear table that meets it)")
-    print("us = k_tau x steepest PWM slope per normalised unit; us@span = k_tau x half the pulse span; "
+    print("% range = max error / output range (the larger of float32 and Q15 above); us (outputs that drive a "
+          "thruster) = k_tau x steepest PWM slope per normalised unit; us@span = k_tau x half the pulse span; "
           "ref disc. = reference with 10x finer universes vs the configured ones (max, normalised)")
     for line in meshgen.report_lines(system, sized):
         print(line)
