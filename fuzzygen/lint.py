@@ -596,6 +596,10 @@ def lint(system: System, *, controllers: list[str] | None = None,
     """
     names = controllers or list(system.controllers)
     for n in names:
+        if n in system.controllers:
+            from .model import require_two_inputs
+
+            require_two_inputs(system.controllers[n], "lint")
         if n not in system.controllers:
             raise FuzzygenError(f"no controller named '{n}' (controllers: {', '.join(system.controllers)})",
                                 file=system.source)

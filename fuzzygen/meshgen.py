@@ -101,6 +101,8 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
     """
     out_list = []
     for c in system.controllers.values():
+        if c.dims != 2:
+            continue          # N-D tables are uniform (fuzzygen.ndtable)
         spec = c.table
         b = budget if budget is not None else (getattr(spec, "budget_bytes", None) or DEFAULT_BUDGET)
         kinds = dtypes or tuple("q15" if t == "q15" else "float32" for t in spec.dtypes)

@@ -187,10 +187,17 @@ class Controller:
     #: the inputs have roles error / rate (needed where the controller is a vehicle's FPD)
     roles_given: bool = True
     source: str = field(default="", compare=False)   # the file it was read from, for messages
+    #: every input, for controllers of 1, 3 or 4 inputs (empty: the two are error, rate)
+    input_vars: tuple[Variable, ...] = ()
 
     @property
-    def inputs(self) -> tuple[Variable, Variable]:
-        return (self.error, self.rate)
+    def inputs(self) -> tuple[Variable, ...]:
+        return self.input_vars or (self.error, self.rate)
+
+    @property
+    def dims(self) -> int:
+        """Number of inputs: 2 for the FPD case (bilinear tables), else 1, 3 or 4 (N-D tables)."""
+        return len(self.inputs)
 
     def output(self, name: str) -> Variable:
         return next(o for o in self.outputs if o.name == name)
@@ -487,10 +494,12 @@ def _parse_controller(name: str, node: Node) -> Controller:
               for k, v in in_node.expect_map("a mapping of input name -> input").items()]
     for v in inputs:
         _check_name(in_node, v.name, "input name", line=v.line)
-    if len(inputs) != 2:
+    if not 1 <= len(inputs) <= MAX_INPUTS:
         raise in_node.error(
             f"the controller has {len(inputs)} input(s) ({', '.join(v.name for v in inputs) or 'none'}); "
-            f"fuzzygen's tables have exactly two inputs (columns, rows)")
+            f"fuzzygen's tables have 1 to {MAX_INPUTS} inputs")
+    if len(inputs) != 2:
+        return _parse_nd_controller(name, node, inputs)
     roles = [v.role for v in inputs]
     roles_given = any(roles)
     if roles_given and sorted(roles) != ["error", "rate"]:
@@ -540,12 +549,71 @@ def _parse_operators(node: Node | None) -> Operators:
     return Operators(**vals)
 
 
-def _parse_table(node: Node | None, parent: Node) -> TableSpec:
+#: Inputs a controller may have: 2 (the FPD case, bilinear tables) or 1, 3, 4 (N-D tables, fz_ndtable.h).
+MAX_INPUTS = 4
+#: Default points per axis of an N-D table (2^k + 1, so that Q15 works): 1, 3 or 4 inputs.
+ND_DEFAULT_POINTS = {1: 257, 3: 17, 4: 9}
+
+
+def _parse_nd_controller(name: str, node: Node, inputs: list[Variable]) -> Controller:
+    """A controller of 1, 3 or 4 inputs: no roles, list rules, an N-D table spec."""
+    in_node = node.require("inputs")
+    for v in inputs:
+        if v.role:
+            raise in_node.error(f"input '{v.name}' has a role: roles (error, rate) belong to FPD controllers, "
+                                f"which have two inputs; this one has {len(inputs)}", line=v.line)
+    out_node = node.require("outputs")
+    outputs = tuple(_parse_variable(k, v, out_node.key_lines[k], is_output=True)
+                    for k, v in out_node.expect_map("a mapping of output name -> output").items())
+    if not outputs:
+        raise out_node.error("at least one output is required")
+    names = {v.name for v in inputs}
+    for v in outputs:
+        _check_name(out_node, v.name, "output name", line=v.line)
+        if v.name in names:
+            raise out_node.error(f"output '{v.name}' has the same name as an input", line=v.line)
+    rnode = node.require("rules")
+    rnode.expect_map("a mapping with 'list'")
+    rnode.check_keys({"table", "list"})
+    if rnode.get("table") is not None:
+        raise rnode.require("table").error(f"a rule table has rows and columns, for two inputs; this controller "
+                                          f"has {len(inputs)}: give the rules as a 'list'")
+    if rnode.get("list") is None:
+        raise rnode.error("no rules: give a 'list'")
+    rules = tuple(_parse_rule_list(rnode.require("list"), inputs[0], inputs[0], outputs, inputs))
+    table = _parse_table(node.get("table"), node, dims=len(inputs))
+    rate = inputs[1] if len(inputs) > 1 else inputs[0]
+    return Controller(name=name, description=_opt_str(node, "description"), error=inputs[0], rate=rate,
+                      outputs=outputs, rules=rules, table=table, line=node.line,
+                      operators=_parse_operators(node.get("operators")), roles_given=False, source=node.file,
+                      input_vars=tuple(inputs))
+
+
+def _parse_table(node: Node | None, parent: Node, dims: int = 2) -> TableSpec:
+    if dims not in (0, 2):
+        n0 = ND_DEFAULT_POINTS[dims]
+        if node is None:
+            return TableSpec(points=(n0,) * dims, dtypes=DTYPES, line=parent.line)
+        pnode = node.get("points")
+        if pnode is not None:
+            items = pnode.value if pnode.is_seq else [pnode] * dims
+            if len(items) != dims:
+                raise pnode.error(f"points is one number per input ({dims}), got {len(items)} values")
+            pts = tuple(i.as_int() for i in items)
+            for n in pts:
+                if n < 3 or (n - 1) & (n - 2) or n > 4097:
+                    raise pnode.error(f"an N-D table needs 2^k + 1 points per axis (3, 5, 9, 17, 33, ...), got {n}")
+        else:
+            pts = (n0,) * dims
+        spec = _parse_table(node, parent, dims=0)    # the rest of the spec, points aside
+        if spec.scheme != "uniform":
+            raise node.error(f"scheme '{spec.scheme}': tables of {dims} input(s) are uniform", path=f"{node.path}.scheme")
+        return replace(spec, points=pts)
     if node is None:
         return TableSpec(points=(65, 65), dtypes=DTYPES, line=parent.line)
     node.check_keys({"points", "dtype", "check_points", "scheme", "tolerance", "budget_bytes"})
     points = (65, 65)
-    pnode = node.get("points")
+    pnode = node.get("points") if dims == 2 else None
     if pnode is not None:
         if pnode.is_seq:
             items = pnode.value
@@ -702,8 +770,8 @@ def _parse_rule_table(node: Node, error: Variable, rate: Variable,
 
 
 def _parse_rule_list(node: Node, error: Variable, rate: Variable,
-                     outputs: tuple[Variable, ...]) -> list[Rule]:
-    by_name = {error.name: error, rate.name: rate}
+                     outputs: tuple[Variable, ...], inputs: list[Variable] | None = None) -> list[Rule]:
+    by_name = {v.name: v for v in (inputs or (error, rate))}
     omap = {o.name: o for o in outputs}
     rules = []
     for idx, rnode in enumerate(node.expect_seq("a list of rules")):
@@ -839,6 +907,15 @@ def _check_role_outputs(node: Node, roles: dict[str, str], controllers: dict[str
                     "depth": "one output with thrusters [vertical]"}[role]
             raise node.require(role).error(
                 f"the {role} controller '{cname}' needs {need}; it has {desc}")
+
+
+def require_two_inputs(controller: Controller, what: str) -> None:
+    """Raise a FuzzygenError if ``controller`` does not have the two inputs ``what`` needs."""
+    if controller.dims != 2:
+        raise FuzzygenError(f"controller '{controller.name}' has {controller.dims} input(s); {what} works on "
+                            f"two-input controllers (N-input ones: fuzzygen.ndtable, fz_ndtable.h)",
+                            file=controller.source or None, line=controller.line or None,
+                            field=f"controllers.{controller.name}.inputs")
 
 
 def output_for(controller: Controller, thruster: str) -> Variable:

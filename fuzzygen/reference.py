@@ -118,10 +118,21 @@ def region(controller: Controller, inputs: Mapping[str, np.ndarray], mask: np.nd
 
 def empty_masks(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
     """Per output, the points where no rule gives it any membership (its ``default`` applies)."""
-    out = _evaluator(controller).evaluate({controller.error.name: np.asarray(e, dtype=float),
-                                           controller.rate.name: np.asarray(de, dtype=float)},
+    return empty_masks_at(controller, _by_name(controller, (e, de)))
+
+
+def empty_masks_at(controller: Controller, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:func:`empty_masks` with inputs by name (any number of inputs)."""
+    out = _evaluator(controller).evaluate({k: np.asarray(v, dtype=float) for k, v in inputs.items()},
                                           on_empty="nan")
     return {k: np.isnan(v) for k, v in out.items()}
+
+
+def _by_name(controller: Controller, arrays) -> dict[str, np.ndarray]:
+    names = [v.name for v in controller.inputs]
+    if len(arrays) != len(names):
+        raise ValueError(f"controller '{controller.name}' has {len(names)} inputs, got {len(arrays)} arrays")
+    return {n: np.asarray(a, dtype=float) for n, a in zip(names, arrays)}
 
 
 def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
@@ -137,7 +148,7 @@ def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
     Parameters
     ----------
     controller:
-        The model.
+        The model (two inputs; :func:`evaluate_at` takes any number).
     e, de:
         Normalised error and rate (same shape). Values outside the universe are clipped.
     system:
@@ -154,37 +165,50 @@ def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
     de = np.asarray(de, dtype=float)
     if e.shape != de.shape:
         raise ValueError("e and de must have the same shape")
-    masks = empty_masks(controller, e, de) if e.size else {}
+    return evaluate_at(controller, _by_name(controller, (e, de)), system=system, chunk=chunk)
+
+
+def evaluate_at(controller: Controller, inputs: Mapping[str, np.ndarray], *,
+                system: ctrl.ControlSystem | None = None, chunk: int = 2048) -> dict[str, np.ndarray]:
+    """:func:`evaluate` with the inputs by name (1 to 4 inputs, arrays of one shape)."""
+    inputs = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    shape = next(iter(inputs.values())).shape
+    if any(v.shape != shape for v in inputs.values()):
+        raise ValueError("the inputs must have the same shape")
+    size = int(np.prod(shape))
+    masks = empty_masks_at(controller, inputs) if size else {}
     if not any(m.any() for m in masks.values()):
-        return _simulate(controller, system or build(controller), e, de, chunk,
+        return _simulate(controller, system or build(controller), inputs, chunk,
                          [o.name for o in controller.outputs])
     out = {}
     for o in controller.outputs:
         m = masks[o.name]
         if not m.any():
             sub = build(controller, (o.name,))
-            out[o.name] = _simulate(controller, sub, e, de, chunk, [o.name])[o.name]
+            out[o.name] = _simulate(controller, sub, inputs, chunk, [o.name])[o.name]
             continue
         if o.default is None:
-            raise no_rule_error(controller, o, {controller.error.name: e, controller.rate.name: de}, m)
-        v = np.full(e.shape, float(o.default))
+            raise no_rule_error(controller, o, inputs, m)
+        v = np.full(shape, float(o.default))
         keep = ~m
         if keep.any():
             sub = build(controller, (o.name,))
-            v[keep] = _simulate(controller, sub, e[keep], de[keep], chunk, [o.name])[o.name]
+            v[keep] = _simulate(controller, sub, {k: a[keep] for k, a in inputs.items()}, chunk, [o.name])[o.name]
         out[o.name] = v
     return out
 
 
-def _simulate(controller: Controller, system: ctrl.ControlSystem, e: np.ndarray, de: np.ndarray,
+def _simulate(controller: Controller, system: ctrl.ControlSystem, inputs: Mapping[str, np.ndarray],
               chunk: int, names: list[str]) -> dict[str, np.ndarray]:
-    flat_e, flat_de = e.ravel(), de.ravel()
-    out = {n: np.empty(flat_e.size) for n in names}
-    for start in range(0, flat_e.size, chunk):
+    shape = next(iter(inputs.values())).shape
+    flat = {k: v.ravel() for k, v in inputs.items()}
+    size = next(iter(flat.values())).size
+    out = {n: np.empty(size) for n in names}
+    for start in range(0, size, chunk):
         sl = slice(start, start + chunk)
         sim = ctrl.ControlSystemSimulation(system, clip_to_bounds=True, cache=False)
-        sim.input[controller.error.name] = flat_e[sl]
-        sim.input[controller.rate.name] = flat_de[sl]
+        for k, v in flat.items():
+            sim.input[k] = v[sl]
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -194,7 +218,7 @@ def _simulate(controller: Controller, system: ctrl.ControlSystem, e: np.ndarray,
                                 f"the rule base ({exc}); check that the rules cover every input") from None
         for n in names:
             out[n][sl] = np.asarray(sim.output[n], dtype=float)
-    return {k: v.reshape(e.shape) for k, v in out.items()}
+    return {k: v.reshape(shape) for k, v in out.items()}
 
 
 _EVALUATORS: dict[int, tuple[Controller, object]] = {}
@@ -215,18 +239,21 @@ def evaluate_fast(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict
     reproduces ``ControlSystemSimulation`` to ~1e-14; ``tests/test_evaluator.py``), a few
     hundred times faster. The generator samples and measures with this; tests compare the C
     with :func:`evaluate` itself. Where no rule fires an output is its ``default``."""
-    e = np.asarray(e, dtype=float)
-    de = np.asarray(de, dtype=float)
-    out = _evaluator(controller).evaluate({controller.error.name: e, controller.rate.name: de},
-                                          on_empty="nan")
+    return evaluate_fast_at(controller, _by_name(controller, (e, de)))
+
+
+def evaluate_fast_at(controller: Controller, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:func:`evaluate_fast` with the inputs by name (1 to 4 inputs; shapes broadcast)."""
+    inputs = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    out = _evaluator(controller).evaluate(inputs, on_empty="nan")
     res = {}
     for o in controller.outputs:
         v = np.asarray(out[o.name], dtype=float)
         bad = np.isnan(v)
         if bad.any():
             if o.default is None:
-                b = np.broadcast_arrays(e, de)
-                raise no_rule_error(controller, o, {controller.error.name: b[0], controller.rate.name: b[1]}, bad)
+                b = np.broadcast_arrays(*inputs.values())
+                raise no_rule_error(controller, o, dict(zip(inputs, b)), bad)
             v = np.where(bad, float(o.default), v)
         res[o.name] = v
     return res
@@ -234,4 +261,4 @@ def evaluate_fast(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict
 
 def evaluate_inputs(controller: Controller, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """:func:`evaluate` with inputs given by name."""
-    return evaluate(controller, inputs[controller.error.name], inputs[controller.rate.name])
+    return evaluate_at(controller, inputs)

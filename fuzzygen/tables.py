@@ -106,6 +106,8 @@ def tabulate(system: System, evaluate: Evaluate = _reference_eval,
     """Sample and measure every controller of ``system`` (in file order)."""
     reports = []
     for controller in system.controllers.values():
+        if controller.dims != 2:
+            continue          # N-D tables: fuzzygen.ndtable
         t0 = time.perf_counter()
         if progress:
             progress(f"sampling {controller.name} ({controller.table.points[0]}x{controller.table.points[1]} grid)")

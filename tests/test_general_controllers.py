@@ -434,10 +434,11 @@ def test_heldout_quirks_fis_through_the_cli(tmp_path):
 
 
 @pytest.mark.parametrize("name, n", [("washer4.fis", 4), ("tipper3.fis", 3)])
-def test_heldout_fis_with_more_inputs_is_a_clear_error(name, n):
-    p = run_cli("import", str(HELDOUT / name), "-o", "/dev/null")
-    assert p.returncode == 1 and "Traceback" not in p.stderr
-    assert p.stderr.startswith(f"{HELDOUT / name}:5: error: [System] NumInputs: NumInputs={n}")
+def test_heldout_fis_with_more_inputs_imports(name, n, tmp_path):
+    y = tmp_path / "out.yaml"
+    p = run_cli("import", str(HELDOUT / name), "-o", str(y))
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    assert model.load_system(y).controllers[name.split("4")[0].split("3")[0]].dims == n
 
 
 # ------------------------------------------------------------------------------------------

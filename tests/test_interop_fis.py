@@ -208,15 +208,20 @@ def test_malformed_fis(old, new, line, message):
     assert message in exc.value.message, str(exc.value)
 
 
-def test_three_inputs_is_an_error_naming_numinputs():
+def test_three_inputs_import_as_a_three_input_controller():
     text = CONSTRUCTS.replace("NumInputs=2", "NumInputs=3").replace(
         "[Output1]", "[Input3]\nName='extra'\nRange=[0 1]\nNumMFs=2\nMF1='a':'trimf',[0 0 1]\n"
                      "MF2='b':'trimf',[0 1 1]\n\n[Output1]")
     text = "\n".join(line.replace(", ", " 1, ", 1) if line[:1].isdigit() or line[:1] in "-0" else line
                      for line in text.splitlines())
+    s, yaml_text, _ = imported(text, "three.fis")
+    c = s.controllers["constructs"]
+    assert c.dims == 3 and [v.name for v in c.inputs] == ["err", "rate", "extra"] and not c.roles_given
+    assert "role:" not in yaml_text and "table:" not in yaml_text.split("rules:")[1]
+    five = text.replace("NumInputs=3", "NumInputs=5")
     with pytest.raises(FuzzygenError) as exc:
-        imported(text, "three.fis")
-    assert exc.value.line == 5 and "NumInputs=3" in exc.value.message and "exactly two inputs" in exc.value.message
+        imported(five, "five.fis")
+    assert exc.value.line == 5 and "NumInputs=5" in exc.value.message
 
 
 def test_empty_and_non_fis_files():

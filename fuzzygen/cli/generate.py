@@ -29,7 +29,15 @@ def run(args) -> int:
     system = model.load_system(args.controller)
     log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
     reports = tables.tabulate(system, progress=log)
-    files = codegen.render(system, reports)
+    files = codegen.render(system, reports) if reports else {}
+    nd = [c for c in system.controllers.values() if c.dims != 2]
+    nd_lines: list[str] = []
+    if nd:   # controllers of 1, 3 or 4 inputs: multilinear tables (fz_ndtable.h)
+        from .. import ndtable
+
+        log(f"sampling {', '.join(f'{c.name} ({c.dims} inputs)' for c in nd)} into N-D tables")
+        nd_files, nd_lines = ndtable.render(system, nd)
+        files.update(nd_files)
     for r in reports:   # printed even with -q: the table holds a value no rule gave
         for out, where in r.defaults:
             print(f"{system.source}:{out.line}: warning: controllers.{r.controller.name}.outputs.{out.name}.default: "
@@ -73,6 +81,8 @@ def run(args) -> int:
             for s in r.surfaces:
                 print(f"{r.controller.name}.{s.surface.output.name}: max error float32 {s.describe(s.f32.max)}, "
                       f"Q15 {s.describe(s.q15.max)}")
+        for line in nd_lines:
+            print(line)
         for name in written:
             print(f"wrote {name}")
     if missed:

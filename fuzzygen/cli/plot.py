@@ -24,6 +24,8 @@ def run(args) -> int:
     from ..sim.controllers import default_controller_path
 
     system = model.load_system(args.controller or default_controller_path())
+    for c in system.controllers.values():
+        model.require_two_inputs(c, "plot")
     name = system.name.lower()
     print(f"wrote {plots.membership(system, f'{args.output}/{name}_mfs.png')}")
     print(f"wrote {plots.surfaces(system, f'{args.output}/{name}_surfaces.png', points=args.points)}")

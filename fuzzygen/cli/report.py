@@ -65,6 +65,8 @@ class Progress:
 
 def run(args) -> int:
     system = model.load_system(args.controller)
+    for c in system.controllers.values():   # N-D controllers: generate prints their table errors
+        model.require_two_inputs(c, "report")
     if any(t is not None and t <= 0 for t in (args.tolerance, args.tolerance_us, args.tolerance_pct)):
         raise FuzzygenError("the tolerance must be positive")
     dtypes = ("float32", "q15") if args.dtype == "both" else (args.dtype,)

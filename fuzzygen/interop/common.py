@@ -195,10 +195,10 @@ def check_term(fs: FuzzySystem, var: FuzzyVar, t: FuzzyTerm) -> None:
 def check_system(fs: FuzzySystem) -> None:
     """Everything the controller model requires, with the source file's lines."""
     _check_ident(fs, fs.name, "system name", fs.line, "name")
-    if len(fs.inputs) != 2:
+    if not 1 <= len(fs.inputs) <= 4:
         names = ", ".join(v.name for v in fs.inputs) or "none"
-        raise fs.error(f"the system has {len(fs.inputs)} inputs ({names}); a fuzzygen controller is "
-                       f"an FPD controller with exactly two inputs, an error and its rate", fs.line, "inputs")
+        raise fs.error(f"the system has {len(fs.inputs)} inputs ({names}); a fuzzygen controller has "
+                       f"1 to 4 inputs", fs.line, "inputs")
     if not fs.outputs:
         raise fs.error("the system has no outputs", fs.line, "outputs")
     seen: dict[str, FuzzyVar] = {}
@@ -339,7 +339,8 @@ def _mf_yaml(t: FuzzyTerm) -> str:
     return f"{{mf: {t.kind}, params: [{', '.join(fnum(p) for p in t.params)}]}}"
 
 
-def _var_yaml(v: FuzzyVar, role: str | None, scale: float, points: int, indent: str) -> list[str]:
+def _var_yaml(v: FuzzyVar, role: str | None, scale: float, points: int, indent: str,
+              is_output: bool | None = None) -> list[str]:
     lines = [f"{indent}{ystr(v.name)}:"]
     i2 = indent + "  "
     if role:
@@ -349,7 +350,7 @@ def _var_yaml(v: FuzzyVar, role: str | None, scale: float, points: int, indent: 
     if v.meta.get("unit") is not None:
         lines.append(f"{i2}unit: {json.dumps(str(v.meta['unit']))}")
     lines.append(f"{i2}scale: {fnum(scale)}")
-    if role is None:
+    if (role is None) if is_output is None else is_output:
         if v.meta.get("thrusters"):
             lines.append(f"{i2}thrusters: [{', '.join(v.meta['thrusters'])}]")
         lines.append(f"{i2}defuzzify: {v.defuzzify}")
@@ -387,7 +388,14 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
     from .. import model
 
     check_system(fs)
-    err, rate = _roles(fs, opts)
+    nd = len(fs.inputs) != 2
+    if nd:
+        if opts.error or opts.rate:
+            raise FuzzygenError(f"--error / --rate: roles belong to two-input (FPD) controllers; '{fs.name}' has "
+                                f"{len(fs.inputs)} inputs", file=fs.file)
+        err = rate = fs.inputs[0]
+    else:
+        err, rate = _roles(fs, opts)
     defaults: list[str] = []
 
     def scale_of(v: FuzzyVar) -> float:
@@ -434,7 +442,10 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
     if fs.meta.get("table_rows") == err.name:
         rows, cols = err, rate
     table = None
-    if opts.rules in ("auto", "table"):
+    if nd:
+        if opts.rules == "table":
+            raise fs.error("--rules table: a rule table needs two inputs", fs.rules_line or fs.line, "rules")
+    elif opts.rules in ("auto", "table"):
         table, why = _table_rules(fs, rows, cols)
         if table is None and opts.rules == "table":
             raise fs.error(f"--rules table: the rules do not form a complete rule table ({why})",
@@ -453,8 +464,8 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
     desc = fs.meta.get("controller_description") or f"imported from {_basename(fs.file)} ({fs.fmt})"
     body.append(f"    description: {ystr(desc)}")
     body.append("    inputs:")
-    for v, role in ((err, "error"), (rate, "rate")):
-        body += _var_yaml(v, role, scale_of(v), points_of(v), "      ")
+    for v, role in ([(v, None) for v in fs.inputs] if nd else ((err, "error"), (rate, "rate"))):
+        body += _var_yaml(v, role, scale_of(v), points_of(v), "      ", is_output=False)
     ops = fs.meta.get("operators") or {}
     if ops:
         body.append(f"    operators: {{{', '.join(f'{k}: {v}' for k, v in ops.items())}}}")
@@ -542,6 +553,9 @@ def _basename(path: str) -> str:
 def from_controller(system: System, c: Controller) -> FuzzySystem:
     """The intermediate form of one validated controller, with the YAML's lines and labels."""
     where = f"controllers.{c.name}"
+    from ..model import require_two_inputs
+
+    require_two_inputs(c, "export to .fis / .fcl")
 
     def var(v, kind: str) -> FuzzyVar:
         label = f"{where}.{kind}.{v.name}"

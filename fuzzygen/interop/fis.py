@@ -344,10 +344,9 @@ def parse(text: str, name: str = "<string>") -> FuzzySystem:
         fs.meta["operators"] = operators
     for key, (value, line) in system.meta.items():
         fs.meta[key] = _meta_value(key, value, name, line)
-    if len(inputs) != 2:
+    if not 1 <= len(inputs) <= 4:
         raise _err(name, counts["NumInputs"][1], "[System] NumInputs",
-                   f"NumInputs={len(inputs)}: a fuzzygen controller is an FPD controller with exactly "
-                   f"two inputs, an error and its rate")
+                   f"NumInputs={len(inputs)}: a fuzzygen controller has 1 to 4 inputs")
     return fs
 
 

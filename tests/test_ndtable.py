@@ -1,0 +1,204 @@
+"""Controllers of 1, 3 and 4 inputs: model, scikit-fuzzy reference, and the C multilinear lookups
+(firmware/src/fz_ndtable.c, through cffi) against their Python mirrors and scikit-fuzzy.
+
+Held out (tests/data/heldout, written before the code): washer4.fis (4 inputs), tipper3.fis
+(3 inputs), blender1.yaml (1 input); dryer3.yaml (3 inputs) as written does not load (its term
+'off' is the YAML 1.1 boolean false), so it is also run with the term quoted.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fuzzygen import interop, model, ndtable, reference
+from fuzzygen.errors import FuzzygenError
+from fuzzygen.sampling import Q15_ONE
+
+ROOT = Path(__file__).resolve().parent.parent
+HELDOUT = Path(__file__).resolve().parent / "data" / "heldout"
+
+
+def heldout(name: str) -> model.Controller:
+    if name.endswith(".fis"):
+        text, _ = interop.import_file(HELDOUT / name)
+        system = model.loads_system(text, name)
+    elif name == "dryer3.yaml":
+        text = (HELDOUT / name).read_text().replace("          off:", '          "off":').replace(
+            "{power: off}", '{power: "off"}')
+        system = model.loads_system(text, name)
+    else:
+        system = model.load_system(HELDOUT / name)
+    (c,) = system.controllers.values()
+    return c
+
+
+CASES = [("blender1.yaml", 1), ("tipper3.fis", 3), ("dryer3.yaml", 3), ("washer4.fis", 4)]
+
+
+def test_dryer3_as_written_is_a_clear_error():
+    with pytest.raises(FuzzygenError, match="dryer3.yaml:31: error: .*mapping keys must be plain names"):
+        model.load_system(HELDOUT / "dryer3.yaml")
+
+
+@pytest.mark.parametrize("name, dims", CASES)
+def test_evaluator_matches_scikit_fuzzy(name, dims):
+    c = heldout(name)
+    assert c.dims == dims and not c.roles_given
+    check = ndtable.check_set(c, n=600)
+    inputs = {v.name: x for v, x in zip(c.inputs, check)}
+    want = reference.evaluate_at(c, inputs)          # scikit-fuzzy
+    got = reference.evaluate_fast_at(c, inputs)
+    for o in c.outputs:
+        assert np.max(np.abs(got[o.name] - want[o.name])) <= 1e-9 * (o.universe.max - o.universe.min)
+
+
+@pytest.mark.parametrize("name, dims", CASES)
+def test_c_lookups_against_mirrors_and_scikit_fuzzy(name, dims):
+    c = heldout(name)
+    tabs = ndtable.sample(c)
+    check = ndtable.check_set(c, n=1500)
+    sub = [x[:2500] for x in check]
+    truth = reference.evaluate_at(c, {v.name: x for v, x in zip(c.inputs, sub)})     # scikit-fuzzy
+    reports = {r.output.name: r for r in ndtable.measure(c, check=sub, truth=truth)}
+    lo = [v.universe.min for v in c.inputs]
+    hi = [v.universe.max for v in c.inputs]
+    for o in c.outputs:
+        t = tabs[o.name]
+        assert t.shape == tuple(c.table.points)[::-1]
+        ct = ndtable.CTable(c, t, o)
+        # float32: C vs the exact multilinear value of the same float32 table, within the bound
+        c32 = ct.f32(sub).astype(np.float64)
+        py = ndtable.lookup(t.astype(np.float32), lo, hi, sub)
+        assert np.max(np.abs(c32 - py)) <= ndtable.f32_bound(t.astype(np.float32))
+        # Q15: C bit-exact with its mirror, within dims / 2 LSB of the exact multilinear value
+        q = ndtable.inputs_q15(c, sub)
+        tq = ndtable.table_q15(t, o)
+        cq = ct.q15(q)
+        assert np.array_equal(cq, ndtable.lookup_q15(tq, q))
+        axes_q = [(-1.0, 1.0 - 0.0)] * dims
+        exact = ndtable.lookup(tq.astype(np.float64), [a[0] for a in axes_q], [a[1] for a in axes_q],
+                               [np.asarray(qi, dtype=np.float64) / Q15_ONE for qi in q])
+        assert np.max(np.abs(cq - exact)) <= dims / 2 + 1e-9
+        # against scikit-fuzzy: within the table's recorded error plus the lookups' own bound
+        rec = reports[o.name]
+        assert np.max(np.abs(c32 - truth[o.name])) <= rec.f32.max + ndtable.f32_bound(t.astype(np.float32))
+        off, lsb = ndtable.q15_map(o)
+        cq_units = np.float32(off) + cq.astype(np.float32) * np.float32(lsb)
+        assert np.max(np.abs(cq_units - truth[o.name])) <= rec.q15.max + 1e-6 * lsb
+
+
+def test_nan_and_out_of_range_inputs():
+    c = heldout("washer4.fis")
+    t = ndtable.sample(c, (5, 5, 5, 5))["minutes"]
+    ct = ndtable.CTable(c, t, c.output("minutes"))
+    x = [np.array([np.nan, -1e9, 1e9]), np.array([50.0, -np.inf, np.inf]), np.array([4.0, 4.0, 4.0]),
+         np.array([5.0, 5.0, 5.0])]
+    got = ct.f32(x)
+    assert got[0] == 0.0
+    lo = [v.universe.min for v in c.inputs]
+    hi = [v.universe.max for v in c.inputs]
+    assert got[1] == pytest.approx(ndtable.lookup(t, lo, hi, [np.array([lo[0]]), np.array([lo[1]]),
+                                                              np.array([4.0]), np.array([5.0])])[0], rel=1e-6)
+
+
+@pytest.mark.parametrize("cc", ["gcc", "arm-none-eabi-gcc", "avr-gcc"])
+def test_c_unit_compiles_with_the_makefile_warnings(cc, tmp_path):
+    flags = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
+             "-Wdouble-promotion", "-Wfloat-equal", "-Wcast-align", "-Os"]
+    arch = {"gcc": [], "arm-none-eabi-gcc": ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"],
+            "avr-gcc": ["-mmcu=atmega2560"]}[cc]
+    p = subprocess.run([cc, *flags, *arch, f"-I{ROOT / 'firmware' / 'include'}", "-c",
+                        str(ROOT / "firmware" / "src" / "fz_ndtable.c"), "-o", str(tmp_path / "nd.o")],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+
+
+def test_nd_model_errors():
+    base = (HELDOUT / "blender1.yaml").read_text()
+    with pytest.raises(FuzzygenError, match="roles .* belong to FPD controllers"):
+        model.loads_system(base.replace("      thickness:\n", "      thickness:\n        role: error\n"), "b.yaml")
+    with pytest.raises(FuzzygenError, match="needs 2\\^k \\+ 1 points per axis"):
+        model.loads_system(base + "    table: {points: 100}\n", "b.yaml")
+    s = model.loads_system(base + "    table: {points: [33], dtype: [q15]}\n", "b.yaml")
+    assert s.controllers["speed"].table.points == (33,)
+
+
+@pytest.mark.parametrize("cmd", ["lint", "plot"])
+def test_two_input_commands_refuse_nd_controllers_clearly(cmd, tmp_path):
+    args = [cmd, str(HELDOUT / "blender1.yaml")] + (["-o", str(tmp_path)] if cmd == "plot" else [])
+    p = subprocess.run([sys.executable, "-m", "fuzzygen", *args], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 1 and "Traceback" not in p.stderr
+    assert "has 1 input(s)" in p.stderr and str(HELDOUT / "blender1.yaml") in p.stderr
+
+
+def test_generate_writes_nd_tables_that_compile_and_regenerate_identically(tmp_path):
+    y = tmp_path / "washer.yaml"
+    p = subprocess.run([sys.executable, "-m", "fuzzygen", "import", str(HELDOUT / "washer4.fis"), "-o", str(y)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / "gen"
+    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    assert "washer.minutes: 9x9x9x9 table, max error float32" in p.stdout
+    h = (out / "washer_nd.h").read_text()
+    c = model.load_system(y).controllers["washer"]
+    (rep,) = ndtable.measure(c)
+    assert f"max error float32 {rep.f32.max:.3g} (" in h and "26244 bytes as float32, 13122 as Q15" in h
+    p = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
+                        "-Wdouble-promotion", "-Wfloat-equal", "-Wcast-align", f"-I{ROOT / 'firmware' / 'include'}",
+                        f"-I{out}", "-c", str(out / "washer_nd.c"), "-o", str(tmp_path / "w.o")],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out), "--check"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+
+
+def _held_out_files(tmp_path) -> list[Path]:
+    files = [HELDOUT / n for n in ("greenhouse.yaml", "dryer3.yaml", "blender1.yaml")]
+    for n in ("washer4.fis", "tipper3.fis", "quirks.fis"):
+        y = tmp_path / (n[:-4] + ".yaml")
+        text, _ = interop.import_file(HELDOUT / n)
+        y.write_text(text)
+        files.append(y)
+    return files
+
+
+@pytest.mark.parametrize("cmd", ["generate", "lint", "plot", "export"])
+def test_no_traceback_from_any_command_on_the_held_out_files(cmd, tmp_path):
+    for f in _held_out_files(tmp_path):
+        if cmd == "plot" and f.name not in ("greenhouse.yaml", "blender1.yaml"):
+            continue          # plotting is slow; one two-input and one N-input file
+        args = {"generate": ["generate", str(f), "-o", str(tmp_path / "g"), "-q"],
+                "lint": ["lint", str(f)], "plot": ["plot", str(f), "-o", str(tmp_path / "p")],
+                "export": ["export", str(f), "--to", "fis", "-o", str(tmp_path / "x.fis")]}[cmd]
+        p = subprocess.run([sys.executable, "-m", "fuzzygen", *args], capture_output=True, text=True, cwd=ROOT,
+                           timeout=600)
+        assert "Traceback" not in p.stderr, (f, p.stderr)
+        assert p.returncode in (0, 1, 2), (f, p.returncode)
+        if p.returncode == 1:
+            assert f"{f}:" in p.stderr, (f, p.stderr)
+
+
+def test_q15_offset_keeps_resolution_on_any_range():
+    """An output on [100000, 100025]: the zero point in the middle keeps 16 bits (1 LSB = range / 65536)."""
+    text = (HELDOUT / "blender1.yaml").read_text().replace(
+        "universe: {min: 0.0, max: 1.0, points: 101}", "universe: {min: 100000.0, max: 100025.0, points: 101}").replace(
+        "params: [0.0, 0.0, 0.5]", "params: [100000.0, 100000.0, 100012.5]").replace(
+        "params: [0.3, 1.0, 1.0]", "params: [100007.5, 100025.0, 100025.0]")
+    c = model.loads_system(text, "far.yaml").controllers["speed"]
+    o = c.output("rpm")
+    off, lsb = ndtable.q15_map(o)
+    assert off == 100012.5 and lsb == pytest.approx(25 / 65536, rel=1e-6)
+    t = ndtable.sample(c)["rpm"]
+    back = np.float32(off) + ndtable.table_q15(t, o).astype(np.float32) * np.float32(lsb)
+    # quantisation of the table: 1/2 LSB plus the float32 rounding of offset + q * lsb near 1e5 (2^-7 / 2)
+    assert np.max(np.abs(back - t)) <= lsb / 2 + 2.0 ** -8
+    # scaling by max |edge| (the two-input tables') would give 1 LSB = 100025 / 32768 = 3.05, 12 % of the range
+    assert lsb < 1e-3 * (100025.0 / 32768)
