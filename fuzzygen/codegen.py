@@ -46,6 +46,8 @@ def _rows(items: list[str], per_line: int) -> list[str]:
 
 
 def _err(value: float, rep: SurfaceReport) -> str:
+    if not rep.thrusters:
+        return f"{value:.3g} ({rep.pct(value):.3g} % of range)"
     return f"{value:.3g} ({rep.us(value):.3g} us)"
 
 
@@ -203,7 +205,7 @@ def render(system: System, reports: list[ControllerReport], q15_mirror: bool = T
         "check_desc": _check_description(reports), "error_table": _error_table(reports),
         "prefix": f"FZ_{prefix.upper()}", "surfaces": surfaces, "header": header, "mesh_source": f"{prefix}_mesh.c",
         "vehicle": _vehicle_view(system, prefix), "vehicle_symbol": f"fz_{prefix}_vehicle",
-        "period": c_float(system.control_period_s), "guard": f"FZ_GEN_{prefix.upper()}_TABLES_H",
+        "period": c_float(system.control_period_s) if system.control_period_s is not None else None, "guard": f"FZ_GEN_{prefix.upper()}_TABLES_H",
         "controllers": _controllers_view(system, prefix), "tables_c": f"{prefix}_tables.c",
         "has_q15_step": system.vehicle is not None,
     }

@@ -30,30 +30,54 @@ def universe_array(var: Variable) -> np.ndarray:
 
 def membership(mf: MF, x: np.ndarray) -> np.ndarray:
     """Evaluate a membership function with scikit-fuzzy's own implementation."""
+    p = mf.params
     if mf.kind == "trimf":
-        return fuzz.trimf(x, list(mf.params))
+        return fuzz.trimf(x, list(p))
     if mf.kind == "trapmf":
-        return fuzz.trapmf(x, list(mf.params))
-    if mf.kind == "gaussmf":
-        return fuzz.gaussmf(x, mf.params[0], mf.params[1])
+        return fuzz.trapmf(x, list(p))
+    if mf.kind in _SKFUZZY_MF:
+        return getattr(fuzz, mf.kind)(x, *p)
     raise FuzzygenError(f"unsupported membership function '{mf.kind}'")
 
 
-def _variable(var: Variable, cls):
+#: Membership functions scikit-fuzzy takes as ``f(x, *params)`` (its parameter order).
+_SKFUZZY_MF = ("gaussmf", "gbellmf", "gauss2mf", "sigmf", "dsigmf", "psigmf", "pimf", "smf", "zmf")
+
+
+def probor(a, b):
+    """Probabilistic OR (MATLAB's ``probor``): a + b - a b."""
+    return np.subtract(np.add(a, b), np.multiply(a, b))
+
+
+#: Operator names of the model -> the functions scikit-fuzzy calls.
+AND_FUNCS = {"min": np.fmin, "prod": np.multiply}
+OR_FUNCS = {"max": np.fmax, "probor": probor}
+ACCUMULATION_FUNCS = {"max": np.fmax, "sum": np.add, "probor": probor}
+
+
+def _variable(var: Variable, cls, accumulation: str = "max"):
     kwargs = {"defuzzify_method": var.defuzzify} if cls is ctrl.Consequent else {}
     v = cls(universe_array(var), var.name, **kwargs)
+    if cls is ctrl.Consequent and accumulation != "max":
+        v.accumulation_method = ACCUMULATION_FUNCS[accumulation]
     x = v.universe
     for term in var.terms:
         v[term.name] = membership(term.mf, x)
     return v
 
 
-def build(controller: Controller) -> ctrl.ControlSystem:
-    """Build the scikit-fuzzy control system of one controller."""
+def build(controller: Controller, outputs: tuple[str, ...] | None = None) -> ctrl.ControlSystem:
+    """Build the scikit-fuzzy control system of one controller (``outputs``: only the rules'
+    conclusions on these outputs, and the rules that have some)."""
+    ops = controller.operators
     variables = {v.name: _variable(v, ctrl.Antecedent) for v in controller.inputs}
-    variables.update({v.name: _variable(v, ctrl.Consequent) for v in controller.outputs})
+    variables.update({v.name: _variable(v, ctrl.Consequent, ops.accumulation) for v in controller.outputs
+                      if outputs is None or v.name in outputs})
+    and_func, or_func = AND_FUNCS[ops.and_], OR_FUNCS[ops.or_]
     rules = []
     for rule in controller.rules:
+        if outputs is not None and not any(c.variable in outputs for c in rule.consequents):
+            continue
         ante = None
         for clause in rule.antecedents:
             t = variables[clause.variable][clause.term]
@@ -62,20 +86,69 @@ def build(controller: Controller) -> ctrl.ControlSystem:
             ante = t if ante is None else (ante & t if rule.connective == "and" else ante | t)
         cons = []
         for clause in rule.consequents:
+            if outputs is not None and clause.variable not in outputs:
+                continue
             t = variables[clause.variable][clause.term]
             cons.append(t % rule.weight if rule.weight != 1.0 else t)
-        rules.append(ctrl.Rule(antecedent=ante, consequent=cons, label=rule.origin or None))
+        rules.append(ctrl.Rule(antecedent=ante, consequent=cons, label=rule.origin or None,
+                               and_func=and_func, or_func=or_func))
     return ctrl.ControlSystem(rules)
+
+
+def no_rule_error(controller: Controller, output: Variable, inputs: Mapping[str, np.ndarray],
+                  empty: np.ndarray) -> FuzzygenError:
+    """The error for points where no rule fires and the output has no ``default``."""
+    return FuzzygenError(
+        f"no rule fires for output '{output.name}' {region(controller, inputs, empty)}, so it has no "
+        f"value there; add rules that cover it, or give the output a 'default:' (the value used where "
+        f"no rule fires; MATLAB uses the middle of the range, "
+        f"{(output.universe.min + output.universe.max) / 2:g})",
+        file=controller.source or None, line=output.line or None,
+        field=f"controllers.{controller.name}.outputs.{output.name}")
+
+
+def region(controller: Controller, inputs: Mapping[str, np.ndarray], mask: np.ndarray) -> str:
+    """Words for the points of ``mask``: how many, and the box of inputs that holds them."""
+    mask = np.asarray(mask, dtype=bool).ravel()
+    n = int(mask.sum())
+    box = ", ".join(f"{v.name} in [{np.min(np.ravel(inputs[v.name])[mask]):.4g}, "
+                    f"{np.max(np.ravel(inputs[v.name])[mask]):.4g}]" for v in controller.inputs)
+    return f"at {n} of {mask.size} point(s), within {box}"
+
+
+def empty_masks(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
+    """Per output, the points where no rule gives it any membership (its ``default`` applies)."""
+    return empty_masks_at(controller, _by_name(controller, (e, de)))
+
+
+def empty_masks_at(controller: Controller, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:func:`empty_masks` with inputs by name (any number of inputs)."""
+    out = _evaluator(controller).evaluate({k: np.asarray(v, dtype=float) for k, v in inputs.items()},
+                                          on_empty="nan")
+    return {k: np.isnan(v) for k, v in out.items()}
+
+
+def _by_name(controller: Controller, arrays) -> dict[str, np.ndarray]:
+    names = [v.name for v in controller.inputs]
+    if len(arrays) != len(names):
+        raise ValueError(f"controller '{controller.name}' has {len(names)} inputs, got {len(arrays)} arrays")
+    return {n: np.asarray(a, dtype=float) for n, a in zip(names, arrays)}
 
 
 def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
              system: ctrl.ControlSystem | None = None, chunk: int = 2048) -> dict[str, np.ndarray]:
     """Run the scikit-fuzzy reference on normalised inputs.
 
+    Where no rule gives an output any membership, the output is its ``default`` (scikit-fuzzy
+    itself raises there, or for mom / som / lom returns a statistic of the whole universe): such
+    points are found with :func:`empty_masks` and each output with some is computed by a
+    system of only the rules that conclude on it, on its other points. Without a ``default``
+    that is a :class:`FuzzygenError` naming the region.
+
     Parameters
     ----------
     controller:
-        The model.
+        The model (two inputs; :func:`evaluate_at` takes any number).
     e, de:
         Normalised error and rate (same shape). Values outside the universe are clipped.
     system:
@@ -92,14 +165,50 @@ def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
     de = np.asarray(de, dtype=float)
     if e.shape != de.shape:
         raise ValueError("e and de must have the same shape")
-    system = system or build(controller)
-    flat_e, flat_de = e.ravel(), de.ravel()
-    out = {o.name: np.empty(flat_e.size) for o in controller.outputs}
-    for start in range(0, flat_e.size, chunk):
+    return evaluate_at(controller, _by_name(controller, (e, de)), system=system, chunk=chunk)
+
+
+def evaluate_at(controller: Controller, inputs: Mapping[str, np.ndarray], *,
+                system: ctrl.ControlSystem | None = None, chunk: int = 2048) -> dict[str, np.ndarray]:
+    """:func:`evaluate` with the inputs by name (1 to 4 inputs, arrays of one shape)."""
+    inputs = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    shape = next(iter(inputs.values())).shape
+    if any(v.shape != shape for v in inputs.values()):
+        raise ValueError("the inputs must have the same shape")
+    size = int(np.prod(shape))
+    masks = empty_masks_at(controller, inputs) if size else {}
+    if not any(m.any() for m in masks.values()):
+        return _simulate(controller, system or build(controller), inputs, chunk,
+                         [o.name for o in controller.outputs])
+    out = {}
+    for o in controller.outputs:
+        m = masks[o.name]
+        if not m.any():
+            sub = build(controller, (o.name,))
+            out[o.name] = _simulate(controller, sub, inputs, chunk, [o.name])[o.name]
+            continue
+        if o.default is None:
+            raise no_rule_error(controller, o, inputs, m)
+        v = np.full(shape, float(o.default))
+        keep = ~m
+        if keep.any():
+            sub = build(controller, (o.name,))
+            v[keep] = _simulate(controller, sub, {k: a[keep] for k, a in inputs.items()}, chunk, [o.name])[o.name]
+        out[o.name] = v
+    return out
+
+
+def _simulate(controller: Controller, system: ctrl.ControlSystem, inputs: Mapping[str, np.ndarray],
+              chunk: int, names: list[str]) -> dict[str, np.ndarray]:
+    shape = next(iter(inputs.values())).shape
+    flat = {k: v.ravel() for k, v in inputs.items()}
+    size = next(iter(flat.values())).size
+    out = {n: np.empty(size) for n in names}
+    for start in range(0, size, chunk):
         sl = slice(start, start + chunk)
         sim = ctrl.ControlSystemSimulation(system, clip_to_bounds=True, cache=False)
-        sim.input[controller.error.name] = flat_e[sl]
-        sim.input[controller.rate.name] = flat_de[sl]
+        for k, v in flat.items():
+            sim.input[k] = v[sl]
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -107,30 +216,49 @@ def evaluate(controller: Controller, e: np.ndarray, de: np.ndarray, *,
         except (ValueError, AssertionError) as exc:
             raise FuzzygenError(f"controller '{controller.name}': scikit-fuzzy could not evaluate "
                                 f"the rule base ({exc}); check that the rules cover every input") from None
-        for o in controller.outputs:
-            out[o.name][sl] = np.asarray(sim.output[o.name], dtype=float)
-    return {k: v.reshape(e.shape) for k, v in out.items()}
+        for n in names:
+            out[n][sl] = np.asarray(sim.output[n], dtype=float)
+    return {k: v.reshape(shape) for k, v in out.items()}
 
 
 _EVALUATORS: dict[int, tuple[Controller, object]] = {}
 
 
-def evaluate_fast(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
-    """:func:`evaluate` through :class:`fuzzygen.evaluator.Evaluator`: the same values (it
-    reproduces ``ControlSystemSimulation`` to ~1e-14; ``tests/test_evaluator.py``), a few
-    hundred times faster. The generator samples and measures with this; tests compare the C
-    with :func:`evaluate` itself."""
+def _evaluator(controller: Controller):
     from .evaluator import Evaluator
 
     hit = _EVALUATORS.get(id(controller))
     if hit is None or hit[0] is not controller:
         hit = (controller, Evaluator.from_control_system(build(controller)))
         _EVALUATORS[id(controller)] = hit
-    out = hit[1].evaluate({controller.error.name: np.asarray(e, dtype=float),
-                           controller.rate.name: np.asarray(de, dtype=float)})
-    return {k: np.asarray(v, dtype=float) for k, v in out.items()}
+    return hit[1]
+
+
+def evaluate_fast(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`evaluate` through :class:`fuzzygen.evaluator.Evaluator`: the same values (it
+    reproduces ``ControlSystemSimulation`` to ~1e-14; ``tests/test_evaluator.py``), a few
+    hundred times faster. The generator samples and measures with this; tests compare the C
+    with :func:`evaluate` itself. Where no rule fires an output is its ``default``."""
+    return evaluate_fast_at(controller, _by_name(controller, (e, de)))
+
+
+def evaluate_fast_at(controller: Controller, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:func:`evaluate_fast` with the inputs by name (1 to 4 inputs; shapes broadcast)."""
+    inputs = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    out = _evaluator(controller).evaluate(inputs, on_empty="nan")
+    res = {}
+    for o in controller.outputs:
+        v = np.asarray(out[o.name], dtype=float)
+        bad = np.isnan(v)
+        if bad.any():
+            if o.default is None:
+                b = np.broadcast_arrays(*inputs.values())
+                raise no_rule_error(controller, o, dict(zip(inputs, b)), bad)
+            v = np.where(bad, float(o.default), v)
+        res[o.name] = v
+    return res
 
 
 def evaluate_inputs(controller: Controller, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """:func:`evaluate` with inputs given by name."""
-    return evaluate(controller, inputs[controller.error.name], inputs[controller.rate.name])
+    return evaluate_at(controller, inputs)

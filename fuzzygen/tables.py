@@ -78,10 +78,21 @@ class SurfaceReport:
     @property
     def claim_q15(self) -> float:
         return self.bound_q15.value if self.bound_q15 else self.q15.max
+    #: the output drives a thruster through the vehicle's ESC map: errors are also worth µs
+    thrusters: bool = True
 
     @property
     def name(self) -> str:
         return self.surface.c_name
+
+    def pct(self, value: float) -> float:
+        """Normalised output error -> % of the output range."""
+        return sampling.percent_of_range(self.surface.output, value)
+
+    def describe(self, value: float) -> str:
+        """``value`` in output units with % of range, and µs for a thruster output."""
+        us = f", {self.us(value):.3g} us" if self.thrusters else ""
+        return f"{value:.3g} ({self.pct(value):.3g} % of range{us})"
 
     def us(self, value: float) -> float:
         """Normalised output error -> µs of ESC pulse (steepest slope of the PWM map)."""
@@ -94,6 +105,8 @@ class ControllerReport:
     surfaces: tuple[SurfaceReport, ...]
     check_points: int
     seconds: float
+    #: (output, words for the grid points where no rule fires and the table holds its default)
+    defaults: tuple[tuple[Variable, str], ...] = ()
 
 
 def _reference_eval(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
@@ -129,6 +142,8 @@ def tabulate(system: System, evaluate: Evaluate = _reference_eval,
     state as its maximum error."""
     reports = []
     for controller in system.controllers.values():
+        if controller.dims != 2:
+            continue          # N-D tables: fuzzygen.ndtable
         t0 = time.perf_counter()
         if progress:
             progress(f"sampling {controller.name} ({controller.table.points[0]}x{controller.table.points[1]} grid)")
@@ -152,8 +167,16 @@ def tabulate(system: System, evaluate: Evaluate = _reference_eval,
                 f32=ErrorStats.of(lookup_f32(surf, ce, cd) - truth[out.name]),
                 q15=ErrorStats.of(lookup_q15(surf, ce, cd) - truth[out.name]),
                 us_per_unit=sampling.us_per_unit(system, controller, out),
+                thrusters=sampling.drives_thrusters(system, out),
                 bound_f32=b32.get(out.name), bound_q15=b15.get(out.name)))
-        reports.append(ControllerReport(controller, tuple(surfaces), int(ce.size), time.perf_counter() - t0))
+        defaults = []
+        if any(o.default is not None for o in controller.outputs):
+            for name, mask in reference.empty_masks(controller, ge, gd).items():
+                if mask.any():
+                    defaults.append((controller.output(name), reference.region(
+                        controller, {controller.error.name: ge, controller.rate.name: gd}, mask)))
+        reports.append(ControllerReport(controller, tuple(surfaces), int(ce.size), time.perf_counter() - t0,
+                                        tuple(defaults)))
     return reports
 
 

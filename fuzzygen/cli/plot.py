@@ -25,6 +25,8 @@ def run(args) -> int:
     system = model.load_system(args.controller or default_controller_path())
     from ..cliutil import progress
 
+    for c in system.controllers.values():
+        model.require_two_inputs(c, "plot")
     name = system.name.lower()
     bar = progress(total=2, desc="plot", unit="figure", quiet=args.quiet)
     mfs = plots.membership(system, f"{args.output}/{name}_mfs.png")
