@@ -131,6 +131,18 @@ class Detection:
     ambiguous_d_fraction: float = 0.03
     ambiguous_psi_deg: float = 5.0
     ambiguous_score_margin: float = 4.0
+    front_end: str = "line"
+    line_band_px: float = 6.0
+    line_wlen_px: int = 101
+    max_line_peaks: int = 6
+    min_contrast_dn: float = 12.0
+    min_snr: float = 6.0
+    max_cross_ratio: float = 0.6
+    max_cross_ratio_clipped: float = 0.85
+    min_lift_ratio: float = 2.0
+    beam_fwhm_mm: float = 2.0
+    beam_divergence_mrad: float = 1.0
+    size_tolerance: float = 2.5
 
 
 @dataclass(frozen=True)
@@ -399,6 +411,12 @@ def from_dict(data):
         if val is not None and (len(val) != 3 or not all(0 <= float(v) <= 255 for v in val)):
             raise ConfigError(f"detection.{name} must be null or three values in 0..255")
     _num(det.psf_sigma_px, "detection.psf_sigma_px")
+    if det.front_end not in ("line", "paper"):
+        raise ConfigError("detection.front_end must be 'line' or 'paper'")
+    for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "min_contrast_dn", "min_snr",
+                 "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "beam_fwhm_mm", "size_tolerance"):
+        _num(getattr(det, name), f"detection.{name}", True)
+    _num(det.beam_divergence_mrad, "detection.beam_divergence_mrad")
     lim = _section(data, "limits", Limits)
     if not 0 < lim.min_range_m < lim.max_range_m:
         raise ConfigError("limits: need 0 < min_range_m < max_range_m")

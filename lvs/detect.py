@@ -39,6 +39,12 @@ class Candidate:
     u: float
     v: float
     radius: float
+    side: int = -1
+    prominence: float = float("nan")
+    snr: float = float("nan")
+    cross: float = float("nan")
+    lift: float = float("nan")
+    range_m: float = float("nan")
 
 
 @dataclass
@@ -167,6 +173,178 @@ def thresholds(config):
     return (np.array(lo[::-1], np.float64), np.array(hi[::-1], np.float64))
 
 
+#: Pixels with a channel at or above this (DN) are clipped for the colour test.
+_CLIP_DN = 250
+
+
+class LineSearch:
+    """Geometry-driven candidate search (``detection.front_end: line``).
+
+    Each laser's dot can only lie on its image line, from the principal
+    point along ``(fx y_i, fy z_i)`` with the inverse range as coordinate.
+    The frame is resampled (``cv2.remap``) into one strip per laser: along
+    the line from the largest to the smallest configured range, and across
+    it over the band ``line_band_px``.  A dot is a peak of the laser
+    channel along the strip (:func:`scipy.signal.find_peaks`) that
+
+    * stands out from the wall beside it on the line: prominence at least
+      ``min_contrast_dn`` and ``min_snr`` times the strip's pixel-to-pixel
+      noise;
+    * has the laser's colour: its excess over the local background (on the
+      unclipped pixels of the peak) is dominated by the laser channel
+      (other channels at most ``max_cross_ratio`` of it), and it lifts the
+      laser channel relative to the background at least ``min_lift_ratio``
+      times more than any other channel (the wall's own texture lifts all
+      channels alike, a white highlight the dimmest background channel
+      most);
+    * has a plausible size for its range: its width along the line at half
+      prominence is at least ``1 / size_tolerance`` of the beam's expected
+      image (``beam_fwhm_mm``, ``beam_divergence_mrad``, the optical blur)
+      and at most ``size_tolerance`` times that plus the bloom of a
+      saturated core.
+
+    No absolute colour threshold is involved: a red wall lifts the red
+    channel everywhere, not in a compact peak on the line.
+    """
+
+    def __init__(self, config):
+        self.config = config
+        det, cam, lim = config.detection, config.camera, config.limits
+        self.c = 2 - config.rig.channel
+        self.others = [i for i in range(3) if i != self.c]
+        self.half = int(np.ceil(det.line_band_px))
+        self.lines = []
+        t = np.arange(-self.half, self.half + 1, dtype=np.float32)
+        for ly, lz in (config.rig.right, config.rig.left):
+            k = np.array([cam.fx * ly, cam.fy * lz])
+            kn = float(np.hypot(*k))
+            d = k / kn
+            n = np.array([-d[1], d[0]])
+            # a little beyond the configured ranges, so that a dot just
+            # outside them is reported out_of_range rather than missed
+            s_lo = kn / (2.0 * lim.max_range_m)
+            s_hi = kn / (0.5 * lim.min_range_m)
+            # keep the line inside the frame
+            for axis, size, c0 in ((0, cam.width, cam.cx), (1, cam.height, cam.cy)):
+                if d[axis] > 1e-9:
+                    s_hi = min(s_hi, (size - 1 - self.half - c0) / d[axis])
+                elif d[axis] < -1e-9:
+                    s_hi = min(s_hi, (self.half - c0) / d[axis])
+            if s_hi <= s_lo + 2:
+                self.lines.append(None)
+                continue
+            s = np.arange(np.floor(s_lo), np.ceil(s_hi) + 1, dtype=np.float32)
+            mx = (cam.cx + s[None, :] * d[0] + t[:, None] * n[0]).astype(np.float32)
+            my = (cam.cy + s[None, :] * d[1] + t[:, None] * n[1]).astype(np.float32)
+            self.lines.append((s, mx, my, kn, d, n))
+        fwhm, div = float(det.beam_fwhm_mm), float(det.beam_divergence_mrad)
+        self.beam = (fwhm, div)
+
+    def expected_sigma_px(self, range_m):
+        """Expected Gaussian width (px) of the dot at *range_m*."""
+        fwhm, div = self.beam
+        sb = (fwhm + div * range_m) * 1e-3 / 2.3548 * self.config.camera.fx / range_m
+        return float(np.hypot(sb, self.config.detection.psf_sigma_px))
+
+    def search(self, bgr):
+        """Return the candidates of both lasers (each tagged with its side)."""
+        from scipy.signal import find_peaks
+        det = self.config.detection
+        out = []
+        for side, line in enumerate(self.lines):
+            if line is None:
+                continue
+            s, mx, my, kn, d, n = line
+            strip = cv2.remap(bgr, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            lc = strip[..., self.c].astype(np.float32)
+            prof = cv2.blur(lc, (3, 1)).max(axis=0)
+            if prof.size < 5:
+                continue
+            dif = np.diff(prof)
+            noise = max(1.4826 * float(np.median(np.abs(dif - np.median(dif)))) / np.sqrt(2), 0.5)
+            thr = max(float(det.min_contrast_dn), float(det.min_snr) * noise)
+            peaks, props = find_peaks(prof, prominence=thr, width=0, rel_height=0.5,
+                                      wlen=int(det.line_wlen_px))
+            if peaks.size == 0:
+                continue
+            order = np.argsort(-props["prominences"])
+            kept = []
+            for j in order:
+                pk = int(peaks[j])
+                # a lesser peak on the flank or plateau of a stronger one is
+                # part of it
+                if any(abs(pk - peaks[i]) <= max(props["widths"][i], 3.0) for i in kept):
+                    continue
+                if len(kept) >= int(det.max_line_peaks):
+                    break
+                kept.append(j)
+                prom = float(props["prominences"][j])
+                width = float(props["widths"][j])
+                rng = kn / float(s[pk])
+                ti = int(np.argmax(lc[:, pk]))
+                cu, cv_ = float(mx[ti, pk]), float(my[ti, pk])
+                cand = self._photometry(bgr, cu, cv_, prom, width, rng)
+                if cand is None:
+                    continue
+                out.append(Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom, prom / noise,
+                                     cand[0], cand[1], rng))
+        return _dedupe(out)
+
+    def _photometry(self, bgr, u, v, prom, width, rng):
+        """Colour and size tests of a peak at (u, v); (cross, lift) or None."""
+        det = self.config.detection
+        sig = self.expected_sigma_px(rng)
+        tol = float(det.size_tolerance)
+        fwhm_exp = 2.3548 * sig
+        if width < max(fwhm_exp / tol, 1.0):
+            return None
+        # A clipped core is wider at half prominence than the beam: allow
+        # the bloom of a peak up to 2^8 times the clipping level.
+        if width > tol * fwhm_exp * 2.4 + 4.0:
+            return None
+        H, W = bgr.shape[:2]
+        # JPEG keeps only the block average of the chroma of a small dot:
+        # its colour is tested on its whole excess over a disc of at least
+        # one chroma block (8 px radius)
+        r_in = max(int(np.ceil(1.5 * width)), 8)
+        r_out = r_in + max(int(np.ceil(0.5 * width)), 4)
+        ui, vi = int(round(u)), int(round(v))
+        x0, x1, y0, y1 = max(ui - r_out, 0), min(ui + r_out + 1, W), max(vi - r_out, 0), min(vi + r_out + 1, H)
+        win = bgr[y0:y1, x0:x1].astype(np.float32)
+        yy, xx = np.ogrid[y0 - vi:y1 - vi, x0 - ui:x1 - ui]
+        rr = xx * xx + yy * yy
+        ring = win[rr >= r_in * r_in]
+        if ring.shape[0] < 8:
+            return None
+        bg = np.median(ring, axis=0)
+        exc = win - bg
+        inner = rr < r_in * r_in
+        clip = (win.max(axis=2) >= _CLIP_DN).astype(np.uint8)
+        clipped_core = bool(np.any(win[..., self.c][inner] >= _CLIP_DN))
+        if clipped_core:
+            # JPEG smears the white core's chroma over its neighbours
+            clip = cv2.dilate(clip, np.ones((3, 3), np.uint8))
+        if clipped_core:
+            use = inner & (clip == 0) & (exc[..., self.c] >= 0.2 * prom)
+        else:
+            use = inner
+        if np.count_nonzero(use) < 3:
+            return None
+        e = exc[use].sum(axis=0)
+        ec = float(e[self.c])
+        if ec <= 0:
+            return None
+        cross = float(max(e[self.others[0]], e[self.others[1]]) / ec)
+        lim = float(det.max_cross_ratio) if not clipped_core else float(det.max_cross_ratio_clipped)
+        if cross > lim:
+            return None
+        rel = e / np.maximum(bg, 1.0)
+        lift = float(rel[self.c] / max(rel[self.others[0]], rel[self.others[1]], 1e-6))
+        if lift < float(det.min_lift_ratio) and not clipped_core:
+            return None
+        return cross, lift
+
+
 class Detector:
     """Laser-dot detector configured once, applied to many frames.
 
@@ -204,6 +382,7 @@ class Detector:
         # white test.
         self.min_laser_dn = min(max(int(np.floor(self.lower[self.bgr_channel])),
                                     int(np.floor(det.min_dominance))), 250)
+        self.line_search = LineSearch(config) if det.front_end == "line" else None
 
     def row0(self, height):
         """First image row of the quadrant III/IV region."""
@@ -271,6 +450,9 @@ class Detector:
         mean_dn = float(sub.mean())
         sat = float((np.maximum(np.maximum(sub[..., 0], sub[..., 1]), sub[..., 2])
                      == 255).mean())
+        if self.line_search is not None:
+            cands = self.line_search.search(bgr)
+            return Detection(cands, np.zeros((0, roi.shape[1]), np.uint8), r0, mean_dn, sat)
         mask, white = self._masks(roi)
         # Over-exposed laser cores turn white; keep them when they touch a
         # coloured rim (checked per blob below).

@@ -196,6 +196,105 @@ def coverage_line(rows, max_distance=None):
             f"{np.mean(np.abs(z) <= 2) * 100:.1f} % within 2 sigma, worst {np.abs(z).max():.2f}")
 
 
+def _family_config(cam, rig, base=None):
+    """The measuring configuration of a family frame: the rig written in."""
+    over = {"camera": {"width": cam.width, "height": cam.height, "fx": cam.fx, "fy": cam.fy,
+                       "cx": cam.cx, "cy": cam.cy},
+            "lasers": {"right": {"y": rig.right[0], "z": rig.right[1]},
+                       "left": {"y": rig.left[0], "z": rig.left[1]}, "colour": rig.colour}}
+    return load_config(path=base, overrides=over)
+
+
+def family_frames(families, seeds, colours=None, distances=None, cache=None):
+    """Render (or read from *cache*) the frames of scene families.
+
+    Yields ``(key, encoded JPEG bytes, truth, camera, rig)``; with *cache*
+    (a directory) each frame is written there once and read back later, so
+    that several detector versions are measured on the same bytes.
+    """
+    import json
+    from pathlib import Path
+    from . import families as fam
+    base = load_config()
+    colours = colours or fam.COLOURS
+    distances = distances or fam.DISTANCES
+    for f, col, D, s in fam.frames(families, colours, distances, seeds):
+        sc, cam, rig = fam.scene(f, col, D, s, base.camera, base.rig)
+        key = f"{f}_{col}_{D:g}_{s}"
+        if cache is not None:
+            jp, tp = Path(cache) / f"{key}.jpg", Path(cache) / f"{key}.json"
+            if jp.exists() and tp.exists():
+                yield key, jp.read_bytes(), json.loads(tp.read_text()), cam, rig
+                continue
+        fr = render(sc)
+        if cache is not None:
+            fr.save(jp)
+        yield key, fr.encoded, fr.truth, cam, rig
+
+
+def family_study(families, seeds, colours=None, distances=None, cache=None, config_path=None):
+    """Measure family frames; one dict per frame (see :func:`family_table`)."""
+    import cv2
+    from . import families as fam
+    rows, meas = [], {}
+    for key, enc, truth, cam, rig in family_frames(families, seeds, colours, distances, cache):
+        ck = (cam, rig)
+        if ck not in meas:
+            meas[ck] = Measurer(_family_config(cam, rig, config_path))
+        img = cv2.imdecode(np.frombuffer(enc, np.uint8), cv2.IMREAD_COLOR)
+        m = meas[ck].measure(img, source=key)
+        f, col, D, s = key.rsplit("_", 3)
+        D = float(D)
+        wrong = strict = False
+        if m.status == "ok":
+            d_err = abs(m.d - truth["d"])
+            ax_true = 0.5 * (truth["L1"] + truth["L2"])
+            ax_err = abs(m.d_axis - ax_true) / ax_true
+            p_bad = abs(m.psi - truth["psi_deg"]) > fam.psi_error_limit(m.sigma_psi)
+            # strict: the issue's literal test; wrong: d judged against its
+            # own sigma too (beyond ~1.5 m d inherits the unresolved psi,
+            # which sigma_d reports; the controller then gets d_axis).
+            strict = d_err > 0.05 * truth["d"] or p_bad
+            wrong = (ax_err > 0.05 or p_bad
+                     or d_err > max(0.05 * truth["d"], 4.0 * m.sigma_d))
+        rows.append({"family": f, "colour": col, "D": D, "key": key, "m": m, "truth": truth,
+                     "status": m.status, "expected": truth["expected_status"], "wrong": wrong,
+                     "strict": strict})
+    return rows
+
+
+def family_table(rows):
+    """Markdown table per family and colour: ok rate where both dots are
+    visible, wrong values reported ok, one-dot behaviour, accuracy."""
+    out = ["| family | colour | frames | both visible: ok | wrong value ok (strict) | one visible: one_dot | "
+           "none visible: not ok | max abs d_axis err (ok) | abs psi err <= 1 deg, 0.3-0.7 m (ok) | "
+           "psi err within 2 sigma (ok) |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    groups = sorted({(r["family"], r["colour"]) for r in rows},
+                    key=lambda g: (g[0], ["red", "green", "blue"].index(g[1])))
+    for g in groups + [("all", "all")]:
+        rs = [r for r in rows if g == ("all", "all") or (r["family"], r["colour"]) == g]
+        vis = [r for r in rs if r["expected"] == "ok"]
+        one = [r for r in rs if r["expected"] == "one_dot"]
+        none = [r for r in rs if r["expected"] == "no_dots"]
+        ok = [r for r in rs if r["status"] == "ok" and not r["wrong"]]
+        ax = [abs(r["m"].d_axis - 0.5 * (r["truth"]["L1"] + r["truth"]["L2"]))
+              / (0.5 * (r["truth"]["L1"] + r["truth"]["L2"])) * 100 for r in ok]
+        near = [abs(r["m"].psi - r["truth"]["psi_deg"]) for r in ok if r["D"] <= 0.7]
+        z = [abs(r["m"].psi - r["truth"]["psi_deg"]) / r["m"].sigma_psi for r in ok]
+
+        def frac(sel, pred):
+            return f"{sum(1 for r in sel if pred(r))}/{len(sel)}" if sel else "-"
+        out.append(
+            f"| {g[0]} | {g[1]} | {len(rs)} | {frac(vis, lambda r: r['status'] == 'ok')} | "
+            f"{sum(r['wrong'] for r in rs)} ({sum(r['strict'] for r in rs)}) | {frac(one, lambda r: r['status'] == 'one_dot')} | "
+            f"{frac(none, lambda r: r['status'] != 'ok')} | "
+            f"{(max(ax) if ax else math.nan):.2f} % | "
+            f"{(np.mean(np.array(near) <= 1.0) * 100 if near else math.nan):.0f} % | "
+            f"{(np.mean(np.array(z) <= 2.0) * 100 if z else math.nan):.0f} % |")
+    return "\n".join(out)
+
+
 def main(argv=None):
     """Print the accuracy tables."""
     ap = argparse.ArgumentParser(description="LVS accuracy study on rendered frames")
@@ -213,7 +312,38 @@ def main(argv=None):
     ap.add_argument("--bubbles", action="store_true",
                     help="instead: frames with a lit bubble merged into a dot (bubble_grid) and how the "
                          "reported sigmas cover their errors")
+    ap.add_argument("--families", nargs="+", metavar="NAME",
+                    help="instead: the scene families (lvs.families; 'held-out' or 'tuning' for "
+                         "those sets), --seeds frames per (family, colour, distance)")
+    ap.add_argument("--cache", metavar="DIR", help="with --families: keep the rendered frames here")
+    ap.add_argument("--list-wrong", action="store_true", help="with --families: list the "
+                    "frames reported ok with a wrong value, and the visible pairs not ok")
     args = ap.parse_args(argv)
+    if args.families:
+        from . import families as fam
+        names = []
+        for n in args.families:
+            names += list({"held-out": fam.HELD_OUT, "tuning": fam.TUNING}.get(n, [n]))
+        bad = [n for n in names if n not in fam.FAMILIES]
+        if bad:
+            ap.error(f"unknown families {', '.join(bad)}; known: {', '.join(fam.FAMILIES)}")
+        held = all(n in fam.HELD_OUT for n in names)
+        first = args.first_seed + (fam.HELD_OUT_FIRST_SEED if held else 0)
+        rows = family_study(names, range(first, first + args.seeds),
+                            distances=tuple(args.distances) if args.distances != list(DISTANCES)
+                            else None, cache=args.cache)
+        print(f"seeds {first}-{first + args.seeds - 1}")
+        print(family_table(rows))
+        print("statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(
+            {s: sum(1 for r in rows if r["status"] == s) for s in {r["status"] for r in rows}}.items())))
+        if args.list_wrong:
+            for r in rows:
+                if r["strict"] or (r["expected"] == "ok" and r["status"] != "ok"):
+                    m = r["m"]
+                    print(f"  {r['key']}: {'WRONG ' if r['wrong'] else ('d-off ' if r['strict'] else '')}{m.status} d={m.d:.3f} "
+                          f"(true {r['truth']['d']:.3f}) psi={m.psi:.1f}+-{m.sigma_psi:.1f} "
+                          f"(true {r['truth']['psi_deg']:.1f}) {m.message}")
+        return 0
     overrides = {}
     base = load_config()
     if args.spacing_mm is not None:

@@ -184,6 +184,17 @@ class Measurer:
         if image.shape[2] == 4:
             image = np.ascontiguousarray(image[..., :3])
         sub = image[::7, ::7]
+        # A uniformly dark or clipped frame (lens cap, lamp in the lens) is
+        # dark / saturated, whatever its channels: the check comes before
+        # the grey test, which would call an all-black frame grey.
+        det = self.config.detection
+        lo, hi = int(image.min()), int(image.max())
+        if hi < det.dark_mean_dn:
+            return None, failed(st.DARK, f"frame is dark (every pixel below "
+                                f"{det.dark_mean_dn:g} DN): no dot can be visible")
+        if lo >= 250:
+            return None, failed(st.SATURATED, "frame is saturated (every pixel at "
+                                f"{lo} DN or more): reduce exposure")
         if np.array_equal(sub[..., 0], sub[..., 1]) and np.array_equal(sub[..., 1], sub[..., 2]):
             return None, failed(st.GREY, "grey image (all three channels equal): "
                                 "the laser dots are found by colour")
@@ -402,6 +413,20 @@ class Measurer:
         jac = (outv[1:5] - outv[5:9]).T / (2 * steps)
         cin = np.diag([s1 ** 2, s1 ** 2, sigma_d ** 2, post["sigma_psi"] ** 2])
         sxyz = np.sqrt(np.clip(np.diag(jac @ cin @ jac.T), 0, None))
+        lim = cfg.limits
+        # Every configured limit holds before a frame is ok: the ranges and
+        # the reported angle itself (the pair selection allowed for noise).
+        bad = None
+        if not (lim.min_range_m <= min(L1, L2) and max(L1, L2) <= lim.max_range_m):
+            bad = (f"laser ranges {L1:.3f} / {L2:.3f} m outside [{lim.min_range_m:g}, "
+                   f"{lim.max_range_m:g}] m")
+        elif not (lim.psi_min_deg <= post["psi"] <= lim.psi_max_deg):
+            bad = (f"psi = {post['psi']:.1f} deg outside [{lim.psi_min_deg:g}, "
+                   f"{lim.psi_max_deg:g}] deg")
+        elif not all(math.isfinite(v) for v in (d, post["psi"], post["sigma_psi"], sigma_d)):
+            bad = "the dots give no finite distance or angle"
+        if bad is not None:
+            return failed(st.OUT_OF_RANGE, bad, source, frame, n)
         return Measurement(
             source=source, frame=frame, status=st.OK, message="",
             s1_x=b1.u, s1_y=b1.v, s2_x=b2.u, s2_y=b2.v, L1=L1, L2=L2,

@@ -27,6 +27,10 @@ from .errors import LvsError
 LASER_RGB = {"red": (1.0, 0.06, 0.04), "green": (0.10, 1.0, 0.25),
              "blue": (0.05, 0.20, 1.0)}
 
+#: Least contrast (DN over the wall, brightest channel) of a dot counted as
+#: visible in the ground truth.
+VISIBLE_CONTRAST_DN = 40.0
+
 _FWHM_TO_SIGMA = 1.0 / (2.0 * np.sqrt(2.0 * np.log(2.0)))
 
 
@@ -100,6 +104,21 @@ class Scene:
         Extra blobs (reflections, bubbles).
     supersample : int
         Sub-samples per pixel axis for the laser footprints.
+    wall_rgb : tuple of float
+        Colour of the wall's albedo (relative reflectance per channel; it
+        multiplies both the ambient light and the laser).
+    haze_rgb : tuple of float
+        Veiling light of turbid water (DN per channel, added to every
+        pixel before the optics), growing by ``haze_gradient`` from the top
+        to the bottom of the frame.
+    haze_gradient : float
+        Relative growth of the haze from the top to the bottom row.
+    vignetting : float
+        Relative fall-off of the light at the frame's corners
+        (``1 - vignetting r^2``, ``r = 1`` at a corner).
+    light_gradient : tuple of float
+        Relative linear change of the ambient light across the frame
+        (horizontal, vertical; +-1 = doubles at one edge).
     """
 
     distance_m: float = 1.0
@@ -121,6 +140,11 @@ class Scene:
     seed: int = 0
     extras: tuple = field(default_factory=tuple)
     supersample: int = 4
+    wall_rgb: tuple = (1.0, 1.0, 1.0)
+    haze_rgb: tuple = (0.0, 0.0, 0.0)
+    haze_gradient: float = 0.0
+    vignetting: float = 0.0
+    light_gradient: tuple = (0.0, 0.0)
 
     def resolved(self):
         """Return a copy with camera, rig and colour filled in."""
@@ -230,6 +254,18 @@ def _texture(seed, size=512):
     return tex
 
 
+def _vignette(strength, W, H):
+    """Vignetting factor ``1 - strength r^2`` (r = 1 at the corners)."""
+    x = np.linspace(-1.0, 1.0, W, dtype=np.float32)[None, :]
+    y = np.linspace(-1.0, 1.0, H, dtype=np.float32)[:, None]
+    return np.clip(1.0 - strength * 0.5 * (x * x + y * y), 0.0, None)
+
+
+def _vignette_at(strength, u, v, W, H):
+    x, y = 2.0 * u / max(W - 1, 1) - 1.0, 2.0 * v / max(H - 1, 1) - 1.0
+    return max(1.0 - strength * 0.5 * (x * x + y * y), 0.0)
+
+
 def _wall_depth(p, q, sc, x_cam):
     """Depth t of the wall point on the ray (1, p, q); NaN if missed."""
     s, c = sc
@@ -284,7 +320,14 @@ def render(scene=None, **kwargs):
     albedo = np.clip(1.0 + scene.texture_contrast * albedo, 0.0, None)
     albedo *= hit.astype(np.float32)                         # water where missed
     amb = np.asarray(scene.ambient_rgb, np.float32)
-    img = albedo[..., None] * amb[None, None, :]
+    wall = np.asarray(scene.wall_rgb, np.float32)
+    gx, gy = (float(g) for g in scene.light_gradient)
+    if gx or gy:
+        ramp = np.clip(1.0 + gx * np.linspace(-0.5, 0.5, W, dtype=np.float32)[None, :]
+                       + gy * np.linspace(-0.5, 0.5, H, dtype=np.float32)[:, None], 0.0, None)
+        img = (albedo * ramp)[..., None] * (amb * wall)[None, None, :]
+    else:
+        img = albedo[..., None] * (amb * wall)[None, None, :]
     img += (~hit).astype(np.float32)[..., None] * (0.3 * amb)[None, None, :]
 
     # --- laser footprints --------------------------------------------------
@@ -341,7 +384,13 @@ def render(scene=None, **kwargs):
         inten = inten.reshape(v1c - v0c, ss, u1c - u0c, ss).mean(axis=(1, 3))
         inten = (peak * inten).astype(np.float32)
         sub = img[v0c:v1c, u0c:u1c]
-        sub += (albedo[v0c:v1c, u0c:u1c] * inten)[..., None] * rgb[None, None, :]
+        sub += (albedo[v0c:v1c, u0c:u1c] * inten)[..., None] * (rgb * wall)[None, None, :]
+        # Contrast of the dot over the wall (DN, brightest channel, before
+        # vignetting): what makes it visible at all.
+        ui, vi = int(round(u_hit)), int(round(v_hit))
+        a_hit = float(albedo[vi, ui]) if (0 <= ui < W and 0 <= vi < H) else 0.0
+        dot["contrast_dn"] = float(peak * a_hit * np.max(rgb * wall) * _vignette_at(
+            scene.vignetting, u_hit, v_hit, W, H))
         m = inten.sum()
         if m > 0 and u0 >= 0 and v0 >= 0 and u1 <= W and v1 <= H:
             ys, xs = np.mgrid[v0c:v1c, u0c:u1c]
@@ -364,6 +413,14 @@ def render(scene=None, **kwargs):
                                 / sp.sigma_px ** 2)
         img[b0:b1, a0:a1] += g[..., None].astype(np.float32) * \
             np.asarray(sp.rgb, np.float32)[None, None, :]
+
+    # --- water and lens ----------------------------------------------------
+    if any(scene.haze_rgb):
+        hz = np.asarray(scene.haze_rgb, np.float32)
+        prof = 1.0 + float(scene.haze_gradient) * np.linspace(0.0, 1.0, H, dtype=np.float32)
+        img += prof[:, None, None] * hz[None, None, :]
+    if scene.vignetting:
+        img *= _vignette(scene.vignetting, W, H)[..., None]
 
     # --- optics and sensor -------------------------------------------------
     if scene.blur_px > 0:
@@ -401,6 +458,10 @@ def render(scene=None, **kwargs):
     truth["x"] = float(x_cam)
     truth["y"] = float(L[0] * c + (ly) * s)
     truth["z"] = float(lz)
+    for d in truth_dots:
+        # Visible: inside the frame and standing out of the wall by at least
+        # VISIBLE_CONTRAST_DN.
+        d["visible"] = bool(d["visible"] and d.get("contrast_dn", 0.0) >= VISIBLE_CONTRAST_DN)
     truth["expected_status"] = ("ok" if all(d["visible"] for d in truth_dots)
                                 else ("one_dot" if any(d["visible"] for d in truth_dots)
                                       else "no_dots"))

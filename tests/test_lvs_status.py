@@ -142,7 +142,13 @@ def test_reflections_off_the_laser_lines_are_ignored(meas):
               Spot(cam.cx + 40, cam.cy + 300, 2.5, peak_dn=500))
     fr = render(distance_m=0.6, psi_deg=100, seed=8, extras=extras)
     m = meas.measure(fr.image)
-    assert m.status == st.OK and m.n_blobs >= 5
+    # the line search never looks off the lines; the paper's front end
+    # finds the reflections and the pairing ignores them
+    assert m.status == st.OK and m.n_blobs == 2
+    paper = Measurer(load_config(overrides={"detection": {"front_end": "paper"}}))
+    mp = paper.measure(fr.image)
+    assert mp.status == st.OK and mp.n_blobs >= 5
+    assert mp.psi == pytest.approx(m.psi, abs=0.05)
     assert m.d == pytest.approx(0.6, rel=0.01)
     assert m.psi == pytest.approx(100, abs=3 * m.sigma_psi)
 

@@ -88,6 +88,40 @@ detection:
   ambiguous_d_fraction: 0.03
   ambiguous_psi_deg: 5.0
   ambiguous_score_margin: 4.0
+  # Candidate search.  "line" (default): along each laser's image line,
+  # peaks of the laser channel scored by their contrast against the wall
+  # beside them, their colour relative to that background and their size
+  # for the range they imply (lvs.detect.LineSearch, docs/lvs.md).
+  # "paper": the paper's front end (quadrants III/IV, blur, RGB thresholds
+  # and colour dominance, SimpleBlobDetector) with the settings above.
+  front_end: line
+  # Half-width (px) of the band searched across each laser's line: the
+  # dot's distance from the line (epipolar_tol_px) plus the calibration's
+  # uncertainty.
+  line_band_px: 6.0
+  # Window (px along the line) over which a peak's prominence is measured.
+  line_wlen_px: 101
+  # Most peaks kept per laser line (the most prominent).
+  max_line_peaks: 6
+  # A peak must rise this far above the wall beside it (DN of the laser
+  # channel) and min_snr times the strip's pixel-to-pixel noise.
+  min_contrast_dn: 12.0
+  min_snr: 6.0
+  # Colour of a peak's excess over its background: the other channels at
+  # most max_cross_ratio of the laser channel, and the laser channel lifted
+  # (relative to its background) at least min_lift_ratio times more than
+  # the others.  A dot whose laser channel is clipped is tested on the
+  # pixels beside its white core only (JPEG spreads the core's lack of
+  # colour over them), with max_cross_ratio_clipped and no lift test.
+  max_cross_ratio: 0.6
+  max_cross_ratio_clipped: 0.85
+  min_lift_ratio: 2.0
+  # Expected beam on the wall: FWHM at the laser (mm) and its growth
+  # (mrad); a peak's width along the line must be within size_tolerance of
+  # the image of that beam at the peak's range (more for a clipped core).
+  beam_fwhm_mm: 2.0
+  beam_divergence_mrad: 1.0
+  size_tolerance: 2.5
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
