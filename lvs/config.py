@@ -179,6 +179,17 @@ class Control:
 
 
 @dataclass(frozen=True)
+class Tracking:
+    """Innovation gate over a sequence (see :mod:`lvs.track`)."""
+
+    enabled: bool = True
+    gate_sigma: float = 6.0
+    max_step_fraction: float = 0.05
+    reacquire_frames: int = 3
+    max_gap_frames: int = 10
+
+
+@dataclass(frozen=True)
 class Config:
     """The full configuration.
 
@@ -205,6 +216,7 @@ class Config:
     control: Control = field(default_factory=Control)
     calib_cov: np.ndarray | None = None
     calibration: dict = field(default_factory=dict)
+    tracking: Tracking = field(default_factory=Tracking)
 
     def with_camera(self, camera):
         """Return a copy with another camera (e.g. rescaled)."""
@@ -222,6 +234,7 @@ class Config:
             "limits": dataclasses.asdict(self.limits),
             "uncertainty": dataclasses.asdict(self.uncertainty),
             "control": dataclasses.asdict(self.control),
+            "tracking": dataclasses.asdict(self.tracking),
         }
         if self.calib_cov is not None or self.calibration:
             cal = dict(self.calibration)
@@ -367,7 +380,7 @@ def from_dict(data):
         If a value is missing or invalid.
     """
     known = {"camera", "lasers", "detection", "limits", "uncertainty",
-             "control", "calibration"}
+             "control", "calibration", "tracking"}
     unknown = set(data) - known
     if unknown:
         raise ConfigError(f"unknown config section(s): {', '.join(sorted(unknown))}")
@@ -439,6 +452,12 @@ def from_dict(data):
     _num(ctl.max_sigma_psi_deg, "control.max_sigma_psi_deg", True)
     _num(ctl.max_sigma_d_m, "control.max_sigma_d_m", True)
 
+    trk = _section(data, "tracking", Tracking)
+    _num(trk.gate_sigma, "tracking.gate_sigma", True)
+    _num(trk.max_step_fraction, "tracking.max_step_fraction", True)
+    for name in ("reacquire_frames", "max_gap_frames"):
+        if not isinstance(getattr(trk, name), int) or getattr(trk, name) < 1:
+            raise ConfigError(f"tracking.{name} must be a positive integer")
     cal = dict(data.get("calibration") or {})
     cov = None
     if "covariance" in cal:
@@ -450,4 +469,4 @@ def from_dict(data):
         if cov.shape != (7, 7) or params != CALIB_PARAMS or not np.all(np.isfinite(cov)):
             raise ConfigError("calibration.covariance must be a finite 7x7 matrix "
                               f"over {', '.join(CALIB_PARAMS)}")
-    return Config(camera, rig, det, lim, unc, ctl, cov, cal)
+    return Config(camera, rig, det, lim, unc, ctl, cov, cal, trk)

@@ -23,7 +23,7 @@ FIELDS = ("source", "frame", "status", "message",
           "s1_x", "s1_y", "s2_x", "s2_y", "L1", "L2", "psi", "d", "d_min",
           "d_axis", "x", "y", "z", "sigma_px1", "sigma_px2", "sigma_L1", "sigma_L2",
           "sigma_psi", "sigma_d", "sigma_d_min", "sigma_d_axis", "sigma_x", "sigma_y",
-          "sigma_z", "psi_raw", "sigma_psi_raw", "n_blobs")
+          "sigma_z", "psi_raw", "sigma_psi_raw", "n_blobs", "innovation")
 
 
 @dataclass
@@ -112,7 +112,8 @@ class Measurement:
     def record(self):
         """Return the measurement as an ordered dict of :data:`FIELDS`
         followed by any extra fields (e.g. controller outputs)."""
-        out = {k: getattr(self, k) for k in FIELDS}
+        out = {k: getattr(self, k) for k in FIELDS if k != "innovation"}
+        out["innovation"] = self.extra.get("innovation", _NAN)
         out.update(self.extra)
         return out
 

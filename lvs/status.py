@@ -15,6 +15,7 @@ AMBIGUOUS = "ambiguous"
 OUT_OF_RANGE = "out_of_range"
 SATURATED = "saturated"
 DARK = "dark"
+JUMP = "jump"
 BAD_SIZE = "bad_size"
 GREY = "grey"
 UNREADABLE = "unreadable"
@@ -24,10 +25,10 @@ MISSING = "missing"
 HARD = frozenset({BAD_SIZE, GREY, UNREADABLE, MISSING})
 
 #: Statuses meaning the frame was processed but gave no valid measurement.
-SOFT = frozenset({NO_DOTS, ONE_DOT, AMBIGUOUS, OUT_OF_RANGE, SATURATED, DARK})
+SOFT = frozenset({NO_DOTS, ONE_DOT, AMBIGUOUS, OUT_OF_RANGE, SATURATED, DARK, JUMP})
 
 #: Every status, in the order they are documented.
-ALL = (OK, NO_DOTS, ONE_DOT, AMBIGUOUS, OUT_OF_RANGE, SATURATED, DARK,
+ALL = (OK, NO_DOTS, ONE_DOT, AMBIGUOUS, OUT_OF_RANGE, SATURATED, DARK, JUMP,
        BAD_SIZE, GREY, UNREADABLE, MISSING)
 
 

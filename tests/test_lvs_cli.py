@@ -60,6 +60,13 @@ def test_video_source(tmp_path):
     assert main(["measure", "--video", str(path), "--config", str(conf), "-o", str(out)]) == 0
     rows = list(csv.DictReader(out.open()))
     assert [r["frame"] for r in rows] == ["0", "1", "2"]
+    # 0.3 -> 0.4 -> 0.5 m from one frame to the next is no wall a vehicle
+    # approaches: the track flags the jumps
+    assert [r["status"] for r in rows] == ["ok", "jump", "jump"]
+    assert rows[0]["innovation"] == "" and float(rows[1]["innovation"]) > 6
+    conf.write_text(conf.read_text() + "tracking: {enabled: false}\n")
+    assert main(["measure", "--video", str(path), "--config", str(conf), "-o", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
     assert all(r["status"] == "ok" for r in rows)
     for r, D in zip(rows, (0.3, 0.4, 0.5)):
         assert float(r["d"]) == pytest.approx(D, rel=0.02)

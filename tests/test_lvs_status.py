@@ -224,3 +224,73 @@ def test_cli_soft_failures_exit_zero(tmp_path):
     fr.save(tmp_path / "nodots.jpg")
     assert main(["measure", str(tmp_path / "nodots.jpg"), "-q", "-o",
                  str(tmp_path / "o.csv")]) == 0
+
+
+@pytest.mark.parametrize("value,status", [(0, st.DARK), (3, st.DARK), (255, st.SATURATED),
+                                          (252, st.SATURATED)])
+def test_constant_frames_are_dark_or_saturated(meas, value, status):
+    img = np.full((CFG.camera.height, CFG.camera.width, 3), value, np.uint8)
+    m = meas.measure(img)
+    assert m.status == status and m.message
+
+
+def _erase_dot(image, dot, half=25):
+    """Paint a dot over with the wall just beside it."""
+    out = image.copy()
+    u, v = int(round(dot["u_true"])), int(round(dot["v_true"]))
+    patch = out[v - half:v + half + 1, u + 3 * half:u + 5 * half + 1].copy()
+    out[v - half:v + half + 1, u - half:u + half + 1] = patch
+    return out
+
+
+@pytest.mark.parametrize("side", [0, 1])
+def test_one_visible_dot_is_one_dot(meas, side):
+    fr = render(distance_m=0.7, psi_deg=80, seed=21)
+    img = _erase_dot(fr.image, fr.truth["dots"][1 - side])
+    m = meas.measure(img)
+    assert m.status == st.ONE_DOT
+    rng = m.L1 if side == 0 else m.L2
+    assert rng == pytest.approx(fr.truth["L1" if side == 0 else "L2"], rel=0.01)
+
+
+def test_psi_outside_the_limits_is_never_ok():
+    cfg = load_config(overrides={"limits": {"psi_min_deg": 75.0}})
+    fr = render(distance_m=0.4, psi_deg=60, seed=5)
+    assert Measurer(CFG).measure(fr.image).status == st.OK
+    m = Measurer(cfg).measure(fr.image)
+    assert m.status == st.OUT_OF_RANGE and "psi" in m.message
+
+
+def test_red_laser_on_a_red_wall():
+    # a rust-red wall under white light lifts the red channel everywhere;
+    # the paper's thresholds see the wall as laser-coloured
+    fr = render(distance_m=0.5, psi_deg=100, seed=4, wall_rgb=(1.8, 0.7, 0.4),
+                ambient_rgb=(60.0, 60.0, 60.0), texture_contrast=0.5)
+    m = Measurer(CFG).measure(fr.image)
+    assert m.status == st.OK
+    # the textured wall under the dots limits them: the errors stay within
+    # what the reported sigmas say
+    ax = 0.5 * (fr.truth["L1"] + fr.truth["L2"])
+    assert abs(m.d_axis - ax) <= 3 * m.sigma_d_axis
+    assert abs(m.psi - 100) <= 3 * m.sigma_psi
+    paper = Measurer(load_config(overrides={"detection": {"front_end": "paper"}}))
+    assert paper.measure(fr.image).status != st.OK
+
+
+@pytest.mark.parametrize("colour", ["green", "blue"])
+def test_green_and_blue_lasers(colour):
+    cfg = load_config(overrides={"lasers": {"colour": colour}})
+    fr = render(distance_m=0.5, psi_deg=75, seed=6, laser_rgb=colour)
+    m = Measurer(cfg).measure(fr.image)
+    assert m.status == st.OK
+    assert m.d == pytest.approx(0.5, rel=0.01) and m.psi == pytest.approx(75, abs=1.0)
+
+
+def test_white_highlight_on_a_laser_line_is_not_a_dot():
+    cam, rig = CFG.camera, CFG.rig
+    # a clipped white highlight where the starboard dot of a 0.3 m wall would be
+    u, v = cam.cx + cam.fx * rig.right[0] / 0.3, cam.cy + cam.fy * rig.right[1] / 0.3
+    fr = render(distance_m=0.8, psi_deg=90, seed=9,
+                extras=(Spot(u, v, 3.0, (1.0, 1.0, 1.0), 3000.0),))
+    m = Measurer(CFG).measure(fr.image)
+    assert m.status == st.OK and m.d_axis == pytest.approx(0.8, rel=0.01)

@@ -12,6 +12,7 @@ from ..annotate import annotate
 from ..errors import LvsError
 from ..measure import FIELDS, Measurer, failed
 from ..output import RecordWriter
+from ..track import Tracker
 from .common import add_config_options, config_from
 
 
@@ -77,12 +78,19 @@ def run(args):
     meas = Measurer(cfg, rescale=args.rescale)
     writer = RecordWriter(out, args.format, fields)
     n, hard, bad = 0, 0, []
+    tracker = Tracker(cfg.tracking)
+    seq = bool(args.video or args.camera is not None
+               or any(Path(p).is_dir() for p in args.paths))
     try:
         for name, idx, img, fail in sources:
             if fail is not None:
                 m = failed(fail[0], fail[1], name, idx)
             else:
                 m = meas.measure(img, name, idx)
+            if seq:
+                # frames of a directory are in name order; their position in
+                # it is the frame number for the tracker
+                tracker.update(m, idx if (args.video or args.camera is not None) else n)
             if controller is not None:
                 inputs = control.to_step_inputs(m, cfg)
                 rm, lm, vm = control.step(controller, inputs)

@@ -178,3 +178,16 @@ control:
   # neutral is the default: with invalidate, sigma_psi (growing as L^2) keeps the wall
   # undetected until ~0.4 m at 0.2 px of noise, too late to brake (docs/simulation.md).
   psi_policy: neutral
+
+tracking:
+  # lvs measure over a sequence (a directory, a video, a camera) gates each
+  # ok frame against the track of the two laser ranges (lvs.track): the
+  # innovation (in sigma, with max_step_fraction of relative range change
+  # allowed per frame) above gate_sigma gives status "jump"; that many
+  # consecutive agreeing frames (reacquire_frames) start a new track, and so
+  # does an ok frame after max_gap_frames frames without one.
+  enabled: true
+  gate_sigma: 6.0
+  max_step_fraction: 0.05
+  reacquire_frames: 3
+  max_gap_frames: 10
