@@ -159,7 +159,9 @@ def observe(listing, config, tolerance_px=40.0):
         loose = dataclasses.replace(
             config,
             detection=dataclasses.replace(config.detection,
-                                          epipolar_tol_px=float(tolerance_px)),
+                                          epipolar_tol_px=float(tolerance_px),
+                                          line_band_px=max(float(config.detection.line_band_px),
+                                                           float(tolerance_px))),
             limits=dataclasses.replace(
                 config.limits, psi_min_deg=1.0, psi_max_deg=179.0,
                 min_range_m=0.6 * L_near / math.sin(math.radians(psi)),
@@ -213,6 +215,48 @@ def expand(params, d_h, fit_spacing):
     return np.array([fx, cx, cy, y1, z1, y2, z2], dtype=float)
 
 
+#: A fit whose focal length is more uncertain than this (relative, 1 sigma)
+#: is refused: it would make every range off by as much.
+MAX_REL_SIGMA_FX = 0.02
+#: Likewise for the laser offsets (m, 1 sigma).
+MAX_SIGMA_OFFSET_M = 0.001
+
+
+def _consensus(arr, obs, p0, aspect, d_h, do_spacing, trials=40, seed=0):
+    """Frames consistent with one camera and rig (RANSAC over frames).
+
+    Fits random minimal sets of frames (enough residuals for the
+    parameters, at two or more distances) and keeps the largest set whose
+    per-frame RMS residual is within ``max(1 px, 4 x median)`` of the fit;
+    all frames when there are too few to choose from.
+    """
+    n = len(arr)
+    n_par = p0.size
+    k = max(3, -(-n_par // 4) + 1)
+    if n <= k + 1:
+        return np.ones(n, bool)
+    rng = np.random.default_rng(seed)
+    best, best_cost = np.ones(n, bool), np.inf
+    for _ in range(trials):
+        idx = rng.choice(n, k, replace=False)
+        if np.ptp(arr[idx, 0]) < 0.05 * arr[idx, 0].max():
+            continue
+        try:
+            sol = least_squares(lambda p: (predict(p, arr[idx], aspect, d_h, do_spacing)
+                                           - obs[idx]).ravel(), p0, x_scale="jac", method="lm")
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        per = np.sqrt(((predict(sol.x, arr, aspect, d_h, do_spacing) - obs) ** 2).mean(axis=1))
+        if not np.all(np.isfinite(per)):
+            continue
+        thr = max(1.0, 4.0 * float(np.median(per)))
+        inl = per <= thr
+        cost = -inl.sum() + float(np.mean(np.minimum(per, thr))) / thr
+        if cost < best_cost:
+            best, best_cost = inl, cost
+    return best
+
+
 def fit(samples, config, fit_spacing="auto", skipped=()):
     """Fit the camera and rig to the observed samples.
 
@@ -258,7 +302,9 @@ def fit(samples, config, fit_spacing="auto", skipped=()):
     if do_spacing:
         p0.append(rig.left[0])
     p0 = np.array(p0, dtype=float)
-    keep = np.ones(len(samples), bool)
+    keep = _consensus(arr, obs, p0, aspect, d_h, do_spacing)
+    if keep.sum() < 3:
+        raise CalibrationError("too many frames disagree with the model")
     for _ in range(2):
         def resid(p, a=arr[keep], o=obs[keep]):
             return (predict(p, a, aspect, d_h, do_spacing) - o).ravel()
@@ -294,6 +340,17 @@ def fit(samples, config, fit_spacing="auto", skipped=()):
     if not (fx > 0 and y1 > y2 and z1 > 0 and z2 > 0):
         raise CalibrationError("fit converged to an unphysical rig "
                                f"(fx={fx:.1f}, y={y1:.4f}/{y2:.4f}, z={z1:.4f}/{z2:.4f})")
+    sig = np.sqrt(np.clip(np.diag(cov), 0, None))
+    if not np.all(np.isfinite(sig)) or sig[0] > MAX_REL_SIGMA_FX * fx:
+        raise CalibrationError(
+            f"the frames leave the focal length uncertain: fx = {fx:.1f} +- {sig[0]:.1f} px "
+            f"({100 * sig[0] / fx:.1f} %, limit {100 * MAX_REL_SIGMA_FX:g} %); add frames "
+            "at more distances (and angles), nothing written")
+    if np.max(sig[3:]) > MAX_SIGMA_OFFSET_M:
+        raise CalibrationError(
+            f"the frames leave the laser offsets uncertain (+- {1000 * np.max(sig[3:]):.1f} mm, "
+            f"limit {1000 * MAX_SIGMA_OFFSET_M:g} mm); add frames at more distances and "
+            "angles, nothing written")
     new_cam = Camera(cam.width, cam.height, float(fx), float(fx * aspect), float(cx), float(cy))
     new_rig = Rig((float(y1), float(z1)), (float(y2), float(z2)), rig.colour)
     dropped = [(samples[i].name, f"residual {per[i]:.2f} px, dropped as outlier")

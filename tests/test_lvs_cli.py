@@ -5,6 +5,7 @@ import csv
 import json
 
 import cv2
+import numpy as np
 import pytest
 import yaml
 
@@ -136,3 +137,19 @@ def test_empty_directory_and_too_few_calibration_frames(tmp_path, capsys):
     (tmp_path / "l.csv").write_text("file,distance_m\na.jpg,0.5\n")
     assert main(["calibrate", str(tmp_path / "l.csv"), "-o", str(tmp_path / "c.yaml")]) == 2
     assert "at least 3" in capsys.readouterr().err
+
+
+def test_calibrate_refuses_an_uncertain_fit():
+    # three frames whose centroids are 1.5 px off: fx would be +- several %
+    from lvs import calibrate as calib
+    from lvs.errors import CalibrationError
+    rng = np.random.default_rng(1)
+    cam, rig = CFG.camera, CFG.rig
+    samples = []
+    for i, D in enumerate((0.9, 1.2, 1.6)):
+        (u1, v1), (u2, v2) = ((cam.cx + cam.fx * y / D, cam.cy + cam.fy * z / D)
+                              for y, z in (rig.right, rig.left))
+        u1, v1, u2, v2 = np.array([u1, v1, u2, v2]) + rng.normal(0, 1.5, 4)
+        samples.append(calib.Sample(f"f{i}", D, 90.0, u1, v1, u2, v2))
+    with pytest.raises(CalibrationError, match="uncertain.*nothing written"):
+        calib.fit(samples, CFG)
