@@ -167,11 +167,69 @@ def observe(listing, config, tolerance_px=40.0):
                 min_range_m=0.6 * L_near / math.sin(math.radians(psi)),
                 max_range_m=1.6 * dist / math.sin(math.radians(psi)) + config.rig.d_h))
         m = Measurer(loose).measure(img, str(path))
-        if not m.ok:
+        if m.ok:
+            samples.append(Sample(str(path), dist, psi, m.s1_x, m.s1_y, m.s2_x, m.s2_y))
+            continue
+        # The initial principal point or rig may be too far off for the
+        # laser lines: look for the pair by its known separation instead.
+        pair = pair_without_lines(img, config, dist, psi)
+        if pair is None:
             skipped.append((str(path), f"{m.status}: {m.message}"))
             continue
-        samples.append(Sample(str(path), dist, psi, m.s1_x, m.s1_y, m.s2_x, m.s2_y))
+        samples.append(Sample(str(path), dist, psi, *pair))
     return samples, skipped
+
+
+def pair_without_lines(img, config, dist, psi, max_candidates=24):
+    """Dot pair of a calibration frame found without the laser lines.
+
+    Candidates from the paper's colour front end (no geometry), refined;
+    the pair is the one whose horizontal separation is within -40 %/+60 %
+    of ``fx d_H / L`` for the frame's known distance and angle (initial
+    ``fx`` and ``d_H``), whose rows agree within a quarter of that
+    separation plus 3 px, both below the initial principal point's row
+    less a tenth of the frame; among those, the brightest (largest lesser
+    flux).  None when there is no such pair, or when a second pair at
+    another place is at least half as bright (ambiguous).
+
+    Returns
+    -------
+    tuple or None
+        ``(u1, v1, u2, v2)``: starboard dot first.
+    """
+    from .detect import Detector
+    if img is None or img.ndim != 3:
+        return None
+    img = np.ascontiguousarray(img[..., :3])
+    paper = dataclasses.replace(config, detection=dataclasses.replace(
+        config.detection, front_end="paper", mask_margin_px=int(0.1 * img.shape[0])))
+    det = Detector(paper)
+    cands = sorted(det.detect(img).candidates, key=lambda c: -c.radius)[:max_candidates]
+    blobs = [b for b in (det.refine(img, c) for c in cands) if b is not None]
+    if len(blobs) < 2:
+        return None
+    cam, rig = config.camera, config.rig
+    L = dist / max(math.sin(math.radians(psi)), 1e-3)
+    sep = cam.fx * rig.d_h / L
+    pairs = []
+    for a in blobs:
+        for b in blobs:
+            du = a.u - b.u
+            if not (0.6 * sep <= du <= 1.6 * sep) or abs(a.v - b.v) > 0.25 * sep + 3.0:
+                continue
+            pairs.append((min(a.flux, b.flux), a, b))
+    if not pairs:
+        return None
+    pairs.sort(key=lambda p: -p[0])
+    best = pairs[0]
+    for other in pairs[1:]:
+        far = (math.hypot(other[1].u - best[1].u, other[1].v - best[1].v) > 3.0
+               or math.hypot(other[2].u - best[2].u, other[2].v - best[2].v) > 3.0)
+        if far and other[0] >= 0.5 * best[0]:
+            return None
+        if far:
+            break
+    return best[1].u, best[1].v, best[2].u, best[2].v
 
 
 def predict(params, samples_arr, aspect, d_h, fit_spacing):

@@ -290,18 +290,24 @@ class LineSearch:
                                      cand[0], cand[1], rng))
         return _dedupe(out)
 
-    def _photometry(self, bgr, u, v, prom, width, rng):
-        """Colour and size tests of a peak at (u, v); (cross, lift) or None."""
+    def _photometry(self, bgr, u, v, prom, width, rng, why=None):
+        """Colour and size tests of a peak at (u, v); (cross, lift) or None
+        (the reason appended to the list *why*, if given)."""
+        def no(reason):
+            if why is not None:
+                why.append(reason)
+            return None
+
         det = self.config.detection
         sig = self.expected_sigma_px(rng)
         tol = float(det.size_tolerance)
         fwhm_exp = 2.3548 * sig
         if width < max(fwhm_exp / tol, 1.0):
-            return None
+            return no(f"narrow ({width:.1f} px, expected {fwhm_exp:.1f})")
         # A clipped core is wider at half prominence than the beam: allow
         # the bloom of a peak up to 2^8 times the clipping level.
         if width > tol * fwhm_exp * 2.4 + 4.0:
-            return None
+            return no(f"wide ({width:.1f} px, expected {fwhm_exp:.1f})")
         H, W = bgr.shape[:2]
         # JPEG keeps only the block average of the chroma of a small dot:
         # its colour is tested on its whole excess over a disc of at least
@@ -315,7 +321,7 @@ class LineSearch:
         rr = xx * xx + yy * yy
         ring = win[rr >= r_in * r_in]
         if ring.shape[0] < 8:
-            return None
+            return no("no background")
         bg = np.median(ring, axis=0)
         exc = win - bg
         inner = rr < r_in * r_in
@@ -329,19 +335,19 @@ class LineSearch:
         else:
             use = inner
         if np.count_nonzero(use) < 3:
-            return None
+            return no("no unclipped pixels")
         e = exc[use].sum(axis=0)
         ec = float(e[self.c])
         if ec <= 0:
-            return None
+            return no("no excess")
         cross = float(max(e[self.others[0]], e[self.others[1]]) / ec)
         lim = float(det.max_cross_ratio) if not clipped_core else float(det.max_cross_ratio_clipped)
         if cross > lim:
-            return None
+            return no(f"colour: cross {cross:.2f} > {lim:g}")
         rel = e / np.maximum(bg, 1.0)
         lift = float(rel[self.c] / max(rel[self.others[0]], rel[self.others[1]], 1e-6))
         if lift < float(det.min_lift_ratio) and not clipped_core:
-            return None
+            return no(f"colour: lift {lift:.2f} < {float(det.min_lift_ratio):g}")
         return cross, lift
 
 

@@ -28,8 +28,9 @@ from .render import Scene, Spot, hit_ranges
 
 #: Families used while tuning the detector.
 TUNING = ("base", "walls", "lighting", "bubbles")
-#: Families kept out of all tuning.
-HELD_OUT = ("water", "distractors", "rig_b", "mixed")
+#: Families kept out of all tuning (``one_beam`` was added after the line
+#: search was written, and never used to tune it).
+HELD_OUT = ("water", "distractors", "rig_b", "mixed", "one_beam")
 FAMILIES = TUNING + HELD_OUT
 COLOURS = ("red", "green", "blue")
 #: Wall distances (m) of the family grids.
@@ -145,12 +146,14 @@ def scene(family, colour, distance_m, seed, base_camera, base_rig):
     L = hit_ranges(distance_m, psi, rig)
     if family in ("walls", "mixed"):
         _walls(r, kw)
-    if family in ("water", "rig_b", "mixed"):
+    if family in ("water", "rig_b", "mixed", "one_beam"):
         _water(r, kw)
     if family in ("lighting", "rig_b", "mixed"):
         _lighting(r, kw)
-    if family in ("distractors", "mixed"):
+    if family in ("distractors", "mixed", "one_beam"):
         _distractors(r, kw, cam)
+    if family == "one_beam":           # one beam blocked: one dot only
+        kw["laser_gain"] = (0.0, 1.0) if r.random() < 0.5 else (1.0, 0.0)
     if family in ("bubbles", "mixed"):
         _bubbles(r, kw, cam, rig, L, LASER_RGB[colour])
     sc = Scene(distance_m=distance_m, psi_deg=psi, camera=cam, rig=rig,

@@ -119,6 +119,8 @@ class Scene:
     light_gradient : tuple of float
         Relative linear change of the ambient light across the frame
         (horizontal, vertical; +-1 = doubles at one edge).
+    laser_gain : tuple of float
+        Relative power of the starboard and port lasers (0 = blocked).
     """
 
     distance_m: float = 1.0
@@ -145,6 +147,7 @@ class Scene:
     haze_gradient: float = 0.0
     vignetting: float = 0.0
     light_gradient: tuple = (0.0, 0.0)
+    laser_gain: tuple = (1.0, 1.0)
 
     def resolved(self):
         """Return a copy with camera, rig and colour filled in."""
@@ -337,7 +340,7 @@ def render(scene=None, **kwargs):
     truth_dots = []
     rgb = np.asarray(scene.laser_rgb, np.float32)
     sig0 = scene.spot_mm * 1e-3 * _FWHM_TO_SIGMA
-    for (ly, lz), Li in zip(lasers, L):
+    for (ly, lz), Li, gain in zip(lasers, L, scene.laser_gain):
         dot = {"L": Li, "visible": False}
         if Li <= 1e-6:             # the beam never reaches the wall
             dot["u_hit"] = dot["v_hit"] = None
@@ -349,7 +352,7 @@ def render(scene=None, **kwargs):
         sig = (scene.spot_mm + scene.divergence_mrad * Li) * 1e-3 * _FWHM_TO_SIGMA
         path = Li + float(np.sqrt(Li ** 2 + ly ** 2 + lz ** 2))
         peak = (255.0 * scene.brightness * (sig0 / sig) ** 2 * sc[0]
-                * np.exp(-scene.attenuation_per_m * path))
+                * np.exp(-scene.attenuation_per_m * path)) * float(gain)
         dot["peak_dn"] = float(peak)
         # Extent of the footprint in the image (elongated by 1/sin psi).
         ext = 4.0 * sig

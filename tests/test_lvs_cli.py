@@ -153,3 +153,30 @@ def test_calibrate_refuses_an_uncertain_fit():
         samples.append(calib.Sample(f"f{i}", D, 90.0, u1, v1, u2, v2))
     with pytest.raises(CalibrationError, match="uncertain.*nothing written"):
         calib.fit(samples, CFG)
+
+
+def test_calibrate_recovers_a_held_out_rig_from_ten_frames(tmp_path):
+    # the other camera and rig of the scene families (f = 1400 px, principal
+    # point (1003, 571), lasers 60 mm apart, 20 mm below the axis), fitted
+    # from nominal values 7 % off and the image centre
+    grid = tmp_path / "cal"
+    true = tmp_path / "b.yaml"
+    true.write_text(yaml.safe_dump({
+        "camera": {"width": 1920, "height": 1080, "fx": 1400.0, "fy": 1400.0,
+                   "cx": 1003.0, "cy": 571.0},
+        "lasers": {"right": {"y": 0.030, "z": 0.020}, "left": {"y": -0.030, "z": 0.020}}}))
+    assert main(["render", "--distance", "0.4,0.6,0.9,1.3,1.8", "--psi", "70,110",
+                 "--output-dir", str(grid), "--config", str(true)]) == 0
+    nominal = tmp_path / "nominal.yaml"
+    nominal.write_text(yaml.safe_dump({
+        "camera": {"width": 1920, "height": 1080, "fx": 1300.0, "fy": 1300.0,
+                   "cx": 959.5, "cy": 539.5},
+        "lasers": {"right": {"y": 0.028, "z": 0.022}, "left": {"y": -0.028, "z": 0.022}}}))
+    out = tmp_path / "calib.yaml"
+    assert main(["calibrate", str(grid / "listing.csv"), "-o", str(out),
+                 "--config", str(nominal)]) == 0
+    cal = load_config(calib=out)
+    assert cal.calibration["n_frames"] == 10
+    assert cal.camera.fx == pytest.approx(1400.0, rel=0.01)
+    assert abs(cal.rig.d_h - 0.060) <= 0.001
+    assert cal.calibration["sigma"]["fx"] <= 0.02 * cal.camera.fx
