@@ -137,9 +137,11 @@ class Detection:
     max_line_peaks: int = 6
     min_contrast_dn: float = 12.0
     min_snr: float = 6.0
-    max_cross_ratio: float = 0.6
+    max_cross_ratio: float = 0.85
     max_cross_ratio_clipped: float = 0.85
-    min_lift_ratio: float = 2.0
+    min_lift_ratio: float = 1.3
+    white_lift_margin: float = 1.5
+    cross_margin: float = 0.6
     beam_fwhm_mm: float = 2.0
     beam_divergence_mrad: float = 1.0
     size_tolerance: float = 2.5
@@ -427,7 +429,7 @@ def from_dict(data):
     if det.front_end not in ("line", "paper"):
         raise ConfigError("detection.front_end must be 'line' or 'paper'")
     for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "min_contrast_dn", "min_snr",
-                 "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "beam_fwhm_mm", "size_tolerance"):
+                 "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "white_lift_margin", "cross_margin", "beam_fwhm_mm", "size_tolerance"):
         _num(getattr(det, name), f"detection.{name}", True)
     _num(det.beam_divergence_mrad, "detection.beam_divergence_mrad")
     lim = _section(data, "limits", Limits)

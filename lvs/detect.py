@@ -14,6 +14,7 @@ gradient under the dot; see ``docs/lvs.md``, *Centroid precision*).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -288,7 +289,14 @@ class LineSearch:
                     continue
                 out.append(Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom, prom / noise,
                                      cand[0], cand[1], rng))
-        return _dedupe(out)
+        # one dot seen on both lines (far away they meet) or a flank of a
+        # bright dot (JPEG ringing of a clipped core) is one candidate: keep
+        # the most prominent within 1.5 of its radii plus 2 px
+        kept = []
+        for c in sorted(out, key=lambda c: -c.prominence):
+            if all(math.hypot(c.u - k.u, c.v - k.v) > 1.5 * k.radius + 2.0 for k in kept):
+                kept.append(c)
+        return kept
 
     def _photometry(self, bgr, u, v, prom, width, rng, why=None):
         """Colour and size tests of a peak at (u, v); (cross, lift) or None
@@ -334,6 +342,9 @@ class LineSearch:
             use = inner & (clip == 0) & (exc[..., self.c] >= 0.2 * prom)
         else:
             use = inner
+        if clipped_core and np.count_nonzero(use) < 3:
+            # a steep rim (little blur, no noise): its faint outer pixels
+            use = inner & (win.max(axis=2) < _CLIP_DN) & (exc[..., self.c] >= 0.05 * prom)
         if np.count_nonzero(use) < 3:
             return no("no unclipped pixels")
         e = exc[use].sum(axis=0)
@@ -341,13 +352,20 @@ class LineSearch:
         if ec <= 0:
             return no("no excess")
         cross = float(max(e[self.others[0]], e[self.others[1]]) / ec)
-        lim = float(det.max_cross_ratio) if not clipped_core else float(det.max_cross_ratio_clipped)
-        if cross > lim:
-            return no(f"colour: cross {cross:.2f} > {lim:g}")
-        rel = e / np.maximum(bg, 1.0)
+        bgp = np.maximum(bg, 1.0)
+        rel = e / bgp
         lift = float(rel[self.c] / max(rel[self.others[0]], rel[self.others[1]], 1e-6))
-        if lift < float(det.min_lift_ratio) and not clipped_core:
-            return no(f"colour: lift {lift:.2f} < {float(det.min_lift_ratio):g}")
+        # what a white (achromatic) excess would lift: a highlight of a lamp
+        white = float(min(bgp[self.others[0]], bgp[self.others[1]]) / bgp[self.c])
+        need = max(float(det.min_lift_ratio), float(det.white_lift_margin) * white)
+        # or: the laser channel dominates the excess far more than it does
+        # the wall's own colour (texture) or a white excess
+        tex = float(max(bgp[self.others[0]], bgp[self.others[1]]) / bgp[self.c])
+        lim = min(float(det.max_cross_ratio if not clipped_core else det.max_cross_ratio_clipped),
+                  float(det.cross_margin) * min(tex, 1.0))
+        if lift < need and cross > lim:
+            return no(f"colour: lift {lift:.2f} < {need:.2f} (white {white:.2f}) and cross "
+                      f"{cross:.2f} > {lim:.2f}{' (clipped)' if clipped_core else ''}")
         return cross, lift
 
 

@@ -107,15 +107,23 @@ detection:
   # channel) and min_snr times the strip's pixel-to-pixel noise.
   min_contrast_dn: 12.0
   min_snr: 6.0
-  # Colour of a peak's excess over its background: the other channels at
-  # most max_cross_ratio of the laser channel, and the laser channel lifted
-  # (relative to its background) at least min_lift_ratio times more than
-  # the others.  A dot whose laser channel is clipped is tested on the
-  # pixels beside its white core only (JPEG spreads the core's lack of
-  # colour over them), with max_cross_ratio_clipped and no lift test.
-  max_cross_ratio: 0.6
+  # Colour of a peak's excess over its background (summed over a disc of
+  # at least 8 px radius: JPEG keeps only the block average of a small
+  # dot's chroma).  The laser channel must be lifted, relative to its
+  # background, min_lift_ratio times more than the others, and
+  # white_lift_margin times more than a white excess (a lamp's highlight)
+  # would lift it; or else the other channels must be at most
+  # max_cross_ratio of the laser channel's excess and cross_margin times
+  # what the wall's own colour (its texture) gives.  For a dot whose laser
+  # channel is clipped the test uses the unclipped pixels beside the white
+  # core (JPEG spreads its lack of colour over them) and
+  # max_cross_ratio_clipped.  A blue laser on a yellow wall looks green
+  # (its green leak reflects more than its blue): the lift test keeps it.
+  max_cross_ratio: 0.85
   max_cross_ratio_clipped: 0.85
-  min_lift_ratio: 2.0
+  min_lift_ratio: 1.3
+  white_lift_margin: 1.5
+  cross_margin: 0.6
   # Expected beam on the wall: FWHM at the laser (mm) and its growth
   # (mrad); a peak's width along the line must be within size_tolerance of
   # the image of that beam at the peak's range (more for a clipped core).
