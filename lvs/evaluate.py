@@ -266,7 +266,7 @@ def family_study(families, seeds, colours=None, distances=None, cache=None, conf
 def family_table(rows):
     """Markdown table per family and colour: ok rate where both dots are
     visible, wrong values reported ok, one-dot behaviour, accuracy."""
-    out = ["| family | colour | frames | both visible: ok | wrong value ok (strict) | one visible: one_dot | "
+    out = ["| family | colour | frames | both visible: ok and right | wrong value ok (strict) | one visible: one_dot | "
            "none visible: not ok | max abs d_axis err (ok) | abs psi err <= 1 deg, 0.3-0.7 m (ok) | "
            "psi err within 2 sigma (ok) |",
            "|---|---|---|---|---|---|---|---|---|---|"]
@@ -286,7 +286,7 @@ def family_table(rows):
         def frac(sel, pred):
             return f"{sum(1 for r in sel if pred(r))}/{len(sel)}" if sel else "-"
         out.append(
-            f"| {g[0]} | {g[1]} | {len(rs)} | {frac(vis, lambda r: r['status'] == 'ok')} | "
+            f"| {g[0]} | {g[1]} | {len(rs)} | {frac(vis, lambda r: r['status'] == 'ok' and not r['wrong'])} | "
             f"{sum(r['wrong'] for r in rs)} ({sum(r['strict'] for r in rs)}) | {frac(one, lambda r: r['status'] == 'one_dot')} | "
             f"{frac(none, lambda r: r['status'] != 'ok')} | "
             f"{(max(ax) if ax else math.nan):.2f} % | "

@@ -74,3 +74,20 @@ def test_wall_missed_at_the_image_edge_is_water():
     # At 40 deg rays with (u - cx)/fx > tan(40 deg) miss the wall: the right
     # edge of the frame sees open water.
     assert fr.image[:, -1].mean() < 0.5 * fr.image[:, 0].mean()
+
+
+def test_render_family_cli(tmp_path, capsys):
+    import csv
+    import json
+    from lvs.cli import main
+    out = tmp_path / "fam"
+    assert main(["render", "--family", "rig_b", "--colour", "green", "--distance", "0.5,1.0",
+                 "--seed", "3", "--output-dir", str(out)]) == 0
+    rows = list(csv.DictReader((out / "listing.csv").open()))
+    assert [float(r["distance_m"]) for r in rows] == [0.5, 1.0]
+    truth = json.loads((out / rows[0]["file"]).with_suffix(".json").read_text())
+    assert truth["camera"]["fx"] == 1400.0 and truth["lasers"]["right"] == [0.03, 0.02]
+    assert truth["psi_deg"] == pytest.approx(float(rows[0]["psi_deg"]), abs=1e-3)
+    assert main(["render", "--family", "rig_b", "--psi", "90", "-o", str(tmp_path / "x.jpg")]) == 2
+    assert "leave out --psi" in capsys.readouterr().err
+    assert main(["render", "--family", "nope", "-o", str(tmp_path / "x.jpg")]) == 2

@@ -40,8 +40,13 @@ def add_parser(sub):
                        "usable by `lvs calibrate`.")
     p.add_argument("--distance", default="1.0", metavar="M[,M...]",
                    help="perpendicular distance(s) from the laser midpoint (m)")
-    p.add_argument("--psi", default="90", metavar="DEG[,DEG...]",
-                   help="wall angle(s), 90 = perpendicular, > 90 nose to port")
+    p.add_argument("--psi", default=None, metavar="DEG[,DEG...]",
+                   help="wall angle(s), 90 = perpendicular, > 90 nose to port (default 90)")
+    p.add_argument("--family", metavar="NAME",
+                   help="draw each frame's scene from a scene family of lvs.families "
+                   "(wall, water, lighting, distractors, bubbles, camera and rig at random "
+                   "from --seed; the angle too, so not with --psi); the options above then "
+                   "only give the laser colour (a name)")
     p.add_argument("-o", "--output", metavar="FILE", help="image to write (single frame)")
     p.add_argument("--output-dir", metavar="DIR", help="directory for a grid of frames")
     p.add_argument("--colour", "--color", default="red", type=_colour,
@@ -93,7 +98,9 @@ def run(args):
                  texture_contrast=args.texture, texture_mm=args.texture_mm,
                  ambient_rgb=tuple(ambient),
                  jpeg_quality=None if args.lossless else args.jpeg_quality)
-    dists, psis = _floats(args.distance), _floats(args.psi)
+    if args.family is not None:
+        return _run_family(args, cfg)
+    dists, psis = _floats(args.distance), _floats(args.psi or "90")
     if not dists or not psis:
         raise LvsError("--distance and --psi need at least one value")
     ext = ".png" if args.lossless else ".jpg"
@@ -122,4 +129,50 @@ def run(args):
     except OSError as exc:
         raise LvsError(f"cannot write {out / 'listing.csv'}: {exc.strerror}") from None
     print(f"wrote {len(rows)} frame(s) and listing.csv to {out}")
+    return 0
+
+
+def _run_family(args, cfg):
+    """``lvs render --family``: frames of one scene family."""
+    from .. import families
+    if args.family not in families.FAMILIES:
+        raise LvsError(f"unknown --family {args.family!r}; one of {', '.join(families.FAMILIES)}")
+    if args.psi is not None:
+        raise LvsError("--family draws the wall angle: leave out --psi")
+    if args.colour not in families.COLOURS:
+        raise LvsError(f"--family needs --colour {', '.join(families.COLOURS)}")
+    dists = _floats(args.distance)
+    if not dists or min(dists) <= 0:
+        raise LvsError("--distance needs positive values")
+    frames = []
+    for i, d in enumerate(dists):
+        sc, cam, rig = families.scene(args.family, args.colour, d, args.seed + i, cfg.camera, cfg.rig)
+        frames.append((d, sc, cam, rig))
+    if len(frames) == 1 and args.output:
+        d, sc, cam, rig = frames[0]
+        jpath = render(sc).save(args.output)
+        print(f"wrote {args.output} and {jpath} ({args.family}, psi {sc.psi_deg:.1f} deg)")
+        return 0
+    if not args.output_dir:
+        raise LvsError("give --output FILE for one frame or --output-dir DIR for several")
+    out = Path(args.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for i, (d, sc, cam, rig) in enumerate(frames):
+        name = f"lvs_{args.family}_{i:04d}_d{d:.3f}_psi{sc.psi_deg:.1f}.jpg"
+        render(sc).save(out / name)
+        rows.append((name, d, round(sc.psi_deg, 4)))
+    listing = io.StringIO()
+    w = csv.writer(listing, lineterminator="\n")
+    w.writerow(("file", "distance_m", "psi_deg"))
+    w.writerows(rows)
+    try:
+        fileio.write_text(out / "listing.csv", listing.getvalue())
+    except OSError as exc:
+        raise LvsError(f"cannot write {out / 'listing.csv'}: {exc.strerror}") from None
+    cam, rig = frames[0][2], frames[0][3]
+    print(f"wrote {len(rows)} {args.family} frame(s) and listing.csv to {out}; camera fx "
+          f"{cam.fx:g} px, principal point ({cam.cx:g}, {cam.cy:g}), lasers "
+          f"{1000 * rig.right[0]:g}/{1000 * rig.left[0]:g} mm at {1000 * rig.right[1]:g} mm "
+          "(the truth files hold them)")
     return 0
