@@ -135,6 +135,7 @@ class Detection:
     line_band_px: float = 6.0
     line_wlen_px: int = 101
     max_line_peaks: int = 6
+    max_line_dots: int = 3
     min_contrast_dn: float = 12.0
     min_snr: float = 6.0
     max_cross_ratio: float = 0.85
@@ -162,6 +163,7 @@ class Uncertainty:
     """Centroid uncertainty model."""
 
     sigma_px_floor: float = 0.014
+    scale: float = 1.54
     noise_scale: float = 4.6
     albedo_scale: float = 14.0
     asymmetry_tol_px: float = 0.2
@@ -428,7 +430,7 @@ def from_dict(data):
     _num(det.psf_sigma_px, "detection.psf_sigma_px")
     if det.front_end not in ("line", "paper"):
         raise ConfigError("detection.front_end must be 'line' or 'paper'")
-    for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "min_contrast_dn", "min_snr",
+    for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "max_line_dots", "min_contrast_dn", "min_snr",
                  "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "white_lift_margin", "cross_margin", "beam_fwhm_mm", "size_tolerance"):
         _num(getattr(det, name), f"detection.{name}", True)
     _num(det.beam_divergence_mrad, "detection.beam_divergence_mrad")
@@ -441,6 +443,7 @@ def from_dict(data):
     if unc.sigma_px is not None:
         _num(unc.sigma_px, "uncertainty.sigma_px", True)
     _num(unc.sigma_px_floor, "uncertainty.sigma_px_floor")
+    _num(unc.scale, "uncertainty.scale", True)
     _num(unc.noise_scale, "uncertainty.noise_scale")
     _num(unc.albedo_scale, "uncertainty.albedo_scale")
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")

@@ -269,14 +269,14 @@ class LineSearch:
             if peaks.size == 0:
                 continue
             order = np.argsort(-props["prominences"])
-            kept = []
+            kept, n_valid = [], 0
             for j in order:
                 pk = int(peaks[j])
                 # a lesser peak on the flank or plateau of a stronger one is
                 # part of it
                 if any(abs(pk - peaks[i]) <= max(props["widths"][i], 3.0) for i in kept):
                     continue
-                if len(kept) >= int(det.max_line_peaks):
+                if len(kept) >= int(det.max_line_peaks) or n_valid >= int(det.max_line_dots):
                     break
                 kept.append(j)
                 prom = float(props["prominences"][j])
@@ -287,6 +287,7 @@ class LineSearch:
                 cand = self._photometry(bgr, cu, cv_, prom, width, rng)
                 if cand is None:
                     continue
+                n_valid += 1
                 out.append(Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom, prom / noise,
                                      cand[0], cand[1], rng))
         # one dot seen on both lines (far away they meet) or a flank of a
@@ -319,8 +320,9 @@ class LineSearch:
         H, W = bgr.shape[:2]
         # JPEG keeps only the block average of the chroma of a small dot:
         # its colour is tested on its whole excess over a disc of at least
-        # one chroma block (8 px radius)
-        r_in = max(int(np.ceil(1.5 * width)), 8)
+        # one chroma block (8 px radius), and beyond the half-width of a
+        # clipped core
+        r_in = min(max(int(np.ceil(0.75 * width + 4)), 8), 40)
         r_out = r_in + max(int(np.ceil(0.5 * width)), 4)
         ui, vi = int(round(u)), int(round(v))
         x0, x1, y0, y1 = max(ui - r_out, 0), min(ui + r_out + 1, W), max(vi - r_out, 0), min(vi + r_out + 1, H)

@@ -368,8 +368,8 @@ class Measurer:
             return float(unc.sigma_px)
         if blob is None:
             return float(unc.sigma_px_floor)
-        lone2 = (unc.sigma_px_floor ** 2 + (unc.noise_scale * blob.sigma_px) ** 2
-                 + (unc.albedo_scale * blob.albedo_px) ** 2)
+        lone2 = unc.scale ** 2 * (unc.sigma_px_floor ** 2 + (unc.noise_scale * blob.sigma_px) ** 2
+                                  + (unc.albedo_scale * blob.albedo_px) ** 2)
         # An asymmetric profile (something overlapping the dot) makes the
         # centroid uncertain by about the asymmetry beyond what texture and
         # noise give a lone dot.

@@ -101,8 +101,11 @@ detection:
   line_band_px: 6.0
   # Window (px along the line) over which a peak's prominence is measured.
   line_wlen_px: 101
-  # Most peaks kept per laser line (the most prominent).
+  # Most peaks tested per laser line (the most prominent first), and most
+  # candidates kept per line (the search stops there: the wall's dot and a
+  # bubble or two in the beam).
   max_line_peaks: 6
+  max_line_dots: 3
   # A peak must rise this far above the wall beside it (DN of the laser
   # channel) and min_snr times the strip's pixel-to-pixel noise.
   min_contrast_dn: 12.0
@@ -152,6 +155,12 @@ uncertainty:
   # maximum-likelihood fits to the centroid errors on rendered frames (see
   # docs/lvs.md).
   sigma_px_floor: 0.014
+  # Factor on the three terms above: 1 fits the project's own frames (JPEG
+  # quality 90, one beam and brightness); 1.54 is the maximum-likelihood
+  # factor on the tuning scene families (lvs.families: beams of 1.5-3 mm,
+  # brightness 15-60, JPEG quality 70-95, coloured walls, vignetting, light
+  # gradients, bubbles), whose centroids err more (docs/lvs.md).
+  scale: 1.54
   noise_scale: 4.6
   albedo_scale: 14.0
   # A dot's centroids in windows of one and two dot widths agree for a lone
