@@ -13,6 +13,7 @@ gradient under the dot; see ``docs/lvs.md``, *Centroid precision*).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -143,6 +144,9 @@ class Detection:
         Mean value of the searched region.
     saturated_fraction : float
         Fraction of the searched region with a channel at 255.
+    crowded : list of int
+        Lasers (0 starboard, 1 port) on whose line the line search found
+        more than ``max_line_dots`` laser-like spots.
     """
 
     candidates: list
@@ -150,6 +154,7 @@ class Detection:
     row0: int
     mean_dn: float
     saturated_fraction: float
+    crowded: list = dataclasses.field(default_factory=list)
 
 
 def thresholds(config):
@@ -252,6 +257,7 @@ class LineSearch:
         from scipy.signal import find_peaks
         det = self.config.detection
         out = []
+        self.crowded = []
         for side, line in enumerate(self.lines):
             if line is None:
                 continue
@@ -276,7 +282,10 @@ class LineSearch:
                 # part of it
                 if any(abs(pk - peaks[i]) <= max(props["widths"][i], 3.0) for i in kept):
                     continue
-                if len(kept) >= int(det.max_line_peaks) or n_valid >= int(det.max_line_dots):
+                if n_valid >= int(det.max_line_dots):
+                    self.crowded.append(side)       # more spots than that on the beam
+                    break
+                if len(kept) >= int(det.max_line_peaks):
                     break
                 kept.append(j)
                 prom = float(props["prominences"][j])
@@ -478,7 +487,8 @@ class Detector:
                      == 255).mean())
         if self.line_search is not None:
             cands = self.line_search.search(bgr)
-            return Detection(cands, np.zeros((0, roi.shape[1]), np.uint8), r0, mean_dn, sat)
+            return Detection(cands, np.zeros((0, roi.shape[1]), np.uint8), r0, mean_dn, sat,
+                             list(self.line_search.crowded))
         mask, white = self._masks(roi)
         # Over-exposed laser cores turn white; keep them when they touch a
         # coloured rim (checked per blob below).

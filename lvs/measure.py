@@ -245,6 +245,11 @@ class Measurer:
                           f"searched region is saturated (limit "
                           f"{100 * det_cfg.saturated_fraction:.0f} %): reduce exposure",
                           source, frame, n)
+        if det.crowded:
+            side = _fmt_side(det.crowded[0])
+            return failed(st.AMBIGUOUS, f"more than {det_cfg.max_line_dots} laser-like spots "
+                          f"on the {side} laser's line (bubbles, lights): cannot pick its dot",
+                          source, frame, n)
         if n == 0:
             if det.mean_dn < det_cfg.dark_mean_dn:
                 return failed(st.DARK, f"frame is dark (mean {det.mean_dn:.1f} DN, "

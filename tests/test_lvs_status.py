@@ -181,6 +181,10 @@ def test_too_many_blobs_is_ambiguous():
                    for r in (0.2, 0.25, 0.3, 0.35, 0.4))
     fr = render(distance_m=0.8, psi_deg=90, seed=11, extras=extras)
     m = Measurer(cfg).measure(fr.image)
+    # five lit bubbles and the dot on one beam: more than max_line_dots (3)
+    assert m.status == st.AMBIGUOUS and "laser-like spots on the starboard" in m.message
+    paper = dataclasses.replace(cfg, detection=dataclasses.replace(cfg.detection, front_end="paper"))
+    m = Measurer(paper).measure(fr.image)
     assert m.status == st.AMBIGUOUS and "candidate blobs" in m.message
 
 
