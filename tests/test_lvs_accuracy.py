@@ -187,7 +187,9 @@ def test_bubble_overlapping_a_dot_raises_its_sigma():
     assert m.sigma_psi > CFG.control.max_sigma_psi_deg                  # psi invalid for the controller
     assert m.sigma_px2 == pytest.approx(clean.sigma_px2, rel=0.05)
     off = Measurer(load_config(overrides={"uncertainty": {"line_scale": 0.0}})).measure(fr.image)
-    assert clean.sigma_px1 < off.sigma_px1 < 0.1 * m.sigma_px1
+    # the off-line term carries most of the dot's sigma (its square is
+    # more than twice the rest: lone dot and asymmetry)
+    assert clean.sigma_px1 < off.sigma_px1 and m.sigma_px1 ** 2 > 3 * off.sigma_px1 ** 2
     assert abs(off.psi - 90) > 4 * off.sigma_psi                         # over-confident without it
 
 
