@@ -159,17 +159,77 @@ def observe(listing, config, tolerance_px=40.0):
         loose = dataclasses.replace(
             config,
             detection=dataclasses.replace(config.detection,
-                                          epipolar_tol_px=float(tolerance_px)),
+                                          epipolar_tol_px=float(tolerance_px),
+                                          line_band_px=max(float(config.detection.line_band_px),
+                                                           float(tolerance_px))),
             limits=dataclasses.replace(
                 config.limits, psi_min_deg=1.0, psi_max_deg=179.0,
                 min_range_m=0.6 * L_near / math.sin(math.radians(psi)),
                 max_range_m=1.6 * dist / math.sin(math.radians(psi)) + config.rig.d_h))
         m = Measurer(loose).measure(img, str(path))
-        if not m.ok:
+        if m.ok:
+            samples.append(Sample(str(path), dist, psi, m.s1_x, m.s1_y, m.s2_x, m.s2_y))
+            continue
+        # The initial principal point or rig may be too far off for the
+        # laser lines: look for the pair by its known separation instead.
+        pair = pair_without_lines(img, config, dist, psi)
+        if pair is None:
             skipped.append((str(path), f"{m.status}: {m.message}"))
             continue
-        samples.append(Sample(str(path), dist, psi, m.s1_x, m.s1_y, m.s2_x, m.s2_y))
+        samples.append(Sample(str(path), dist, psi, *pair))
     return samples, skipped
+
+
+def pair_without_lines(img, config, dist, psi, max_candidates=24):
+    """Dot pair of a calibration frame found without the laser lines.
+
+    Candidates from the paper's colour front end (no geometry), refined;
+    the pair is the one whose horizontal separation is within -40 %/+60 %
+    of ``fx d_H / L`` for the frame's known distance and angle (initial
+    ``fx`` and ``d_H``), whose rows agree within a quarter of that
+    separation plus 3 px, both below the initial principal point's row
+    less a tenth of the frame; among those, the brightest (largest lesser
+    flux).  None when there is no such pair, or when a second pair at
+    another place is at least half as bright (ambiguous).
+
+    Returns
+    -------
+    tuple or None
+        ``(u1, v1, u2, v2)``: starboard dot first.
+    """
+    from .detect import Detector
+    if img is None or img.ndim != 3:
+        return None
+    img = np.ascontiguousarray(img[..., :3])
+    paper = dataclasses.replace(config, detection=dataclasses.replace(
+        config.detection, front_end="paper", mask_margin_px=int(0.1 * img.shape[0])))
+    det = Detector(paper)
+    cands = sorted(det.detect(img).candidates, key=lambda c: -c.radius)[:max_candidates]
+    blobs = [b for b in (det.refine(img, c) for c in cands) if b is not None]
+    if len(blobs) < 2:
+        return None
+    cam, rig = config.camera, config.rig
+    L = dist / max(math.sin(math.radians(psi)), 1e-3)
+    sep = cam.fx * rig.d_h / L
+    pairs = []
+    for a in blobs:
+        for b in blobs:
+            du = a.u - b.u
+            if not (0.6 * sep <= du <= 1.6 * sep) or abs(a.v - b.v) > 0.25 * sep + 3.0:
+                continue
+            pairs.append((min(a.flux, b.flux), a, b))
+    if not pairs:
+        return None
+    pairs.sort(key=lambda p: -p[0])
+    best = pairs[0]
+    for other in pairs[1:]:
+        far = (math.hypot(other[1].u - best[1].u, other[1].v - best[1].v) > 3.0
+               or math.hypot(other[2].u - best[2].u, other[2].v - best[2].v) > 3.0)
+        if far and other[0] >= 0.5 * best[0]:
+            return None
+        if far:
+            break
+    return best[1].u, best[1].v, best[2].u, best[2].v
 
 
 def predict(params, samples_arr, aspect, d_h, fit_spacing):
@@ -211,6 +271,48 @@ def expand(params, d_h, fit_spacing):
         fx, cx, cy, y1, z1, z2 = params
         y2 = y1 - d_h
     return np.array([fx, cx, cy, y1, z1, y2, z2], dtype=float)
+
+
+#: A fit whose focal length is more uncertain than this (relative, 1 sigma)
+#: is refused: it would make every range off by as much.
+MAX_REL_SIGMA_FX = 0.02
+#: Likewise for the laser offsets (m, 1 sigma).
+MAX_SIGMA_OFFSET_M = 0.001
+
+
+def _consensus(arr, obs, p0, aspect, d_h, do_spacing, trials=40, seed=0):
+    """Frames consistent with one camera and rig (RANSAC over frames).
+
+    Fits random minimal sets of frames (enough residuals for the
+    parameters, at two or more distances) and keeps the largest set whose
+    per-frame RMS residual is within ``max(1 px, 4 x median)`` of the fit;
+    all frames when there are too few to choose from.
+    """
+    n = len(arr)
+    n_par = p0.size
+    k = max(3, -(-n_par // 4) + 1)
+    if n <= k + 1:
+        return np.ones(n, bool)
+    rng = np.random.default_rng(seed)
+    best, best_cost = np.ones(n, bool), np.inf
+    for _ in range(trials):
+        idx = rng.choice(n, k, replace=False)
+        if np.ptp(arr[idx, 0]) < 0.05 * arr[idx, 0].max():
+            continue
+        try:
+            sol = least_squares(lambda p: (predict(p, arr[idx], aspect, d_h, do_spacing)
+                                           - obs[idx]).ravel(), p0, x_scale="jac", method="lm")
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        per = np.sqrt(((predict(sol.x, arr, aspect, d_h, do_spacing) - obs) ** 2).mean(axis=1))
+        if not np.all(np.isfinite(per)):
+            continue
+        thr = max(1.0, 4.0 * float(np.median(per)))
+        inl = per <= thr
+        cost = -inl.sum() + float(np.mean(np.minimum(per, thr))) / thr
+        if cost < best_cost:
+            best, best_cost = inl, cost
+    return best
 
 
 def fit(samples, config, fit_spacing="auto", skipped=()):
@@ -258,7 +360,9 @@ def fit(samples, config, fit_spacing="auto", skipped=()):
     if do_spacing:
         p0.append(rig.left[0])
     p0 = np.array(p0, dtype=float)
-    keep = np.ones(len(samples), bool)
+    keep = _consensus(arr, obs, p0, aspect, d_h, do_spacing)
+    if keep.sum() < 3:
+        raise CalibrationError("too many frames disagree with the model")
     for _ in range(2):
         def resid(p, a=arr[keep], o=obs[keep]):
             return (predict(p, a, aspect, d_h, do_spacing) - o).ravel()
@@ -294,6 +398,17 @@ def fit(samples, config, fit_spacing="auto", skipped=()):
     if not (fx > 0 and y1 > y2 and z1 > 0 and z2 > 0):
         raise CalibrationError("fit converged to an unphysical rig "
                                f"(fx={fx:.1f}, y={y1:.4f}/{y2:.4f}, z={z1:.4f}/{z2:.4f})")
+    sig = np.sqrt(np.clip(np.diag(cov), 0, None))
+    if not np.all(np.isfinite(sig)) or sig[0] > MAX_REL_SIGMA_FX * fx:
+        raise CalibrationError(
+            f"the frames leave the focal length uncertain: fx = {fx:.1f} +- {sig[0]:.1f} px "
+            f"({100 * sig[0] / fx:.1f} %, limit {100 * MAX_REL_SIGMA_FX:g} %); add frames "
+            "at more distances (and angles), nothing written")
+    if np.max(sig[3:]) > MAX_SIGMA_OFFSET_M:
+        raise CalibrationError(
+            f"the frames leave the laser offsets uncertain (+- {1000 * np.max(sig[3:]):.1f} mm, "
+            f"limit {1000 * MAX_SIGMA_OFFSET_M:g} mm); add frames at more distances and "
+            "angles, nothing written")
     new_cam = Camera(cam.width, cam.height, float(fx), float(fx * aspect), float(cx), float(cy))
     new_rig = Rig((float(y1), float(z1)), (float(y2), float(z2)), rig.colour)
     dropped = [(samples[i].name, f"residual {per[i]:.2f} px, dropped as outlier")

@@ -131,6 +131,21 @@ class Detection:
     ambiguous_d_fraction: float = 0.03
     ambiguous_psi_deg: float = 5.0
     ambiguous_score_margin: float = 4.0
+    front_end: str = "line"
+    line_band_px: float = 6.0
+    line_wlen_px: int = 101
+    max_line_peaks: int = 6
+    max_line_dots: int = 3
+    min_contrast_dn: float = 12.0
+    min_snr: float = 6.0
+    max_cross_ratio: float = 0.85
+    max_cross_ratio_clipped: float = 0.85
+    min_lift_ratio: float = 1.3
+    white_lift_margin: float = 1.5
+    cross_margin: float = 0.6
+    beam_fwhm_mm: float = 2.0
+    beam_divergence_mrad: float = 1.0
+    size_tolerance: float = 2.5
 
 
 @dataclass(frozen=True)
@@ -148,6 +163,7 @@ class Uncertainty:
     """Centroid uncertainty model."""
 
     sigma_px_floor: float = 0.014
+    scale: float = 1.54
     noise_scale: float = 4.6
     albedo_scale: float = 14.0
     asymmetry_tol_px: float = 0.2
@@ -164,6 +180,17 @@ class Control:
     max_sigma_psi_deg: float = 2.0
     max_sigma_d_m: float = 0.05
     psi_policy: str = "neutral"
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """Innovation gate over a sequence (see :mod:`lvs.track`)."""
+
+    enabled: bool = True
+    gate_sigma: float = 6.0
+    max_step_fraction: float = 0.05
+    reacquire_frames: int = 3
+    max_gap_frames: int = 10
 
 
 @dataclass(frozen=True)
@@ -193,6 +220,7 @@ class Config:
     control: Control = field(default_factory=Control)
     calib_cov: np.ndarray | None = None
     calibration: dict = field(default_factory=dict)
+    tracking: Tracking = field(default_factory=Tracking)
 
     def with_camera(self, camera):
         """Return a copy with another camera (e.g. rescaled)."""
@@ -210,6 +238,7 @@ class Config:
             "limits": dataclasses.asdict(self.limits),
             "uncertainty": dataclasses.asdict(self.uncertainty),
             "control": dataclasses.asdict(self.control),
+            "tracking": dataclasses.asdict(self.tracking),
         }
         if self.calib_cov is not None or self.calibration:
             cal = dict(self.calibration)
@@ -355,7 +384,7 @@ def from_dict(data):
         If a value is missing or invalid.
     """
     known = {"camera", "lasers", "detection", "limits", "uncertainty",
-             "control", "calibration"}
+             "control", "calibration", "tracking"}
     unknown = set(data) - known
     if unknown:
         raise ConfigError(f"unknown config section(s): {', '.join(sorted(unknown))}")
@@ -399,6 +428,12 @@ def from_dict(data):
         if val is not None and (len(val) != 3 or not all(0 <= float(v) <= 255 for v in val)):
             raise ConfigError(f"detection.{name} must be null or three values in 0..255")
     _num(det.psf_sigma_px, "detection.psf_sigma_px")
+    if det.front_end not in ("line", "paper"):
+        raise ConfigError("detection.front_end must be 'line' or 'paper'")
+    for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "max_line_dots", "min_contrast_dn", "min_snr",
+                 "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "white_lift_margin", "cross_margin", "beam_fwhm_mm", "size_tolerance"):
+        _num(getattr(det, name), f"detection.{name}", True)
+    _num(det.beam_divergence_mrad, "detection.beam_divergence_mrad")
     lim = _section(data, "limits", Limits)
     if not 0 < lim.min_range_m < lim.max_range_m:
         raise ConfigError("limits: need 0 < min_range_m < max_range_m")
@@ -408,6 +443,7 @@ def from_dict(data):
     if unc.sigma_px is not None:
         _num(unc.sigma_px, "uncertainty.sigma_px", True)
     _num(unc.sigma_px_floor, "uncertainty.sigma_px_floor")
+    _num(unc.scale, "uncertainty.scale", True)
     _num(unc.noise_scale, "uncertainty.noise_scale")
     _num(unc.albedo_scale, "uncertainty.albedo_scale")
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
@@ -421,6 +457,12 @@ def from_dict(data):
     _num(ctl.max_sigma_psi_deg, "control.max_sigma_psi_deg", True)
     _num(ctl.max_sigma_d_m, "control.max_sigma_d_m", True)
 
+    trk = _section(data, "tracking", Tracking)
+    _num(trk.gate_sigma, "tracking.gate_sigma", True)
+    _num(trk.max_step_fraction, "tracking.max_step_fraction", True)
+    for name in ("reacquire_frames", "max_gap_frames"):
+        if not isinstance(getattr(trk, name), int) or getattr(trk, name) < 1:
+            raise ConfigError(f"tracking.{name} must be a positive integer")
     cal = dict(data.get("calibration") or {})
     cov = None
     if "covariance" in cal:
@@ -432,4 +474,4 @@ def from_dict(data):
         if cov.shape != (7, 7) or params != CALIB_PARAMS or not np.all(np.isfinite(cov)):
             raise ConfigError("calibration.covariance must be a finite 7x7 matrix "
                               f"over {', '.join(CALIB_PARAMS)}")
-    return Config(camera, rig, det, lim, unc, ctl, cov, cal)
+    return Config(camera, rig, det, lim, unc, ctl, cov, cal, trk)

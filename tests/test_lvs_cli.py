@@ -5,6 +5,7 @@ import csv
 import json
 
 import cv2
+import numpy as np
 import pytest
 import yaml
 
@@ -60,6 +61,13 @@ def test_video_source(tmp_path):
     assert main(["measure", "--video", str(path), "--config", str(conf), "-o", str(out)]) == 0
     rows = list(csv.DictReader(out.open()))
     assert [r["frame"] for r in rows] == ["0", "1", "2"]
+    # 0.3 -> 0.4 -> 0.5 m from one frame to the next is no wall a vehicle
+    # approaches: the track flags the jumps
+    assert [r["status"] for r in rows] == ["ok", "jump", "jump"]
+    assert rows[0]["innovation"] == "" and float(rows[1]["innovation"]) > 6
+    conf.write_text(conf.read_text() + "tracking: {enabled: false}\n")
+    assert main(["measure", "--video", str(path), "--config", str(conf), "-o", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
     assert all(r["status"] == "ok" for r in rows)
     for r, D in zip(rows, (0.3, 0.4, 0.5)):
         assert float(r["d"]) == pytest.approx(D, rel=0.02)
@@ -148,3 +156,46 @@ def test_render_video_is_a_sample_input_for_measure(tmp_path, capsys):
     assert main(["render", "--video", str(tmp_path / "x.mkv")]) == 1
     assert "give a .mp4 or .avi file" in capsys.readouterr().err
     assert not list(tmp_path.glob(".*tmp*"))      # written beside and renamed
+
+
+def test_calibrate_refuses_an_uncertain_fit():
+    # three frames whose centroids are 1.5 px off: fx would be +- several %
+    from lvs import calibrate as calib
+    from lvs.errors import CalibrationError
+    rng = np.random.default_rng(1)
+    cam, rig = CFG.camera, CFG.rig
+    samples = []
+    for i, D in enumerate((0.9, 1.2, 1.6)):
+        (u1, v1), (u2, v2) = ((cam.cx + cam.fx * y / D, cam.cy + cam.fy * z / D)
+                              for y, z in (rig.right, rig.left))
+        u1, v1, u2, v2 = np.array([u1, v1, u2, v2]) + rng.normal(0, 1.5, 4)
+        samples.append(calib.Sample(f"f{i}", D, 90.0, u1, v1, u2, v2))
+    with pytest.raises(CalibrationError, match="uncertain.*nothing written"):
+        calib.fit(samples, CFG)
+
+
+def test_calibrate_recovers_a_held_out_rig_from_ten_frames(tmp_path):
+    # the other camera and rig of the scene families (f = 1400 px, principal
+    # point (1003, 571), lasers 60 mm apart, 20 mm below the axis), fitted
+    # from nominal values 7 % off and the image centre
+    grid = tmp_path / "cal"
+    true = tmp_path / "b.yaml"
+    true.write_text(yaml.safe_dump({
+        "camera": {"width": 1920, "height": 1080, "fx": 1400.0, "fy": 1400.0,
+                   "cx": 1003.0, "cy": 571.0},
+        "lasers": {"right": {"y": 0.030, "z": 0.020}, "left": {"y": -0.030, "z": 0.020}}}))
+    assert main(["render", "--distance", "0.4,0.6,0.9,1.3,1.8", "--psi", "70,110",
+                 "--output-dir", str(grid), "--config", str(true)]) == 0
+    nominal = tmp_path / "nominal.yaml"
+    nominal.write_text(yaml.safe_dump({
+        "camera": {"width": 1920, "height": 1080, "fx": 1300.0, "fy": 1300.0,
+                   "cx": 959.5, "cy": 539.5},
+        "lasers": {"right": {"y": 0.028, "z": 0.022}, "left": {"y": -0.028, "z": 0.022}}}))
+    out = tmp_path / "calib.yaml"
+    assert main(["calibrate", str(grid / "listing.csv"), "-o", str(out),
+                 "--config", str(nominal)]) == 0
+    cal = load_config(calib=out)
+    assert cal.calibration["n_frames"] == 10
+    assert cal.camera.fx == pytest.approx(1400.0, rel=0.01)
+    assert abs(cal.rig.d_h - 0.060) <= 0.001
+    assert cal.calibration["sigma"]["fx"] <= 0.02 * cal.camera.fx

@@ -88,6 +88,51 @@ detection:
   ambiguous_d_fraction: 0.03
   ambiguous_psi_deg: 5.0
   ambiguous_score_margin: 4.0
+  # Candidate search.  "line" (default): along each laser's image line,
+  # peaks of the laser channel scored by their contrast against the wall
+  # beside them, their colour relative to that background and their size
+  # for the range they imply (lvs.detect.LineSearch, docs/lvs.md).
+  # "paper": the paper's front end (quadrants III/IV, blur, RGB thresholds
+  # and colour dominance, SimpleBlobDetector) with the settings above.
+  front_end: line
+  # Half-width (px) of the band searched across each laser's line: the
+  # dot's distance from the line (epipolar_tol_px) plus the calibration's
+  # uncertainty.
+  line_band_px: 6.0
+  # Window (px along the line) over which a peak's prominence is measured.
+  line_wlen_px: 101
+  # Most peaks tested per laser line (the most prominent first), and most
+  # candidates kept per line (the search stops there: the wall's dot and a
+  # bubble or two in the beam).
+  max_line_peaks: 6
+  max_line_dots: 3
+  # A peak must rise this far above the wall beside it (DN of the laser
+  # channel) and min_snr times the strip's pixel-to-pixel noise.
+  min_contrast_dn: 12.0
+  min_snr: 6.0
+  # Colour of a peak's excess over its background (summed over a disc of
+  # at least 8 px radius: JPEG keeps only the block average of a small
+  # dot's chroma).  The laser channel must be lifted, relative to its
+  # background, min_lift_ratio times more than the others, and
+  # white_lift_margin times more than a white excess (a lamp's highlight)
+  # would lift it; or else the other channels must be at most
+  # max_cross_ratio of the laser channel's excess and cross_margin times
+  # what the wall's own colour (its texture) gives.  For a dot whose laser
+  # channel is clipped the test uses the unclipped pixels beside the white
+  # core (JPEG spreads its lack of colour over them) and
+  # max_cross_ratio_clipped.  A blue laser on a yellow wall looks green
+  # (its green leak reflects more than its blue): the lift test keeps it.
+  max_cross_ratio: 0.85
+  max_cross_ratio_clipped: 0.85
+  min_lift_ratio: 1.3
+  white_lift_margin: 1.5
+  cross_margin: 0.6
+  # Expected beam on the wall: FWHM at the laser (mm) and its growth
+  # (mrad); a peak's width along the line must be within size_tolerance of
+  # the image of that beam at the peak's range (more for a clipped core).
+  beam_fwhm_mm: 2.0
+  beam_divergence_mrad: 1.0
+  size_tolerance: 2.5
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
@@ -110,6 +155,12 @@ uncertainty:
   # maximum-likelihood fits to the centroid errors on rendered frames (see
   # docs/lvs.md).
   sigma_px_floor: 0.014
+  # Factor on the three terms above: 1 fits the project's own frames (JPEG
+  # quality 90, one beam and brightness); 1.54 is the maximum-likelihood
+  # factor on the tuning scene families (lvs.families: beams of 1.5-3 mm,
+  # brightness 15-60, JPEG quality 70-95, coloured walls, vignetting, light
+  # gradients, bubbles), whose centroids err more (docs/lvs.md).
+  scale: 1.54
   noise_scale: 4.6
   albedo_scale: 14.0
   # A dot's centroids in windows of one and two dot widths agree for a lone
@@ -144,3 +195,16 @@ control:
   # neutral is the default: with invalidate, sigma_psi (growing as L^2) keeps the wall
   # undetected until ~0.4 m at 0.2 px of noise, too late to brake (docs/simulation.md).
   psi_policy: neutral
+
+tracking:
+  # lvs measure over a sequence (a directory, a video, a camera) gates each
+  # ok frame against the track of the two laser ranges (lvs.track): the
+  # innovation (in sigma, with max_step_fraction of relative range change
+  # allowed per frame) above gate_sigma gives status "jump"; that many
+  # consecutive agreeing frames (reacquire_frames) start a new track, and so
+  # does an ok frame after max_gap_frames frames without one.
+  enabled: true
+  gate_sigma: 6.0
+  max_step_fraction: 0.05
+  reacquire_frames: 3
+  max_gap_frames: 10
