@@ -124,7 +124,8 @@ def test_constants_copied_into_the_parsers_match_their_modules():
 
     assert tuple(export.FORMATS) == tuple(interop.FORMATS) == tuple(import_cmd.FORMATS)
     assert (import_cmd.DEFAULT_POINTS, import_cmd.DEFAULT_PERIOD_S) == (common.DEFAULT_POINTS, common.DEFAULT_PERIOD_S)
-    assert (report.DEFAULT_TOLERANCE_US, report.DEFAULT_BUDGET) == (meshgen.DEFAULT_TOLERANCE_US, meshgen.DEFAULT_BUDGET)
+    assert (report.DEFAULT_TOLERANCE_US, report.DEFAULT_TOLERANCE_PCT, report.DEFAULT_BUDGET) == (
+        meshgen.DEFAULT_TOLERANCE_US, meshgen.DEFAULT_TOLERANCE_PCT, meshgen.DEFAULT_BUDGET)
 
 
 def test_progress_is_off_when_stderr_is_not_a_terminal(capsys):

@@ -9,9 +9,10 @@ import time
 from ..cliutil import EXIT_NOT_MET
 from ..errors import FuzzygenError
 
-#: meshgen.DEFAULT_TOLERANCE_US / DEFAULT_BUDGET (checked by tests/test_cli.py; not imported here
+#: meshgen.DEFAULT_TOLERANCE_US / DEFAULT_TOLERANCE_PCT / DEFAULT_BUDGET (checked by tests/test_cli.py; not imported here
 #: so that --help stays fast)
 DEFAULT_TOLERANCE_US = 1.0
+DEFAULT_TOLERANCE_PCT = 0.1
 DEFAULT_BUDGET = 16384
 
 
@@ -32,7 +33,7 @@ def add_parser(sub) -> None:
     g.add_argument("--tolerance", type=float, default=None, help="max error in normalised output units")
     g.add_argument("--tolerance-pct", type=float, default=None,
                    help="max error in %% of each output's range; default for outputs that drive no thruster: "
-                        f"{meshgen.DEFAULT_TOLERANCE_PCT}")
+                        f"{DEFAULT_TOLERANCE_PCT}")
     p.add_argument("--budget", type=int, default=None,
                    help=f"bytes per surface; default: the YAML's table.budget_bytes, else {DEFAULT_BUDGET}")
     p.add_argument("--dtype", choices=("q15", "float32", "both"), default="both", help="table formats to size")
