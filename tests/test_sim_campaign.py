@@ -106,21 +106,21 @@ def test_stress_perturbations_act_on_the_run(scn):
     assert bursts.mean() < simulate(short, [base] * 2).signals["valid"][0].mean()
 
 
-def test_cli_stress_check_exits_1_on_a_collision(tmp_path, capsys):
-    """--check fails on a collision: a sensor that sees the wall only at 0.15 m cannot brake in time."""
+def test_cli_stress_check_exits_3_on_a_collision(tmp_path, capsys):
+    """--check fails on a collision (exit status 3, goal not met): a sensor that sees the wall only at 0.15 m cannot brake in time."""
     p = tmp_path / "blind.yaml"
     p.write_text("name: blind\nduration_s: 20.0\nsensor:\n  max_range_m: 0.15\nrun:\n  depth_m: 1.0\n")
     rc = main(["campaign", str(p), "--stress", "--condition", "delay", "-n", "4", "--seed", "30001",
                "--workers", "1", "--check"])
     out = capsys.readouterr().out
-    assert rc == 1 and "collisions in baseline" in out and "delay" in out
+    assert rc == 3 and "collisions in baseline" in out and "delay" in out
     rc = main(["campaign", "--stress", "--condition", "lag", "-n", "2", "--seed", "30001", "--workers", "1",
                "--check"])
     out = capsys.readouterr().out
     assert "stress campaign: 2 runs per condition (seeds 30001..30002)" in out
-    assert rc == (1 if "collision in" in out else 0)
+    assert rc == (3 if "collision in" in out else 0)
     rc = main(["campaign", "--stress", "--condition", "nosuch"])
-    assert rc != 0 and "unknown stress condition 'nosuch'" in capsys.readouterr().err
+    assert rc == 1 and "unknown stress condition 'nosuch'" in capsys.readouterr().err
 
 
 def test_stress_replay_reproduces_the_batch_run(scn):

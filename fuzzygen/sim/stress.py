@@ -6,7 +6,7 @@ the sensor, the timing, the start or the wall) and is run on the same seeds as t
 both, the condition's own random draws (a run's model factors, dropout bursts, outlier frames,
 interval jitter) come from ``SeedSequence([seed, 0x57E5])`` and
 ``SeedSequence([seed, 0x57E6, condition index])``. ``fuzzygen campaign --stress`` prints one
-table (each condition next to its baseline); ``--check`` exits 1 on any collision.
+table (each condition next to its baseline); ``--check`` exits with status 3 (goal not met) on any collision.
 
 Seeds (docs/simulation.md): changes to the supervisor are tuned on seeds 30001-31000
 (TUNING_SEEDS) and reported on the held-out seeds 50001-51000 (HELD_OUT_SEEDS), never tuned on.
