@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import yamlio
+from . import limits, yamlio
 from .errors import FuzzygenError
 from .yamlio import Node
 
@@ -238,6 +238,7 @@ def loads_system(text: str, name: str = "<string>") -> System:
 
 def parse_system(root: Node, source: str) -> System:
     root.expect_map("a mapping at the top level (fuzzygen, name, controllers, ...)")
+    limits.check_document(root)
     root.check_keys({"fuzzygen", "name", "description", "control_period_s", "controllers", "vehicle"})
     version = root.require("fuzzygen").as_int()
     if version != FORMAT_VERSION:
@@ -262,9 +263,11 @@ def parse_system(root: Node, source: str) -> System:
     vehicle = None
     if root.get("vehicle") is not None:
         vehicle = _parse_vehicle(root.require("vehicle"), controllers)
-    return System(name=name, description=description, control_period_s=period,
-                  controllers=controllers, vehicle=vehicle, source=source,
-                  sha256=yamlio.canonical_hash(root), data=root.plain())
+    system = System(name=name, description=description, control_period_s=period,
+                    controllers=controllers, vehicle=vehicle, source=source,
+                    sha256=yamlio.canonical_hash(root), data=root.plain())
+    limits.check_system(root, system)
+    return system
 
 
 def _opt_str(node: Node, key: str, default: str = "") -> str:

@@ -16,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from . import limits
 from .errors import FuzzygenError
 
 
@@ -143,17 +144,60 @@ def _closest(word: str, options: set[str] | frozenset[str]) -> str | None:
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that keeps YAML's own scalar typing but builds :class:`Node` trees."""
+    """SafeLoader that keeps YAML's own scalar typing but builds :class:`Node` trees.
+
+    Dates stay strings (``description: 2024-05-01``); composition stops at
+    :data:`~fuzzygen.limits.MAX_DEPTH` levels, conversion at :data:`~fuzzygen.limits.MAX_NODES`
+    nodes (aliases counted at every use), and only plain scalars, lists and mappings are accepted.
+    """
+
+    yaml_implicit_resolvers = {
+        k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:timestamp"]
+        for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+
+    def __init__(self, stream) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._nodes = 0
+        self._file = "<string>"
+
+    def compose_node(self, parent, index):  # noqa: D102 - bounded recursion
+        self._depth += 1
+        try:
+            if self._depth > limits.MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise FuzzygenError(f"nesting deeper than {limits.MAX_DEPTH} levels", file=self._file,
+                                    line=mark.line + 1)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
-def _convert(loader: _Loader, node: yaml.Node, path: str, file: str) -> Node:
+_PLAIN_TAGS = frozenset(f"tag:yaml.org,2002:{t}" for t in ("str", "int", "float", "bool", "null", "seq", "map"))
+
+
+def _convert(loader: _Loader, node: yaml.Node, path: str, file: str, depth: int = 0) -> Node:
     line = node.start_mark.line + 1
+    loader._nodes += 1
+    if loader._nodes > limits.MAX_NODES:
+        raise FuzzygenError(f"more than {limits.MAX_NODES:,} values (aliases count at every use)",
+                            file=file, line=line, field=path or "<root>")
+    if depth > limits.MAX_DEPTH:
+        raise FuzzygenError(f"nesting deeper than {limits.MAX_DEPTH} levels (a recursive alias?)",
+                            file=file, line=line, field=path or "<root>")
+    if node.tag not in _PLAIN_TAGS:
+        raise FuzzygenError(f"YAML tag '{node.tag.replace('tag:yaml.org,2002:', '!!')}' is not supported "
+                            "(plain scalars, lists and mappings only)", file=file, line=line, field=path or "<root>")
     if isinstance(node, yaml.MappingNode):
-        loader.flatten_mapping(node)
+        if any(k.tag == "tag:yaml.org,2002:merge" for k, _ in node.value):
+            raise FuzzygenError("merge keys ('<<') are not supported", file=file, line=line, field=path or "<root>")
         out: dict[str, Node] = {}
         key_lines: dict[str, int] = {}
         for key_node, value_node in node.value:
-            key = loader.construct_object(key_node, deep=True)
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag not in _PLAIN_TAGS:
+                raise FuzzygenError("mapping keys must be plain names", file=file,
+                                    line=key_node.start_mark.line + 1, field=path or "<root>")
+            key = _scalar(loader, key_node, path, file)
             if not isinstance(key, (str, int, float, bool)) or isinstance(key, bool):
                 raise FuzzygenError("mapping keys must be plain names", file=file,
                                     line=key_node.start_mark.line + 1, field=path or "<root>")
@@ -164,14 +208,24 @@ def _convert(loader: _Loader, node: yaml.Node, path: str, file: str) -> Node:
                     f"duplicate key '{key}' (first defined on line {key_lines[key]})",
                     file=file, line=kline, field=_join(path, key))
             key_lines[key] = kline
-            out[key] = _convert(loader, value_node, _join(path, key), file)
+            out[key] = _convert(loader, value_node, _join(path, key), file, depth + 1)
             out[key].key_line = kline
         return Node(out, line, path, file, node.tag, key_lines)
     if isinstance(node, yaml.SequenceNode):
-        items = [_convert(loader, item, _join(path, i), file) for i, item in enumerate(node.value)]
+        items = [_convert(loader, item, _join(path, i), file, depth + 1) for i, item in enumerate(node.value)]
         return Node(items, line, path, file, node.tag)
-    value = loader.construct_object(node, deep=True)
-    return Node(value, line, path, file, node.tag)
+    return Node(_scalar(loader, node, path, file), line, path, file, node.tag)
+
+
+def _scalar(loader: _Loader, node: yaml.ScalarNode, path: str, file: str):
+    if node.tag == "tag:yaml.org,2002:int" and len(node.value) > limits.MAX_INT_DIGITS:
+        raise FuzzygenError(f"integer literal of {len(node.value)} characters is too long",
+                            file=file, line=node.start_mark.line + 1, field=path or "<root>")
+    try:
+        return loader.construct_object(node, deep=True)
+    except (ValueError, OverflowError) as exc:
+        raise FuzzygenError(f"invalid {node.tag.rsplit(':', 1)[-1]} '{node.value[:40]}': {exc}",
+                            file=file, line=node.start_mark.line + 1, field=path or "<root>") from None
 
 
 def load(path: str | Path) -> Node:
@@ -185,14 +239,17 @@ def load(path: str | Path) -> Node:
     """
     p = Path(path)
     name = str(path)
+    limits.check_size(p)
     try:
-        text = p.read_text(encoding="utf-8")
+        data = p.read_bytes()
+        text = data.decode("utf-8")
     except FileNotFoundError:
         raise FuzzygenError("no such file", file=name) from None
     except IsADirectoryError:
         raise FuzzygenError("is a directory, expected a YAML file", file=name) from None
     except UnicodeDecodeError as exc:
-        raise FuzzygenError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=name) from None
+        raise FuzzygenError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=name,
+                            line=data.count(b"\n", 0, exc.start) + 1) from None
     except OSError as exc:
         raise FuzzygenError(f"cannot read: {exc.strerror}", file=name) from None
     return loads(text, name)
@@ -200,7 +257,12 @@ def load(path: str | Path) -> Node:
 
 def loads(text: str, name: str = "<string>") -> Node:
     """Parse YAML text (see :func:`load`)."""
+    if len(text) > limits.MAX_FILE_BYTES:
+        raise FuzzygenError(f"the text is {len(text):,} characters; the limit is {limits.MAX_FILE_BYTES:,}",
+                            file=name, line=1)
+    limits.check_text(text, name)
     loader = _Loader(text)
+    loader._file = name
     try:
         root = loader.get_single_node()
         if root is None:
@@ -214,7 +276,9 @@ def loads(text: str, name: str = "<string>") -> Node:
             msg = f"{exc.context}, {msg}"
         raise FuzzygenError(f"invalid YAML: {msg}", file=name, line=line) from None
     except yaml.YAMLError as exc:
-        raise FuzzygenError(f"invalid YAML: {exc}", file=name) from None
+        raise FuzzygenError(f"invalid YAML: {exc}", file=name, line=1) from None
+    except RecursionError:
+        raise FuzzygenError(f"nesting too deep to read", file=name, line=1) from None
     finally:
         loader.dispose()
 

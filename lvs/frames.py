@@ -9,6 +9,8 @@ that cannot be opened, a directory without images) raises
 
 from __future__ import annotations
 
+import os
+import struct
 from pathlib import Path
 
 import cv2
@@ -55,7 +57,57 @@ def expand_paths(paths):
     return out
 
 
-def read_image(path):
+#: Largest frame decoded (width x height), checked from the file's header before decoding;
+#: ``LVS_MAX_PIXELS`` in the environment or ``read_image(..., max_pixels=)`` changes it.
+MAX_PIXELS = int(os.environ.get("LVS_MAX_PIXELS", 40_000_000))
+
+
+def header_size(data):
+    """(width, height) from the header of a PNG, JPEG, BMP, GIF, PNM or WebP file, or None when
+    the format is not one of those (OpenCV's own pixel limit then applies) or the header is cut short.
+    """
+    try:
+        if data[:8] == b"\x89PNG\r\n\x1a\n":
+            return struct.unpack(">II", data[16:24])
+        if data[:2] == b"BM":
+            w, h = struct.unpack("<ii", data[18:26])
+            return abs(w), abs(h)
+        if data[:6] in (b"GIF87a", b"GIF89a"):
+            return struct.unpack("<HH", data[6:10])
+        if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+            kind = data[12:16]
+            if kind == b"VP8X":
+                return (int.from_bytes(data[24:27], "little") + 1, int.from_bytes(data[27:30], "little") + 1)
+            if kind == b"VP8L":
+                b = int.from_bytes(data[21:25], "little")
+                return (b & 0x3FFF) + 1, ((b >> 14) & 0x3FFF) + 1
+            if kind == b"VP8 ":
+                w, h = struct.unpack("<HH", data[26:30])
+                return w & 0x3FFF, h & 0x3FFF
+        if data[:1] == b"P" and data[1:2] in b"123456":
+            fields = data[2:200].split(b"#")[0].split()
+            return int(fields[0]), int(fields[1])
+        if data[:2] == b"\xff\xd8":
+            i = 2
+            while i + 9 < len(data):
+                if data[i] != 0xFF:
+                    i += 1
+                    continue
+                marker = data[i + 1]
+                if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7 or marker == 0xFF:
+                    i += 1 if marker == 0xFF else 2
+                    continue
+                seg = struct.unpack(">H", data[i + 2:i + 4])[0]
+                if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+                    h, w = struct.unpack(">HH", data[i + 5:i + 9])
+                    return w, h
+                i += 2 + seg
+    except (struct.error, ValueError, IndexError):
+        return None
+    return None
+
+
+def read_image(path, max_pixels=None):
     """Read an image file without raising.
 
     Parameters
@@ -82,7 +134,21 @@ def read_image(path):
         return None, (st.UNREADABLE, f"file is empty: {path}")
     if data[:2] == b"\xff\xd8" and b"\xff\xd9" not in data[-64:]:
         return None, (st.UNREADABLE, f"truncated JPEG (no end-of-image marker): {path}")
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    limit = MAX_PIXELS if max_pixels is None else max_pixels
+    size = header_size(data)
+    if size is not None and size[0] * size[1] > limit:
+        return None, (st.BAD_SIZE, f"the header claims {size[0]} x {size[1]} pixels, over the limit of "
+                      f"{limit:,} (LVS_MAX_PIXELS); not decoded: {path}")
+    try:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:
+        msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else "decoder error"
+        return None, (st.UNREADABLE, f"not decodable ({msg[:120]}): {path}")
+    except MemoryError:
+        return None, (st.BAD_SIZE, f"too large to decode: {path}")
+    if img is not None and img.shape[0] * img.shape[1] > limit:
+        return None, (st.BAD_SIZE, f"{img.shape[1]} x {img.shape[0]} pixels, over the limit of {limit:,} "
+                      f"(LVS_MAX_PIXELS): {path}")
     if img is None:
         return None, (st.UNREADABLE, f"not a decodable image (corrupt or unsupported "
                       f"format): {path}")
