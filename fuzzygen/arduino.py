@@ -35,14 +35,21 @@ from pathlib import Path
 
 import jinja2
 
-from . import __version__, model
+from . import __version__, limits, model
 from .errors import FuzzygenError
+from .output import sha256, verify_set
 
 ROOT = Path(__file__).resolve().parent.parent
 #: What is copied from the firmware tree: every core header and source (C and AVR assembly).
 CORE_GLOBS = (("include", "*.h"), ("src", "*.c"), ("src", "*.S"))
 EXAMPLE = "SerialThrusters"
 MARKER = "sentence=Fuzzy control of a three-thruster ROV"
+#: A build directory this packager made holds this file; --build replaces no other directory.
+BUILD_MARKER = ".fuzzygen-arduino-build"
+#: Library names that would shadow a header of the sketch's toolchain.
+RESERVED_NAMES = frozenset({"arduino", "servo", "wprogram", "wiring", "hardwareserial", "print", "stream",
+                            "string", "wstring", "avr", "stdint", "stdlib", "math", "string", "eeprom", "wire",
+                            "spi", "pins_arduino"})
 STANDIN = Path(__file__).resolve().parent / "templates" / "arduino" / "standin"
 
 #: Where Debian's arduino-core-avr installs the AVR core.
@@ -77,8 +84,13 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
         raise FuzzygenError("the example sketch drives a vehicle: the controller file needs a "
                             "'vehicle' section", file=system.source)
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,62}", name):
-        raise FuzzygenError(f"library name '{name}': use letters, digits, '_', '-' and '.', starting "
-                            f"with a letter or digit")
+        raise FuzzygenError(f"library name {limits.safe_text(name)!r}: use letters, digits, '_', '-' and '.', "
+                            f"starting with a letter or digit")
+    if name.lower() in RESERVED_NAMES:
+        raise FuzzygenError(f"library name '{name}' is the name of a header the sketch or the Arduino core "
+                            f"includes ({', '.join(sorted(RESERVED_NAMES))}): choose another")
+    if url and (not re.fullmatch(r"[\x21-\x7e]{1,300}", url) or not re.match(r"https?://", url)):
+        raise FuzzygenError(f"--url {limits.safe_text(url)!r}: one http(s) URL of printable characters, no spaces")
     prefix = system.name.lower()
     header, tables_c = f"{prefix}_tables.h", f"{prefix}_tables.c"
     gen_h = _read(generated / header)
@@ -91,10 +103,21 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
                             f"(SHA-256 {m.group(1).decode()[:12]}..., the file is {system.sha256[:12]}...): "
                             f"regenerate with fuzzygen generate", file=str(generated / header))
     files: dict[str, bytes] = {f"src/{header}": gen_h, f"src/{tables_c}": _read(generated / tables_c)}
+    man = verify_set(generated, f"{prefix}.json")
+    if man is not None:   # a sealed set: the copied files must be the ones its manifest lists
+        for rel in (header, tables_c):
+            if man["files"].get(rel) != sha256(files[f"src/{rel}"]):
+                raise FuzzygenError(f"{rel} does not match the manifest {prefix}.json (an interrupted or "
+                                    f"edited set): regenerate with fuzzygen generate", file=str(generated / rel))
+    elif (generated / f"{prefix}.json").is_file() and "files" in (generated / f"{prefix}.json").read_text(errors="replace"):
+        raise FuzzygenError(f"the generated set does not match its manifest {prefix}.json (an interrupted or "
+                            f"edited set): regenerate with fuzzygen generate", file=str(generated))
     for sub, pattern in CORE_GLOBS:
         for p in sorted((firmware / sub).glob(pattern)):
             if p.is_file():
                 files[f"src/{p.name}"] = _read(p)
+    if any(k.lower() == f"src/{name}.h".lower() for k in files):
+        raise FuzzygenError(f"library name '{name}' would replace the library's own {name}.h: choose another")
     if not any(k.startswith("src/fz_step") for k in files):
         raise FuzzygenError("no C core found (expected include/*.h and src/*.c)", file=str(firmware))
     period_ms = round(system.control_period_s * 1000)
@@ -102,7 +125,7 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
         raise FuzzygenError(f"control_period_s {system.control_period_s:g} is not a whole number of "
                             f"milliseconds, which the example's millis() scheduling needs", file=system.source)
     view = {
-        "name": name, "version": __version__, "system": system.name, "source": system.basename,
+        "name": name, "version": __version__, "system": system.name, "source": limits.safe_text(system.basename),
         "sha256": system.sha256, "header": header, "tables_c": tables_c, "url": url,
         "guard": re.sub(r"[^A-Za-z0-9]", "_", name).upper() + "_H",
         "vehicle": f"fz_{prefix}_vehicle", "example": EXAMPLE, "period_ms": period_ms,
@@ -132,19 +155,61 @@ def package(controller: str | Path, out: str | Path, *, generated: str | Path | 
             raise FuzzygenError("exists and is not a library written by fuzzygen: not replacing it",
                                 file=str(out))
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    _remove_stale_libraries(out)
+    tmp = out.parent / f"{TMP_DIR_PREFIX}{os.getpid()}-{out.name}"
     try:
+        tmp.mkdir()
         for rel, data in files.items():
             p = tmp / rel
             p.parent.mkdir(parents=True, exist_ok=True)
             p.write_bytes(data)
         if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
+            _exchange(tmp, out)   # one atomic step: out is the new library, tmp the old one
+        else:
+            os.rename(tmp, out)
     except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         raise FuzzygenError(f"cannot write the library: {exc.strerror}", file=str(out)) from None
+    shutil.rmtree(tmp, ignore_errors=True)
     return out
+
+
+#: The new library is assembled in ``.fzlib-<pid>-<name>`` beside DIR.
+TMP_DIR_PREFIX = ".fzlib-"
+
+
+def _exchange(a: Path, b: Path) -> None:
+    """Swap two directories in one step (Linux renameat2 RENAME_EXCHANGE); where that is missing,
+    rename b aside and a into place."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    fn = getattr(libc, "renameat2", None)
+    if fn is not None:
+        AT_FDCWD, RENAME_EXCHANGE = -100, 2
+        if fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0:
+            return
+        err = ctypes.get_errno()
+        if err not in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: fall back
+            raise OSError(err, os.strerror(err), str(b))
+    aside = a.with_name(a.name + ".old")
+    os.rename(b, aside)
+    os.rename(a, b)
+    os.rename(aside, a)
+
+
+def _remove_stale_libraries(out: Path) -> None:
+    """Remove library folders a killed packager left beside ``out`` (its pid is gone)."""
+    for p in out.parent.glob(f"{TMP_DIR_PREFIX}*-{out.name}*"):
+        m = re.match(re.escape(TMP_DIR_PREFIX) + r"(\d+)-", p.name)
+        if m and p.is_dir():
+            try:
+                os.kill(int(m.group(1)), 0)
+                continue
+            except ProcessLookupError:
+                shutil.rmtree(p, ignore_errors=True)
+            except PermissionError:
+                continue
 
 
 # ----------------------------------------------------------------------------------------
@@ -193,6 +258,21 @@ def find_core(core: str | Path | None = None) -> Path | None:
     return None
 
 
+def c_string(text: str) -> str:
+    """``text`` as the inside of a C string literal (``#line``): quotes, backslashes and anything
+    outside printable ASCII escaped in octal (bytes of its UTF-8)."""
+    out = []
+    for byte in text.encode("utf-8", "surrogateescape"):
+        ch = chr(byte)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif 0x20 <= byte < 0x7F and ch != "?":
+            out.append(ch)
+        else:
+            out.append(f"\\{byte:03o}")
+    return "".join(out)
+
+
 def _run(cmd: list[str]) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -207,9 +287,16 @@ def build_example(library: str | Path, build_dir: str | Path, *, core: str | Pat
             raise FuzzygenError(f"{tool} not found (Debian: apt-get install gcc-avr avr-libc binutils-avr)")
     lib = Path(library)
     b = Path(build_dir)
-    if b.exists():
-        shutil.rmtree(b)
+    if b.exists() or b.is_symlink():
+        ours = {"core", "lib", "sketch", f"{EXAMPLE}.ino.elf", BUILD_MARKER}   # an earlier build's layout
+        if not (b.is_dir() and not b.is_symlink() and ((b / BUILD_MARKER).is_file()
+                                                        or {c.name for c in b.iterdir()} <= ours)):
+            raise FuzzygenError("exists and is not a build directory this packager made: not deleting it "
+                                "(give a new or empty directory)", file=str(b))
+        for child in b.iterdir():
+            shutil.rmtree(child) if child.is_dir() and not child.is_symlink() else child.unlink()
     (b / "core").mkdir(parents=True)
+    (b / BUILD_MARKER).write_text("made by python -m fuzzygen.arduino --build; replaced by the next build\n")
     (b / "lib").mkdir()
     (b / "sketch").mkdir()
     core_dir = find_core(core) if use_core else None
@@ -256,7 +343,7 @@ def build_example(library: str | Path, build_dir: str | Path, *, core: str | Pat
     lib_objs.append(servo_obj)
     ino = lib / "examples" / EXAMPLE / f"{EXAMPLE}.ino"
     sketch_cpp = b / "sketch" / f"{EXAMPLE}.ino.cpp"
-    sketch_cpp.write_text(f'#include <Arduino.h>\n#line 1 "{ino}"\n' + ino.read_text(encoding="utf-8"),
+    sketch_cpp.write_text(f'#include <Arduino.h>\n#line 1 "{c_string(str(ino))}"\n' + ino.read_text(encoding="utf-8"),
                           encoding="utf-8")
     sketch_obj = str(b / "sketch" / f"{EXAMPLE}.ino.cpp.o")
     jobs.append(["avr-g++", *_CPP_FLAGS, *_STRICT, *_DEFS, *inc_all, str(sketch_cpp), "-o", sketch_obj])

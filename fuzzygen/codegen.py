@@ -14,7 +14,7 @@ from dataclasses import asdict
 import jinja2
 import numpy as np
 
-from . import TABLE_ABI, __version__, sampling
+from . import TABLE_ABI, __version__, limits, sampling
 from .model import System, output_for
 from .tables import ControllerReport, SurfaceReport, f32_axis_scale
 
@@ -163,7 +163,7 @@ def render(system: System, reports: list[ControllerReport], q15_mirror: bool = T
     header = f"{prefix}_tables.h"
     surfaces = [_surface_view(prefix, s) for r in reports for s in r.surfaces]
     base = {
-        "version": __version__, "source": system.basename, "sha256": system.sha256, "abi": TABLE_ABI,
+        "version": __version__, "source": limits.safe_text(system.basename), "sha256": system.sha256, "abi": TABLE_ABI,
         "check_desc": _check_description(reports), "error_table": _error_table(reports),
         "prefix": f"FZ_{prefix.upper()}", "surfaces": surfaces, "header": header, "mesh_source": f"{prefix}_mesh.c",
         "vehicle": _vehicle_view(system, prefix), "vehicle_symbol": f"fz_{prefix}_vehicle",

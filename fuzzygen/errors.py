@@ -36,4 +36,13 @@ class FuzzygenError(ValueError):
         if self.file:
             where = f"{self.file}:{self.line}: " if self.line else f"{self.file}: "
         what = f"{self.field}: " if self.field else ""
-        return f"{where}error: {what}{self.message}"
+        return _printable(f"{where}error: {what}{self.message}")
+
+
+def _printable(text: str) -> str:
+    """Control and bidirectional-text characters (from file names or file content) escaped, so a
+    message cannot rewrite the terminal or reorder itself."""
+    import re
+
+    return re.sub("[\x00-\x09\x0b-\x1f\x7f-\x9f\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069\u2028\u2029]",
+                  lambda m: f"\\u{ord(m.group()):04x}", text)

@@ -771,3 +771,33 @@ def fuzz_images(n: int, seed: int, work: Path, *, per_dir: int = 10, timeout_s=3
         if progress and d_i % 10 == 0:
             progress(tally.line("image"))
     return tally
+
+
+# ----------------------------------------------------------------------------------------
+# Accepted sets compile
+# ----------------------------------------------------------------------------------------
+
+def compile_set(directory: Path, compilers=("gcc",)) -> list[str]:
+    """Compile every generated ``.c`` of ``directory`` with the Makefile's WARN flags plus -Werror
+    (tables under both table formats; a ``_q15.c`` that holds the documented ``#error`` is
+    skipped). Returns the failures (empty: all compiled)."""
+    import subprocess
+
+    from fuzzygen.targets.build import WARN
+
+    inc = ROOT / "firmware" / "include"
+    failures = []
+    for src in sorted(Path(directory).glob("*.c")):
+        text = src.read_text(errors="replace")
+        if src.name.endswith("_q15.c") and "#error" in text:
+            continue
+        fmts = ("1", "2") if src.name.endswith("_tables.c") else ("2",) if src.name.endswith("_q15.c") else ("1",)
+        for cc in compilers:
+            extra = ["-mmcu=atmega2560"] if cc == "avr-gcc" else []
+            for fmt in fmts:
+                cmd = [cc, *WARN, "-O1", *extra, f"-DFZ_TABLE_FORMAT={fmt}", f"-I{inc}", f"-I{directory}",
+                       "-c", str(src), "-o", os.devnull]
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+                if proc.returncode != 0:
+                    failures.append(f"{cc} FZ_TABLE_FORMAT={fmt} {src.name}: {proc.stderr.strip()[:400]}")
+    return failures

@@ -120,9 +120,9 @@ def check_document(root: "Node") -> None:
         node = stack.pop()
         v = node.value
         if isinstance(v, dict):
-            stack.extend(v.values())
+            stack.extend(reversed(list(v.values())))   # document order
         elif isinstance(v, list):
-            stack.extend(v)
+            stack.extend(reversed(v))
         elif isinstance(v, (int, float)) and not isinstance(v, bool):
             check_float32(node, v)
 
@@ -302,12 +302,13 @@ def check_symbols(root: "Node", system: "System") -> None:
         if sym in core:
             raise node.error(f"{what} would be the C name '{sym}', which the fuzzygen core already defines "
                              f"(the core's names start with {' or '.join(CORE_PREFIXES)}; choose another name)",
-                             path=path)
+                             path=path, line=node.key_line or node.line)
         if sym in seen and seen[sym][1] != path:
             first_what, first_path = seen[sym]
             first = _at(root, *first_path.split("."))
             raise node.error(f"{what} would be the C name '{sym}', the same as {first_what} "
-                             f"({first.file}:{first.line}: {first_path})", path=path)
+                             f"({first.file}:{first.key_line or first.line}: {first_path})", path=path,
+                             line=node.key_line or node.line)
         seen.setdefault(sym, (what, path))
 
 

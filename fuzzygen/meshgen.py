@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, sampling, sizing
+from . import __version__, limits, sampling, sizing
 from .codegen import _env, _rows, c_float
 from .model import Controller, System, Variable
 from .sampling import ErrorStats
@@ -190,7 +190,7 @@ def render(system: System, sized: list[SurfaceSizing]) -> dict[str, str]:
     prefix = system.name.lower()
     header = f"{prefix}_mesh.h"
     surfaces = [_surface_view(prefix, s, dt) for s in sized for dt in s.designs]
-    base = {"version": __version__, "source": system.basename, "sha256": system.sha256,
+    base = {"version": __version__, "source": limits.safe_text(system.basename), "sha256": system.sha256,
             "error_table": [line.rstrip() for line in report_lines(system, sized)], "surfaces": surfaces,
             "header": header, "guard": f"FZ_GEN_{prefix.upper()}_MESH_H"}
     env = _env()

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import cbind, codegen, model, reference, tables
 from .model import PwmSpec, System, output_for
-from .output import write_files
+from .output import seal, verify_set, write_files
 
 MODES = ("cruise", "avoid", "hold")
 
@@ -57,13 +57,12 @@ def generated_sources(system: System, generated_dir: str | Path | None = None) -
     cache = cbind.cache_dir().parent / "gen" / f"{system.sha256[:16]}-{generator_fingerprint()[:12]}"
     candidates.append(cache)
     for d in candidates:
-        man = d / f"{name}.json"
-        try:
-            if json.loads(man.read_text())["sha256"] == system.sha256:
-                return d / f"{name}_tables.c"
-        except (OSError, ValueError, KeyError):
-            continue
-    files = codegen.render(system, tables.tabulate(system))
+        # only a whole set: every file the manifest lists has the recorded SHA-256 (a set cut
+        # short between two renames, or edited by hand, is regenerated instead)
+        man = verify_set(d, f"{name}.json")
+        if man is not None and man.get("sha256") == system.sha256 and f"{name}_tables.c" in man["files"]:
+            return d / f"{name}_tables.c"
+    files = seal(codegen.render(system, tables.tabulate(system)), f"{name}.json")
     write_files(files, cache)
     return cache / f"{name}_tables.c"
 

@@ -53,6 +53,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fuzzygen: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return 1
+    except (RecursionError, MemoryError) as exc:
+        if args.debug:
+            raise
+        print(f"fuzzygen: error: the input is too large or too deeply nested ({type(exc).__name__})",
+              file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug, not bad input: one line unless --debug
+        if args.debug:
+            raise
+        print(f"fuzzygen: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import codegen, model, tables
-from ..output import write_files
+from .. import codegen, limits, model, tables
+from ..output import seal, write_files
 
 
 def add_parser(sub) -> None:
@@ -28,7 +28,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     system = model.load_system(args.controller)
     log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
-    reports = tables.tabulate(system, progress=log)
+    with limits.evaluation_errors(system):
+        reports = tables.tabulate(system, progress=log)
     files = codegen.render(system, reports)
     if system.vehicle is not None:
         from ..targets import fixed
@@ -52,9 +53,11 @@ def run(args) -> int:
         from .. import meshgen
 
         log("sizing error-bounded meshes (table.scheme: mesh/auto)")
-        sized = meshgen.size_system(system, progress=None if args.quiet else log)
+        with limits.evaluation_errors(system):
+            sized = meshgen.size_system(system, progress=None if args.quiet else log)
         files.update(meshgen.render(system, sized))
         missed = [f"{s.title} ({dt})" for s in sized for dt, d in s.designs.items() if not d.met]
+    files = seal(files, f"{system.name.lower()}.json")
     if args.check:
         from ..output import stale_files
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .. import limits
 from ..errors import FuzzygenError
 from .common import FuzzySystem, ImportOptions, from_controller, to_yaml
 
@@ -35,8 +36,11 @@ def detect_format(path: str | Path, given: str | None = None) -> str:
 
 def read_text(path: str | Path) -> str:
     name = str(path)
+    limits.check_size(path)
     try:
-        return Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8")
+        limits.check_text(text, name)
+        return text
     except FileNotFoundError:
         raise FuzzygenError("no such file", file=name) from None
     except IsADirectoryError:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from .. import limits
 from ..errors import FuzzygenError
 from ..model import MF_PARAMS, Controller, System
 
@@ -464,7 +465,7 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
             parts.append(f"dtype: [{', '.join(td)}]")
         body.append(f"    table: {{{', '.join(parts)}}}")
 
-    head = [f"# Controller file written by `fuzzygen import` from {_basename(fs.file)} "
+    head = [f"# Controller file written by `fuzzygen import` from {limits.safe_text(_basename(fs.file))} "
             f"({fs.fmt} '{fs.name}')."]
     notes = []
     if period_default:

@@ -41,6 +41,7 @@ import re
 from dataclasses import dataclass
 
 from .. import __version__
+from .. import limits
 from ..errors import FuzzygenError
 from .common import FuzzyClause, FuzzyRule, FuzzySystem, FuzzyTerm, FuzzyVar, compact_num
 
@@ -546,7 +547,11 @@ def _pragma_pairs(body: str, name: str, line: int) -> dict[str, str]:
             raise FuzzygenError(f"cannot read fuzzygen comment at {body[pos:pos + 20]!r}: expected key=value",
                                 file=name, line=line)
         v = m.group(2)
-        pairs[m.group(1)] = json.loads(v) if v.startswith('"') else v
+        try:
+            pairs[m.group(1)] = json.loads(v) if v.startswith('"') else v
+        except ValueError as exc:
+            raise FuzzygenError(f"fuzzygen comment: {m.group(1)}: not a valid quoted string "
+                                f"({getattr(exc, 'msg', exc)})", file=name, line=line) from None
         pos = m.end()
     return pairs
 
@@ -689,7 +694,7 @@ def _pragma(target: str | None, items: dict) -> str:
 def write(fs: FuzzySystem) -> str:
     """FCL text of a system from :func:`fuzzygen.interop.common.from_controller`."""
     m = fs.meta
-    out = [f"(* Written by fuzzygen {__version__} from {fs.file}, controller '{fs.name}'.",
+    out = [f"(* Written by fuzzygen {__version__} from {limits.safe_text(fs.file)}, controller '{fs.name}'.",
            "   Universes are normalised: physical value = scale * normalised (the fuzzygen comments",
            "   carry scales, units and the other fields FCL has no place for). *)",
            f"FUNCTION_BLOCK {fs.name}",

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import re
 
+from .. import limits
 from ..errors import FuzzygenError
 from ..model import DEFUZZ_METHODS
 from .common import FuzzyClause, FuzzyRule, FuzzySystem, FuzzyTerm, FuzzyVar, compact_num
@@ -155,6 +156,8 @@ def _variable(sec: _Section, name: str, is_output: bool) -> FuzzyVar:
         raise _err(name, rline, f"{sec.label} Range", f"Range takes [min max], got {len(rng)} numbers")
     ntext, nline = _require(sec, "NumMFs", name)
     nmfs = _int(ntext, name, nline, f"{sec.label} NumMFs")
+    if not 0 <= nmfs <= limits.MAX_TERMS:
+        raise _err(name, nline, f"{sec.label} NumMFs", f"NumMFs={nmfs}: at most {limits.MAX_TERMS} terms per variable")
     if sorted(sec.mfs) != list(range(1, nmfs + 1)):
         have = ", ".join(f"MF{j}" for j in sorted(sec.mfs)) or "none"
         raise _err(name, nline, f"{sec.label} NumMFs",
@@ -213,6 +216,8 @@ def parse(text: str, name: str = "<string>") -> FuzzySystem:
     for key in ("NumInputs", "NumOutputs"):
         vtext, vline = _require(system, key, name)
         counts[key] = (_int(vtext, name, vline, f"[System] {key}"), vline)
+        if not 0 <= counts[key][0] <= limits.MAX_OUTPUTS:
+            raise _err(name, vline, f"[System] {key}", f"{key}={counts[key][0]}: at most {limits.MAX_OUTPUTS}")
     inputs_s = sorted((s for s in sections if s.kind == "Input"), key=lambda s: s.index)
     outputs_s = sorted((s for s in sections if s.kind == "Output"), key=lambda s: s.index)
     for key, secs, kind in (("NumInputs", inputs_s, "Input"), ("NumOutputs", outputs_s, "Output")):

@@ -150,7 +150,12 @@ def load_system(scn: Scenario) -> System:
 
 
 def load_vehicle(scn: Scenario) -> Vehicle:
-    return Vehicle.from_yaml(scn.vehicle, **dict(scn.vehicle_overrides))
+    try:
+        return Vehicle.from_yaml(scn.vehicle, **dict(scn.vehicle_overrides))
+    except (OSError, ValueError, TypeError, KeyError, AttributeError, yaml.YAMLError) as exc:
+        from ..errors import FuzzygenError
+        what = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
+        raise FuzzygenError(f"vehicle file: {what}", file=str(scn.vehicle or "the packaged vehicle file")) from None
 
 
 # --- results --------------------------------------------------------------------------------
@@ -443,10 +448,12 @@ def load_scenario(name_or_path: str | Path, controller: str | None = None) -> Sc
     """A scenario (:func:`find_scenario`) for the command line: a bad file is a FuzzygenError
     naming it; ``controller`` replaces the scenario's controller file."""
     from ..errors import FuzzygenError
+    from . import scenario_io
     try:
-        scn = Scenario.from_yaml(find_scenario(name_or_path))
-    except (OSError, ValueError, TypeError) as exc:
+        path = find_scenario(name_or_path)
+    except OSError as exc:
         raise FuzzygenError(str(exc), file=str(name_or_path)) from None
+    scn = scenario_io.load(path)
     return scn.with_(controller=controller) if controller else scn
 
 
