@@ -24,9 +24,17 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-
-from fuzzygen import fuzzing  # noqa: E402
+if os.environ.get("FUZZ_ROOT"):   # measure another checkout (e.g. main: the "before" figures)
+    sys.path.insert(0, os.environ["FUZZ_ROOT"])
+    import importlib.util
+    _spec = importlib.util.spec_from_file_location(
+        "fuzzing", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "fuzzygen", "fuzzing.py"))
+    fuzzing = importlib.util.module_from_spec(_spec)
+    sys.modules["fuzzing"] = fuzzing
+    _spec.loader.exec_module(fuzzing)
+else:
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+    from fuzzygen import fuzzing  # noqa: E402
 
 
 def main(argv=None) -> int:

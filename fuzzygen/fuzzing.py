@@ -47,7 +47,8 @@ from pathlib import Path
 
 import yaml
 
-ROOT = Path(__file__).resolve().parent.parent
+#: The tree whose seeds are mutated (FUZZ_ROOT: another checkout, to measure it with these fuzzers).
+ROOT = Path(os.environ.get("FUZZ_ROOT", Path(__file__).resolve().parent.parent))
 
 #: Values that have broken, or could break, a field somewhere between YAML and C.
 HOSTILE_VALUES = [

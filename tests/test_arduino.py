@@ -111,3 +111,64 @@ def test_example_builds_for_the_mega_2560(library, tmp_path, use_core):
     # the four Q15 tables (4 x 65 x 65 x 2 bytes) are in flash, and everything fits
     assert 4 * 65 * 65 * 2 < r.flash <= arduino.MEGA_FLASH
     assert r.ram <= arduino.MEGA_RAM // 2
+
+
+@pytest.mark.parametrize("name", ["fz_step", "fz_mixer", "fz_table", "openrov_tables", "Servo", "Arduino"])
+def test_a_library_name_cannot_replace_a_header(tmp_path, name):
+    with pytest.raises(FuzzygenError, match="choose another"):
+        arduino.package(CONTROLLER, tmp_path / "lib", name=name)
+    assert not (tmp_path / "lib").exists()
+
+
+def test_properties_cannot_be_injected(tmp_path):
+    with pytest.raises(FuzzygenError, match="--url"):
+        arduino.package(CONTROLLER, tmp_path / "lib", url="https://x\nldflags=-lPWNED")
+    evil = tmp_path / "a\nldflags=-lPWNED.yaml"
+    evil.write_text(CONTROLLER.read_text())
+    out = arduino.package(evil, tmp_path / "lib2")
+    props = (out / "library.properties").read_text()
+    assert not any(line.startswith("ldflags") for line in props.splitlines())
+    assert "\\u000aldflags" in props
+
+
+def test_build_never_deletes_a_user_directory(tmp_path, library):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("keep me")
+    with pytest.raises(FuzzygenError, match="not deleting it"):
+        arduino.build_example(library, mine)
+    assert (mine / "thesis.tex").read_text() == "keep me"
+
+
+def test_line_directive_escapes_the_path():
+    assert arduino.c_string('a"b\\c\nd') == 'a\\"b\\\\c\\012d'
+
+
+def test_sigkill_while_packaging_leaves_old_or_new(tmp_path):
+    """A handful of kills at random points (benchmarks/kill_outputs.py does 100): the folder is
+    always a whole library, the old or the new one, and the next run removes what a killed run left."""
+    import os
+    import random
+    import signal
+    import time
+
+    out = tmp_path / NAME
+    arduino.package(CONTROLLER, out, name=NAME)
+    (out / "src" / "old_marker.c").write_text("int old;")
+    old = {str(p.relative_to(out)) for p in out.rglob("*")}
+    rng = random.Random(5)
+    for _ in range(4):
+        pid = os.fork()
+        if pid == 0:
+            try:
+                arduino.package(CONTROLLER, out, name=NAME)
+            finally:
+                os._exit(0)
+        time.sleep(rng.uniform(0.0, 0.3))
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        now = {str(p.relative_to(out)) for p in out.rglob("*")}
+        assert now == old or now == old - {"src/old_marker.c"}, "a partial library"
+        arduino.package(CONTROLLER, out, name=NAME)
+        assert not [p for p in tmp_path.iterdir() if p.name.startswith(arduino.TMP_DIR_PREFIX)]
+        (out / "src" / "old_marker.c").write_text("int old;")

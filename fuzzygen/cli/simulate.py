@@ -47,8 +47,9 @@ def _fmt(v) -> str:
 def run(args) -> int:
     from ..sim import scenario as sc
 
+    from ..sim import scenario_io
+
     scn = sc.load_scenario(args.scenario, args.controller)
-    from ..sim import scenario_io  # noqa: F401  (sc.scenario_io)
     run_ = scn.run
     if args.seed is not None:
         run_ = replace(run_, seed=args.seed)
@@ -57,7 +58,7 @@ def run(args) -> int:
     scn = scn.with_(run=run_)
     if args.duration is not None:
         scn = scn.with_(duration_s=args.duration)
-        sc.scenario_io.check_run_length(scn)
+        scenario_io.check_run_length(scn)
     system = sc.load_system(scn)
     vehicle = sc.load_vehicle(scn)
     if args.describe_vehicle:

@@ -1,0 +1,165 @@
+"""SIGKILL during ``fuzzygen generate`` and during the Arduino packager, at random times.
+
+For each kill the output directory starts as a whole set of another controller version; the
+command runs in a forked child (modules preloaded) and is killed after a random delay: half drawn
+over the whole run, half over its last 15 % (where the files are written). Afterwards the
+directory is classified: the old set (every file as its manifest records), the new set, or
+``refused`` (killed between two renames: the manifest is the old one and the files it lists do
+not all match, so ``sil.generated_sources`` and the packager refuse it); temporaries the killed
+run left are counted, and removed by the next run (checked). For the packager: the library
+folder is the old one or the new one, never partial.
+
+Run: ``python benchmarks/kill_outputs.py [--kills 100] [--seed 1]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from fuzzygen import arduino, fuzzing, output  # noqa: E402
+from fuzzygen.cli import main as cli_main  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _fork_and_kill(fn, delay: float) -> bool:
+    """Run fn() in a child, SIGKILL it after ``delay`` s; True if it was still running."""
+    pid = os.fork()
+    if pid == 0:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.dup2(devnull, 2)
+            fn()
+        finally:
+            os._exit(0)
+    time.sleep(delay)
+    if os.waitpid(pid, os.WNOHANG) != (0, 0):
+        return False   # it had finished (and is reaped)
+    os.kill(pid, signal.SIGKILL)
+    os.waitpid(pid, 0)
+    return True
+
+
+def _timed(fn) -> float:
+    t0 = time.monotonic()
+    pid = os.fork()
+    if pid == 0:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        fn()
+        os._exit(0)
+    os.waitpid(pid, 0)
+    return time.monotonic() - t0
+
+
+def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
+    seeds = fuzzing.controller_seeds()
+    new_yaml = work / "openrov.yaml"
+    new_yaml.write_text(seeds["openrov.yaml"])
+    old_yaml = work / "old" / "openrov.yaml"
+    old_yaml.parent.mkdir()
+    old_yaml.write_text(seeds["openrov.yaml"].replace("scale: 90.0", "scale: 80.0", 1))
+    old_set = work / "old_set"
+    assert cli_main(["generate", str(old_yaml), "-o", str(old_set), "-q"]) == 0
+    d = work / "out"
+    shutil.copytree(old_set, d)
+    duration = _timed(lambda: cli_main(["generate", str(new_yaml), "-o", str(d), "-q"]))
+    new_man = output.verify_set(d, "openrov.json")
+    old_man = output.verify_set(old_set, "openrov.json")
+    counts = {"old": 0, "new": 0, "refused": 0, "finished": 0, "temporaries_left": 0, "cleaned_by_next_run": 0}
+    for i in range(n):
+        shutil.rmtree(d)
+        shutil.copytree(old_set, d)
+        delay = rng.uniform(0, duration) if i % 2 == 0 else rng.uniform(0.85 * duration, 1.05 * duration)
+        alive = _fork_and_kill(lambda: cli_main(["generate", str(new_yaml), "-o", str(d), "-q"]), delay)
+        if not alive:
+            counts["finished"] += 1
+        man = output.verify_set(d, "openrov.json")
+        if man is None:
+            counts["refused"] += 1
+        elif man == old_man:
+            counts["old"] += 1
+        elif man == new_man:
+            counts["new"] += 1
+        else:
+            raise AssertionError("a set that is neither")
+        temps = [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]
+        if temps:
+            counts["temporaries_left"] += 1
+            output.remove_stale_temporaries(d)
+            if not [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]:
+                counts["cleaned_by_next_run"] += 1
+    counts["run_s"] = round(duration, 2)
+    return counts
+
+
+def kill_arduino(n: int, rng: random.Random, work: Path) -> dict:
+    controller = ROOT / "firmware" / "controllers" / "openrov.yaml"
+    out = work / "lib" / "FuzzygenOpenROV"
+    arduino.package(controller, out)
+    (out / "src" / "old_marker.c").write_text("int old;\n")
+    old = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    duration = _timed(lambda: arduino.package(controller, work / "lib" / "probe"))
+    counts = {"old": 0, "new": 0, "partial": 0, "finished": 0, "temporaries_left": 0, "cleaned_by_next_run": 0}
+    new = None
+    for i in range(n):
+        delay = rng.uniform(0, duration) if i % 2 == 0 else rng.uniform(0.85 * duration, 1.05 * duration)
+        if not _fork_and_kill(lambda: arduino.package(controller, out), delay):
+            counts["finished"] += 1
+        now = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+        if now == old:
+            counts["old"] += 1
+        elif new is not None and now == new or (new is None and now == {k: v for k, v in old.items()
+                                                                         if k != "src/old_marker.c"}):
+            counts["new"] += 1
+            new = now
+        else:
+            counts["partial"] += 1
+        left = [p for p in out.parent.iterdir() if p.name.startswith(arduino.TMP_DIR_PREFIX)]
+        if left:
+            counts["temporaries_left"] += 1
+            arduino._remove_stale_libraries(out)
+            if not [p for p in out.parent.iterdir() if p.name.startswith(arduino.TMP_DIR_PREFIX)]:
+                counts["cleaned_by_next_run"] += 1
+        arduino.package(controller, out)
+        (out / "src" / "old_marker.c").write_text("int old;\n")
+    counts["run_s"] = round(duration, 2)
+    return counts
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--kills", type=int, default=100)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--only", choices=("generate", "arduino"))
+    args = p.parse_args(argv)
+    fuzzing.preload()
+    rng = random.Random(args.seed)
+    bad = 0
+    with tempfile.TemporaryDirectory(prefix="kill-outputs-") as tmp:
+        for label, fn in (("generate", kill_generate), ("arduino", kill_arduino)):
+            if args.only and args.only != label:
+                continue
+            w = Path(tmp) / label
+            w.mkdir()
+            t0 = time.monotonic()
+            c = fn(args.kills, rng, w)
+            print(f"{label}: {args.kills} kills in {time.monotonic() - t0:.0f} s: {c}", flush=True)
+            bad += c.get("partial", 0) + c["temporaries_left"] - c["cleaned_by_next_run"]
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
