@@ -780,8 +780,9 @@ def fuzz_images(n: int, seed: int, work: Path, *, per_dir: int = 10, timeout_s=3
 
 def compile_set(directory: Path, compilers=("gcc",)) -> list[str]:
     """Compile every generated ``.c`` of ``directory`` with the Makefile's WARN flags plus -Werror
-    (tables under both table formats; a ``_q15.c`` that holds the documented ``#error`` is
-    skipped). Returns the failures (empty: all compiled)."""
+    (tables under both table formats; skipped: a ``_q15.c`` that holds the documented ``#error``
+    and a table format the controller's ``table.dtype`` leaves out, whose build is the documented
+    ``#error``). Returns the failures (empty: all compiled)."""
     import subprocess
 
     from fuzzygen.targets.build import WARN
@@ -793,6 +794,9 @@ def compile_set(directory: Path, compilers=("gcc",)) -> list[str]:
         if src.name.endswith("_q15.c") and "#error" in text:
             continue
         fmts = ("1", "2") if src.name.endswith("_tables.c") else ("2",) if src.name.endswith("_q15.c") else ("1",)
+        # a table format the controller has no tables for is the documented #error of that build
+        fmts = tuple(f for f in fmts if not (f == "1" and "without a float32 table" in text)
+                     and not (f == "2" and "without a Q15 table" in text))
         for cc in compilers:
             extra = ["-mmcu=atmega2560"] if cc == "avr-gcc" else []
             for fmt in fmts:

@@ -52,7 +52,7 @@ MAX_TABLE_CELLS = 513 * 513
 #: check_points (random check points per controller).
 MAX_CHECK_POINTS = 200_000
 #: budget_bytes of an error-bounded mesh.
-MAX_BUDGET_BYTES = 65_536
+MAX_BUDGET_BYTES = 32_768
 #: Evaluations of the reference per controller: (grid + check set) x universe samples of an output.
 MAX_WORK = 4e9
 #: ESC pulses (µs) a PWM map may produce: min_us..max_us inside this range.

@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from .. import meshgen, model, sizing, tables
+from .. import limits, meshgen, model, sizing, tables
 from ..errors import FuzzygenError
 from ..output import write_files
 
@@ -69,11 +69,12 @@ def run(args) -> int:
     bar = Progress(len(system.controllers) + n_surf * len(dtypes), enabled=not args.quiet and sys.stderr.isatty())
     t0 = time.perf_counter()
     bar.show("uniform tables")
-    reports = tables.tabulate(system, evaluate=sizing.fast_evaluate,
-                              progress=lambda msg: bar.step(msg) if msg.startswith("measuring") else None)
-    sized = meshgen.size_system(system, tolerance_us=args.tolerance_us, tolerance=args.tolerance,
-                                budget=args.budget, dtypes=dtypes,
-                                progress=lambda msg: bar.show(msg))
+    with limits.evaluation_errors(system):
+        reports = tables.tabulate(system, evaluate=sizing.fast_evaluate,
+                                  progress=lambda msg: bar.step(msg) if msg.startswith("measuring") else None)
+        sized = meshgen.size_system(system, tolerance_us=args.tolerance_us, tolerance=args.tolerance,
+                                    budget=args.budget, dtypes=dtypes,
+                                    progress=lambda msg: bar.show(msg))
     bar.close()
     print(f"{system.name}: configured uniform tables (bilinear, check set of the controller)")
     head = (f"{'surface':<20} {'grid':>7} {'bytes f32':>9} {'bytes Q15':>9}  {'f32 max':>9} {'rms':>9} "
