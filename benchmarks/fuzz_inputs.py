@@ -49,6 +49,9 @@ def main(argv=None) -> int:
     p.add_argument("--memory", type=float, default=1024.0)
     p.add_argument("--huge", action="store_true", help="also the 50 MB controller file")
     p.add_argument("--compile", type=int, default=20, help="accepted controller sets compiled with the strict flags")
+    p.add_argument("--plausible", type=int, default=0,
+                   help="plausible controller variants generated, each accepted set compiled (gcc, avr-gcc, "
+                        "arm-none-eabi-gcc)")
     p.add_argument("-v", "--verbose", action="store_true")
     args = p.parse_args(argv)
     fuzzing.preload()
@@ -91,6 +94,19 @@ def main(argv=None) -> int:
                 for f in fails[:10]:
                     print(f"    {f}")
                 bad += len(fails)
+        if args.plausible:
+            w = work / "plausible"
+            w.mkdir()
+            t0 = time.monotonic()
+            tally, fails, compiled = fuzzing.fuzz_accepted(args.plausible, args.seed, w, timeout_s=args.timeout,
+                                                 memory_mb=args.memory,
+                                                 compilers=("gcc", "avr-gcc", "arm-none-eabi-gcc"))
+            print(f"{tally.line('plausible')}; {time.monotonic() - t0:.0f} s; compiled "
+                  f"{compiled} accepted sets with gcc, avr-gcc, arm-none-eabi-gcc "
+                  f"(WARN -Werror): {len(fails)} failures", flush=True)
+            for f in fails[:10]:
+                print(f"    {f}")
+            bad += tally.bad + len(fails)
     return 1 if bad else 0
 
 

@@ -45,6 +45,7 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 #: The tree whose seeds are mutated (FUZZ_ROOT: another checkout, to measure it with these fuzzers).
@@ -461,6 +462,49 @@ def mutate_yaml(rng: random.Random, text: str) -> bytes:
         for _ in range(rng.randint(1, 3)):
             out = _mutate_text(rng, out)
     return out.encode("utf-8", "surrogatepass")
+
+
+def mutate_yaml_benign(rng: random.Random, text: str) -> bytes:
+    """A plausible variant of ``text`` (most are accepted): 1-4 numbers scaled by 0.5..2 or moved
+    a little, so the accepted controllers cover unusual but valid configurations (their C must compile)."""
+    data = yaml.safe_load(text)
+    nums = [p for p in _paths(data) if p and isinstance(_get(data, p), (int, float))
+            and not isinstance(_get(data, p), bool)]
+    for _ in range(rng.randint(1, 4)):
+        path = rng.choice(nums)
+        parent, key = _get(data, path[:-1]), path[-1]
+        v = parent[key]
+        if isinstance(v, int):
+            parent[key] = max(0, int(v + rng.choice([-1, 1, 2, v])))
+        else:
+            parent[key] = float(np.float32(v * rng.uniform(0.5, 2.0) if rng.random() < 0.7 else v + rng.uniform(-0.2, 0.2)))
+    return _yaml_dump(data).encode()
+
+
+def fuzz_accepted(n: int, seed: int, work: Path, *, timeout_s=30.0, memory_mb=1024.0, compilers=("gcc",),
+                  progress=None) -> tuple[Tally, list[str], int]:
+    """``generate`` on ``n`` plausible variants (:func:`mutate_yaml_benign`); every set it exits 0
+    for is compiled with the strict flags. Returns the tally, the compile failures and how many sets were compiled."""
+    rng = random.Random(seed)
+    tally = Tally()
+    seeds = controller_seeds()
+    failures: list[str] = []
+    compiled = 0
+    for i in range(n):
+        sname = rng.choice(sorted(seeds))
+        f = work / f"ok{i:05d}-{Path(sname).stem}.yaml"
+        f.write_bytes(mutate_yaml_benign(rng, seeds[sname]))
+        out = work / f"ok{i:05d}"
+        res = run_case(["generate", str(f), "-o", str(out), "-q"], timeout_s=timeout_s, memory_mb=memory_mb)
+        tally.add(f.name, res)
+        if res.kind in ("accepted", "status"):
+            compiled += 1
+            failures += [f"{f.name}: {x}" for x in compile_set(out, compilers)]
+        shutil.rmtree(out, ignore_errors=True)
+        f.unlink()
+        if progress and (i + 1) % 50 == 0:
+            progress(tally.line("plausible"))
+    return tally, failures, compiled
 
 
 FIS_FCL_HOSTILE = {

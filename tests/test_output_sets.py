@@ -153,3 +153,11 @@ def test_fuzz_short_run_has_no_tracebacks(tmp_path):
         assert t.counts.get("error", 0) > 0, t.line(label)   # the mutations do reach the checks
     for d in results["controller"].accepted_dirs:
         assert fuzzing.compile_set(d) == []
+
+
+def test_plausible_variants_compile_with_the_strict_flags(tmp_path):
+    """Every set ``generate`` exits 0 for compiles with WARN -Werror (a few plausible variants, seed 0)."""
+    fuzzing.preload()
+    tally, failures, compiled = fuzzing.fuzz_accepted(4, 0, tmp_path, timeout_s=120)
+    assert tally.bad == 0, tally.examples
+    assert compiled >= 1 and failures == [], failures
