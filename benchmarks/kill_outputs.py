@@ -1,13 +1,15 @@
 """SIGKILL during ``fuzzygen generate`` and during the Arduino packager, at random times.
 
 For each kill the output directory starts as a whole set of another controller version; the
-command runs in a forked child (modules preloaded) and is killed after a random delay: half drawn
-over the whole run, half over its last 15 % (where the files are written). Afterwards the
-directory is classified: the old set (every file as its manifest records), the new set, or
-``refused`` (killed between two renames: the manifest is the old one and the files it lists do
-not all match, so ``sil.generated_sources`` and the packager refuse it); temporaries the killed
-run left are counted, and removed by the next run (checked). For the packager: the library
-folder is the old one or the new one, never partial.
+command runs in a forked child (modules preloaded) and is killed after a random delay. For
+``generate``, half the kills are drawn over the whole run, half over the last 0.3 s of a run whose
+writes and renames are 20 ms apart (so that kills land inside the write phase, between two
+renames); for the packager, half over the whole run and half over its last 15 %. Afterwards the
+``generate`` directory is first recovered as the next reader or writer would (``output.recover``: a run killed
+after its journal is rolled forward, one killed before it rolled back), then classified: the old
+set (every file as its manifest records), the new set, or ``refused`` (neither); runs that left
+temporaries are counted, and whether recovery removed them. The library folder must be
+the old one or the new one, never partial.
 
 Run: ``python benchmarks/kill_outputs.py [--kills 100] [--seed 1]``
 """
@@ -77,15 +79,36 @@ def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
     shutil.copytree(old_set, d)
     duration = _timed(lambda: cli_main(["generate", str(new_yaml), "-o", str(d), "-q"]))
     new_man = output.verify_set(d, "openrov.json")
+
+    def slowed():   # every write and rename 20 ms apart: kills land inside the write phase
+        import fuzzygen.cli.generate as g
+        real = g.write_files
+        g.write_files = lambda files, directory: real(files, directory, fault=lambda step: time.sleep(0.02))
+        cli_main(["generate", str(new_yaml), "-o", str(d), "-q"])
+
+    shutil.rmtree(d)
+    shutil.copytree(old_set, d)
+    slow = _timed(slowed)
     old_man = output.verify_set(old_set, "openrov.json")
-    counts = {"old": 0, "new": 0, "refused": 0, "finished": 0, "temporaries_left": 0, "cleaned_by_next_run": 0}
+    counts = {"old": 0, "new": 0, "refused": 0, "finished": 0, "temporaries_left": 0, "rolled_forward": 0,
+              "rolled_back": 0, "cleaned_by_next_run": 0}
     for i in range(n):
         shutil.rmtree(d)
         shutil.copytree(old_set, d)
-        delay = rng.uniform(0, duration) if i % 2 == 0 else rng.uniform(0.85 * duration, 1.05 * duration)
-        alive = _fork_and_kill(lambda: cli_main(["generate", str(new_yaml), "-o", str(d), "-q"]), delay)
+        if i % 2 == 0:
+            alive = _fork_and_kill(lambda: cli_main(["generate", str(new_yaml), "-o", str(d), "-q"]),
+                                   rng.uniform(0, duration))
+        else:
+            alive = _fork_and_kill(slowed, rng.uniform(slow - 0.3, slow + 0.02))
         if not alive:
             counts["finished"] += 1
+        if [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]:
+            counts["temporaries_left"] += 1
+        r = output.recover(d)            # what the next reader or writer does first
+        if r:
+            counts[f"rolled_{r}"] += 1
+        if not [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]:
+            counts["cleaned_by_next_run"] += counts["temporaries_left"] > counts["cleaned_by_next_run"]
         man = output.verify_set(d, "openrov.json")
         if man is None:
             counts["refused"] += 1
@@ -95,13 +118,8 @@ def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
             counts["new"] += 1
         else:
             raise AssertionError("a set that is neither")
-        temps = [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]
-        if temps:
-            counts["temporaries_left"] += 1
-            output.remove_stale_temporaries(d)
-            if not [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]:
-                counts["cleaned_by_next_run"] += 1
     counts["run_s"] = round(duration, 2)
+    counts["slowed_run_s"] = round(slow, 2)
     return counts
 
 
@@ -157,7 +175,7 @@ def main(argv=None) -> int:
             t0 = time.monotonic()
             c = fn(args.kills, rng, w)
             print(f"{label}: {args.kills} kills in {time.monotonic() - t0:.0f} s: {c}", flush=True)
-            bad += c.get("partial", 0) + c["temporaries_left"] - c["cleaned_by_next_run"]
+            bad += c.get("partial", 0) + c.get("refused", 0) + c["temporaries_left"] - c["cleaned_by_next_run"]
     return 1 if bad else 0
 
 

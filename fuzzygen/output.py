@@ -4,10 +4,11 @@
   (``lvs.fileio`` uses it too). A failure leaves the old file whole and no temporary.
 * :func:`write_files` — a generated set: every changed file goes to a temporary sibling first;
   only when all are on disk are they renamed into place, the manifest (``<name>.json``) last.
-  The manifest records the SHA-256 of every other file of the set (:func:`seal`), and every
-  reader verifies them (:func:`verify_set`), so a set interrupted between two renames (SIGKILL,
-  power loss) is never taken for a whole one; the next write removes the temporaries a killed
-  run left.
+  Once every new file is on disk a journal of the renames is written; a run killed after that
+  is finished by the next reader or writer (:func:`recover`: roll forward), one killed before it
+  is undone (its temporaries removed: the old set). The manifest records the SHA-256 of every
+  other file of the set (:func:`seal`) and every reader verifies them (:func:`verify_set`), so a
+  set that is neither (edited by hand, or recovery impossible) is refused.
 """
 
 from __future__ import annotations
@@ -77,6 +78,41 @@ def remove_stale_temporaries(directory: str | Path) -> list[Path]:
     return gone
 
 
+def _journal_path(d: Path) -> Path:
+    return d / f"{TMP_PREFIX}{os.getpid()}-journal.json"
+
+
+def recover(directory: str | Path) -> str | None:
+    """Finish what a killed writer left in ``directory``: with its journal (all its temporaries
+    were on disk, some renames done) the remaining renames are done (roll forward, the new set);
+    without one its temporaries are removed (the old set). Returns "forward", "back" or None."""
+    d = Path(directory)
+    try:
+        entries = list(d.iterdir())
+    except OSError:
+        return None
+    done = None
+    for j in entries:
+        m = re.match(re.escape(TMP_PREFIX) + r"(\d+)-journal\.json\Z", j.name)
+        if not m or _pid_alive(int(m.group(1))):
+            continue
+        try:
+            renames = json.loads(j.read_text(encoding="utf-8"))["renames"]
+            for tmp, name in renames:
+                if "/" in tmp or "/" in name:
+                    raise ValueError("not a journal of this directory")
+                if (d / tmp).is_file():
+                    os.replace(d / tmp, d / name)
+            _fsync_dir(d)
+            done = "forward"
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        j.unlink(missing_ok=True)
+    if remove_stale_temporaries(d) and done is None:
+        done = "back"
+    return done
+
+
 def _temp_path(target: Path) -> Path:
     return target.with_name(f"{TMP_PREFIX}{os.getpid()}-{target.name}")
 
@@ -141,6 +177,7 @@ def verify_set(directory: str | Path, manifest: str) -> dict | None:
     """The manifest of the set in ``directory`` if every file it lists is present with the recorded
     SHA-256; None otherwise (missing, unsealed, or mixed after an interrupted write)."""
     d = Path(directory)
+    recover(d)
     try:
         data = json.loads((d / manifest).read_text(encoding="utf-8"))
         listed = data["files"]
@@ -167,12 +204,13 @@ def write_files(files: dict[str, str], directory: str | Path, manifest: str | No
     if manifest is None:
         jsons = [n for n in files if n.endswith(".json")]
         manifest = jsons[0] if len(jsons) == 1 else None
-    remove_stale_temporaries(d)
+    recover(d)
     todo = stale_files(files, d)
     if manifest in todo:  # the manifest last
         todo = [n for n in todo if n != manifest] + [manifest]
     temps: list[tuple[str, Path]] = []
     backups: dict[str, Path] = {}   # hard links to the old files: a failed rename puts them back
+    journal = _journal_path(d)
     done: list[str] = []
     try:
         for name in todo:
@@ -187,13 +225,17 @@ def write_files(files: dict[str, str], directory: str | Path, manifest: str | No
                     backups[name] = bak
                 except OSError:
                     pass
+        if temps:   # every new file is on disk: from here a killed run is rolled forward (recover)
+            atomic_write(journal, json.dumps({"renames": [[t.name, n] for n, t in temps]}))
         for name, tmp in temps:
             if fault:
                 fault(f"rename {name}")
             os.replace(tmp, d / name)
             done.append(name)
         _fsync_dir(d)
+        journal.unlink(missing_ok=True)
     except BaseException as exc:
+        journal.unlink(missing_ok=True)
         restored = 0
         for name in reversed(done):
             if name in backups:

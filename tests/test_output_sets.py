@@ -101,26 +101,27 @@ def _killed_writer(d: Path, files: dict[str, str], delay: float) -> None:
 
 
 def test_sigkill_at_random_points(tmp_path):
-    """After a kill the directory verifies as the old set or the new one, or (killed between two
-    renames) verifies as neither and is refused; the next write completes the new set and removes
-    the dead writer's temporaries."""
+    """After a kill, recovery (what the next reader or writer does first) leaves the old set or
+    the new one, whole, and no temporary; the next write then completes the new set."""
     old, new = _sets()
     rng = random.Random(17)
-    seen = {"old": 0, "new": 0, "refused": 0}
-    for i in range(6):
+    seen = {"old": 0, "new": 0}
+    for i in range(8):
         d = tmp_path / f"k{i}"
         output.write_files(old, d)
         _killed_writer(d, new, rng.uniform(0.0, 0.12))
+        output.recover(d)
+        assert not [p.name for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]
         man = output.verify_set(d, "s.json")
-        state = "refused" if man is None else man["sha256"]
+        assert man is not None, sorted(p.name for p in d.iterdir())
+        state = man["sha256"]
         seen[state] += 1
-        if man is not None:
-            want = old if state == "old" else new
-            assert all((d / n).read_text() == t for n, t in want.items())
+        want = old if state == "old" else new
+        assert _tree(d) == {n: t.encode() for n, t in want.items()}
         output.write_files(new, d)
         assert output.verify_set(d, "s.json")["sha256"] == "new"
         assert not [p.name for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]
-    assert sum(seen.values()) == 6
+    assert sum(seen.values()) == 8
 
 
 def test_generated_sources_refuses_a_mixed_set(tmp_path, system):
