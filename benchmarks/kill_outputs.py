@@ -2,9 +2,8 @@
 
 For each kill the output directory starts as a whole set of another controller version; the
 command runs in a forked child (modules preloaded) and is killed after a random delay. For
-``generate``, half the kills are drawn over the whole run, half over the last 0.3 s of a run whose
-writes and renames are 20 ms apart (so that kills land inside the write phase, between two
-renames); for the packager, half over the whole run and half over its last 15 %. Afterwards the
+``generate``, half the kills are drawn over the whole run, half are a SIGKILL the run sends itself
+just before a random write or rename of its write phase (between two renames included); for the packager, half over the whole run and half over its last 15 %. Afterwards the
 ``generate`` directory is first recovered as the next reader or writer would (``output.recover``: a run killed
 after its journal is rolled forward, one killed before it rolled back), then classified: the old
 set (every file as its manifest records), the new set, or ``refused`` (neither); runs that left
@@ -53,6 +52,21 @@ def _fork_and_kill(fn, delay: float) -> bool:
     return True
 
 
+def _fork_wait(fn) -> bool:
+    """Run fn() in a child to its end; True if it died of a signal."""
+    pid = os.fork()
+    if pid == 0:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.dup2(devnull, 2)
+            fn()
+        finally:
+            os._exit(0)
+    _, status = os.waitpid(pid, 0)
+    return os.WIFSIGNALED(status)
+
+
 def _timed(fn) -> float:
     t0 = time.monotonic()
     pid = os.fork()
@@ -80,15 +94,19 @@ def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
     duration = _timed(lambda: cli_main(["generate", str(new_yaml), "-o", str(d), "-q"]))
     new_man = output.verify_set(d, "openrov.json")
 
-    def slowed():   # every write and rename 20 ms apart: kills land inside the write phase
+    n_steps = 2 * len(new_man["files"]) + 2   # a write and a rename per file, the manifest's too
+
+    def self_killed(k: int):   # SIGKILL just before the k-th write or rename of the write phase
         import fuzzygen.cli.generate as g
         real = g.write_files
-        g.write_files = lambda files, directory: real(files, directory, fault=lambda step: time.sleep(0.02))
-        cli_main(["generate", str(new_yaml), "-o", str(d), "-q"])
+        calls = []
 
-    shutil.rmtree(d)
-    shutil.copytree(old_set, d)
-    slow = _timed(slowed)
+        def fault(step):
+            calls.append(step)
+            if len(calls) == k:
+                os.kill(os.getpid(), signal.SIGKILL)
+        g.write_files = lambda files, directory: real(files, directory, fault=fault)
+        cli_main(["generate", str(new_yaml), "-o", str(d), "-q"])
     old_man = output.verify_set(old_set, "openrov.json")
     counts = {"old": 0, "new": 0, "refused": 0, "finished": 0, "temporaries_left": 0, "rolled_forward": 0,
               "rolled_back": 0, "cleaned_by_next_run": 0}
@@ -98,8 +116,9 @@ def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
         if i % 2 == 0:
             alive = _fork_and_kill(lambda: cli_main(["generate", str(new_yaml), "-o", str(d), "-q"]),
                                    rng.uniform(0, duration))
-        else:
-            alive = _fork_and_kill(slowed, rng.uniform(slow - 0.3, slow + 0.02))
+        else:   # killed from inside at a random step of the write phase (k = n_steps + 1: after it)
+            k = rng.randint(1, n_steps + 1)
+            alive = _fork_wait(lambda: self_killed(k))
         if not alive:
             counts["finished"] += 1
         if [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]:
@@ -119,7 +138,7 @@ def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
         else:
             raise AssertionError("a set that is neither")
     counts["run_s"] = round(duration, 2)
-    counts["slowed_run_s"] = round(slow, 2)
+    counts["write_steps"] = n_steps
     return counts
 
 
