@@ -114,6 +114,17 @@ def run_main(prog: str, parser: argparse.ArgumentParser, argv, user_errors: tupl
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except (RecursionError, MemoryError) as exc:
+        if args.debug:
+            raise
+        print(f"{prog}: error: the input is too large or too deeply nested ({type(exc).__name__})", file=sys.stderr)
+        return EXIT_USER
+    except Exception as exc:  # a bug, not bad input: one line unless --debug
+        if args.debug:
+            raise
+        print(f"{prog}: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return EXIT_USER
 
 
 def progress(iterable=None, *, total: int | None = None, desc: str = "", quiet: bool = False, unit: str = "it"):

@@ -7,6 +7,8 @@ import sys
 
 from ..cliutil import EXIT_NOT_MET
 
+from .. import codegen, limits, model, tables
+from ..output import seal, write_files
 
 
 def add_parser(sub) -> None:
@@ -32,7 +34,8 @@ def run(args) -> int:
 
     system = model.load_system(args.controller)
     log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
-    reports = tables.tabulate(system, progress=log)
+    with limits.evaluation_errors(system):
+        reports = tables.tabulate(system, progress=log)
     files = codegen.render(system, reports) if reports else {}
     nd = [c for c in system.controllers.values() if c.dims != 2]
     nd_lines: list[str] = []
@@ -69,9 +72,12 @@ def run(args) -> int:
         from .. import meshgen
 
         log("sizing error-bounded meshes (table.scheme: mesh/auto)")
-        sized = meshgen.size_system(system, progress=None if args.quiet else log)
+        with limits.evaluation_errors(system):
+            sized = meshgen.size_system(system, progress=None if args.quiet else log)
         files.update(meshgen.render(system, sized))
         missed = [f"{s.title} ({dt})" for s in sized for dt, d in s.designs.items() if not (d.met and s.bound_met(dt))]
+    if f"{system.name.lower()}.json" in files:   # N-input-only systems have no manifest yet
+        files = seal(files, f"{system.name.lower()}.json")
     if args.check:
         from ..output import stale_files
 

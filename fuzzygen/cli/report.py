@@ -7,6 +7,7 @@ import sys
 import time
 
 from ..cliutil import EXIT_NOT_MET
+from .. import limits, meshgen, model, sizing, tables
 from ..errors import FuzzygenError
 
 #: meshgen.DEFAULT_TOLERANCE_US / DEFAULT_TOLERANCE_PCT / DEFAULT_BUDGET (checked by tests/test_cli.py; not imported here
@@ -76,12 +77,13 @@ def run(args) -> int:
     bar = Progress(len(system.controllers) + n_surf * len(dtypes), quiet=args.quiet)
     t0 = time.perf_counter()
     bar.show("uniform tables")
-    reports = tables.tabulate(system, evaluate=sizing.fast_evaluate,
-                              progress=lambda msg: bar.step(msg) if msg.startswith("measuring") else None)
-    sized = meshgen.size_system(system, tolerance_us=args.tolerance_us, tolerance=args.tolerance,
-                                tolerance_pct=args.tolerance_pct,
-                                budget=args.budget, dtypes=dtypes,
-                                progress=lambda msg: bar.show(msg))
+    with limits.evaluation_errors(system):
+        reports = tables.tabulate(system, evaluate=sizing.fast_evaluate,
+                                  progress=lambda msg: bar.step(msg) if msg.startswith("measuring") else None)
+        sized = meshgen.size_system(system, tolerance_us=args.tolerance_us, tolerance=args.tolerance,
+                                    tolerance_pct=args.tolerance_pct,
+                                    budget=args.budget, dtypes=dtypes,
+                                    progress=lambda msg: bar.show(msg))
     bar.close()
     print(f"{system.name}: configured uniform tables (bilinear; max / rms / p99.9 on the check set, Q15 bound "
           f"over the whole domain: fuzzygen.bound)")

@@ -47,6 +47,8 @@ def _fmt(v) -> str:
 def run(args) -> int:
     from ..sim import scenario as sc
 
+    from ..sim import scenario_io
+
     scn = sc.load_scenario(args.scenario, args.controller)
     run_ = scn.run
     if args.seed is not None:
@@ -56,6 +58,7 @@ def run(args) -> int:
     scn = scn.with_(run=run_)
     if args.duration is not None:
         scn = scn.with_(duration_s=args.duration)
+        scenario_io.check_run_length(scn)
     system = sc.load_system(scn)
     vehicle = sc.load_vehicle(scn)
     if args.describe_vehicle:
