@@ -157,7 +157,7 @@ def check_system(root: "Node", system: "System") -> None:
     """Load-time checks of what the generated C divides by, stores and indexes."""
     if len(system.controllers) > MAX_CONTROLLERS:
         raise _at(root, "controllers").error(f"{len(system.controllers)} controllers; the limit is {MAX_CONTROLLERS}")
-    if not _f32(system.control_period_s) > 0:
+    if system.control_period_s is not None and not _f32(system.control_period_s) > 0:
         raise _at(root, "control_period_s").error("must be a positive float32")
     for cname, c in system.controllers.items():
         cnode = _at(root, "controllers", cname)
@@ -203,15 +203,17 @@ def _check_controller(cnode: "Node", c) -> None:
                                           f"width ({width:g})")
     t = c.table
     tnode = _at(cnode, "table")
-    nx, ny = t.points
-    if max(nx, ny) > MAX_TABLE_AXIS or nx * ny > MAX_TABLE_CELLS:
-        raise _at(tnode, "points").error(f"table points [{nx}, {ny}]: at most {MAX_TABLE_AXIS} per axis")
+    pts = tuple(int(n) for n in t.points)   # one per input (1 to 4)
+    cells = math.prod(pts)
+    if max(pts) > MAX_TABLE_AXIS or cells > MAX_TABLE_CELLS:
+        raise _at(tnode, "points").error(f"table points {list(pts)}: at most {MAX_TABLE_AXIS} per axis and "
+                                         f"{MAX_TABLE_CELLS:,} in all")
     if t.check_points > MAX_CHECK_POINTS:
         raise _at(tnode, "check_points").error(f"check_points must be at most {MAX_CHECK_POINTS:,}, got {t.check_points:,}")
     if t.budget_bytes is not None and t.budget_bytes > MAX_BUDGET_BYTES:
         raise _at(tnode, "budget_bytes").error(f"budget_bytes must be at most {MAX_BUDGET_BYTES:,}, got {t.budget_bytes:,}")
     # the check set is ~ check_points + 4 per cell; every point evaluates every output's universe
-    work = (t.check_points + 5 * nx * ny) * sum(o.universe.points for o in c.outputs) * max(1, len(c.rules)) ** 0.5
+    work = (t.check_points + 5 * cells) * sum(o.universe.points for o in c.outputs) * max(1, len(c.rules)) ** 0.5
     if work > MAX_WORK:
         raise tnode.error(f"this table needs ~{work:.2g} evaluations (check points and grid times output universe "
                           f"samples); the limit is {MAX_WORK:.2g}: fewer points or samples")

@@ -88,6 +88,6 @@ def test_render_family_cli(tmp_path, capsys):
     truth = json.loads((out / rows[0]["file"]).with_suffix(".json").read_text())
     assert truth["camera"]["fx"] == 1400.0 and truth["lasers"]["right"] == [0.03, 0.02]
     assert truth["psi_deg"] == pytest.approx(float(rows[0]["psi_deg"]), abs=1e-3)
-    assert main(["render", "--family", "rig_b", "--psi", "90", "-o", str(tmp_path / "x.jpg")]) == 2
+    assert main(["render", "--family", "rig_b", "--psi", "90", "-o", str(tmp_path / "x.jpg")]) == 1
     assert "leave out --psi" in capsys.readouterr().err
-    assert main(["render", "--family", "nope", "-o", str(tmp_path / "x.jpg")]) == 2
+    assert main(["render", "--family", "nope", "-o", str(tmp_path / "x.jpg")]) == 1

@@ -181,7 +181,7 @@ def test_no_traceback_from_any_command_on_the_held_out_files(cmd, tmp_path):
         p = subprocess.run([sys.executable, "-m", "fuzzygen", *args], capture_output=True, text=True, cwd=ROOT,
                            timeout=600)
         assert "Traceback" not in p.stderr, (f, p.stderr)
-        assert p.returncode in (0, 1, 2), (f, p.returncode)
+        assert p.returncode in (0, 1, 2, 3), (f, p.returncode)   # 3: findings / goal not met
         if p.returncode == 1:
             assert f"{f}:" in p.stderr, (f, p.stderr)
 
