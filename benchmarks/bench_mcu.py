@@ -189,9 +189,8 @@ def ours_avr(g) -> dict:
 def ours_avr_extremes(g) -> dict:
     """AVOID-step cycles on random extreme inputs (``vectors.random_extremes``, the datasheet's seeds), by
     the dropout gap: ((mean, max), steps over the goal, steps)."""
-    by: dict[str, list[int]] = {"plain": [], "gap1": [], "gap2": []}
     x = measure.avr_extremes(g)
-    return {k: (_t(x[k]), x[k].over(GOAL_AVR_STEP), x[k].n) for k in by}
+    return {k: (_t(x[k]), x[k].over(GOAL_AVR_STEP), x[k].n) for k in ("plain", "gap1", "gap2")}
 
 
 def ours_avr_unmirrored(g, n: int = 400, seeds=(5, 6, 7)) -> dict:

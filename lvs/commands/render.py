@@ -128,6 +128,13 @@ def run(args):
         name = f"lvs_{i:04d}_d{d:.3f}_psi{psi:.1f}{ext}"
         render(base, distance_m=d, psi_deg=psi, seed=args.seed + i).save(out / name)
         rows.append((name, d, psi))
+    _write_listing(out, rows)
+    print(f"wrote {len(rows)} frame(s) and listing.csv to {out}")
+    return 0
+
+
+def _write_listing(out: Path, rows) -> None:
+    """listing.csv (file, distance_m, psi_deg) of the frames written to ``out``: lvs calibrate's input."""
     listing = io.StringIO()
     w = csv.writer(listing, lineterminator="\n")
     w.writerow(("file", "distance_m", "psi_deg"))
@@ -136,8 +143,6 @@ def run(args):
         fileio.write_text(out / "listing.csv", listing.getvalue())
     except OSError as exc:
         raise LvsError(f"cannot write {out / 'listing.csv'}: {exc.strerror}") from None
-    print(f"wrote {len(rows)} frame(s) and listing.csv to {out}")
-    return 0
 
 
 def _video(args, base, grid):
@@ -199,14 +204,7 @@ def _run_family(args, cfg):
         name = f"lvs_{args.family}_{i:04d}_d{d:.3f}_psi{sc.psi_deg:.1f}.jpg"
         render(sc).save(out / name)
         rows.append((name, d, round(sc.psi_deg, 4)))
-    listing = io.StringIO()
-    w = csv.writer(listing, lineterminator="\n")
-    w.writerow(("file", "distance_m", "psi_deg"))
-    w.writerows(rows)
-    try:
-        fileio.write_text(out / "listing.csv", listing.getvalue())
-    except OSError as exc:
-        raise LvsError(f"cannot write {out / 'listing.csv'}: {exc.strerror}") from None
+    _write_listing(out, rows)
     cam, rig = frames[0][2], frames[0][3]
     print(f"wrote {len(rows)} {args.family} frame(s) and listing.csv to {out}; camera fx "
           f"{cam.fx:g} px, principal point ({cam.cx:g}, {cam.cy:g}), lasers "
