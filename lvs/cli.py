@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from fuzzygen.cliutil import EXIT_USER, build_parser as _build, run_main
+from fuzzygen.cliutil import build_parser as _build, run_main
 
 from . import __version__
 
@@ -51,16 +51,8 @@ def main(argv=None):
 
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
-    try:
-        return run_main("lvs", parser, argv, (LvsError,), format_error=lambda e: f"lvs: error: {e}")
-    except SystemExit:
-        raise
-    except Exception as exc:  # an unexpected failure: short report unless --debug
-        if "--debug" in argv:
-            raise
-        print(f"lvs: error: internal error: {type(exc).__name__}: {exc} "
-              "(run with --debug for the traceback)", file=sys.stderr)
-        return EXIT_USER
+    # run_main reports an unexpected failure in one line too (the traceback with --debug)
+    return run_main("lvs", parser, argv, (LvsError,), format_error=lambda e: f"lvs: error: {e}")
 
 
 if __name__ == "__main__":   # pragma: no cover
