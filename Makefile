@@ -28,7 +28,7 @@ APT_FILES := /usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h
 # the libFuzzer runtime of clang (tests/test_fuzz.py; docs/targets.md)
 APT_FILES += /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-*.a
 
-CORE_SRC := firmware/src/fz_table.c firmware/src/fz_mixer.c firmware/src/fz_step.c
+CORE_SRC := firmware/src/fz_table.c firmware/src/fz_mesh.c firmware/src/fz_mixer.c firmware/src/fz_step.c
 CORE_INC := $(wildcard firmware/include/*.h)
 WARN := -std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wshadow -Wdouble-promotion \
         -Wfloat-equal -Wcast-align

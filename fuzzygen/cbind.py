@@ -19,14 +19,24 @@ from .errors import FuzzygenError
 
 FORMATS = {"f32": 1, "q15": 2}
 
-CORE_SOURCES = ("fz_table.c", "fz_mixer.c", "fz_step.c")
+CORE_SOURCES = ("fz_table.c", "fz_mesh.c", "fz_mixer.c", "fz_step.c")
 
 _CDEF = r"""
+typedef struct { uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uint8_t order;
+    float x_min; float x_max; float y_min; float y_max; float x_mscale; float y_mscale; const float *x_node; const float *x_inv;
+    const float *y_node; const float *y_inv; const uint16_t *x_map; const uint16_t *y_map;
+    const uint8_t *diag; const float *data; } fz_mesh_f32_t;
+typedef struct { uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uint8_t order;
+    float x_min; float x_max; float y_min; float y_max; float x_qscale; float y_qscale; float out_lsb;
+    const uint16_t *x_start; const uint16_t *x_recip; const uint8_t *x_shift;
+    const uint16_t *y_start; const uint16_t *y_recip; const uint8_t *y_shift;
+    const uint16_t *x_map; const uint16_t *y_map; const uint8_t *diag; const int16_t *data; } fz_mesh_q15_t;
 typedef struct { uint32_t x_cells; uint32_t y_cells; float x_min; float x_scale; float y_min; float y_scale;
-                 const float *data; uint16_t nx; uint16_t ny; float x_max; float y_max; ...; } fz_table_f32_t;
+                 const float *data; uint16_t nx; uint16_t ny; float x_max; float y_max;
+                 const fz_mesh_f32_t *mesh; } fz_table_f32_t;
 typedef struct { uint16_t nx; uint16_t ny; uint8_t shift_x; uint8_t shift_y; float x_min; float x_max;
                  float y_min; float y_max; float x_qscale; float y_qscale; float out_lsb;
-                 const int16_t *data; ...; } fz_table_q15_t;
+                 const int16_t *data; const fz_mesh_q15_t *mesh; } fz_table_q15_t;
 typedef %(surface)s fz_surface_t;
 typedef struct { float min_us; float max_us; float neutral_us; float deadband_us;
                  float forward_modifier; float reverse_modifier; float zero_band; ...; } fz_pwm_config_t;

@@ -56,7 +56,7 @@ def _surface_view(prefix: str, rep: SurfaceReport) -> dict:
     c = surf.controller
     ny, nx = surf.values.shape
     ex, rx = c.error.universe, c.rate.universe
-    return {
+    view = {
         "title": f"{c.name}.{surf.output.name}",
         "symbol": f"fz_{prefix}_{surf.c_name}",
         "macro": f"FZ_{prefix.upper()}_{surf.c_name.upper()}",
@@ -78,7 +78,23 @@ def _surface_view(prefix: str, rep: SurfaceReport) -> dict:
         "data_f32": _rows([c_float(v) for v in surf.f32.ravel()], 8),
         "data_q15": _rows([str(int(v)) for v in surf.q15.ravel()], 12),
         "has_q15": "q15" in c.table.dtypes, "has_f32": "float32" in c.table.dtypes,
+        "scheme": rep.scheme, "mesh": _mesh_views(prefix, rep),
     }
+    if rep.mesh is not None:
+        nx, ny = rep.shape
+        view.update({"nx": nx, "ny": ny, "count": nx * ny, "x_cells": nx - 1, "y_cells": ny - 1,
+                     "bytes_f32": rep.bytes("float32"), "bytes_q15": rep.bytes("q15"), "shift_x": 0, "shift_y": 0})
+    return view
+
+
+def _mesh_views(prefix: str, rep: SurfaceReport) -> dict | None:
+    """The mesh arrays of a surface of the table scheme "mesh" (``{"q15": view, "f32": view}``,
+    :func:`fuzzygen.meshgen._surface_view`), or None."""
+    if rep.mesh is None:
+        return None
+    from . import meshgen
+
+    return {"q15": meshgen._surface_view(prefix, rep.mesh, "q15"), "f32": meshgen._surface_view(prefix, rep.mesh, "float32")}
 
 
 #: fz_fpd_config_t holds up to this many outputs (FZ_FPD_MAX_OUT in fz_step.h)
@@ -146,8 +162,9 @@ def _error_table(reports: list[ControllerReport]) -> list[str]:
     lines = [head, "-" * len(head)]
     for r in reports:
         for s in r.surfaces:
-            ny, nx = s.surface.values.shape
-            lines.append(f"{r.controller.name + '.' + s.surface.output.name:<22} {f'{nx}x{ny}':>7}  "
+            nx, ny = s.shape
+            grid = f"{nx}x{ny}" + (" mesh" if s.mesh is not None else "")
+            lines.append(f"{r.controller.name + '.' + s.surface.output.name:<22} {grid:>7}  "
                          f"{_err(s.claim_f32, s):<20} {_err(s.claim_q15, s):<20} {_err(s.q15.max, s):<20}".rstrip())
     return lines
 
@@ -180,15 +197,16 @@ def manifest(system: System, reports: list[ControllerReport]) -> dict:
     surfaces = {}
     for r in reports:
         for s in r.surfaces:
-            ny, nx = s.surface.values.shape
+            nx, ny = s.shape
             surfaces[s.name] = {
-                "controller": r.controller.name, "output": s.surface.output.name,
+                "controller": r.controller.name, "output": s.surface.output.name, "scheme": s.scheme,
                 "nx": nx, "ny": ny, "span": s.surface.span, "us_per_unit": s.us_per_unit,
                 "check_points": r.check_points,
                 "error_f32": _stats(s.f32), "error_q15": _stats(s.q15),
                 **({"bound_f32": _bound(s.bound_f32)} if s.bound_f32 else {}),
                 **({"bound_q15": _bound(s.bound_q15)} if s.bound_q15 else {}),
-                "bytes_f32": 4 * nx * ny, "bytes_q15": 2 * nx * ny,
+                "bytes_f32": s.bytes("float32"), "bytes_q15": s.bytes("q15"),
+                **({"tolerance": _up6(s.mesh.tolerance)} if s.mesh is not None else {}),
             }
     return {"generator": f"fuzzygen {__version__}", "table_abi": TABLE_ABI, "source": system.basename,
             "sha256": system.sha256, "system": system.name, "surfaces": surfaces}

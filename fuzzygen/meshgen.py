@@ -138,6 +138,50 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
     return out_list
 
 
+def size_tables(system: System, c: Controller, progress: Callable[[str], None] | None = None
+                ) -> dict[str, SurfaceSizing]:
+    """The meshes of ``c``'s generated tables (table.scheme ``mesh`` / ``auto``), per output name.
+
+    The table scheme of ``<name>_tables.c``: an order-1 (linear-triangle) mesh sized in Q15 to
+    the tolerance within the budget, accepted only when its bound over the domain
+    (:func:`mesh_bound`) meets the tolerance; the float32 table is the same mesh with float32
+    values (one node set, so both steps interpolate the same surface). ``designs`` holds
+    both ("q15", "float32"), ``bounds`` their bounds.
+    """
+    spec = c.table
+    b = getattr(spec, "budget_bytes", None) or DEFAULT_BUDGET
+    disc = sizing.discretisation_error(c)
+    out_map = {}
+    first: sizing.Mesh | None = None
+    for out in c.outputs:
+        tol = resolve_tolerance(system, c, out, None, None)
+
+        def bounded(d: sizing.Design, tol=tol) -> bool:
+            return mesh_bound(d).value <= tol
+
+        d15 = None
+        if first is not None:
+            # the first output's nodes, if they hold this one too (a mirrored pair then shares
+            # its mesh exactly, and fz_step_q15 reads one table for both)
+            vals = sizing.fast_evaluate(c, *np.meshgrid(first.xb, first.yb))[out.name]
+            shared = sizing.Mesh(first.xb, first.yb, vals, first.diag, sampling.output_span(out), first.order)
+            d = sizing.measure(system, c, out, shared, "q15", tol)
+            if d.met and bounded(d):
+                d15 = d
+        if d15 is None:
+            d15 = sizing.design_mesh(system, c, out, tol, b, "q15", progress=progress, order=1, accept=bounded)
+        if first is None:
+            first = d15.mesh
+        d32 = sizing.measure(system, c, out, d15.mesh, "float32", tol)
+        designs = {"q15": d15, "float32": d32}
+        bounds = {dt: mesh_bound(d) for dt, d in designs.items()}
+        for d in designs.values():
+            d.met = d.met and bounds[d.dtype].value <= tol
+        out_map[out.name] = SurfaceSizing(c, out, tol, b, designs, {}, disc[out.name], "mesh", bounds,
+                                          sampling.drives_thrusters(system, out))
+    return out_map
+
+
 # ----------------------------------------------------------------------------------------
 # Report lines (CLI and banner)
 # ----------------------------------------------------------------------------------------

@@ -257,7 +257,7 @@ def load_c():
     from .cbind import build, firmware_dir
 
     fw = firmware_dir()
-    srcs = [fw / "src" / "fz_ndtable.c", fw / "src" / "fz_table.c"]
+    srcs = [fw / "src" / "fz_ndtable.c", fw / "src" / "fz_table.c", fw / "src" / "fz_mesh.c"]
     return build("_fz_nd", _CDEF, '#include "fz_ndtable.h"', srcs, cflags=["-std=c99", "-O2", "-DFZ_TABLE_FORMAT=1"],
                  include_dirs=[fw / "include"], hash_files=[fw / "include" / "fz_ndtable.h",
                                                            fw / "include" / "fz_table.h"],

@@ -159,7 +159,7 @@ class ReferenceController:
         if surfaces in ("f32", "q15"):
             for r in tables.tabulate(system):
                 for s in r.surfaces:
-                    self._tables[(r.controller.name, s.surface.output.name)] = s.surface
+                    self._tables[(r.controller.name, s.surface.output.name)] = s
         elif surfaces != "reference":
             raise ValueError("surfaces must be 'reference', 'f32' or 'q15'")
         self.last: dict = {}
@@ -188,7 +188,8 @@ class ReferenceController:
             out = reference.evaluate(controller, np.array([en]), np.array([den]),
                                      system=self._systems[controller.name])
             return {k: float(v[0]) for k, v in out.items()}
-        lookup = tables.lookup_q15 if self.mode_surfaces == "q15" else tables.lookup_f32
+        def lookup(rep, e, de):
+            return rep.lookup_q15(e, de) if self.mode_surfaces == "q15" else rep.lookup_f32(e, de)
         return {o.name: float(lookup(self._tables[(controller.name, o.name)], np.array([en]), np.array([den]))[0])
                 for o in controller.outputs}
 

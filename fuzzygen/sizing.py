@@ -297,6 +297,72 @@ def mesh_lookup_q15(table: np.ndarray, ax_x: Q15Axis, ax_y: Q15Axis, diag: np.nd
     return v - Q15_ONE
 
 
+@dataclass(frozen=True)
+class MeshTableQ15:
+    """A Q15 mesh as a build holds it (``fz_mesh_q15_t``, read back from C or from a design):
+    what ``fz_lookup_q15`` reads for a table of the scheme "mesh"."""
+
+    x: Q15Axis
+    y: Q15Axis
+    diag: np.ndarray       # bool (cells or elements along y, along x): anti-diagonal split
+    data: np.ndarray       # int16 (ny, nx)
+    order: int = 1
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.data.shape
+
+    def lookup(self, qx, qy) -> np.ndarray:
+        """Bit-exact ``fz_mesh_lookup_q15`` (arrays of Q15 inputs)."""
+        return mesh_lookup_q15(self.data, self.x, self.y, self.diag, qx, qy, self.order)
+
+    def slopes_per_count(self) -> tuple[float, float]:
+        """Largest |change per Q15 input count| of the interpolant along x and y, in LSB
+        (order 1: the gradient in a triangle is a difference of axis neighbours over their distance)."""
+        v = self.data.astype(np.float64)
+        ux = np.append(self.x.start.astype(np.float64), 65536.0)
+        uy = np.append(self.y.start.astype(np.float64), 65536.0)
+        if self.order != 1:
+            raise ValueError("slopes_per_count: order-1 meshes only")
+        gx = float(np.max(np.abs(np.diff(v, axis=1)) / np.diff(ux)[None, :]))
+        gy = float(np.max(np.abs(np.diff(v, axis=0)) / np.diff(uy)[:, None]))
+        return gx, gy
+
+
+@dataclass(frozen=True)
+class MeshTableF32:
+    """A float32 mesh as a build holds it (``fz_mesh_f32_t``; order 1)."""
+
+    x_node: np.ndarray     # float32 (nx,)
+    y_node: np.ndarray     # float32 (ny,)
+    diag: np.ndarray       # bool (ny - 1, nx - 1)
+    data: np.ndarray       # float32 (ny, nx)
+    order: int = 1
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.data.shape
+
+    def slopes_per_count(self) -> tuple[float, float]:
+        """Largest |change per 1/65536 of the axis| of the interpolant along x and y."""
+        if self.order != 1:
+            raise ValueError("slopes_per_count: order-1 meshes only")
+        v = self.data.astype(np.float64)
+        xn, yn = self.x_node.astype(np.float64), self.y_node.astype(np.float64)
+        cx = np.diff(xn) * 65536.0 / (xn[-1] - xn[0])
+        cy = np.diff(yn) * 65536.0 / (yn[-1] - yn[0])
+        gx = float(np.max(np.abs(np.diff(v, axis=1)) / cx[None, :]))
+        gy = float(np.max(np.abs(np.diff(v, axis=0)) / cy[:, None]))
+        return gx, gy
+
+
+def mesh_table_q15(mesh: Mesh, controller: Controller) -> MeshTableQ15:
+    """The Q15 table of a design's mesh (what the generated C holds)."""
+    return MeshTableQ15(q15_axis(mesh.ex, controller.error), q15_axis(mesh.ey, controller.rate),
+                        np.asarray(mesh.diag, dtype=bool), sampling.to_q15(mesh.values, mesh.span).astype(np.int16),
+                        mesh.order)
+
+
 def mesh_eval_q15(mesh: Mesh, controller: Controller, e, de) -> np.ndarray:
     """Mirror of the Q15 build's ``fz_mesh_surface_eval``: quantise inputs, look up, scale."""
     e = np.asarray(e, dtype=float)
@@ -340,7 +406,29 @@ def q15_slack(mesh: Mesh) -> float:
         lsb = mesh.span / Q15_ONE
         rng = float(np.max(v) - np.min(v))
         return (5 / 6 + 0.5 + 1.0) * lsb + 10 * rng / Q15_ONE + 2 * (0.5 + 2.0) * (sx * dx + sy * dy)
-    return q15_bound(mesh) + 0.5 * (sx * dx + sy * dy) + 2.0 * (sx * dx + sy * dy)
+    return q15_interp_slack(mesh, sx * dx + sy * dy)
+
+
+def q15_interp_slack(mesh: Mesh, slope_per_count: float) -> float:
+    """The order-1 Q15 lookup against the exact linear interpolation of its (rounded) entries.
+
+    ``fz_mesh_lookup_q15`` finds the cell exactly; its fraction s = (d * r) >> sh is within 2
+    counts of 32768 of the exact d / width (r = round(2^(sh + 15) / width) is off by <= 1/2, and
+    d < width < 2^(sh + 1), so d * r / 2^sh is within 1 count, the shift's floor adds < 1). In
+    a triangle the value is linear in (s, t) with coefficients that are differences of two
+    axis-neighbouring nodes (any of the two triangles of a cell; the interpolant is continuous
+    across the diagonal), so the fraction error moves it by < 2 / 32768 of the largest such
+    difference per axis. The barycentric sum is exact in uint32 and its rounding adds 1/2 LSB;
+    the input quantisation of ``fz_input_q15`` (round to nearest, plus float32 roundoff: <= 0.51
+    count of 65536 per input) moves it by the slope per count. The entries' own rounding (<= 1/2
+    LSB, weights summing to 1) is added too, so the slack also holds against the unrounded mesh
+    (:func:`fuzzygen.meshgen.mesh_bound` bounds the rounded entries' interpolation, where that
+    half LSB is spare).
+    """
+    v = np.asarray(mesh.values, dtype=np.float64)
+    ddx = float(np.max(np.abs(np.diff(v, axis=1)))) if v.shape[1] > 1 else 0.0
+    ddy = float(np.max(np.abs(np.diff(v, axis=0)))) if v.shape[0] > 1 else 0.0
+    return 1.0 * mesh.span / Q15_ONE + 2.0 * (ddx + ddy) / Q15_ONE + 0.51 * slope_per_count
 
 
 def f32_slack(mesh: Mesh) -> float:
@@ -571,7 +659,8 @@ def _pattern_errors(pattern: np.ndarray, mesh: Mesh, err_x: np.ndarray, err_y: n
 def design_mesh(system: System, controller: Controller, out: Variable, tolerance: float,
                 budget: int, dtype: str = "q15", evaluate: Evaluate = fast_evaluate,
                 progress: Callable[[str], None] | None = None, max_steps: int = 200,
-                margin: float = 0.95, batch: float = 0.97, order: int = 1) -> Design:
+                margin: float = 0.95, batch: float = 0.97, order: int = 1,
+                accept: Callable[[Design], bool] | None = None) -> Design:
     """Greedy symmetric refinement of the mesh pattern until the tolerance or the budget.
 
     Each step bisects every relative interval of the pattern whose error is within ``batch``
@@ -580,6 +669,8 @@ def design_mesh(system: System, controller: Controller, out: Variable, tolerance
     measured on the check set; if that misses the tolerance the search goes on with a tighter
     target. Returns the first mesh whose *checked* error meets the tolerance, or, when the next
     refinement would exceed ``budget`` bytes, the last one measured (``met = False``).
+    ``accept``: a further test a measured mesh must pass (e.g. its bound over the domain within
+    the tolerance); a mesh that fails it counts as not met and the search goes on.
     """
     t0 = time.perf_counter()
     span = sampling.output_span(out)
@@ -621,7 +712,7 @@ def design_mesh(system: System, controller: Controller, out: Variable, tolerance
         last = (mesh, cell_err)
         if train_max + slack <= target:
             result = measure(system, controller, out, mesh, dtype, tolerance, t0, evaluate)
-            if result.met:
+            if result.met and (accept is None or accept(result)):
                 break
             target *= 0.8
             result = None

@@ -80,6 +80,60 @@ class SurfaceReport:
         return self.bound_q15.value if self.bound_q15 else self.q15.max
     #: the output drives a thruster through the vehicle's ESC map: errors are also worth µs
     thrusters: bool = True
+    #: table scheme "mesh": the sized mesh (meshgen.SurfaceSizing; designs "q15" and "float32" on
+    #: one node set) that the generated tables hold instead of the uniform grid of ``surface``
+    mesh: object | None = None
+
+    @property
+    def scheme(self) -> str:
+        return "mesh" if self.mesh is not None else "uniform"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(nx, ny): grid points, or mesh nodes, along the error and the rate."""
+        if self.mesh is not None:
+            nx, ny = self.mesh.designs["q15"].mesh.shape
+            return nx, ny
+        ny, nx = self.surface.values.shape
+        return nx, ny
+
+    def lookup_f32(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
+        """The float32 C lookup of this surface's table (mirror; float64 arithmetic for a mesh)."""
+        if self.mesh is not None:
+            return sizing_mesh().mesh_lookup_f32(self.mesh.designs["float32"].mesh, e, de)
+        return lookup_f32(self.surface, e, de)
+
+    def lookup_q15(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
+        """The Q15 C path of this surface's table (bit-exact mirror)."""
+        if self.mesh is not None:
+            return sizing_mesh().mesh_eval_q15(self.mesh.designs["q15"].mesh, self.surface.controller, e, de)
+        return lookup_q15(self.surface, e, de)
+
+    def slopes(self) -> tuple[float, float]:
+        """Max |d table / d e| and |d table / d de| per normalised input unit."""
+        c = self.surface.controller
+        if self.mesh is not None:
+            m = self.mesh.designs["float32"].mesh
+            v = m.values
+            return (float(np.max(np.abs(np.diff(v, axis=1)) / np.diff(m.xb)[None, :])),
+                    float(np.max(np.abs(np.diff(v, axis=0)) / np.diff(m.yb)[:, None])))
+        t = self.surface.values
+        ny, nx = t.shape
+        return (float(np.max(np.abs(np.diff(t, axis=1))) * (nx - 1) / (c.error.universe.max - c.error.universe.min)),
+                float(np.max(np.abs(np.diff(t, axis=0))) * (ny - 1) / (c.rate.universe.max - c.rate.universe.min)))
+
+    def f32_lookup_err(self) -> float:
+        """Bound of |float32 C lookup - exact interpolation of the float32 table values|."""
+        if self.mesh is not None:
+            return sizing_mesh().f32_slack(self.mesh.designs["float32"].mesh)
+        return f32_lookup_bound(self.surface.values)
+
+    def bytes(self, dtype: str) -> int:
+        """Flash / memory bytes of the generated table of ``dtype`` ("q15" or "float32")."""
+        if self.mesh is not None:
+            return self.mesh.designs[dtype].bytes
+        nx, ny = self.shape
+        return (2 if dtype == "q15" else 4) * nx * ny
 
     @property
     def name(self) -> str:
@@ -107,6 +161,19 @@ class ControllerReport:
     seconds: float
     #: (output, words for the grid points where no rule fires and the table holds its default)
     defaults: tuple[tuple[Variable, str], ...] = ()
+
+
+def sizing_mesh():
+    """:mod:`fuzzygen.sizing` (imported when a table of the scheme "mesh" is used)."""
+    from . import sizing
+
+    return sizing
+
+
+def sample_uniform(controller: Controller, out: Variable, evaluate: Evaluate | None = None) -> np.ndarray:
+    """The uniform table of ``out`` on the controller's ``table.points`` grid (any scheme)."""
+    ge, gd = sampling.grid(controller)
+    return snap_zero((evaluate or _reference_eval)(controller, ge, gd)[out.name])
 
 
 def _reference_eval(controller: Controller, e: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
@@ -155,13 +222,30 @@ def tabulate(system: System, evaluate: Evaluate = _reference_eval,
         truth = evaluate(controller, ce, cd)
         surfs = [Surface(controller, out, snap_zero(on_grid[out.name])) for out in controller.outputs]
         b32, b15 = {}, {}
-        if bounds:
+        meshes = {}
+        if controller.table.scheme != "uniform":
+            from . import meshgen   # the table scheme "mesh": sized meshes replace the uniform grids
+
+            if progress:
+                progress(f"sizing the meshes of {controller.name} (table.scheme: {controller.table.scheme})")
+            meshes = meshgen.size_tables(system, controller)
+            b32 = {n: m.bounds["float32"] for n, m in meshes.items()}
+            b15 = {n: m.bounds["q15"] for n, m in meshes.items()}
+        elif bounds:
             if progress:
                 progress(f"bounding the error of {controller.name} over its domain")
             b32, b15 = surface_bounds(controller, surfs, evaluate)
         surfaces = []
         for surf in surfs:
             out = surf.output
+            if out.name in meshes:
+                m = meshes[out.name]
+                surfaces.append(SurfaceReport(
+                    surface=surf, f32=m.designs["float32"].stats, q15=m.designs["q15"].stats,
+                    us_per_unit=sampling.us_per_unit(system, controller, out),
+                    thrusters=sampling.drives_thrusters(system, out),
+                    bound_f32=b32[out.name], bound_q15=b15[out.name], mesh=m))
+                continue
             surfaces.append(SurfaceReport(
                 surface=surf,
                 f32=ErrorStats.of(lookup_f32(surf, ce, cd) - truth[out.name]),

@@ -10,6 +10,12 @@ arrays), the claims from the header (``*_MAX_ERR_F32`` / ``*_MAX_ERR_Q15``) and 
 * the branch-and-bound search of :mod:`fuzzygen.bound` is run again on that denser grid on the
   tables as read: a bound above a claim fails (the claim is not confirmed).
 
+Tables of the scheme "mesh" are read back the same way (the mesh arrays and struct): the grid
+is the mesh's own nodes densified :data:`PER_CELL` times, the Q15 lookup is the bit-exact mirror
+of ``fz_mesh_lookup_q15`` (:class:`fuzzygen.sizing.MeshTableQ15`), the float32 one the exact
+interpolation of the stored float32 values, and the search adds the mesh lookups' derived C
+arithmetic (:func:`fuzzygen.sizing.q15_slack`, :func:`fuzzygen.sizing.f32_slack`).
+
 Nothing is regenerated: a corrupted table entry, a lowered claim or files of another controller
 version are reported as ``file:line: error:`` and the exit status is 1.
 """
@@ -50,6 +56,13 @@ class Check:
     us_per_unit: float
 
 
+def sizing_interp(mesh, x, y):
+    """Exact linear-triangle interpolation of a mesh's stored values (:func:`fuzzygen.sizing.interp`)."""
+    from . import sizing
+
+    return sizing.interp(mesh.xb, mesh.yb, mesh.values, mesh.diag, x, y)
+
+
 def _line_of(text: str, pos: int) -> int:
     return text.count("\n", 0, pos) + 1
 
@@ -74,6 +87,70 @@ def _array(text: str, path: Path, symbol: str, ctype: str, count: int) -> tuple[
     except ValueError:
         raise FuzzygenError(f"{symbol}: a value is not a number", file=str(path), line=_line_of(text, m.start())) from None
     return vals, _line_of(text, m.start())
+
+
+def _values(text: str, path: Path, symbol: str, ctype: str) -> tuple[np.ndarray, int]:
+    """A generated array of any length (mesh arrays), as float64, with its line."""
+    m = re.search(rf"static const {ctype} {symbol}\[(\d+)\][^=]*=\s*\{{(.*?)\}};", text, re.S)
+    if m is None:
+        raise FuzzygenError(f"no {ctype} array {symbol}", file=str(path))
+    return _array(text, path, symbol, ctype, int(m.group(1)))
+
+
+def _mesh_struct(text: str, path: Path, symbol: str, ctype: str) -> tuple[int, int, int, int, int]:
+    """(nx, ny, mbits_x, mbits_y, order) of a generated mesh struct."""
+    m = re.search(rf"static const {ctype} {symbol} = \{{\s*(\d+)u, (\d+)u, (\d+)u, (\d+)u, (\d+)u,", text)
+    if m is None:
+        raise FuzzygenError(f"no {ctype} {symbol}", file=str(path))
+    return tuple(int(v) for v in m.groups())
+
+
+def _read_mesh(sec: str, path: Path, sym: str, fmt: str, controller, span: float):
+    """The mesh of a table of the scheme "mesh" as written in ``sec``: (looked-up function on
+    normalised inputs, sizing.Mesh of the stored values, C arithmetic slack, data line)."""
+    from . import sizing
+
+    nx, ny, mbx, mby, order = _mesh_struct(sec, path, f"{sym}_mesh", "fz_mesh_q15_t" if fmt == "q15" else "fz_mesh_f32_t")
+    if order != 1:
+        raise FuzzygenError(f"{sym}_mesh: order {order}; the tables of the scheme mesh are order 1", file=str(path))
+    diag_bytes, _ = _values(sec, path, f"{sym}_diag", "uint8_t")
+    bits = np.unpackbits(diag_bytes.astype(np.uint8), bitorder="little")[:(nx - 1) * (ny - 1)]
+    diag = bits.reshape(ny - 1, nx - 1).astype(bool)
+    ex, ey = controller.error.universe, controller.rate.universe
+    if fmt == "q15":
+        axes = []
+        for a, mb, n in (("x", mbx, nx), ("y", mby, ny)):
+            st = _values(sec, path, f"{sym}_{a}s", "uint16_t")[0].astype(np.uint16)
+            rc = _values(sec, path, f"{sym}_{a}r", "uint16_t")[0].astype(np.uint16)
+            sh = _values(sec, path, f"{sym}_{a}h", "uint8_t")[0].astype(np.uint8)
+            mp = _values(sec, path, f"{sym}_{a}m", "uint16_t")[0].astype(np.uint16)
+            if not (st.size == rc.size == sh.size == n - 1 and mp.size == 1 << mb):
+                raise FuzzygenError(f"{sym}: the {a} axis arrays do not match the mesh's {n} nodes", file=str(path))
+            axes.append(sizing.Q15Axis(st, rc, sh, mp, mb))
+        data, line = _values(sec, path, f"{sym}_mdata", "int16_t")
+        q = data.astype(np.int64).reshape(ny, nx)
+        table = sizing.MeshTableQ15(axes[0], axes[1], diag, q.astype(np.int16), 1)
+        lsb = span / sampling.Q15_ONE
+        xb = ex.min + np.append(axes[0].start.astype(float), 65536.0) / 65536.0 * (ex.max - ex.min)
+        yb = ey.min + np.append(axes[1].start.astype(float), 65536.0) / 65536.0 * (ey.max - ey.min)
+        mesh = sizing.Mesh(xb, yb, q.astype(np.float64) * lsb, diag.astype(np.uint8), span, 1)
+
+        def looked(e, d):
+            return table.lookup(sampling.input_to_q15(e, controller.error),
+                                sampling.input_to_q15(d, controller.rate)).astype(np.float64) * lsb
+        return looked, mesh, sizing.q15_slack(mesh), line
+    xn = _values(sec, path, f"{sym}_xn", "float")[0]
+    yn = _values(sec, path, f"{sym}_yn", "float")[0]
+    data, line = _values(sec, path, f"{sym}_mdata", "float")
+    if xn.size != nx or yn.size != ny or data.size != nx * ny:
+        raise FuzzygenError(f"{sym}: the arrays do not match the mesh's {nx} x {ny} nodes", file=str(path))
+    vals = data.astype(np.float32).astype(np.float64).reshape(ny, nx)
+    mesh = sizing.Mesh(xn.astype(np.float32).astype(float), yn.astype(np.float32).astype(float), vals,
+                       diag.astype(np.uint8), span, 1)
+
+    def looked(e, d):
+        return sizing.interp(mesh.xb, mesh.yb, mesh.values, mesh.diag, e, d)
+    return looked, mesh, sizing.f32_slack(mesh), line
 
 
 def _section(text: str, fmt_macro: str) -> str:
@@ -120,9 +197,13 @@ def verify(controller_path: str | Path, directory: str | Path, *, progress=None)
                     continue
                 sec = sections[fmt]
                 off = c_text.find(sec) if sec else 0
-                vals, line = _array(sec, c_path, f"fz_{prefix}_{name}_data", ctype, nx * ny)
+                mesh = None
+                if controller.table.scheme != "uniform":
+                    looked_fn, mesh, rho, line = _read_mesh(sec, c_path, f"fz_{prefix}_{name}", fmt, controller, surf.span)
+                else:
+                    vals, line = _array(sec, c_path, f"fz_{prefix}_{name}_data", ctype, nx * ny)
+                    vals = vals.reshape(ny, nx)
                 line += _line_of(c_text, off) - 1
-                vals = vals.reshape(ny, nx)
                 hm = re.search(rf"#define {macro}_MAX_ERR_{fmt.upper()} ([0-9.eE+-]+)f", h_text)
                 if hm is None:
                     findings.append(Finding(str(h_path), 1, f"{macro}_MAX_ERR_{fmt.upper()} is missing"))
@@ -135,7 +216,18 @@ def verify(controller_path: str | Path, directory: str | Path, *, progress=None)
                 elif abs(float(mclaim) - claim) > 1e-6 * max(claim, 1e-9) + 1e-12:
                     findings.append(Finding(str(m_path), 1, f"surfaces.{name}.bound_{fmt}.value {mclaim} differs from "
                                                             f"{macro}_MAX_ERR_{fmt.upper()} {claim} ({h_path.name}:{claim_line})"))
-                if fmt == "q15":
+                if mesh is not None:   # the table scheme "mesh": its nodes, densified, and the mesh's slack
+                    pe_m, pd_m = bound.dense_grid(controller, (mesh.xb, mesh.yb), PER_CELL)
+                    truth_m = reference.evaluate_fast(controller, pe_m, pd_m)
+                    err = np.abs(looked_fn(pe_m, pd_m) - truth_m[out.name])
+                    k = int(np.argmax(err))
+                    grid_max = float(err[k])
+                    where = (pe_m[k], pd_m[k])
+                    if grid_max <= claim:
+                        b = bound.search(controller, {out.name: lambda x, y, m=mesh: sizing_interp(m, x, y)},
+                                         reference.evaluate_fast, (mesh.xb, mesh.yb), per_cell=PER_CELL,
+                                         rho={out.name: rho}, target={out.name: claim}, truth=truth_m)[out.name]
+                elif fmt == "q15":
                     q = vals.astype(np.int64)
                     lsb = surf.span / sampling.Q15_ONE
                     looked = sampling.lookup_q15(q, sampling.input_to_q15(pe, controller.error),
@@ -147,19 +239,22 @@ def verify(controller_path: str | Path, directory: str | Path, *, progress=None)
                     looked = sampling.lookup_f32(f32, xr, yr, pe, pd)
                     exact = f32.astype(np.float64)
                     rho = tables.f32_lookup_bound(f32)
-                err = np.abs(looked - truth[out.name])
-                k = int(np.argmax(err))
-                grid_max = float(err[k])
+                if mesh is None:
+                    err = np.abs(looked - truth[out.name])
+                    k = int(np.argmax(err))
+                    grid_max = float(err[k])
+                    where = (pe[k], pd[k])
                 if grid_max > claim:  # exceeded at a grid point: no search needed
                     checks.append(Check(f"{controller.name}.{out.name}", fmt, claim, grid_max, float("nan"), us))
                     findings.append(Finding(str(h_path), claim_line,
                                             f"{macro}_MAX_ERR_{fmt.upper()}: claims {claim:.6g} ({claim * us:.3g} us), the "
                                             f"C lookup errs by {grid_max:.6g} ({grid_max * us:.3g} us) at (e, de) = "
-                                            f"({pe[k]:.6g}, {pd[k]:.6g}) (table {c_path.name}:{line})"))
+                                            f"({where[0]:.6g}, {where[1]:.6g}) (table {c_path.name}:{line})"))
                     continue
-                b = bound.search(controller, {out.name: lambda x, y, v=exact: bound.bilinear(v, xr, yr, x, y)},
-                                 reference.evaluate_fast, (nx, ny), per_cell=PER_CELL, rho={out.name: rho},
-                                 target={out.name: claim}, truth=truth)[out.name]
+                if mesh is None:
+                    b = bound.search(controller, {out.name: lambda x, y, v=exact: bound.bilinear(v, xr, yr, x, y)},
+                                     reference.evaluate_fast, (nx, ny), per_cell=PER_CELL, rho={out.name: rho},
+                                     target={out.name: claim}, truth=truth)[out.name]
                 checks.append(Check(f"{controller.name}.{out.name}", fmt, claim, grid_max, b.found + rho, us))
                 if b.open_boxes or b.found + rho > claim:
                     findings.append(Finding(str(h_path), claim_line,

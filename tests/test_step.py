@@ -35,16 +35,6 @@ def _sequence(rng, n):
         yield dd, pp, valid, depth, 2.5 if k < n // 2 else 1.5
 
 
-def _slopes(surface) -> tuple[float, float]:
-    """Max |d surface / d e| and |d surface / d de| of a table, per normalised unit."""
-    t = surface.values
-    ny, nx = t.shape
-    c = surface.controller
-    sx = np.max(np.abs(np.diff(t, axis=1))) * (nx - 1) / (c.error.universe.max - c.error.universe.min)
-    sy = np.max(np.abs(np.diff(t, axis=0))) * (ny - 1) / (c.rate.universe.max - c.rate.universe.min)
-    return float(sx), float(sy)
-
-
 def _step_bound_us(system, r, e_max: dict[str, float]) -> float:
     """Derived bound on |C float32 pulse - float64 mirror pulse| for the same float32 inputs.
 
@@ -53,20 +43,18 @@ def _step_bound_us(system, r, e_max: dict[str, float]) -> float:
     Through the table slopes S_e, S_de, the lookup's own float32 error, k_tau and the steepest
     PWM slope (us per unit thrust), summed over the controllers that add into one thruster.
     """
-    from fuzzygen.tables import f32_lookup_bound
-
     u = 2.0 ** -24
     T = system.control_period_s
     total = 0.0
     per_ctrl = {}
-    for (cname, oname), surf in r._tables.items():
-        c = surf.controller
+    for (cname, oname), rep in r._tables.items():
+        c = rep.surface.controller
         role = next(k for k, v in system.vehicle.roles.items() if v == cname)
         E = e_max[role]
-        se, sd = _slopes(surf)
+        se, sd = rep.slopes()   # table slopes per normalised unit (uniform grid or mesh)
         de_err = 3 * u * 2 * E / T / c.rate.scale
         e_err = 3 * u * E / c.error.scale
-        per_ctrl[(role, oname)] = surf.output.scale * (se * e_err + sd * de_err + f32_lookup_bound(surf.values))
+        per_ctrl[(role, oname)] = rep.surface.output.scale * (se * e_err + sd * de_err + rep.f32_lookup_err())
     pwm = system.vehicle.pwm["right"]
     slope = max(pwm.forward_modifier * (pwm.max_us - pwm.neutral_us - pwm.deadband_us),
                 pwm.reverse_modifier * (pwm.neutral_us - pwm.min_us - pwm.deadband_us))

@@ -106,12 +106,26 @@ def test_c_step_matches_mirror_on_random_steps(g):
 
 
 def test_q15_lookup_matches_mirror_including_steep_tables(g):
+    """fz_lookup_q15 on uniform tables (a 65 x 65 one of the shipped controller's surface,
+    and steep ones that take the 17-bit-difference path) and on the shipped tables (meshes)."""
+    from fuzzygen import tables
+
     ffi, lib = g.host_q15
     rng = np.random.default_rng(5)
     xs, ys = rng.integers(-32768, 32768, 20000), rng.integers(-32768, 32768, 20000)
     steep = np.where(np.add.outer(np.arange(65), np.arange(65)) % 2 == 1, 32767, -32768).astype(np.int16)
     ramp = np.clip(np.add.outer(np.arange(17) * 4000, np.arange(17) * 4100) - 32768, -32768, 32767).astype(np.int16)
-    for data in (g.q15[g.surfaces[1]], steep, ramp):
+    c = g.system.controllers["orientation"]
+    uniform = sampling.to_q15(tables.sample_uniform(c, c.output("T_N2_RM")), 2.0).astype(np.int16)
+    for sym in g.surfaces:   # the generated tables as the step reads them (fz_table_q15_t)
+        t = getattr(lib, f"fzpy_{sym}")()
+        got = np.array([lib.fz_lookup_q15(t, int(x), int(y)) for x, y in zip(xs[:5000], ys[:5000])])
+        mirror = g.q15[sym]
+        want = mirror.lookup(xs[:5000], ys[:5000]) if not isinstance(mirror, np.ndarray) else \
+            sampling.lookup_q15(mirror, xs[:5000], ys[:5000])
+        assert (got == want).all(), sym
+        assert [fixed.lookup_q15(mirror, int(x), int(y)) for x, y in zip(xs[:200], ys[:200])] == list(got[:200])
+    for data in (uniform, steep, ramp):
         ny, nx = data.shape
         buf = ffi.new("int16_t[]", data.ravel().tolist())
         t = ffi.new("fz_table_q15_t *", {"nx": nx, "ny": ny, "shift_x": sampling.q15_shift(nx),

@@ -74,7 +74,10 @@ controllers:
           N: [R,   R,   NM]
           Z: [R,   NM,  F]
           P: [NM,  F,   F]
-    table: {points: [65, 65], dtype: [float32, q15]}
+    # table scheme "mesh": a crease-aligned triangle mesh sized so that its error bound over the
+    # whole domain is within 1 us of ESC pulse (README "Table schemes"); points: the grid of the
+    # uniform table kept for comparison (fuzzygen report)
+    table: {points: [65, 65], dtype: [float32, q15], scheme: mesh, tolerance: {us: 1.0}, budget_bytes: 16384}
 
   orientation:
     description: >-
@@ -150,7 +153,7 @@ controllers:
           Z:  [SR/SF, SR/SF, NM/NM, SF/SR, SF/SR]
           P:  [SR/SF, NM/NM, SF/SR, SF/SR, F/R]
           VP: [NM/NM, SF/SR, SF/SR, F/R,   F/R]
-    table: {points: [65, 65], dtype: [float32, q15]}
+    table: {points: [65, 65], dtype: [float32, q15], scheme: mesh, tolerance: {us: 1.0}, budget_bytes: 16384}
 
   depth:
     description: >-
@@ -208,7 +211,10 @@ controllers:
           Z:  [NB, NS, Z,  PS, PB]
           PS: [NS, Z,  PS, PB, PB]
           PB: [Z,  PS, PB, PB, PB]
-    table: {points: [65, 65], dtype: [float32, q15]}
+    # 5 us, not 1: with k_tau = 1 a us is half what it is for the horizontal outputs, and the
+    # sizer's meshes stop improving at 2.8 us (65 x 65 to 81 x 81 nodes, 10-15 KB); 5 us takes
+    # 57 x 57 nodes (7.8 KB), which keeps the ATmega2560 image within 40 KB (README "Table schemes")
+    table: {points: [65, 65], dtype: [float32, q15], scheme: mesh, tolerance: {us: 5.0}, budget_bytes: 16384}
 
 vehicle:
   controllers: {distance: distance, orientation: orientation, depth: depth}

@@ -24,6 +24,16 @@
 __asm__(
     ".ifndef fz_avr_lookup_macros\n"
     ".set fz_avr_lookup_macros, 1\n"
+    /* branch to lbl when the table at Z has a mesh (its mesh pointer, at Z+36, is not NULL);
+     * r0 clobbered */
+    ".macro FZ_IF_MESH lbl\n"
+    "    ldd  r0, Z+36\n"
+    "    tst  r0\n"
+    "    brne \\lbl\n"
+    "    ldd  r0, Z+37\n"
+    "    tst  r0\n"
+    "    brne \\lbl\n"
+    ".endm\n"
     ".macro FZ_LERP_PRODUCT dL, dH, fL, fH\n"
     "    mulsu \\dH, \\fH\n"
     "    movw r16, r0\n"
@@ -121,6 +131,7 @@ __asm__(
     /* FZ_LOOKUP1_NS: fz_lookup_q15_ns() inline: t r25:r24, x r23:r22, y r21:r20 -> r25:r24 */
     ".macro FZ_LOOKUP1_NS\n"
     "    movw r30, r24\n"          /* Z = t */
+    "    FZ_IF_MESH 78f\n"         /* a mesh: the C (fz_mesh_lookup_q15) */
     "    ld   r18, Z\n"            /* nx */
     "    ldd  r19, Z+1\n"
     "    ldd  r26, Z+2\n"          /* ny */
@@ -156,7 +167,9 @@ __asm__(
     "    ldd  r7, Z+35\n"
     "    movw r22, r20\n"         /* x */
     "    movw r20, r18\n"         /* y */
+    "    FZ_IF_MESH 8f\n"         /* b is a mesh: the C */
     "    movw r30, r24\n"         /* Z = a */
+    "    FZ_IF_MESH 8f\n"
     "    ld   r18, Z\n"           /* nx */
     "    ldd  r19, Z+1\n"
     "    ldd  r26, Z+2\n"         /* ny */

@@ -31,8 +31,9 @@
 
 #include <stdint.h>
 
-/* No #include "fz_table.h" here: fz_table.h includes this header in mesh builds
- * (FZ_TABLE_FORMAT = FZ_FORMAT_MESH_F32 / _Q15) to make fz_surface_t a mesh. */
+/* No #include "fz_table.h" here: fz_table.h includes this header (a table of the scheme
+ * "mesh" points at a mesh; mesh builds, FZ_TABLE_FORMAT = FZ_FORMAT_MESH_F32 / _Q15, make
+ * fz_surface_t a mesh). */
 
 #ifdef __cplusplus
 extern "C" {

@@ -20,12 +20,14 @@
 
 #include <stdint.h>
 
+#include "fz_mesh.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
 
 /** Layout version of the generated tables; generated files check it with #error. */
-#define FZ_TABLE_ABI 2
+#define FZ_TABLE_ABI 3
 
 #define FZ_FORMAT_F32 1 /**< float32 tables (FPU targets, host) */
 #define FZ_FORMAT_Q15 2 /**< Q15 int16 tables (AVR, Cortex-M0+) */
@@ -83,6 +85,8 @@ typedef struct {
     uint16_t ny;        /**< points along y (rate), >= 2 */
     float x_max;        /**< last grid x */
     float y_max;        /**< last grid y */
+    const fz_mesh_f32_t *mesh; /**< NULL: the uniform grid above; else the surface is this mesh
+                                    (fz_mesh.h) and fz_lookup_f32() returns fz_mesh_lookup_f32() */
 } fz_table_f32_t;
 
 /**
@@ -104,7 +108,10 @@ typedef struct {
     float x_qscale;       /**< 65536 / (x_max - x_min): Q15 counts per input unit */
     float y_qscale;
     float out_lsb;        /**< output value of 1 LSB: out_span / 32768 */
-    const int16_t *data;  /**< ny rows of nx Q15 values (FZ_PROGMEM on AVR) */
+    const int16_t *data;  /**< ny rows of nx Q15 values (FZ_PROGMEM on AVR); NULL with a mesh */
+    const fz_mesh_q15_t *mesh; /**< NULL: the uniform grid above; else the surface is this mesh
+                                    (fz_mesh.h: the table scheme "mesh") and fz_lookup_q15()
+                                    returns fz_mesh_lookup_q15() */
 } fz_table_q15_t;
 
 /**
@@ -186,10 +193,8 @@ typedef fz_table_q15_t fz_surface_t; /**< the table type of this build */
 #elif FZ_TABLE_FORMAT == FZ_FORMAT_F32
 typedef fz_table_f32_t fz_surface_t; /**< the table type of this build */
 #elif FZ_TABLE_FORMAT == FZ_FORMAT_MESH_F32
-#include "fz_mesh.h"
 typedef fz_mesh_f32_t fz_surface_t; /**< the table type of this build (surfaces from <name>_mesh.c) */
 #elif FZ_TABLE_FORMAT == FZ_FORMAT_MESH_Q15
-#include "fz_mesh.h"
 typedef fz_mesh_q15_t fz_surface_t; /**< the table type of this build (surfaces from <name>_mesh.c) */
 #else
 #error "FZ_TABLE_FORMAT must be FZ_FORMAT_F32 or FZ_FORMAT_Q15"

@@ -24,13 +24,14 @@ static float fz_clampf(float v, float lo, float hi)
  * ABI (t in r0, x in s0, y in s1, result in s0): VCVT.U32.F32 rounds toward zero and saturates
  * (NaN would give 0, so NaN is caught first by one unordered compare of x with y), UMULL splits
  * the Q0.32 axis position into cell and fraction, VCVT.F32.U32 #32 converts the fraction.
- * Only caller-saved registers are used, so there is no stack frame.
+ * Only caller-saved registers are used, so there is no stack frame. A table with a mesh
+ * (t->mesh != NULL) tail-calls fz_mesh_lookup_f32().
  */
 typedef char fz_f32_layout_check[(offsetof(fz_table_f32_t, x_cells) == 0 && offsetof(fz_table_f32_t, y_cells) == 4
                                   && offsetof(fz_table_f32_t, x_min) == 8 && offsetof(fz_table_f32_t, x_scale) == 12
                                   && offsetof(fz_table_f32_t, y_min) == 16 && offsetof(fz_table_f32_t, y_scale) == 20
                                   && offsetof(fz_table_f32_t, data) == 24 && offsetof(fz_table_f32_t, nx) == 28
-                                  && sizeof(void *) == 4) ? 1 : -1];
+                                  && offsetof(fz_table_f32_t, mesh) == 40 && sizeof(void *) == 4) ? 1 : -1];
 
 __asm__(
     "    .pushsection .text.fz_lookup_f32,\"ax\",%progbits\n"
@@ -41,7 +42,11 @@ __asm__(
     "    .type fz_lookup_f32, %function\n"
     "    .thumb_func\n"
     "fz_lookup_f32:\n"
-    "    vcmp.f32     s0, s1\n"
+    "    ldr          r1, [r0, #40]\n"     /* t->mesh */
+    "    cbz          r1, 2f\n"
+    "    mov          r0, r1\n"
+    "    b.w          fz_mesh_lookup_f32\n" /* a mesh: its lookup, x and y still in s0, s1 */
+    "2:  vcmp.f32     s0, s1\n"
     "    vmrs         APSR_nzcv, fpscr\n"
     "    bvs          1f\n"                 /* x or y is NaN */
     "    ldmia        r0!, {r1, r2}\n"      /* x_cells, y_cells */
@@ -137,6 +142,9 @@ float fz_lookup_f32(const fz_table_f32_t *t, float x, float y)
     const float *p;
     const float *q;
 
+    if (t->mesh != NULL) {
+        return fz_mesh_lookup_f32(t->mesh, x, y);
+    }
     if (FZ_ISNAN(x) || FZ_ISNAN(y)) {
         return 0.0f;
     }
@@ -207,11 +215,20 @@ int16_t fz_lookup_q15_c(const fz_table_q15_t *t, int16_t x, int16_t y) __attribu
 int16_t FZ_LOOKUP_Q15_C(const fz_table_q15_t *t, int16_t x, int16_t y)
 {
     const uint16_t nx = t->nx;
-    const uint32_t px = (uint32_t)((uint16_t)x ^ 0x8000u) * (uint16_t)(nx - 1u); /* x + 32768 */
-    const uint32_t py = (uint32_t)((uint16_t)y ^ 0x8000u) * (uint16_t)(t->ny - 1u);
-    const int16_t *p = t->data + ((size_t)(uint16_t)(py >> 16) * nx + (uint16_t)(px >> 16));
-    const int16_t top = fz_lerp_q15(FZ_READ_Q15(p), FZ_READ_Q15(p + 1), (uint16_t)px);
-    const int16_t bot = fz_lerp_q15(FZ_READ_Q15(p + nx), FZ_READ_Q15(p + nx + 1), (uint16_t)px);
+    uint32_t px;
+    uint32_t py;
+    const int16_t *p;
+    int16_t top;
+    int16_t bot;
+
+    if (t->mesh != NULL) {
+        return fz_mesh_lookup_q15(t->mesh, x, y);
+    }
+    px = (uint32_t)((uint16_t)x ^ 0x8000u) * (uint16_t)(nx - 1u); /* x + 32768 */
+    py = (uint32_t)((uint16_t)y ^ 0x8000u) * (uint16_t)(t->ny - 1u);
+    p = t->data + ((size_t)(uint16_t)(py >> 16) * nx + (uint16_t)(px >> 16));
+    top = fz_lerp_q15(FZ_READ_Q15(p), FZ_READ_Q15(p + 1), (uint16_t)px);
+    bot = fz_lerp_q15(FZ_READ_Q15(p + nx), FZ_READ_Q15(p + nx + 1), (uint16_t)px);
     return fz_lerp_q15(top, bot, (uint16_t)py);
 }
 
@@ -225,7 +242,8 @@ int16_t FZ_LOOKUP_Q15_C(const fz_table_q15_t *t, int16_t x, int16_t y)
  * difference is d -+ 2^16, so the high word is corrected by -+ f.
  */
 typedef char fz_q15_layout_check[(offsetof(fz_table_q15_t, nx) == 0 && offsetof(fz_table_q15_t, ny) == 2
-                                  && offsetof(fz_table_q15_t, data) == 34 && sizeof(void *) == 2) ? 1 : -1];
+                                  && offsetof(fz_table_q15_t, data) == 34 && offsetof(fz_table_q15_t, mesh) == 36
+                                  && sizeof(void *) == 2) ? 1 : -1];
 
 #include "fz_avr_lookup.h"
 
@@ -235,6 +253,7 @@ __asm__(
     ".type fz_lookup_q15, @function\n"
     "fz_lookup_q15:\n"
     "    movw r30, r24\n"          /* Z = t */
+    "    FZ_IF_MESH 8f\n"          /* a mesh: the C (fz_mesh_lookup_q15) */
     "    ld   r18, Z\n"            /* nx */
     "    ldd  r19, Z+1\n"
     "    ldd  r26, Z+2\n"          /* ny */
@@ -264,6 +283,7 @@ __asm__(
     ".type fz_lookup_q15_ns, @function\n"
     "fz_lookup_q15_ns:\n"
     "    movw r30, r24\n"          /* Z = t */
+    "    FZ_IF_MESH 8f\n"
     "    ld   r18, Z\n"            /* nx */
     "    ldd  r19, Z+1\n"
     "    ldd  r26, Z+2\n"          /* ny */

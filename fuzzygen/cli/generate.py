@@ -16,8 +16,8 @@ def add_parser(sub) -> None:
                        description="Sample every controller of CONTROLLER.yaml, measure the tables "
                                    "against the scikit-fuzzy reference and write <name>_tables.h, "
                                    "<name>_tables.c and <name>.json into DIR; with a table.scheme of "
-                                   "mesh or auto also <name>_mesh.{h,c} (error-bounded meshes, exit "
-                                   "status 3 if a tolerance is not met within its budget). With --check, "
+                                   "mesh or auto the tables are error-bounded meshes sized to the "
+                                   "tolerance (exit status 3 if a bound misses it within the budget). With --check, "
                                    "exit status 3 if the files in DIR are out of date.",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
@@ -67,15 +67,12 @@ def run(args) -> int:
             print(f"{system.source}:{line}: warning: vehicle: no fixed-point configuration: {exc}; "
                   f"{system.name.lower()}_q15.c holds an #error, so only a build that uses fz_step_q15 fails",
                   file=sys.stderr)
-    missed: list[str] = []
-    if any(c.table.scheme != "uniform" for c in system.controllers.values()):
-        from .. import meshgen
-
-        log("sizing error-bounded meshes (table.scheme: mesh/auto)")
-        with limits.evaluation_errors(system):
-            sized = meshgen.size_system(system, progress=None if args.quiet else log)
-        files.update(meshgen.render(system, sized))
-        missed = [f"{s.title} ({dt})" for s in sized for dt, d in s.designs.items() if not (d.met and s.bound_met(dt))]
+    # the table scheme "mesh": the tables are meshes sized to the tolerance; one whose bound
+    # misses it within the budget is written (the best reached) and reported
+    missed = [f"{r.controller.name}.{s.surface.output.name} ({dt}: bound {s.describe(s.mesh.bound(dt))}, "
+              f"tolerance {s.describe(s.mesh.tolerance)})"
+              for r in reports for s in r.surfaces if s.mesh is not None
+              for dt in ("q15", "float32") if not s.mesh.bound_met(dt)]
     if f"{system.name.lower()}.json" in files:   # N-input-only systems have no manifest yet
         files = seal(files, f"{system.name.lower()}.json")
     if args.check:
@@ -96,7 +93,7 @@ def run(args) -> int:
         for name in written:
             print(f"wrote {name}")
     if missed:
-        print(f"fuzzygen: tolerance not met within the budget for: {', '.join(missed)}; the mesh files "
-              f"hold the best tables reached (see 'fuzzygen report')", file=sys.stderr)
+        print(f"fuzzygen: tolerance not met within the budget for: {', '.join(missed)}; the tables "
+              f"hold the best meshes reached (see 'fuzzygen report')", file=sys.stderr)
         return EXIT_NOT_MET
     return 0

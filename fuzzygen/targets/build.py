@@ -27,7 +27,7 @@ from ..errors import FuzzygenError
 
 WARN = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
         "-Wdouble-promotion", "-Wfloat-equal", "-Wcast-align")
-CORE = ("fz_table.c", "fz_mixer.c", "fz_step.c")
+CORE = ("fz_table.c", "fz_mesh.c", "fz_mixer.c", "fz_step.c")
 M4F = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
 M0P = ("-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft")
 

@@ -352,8 +352,11 @@ def render(system: System, env, base: dict, mirror: bool = True) -> dict[str, st
 # The bit-exact mirror of fz_step_q15
 # ----------------------------------------------------------------------------------------
 
-def lookup_q15(table: np.ndarray, x: int, y: int) -> int:
-    """Scalar ``fz_lookup_q15`` (the same numbers as :func:`fuzzygen.sampling.lookup_q15`)."""
+def lookup_q15(table, x: int, y: int) -> int:
+    """Scalar ``fz_lookup_q15`` (the same numbers as :func:`fuzzygen.sampling.lookup_q15`, and as
+    :meth:`fuzzygen.sizing.MeshTableQ15.lookup` for a table of the scheme "mesh")."""
+    if not isinstance(table, np.ndarray):
+        return int(table.lookup(np.array([x]), np.array([y]))[0])
     ny, nx = table.shape
     px = ((x + 32768) & 0xFFFF) * (nx - 1)
     py = ((y + 32768) & 0xFFFF) * (ny - 1)
@@ -430,7 +433,7 @@ class FixedStep:
 
     def __init__(self, vehicle: FixedVehicle, tables: Mapping[str, np.ndarray]) -> None:
         self.v = vehicle
-        self.tables = {k: np.asarray(a, dtype=np.int64) for k, a in tables.items()}
+        self.tables = {k: np.asarray(a, dtype=np.int64) if isinstance(a, np.ndarray) else a for k, a in tables.items()}
         self.reset()
 
     def reset(self) -> None:
@@ -536,12 +539,35 @@ class SurfaceSlope:
     span: float
 
     @classmethod
-    def of(cls, table_f32: np.ndarray, span: float) -> "SurfaceSlope":
+    def of(cls, table_f32, span: float) -> "SurfaceSlope":
+        if not isinstance(table_f32, np.ndarray):   # a mesh (sizing.MeshTableF32)
+            gx, gy = table_f32.slopes_per_count()
+            return cls(gx, gy, span)
         t = np.asarray(table_f32, dtype=np.float64)
         ny, nx = t.shape
         gx = float(np.abs(np.diff(t, axis=1)).max()) * (nx - 1) / 65536.0
         gy = float(np.abs(np.diff(t, axis=0)).max()) * (ny - 1) / 65536.0
         return cls(gx, gy, span)
+
+
+def lookup_error(table_f32, span: float) -> float:
+    """|Q15 lookup - float32 lookup| of one surface at the same input position, output units.
+
+    Uniform tables: the Q15 entries (0.5 LSB) and fz_lookup_q15's rounding (1 LSB), plus the
+    float32 lookup's tolerance. A mesh (both builds hold the same nodes): the entries (0.5 LSB)
+    and the barycentric sum's rounding (0.5 LSB); the Q15 fraction within 2 counts of 32768,
+    which moves the value by 2 / 32768 of the largest neighbour difference per axis
+    (:func:`fuzzygen.sizing.q15_interp_slack`); the float32 lookup's roundings
+    (:func:`fuzzygen.sizing.f32_slack`, on the float32 values) and the float32 values' own rounding.
+    """
+    if isinstance(table_f32, np.ndarray):
+        return LOOKUP_Q15_LSB * span / 32768 + F32_LOOKUP_TOL
+    v = table_f32.data.astype(np.float64)
+    ddx = float(np.max(np.abs(np.diff(v, axis=1))))
+    ddy = float(np.max(np.abs(np.diff(v, axis=0))))
+    m = float(np.max(np.abs(v)))
+    f32 = 2.0 ** -24 * (6 * max(ddx, ddy) + 8 * m + 4 * 2 * max(ddx, ddy)) + 2.0 ** -24 * m
+    return span / 32768 + 2.0 * (ddx + ddy) / 32768 + f32
 
 
 @dataclass
@@ -570,18 +596,22 @@ class BoundTracker:
         self.v = fv
         self.slopes: dict[str, SurfaceSlope] = {}
         self.ks: dict[str, float] = {}
+        self.lookup_err: dict[str, float] = {}
         for f in fv.fpds:
             c = system.controllers[f.controller]
             for sym, name in zip(f.surfaces, f.outputs):
                 o = c.output(name)
-                self.slopes[sym] = SurfaceSlope.of(tables_f32[sym], sampling.output_span(o))
-                self.ks[sym] = o.scale * sampling.output_span(o)
+                span = sampling.output_span(o)
+                self.slopes[sym] = SurfaceSlope.of(tables_f32[sym], span)
+                self.ks[sym] = o.scale * span
+                self.lookup_err[sym] = lookup_error(tables_f32[sym], span)
         # a mirrored output is the first's lookup negated: add how far the float tables are from
         # negations of each other, and the saturation of -(-32768) to 32767 (1 LSB)
         self.mirror_dev: dict[str, float] = {}
         for f in fv.fpds:
             if f.mirror:
-                a, b = (np.asarray(tables_f32[x], dtype=np.float64) for x in f.surfaces)
+                a, b = (np.asarray(getattr(tables_f32[x], "data", tables_f32[x]), dtype=np.float64)
+                        for x in f.surfaces)   # meshes of a mirrored pair share their nodes
                 self.mirror_dev[f.surfaces[1]] = float(np.abs(a + b).max()) + self.slopes[f.surfaces[0]].span / 32768
         self.cruise_f = float(np.float32(system.vehicle.supervisor.cruise_thrust))
         self.trim_f = float(np.float32(system.vehicle.vertical_trim))
@@ -617,8 +647,7 @@ class BoundTracker:
         out = []
         for sym, k in zip(f.surfaces, f.k_tau):
             sl, ks = self.slopes[sym], self.ks[sym]
-            dv = (sl.gx * pos_e + sl.gy * pos_de + LOOKUP_Q15_LSB * sl.span / 32768 + F32_LOOKUP_TOL
-                  + self.mirror_dev.get(sym, 0.0))
+            dv = sl.gx * pos_e + sl.gy * pos_de + self.lookup_err[sym] + self.mirror_dev.get(sym, 0.0)
             out.append(ks / sl.span * dv + abs(k / 16384.0 - ks) + 1 / 32768 + U32)
         return out
 

@@ -20,8 +20,8 @@ class Golden:
     generated_c: Path
     prefix: str
     surfaces: list[str]                 # C symbols of the tables, in FPD order
-    q15: dict[str, np.ndarray]
-    f32: dict[str, np.ndarray]
+    q15: dict                           # symbol -> uniform array or sizing.MeshTableQ15
+    f32: dict                           # symbol -> uniform array or sizing.MeshTableF32
     host_q15: tuple                     # (ffi, lib) with fz_step_q15
     host_f32: tuple                     # (ffi, lib) float32 tables
     vectors: list[vectors.Vector]
@@ -45,14 +45,6 @@ class Golden:
                 for t, x, y in self.float_points()]
 
 
-def _f32_tables(ffi, lib, symbols) -> dict[str, np.ndarray]:
-    out = {}
-    for s in symbols:
-        t = getattr(lib, f"fzpy_{s}")()
-        out[s] = np.frombuffer(ffi.buffer(t.data, 4 * t.nx * t.ny), dtype=np.float32).reshape(t.ny, t.nx).copy()
-    return out
-
-
 @functools.lru_cache(maxsize=None)
 def load(controller: str | None = None) -> Golden:
     """The golden context of a controller file (default: firmware/controllers/openrov.yaml)."""
@@ -66,7 +58,7 @@ def load(controller: str | None = None) -> Golden:
     hq = host.load(gen, "q15")
     hf = cbind.load(gen, "f32")
     q15 = host.q15_tables(*hq, surfaces)
-    f32 = _f32_tables(*hf, surfaces)
+    f32 = host.f32_tables(*hf, surfaces)
     vs = vectors.golden_vectors(fv)
     fres = vectors.expected_fixed(fv, q15, vs)
     vehicle = f"fz_{prefix}_vehicle"

@@ -74,12 +74,66 @@ def load(generated_c: str | Path, fmt: str = "q15", *, extra_cflags: tuple[str, 
                                    *sorted((fw / "include").glob("*.h"))])
 
 
-def q15_tables(ffi, lib, symbols) -> dict[str, np.ndarray]:
-    """The Q15 tables of a Q15 build, ``{symbol: array (ny, nx)}``."""
+def _array(ffi, ptr, n: int, dtype) -> np.ndarray:
+    return np.frombuffer(ffi.buffer(ptr, n * np.dtype(dtype).itemsize), dtype=dtype).copy()
+
+
+def _cells(m) -> tuple[int, int]:
+    """Cells (order 1) or elements (order 2) of a mesh struct along x and y."""
+    return (m.nx - 1) // m.order, (m.ny - 1) // m.order
+
+
+def _diag(ffi, m) -> np.ndarray:
+    cx, cy = _cells(m)
+    bits = np.unpackbits(_array(ffi, m.diag, (cx * cy + 7) // 8, np.uint8), bitorder="little")
+    return bits[:cx * cy].reshape(cy, cx).astype(bool)
+
+
+def mesh_q15(ffi, m) -> "sizing.MeshTableQ15":
+    """A ``fz_mesh_q15_t`` of a build as :class:`fuzzygen.sizing.MeshTableQ15`."""
+    from .. import sizing
+
+    cx, cy = _cells(m)
+    axes = []
+    for start, recip, shift, mp, mbits, n in ((m.x_start, m.x_recip, m.x_shift, m.x_map, m.mbits_x, cx),
+                                              (m.y_start, m.y_recip, m.y_shift, m.y_map, m.mbits_y, cy)):
+        axes.append(sizing.Q15Axis(_array(ffi, start, n, np.uint16), _array(ffi, recip, n, np.uint16),
+                                   _array(ffi, shift, n, np.uint8), _array(ffi, mp, 1 << mbits, np.uint16), int(mbits)))
+    data = _array(ffi, m.data, m.nx * m.ny, np.int16).reshape(m.ny, m.nx)
+    return sizing.MeshTableQ15(axes[0], axes[1], _diag(ffi, m), data, int(m.order))
+
+
+def mesh_f32(ffi, m) -> "sizing.MeshTableF32":
+    """A ``fz_mesh_f32_t`` of a build as :class:`fuzzygen.sizing.MeshTableF32`."""
+    from .. import sizing
+
+    data = _array(ffi, m.data, m.nx * m.ny, np.float32).reshape(m.ny, m.nx)
+    return sizing.MeshTableF32(_array(ffi, m.x_node, m.nx, np.float32), _array(ffi, m.y_node, m.ny, np.float32),
+                               _diag(ffi, m), data, int(m.order))
+
+
+def q15_tables(ffi, lib, symbols) -> dict:
+    """The Q15 tables of a Q15 build, ``{symbol: array (ny, nx)}`` for a uniform table and
+    :class:`fuzzygen.sizing.MeshTableQ15` for one of the scheme "mesh"."""
     out = {}
     for s in symbols:
         t = getattr(lib, f"fzpy_{s}")()
-        out[s] = np.frombuffer(ffi.buffer(t.data, 2 * t.nx * t.ny), dtype=np.int16).reshape(t.ny, t.nx).copy()
+        if t.mesh != ffi.NULL:
+            out[s] = mesh_q15(ffi, t.mesh)
+        else:
+            out[s] = np.frombuffer(ffi.buffer(t.data, 2 * t.nx * t.ny), dtype=np.int16).reshape(t.ny, t.nx).copy()
+    return out
+
+
+def f32_tables(ffi, lib, symbols) -> dict:
+    """The float32 tables of a float32 build (arrays, or :class:`fuzzygen.sizing.MeshTableF32`)."""
+    out = {}
+    for s in symbols:
+        t = getattr(lib, f"fzpy_{s}")()
+        if t.mesh != ffi.NULL:
+            out[s] = mesh_f32(ffi, t.mesh)
+        else:
+            out[s] = np.frombuffer(ffi.buffer(t.data, 4 * t.nx * t.ny), dtype=np.float32).reshape(t.ny, t.nx).copy()
     return out
 
 
