@@ -148,6 +148,7 @@ def cmsis_anchor(g, cmsis_dir: Path | None) -> tuple[float, int] | None:
     fw = cbind.firmware_dir()
     work = Path(tempfile.mkdtemp(prefix="fzb_cmsis_"))
     tab = g.f32[g.surfaces[1]]
+    tab = np.asarray(getattr(tab, "data", tab))   # a mesh's node values: a grid of the same size
     ny, nx = tab.shape
     (work / "fzb_cmsis_table.h").write_text(
         f"#define FZB_NX {nx}\n#define FZB_NY {ny}\nstatic const float fzb_table[{nx * ny}] = {{ "

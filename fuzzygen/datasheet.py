@@ -29,6 +29,10 @@ from .errors import FuzzygenError
 
 F_CPU = 16e6
 GOAL_AVR_STEP = 2000
+#: per surface: the bound of the shipped table, µs of ESC pulse, and its bytes (informative: the
+#: controller file's own tolerance is what fails the datasheet)
+GOAL_SURFACE_US = 1.0
+GOAL_SURFACE_BYTES = 16384
 GOAL_AVR_LOOKUP = 250
 #: flash / RAM of the MCUs the images are measured against
 MCU = {"atmega2560": ("ATmega2560", 40 * 1024, 1024), "atmega328p": ("ATmega328P (Arduino Uno)", 32 * 1024, 2048)}
@@ -67,9 +71,11 @@ def surface_rows(manifest: dict) -> list[dict]:
     for name, s in sorted(manifest["surfaces"].items()):
         q = s["error_q15"]
         bound = s.get("bound_q15", {}).get("value")
-        rows.append({"name": name, "scheme": s.get("scheme", "bilinear"), "grid": f"{s['nx']}x{s['ny']}",
-                     "bytes": s["bytes_q15"], "us_per_unit": s["us_per_unit"], "sample_max": q["max"],
-                     "bound": bound, "mirrored": s.get("mirrored_by")})
+        scheme = s.get("scheme", "uniform")
+        rows.append({"name": name, "scheme": "bilinear" if scheme == "uniform" else scheme,
+                     "grid": f"{s['nx']}x{s['ny']}", "bytes": s["bytes_q15"], "us_per_unit": s["us_per_unit"],
+                     "sample_max": q["max"], "bound": bound, "mirrored": s.get("mirrored_by"),
+                     "tolerance": s.get("tolerance")})
     return rows
 
 
@@ -170,13 +176,19 @@ def _run(args) -> int:
         print("  Cortex-M: arm-none-eabi-gcc / unicorn not installed")
 
     print(f"\nSurfaces ({mpath.name}; error in output units and in us of ESC pulse: k_tau x steepest PWM slope)")
-    print(f"  {'surface':<22} {'scheme':<9} {'grid':<8} {'Q15 bytes':>9}  {'error bound':>22}  sample max")
+    print(f"  {'surface':<22} {'scheme':<9} {'grid':<8} {'Q15 bytes':>9}  {'error bound':>22}  "
+          f"{'tolerance':>9}  {'<= 1 us, 16 KB':<15} sample max")
     for r in surface_rows(manifest):
         bound = (f"{r['bound']:.5f} ({r['bound'] * r['us_per_unit']:5.2f} us)" if r["bound"] is not None
                  else "no bound recorded")
         note = f"  (read as -{r['mirrored']})" if r["mirrored"] else ""
-        print(f"  {r['name']:<22} {r['scheme']:<9} {r['grid']:<8} {r['bytes']:>9,}  {bound:>22}  "
-              f"{r['sample_max']:.5f} ({r['sample_max'] * r['us_per_unit']:.2f} us){note}")
+        tol = f"{r['tolerance'] * r['us_per_unit']:.2f} us" if r["tolerance"] else "-"
+        goal = (r["bound"] is not None and r["bound"] * r["us_per_unit"] <= GOAL_SURFACE_US
+                and r["bytes"] <= GOAL_SURFACE_BYTES)
+        print(f"  {r['name']:<22} {r['scheme']:<9} {r['grid']:<8} {r['bytes']:>9,}  {bound:>22}  {tol:>9}  "
+              f"{'met' if goal else 'NOT MET':<15} {r['sample_max']:.5f} ({r['sample_max'] * r['us_per_unit']:.2f} us){note}")
+        if r["tolerance"] and (r["bound"] is None or r["bound"] > r["tolerance"]):
+            failed.append(f"{r['name']}: bound above the tolerance its controller file asks")
     if failed:
         print("\ngoals not met: " + "; ".join(failed))
         return 3

@@ -38,6 +38,30 @@ def c_q15():
     return cbind.load(GENERATED / "openrov_tables.c", "q15")
 
 
+#: the table spec of a uniform 65 x 65 table (the shipped controller's grid, without the scheme "mesh")
+UNIFORM_TABLE = "table: {points: [65, 65], dtype: [float32, q15]}"
+
+
+def uniform_text(text: str | None = None) -> str:
+    """The shipped controller (or ``text``) with uniform bilinear tables instead of meshes: the
+    variant the tests of the uniform-table paths (fz_lookup_q15's grid arithmetic, its AVR and
+    M4F assembly) run on."""
+    import re
+
+    text = CONTROLLER.read_text() if text is None else text
+    new, n = re.subn(r"table: \{points: \[65, 65\], dtype: \[float32, q15\][^\n]*\}", UNIFORM_TABLE, text)
+    assert n == 3, "the shipped controller's three table specs"
+    return new
+
+
+@pytest.fixture(scope="session")
+def uniform_controller(tmp_path_factory) -> Path:
+    """A copy of the shipped controller with uniform tables (its files are generated on first use)."""
+    path = tmp_path_factory.mktemp("uniform") / "openrov.yaml"
+    path.write_text(uniform_text())
+    return path
+
+
 def surface_ptr(lib, system_name: str, c_name: str):
     """Address of a generated surface: fz_<system>_<controller>_<output>."""
     return getattr(lib, f"fzpy_fz_{system_name}_{c_name}")()

@@ -160,7 +160,7 @@ def test_header_without_vehicle_has_scales_and_fpd_config_and_its_sources_link(t
     assert "extern const fz_fpd_config_t fz_tiny_dist_fpd;" in header
     assert "fz_vehicle_config_t" not in header
     srcs = _listed_sources(header, "fz_fpd_step")
-    assert srcs == ["fz_table.c", "fz_mixer.c", "fz_step.c", "tiny_tables.c"]
+    assert srcs == ["fz_table.c", "fz_mesh.c", "fz_mixer.c", "fz_step.c", "tiny_tables.c"]
     es = [-3.0, -1.0, -0.3, 0.0, 0.25, 0.7, 1.9, 5.0]
     main_c = ('#include <stdio.h>\n#include "tiny_tables.h"\nint main(void) {\n'
               f'    static const float es[{len(es)}] = {{{", ".join(f"{e}f" for e in es)}}};\n'

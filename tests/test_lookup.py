@@ -130,8 +130,11 @@ def test_q15_input_conversion_matches_mirror(c_f32, system):
 
 @pytest.mark.parametrize("name", ["distance_t_n1", "orientation_t_n2_rm", "orientation_t_n2_lm", "depth_t_z"])
 def test_generated_tables_match_python_mirrors(c_f32, c_q15, system, name):
-    """The committed tables evaluate in C exactly as the generator's mirrors say."""
-    from fuzzygen import tables as tb
+    """The committed tables (meshes, the table scheme "mesh") evaluate in C as the mirrors say:
+    Q15 bit-exact (fz_mesh_lookup_q15 read back from the build), float32 within the derived
+    float32 arithmetic bound of the exact interpolation of its float32 nodes and values."""
+    from fuzzygen import sizing
+    from fuzzygen.targets import host
 
     ctrl_name = name.split("_t_")[0]
     ctrl = system.controllers[ctrl_name]
@@ -140,18 +143,24 @@ def test_generated_tables_match_python_mirrors(c_f32, c_q15, system, name):
     x, y = _inputs(rng, 5000)
     ffi, lib = c_f32
     s32 = surface_ptr(lib, "openrov", name)
-    table = np.frombuffer(ffi.buffer(s32.data, 4 * s32.nx * s32.ny), dtype=np.float32).reshape(s32.ny, s32.nx)
+    assert s32.mesh != ffi.NULL and s32.data == ffi.NULL
+    m32 = host.mesh_f32(ffi, s32.mesh)
     got = np.array([lib.fz_surface_eval(s32, a, b) for a, b in zip(x, y)])
-    from fuzzygen.sampling import Surface
-
-    surf = Surface(ctrl, out, table.astype(np.float64))
-    diff = float(np.max(np.abs(got - tb.lookup_f32(surf, x, y))))
-    FIGURES.append(f"lookup {name}: max |C float32 - Python| = {diff:.3g} (derived bound "
-                   f"{f32_lookup_bound(table):.3g}); Q15 bit-exact with its mirror")
-    assert diff <= min(F32_LOOKUP_TOL, f32_lookup_bound(table))
+    mesh = sizing.Mesh(m32.x_node.astype(float), m32.y_node.astype(float), m32.data.astype(float),
+                       m32.diag.astype(np.uint8), sampling.output_span(out), 1)
+    fin = np.isfinite(x) & np.isfinite(y)
+    xc = np.clip(x[fin], mesh.xb[0], mesh.xb[-1])
+    yc = np.clip(y[fin], mesh.yb[0], mesh.yb[-1])
+    diff = float(np.max(np.abs(got[fin] - sizing.interp(mesh.xb, mesh.yb, mesh.values, mesh.diag, xc, yc))))
+    FIGURES.append(f"lookup {name} (mesh {m32.shape[1]}x{m32.shape[0]}): max |C float32 - exact interpolation| = "
+                   f"{diff:.3g} (derived bound {sizing.f32_slack(mesh):.3g}); Q15 bit-exact with its mirror")
+    assert diff <= sizing.f32_slack(mesh)
+    assert np.all(got[~fin & (np.isnan(x) | np.isnan(y))] == 0.0)
     ffi, lib = c_q15
     sq = surface_ptr(lib, "openrov", name)
-    q = np.frombuffer(ffi.buffer(sq.data, 2 * sq.nx * sq.ny), dtype=np.int16).reshape(sq.ny, sq.nx)
+    mq = host.mesh_q15(ffi, sq.mesh)
     got_q = np.array([lib.fz_surface_eval(sq, a, b) for a, b in zip(x, y)])
-    mirror = tb.lookup_q15(Surface(ctrl, out, q.astype(np.float64) / 32768 * surf.span), x, y)
+    q = mq.lookup(sampling.input_to_q15(x, ctrl.error), sampling.input_to_q15(y, ctrl.rate))
+    mirror = np.where(np.isnan(x) | np.isnan(y), 0.0,
+                      (q.astype(np.float32) * np.float32(sampling.output_span(out) / 32768)).astype(np.float64))
     assert np.array_equal(got_q, mirror)

@@ -13,7 +13,7 @@ import pytest
 from fuzzygen import meshgen, model, sampling, sizing
 from fuzzygen.errors import FuzzygenError
 
-from conftest import CONTROLLER
+from conftest import CONTROLLER, UNIFORM_TABLE, uniform_text
 
 
 @pytest.fixture(scope="module", params=[1, 2], ids=["linear", "quadratic"])
@@ -207,11 +207,12 @@ def test_report_cli_budget_below_the_coarsest_mesh_is_an_error(capsys):
 # YAML
 # ---------------------------------------------------------------------------------------
 
-_TABLE = "table: {points: [65, 65], dtype: [float32, q15]}"
+_TABLE = UNIFORM_TABLE
 
 
 def _with(extra: str) -> str:
-    text = CONTROLLER.read_text()
+    """The shipped controller with uniform tables, the first spec extended by ``extra``."""
+    text = uniform_text()
     assert _TABLE in text
     return text.replace(_TABLE, _TABLE[:-1] + ", " + extra + "}", 1)
 
@@ -222,8 +223,10 @@ def test_yaml_sizing_fields_parse():
     assert (t.scheme, t.tolerance, t.budget_bytes) == ("mesh", ("us", 1.5), 8192)
     c = s.controllers["distance"]
     assert sizing.tolerance_of(s, c, c.outputs[0]) == pytest.approx(1.5 / 450.0)
-    default = model.load_system(CONTROLLER).controllers["distance"].table
+    default = model.loads_system(uniform_text(), name="u.yaml").controllers["distance"].table
     assert (default.scheme, default.tolerance, default.budget_bytes) == ("uniform", None, None)
+    shipped = model.load_system(CONTROLLER).controllers["distance"].table
+    assert (shipped.scheme, shipped.tolerance, shipped.budget_bytes) == ("mesh", ("us", 1.0), 16384)
 
 
 @pytest.mark.parametrize("extra, message", [
@@ -242,18 +245,22 @@ def test_yaml_sizing_errors_point_at_the_line(extra, message):
 
 
 def test_generate_emits_meshes_when_the_yaml_asks(tmp_path, capsys):
-    """table.scheme: mesh (on any controller) makes `fuzzygen generate` size every surface and
-    write <name>_mesh.{h,c} as well; a tolerance not met within the budget exits 2 and names the
-    surface (the best tables reached are written)."""
+    """table.scheme: mesh (on any controller) makes `fuzzygen generate` size that controller's
+    surfaces and put the meshes into <name>_tables.c (the tables fz_lookup_* read); a tolerance
+    whose bound is not met within the budget exits 3 and names the surface (the best tables
+    reached are written). Here depth asks 1 us in 16 KB, which the sizer does not reach."""
     from fuzzygen.cli import main
 
     src = tmp_path / "m.yaml"
-    src.write_text(_with("scheme: mesh, tolerance: {us: 1.0}, budget_bytes: 16384"))
+    text = uniform_text().replace(UNIFORM_TABLE, UNIFORM_TABLE[:-1] + ", scheme: mesh, tolerance: {us: 1.0}}")
+    src.write_text(text)
     out = tmp_path / "gen"
     rc = main(["generate", str(src), "-o", str(out), "-q"])
     names = sorted(p.name for p in out.iterdir())
-    assert {"openrov_mesh.c", "openrov_mesh.h", "openrov_tables.c", "openrov_tables.h"} <= set(names)
-    assert "Source SHA-256" in (out / "openrov_mesh.h").read_text()
-    # depth keeps the default 1 us / 16 KB: met in Q15, not in float32 (README, docs/tables.md)
+    assert "openrov_mesh.c" not in names and {"openrov_tables.c", "openrov_tables.h"} <= set(names)
+    c_text = (out / "openrov_tables.c").read_text()
+    for sym in ("distance_t_n1", "orientation_t_n2_rm", "depth_t_z"):
+        assert f"static const fz_mesh_q15_t fz_openrov_{sym}_mesh = {{" in c_text
+        assert f"&fz_openrov_{sym}_mesh" in c_text
     err = capsys.readouterr().err
-    assert rc == 3 and "depth.T_z (float32)" in err and "distance" not in err
+    assert rc == 3 and "depth.T_z (q15" in err and "distance" not in err and "orientation" not in err

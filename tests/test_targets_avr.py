@@ -20,6 +20,13 @@ def g():
 
 
 @pytest.fixture(scope="module")
+def gu(uniform_controller):
+    """The golden context of the shipped controller with uniform tables (the grid paths of the
+    lookup assembly; the shipped tables are meshes)."""
+    return golden.load(str(uniform_controller))
+
+
+@pytest.fixture(scope="module")
 def run(g):
     return avr.run(g.generated_c, [v.words() for v in g.vectors], g.probes, g.surfaces)
 
@@ -36,11 +43,21 @@ def test_lookup_probes_match(g, run):
 
 
 def test_tables_are_in_the_low_64k_of_flash(g, run):
+    """lpm reaches the low 64 KB: every array of every table (the meshes' data last of each) is there."""
+    import numpy as np
+
     from fuzzygen.targets import cortexm
 
     syms = cortexm.Elf.read(run.elf).symbols
     for s in g.surfaces:
-        assert syms[f"{s}_data"] + 2 * 65 * 65 <= 0x10000
+        t = g.q15[s]
+        arrays = [k for k in syms if k.startswith(f"{s}_") and k != f"{s}_mesh"]   # the struct is in RAM
+        assert arrays, s
+        if isinstance(t, np.ndarray):
+            assert syms[f"{s}_data"] + t.nbytes <= 0x10000
+        else:
+            assert syms[f"{s}_mdata"] + t.data.nbytes <= 0x10000
+        assert all(syms[k] < 0x10000 for k in arrays)
 
 
 def test_cycle_counts_are_recorded(run):
@@ -126,11 +143,12 @@ def _vertical_trim(q15):
                                   "mirror-flag-1-output", "mirror-flag-0-outputs", "lm-other-grid",
                                   "orientation-257-columns", "orientation-257-columns-joint", "k-tau-other-values", "k-tau-near-half", "vertical-trim-max",
                                   "vertical-trim-min"])
-def test_hand_written_paths_match_the_portable_c(g, tmp_path, case):
+def test_hand_written_paths_match_the_portable_c(gu, tmp_path, case):
     """The branches the OpenROV configuration never takes (fewer orientation outputs, with or without
     the mirror flag, the joint lookup of two tables, on two different grids or on tables above 129 points, output scales whose 4 k_tau has a nonzero
     low byte or is a small multiple of 256, or that are next to 2^13, a vertical trim that saturates
     T_z): the AVR assembly against -DFZ_NO_ASM."""
+    g = gu
     if g.prefix != "openrov":
         pytest.skip("the edits assume the OpenROV files")
     edits = {"orientation-1-output": {"q15_edit": _orientation_outputs(1)},

@@ -54,10 +54,16 @@ def test_lookups_match(g, machine):
                    f"(max {max(counts)})")
 
 
-def test_f32_lookup_bits_on_awkward_inputs(g):
+@pytest.mark.parametrize("scheme", ["uniform", "mesh"])
+def test_f32_lookup_bits_on_awkward_inputs(g, uniform_controller, scheme):
     """The M4F assembly and the portable C (host, and the M4F with -DFZ_NO_ASM) give the same bits on
-    random points, the edges, beyond them, +-Inf, NaN, signed zeros and subnormals; the count stays <= 40."""
+    random points, the edges, beyond them, +-Inf, NaN, signed zeros and subnormals, on uniform
+    tables (the count stays <= 40 instructions) and on the shipped meshes (fz_lookup_f32 tail-calls
+    fz_mesh_lookup_f32)."""
     import numpy as np
+
+    if scheme == "uniform":
+        g = golden.load(str(uniform_controller))
 
     special = [float(v) for v in np.float32([-np.inf, -1e30, -1.0000001, -1.0, -0.99999994, -1e-40, -0.0, 0.0,
                                              1e-45, 0.015625, 0.5, 0.99999994, 1.0, 1.0000001, 3e38, np.inf,
@@ -75,4 +81,8 @@ def test_f32_lookup_bits_on_awkward_inputs(g):
     assert res == want
     assert cortexm.run_lookups_f32(c, pts, g.surfaces)[0] == want
     finite = [n for n, (_, x, y) in zip(counts, pts) if not (np.isnan(x) or np.isnan(y))]
-    assert max(finite) <= 40
+    if scheme == "uniform":
+        assert max(finite) <= 40
+    else:
+        FIGURES.append(f"cortex-m4f (Unicorn): fz_lookup_f32 on the shipped meshes {statistics.mean(finite):.0f} "
+                       f"instructions per call (max {max(finite)})")

@@ -18,9 +18,12 @@ from fuzzygen.output import write_files
 # issue's example of a sampled claim being exceeded) and a 5 x 5 triangle one on a 33 x 33 grid.
 GAUSS = {"kind": "gaussmf", "n": 7, "points": 17, "defuzz": "centroid", "seed": 42}
 TRI = {"kind": "trimf", "n": 5, "points": 33, "defuzz": "centroid", "seed": 43}
+# the table scheme "mesh" on a held-out 7 x 7 gaussian controller (meshes sized to 0.2 % of range)
+GAUSS_MESH = {"kind": "gaussmf", "n": 7, "points": 17, "defuzz": "centroid", "seed": 44,
+              "scheme": "scheme: mesh, tolerance: {percent: 0.2}, "}
 
 
-def _controller_yaml(kind: str, n: int, points: int, defuzz: str, seed: int) -> str:
+def _controller_yaml(kind: str, n: int, points: int, defuzz: str, seed: int, scheme: str = "") -> str:
     rng = np.random.default_rng(seed)
     centres = np.linspace(-1, 1, n)
     names = [f"T{i}" for i in range(n)]
@@ -45,10 +48,10 @@ def _controller_yaml(kind: str, n: int, points: int, defuzz: str, seed: int) -> 
             f"      de:\n        role: rate\n{var}{terms('          ')}\n"
             f"    outputs:\n      u:\n        defuzzify: {defuzz}\n{var}{terms('          ')}\n"
             f"    rules:\n      table:\n        rows: de\n        columns: e\n        cells:\n" + "\n".join(rows) +
-            f"\n    table: {{points: [{points}, {points}], dtype: [float32, q15], check_points: 2000}}\n")
+            f"\n    table: {{{scheme}points: [{points}, {points}], dtype: [float32, q15], check_points: 2000}}\n")
 
 
-@pytest.fixture(scope="module", params=[GAUSS, TRI], ids=["gauss7", "tri5"])
+@pytest.fixture(scope="module", params=[GAUSS, TRI, GAUSS_MESH], ids=["gauss7", "tri5", "gauss7-mesh"])
 def generated(request, tmp_path_factory):
     d = tmp_path_factory.mktemp("gen")
     src = d / "ctrl.yaml"
@@ -72,8 +75,8 @@ def test_bound_holds_on_points_the_search_never_saw(generated):
         truth = reference.evaluate_fast(c, e, de)
         for s in r.surfaces:
             t = truth[s.surface.output.name]
-            q = np.abs(tables.lookup_q15(s.surface, e, de) - t).max()
-            f = np.abs(tables.lookup_f32(s.surface, e, de) - t).max()
+            q = np.abs(s.lookup_q15(e, de) - t).max()
+            f = np.abs(s.lookup_f32(e, de) - t).max()
             assert q <= s.bound_q15.value and f <= s.bound_f32.value
             # the bound is not vacuous: within rho + 2 % of what the search found
             assert s.bound_q15.value <= s.bound_q15.found * 1.02 + s.bound_q15.rho + 1e-12
