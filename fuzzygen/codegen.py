@@ -214,7 +214,7 @@ def manifest(system: System, reports: list[ControllerReport]) -> dict:
 
 def render(system: System, reports: list[ControllerReport], q15_mirror: bool = True) -> dict[str, str]:
     """Render the generated files of ``system`` (pure: returns ``{filename: text}``); ``q15_mirror``:
-    see :func:`fuzzygen.targets.fixed.derive`."""
+    see :func:`fuzzygen.fixed.derive`."""
     prefix = system.name.lower()
     header = f"{prefix}_tables.h"
     surfaces = [_surface_view(prefix, s) for r in reports for s in r.surfaces]
@@ -232,7 +232,7 @@ def render(system: System, reports: list[ControllerReport], q15_mirror: bool = T
     for name, template in ((header, "tables.h.j2"), (f"{prefix}_tables.c", "tables.c.j2")):
         files[name] = env.get_template(template).render(file=name, **base)
     if system.vehicle is not None:  # fixed-point configuration of fz_step_q15 (<name>_q15.h/.c)
-        from .targets import fixed
+        from . import fixed
         files.update(fixed.render(system, env, base, q15_mirror))
     files[f"{prefix}.json"] = json.dumps(manifest(system, reports), indent=2, sort_keys=True) + "\n"
     return files

@@ -105,7 +105,7 @@ def preload() -> None:
 
     for mod in ("fuzzygen.cli", "fuzzygen.codegen", "fuzzygen.tables", "fuzzygen.reference", "fuzzygen.lint",
                 "fuzzygen.interop", "fuzzygen.interop.fis", "fuzzygen.interop.fcl", "fuzzygen.sil",
-                "fuzzygen.targets.fixed", "fuzzygen.meshgen", "fuzzygen.sim.scenario", "fuzzygen.sim.plots",
+                "fuzzygen.fixed", "fuzzygen.meshgen", "fuzzygen.sim.scenario", "fuzzygen.sim.plots",
                 "lvs.cli", "lvs.measure", "matplotlib.pyplot"):
         try:
             importlib.import_module(mod)

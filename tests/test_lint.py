@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fuzzygen import lint, model
+from fuzzygen import lint, model, symmetry
 from fuzzygen.cli import main
 from fuzzygen.errors import FuzzygenError
 
@@ -102,16 +102,16 @@ def test_antisymmetry_of_table2_as_printed():
 
 
 def test_antisymmetric_outputs_by_construction(system):
-    """lint.antisymmetric_outputs (what lets the fixed-point step evaluate LM as -RM): true for the
+    """symmetry.antisymmetric_outputs (what lets the fixed-point step evaluate LM as -RM): true for the
     shipped Table 2, false for each way the construction can break, and the outputs it accepts are
     negations of each other on the reference surface."""
     from fuzzygen.reference import evaluate
 
     c = system.controllers["orientation"]
-    assert lint.antisymmetric_outputs(c, "T_N2_RM", "T_N2_LM")
-    assert lint.antisymmetric_outputs(c, "T_N2_LM", "T_N2_RM")
-    assert not lint.antisymmetric_outputs(system.controllers["distance"], "T_N1", "T_N1")
-    assert not lint.antisymmetric_outputs(c, "T_N2_RM", "missing")
+    assert symmetry.antisymmetric_outputs(c, "T_N2_RM", "T_N2_LM")
+    assert symmetry.antisymmetric_outputs(c, "T_N2_LM", "T_N2_RM")
+    assert not symmetry.antisymmetric_outputs(system.controllers["distance"], "T_N1", "T_N1")
+    assert not symmetry.antisymmetric_outputs(c, "T_N2_RM", "missing")
     e, de = np.meshgrid(np.linspace(-1, 1, 41), np.linspace(-1, 1, 37))
     res = evaluate(c, e.ravel(), de.ravel())
     assert np.abs(res["T_N2_RM"] + res["T_N2_LM"]).max() < 1e-12
@@ -129,7 +129,7 @@ def test_antisymmetric_outputs_by_construction(system):
     for why, text in broken.items():
         assert text != SHIPPED_TEXT, why
         s = model.loads_system(text, "x.yaml")
-        assert not lint.antisymmetric_outputs(s.controllers["orientation"], "T_N2_RM", "T_N2_LM"), why
+        assert not symmetry.antisymmetric_outputs(s.controllers["orientation"], "T_N2_RM", "T_N2_LM"), why
 
 
 ED_TERMS = """          N: {mf: trapmf, params: [-1.0, -1.0, -0.1875, 0.0]}

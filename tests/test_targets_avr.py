@@ -211,7 +211,7 @@ def test_long_dropouts_and_gap_rate_edges_match(tmp_path):
     assembly, -DFZ_NO_ASM and the Python mirror agree word for word."""
     import numpy as np
 
-    from fuzzygen.targets import fixed
+    from fuzzygen import fixed
 
     src = (golden.cbind.firmware_dir() / "controllers" / "openrov.yaml").read_text()
     assert src.count("hold_steps: 10 ") == 1

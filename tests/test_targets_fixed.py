@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from fuzzygen import model, sampling
-from fuzzygen.targets import fixed, golden, host, vectors
+from fuzzygen import fixed
+from fuzzygen.targets import golden, host, vectors
 
 from conftest import FIGURES, GENERATED
 
@@ -198,7 +199,7 @@ def test_fixed_step_within_the_derived_bound_of_the_float_path(g):
 def test_mirror_and_gap_maps_of_the_shipped_controller(g):
     """The orientation pair is mirrored (its LM table is not referenced by the Q15 config); the
     gap maps divide the rate map's slope by n + 1 and keep at least one count per input unit."""
-    from fuzzygen.targets import fixed
+    from fuzzygen import fixed
 
     assert g.fv.orientation.mirror and not g.fv.distance.mirror and not g.fv.depth.mirror
     text = (GENERATED / "openrov_q15.c").read_text()
@@ -215,7 +216,7 @@ def test_mirror_and_gap_maps_of_the_shipped_controller(g):
 
 
 def test_hold_steps_beyond_the_gap_maps_is_not_representable():
-    from fuzzygen.targets import fixed
+    from fuzzygen import fixed
 
     text = (GENERATED.parent / "controllers" / "openrov.yaml").read_text()
     bad = text.replace("hold_steps: 10 ", f"hold_steps: {fixed.MAX_GAP_MAPS + 1} ")

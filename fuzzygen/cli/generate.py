@@ -51,7 +51,7 @@ def run(args) -> int:
                   f"no rule fires {where} of the table grid; the table holds the default {out.default:g} there",
                   file=sys.stderr)
     if system.vehicle is not None:
-        from ..targets import fixed
+        from .. import fixed
 
         try:
             fixed.derive(system)

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import cbind, model
-from . import fixed, host, vectors
+from .. import fixed
+from . import host, vectors
 
 
 @dataclass

@@ -3,7 +3,7 @@
 :func:`load` builds the same sources as :func:`fuzzygen.cbind.load` plus ``fz_step_q15.c`` and
 the generated ``<name>_q15.c`` (Q15 builds), and exposes the generated tables and both vehicle
 configurations. :class:`HostFixed` wraps ``fz_step_q15`` with the interface of
-:class:`fuzzygen.targets.fixed.FixedStep`; :func:`q15_tables` reads the Q15 tables back from the
+:class:`fuzzygen.fixed.FixedStep`; :func:`q15_tables` reads the Q15 tables back from the
 C build (the tables the C actually uses) for the Python mirror.
 """
 
@@ -138,7 +138,7 @@ def f32_tables(ffi, lib, symbols) -> dict:
 
 
 class HostFixed:
-    """``fz_step_q15`` on the host, with the step() interface of :class:`~fuzzygen.targets.fixed.FixedStep`."""
+    """``fz_step_q15`` on the host, with the step() interface of :class:`~fuzzygen.fixed.FixedStep`."""
 
     def __init__(self, ffi, lib) -> None:
         self.ffi, self.lib = ffi, lib

@@ -6,7 +6,7 @@ integer measurements for ``fz_step_q15`` (mm, 0.01 deg), the same measurements a
 are reset first. :func:`golden_vectors` builds a deterministic set of episodes (approach, turn-away,
 LVS dropouts with hold, invalid depth, saturation and desaturation, the zero band, extreme and
 saturating inputs, random walks). Results are 22 32-bit words (``fzt_result_t``): words 0-10 from
-the fixed-point step (computed by the bit-exact mirror :class:`fuzzygen.targets.fixed.FixedStep`),
+the fixed-point step (computed by the bit-exact mirror :class:`fuzzygen.fixed.FixedStep`),
 words 11-21 from the float step (computed by the host C build of the same sources).
 """
 
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import fixed
+from .. import fixed
 
 RESET, LVS_VALID, DEPTH_VALID = 1, 2, 4
 RESULT_WORDS = 22

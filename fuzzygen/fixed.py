@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import sampling
-from ..lint import antisymmetric_outputs
-from ..model import Controller, PwmSpec, System, Variable, output_for
+from . import sampling
+from .model import Controller, PwmSpec, System, Variable, output_for
+from .symmetry import antisymmetric_outputs
 
 UNITS_PER_M = 1000
 UNITS_PER_DEG = 100
@@ -154,7 +154,7 @@ class Fpd:
     k_tau: tuple[int, ...]      # Q14 of k_tau * span
     surfaces: tuple[str, ...]   # C symbols of the tables, e.g. fz_openrov_distance_t_n1
     outputs: tuple[str, ...]    # output names
-    #: the second output is the first's negation by construction (lint.antisymmetric_outputs):
+    #: the second output is the first's negation by construction (symmetry.antisymmetric_outputs):
     #: fz_step_q15 reads only the first table and negates its lookup (FZ_FPD_Q15_MIRROR)
     mirror: bool = False
     #: rate maps after 1 .. hold_steps lost periods (distance and orientation; empty for depth)
