@@ -201,7 +201,7 @@ def manifest(system: System, reports: list[ControllerReport]) -> dict:
             surfaces[s.name] = {
                 "controller": r.controller.name, "output": s.surface.output.name, "scheme": s.scheme,
                 "nx": nx, "ny": ny, "span": s.surface.span, "us_per_unit": s.us_per_unit,
-                "check_points": r.check_points,
+                "check_points": r.check_points if s.mesh is None else s.mesh.designs["q15"].check_points,
                 "error_f32": _stats(s.f32), "error_q15": _stats(s.q15),
                 **({"bound_f32": _bound(s.bound_f32)} if s.bound_f32 else {}),
                 **({"bound_q15": _bound(s.bound_q15)} if s.bound_q15 else {}),

@@ -156,8 +156,14 @@ def size_tables(system: System, c: Controller, progress: Callable[[str], None] |
     for out in c.outputs:
         tol = resolve_tolerance(system, c, out, None, None)
 
-        def bounded(d: sizing.Design, tol=tol) -> bool:
-            return mesh_bound(d).value <= tol
+        found: list = []   # (design, its bound): each accepted mesh is bounded once
+
+        def bounded(d: sizing.Design, tol=tol, found=found) -> bool:
+            found.append((d, mesh_bound(d)))
+            return found[-1][1].value <= tol
+
+        def bound_of(d: sizing.Design, found=found):
+            return next((b for x, b in found if x is d), None) or mesh_bound(d)
 
         d15 = None
         if first is not None:
@@ -174,7 +180,7 @@ def size_tables(system: System, c: Controller, progress: Callable[[str], None] |
             first = d15.mesh
         d32 = sizing.measure(system, c, out, d15.mesh, "float32", tol)
         designs = {"q15": d15, "float32": d32}
-        bounds = {dt: mesh_bound(d) for dt, d in designs.items()}
+        bounds = {dt: bound_of(d) for dt, d in designs.items()}
         for d in designs.values():
             d.met = d.met and bounds[d.dtype].value <= tol
         out_map[out.name] = SurfaceSizing(c, out, tol, b, designs, {}, disc[out.name], "mesh", bounds,
