@@ -43,6 +43,7 @@ ARM_LDFLAGS := -Wl,--gc-sections -specs=nano.specs -specs=nosys.specs
 AVR_CC := avr-gcc
 AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -ffunction-sections -fdata-sections
 AVR_LDFLAGS := -Wl,--gc-sections
+AVR_SRC := firmware/src/fz_mesh_avr.S
 
 .PHONY: firmware test setup toolchains generate check-generated verify host cortex-m4f cortex-m0plus atmega2560 datasheet arduino clean
 
@@ -129,7 +130,7 @@ cortex-m0plus: $(GEN)
 atmega2560: $(GEN)
 	@if command -v $(AVR_CC) >/dev/null; then \
 	  mkdir -p $(BUILD)/atmega2560 && \
-	  $(AVR_CC) $(AVR_CFLAGS) $(Q15_DEF) $(INCS) $(Q15_SRC) $(AVR_LDFLAGS) -o $(BUILD)/atmega2560/fz_openrov.elf; \
+	  $(AVR_CC) $(AVR_CFLAGS) $(Q15_DEF) $(INCS) $(Q15_SRC) $(AVR_SRC) $(AVR_LDFLAGS) -o $(BUILD)/atmega2560/fz_openrov.elf; \
 	else echo "skipping ATmega2560 build: $(AVR_CC) not installed"; fi
 
 # --- Arduino library (generated into build/, not committed) ------------------------------------

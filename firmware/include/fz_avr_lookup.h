@@ -131,7 +131,7 @@ __asm__(
     /* FZ_LOOKUP1_NS: fz_lookup_q15_ns() inline: t r25:r24, x r23:r22, y r21:r20 -> r25:r24 */
     ".macro FZ_LOOKUP1_NS\n"
     "    movw r30, r24\n"          /* Z = t */
-    "    FZ_IF_MESH 78f\n"         /* a mesh: the C (fz_mesh_lookup_q15) */
+    "    FZ_IF_MESH 76f\n"         /* a mesh: fz_mesh_lookup_q15_ns (fz_mesh_avr.S) */
     "    ld   r18, Z\n"            /* nx */
     "    ldd  r19, Z+1\n"
     "    ldd  r26, Z+2\n"          /* ny */
@@ -143,6 +143,10 @@ __asm__(
     "    cpc  r27, r1\n"
     "    brlo 77f\n"
     "78: " FZ_AVR_CALL " fz_lookup_q15_c\n"
+    "    rjmp 79f\n"
+    "76: ldd  r24, Z+36\n"        /* t->mesh */
+    "    ldd  r25, Z+37\n"
+    "    " FZ_AVR_CALL " fz_mesh_lookup_q15_ns\n"
     "    rjmp 79f\n"
     "77: FZ_LOOKUP1\n"
     "79:\n"

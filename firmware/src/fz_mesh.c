@@ -252,7 +252,28 @@ static uint16_t fz_mesh_cell_q15(const uint16_t *start, const uint16_t *recip, c
     return i;
 }
 
-int16_t fz_mesh_lookup_q15(const fz_mesh_q15_t *m, int16_t x, int16_t y)
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+/*
+ * AVR cores with MUL: fz_mesh_lookup_q15() is the assembly of fz_mesh_avr.S, which reads the
+ * struct at these offsets and falls back to this C (order 2, no map, ...); 'used' keeps it
+ * (and its name) under -flto.
+ */
+typedef char fz_mesh_q15_layout_check[(offsetof(fz_mesh_q15_t, nx) == 0 && offsetof(fz_mesh_q15_t, ny) == 2
+                                       && offsetof(fz_mesh_q15_t, mbits_x) == 4 && offsetof(fz_mesh_q15_t, mbits_y) == 5
+                                       && offsetof(fz_mesh_q15_t, order) == 6
+                                       && offsetof(fz_mesh_q15_t, x_start) == 35 && offsetof(fz_mesh_q15_t, x_recip) == 37
+                                       && offsetof(fz_mesh_q15_t, x_shift) == 39 && offsetof(fz_mesh_q15_t, y_start) == 41
+                                       && offsetof(fz_mesh_q15_t, y_recip) == 43 && offsetof(fz_mesh_q15_t, y_shift) == 45
+                                       && offsetof(fz_mesh_q15_t, x_map) == 47 && offsetof(fz_mesh_q15_t, y_map) == 49
+                                       && offsetof(fz_mesh_q15_t, diag) == 51 && offsetof(fz_mesh_q15_t, data) == 53
+                                       && sizeof(void *) == 2) ? 1 : -1];
+int16_t fz_mesh_lookup_q15_c(const fz_mesh_q15_t *m, int16_t x, int16_t y) __attribute__((used));
+#define FZ_MESH_LOOKUP_Q15_C fz_mesh_lookup_q15_c
+#else
+#define FZ_MESH_LOOKUP_Q15_C fz_mesh_lookup_q15
+#endif
+
+int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
 {
     uint16_t ux = (uint16_t)((int32_t)x + 32768);
     uint16_t uy = (uint16_t)((int32_t)y + 32768);

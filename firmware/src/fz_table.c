@@ -253,7 +253,7 @@ __asm__(
     ".type fz_lookup_q15, @function\n"
     "fz_lookup_q15:\n"
     "    movw r30, r24\n"          /* Z = t */
-    "    FZ_IF_MESH 8f\n"          /* a mesh: the C (fz_mesh_lookup_q15) */
+    "    FZ_IF_MESH 6f\n"          /* a mesh: fz_mesh_lookup_q15 (fz_mesh_avr.S) */
     "    ld   r18, Z\n"            /* nx */
     "    ldd  r19, Z+1\n"
     "    ldd  r26, Z+2\n"          /* ny */
@@ -265,6 +265,9 @@ __asm__(
     "    cpc  r27, r1\n"
     "    brlo 7f\n"
     "8:  " FZ_AVR_JMP " fz_lookup_q15_c\n"
+    "6:  ldd  r24, Z+36\n"        /* t->mesh */
+    "    ldd  r25, Z+37\n"
+    "    " FZ_AVR_JMP " fz_mesh_lookup_q15\n"
     "7:  push r16\n"
     "    push r17\n"
     "    push r28\n"
@@ -283,7 +286,7 @@ __asm__(
     ".type fz_lookup_q15_ns, @function\n"
     "fz_lookup_q15_ns:\n"
     "    movw r30, r24\n"          /* Z = t */
-    "    FZ_IF_MESH 8f\n"
+    "    FZ_IF_MESH 6f\n"
     "    ld   r18, Z\n"            /* nx */
     "    ldd  r19, Z+1\n"
     "    ldd  r26, Z+2\n"          /* ny */
@@ -295,6 +298,9 @@ __asm__(
     "    cpc  r27, r1\n"
     "    brlo 7f\n"
     "8:  " FZ_AVR_JMP " fz_lookup_q15_c\n"
+    "6:  ldd  r24, Z+36\n"        /* t->mesh */
+    "    ldd  r25, Z+37\n"
+    "    " FZ_AVR_JMP " fz_mesh_lookup_q15_ns\n"
     "7:  FZ_LOOKUP1\n"
     "    ret\n"
     ".size fz_lookup_q15_ns, .-fz_lookup_q15_ns\n"

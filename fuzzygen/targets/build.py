@@ -124,7 +124,7 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
     if t.kind == "avr":
         if data_header is None:
             raise ValueError("the AVR image needs its fzt_data.h")
-        src.append(fw / "targets" / "atmega2560" / "fzt_avr_main.c")
+        src += [fw / "src" / "fz_mesh_avr.S", fw / "targets" / "atmega2560" / "fzt_avr_main.c"]
         incs.append(Path(data_header).parent)
         ldflags = ["-Wl,--gc-sections"]
     else:
