@@ -53,10 +53,11 @@
 #define ZERO r17
 
     .section .progmem.fz_mesh_avr, "a", @progbits
+    .p2align 5                 /* 24 bytes inside one 256-byte page: no carry into ZH */
     .type fz_mesh_avr_pow2, @object
-fz_mesh_avr_pow2: /* 2^(15 - k), k = 0 .. 15 */
-    .word 0x8000, 0x4000, 0x2000, 0x1000, 0x0800, 0x0400, 0x0200, 0x0100
-    .word 0x0080, 0x0040, 0x0020, 0x0010, 0x0008, 0x0004, 0x0002, 0x0001
+fz_mesh_avr_pow2: /* 2^((15 - k) mod 8) = 0x80 >> (k mod 8), k = 0 .. 15 */
+    .byte 0x80, 0x40, 0x20, 0x10, 0x08, 0x04, 0x02, 0x01
+    .byte 0x80, 0x40, 0x20, 0x10, 0x08, 0x04, 0x02, 0x01
     .size fz_mesh_avr_pow2, . - fz_mesh_avr_pow2
     .type fz_mesh_avr_bit, @object
 fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
@@ -66,8 +67,10 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
 /*
  * FZ_MESH_AXIS: one axis. Y = the mesh, u in uH:uL (biased count), ZERO = 0 ->
  * interval in ix, Q15 fraction in uH:uL (replaces u); r0, r1, r24..r27, r30, r31 clobbered.
- * Cycles: 59 + 4 per extra bucket shift (mbits < 7) + 14 per scan step; 22 more when
- * recip != 32768.
+ * Cycles: 79 (mbits 8, no scan step, recip = 32768) + 4 per bucket shift (8 - mbits)
+ * + 13 per scan step + 19 when recip != 32768 + 2 when shift < 8.
+ * The scan reads start[i + 1] before it checks i < n - 2: at i = n - 2 that word lies past
+ * the array (a harmless flash read) and only the bound decides.
  */
 .macro FZ_MESH_AXIS uL, uH, ix, o_mbits, o_n, o_start, o_recip, o_shift, o_map
     ldd  r24, Y+\o_mbits       /* bucket = uH >> (8 - mbits) in r26 */
@@ -92,40 +95,21 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
     adc  r31, ZERO
     lpm  r24, Z+               /* start[i] */
     lpm  r25, Z+
-    ldd  r1, Y+\o_n            /* steps left: (n - 2) - i */
-    dec  r1
-    dec  r1
-    sub  r1, \ix
-    breq 4f
-3:  lpm  r26, Z+               /* start[i + 1] <= u: ++i */
+3:  lpm  r26, Z+               /* start[i + 1] <= u and i < n - 2: ++i */
     lpm  r27, Z+
     cp   \uL, r26
     cpc  \uH, r27
     brlo 4f
+    ldd  r1, Y+\o_n
+    dec  r1
+    dec  r1
+    cp   \ix, r1
+    brsh 4f
     movw r24, r26
     inc  \ix
-    dec  r1
-    brne 3b
+    rjmp 3b
 4:  sub  \uL, r24              /* d = u - start[i] */
     sbc  \uH, r25
-    ldd  r30, Y+\o_shift
-    ldd  r31, Y+\o_shift+1
-    add  r30, \ix
-    adc  r31, ZERO
-    lpm  r24, Z                /* shift (<= 15: n >= 3) */
-    ldi  r30, lo8(fz_mesh_avr_pow2)
-    ldi  r31, hi8(fz_mesh_avr_pow2)
-    lsl  r24
-    add  r30, r24
-    adc  r31, ZERO
-    lpm  r26, Z+               /* p = 2^(15 - shift) */
-    lpm  r27, Z
-    mul  \uL, r26              /* d' = d * p (low word) in r25:r24 */
-    movw r24, r0
-    mul  \uH, r26
-    add  r25, r0
-    mul  \uL, r27
-    add  r25, r0
     ldd  r30, Y+\o_recip
     ldd  r31, Y+\o_recip+1
     add  r30, \ix
@@ -134,12 +118,33 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
     adc  r31, ZERO
     lpm  r26, Z+               /* recip */
     lpm  r27, Z
-    cpi  r27, 0x80
-    cpc  r26, ZERO
-    brne 5f
-    movw \uL, r24              /* recip = 32768: s = d' */
+    ldd  r30, Y+\o_shift
+    ldd  r31, Y+\o_shift+1
+    add  r30, \ix
+    adc  r31, ZERO
+    lpm  r24, Z                /* shift (<= 15: n >= 3) */
+    ldi  r30, lo8(fz_mesh_avr_pow2)
+    ldi  r31, hi8(fz_mesh_avr_pow2)
+    add  r30, r24              /* the table does not cross a 256-byte page */
+    lpm  r0, Z                 /* p = 2^((15 - shift) mod 8) */
+    cpi  r24, 8
+    brlo 5f
+    mov  r24, r0               /* shift >= 8: d' = d p (low word) in r25:r24 */
+    mul  \uH, r24
+    mov  r25, r0
+    mul  \uL, r24
+    add  r25, r1
+    mov  r24, r0
     rjmp 6f
-5:  mul  r25, r27              /* (d' * recip) >> 15: bytes 1..3 in uH:uL:r30 */
+5:  mul  \uL, r0               /* shift < 8: d < 256, d' = (d p) << 8 */
+    mov  r25, r0
+    clr  r24
+6:  cpi  r27, 0x80
+    cpc  r26, ZERO
+    brne 7f
+    movw \uL, r24              /* recip = 32768: s = d' */
+    rjmp 8f
+7:  mul  r25, r27              /* (d' * recip) >> 15: bytes 1..3 in uH:uL:r30 */
     movw \uL, r0
     mul  r24, r26
     mov  r30, r1
@@ -154,14 +159,14 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
     lsl  r30
     rol  \uL
     rol  \uH
-    brcs 7f                    /* >= 65536 */
-6:  cpi  \uL, 0x01             /* min(s, 32768) */
+    brcs 9f                    /* >= 65536 */
+8:  cpi  \uL, 0x01             /* min(s, 32768) */
     ldi  r30, 0x80
     cpc  \uH, r30
-    brlo 8f
-7:  ldi  \uL, 0x00
+    brlo 10f
+9:  ldi  \uL, 0x00
     ldi  \uH, 0x80
-8:
+10:
 .endm
 
 /*
@@ -271,10 +276,10 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
     .type fz_mesh_lookup_q15_ns, @function
 fz_mesh_lookup_q15_ns:
     movw r28, r24              /* Y = m */
-    ldd  r18, Y+M_ORDER
-    cpi  r18, 1
-    brne 90f
-    ldd  r18, Y+M_NX+1         /* nx, ny < 256 */
+    ldd  r18, Y+M_ORDER        /* order 1 */
+    dec  r18
+    ldd  r19, Y+M_NX+1         /* nx, ny < 256 */
+    or   r18, r19
     ldd  r19, Y+M_NY+1
     or   r18, r19
     brne 90f
@@ -328,7 +333,6 @@ fz_mesh_lookup_q15_ns:
     ldi  r30, lo8(fz_mesh_avr_bit)
     ldi  r31, hi8(fz_mesh_avr_bit)
     add  r30, r16
-    adc  r31, ZERO
     lpm  r16, Z
     and  r18, r16              /* Z flag: main diagonal */
     ldd  r30, Y+M_DATA         /* Z = &data[k] (A; B = A + 1, C = A + nx, D = C + 1) */
