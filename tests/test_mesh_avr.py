@@ -1,0 +1,159 @@
+"""The AVR assembly of fz_mesh_lookup_q15 (firmware/src/fz_mesh_avr.S) under simavr against the
+bit-exact Python mirror (sizing.MeshTableQ15.lookup): on every node / cell boundary and on the
+crease diagonals of the shipped meshes, on random Q15 inputs, and on a synthetic mesh that takes
+the paths the shipped ones do not (non-power-of-two widths, cells narrower than 256 counts,
+multi-step scans, a 3-bit map, corner differences beyond int16)."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fuzzygen import sizing
+from fuzzygen.targets import avr, fixed, golden
+
+pytestmark = pytest.mark.skipif(not avr.available(), reason="simavr / avr-gcc not installed (make test installs them)")
+
+# Held-out random inputs: seeds fixed before the assembly was measured, used nowhere else.
+RANDOM_SEED = 20261221
+SYNTH_SEED = 1313
+
+
+@pytest.fixture(scope="module")
+def g():
+    return golden.load()
+
+
+def _meshes(g):
+    return [(k, g.q15[s]) for k, s in enumerate(g.surfaces) if isinstance(g.q15[s], sizing.MeshTableQ15)]
+
+
+def _axis_points(ax: sizing.Q15Axis) -> np.ndarray:
+    """Q15 inputs on both sides of every interval start, the axis ends and every bucket edge."""
+    st = ax.start.astype(np.int64)
+    edges = np.arange(1 << ax.mbits, dtype=np.int64) << (16 - ax.mbits)
+    u = np.concatenate([st, st - 1, st + 1, edges, edges - 1, [0, 65535]])
+    return np.unique(np.clip(u, 0, 65535)) - 32768
+
+
+def _boundary_probes(k: int, m: sizing.MeshTableQ15, rng) -> list[tuple[int, int, int]]:
+    xs, ys = _axis_points(m.x), _axis_points(m.y)
+    out = [(k, int(x), int(rng.choice(ys))) for x in xs] + [(k, int(rng.choice(xs)), int(y)) for y in ys]
+    # the crease diagonals of random cells: s = t and s + t = 1, and one count either side
+    sx = np.append(m.x.start.astype(np.int64), 65536)
+    sy = np.append(m.y.start.astype(np.int64), 65536)
+    for _ in range(200):
+        i, j = int(rng.integers(0, sx.size - 1)), int(rng.integers(0, sy.size - 1))
+        f = float(rng.random())
+        x = sx[i] + int(f * (sx[i + 1] - sx[i]))
+        for y in (sy[j] + int(f * (sy[j + 1] - sy[j])), sy[j] + int((1.0 - f) * (sy[j + 1] - sy[j]))):
+            for dy in (-1, 0, 1):
+                out.append((k, int(min(x, 65535)) - 32768, int(np.clip(y + dy, 0, 65535)) - 32768))
+    return out
+
+
+class _Lookups:
+    def __init__(self):
+        self.lookups: list[int] = []
+
+
+def _run(g, gen: Path, probes, tables: list[str]) -> _Lookups:
+    """The probes in images of <= 4,000 (one int16 array in flash stays under 32 KB), with one
+    golden vector (the harness wants one)."""
+    out = _Lookups()
+    for a in range(0, len(probes), 4000):
+        out.lookups += avr.run(gen, [g.vectors[0].words()], probes[a:a + 4000], tables).lookups
+    return out
+
+
+def test_shipped_meshes_every_boundary_and_random_inputs(g):
+    meshes = _meshes(g)
+    assert meshes, "the shipped tables carry meshes"
+    rng = np.random.default_rng(RANDOM_SEED)
+    probes = []
+    for k, m in meshes:
+        probes += _boundary_probes(k, m, rng)
+        probes += [(k, int(x), int(y)) for x, y in rng.integers(-32768, 32768, size=(400, 2))]
+    run = _run(g, g.generated_c, probes, g.surfaces)
+    expect = [fixed.lookup_q15(g.q15[g.surfaces[t]], x, y) for t, x, y in probes]
+    bad = [(p, r, e) for p, r, e in zip(probes, run.lookups, expect) if r != e]
+    assert len(run.lookups) == len(probes)
+    assert not bad, bad[:10]
+
+
+def _synthetic_axis(rng, n_int: int, mbits: int) -> sizing.Q15Axis:
+    """Random interval starts: widths from 3 counts to several thousand, none a power of two
+    by construction except by chance."""
+    w = rng.choice([3, 5, 77, 200, 255, 300, 1000, 1500, 3001, 5000], size=n_int).astype(np.float64)
+    w *= 65536.0 / w.sum()
+    u = np.concatenate([[0], np.cumsum(np.maximum(np.round(w), 3))]).astype(np.int64)
+    u = np.minimum(u, 65536 - 3 * (n_int - np.arange(n_int + 1)))  # strictly increasing, ends at 65536
+    u[-1] = 65536
+    assert np.all(np.diff(u) > 0)
+    start, width = u[:-1], np.diff(u)
+    shift = np.floor(np.log2(width)).astype(np.int64)
+    recip = np.floor(2.0 ** (shift + 15) / width + 0.5).astype(np.int64)
+    edges = np.arange(1 << mbits, dtype=np.int64) << (16 - mbits)
+    m = np.searchsorted(start, edges, side="right") - 1
+    return sizing.Q15Axis(start.astype(np.uint16), recip.astype(np.uint16), shift.astype(np.uint8),
+                          m.astype(np.uint16), mbits)
+
+
+def _c_array(text: str, name: str, ctype: str, values) -> str:
+    pat = re.compile(r"static const " + ctype + r" " + re.escape(name) + r"\[\d+\] FZ_PROGMEM = \{.*?\};", re.S)
+    vals = ", ".join(str(int(v)) for v in np.asarray(values).ravel())
+    new, n = pat.subn(lambda _m: f"static const {ctype} {name}[{np.asarray(values).size}] FZ_PROGMEM = {{ {vals} }};",
+                      text)
+    assert n == 1, name
+    return new
+
+
+def test_synthetic_mesh_other_paths(g, tmp_path):
+    """The first mesh with new axes, diagonals and values (17-bit corner differences)."""
+    k, m = _meshes(g)[0]
+    sym = g.surfaces[k]
+    ny, nx = m.data.shape
+    rng = np.random.default_rng(SYNTH_SEED)
+    ax_x, ax_y = _synthetic_axis(rng, nx - 1, 8), _synthetic_axis(rng, ny - 1, 3)
+    data = rng.integers(-32768, 32768, size=(ny, nx))
+    data[::2, ::2] = 32767          # a checkerboard of extremes: differences beyond int16
+    data[1::2, 1::2] = -32768
+    diag = rng.random((ny - 1, nx - 1)) < 0.5
+    synth = dataclasses.replace(m, x=ax_x, y=ax_y, diag=diag, data=data.astype(np.int16))
+    src = Path(g.generated_c).parent
+    for f in src.glob(f"{g.prefix}_*"):
+        shutil.copy(f, tmp_path / f.name)
+    p = tmp_path / Path(g.generated_c).name
+    text = p.read_text()
+    for suffix, ctype, v in (("xs", "uint16_t", ax_x.start), ("xr", "uint16_t", ax_x.recip),
+                             ("xh", "uint8_t", ax_x.shift), ("ys", "uint16_t", ax_y.start),
+                             ("yr", "uint16_t", ax_y.recip), ("yh", "uint8_t", ax_y.shift),
+                             ("xm", "uint16_t", ax_x.map), ("ym", "uint16_t", ax_y.map),
+                             ("diag", "uint8_t", np.packbits(diag.ravel(), bitorder="little")),
+                             ("mdata", "int16_t", data)):
+        text = _c_array(text, f"{sym}_{suffix}", ctype, v)
+    head = re.compile(r"(static const fz_mesh_q15_t " + re.escape(sym) + r"_mesh = \{\s*)(\d+)u, (\d+)u, (\d+)u, (\d+)u,")
+    text, n = head.subn(lambda mm: f"{mm.group(1)}{mm.group(2)}u, {mm.group(3)}u, {ax_x.mbits}u, {ax_y.mbits}u,", text)
+    assert n == 1
+    p.write_text(text)
+    assert int(np.max(np.abs(np.diff(data.astype(np.int64), axis=1)))) > 32767
+    assert np.any(ax_x.recip != 32768) and np.any(ax_x.shift < 8)
+    sx = np.append(ax_x.start.astype(np.int64), 65536)
+    sy = np.append(ax_y.start.astype(np.int64), 65536)
+    probes = _boundary_probes(k, synth, rng)
+    probes += [(k, int(x), int(y)) for x, y in rng.integers(-32768, 32768, size=(1500, 2))]
+    # inside the narrowest cells (shift < 8) and the map buckets with the longest scans
+    for i in np.flatnonzero(np.diff(sx) < 256)[:40]:
+        for _ in range(5):
+            probes.append((k, int(rng.integers(sx[i], sx[i + 1])) - 32768, int(rng.integers(0, 65536)) - 32768))
+    assert sy.size > 3
+    run = _run(g, p, probes, g.surfaces)
+    expect = [int(synth.lookup(np.array([x]), np.array([y]))[0]) for _, x, y in probes]
+    bad = [(pr, r, e) for pr, r, e in zip(probes, run.lookups, expect) if r != e]
+    assert len(run.lookups) == len(probes)
+    assert not bad, bad[:10]
