@@ -2,7 +2,7 @@
 bit-exact Python mirror (sizing.MeshTableQ15.lookup): on every node / cell boundary and on the
 crease diagonals of the shipped meshes, on random Q15 inputs, and on a synthetic mesh that takes
 the paths the shipped ones do not (non-power-of-two widths, cells narrower than 256 counts,
-multi-step scans, a 3-bit map, corner differences beyond int16)."""
+multi-step scans, a 3-bit and a 10-bit map, corner differences beyond int16)."""
 
 from __future__ import annotations
 
@@ -119,7 +119,7 @@ def test_synthetic_mesh_other_paths(g, tmp_path):
     sym = g.surfaces[k]
     ny, nx = m.data.shape
     rng = np.random.default_rng(SYNTH_SEED)
-    ax_x, ax_y = _synthetic_axis(rng, nx - 1, 8), _synthetic_axis(rng, ny - 1, 3)
+    ax_x, ax_y = _synthetic_axis(rng, nx - 1, 10), _synthetic_axis(rng, ny - 1, 3)
     data = rng.integers(-32768, 32768, size=(ny, nx))
     data[::2, ::2] = 32767          # a checkerboard of extremes: differences beyond int16
     data[1::2, 1::2] = -32768

@@ -67,7 +67,7 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
 /*
  * FZ_MESH_AXIS: one axis. Y = the mesh, u in uH:uL (biased count), ZERO = 0 ->
  * interval in ix, Q15 fraction in uH:uL (replaces u); r0, r1, r24..r27, r30, r31 clobbered.
- * Cycles: 79 (mbits 8, no scan step, recip = 32768) + 4 per bucket shift (8 - mbits)
+ * Cycles: 80 (mbits 8, no scan step, recip = 32768) + 4 per bucket shift (8 - mbits)
  * + 13 per scan step + 19 when recip != 32768 + 2 when shift < 8.
  * The scan reads start[i + 1] before it checks i < n - 2: at i = n - 2 that word lies past
  * the array (a harmless flash read) and only the bound decides.
@@ -76,7 +76,9 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
     ldd  r24, Y+\o_mbits       /* bucket = uH >> (8 - mbits) in r26 */
     mov  r26, \uH
     subi r24, 8
+    brcs 1f
     breq 2f
+    rjmp 12f                   /* mbits > 8: out of line */
 1:  lsr  r26
     inc  r24
     brne 1b
@@ -86,7 +88,23 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
     adc  r31, ZERO
     add  r30, r26
     adc  r31, ZERO
-    lpm  \ix, Z                /* map[bucket] (< 255: its low byte) */
+13: lpm  \ix, Z                /* map[bucket] (< 255: its low byte) */
+    .subsection 1
+12: movw r26, \uL              /* mbits 9 .. 16: bucket = u >> (16 - mbits), 16 bits */
+    subi r24, 8
+    breq 15f
+14: lsr  r27
+    ror  r26
+    inc  r24
+    brne 14b
+15: ldd  r30, Y+\o_map
+    ldd  r31, Y+\o_map+1
+    add  r30, r26
+    adc  r31, r27
+    add  r30, r26
+    adc  r31, r27
+    rjmp 13b
+    .subsection 0
     ldd  r30, Y+\o_start
     ldd  r31, Y+\o_start+1
     add  r30, \ix
@@ -289,12 +307,6 @@ fz_mesh_lookup_q15_ns:
     ldd  r18, Y+M_NY
     cpi  r18, 3
     brlo 90f
-    ldd  r18, Y+M_MBITS_X      /* mbits <= 8 */
-    cpi  r18, 9
-    brsh 90f
-    ldd  r18, Y+M_MBITS_Y
-    cpi  r18, 9
-    brsh 90f
     ldd  r18, Y+M_X_MAP        /* both maps */
     ldd  r19, Y+M_X_MAP+1
     or   r18, r19
