@@ -60,6 +60,7 @@ def _boundary_probes(k: int, m: sizing.MeshTableQ15, rng) -> list[tuple[int, int
 class _Lookups:
     def __init__(self):
         self.lookups: list[int] = []
+        self.elf = None
 
 
 def _run(g, gen: Path, probes, tables: list[str]) -> _Lookups:
@@ -67,7 +68,9 @@ def _run(g, gen: Path, probes, tables: list[str]) -> _Lookups:
     golden vector (the harness wants one)."""
     out = _Lookups()
     for a in range(0, len(probes), 4000):
-        out.lookups += avr.run(gen, [g.vectors[0].words()], probes[a:a + 4000], tables).lookups
+        r = avr.run(gen, [g.vectors[0].words()], probes[a:a + 4000], tables)
+        out.lookups += r.lookups
+        out.elf = r.elf
     return out
 
 
@@ -84,6 +87,18 @@ def test_shipped_meshes_every_boundary_and_random_inputs(g):
     bad = [(p, r, e) for p, r, e in zip(probes, run.lookups, expect) if r != e]
     assert len(run.lookups) == len(probes)
     assert not bad, bad[:10]
+    # lpm reads the low 64 KB: every flash array the assembly reads must lie there
+    from fuzzygen.targets import cortexm
+
+    syms = cortexm.Elf.read(run.elf).symbols
+    names = ["fz_mesh_avr_pow2", "fz_mesh_avr_bit"] + [f"{g.surfaces[k]}_{a}" for k, _ in meshes
+                                                       for a in ("xs", "xr", "xh", "ys", "yr", "yh", "xm", "ym",
+                                                                 "diag", "mdata")]
+    for n in names:
+        assert n in syms, n
+        assert syms[n] < 0x10000, n
+    for k, m in meshes:
+        assert syms[f"{g.surfaces[k]}_mdata"] + 2 * m.data.size <= 0x10000
 
 
 def _synthetic_axis(rng, n_int: int, mbits: int) -> sizing.Q15Axis:
