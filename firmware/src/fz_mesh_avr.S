@@ -374,19 +374,19 @@ fz_mesh_lookup_q15_ns:
     clr  r27                   /* overflow flags */
     FZ_MESH_DIFF r18, r19, r16, r17, 2
     FZ_MESH_DIFF r16, r17, r24, r25, 1
-    FZ_MESH_TRI r22, r23, r20, r21
-20: lpm  r24, Z+               /* A + t (C - A) + s (D - C) */
+    rjmp 60f
+20: lpm  r24, Z+               /* A + s (D - C) + t (C - A) */
     lpm  r25, Z+
     FZ_MESH_ROW
     sbiw r30, 2
-    lpm  r16, Z+
-    lpm  r17, Z+
     lpm  r18, Z+
-    lpm  r19, Z
+    lpm  r19, Z+
+    lpm  r16, Z+
+    lpm  r17, Z
     clr  r27                   /* overflow flags */
-    FZ_MESH_DIFF r18, r19, r16, r17, 2
-    FZ_MESH_DIFF r16, r17, r24, r25, 1
-    FZ_MESH_TRI r20, r21, r22, r23
+    FZ_MESH_DIFF r16, r17, r18, r19, 1
+    FZ_MESH_DIFF r18, r19, r24, r25, 2
+    rjmp 60f
 40: movw r16, r22              /* anti-diagonal: s + t <= 32768? */
     add  r16, r20
     adc  r17, r21
@@ -408,7 +408,7 @@ fz_mesh_lookup_q15_ns:
     clr  r27                   /* overflow flags */
     FZ_MESH_DIFF r18, r19, r24, r25, 2
     FZ_MESH_DIFF r16, r17, r24, r25, 1
-    FZ_MESH_TRI r22, r23, r20, r21
+    rjmp 60f
 50: subi r23, 0x80             /* D + (32768 - s) (C - D) + (32768 - t) (B - D) */
     com  r23
     neg  r22
@@ -429,7 +429,7 @@ fz_mesh_lookup_q15_ns:
     clr  r27                   /* overflow flags */
     FZ_MESH_DIFF r18, r19, r24, r25, 2
     FZ_MESH_DIFF r16, r17, r24, r25, 1
-    FZ_MESH_TRI r22, r23, r20, r21
+60: FZ_MESH_TRI r22, r23, r20, r21 /* the four triangles: dA (weight s) r17:r16, dB (t) r19:r18 */
     .size fz_mesh_lookup_q15_ns, . - fz_mesh_lookup_q15_ns
 
 /*
