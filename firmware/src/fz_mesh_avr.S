@@ -2,16 +2,17 @@
  * fz_mesh_lookup_q15() by hand for AVR cores with MUL (the portable C is fz_mesh_lookup_q15_c
  * in fz_mesh.c, which this file falls back to). Same arithmetic, same bits: fz_mesh.c and
  * fuzzygen.sizing.mesh_lookup_q15 describe it. What the assembly handles: order-1 meshes
- * with 3 .. 255 nodes per axis, both maps present and mbits <= 8; anything else (order 2,
- * binary search, larger meshes) jumps to the C with the arguments untouched.
+ * with 3 .. 255 nodes per axis and both maps (any mbits); anything else (order 2, binary
+ * search, larger meshes) jumps to the C with the arguments untouched.
  *
  * The struct (RAM) is read with ldd at the offsets below, which fz_mesh.c checks with offsetof;
  * the arrays are in flash (lpm).
  *
- * Per axis (FZ_MESH_AXIS): bucket u >> (16 - mbits) as the high byte shifted right by
- * 8 - mbits; the interval i from the map, the forward scan over start[i + 1] <= u; then with
- * d = u - start[i] < width < 2^(shift + 1), d' = d << (15 - shift) fits 16 bits (one 16 x 16
- * multiply by pow2[15 - shift], low word) and min((d * recip) >> shift, 32768) =
+ * Per axis (FZ_MESH_AXIS): bucket u >> (16 - mbits) (for mbits <= 8 the high byte shifted
+ * right by 8 - mbits); the interval i from the map, the forward scan over start[i + 1] <= u;
+ * then with d = u - start[i] < width < 2^(shift + 1), d' = d << (15 - shift) fits 16 bits
+ * (two 8 x 8 multiplies by p = 2^((15 - shift) mod 8) from a byte table: for shift < 8,
+ * d < 256 and d' = (d p) << 8) and min((d * recip) >> shift, 32768) =
  * min((d' * recip) >> 15, 32768); recip = 32768 (a power-of-two width) gives min(d', 32768)
  * without the product.
  *
@@ -67,8 +68,9 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
 /*
  * FZ_MESH_AXIS: one axis. Y = the mesh, u in uH:uL (biased count), ZERO = 0 ->
  * interval in ix, Q15 fraction in uH:uL (replaces u); r0, r1, r24..r27, r30, r31 clobbered.
- * Cycles: 80 (mbits 8, no scan step, recip = 32768) + 4 per bucket shift (8 - mbits)
- * + 13 per scan step + 19 when recip != 32768 + 2 when shift < 8.
+ * Cycles, counted: 96 for mbits 8, shift >= 8, recip = 32768 and no scan step; mbits < 8:
+ * 94 + 4 (8 - mbits); + 19 per scan step, + 18 when recip != 32768, - 5 when shift < 8;
+ * mbits > 8: about 20 + 5 (16 - mbits) more.
  * The scan reads start[i + 1] before it checks i < n - 2: at i = n - 2 that word lies past
  * the array (a harmless flash read) and only the bound decides.
  */
@@ -189,7 +191,7 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
 
 /*
  * FZ_MESH_PRODUCTS: acc = (dA * wA + dB * wB + 2^14) mod 2^32 in r31:r30:r29:r28 for signed
- * dA, dB and unsigned wA, wB; r26 = 0; r0, r1 clobbered. 43 cycles.
+ * dA, dB and unsigned wA, wB; r26 = 0; r0, r1 clobbered. 41 cycles.
  */
 .macro FZ_MESH_PRODUCTS aL, aH, waL, waH, bL, bH, wbL, wbH
     mulsu \aH, \waH
@@ -240,7 +242,7 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
  * FZ_MESH_TRI: base r25:r24 + floor((dA wA + dB wB + 2^14) / 2^15) and return, dA in
  * r17:r16, dB in r19:r18 (int16 differences, r27 bit 0 / bit 1: the difference overflowed,
  * its true value is dA -+ 2^16 by the sign of dA); r0, r28..r31 clobbered, r26 = 0, r1 cleared.
- * 49 cycles with the return, without a 17-bit difference.
+ * 54 cycles with the return, without a 17-bit difference (each one: about 8 more).
  */
 .macro FZ_MESH_TRI waL, waH, wbL, wbH
     FZ_MESH_PRODUCTS r16, r17, \waL, \waH, r18, r19, \wbL, \wbH
@@ -287,7 +289,11 @@ fz_mesh_avr_bit: /* 1 << k, k = 0 .. 7 */
  * r16, r17, r28, r29 are clobbered too, as FZ_LOOKUP1 of fz_avr_lookup.h; r1 is cleared;
  * r2..r15 kept). For the hand-written FPD step of fz_step_q15.c. Unsupported meshes jump to
  * fz_mesh_lookup_q15_c (which keeps r16, r17, r28, r29).
- * Cycles (shipped meshes, recip = 32768, mbits 5 .. 8): about 215 + 14 per scan step.
+ * Cycles, counted (recip = 32768, shift >= 8, no scan step): entry checks 35, the two axes
+ * 2 x 96 for mbits 8 (+ 4 per bucket shift below 8), the triangle about 140 (cell index 7,
+ * diagonal bit 27, data pointer and the choice of the triangle 17, three corners 24, the
+ * differences 9, FZ_MESH_TRI 54; the far anti-diagonal triangle 8 more): about 367 for
+ * mbits 8 / 8. Measured on the golden vectors through fz_lookup_q15: 423 mean, 460 max.
  */
     .section .text.fz_mesh_lookup_q15_ns, "ax", @progbits
     .global fz_mesh_lookup_q15_ns
