@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fuzzygen import sizing
-from fuzzygen.targets import avr, fixed, golden
+from fuzzygen.targets import avr, golden
 
 pytestmark = pytest.mark.skipif(not avr.available(), reason="simavr / avr-gcc not installed (make test installs them)")
 
@@ -83,7 +83,7 @@ def test_shipped_meshes_every_boundary_and_random_inputs(g):
         probes += _boundary_probes(k, m, rng)
         probes += [(k, int(x), int(y)) for x, y in rng.integers(-32768, 32768, size=(400, 2))]
     run = _run(g, g.generated_c, probes, g.surfaces)
-    expect = [fixed.lookup_q15(g.q15[g.surfaces[t]], x, y) for t, x, y in probes]
+    expect = [int(g.q15[g.surfaces[t]].lookup(np.array([x]), np.array([y]))[0]) for t, x, y in probes]
     bad = [(p, r, e) for p, r, e in zip(probes, run.lookups, expect) if r != e]
     assert len(run.lookups) == len(probes)
     assert not bad, bad[:10]
