@@ -23,6 +23,10 @@
  * arrays (x_node / x_inv, x_start / x_recip / x_shift, maps) then describe the element
  * boundaries (nodes 0, 2, 4, ...), and diag has one bit per element.
  *
+ * FZ_MESH_ORDER1_ONLY (a build option; the ATmega2560 image of make firmware sets it): the
+ * lookups leave out the order-2 code (about 1 KB on AVR). Generated sources that hold an order-2
+ * mesh refuse to compile with it (#error), so no build can read one as order 1.
+ *
  * Edges and NaN: as fz_table.h -- inputs are clamped to the mesh (+-Inf gives the edge
  * value), NaN in either input gives 0. No heap, no libm. On AVR all arrays are FZ_PROGMEM.
  */

@@ -70,6 +70,7 @@ static uint16_t fz_mesh_ncell(uint16_t n, uint8_t order)
     return (order == 2u) ? (uint16_t)((uint16_t)(n - 1u) >> 1) : (uint16_t)(n - 1u);
 }
 
+#if !defined(FZ_MESH_ORDER1_ONLY)
 /*
  * The four triangles of an order-2 element (0/1: main diagonal, s >= t / s < t; 2/3: anti-
  * diagonal, s + t <= 1 / > 1): node offsets (di, dj) from the element's first node of the
@@ -169,6 +170,7 @@ static int16_t fz_mesh_p2_q15(const int16_t *data, uint16_t nx, uint16_t i, uint
     u = ((uint32_t)(-acc) + (one >> 1) - 1u) >> 15;
     return (int16_t)((u > 32768u) ? -32768 : -(int32_t)u);
 }
+#endif /* !FZ_MESH_ORDER1_ONLY */
 
 float fz_mesh_lookup_f32(const fz_mesh_f32_t *m, float x, float y)
 {
@@ -193,10 +195,12 @@ float fz_mesh_lookup_f32(const fz_mesh_f32_t *m, float x, float y)
                          m->y_min, m->y_mscale, y);
     s = fz_mesh_clampf((x - FZ_READ_F32(&m->x_node[i])) * FZ_READ_F32(&m->x_inv[i]), 0.0f, 1.0f);
     t = fz_mesh_clampf((y - FZ_READ_F32(&m->y_node[j])) * FZ_READ_F32(&m->y_inv[j]), 0.0f, 1.0f);
+#if !defined(FZ_MESH_ORDER1_ONLY)
     if (m->order == 2u) {
         return fz_mesh_p2_f32(m->data, m->nx, i, j, s, t,
                               fz_mesh_bit(m->diag, (uint32_t)j * fz_mesh_ncell(m->nx, 2u) + i));
     }
+#endif
     k = (uint32_t)j * m->nx + i;
     a = FZ_READ_F32(&m->data[k]);
     b = FZ_READ_F32(&m->data[k + 1u]);
@@ -293,10 +297,12 @@ int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
                          m->x_map, m->mbits_x, ux, &s);
     j = fz_mesh_cell_q15(m->y_start, m->y_recip, m->y_shift, (uint16_t)(fz_mesh_ncell(m->ny, m->order) + 1u),
                          m->y_map, m->mbits_y, uy, &t);
+#if !defined(FZ_MESH_ORDER1_ONLY)
     if (m->order == 2u) {
         return fz_mesh_p2_q15(m->data, m->nx, i, j, s, t,
                               fz_mesh_bit(m->diag, (uint32_t)j * fz_mesh_ncell(m->nx, 2u) + i));
     }
+#endif
     k = (uint32_t)j * m->nx + i;
     a = (uint32_t)((int32_t)FZ_READ_Q15(&m->data[k]) + 32768);
     b = (uint32_t)((int32_t)FZ_READ_Q15(&m->data[k + 1u]) + 32768);

@@ -53,7 +53,7 @@ class Target:
 
 
 TARGETS = {t.name: t for t in (
-    Target("atmega2560", "avr", "avr-gcc", ("-mmcu=atmega2560", "-DF_CPU=16000000UL"), "q15",
+    Target("atmega2560", "avr", "avr-gcc", ("-mmcu=atmega2560", "-DF_CPU=16000000UL", "-DFZ_MESH_ORDER1_ONLY"), "q15",
            "ATmega2560, 16 MHz (OpenROV 2.x)"),
     Target("cortex-m4f", "cortex-m", "arm-none-eabi-gcc", M4F, "f32", "Cortex-M4F, float32 tables"),
     Target("cortex-m4f-q15", "cortex-m", "arm-none-eabi-gcc", M4F, "q15", "Cortex-M4F, Q15 tables"),
