@@ -102,7 +102,7 @@ $(BUILD)/host/openrov_tables.o: $(GEN_DIR)/openrov_tables.c $(CORE_INC) $(GEN)
 	@mkdir -p $(@D)
 	$(HOST_CC) $(HOST_CFLAGS) $(INCS) -c $< -o $@
 
-$(BUILD)/host/libfz.a: $(BUILD)/host/fz_table.o $(BUILD)/host/fz_mixer.o $(BUILD)/host/fz_step.o \
+$(BUILD)/host/libfz.a: $(BUILD)/host/fz_table.o $(BUILD)/host/fz_mesh.o $(BUILD)/host/fz_mixer.o $(BUILD)/host/fz_step.o \
                        $(BUILD)/host/openrov_tables.o
 	ar rcs $@ $^
 
