@@ -85,19 +85,20 @@ def run(args) -> int:
                                     budget=args.budget, dtypes=dtypes,
                                     progress=lambda msg: bar.show(msg))
     bar.close()
-    print(f"{system.name}: configured uniform tables (bilinear; max / rms / p99.9 on the check set, Q15 bound "
-          f"over the whole domain: fuzzygen.bound)")
-    head = (f"{'surface':<20} {'grid':>7} {'bytes f32':>9} {'bytes Q15':>9}  {'f32 max':>9} {'rms':>9} "
+    print(f"{system.name}: configured tables (the YAML's table scheme: uniform bilinear grid or mesh; max / rms / "
+          f"p99.9 on the check set, Q15 bound over the whole domain: fuzzygen.bound)")
+    head = (f"{'surface':<20} {'table':>12} {'bytes f32':>9} {'bytes Q15':>9}  {'f32 max':>9} {'rms':>9} "
             f"{'p99.9':>9}  {'Q15 bound':>9}  {'% range':>7}  {'max us':>7} {'us@span':>7} {'time':>5}")
     print(head)
     print("-" * len(head))
     for r in reports:
         for s in r.surfaces:
-            ny, nx = s.surface.values.shape
+            nx, ny = s.shape
             span_us = sizing.us_per_unit_span(system, s.surface.output)
             us = (f"{s.us(s.claim_q15):7.3f} {s.claim_q15 * span_us:7.3f}" if s.thrusters else f"{'-':>7} {'-':>7}")
-            print(f"{r.controller.name + '.' + s.surface.output.name:<20} {f'{nx}x{ny}':>7} "
-                  f"{4 * nx * ny:>9} {2 * nx * ny:>9}  {s.f32.max:9.3g} {s.f32.rms:9.3g} {s.f32.p999:9.3g}  "
+            table = f"{'mesh ' if s.mesh is not None else ''}{nx}x{ny}"
+            print(f"{r.controller.name + '.' + s.surface.output.name:<20} {table:>12} "
+                  f"{s.bytes('float32'):>9} {s.bytes('q15'):>9}  {s.f32.max:9.3g} {s.f32.rms:9.3g} {s.f32.p999:9.3g}  "
                   f"{s.claim_q15:9.3g}  {s.pct(max(s.claim_f32, s.claim_q15)):7.3g}  {us} {r.seconds:4.1f}s")
     print()
     print(f"{system.name}: smallest tables meeting the tolerance (mesh = crease-aligned triangle mesh, "
