@@ -146,6 +146,10 @@ class Detection:
     beam_fwhm_mm: float = 2.0
     beam_divergence_mrad: float = 1.0
     size_tolerance: float = 2.5
+    max_width_ratio: float = 2.0
+    max_asymmetry_px: float = 0.3
+    max_outward_skew_px: float = 0.25
+    beam_stops_at_wall: bool = True
 
 
 @dataclass(frozen=True)
@@ -169,6 +173,11 @@ class Uncertainty:
     asymmetry_tol_px: float = 0.2
     line_scale: float = 3.0
     line_tol_px: float = 0.05
+    skew_scale: float = 5.0
+    skew_tol_px: float = 0.05
+    shift_scale: float = 0.3
+    width_scale: float = 1.0
+    width_tol: float = 1.2
     sigma_px: float | None = None
     psi_prior_sigma_deg: float | None = 30.0
 
@@ -431,9 +440,14 @@ def from_dict(data):
     if det.front_end not in ("line", "paper"):
         raise ConfigError("detection.front_end must be 'line' or 'paper'")
     for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "max_line_dots", "min_contrast_dn", "min_snr",
-                 "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "white_lift_margin", "cross_margin", "beam_fwhm_mm", "size_tolerance"):
+                 "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "white_lift_margin", "cross_margin", "beam_fwhm_mm", "size_tolerance",
+                 "max_width_ratio", "max_asymmetry_px", "max_outward_skew_px"):
         _num(getattr(det, name), f"detection.{name}", True)
     _num(det.beam_divergence_mrad, "detection.beam_divergence_mrad")
+    if not det.max_width_ratio >= 1.0:
+        raise ConfigError("detection.max_width_ratio must be at least 1")
+    if not isinstance(det.beam_stops_at_wall, bool):
+        raise ConfigError("detection.beam_stops_at_wall must be true or false")
     lim = _section(data, "limits", Limits)
     if not 0 < lim.min_range_m < lim.max_range_m:
         raise ConfigError("limits: need 0 < min_range_m < max_range_m")
@@ -449,6 +463,12 @@ def from_dict(data):
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
     _num(unc.line_scale, "uncertainty.line_scale")
     _num(unc.line_tol_px, "uncertainty.line_tol_px")
+    _num(unc.skew_scale, "uncertainty.skew_scale")
+    _num(unc.skew_tol_px, "uncertainty.skew_tol_px")
+    _num(unc.shift_scale, "uncertainty.shift_scale")
+    _num(unc.width_scale, "uncertainty.width_scale")
+    if not unc.width_tol >= 1.0:
+        raise ConfigError("uncertainty.width_tol must be at least 1")
     if unc.psi_prior_sigma_deg is not None:
         _num(unc.psi_prior_sigma_deg, "uncertainty.psi_prior_sigma_deg", True)
     ctl = _section(data, "control", Control)

@@ -76,6 +76,12 @@ class Blob:
         Distance between the centroids in a window of one and of two dot
         widths (px): ~0 for a symmetric dot, large when something overlaps
         it; 0 when the fine centroid was not computed.
+    asym_du, asym_dv : float
+        The asymmetry as a vector: the centroid in a window of two dot
+        widths less the one in one width (a spot beside the dot pulls it
+        towards the spot).
+    albedo_shift_px : float
+        Size of the albedo-gradient correction applied to the centroid (px).
     albedo_px : float
         Second-order albedo term ``s_b^4 kappa^2 / R^3`` of the fine
         centroid (px, before scaling; see :class:`FineCentroid`); 0 when the
@@ -92,6 +98,9 @@ class Blob:
     ellipticity: float = float("nan")
     asymmetry_px: float = 0.0
     albedo_px: float = 0.0
+    asym_du: float = 0.0
+    asym_dv: float = 0.0
+    albedo_shift_px: float = 0.0
 
 
 class FineCentroid(NamedTuple):
@@ -127,6 +136,11 @@ class FineCentroid(NamedTuple):
     ellipticity: float
     asymmetry: float
     albedo: float
+    #: The asymmetry as a vector (wide-window centroid minus centroid, px).
+    asym_du: float = 0.0
+    asym_dv: float = 0.0
+    #: Size of the albedo correction applied (px).
+    albedo_shift: float = 0.0
 
 
 @dataclass
@@ -580,6 +594,8 @@ class Detector:
                 blob.width_px = float(fine.sigma_dot)
                 blob.ellipticity = float(fine.ellipticity)
                 blob.asymmetry_px = float(fine.asymmetry)
+                blob.asym_du, blob.asym_dv = float(fine.asym_du), float(fine.asym_dv)
+                blob.albedo_shift_px = float(fine.albedo_shift)
                 blob.albedo_px = float(fine.albedo)
         return blob
 
@@ -623,7 +639,10 @@ def _combined_fine(win, u0, v0, sig2_hint, psf_sigma, albedo, channel):
     # Noise term of the mean (the floors are in the configured sigma floor).
     su = float(np.sqrt(wa ** 2 * a.sigma_noise ** 2 + (1 - wa) ** 2 * b.sigma_noise ** 2))
     return a._replace(u=wa * a.u + (1 - wa) * b.u, v=wa * a.v + (1 - wa) * b.v,
-                      sigma_noise=su, asymmetry=wa * a.asymmetry + (1 - wa) * b.asymmetry)
+                      sigma_noise=su, asymmetry=wa * a.asymmetry + (1 - wa) * b.asymmetry,
+                      asym_du=wa * a.asym_du + (1 - wa) * b.asym_du,
+                      asym_dv=wa * a.asym_dv + (1 - wa) * b.asym_dv,
+                      albedo_shift=wa * a.albedo_shift + (1 - wa) * b.albedo_shift)
 
 
 #: Powers of x and y of the monomials of the ring background, a cubic; the
@@ -749,6 +768,7 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     # The Gaussian window is separable: each windowed sum is (1-D window in
     # y, times 1 or y) . signal . (1-D window in x, times 1 or x).
     u, v = float(u0), float(v0)
+    corr = 0.0
     inv = -0.5 / sig2
     bx, by = np.stack([np.ones(w), x1], axis=1), np.stack([np.ones(h), y1])
     for _ in range(iters):
@@ -766,7 +786,12 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     # overlapping the dot makes them differ.
     gx2, gy2 = np.exp(0.25 * inv * (x1 - u) ** 2), np.exp(0.25 * inv * (y1 - v) ** 2)
     (m2, mx2), (my2, _) = ((by * gy2) @ s_in @ (bx * gx2[:, None])).tolist()
-    asym = float(np.hypot(mx2 / m2 - u, my2 / m2 - v)) if m2 > 0 else float("inf")
+    if m2 > 0:
+        adu, adv = mx2 / m2 - u, my2 / m2 - v
+        asym = float(np.hypot(adu, adv))
+    else:
+        adu = adv = 0.0
+        asym = float("inf")
     dx, dy = x1 - u, y1 - v
     # Noise: sum of g^2 (x - u)^2 sigma_n^2 over (sum g s)^2 (g the last
     # window, inside the ring), doubled for the window following the data.
@@ -800,7 +825,8 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
             gy = q * (cS[1, 0] + cS[1, 1] * du + 2 * cS[2, 0] * dv) / a0
             u -= sb2 * gx
             v -= sb2 * gy
-    return FineCentroid(u, v, su, sig, ell, asym, float(albedo_term))
+            corr = float(sb2 * np.hypot(gx, gy))
+    return FineCentroid(u, v, su, sig, ell, asym, float(albedo_term), float(adu), float(adv), corr)
 
 
 @functools.lru_cache(maxsize=256)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -242,7 +243,9 @@ def family_study(families, seeds, colours=None, distances=None, cache=None, conf
         if ck not in meas:
             meas[ck] = Measurer(_family_config(cam, rig, config_path))
         img = cv2.imdecode(np.frombuffer(enc, np.uint8), cv2.IMREAD_COLOR)
+        c0 = time.thread_time()
         m = meas[ck].measure(img, source=key)
+        cpu_ms = 1e3 * (time.thread_time() - c0)
         f, col, D, s = key.rsplit("_", 3)
         D = float(D)
         wrong = strict = False
@@ -259,8 +262,54 @@ def family_study(families, seeds, colours=None, distances=None, cache=None, conf
                      or d_err > max(0.05 * truth["d"], 4.0 * m.sigma_d))
         rows.append({"family": f, "colour": col, "D": D, "key": key, "m": m, "truth": truth,
                      "status": m.status, "expected": truth["expected_status"], "wrong": wrong,
-                     "strict": strict})
+                     "strict": strict, "cpu_ms": cpu_ms})
     return rows
+
+
+def row_record(r):
+    """A JSON-able summary of one :func:`family_study` row."""
+    m, t = r["m"], r["truth"]
+    return {"key": r["key"], "family": r["family"], "colour": r["colour"], "D": r["D"],
+            "status": r["status"], "expected": r["expected"], "wrong": bool(r["wrong"]),
+            "strict": bool(r["strict"]), "cpu_ms": r.get("cpu_ms", math.nan), "message": m.message,
+            "d": m.d, "d_axis": m.d_axis, "psi": m.psi, "sigma_psi": m.sigma_psi,
+            "sigma_d": m.sigma_d, "true_d": t["d"], "true_psi": t["psi_deg"],
+            "true_axis": 0.5 * (t["L1"] + t["L2"])}
+
+
+def band_of(D):
+    """The range band (``lvs.families.BANDS``) of distance *D*, as a label."""
+    from . import families as fam
+    for lo, hi in fam.BANDS:
+        if lo - 1e-9 <= D <= hi + 1e-9:
+            return f"{lo:g}-{hi:g} m"
+    return f"{D:g} m"
+
+
+def breakdown_table(recs, by):
+    """Markdown table of :func:`row_record` dicts grouped by *by* (a key,
+    or ``band`` for the range band): both visible ok and right, wrong value
+    ok (strict), one visible one_dot, none visible not ok."""
+    def key(r):
+        return band_of(r["D"]) if by == "band" else r[by]
+    groups = []
+    for r in recs:
+        if key(r) not in groups:
+            groups.append(key(r))
+    out = [f"| {by} | frames | both visible: ok and right | wrong value ok (strict) | "
+           "one visible: one_dot | none visible: not ok |", "|---|---|---|---|---|---|"]
+    for g in groups + ["all"]:
+        rs = [r for r in recs if g == "all" or key(r) == g]
+        vis = [r for r in rs if r["expected"] == "ok"]
+        okr = sum(1 for r in vis if r["status"] == "ok" and not r["wrong"])
+        one = [r for r in rs if r["expected"] == "one_dot"]
+        none = [r for r in rs if r["expected"] == "no_dots"]
+        pct = f" ({100.0 * okr / len(vis):.1f} %)" if vis else ""
+        out.append(f"| {g} | {len(rs)} | {okr}/{len(vis)}{pct} | {sum(r['wrong'] for r in rs)} "
+                   f"({sum(r['strict'] for r in rs)}) | "
+                   f"{sum(1 for r in one if r['status'] == 'one_dot')}/{len(one)} | "
+                   f"{sum(1 for r in none if r['status'] != 'ok')}/{len(none)} |")
+    return "\n".join(out)
 
 
 def family_table(rows):

@@ -37,6 +37,17 @@ COLOURS = ("red", "green", "blue")
 DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)
 #: First seed of the held-out frames; tuning uses seeds below it.
 HELD_OUT_FIRST_SEED = 100000
+#: The acceptance set of issue 14, fixed before the pair checks of
+#: ``docs/lvs.md`` (*Pair checks*) were written and never tuned on: every
+#: :data:`HELD_OUT` family, colour and distance at these seeds (2,100
+#: frames, distractors and bubbles included).  Seeds 100000-100007 had been
+#: looked at before; these had not.
+EVAL_SEEDS = range(200000, 200020)
+#: The tuning frames the pair checks were chosen on: :data:`TUNING`
+#: families at these seeds (672 frames).
+TUNING_SEEDS = range(0, 8)
+#: Range bands (m) of the per-band tables.
+BANDS = ((0.3, 0.7), (1.0, 1.5), (2.0, 3.0))
 
 #: The other camera and rig (family ``rig_b``): f = 1400 px, principal point
 #: off centre, lasers 60 mm apart and 20 mm below the optical axis.

@@ -124,6 +124,15 @@ def failed(status, message, source="", frame=0, n_blobs=0):
                        message=message, n_blobs=n_blobs)
 
 
+def _outward_skew(cfg, blob, side):
+    """Component of a dot's asymmetry vector outwards along its laser's
+    image line (away from the principal point, towards nearer ranges), px."""
+    cam = cfg.camera
+    ly, lz = (cfg.rig.right, cfg.rig.left)[side]
+    kx, ky = cam.fx * ly, cam.fy * lz
+    return (blob.asym_du * kx + blob.asym_dv * ky) / math.hypot(kx, ky)
+
+
 def _fmt_side(i):
     return "starboard (L1)" if i == 0 else "port (L2)"
 
@@ -306,6 +315,7 @@ class Measurer:
         sig_e = max(tol / 3.0, 0.5)
         penalty = float(det_cfg.ambiguous_score_margin) + 1.0
         pairs = []
+        beyond = []
         rejected_psi = []
         sig_floor = max(self._sigma(cfg, None), 0.05)   # lower bound for the gate
         k_las = [math.hypot(cam.fx * ly, cam.fy * lz) for ly, lz in lasers]
@@ -329,9 +339,20 @@ class Measurer:
                 if not (delta_lo - sig_delta <= r1 - r2 <= delta_hi + sig_delta):
                     rejected_psi.append(psi)
                     continue
+                if det_cfg.beam_stops_at_wall and far1 + far2:
+                    # a beam stops at the wall: a laser-like spot farther
+                    # along it means this one is nearer than the wall
+                    beyond.append((j, k))
+                    continue
                 score = (e1 ** 2 + e2 ** 2) / sig_e ** 2 + penalty * (far1 + far2)
                 pairs.append((score, j, k, psi, d))
 
+        if not pairs and beyond:
+            j, k = beyond[0]
+            return failed(st.AMBIGUOUS, "every dot pair that fits the laser geometry has a "
+                          "laser-like spot farther along a beam than its dot (a lit bubble or "
+                          "particle in the beam, the wall's dot not paired): cannot pick the dots",
+                          source, frame, n)
         if not pairs:
             found = [i for i in (0, 1) if per_laser[i]]
             if rejected_psi:
@@ -362,7 +383,43 @@ class Measurer:
                               f"vs d = {other[4]:.3f} m, psi = {other[3]:.1f} deg)",
                               source, frame, n)
         _, j, k, _, _ = best
+        why = self._shape_check(blobs[j], blobs[k], cfg)
+        if why:
+            return failed(st.AMBIGUOUS, why, source, frame, n)
         return self._pair(blobs[j], blobs[k], cfg, source, frame, n)
+
+    @staticmethod
+    def _shape_check(b1, b2, cfg):
+        """Why the chosen dots cannot both be lone images of the two beams
+        (empty when they can).  A lit bubble or particle in a beam just
+        before the wall overlaps its dot in the image and moves it along
+        its line, outwards (nearer ranges lie farther from the principal
+        point), which changes the range without moving the dot off its
+        line.  It shows as (1) a profile skewed outwards along the line:
+        the centroid in a window of two dot widths lies outwards of the
+        one in one width; (2) a dot wider than the other one (the two beams
+        are alike and hit one wall at nearly the same range); (3) an
+        asymmetric profile in any direction."""
+        det_cfg = cfg.detection
+        for i, b in enumerate((b1, b2)):
+            out = _outward_skew(cfg, b, i)
+            if out > det_cfg.max_outward_skew_px:
+                return (f"the {_fmt_side(i)} dot's profile is skewed outwards along its line "
+                        f"({out:.2f} px, limit {det_cfg.max_outward_skew_px:g}): a spot in the "
+                        "beam just before the wall overlaps it")
+        w1, w2 = b1.width_px, b2.width_px
+        if math.isfinite(w1) and math.isfinite(w2) and min(w1, w2) > 0:
+            ratio = max(w1, w2) / min(w1, w2)
+            if ratio > det_cfg.max_width_ratio:
+                wide = _fmt_side(0 if w1 > w2 else 1)
+                return (f"the {wide} dot is {ratio:.2f} times as wide as the other "
+                        f"({max(w1, w2):.2f} vs {min(w1, w2):.2f} px, limit "
+                        f"{det_cfg.max_width_ratio:g}): a spot overlaps it")
+        for i, b in enumerate((b1, b2)):
+            if b.asymmetry_px > det_cfg.max_asymmetry_px:
+                return (f"the {_fmt_side(i)} dot's profile is asymmetric ({b.asymmetry_px:.2f} px, "
+                        f"limit {det_cfg.max_asymmetry_px:g}): a spot overlaps it")
+        return ""
 
     def _sigma(self, cfg, blob, side=None):
         """Centroid sigma: configured, or floor, noise, albedo, asymmetry and
@@ -375,6 +432,9 @@ class Measurer:
             return float(unc.sigma_px_floor)
         lone2 = unc.scale ** 2 * (unc.sigma_px_floor ** 2 + (unc.noise_scale * blob.sigma_px) ** 2
                                   + (unc.albedo_scale * blob.albedo_px) ** 2)
+        # The albedo correction removes the gradient of the ambient-lit wall;
+        # where the light, not the wall, makes that gradient it is wrong.
+        lone2 += (unc.shift_scale * blob.albedo_shift_px) ** 2
         # An asymmetric profile (something overlapping the dot) makes the
         # centroid uncertain by about the asymmetry beyond what texture and
         # noise give a lone dot.
@@ -388,11 +448,22 @@ class Measurer:
             _, e = geometry.inverse_range(blob.u - cam.cx, blob.v - cam.cy, cam.fx, cam.fy, ly, lz)
             tol = unc.line_tol_px + 2.0 * float(cfg.calibration.get("rms_px", 0.0) or 0.0)
             line = unc.line_scale * max(abs(float(e)) - 3.0 * math.sqrt(lone2) - tol, 0.0)
-        return float(math.sqrt(lone2 + extra ** 2 + line ** 2))
+        skew = 0.0
+        if side is not None and unc.skew_scale > 0:
+            # A profile skewed outwards along the line: the dot is pulled
+            # outwards (a spot in the beam just before the wall).
+            skew = unc.skew_scale * max(_outward_skew(cfg, blob, side) - unc.skew_tol_px, 0.0)
+        return float(math.sqrt(lone2 + extra ** 2 + line ** 2 + skew ** 2))
 
     def _pair(self, b1, b2, cfg, source, frame, n):
         cam, rig, unc = cfg.camera, cfg.rig, cfg.uncertainty
         s1, s2 = self._sigma(cfg, b1, 0), self._sigma(cfg, b2, 1)
+        if unc.sigma_px is None and unc.width_scale > 0 and math.isfinite(b1.width_px) \
+                and math.isfinite(b2.width_px):
+            # a dot wider than the other one (the beams are alike) has a
+            # spot merged with it, which moves it by about the excess width
+            s1 = math.hypot(s1, unc.width_scale * max(b1.width_px - unc.width_tol * b2.width_px, 0.0))
+            s2 = math.hypot(s2, unc.width_scale * max(b2.width_px - unc.width_tol * b1.width_px, 0.0))
         vals, sig, cov = geometry.propagate(b1.u, b1.v, b2.u, b2.v, s1, s2, cam, rig,
                                             cfg.calib_cov)
         c11, c22, c12 = cov[0, 0], cov[1, 1], cov[0, 1]

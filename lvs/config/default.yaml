@@ -133,6 +133,23 @@ detection:
   beam_fwhm_mm: 2.0
   beam_divergence_mrad: 1.0
   size_tolerance: 2.5
+  # Pair checks (docs/lvs.md, "Pair checks"): a frame is ok only when its
+  # two dots look like the images of two identical beams on one wall.  A
+  # lit bubble in a beam just before the wall overlaps the dot and moves it
+  # outwards along its line.  Refused (ambiguous) when a dot's profile is
+  # skewed outwards along its line by more than max_outward_skew_px (the
+  # centroid in a window of two dot widths less the one in one width), is
+  # asymmetric in any direction by more than max_asymmetry_px, or when the
+  # fitted widths of the two dots differ by more than max_width_ratio.
+  # A smaller outward skew raises the dot's sigma (uncertainty.skew_scale).
+  max_outward_skew_px: 0.25
+  max_asymmetry_px: 0.3
+  max_width_ratio: 2.0
+  # A beam stops at the wall: a dot with another laser-like spot farther
+  # along its line (at least a quarter of its flux) is a lit bubble or a
+  # particle, not the wall's dot; such pairs are not eligible (false: only
+  # penalised, as before).
+  beam_stops_at_wall: true
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
@@ -177,6 +194,21 @@ uncertainty:
   # RMS residual is added to the tolerance.  line_scale: 0 turns it off.
   line_scale: 3.0
   line_tol_px: 0.05
+  # A dot's profile skewed outwards along its laser's line (a spot in the
+  # beam just before the wall, or an uneven light) moves it outwards: beyond
+  # skew_tol_px, skew_scale times the excess skew is added to its sigma
+  # (refused beyond detection.max_outward_skew_px).  skew_scale: 0 = off.
+  skew_scale: 5.0
+  skew_tol_px: 0.05
+  # shift_scale times the albedo-gradient correction applied to a centroid
+  # is added to its sigma: the correction assumes the ambient light and the
+  # laser see the same gradient, which a light gradient breaks.
+  shift_scale: 0.3
+  # A dot wider than width_tol times the other dot (the beams are alike):
+  # width_scale times the excess width (px) is added to its sigma (a spot
+  # merged with it moves its centroid by about as much as it widens it).
+  width_scale: 1.0
+  width_tol: 1.2
   # Set a number to use a fixed centroid uncertainty instead.
   sigma_px: null
   # Prior on psi: Gaussian around 90 deg with this standard deviation (the
