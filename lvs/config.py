@@ -136,6 +136,7 @@ class Detection:
     line_wlen_px: int = 101
     max_line_peaks: int = 6
     max_line_dots: int = 3
+    crowd_fraction: float = 0.25
     min_contrast_dn: float = 12.0
     min_snr: float = 6.0
     max_cross_ratio: float = 0.85
@@ -439,7 +440,7 @@ def from_dict(data):
     _num(det.psf_sigma_px, "detection.psf_sigma_px")
     if det.front_end not in ("line", "paper"):
         raise ConfigError("detection.front_end must be 'line' or 'paper'")
-    for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "max_line_dots", "min_contrast_dn", "min_snr",
+    for name in ("line_band_px", "line_wlen_px", "max_line_peaks", "max_line_dots", "crowd_fraction", "min_contrast_dn", "min_snr",
                  "max_cross_ratio", "max_cross_ratio_clipped", "min_lift_ratio", "white_lift_margin", "cross_margin", "beam_fwhm_mm", "size_tolerance",
                  "max_width_ratio", "max_asymmetry_px", "max_outward_skew_px"):
         _num(getattr(det, name), f"detection.{name}", True)

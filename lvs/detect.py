@@ -289,6 +289,7 @@ class LineSearch:
             if peaks.size == 0:
                 continue
             order = np.argsort(-props["prominences"])
+            top = float(props["prominences"][order[0]])
             kept, n_valid = [], 0
             for j in order:
                 pk = int(peaks[j])
@@ -296,13 +297,16 @@ class LineSearch:
                 # part of it
                 if any(abs(pk - peaks[i]) <= max(props["widths"][i], 3.0) for i in kept):
                     continue
-                if n_valid >= int(det.max_line_dots):
+                prom = float(props["prominences"][j])
+                # only spots comparable with the line's brightest count as
+                # crowding it (the wall's texture and JPEG make faint peaks)
+                comparable = prom >= float(det.crowd_fraction) * top
+                if comparable and n_valid >= int(det.max_line_dots):
                     self.crowded.append(side)       # more spots than that on the beam
                     break
                 if len(kept) >= int(det.max_line_peaks):
                     break
                 kept.append(j)
-                prom = float(props["prominences"][j])
                 width = float(props["widths"][j])
                 rng = kn / float(s[pk])
                 ti = int(np.argmax(lc[:, pk]))
@@ -310,7 +314,7 @@ class LineSearch:
                 cand = self._photometry(bgr, cu, cv_, prom, width, rng)
                 if cand is None:
                     continue
-                n_valid += 1
+                n_valid += int(comparable)
                 out.append(Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom, prom / noise,
                                      cand[0], cand[1], rng))
         # one dot seen on both lines (far away they meet) or a flank of a

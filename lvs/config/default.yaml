@@ -106,6 +106,10 @@ detection:
   # bubble or two in the beam).
   max_line_peaks: 6
   max_line_dots: 3
+  # Only candidates at least crowd_fraction as prominent as the line's
+  # most prominent peak count towards max_line_dots (faint peaks of the
+  # wall's texture do not make a line crowded; they stay candidates).
+  crowd_fraction: 0.25
   # A peak must rise this far above the wall beside it (DN of the laser
   # channel) and min_snr times the strip's pixel-to-pixel noise.
   min_contrast_dn: 12.0
