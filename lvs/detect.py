@@ -376,7 +376,12 @@ class LineSearch:
             use = inner & (win.max(axis=2) < _CLIP_DN) & (exc[..., self.c] >= 0.05 * prom)
         if np.count_nonzero(use) < 3:
             return no("no unclipped pixels")
-        e = exc[use].sum(axis=0)
+        # weighted towards the peak (a Gaussian of the dot's half-width, at
+        # least 3 px): the wall's texture at the disc's edge would otherwise
+        # outweigh a small, dim dot
+        sw = max(0.5 * width, 3.0)
+        wgt = np.exp(rr * (-0.5 / (sw * sw)))
+        e = (exc[use] * wgt[use][:, None]).sum(axis=0)
         ec = float(e[self.c])
         if ec <= 0:
             return no("no excess")
