@@ -176,9 +176,9 @@ class Uncertainty:
     line_tol_px: float = 0.05
     skew_scale: float = 5.0
     skew_tol_px: float = 0.05
-    shift_scale: float = 0.3
+    shift_scale: float = 0.2
     width_scale: float = 1.0
-    width_tol: float = 1.2
+    width_tol: float = 1.35
     sigma_px: float | None = None
     psi_prior_sigma_deg: float | None = 30.0
 

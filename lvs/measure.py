@@ -133,6 +133,30 @@ def _outward_skew(cfg, blob, side):
     return (blob.asym_du * kx + blob.asym_dv * ky) / math.hypot(kx, ky)
 
 
+def _expected_width(cfg, range_m):
+    """Expected Gaussian width (px) of a lone dot at *range_m* (the beam of
+    ``detection.beam_fwhm_mm`` / ``beam_divergence_mrad`` and the optical
+    blur; as :meth:`lvs.detect.LineSearch.expected_sigma_px`)."""
+    det = cfg.detection
+    sb = ((det.beam_fwhm_mm + det.beam_divergence_mrad * range_m) * 1e-3 / 2.3548
+          * cfg.camera.fx / max(range_m, 1e-6))
+    return math.hypot(sb, det.psf_sigma_px)
+
+
+def _range_of(cfg, blob, side):
+    cam = cfg.camera
+    ly, lz = (cfg.rig.right, cfg.rig.left)[side]
+    w, _ = geometry.inverse_range(blob.u - cam.cx, blob.v - cam.cy, cam.fx, cam.fy, ly, lz)
+    return 1.0 / float(w) if float(w) > 0 else math.inf
+
+
+def _width_ratio(cfg, b1, b2):
+    """Fitted width of dot 1 over dot 2, each relative to the width a lone
+    dot has at its range (the nearer dot of an oblique wall is larger)."""
+    e1, e2 = _expected_width(cfg, _range_of(cfg, b1, 0)), _expected_width(cfg, _range_of(cfg, b2, 1))
+    return (b1.width_px / e1) / (b2.width_px / e2), e1 / e2
+
+
 def _fmt_side(i):
     return "starboard (L1)" if i == 0 else "port (L2)"
 
@@ -409,11 +433,12 @@ class Measurer:
                         "beam just before the wall overlaps it")
         w1, w2 = b1.width_px, b2.width_px
         if math.isfinite(w1) and math.isfinite(w2) and min(w1, w2) > 0:
-            ratio = max(w1, w2) / min(w1, w2)
+            r12, _ = _width_ratio(cfg, b1, b2)
+            ratio = max(r12, 1.0 / r12)
             if ratio > det_cfg.max_width_ratio:
-                wide = _fmt_side(0 if w1 > w2 else 1)
-                return (f"the {wide} dot is {ratio:.2f} times as wide as the other "
-                        f"({max(w1, w2):.2f} vs {min(w1, w2):.2f} px, limit "
+                wide = _fmt_side(0 if r12 > 1 else 1)
+                return (f"the {wide} dot is {ratio:.2f} times as wide as the other for its range "
+                        f"({w1:.2f} vs {w2:.2f} px, limit "
                         f"{det_cfg.max_width_ratio:g}): a spot overlaps it")
         for i, b in enumerate((b1, b2)):
             if b.asymmetry_px > det_cfg.max_asymmetry_px:
@@ -459,11 +484,13 @@ class Measurer:
         cam, rig, unc = cfg.camera, cfg.rig, cfg.uncertainty
         s1, s2 = self._sigma(cfg, b1, 0), self._sigma(cfg, b2, 1)
         if unc.sigma_px is None and unc.width_scale > 0 and math.isfinite(b1.width_px) \
-                and math.isfinite(b2.width_px):
-            # a dot wider than the other one (the beams are alike) has a
-            # spot merged with it, which moves it by about the excess width
-            s1 = math.hypot(s1, unc.width_scale * max(b1.width_px - unc.width_tol * b2.width_px, 0.0))
-            s2 = math.hypot(s2, unc.width_scale * max(b2.width_px - unc.width_tol * b1.width_px, 0.0))
+                and math.isfinite(b2.width_px) and min(b1.width_px, b2.width_px) > 0:
+            # a dot wider than the other one (the beams are alike; widths
+            # compared for the ranges) has a spot merged with it, which
+            # moves it by about the excess width
+            _, k12 = _width_ratio(cfg, b1, b2)
+            s1 = math.hypot(s1, unc.width_scale * max(b1.width_px - unc.width_tol * k12 * b2.width_px, 0.0))
+            s2 = math.hypot(s2, unc.width_scale * max(b2.width_px - unc.width_tol / k12 * b1.width_px, 0.0))
         vals, sig, cov = geometry.propagate(b1.u, b1.v, b2.u, b2.v, s1, s2, cam, rig,
                                             cfg.calib_cov)
         c11, c22, c12 = cov[0, 0], cov[1, 1], cov[0, 1]

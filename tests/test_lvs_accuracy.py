@@ -164,10 +164,11 @@ def test_albedo_correction_removes_texture_shift():
 
 def test_bubble_overlapping_a_dot_raises_its_sigma():
     """A lit bubble overlapping the wall dot merges with it into one blob and
-    pulls its centroid off the laser's image line: the off-line term raises
-    that dot's sigma until sigma_psi covers the psi error, and the controller
-    input marks psi invalid.  Without the term (line_scale 0) only the
-    asymmetry term is left, which sees little of it (docs/lvs.md)."""
+    pulls its centroid off the laser's image line: the off-line term, and
+    the outward-skew and width terms of the pair checks, raise that dot's
+    sigma until sigma_psi covers the psi error, and the controller input
+    marks psi invalid.  Without them only the asymmetry term is left, which
+    sees little of it (docs/lvs.md)."""
     cam, (y1, z1) = CFG.camera, CFG.rig.right
     D = 0.6
     u, v = cam.cx + cam.fx * y1 / D, cam.cy + cam.fy * z1 / D
@@ -186,11 +187,18 @@ def test_bubble_overlapping_a_dot_raises_its_sigma():
     assert abs(m.psi - 90) <= 2 * m.sigma_psi                            # and said so
     assert m.sigma_psi > CFG.control.max_sigma_psi_deg                  # psi invalid for the controller
     assert m.sigma_px2 == pytest.approx(clean.sigma_px2, rel=0.05)
-    off = Measurer(load_config(overrides={"uncertainty": {"line_scale": 0.0}})).measure(fr.image)
-    # the off-line term carries most of the dot's sigma (its square is
-    # more than twice the rest: lone dot and asymmetry)
-    assert clean.sigma_px1 < off.sigma_px1 and m.sigma_px1 ** 2 > 3 * off.sigma_px1 ** 2
-    assert abs(off.psi - 90) > 4 * off.sigma_psi                         # over-confident without it
+    # The off-line term and the pair-check terms (outward skew, width
+    # against the other dot) each see the bubble: either alone makes
+    # sigma_psi cover the error; without all of them the frame is
+    # over-confident.
+    new_off = {"skew_scale": 0.0, "width_scale": 0.0, "shift_scale": 0.0}
+    line_only = Measurer(load_config(overrides={"uncertainty": new_off})).measure(fr.image)
+    checks_only = Measurer(load_config(overrides={"uncertainty": {"line_scale": 0.0}})).measure(fr.image)
+    none = Measurer(load_config(overrides={"uncertainty": dict(new_off, line_scale=0.0)})).measure(fr.image)
+    for one in (line_only, checks_only):
+        assert clean.sigma_px1 < one.sigma_px1 and abs(one.psi - 90) <= 2 * one.sigma_psi
+    assert m.sigma_px1 ** 2 > 3 * none.sigma_px1 ** 2
+    assert abs(none.psi - 90) > 4 * none.sigma_psi                       # over-confident without them
 
 
 def test_off_line_term_leaves_lone_dots_and_flags_a_wrong_rig():

@@ -298,3 +298,64 @@ def test_white_highlight_on_a_laser_line_is_not_a_dot():
                 extras=(Spot(u, v, 3.0, (1.0, 1.0, 1.0), 3000.0),))
     m = Measurer(CFG).measure(fr.image)
     assert m.status == st.OK and m.d_axis == pytest.approx(0.8, rel=0.01)
+
+
+#: The pair checks and their sigma terms off (the previous behaviour).
+_UNCHECKED = load_config(overrides={
+    "detection": {"max_outward_skew_px": 99.0, "max_asymmetry_px": 99.0, "max_width_ratio": 99.0,
+                  "beam_stops_at_wall": False},
+    "uncertainty": {"skew_scale": 0.0, "width_scale": 0.0, "shift_scale": 0.0}})
+
+
+def _bubble_before_wall(D, frac, peak):
+    """A lit bubble on the starboard beam at frac x the wall's range: in the
+    image it overlaps the wall's dot, just outwards along the line."""
+    cam, (y1, z1) = CFG.camera, CFG.rig.right
+    rb = frac * D
+    spot = Spot(cam.cx + cam.fx * y1 / rb, cam.cy + cam.fy * z1 / rb, 2.0, peak_dn=peak)
+    return render(distance_m=D, psi_deg=90, seed=3, extras=(spot,))
+
+
+def test_bubble_just_before_the_wall_is_refused_with_the_reason():
+    fr = _bubble_before_wall(0.6, 0.9, 300)
+    m = Measurer(CFG).measure(fr.image)
+    assert m.status == st.AMBIGUOUS and "skewed outwards along its line" in m.message
+    assert "starboard" in m.message
+    # without the checks the merged dot gives a wrong angle, reported as
+    # sure of itself
+    off = Measurer(_UNCHECKED).measure(fr.image)
+    assert off.status == st.OK and abs(off.psi - 90) > 4 * off.sigma_psi
+
+
+def test_bubble_just_before_the_wall_with_little_skew_raises_sigma():
+    """A smaller skew is not refused but its sigma term makes sigma_psi cover
+    the error, and psi is not valid for the controller."""
+    fr = _bubble_before_wall(1.0, 0.93, 600)
+    m = Measurer(CFG).measure(fr.image)
+    assert m.status == st.OK
+    assert abs(m.psi - 90) <= 2 * m.sigma_psi
+    assert m.sigma_psi > CFG.control.max_sigma_psi_deg
+    assert m.d_axis == pytest.approx(1.0, rel=0.02)
+    off = Measurer(_UNCHECKED).measure(fr.image)
+    assert off.status == st.OK and abs(off.psi - 90) > 4 * off.sigma_psi
+
+
+def test_spot_farther_along_the_beam_than_the_dot_is_refused():
+    """A beam stops at the wall: with a laser-coloured spot farther along the
+    starboard line (where the beam cannot reach) the nearer spot's pairing
+    is not eligible, and the farther one gives an impossible angle."""
+    cam, (y1, z1) = CFG.camera, CFG.rig.right
+    far = Spot(cam.cx + cam.fx * y1 / 1.2, cam.cy + cam.fy * z1 / 1.2, 2.0, peak_dn=800)
+    fr = render(distance_m=0.6, psi_deg=90, seed=3, extras=(far,))
+    m = Measurer(CFG).measure(fr.image)
+    assert m.status == st.AMBIGUOUS and "farther along a beam" in m.message
+    off = Measurer(load_config(overrides={"detection": {"beam_stops_at_wall": False}})).measure(fr.image)
+    assert off.status == st.OK
+
+
+@pytest.mark.parametrize("key,value", [("max_width_ratio", 0.9), ("max_outward_skew_px", "x"),
+                                       ("beam_stops_at_wall", 1), ("crowd_fraction", -1)])
+def test_pair_check_settings_are_validated(key, value):
+    from lvs.errors import ConfigError
+    with pytest.raises(ConfigError, match=key):
+        load_config(overrides={"detection": {key: value}})

@@ -207,12 +207,12 @@ uncertainty:
   # shift_scale times the albedo-gradient correction applied to a centroid
   # is added to its sigma: the correction assumes the ambient light and the
   # laser see the same gradient, which a light gradient breaks.
-  shift_scale: 0.3
+  shift_scale: 0.2
   # A dot wider than width_tol times the other dot (the beams are alike):
   # width_scale times the excess width (px) is added to its sigma (a spot
   # merged with it moves its centroid by about as much as it widens it).
   width_scale: 1.0
-  width_tol: 1.2
+  width_tol: 1.35
   # Set a number to use a fixed centroid uncertainty instead.
   sigma_px: null
   # Prior on psi: Gaussian around 90 deg with this standard deviation (the
