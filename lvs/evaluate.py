@@ -240,9 +240,10 @@ def family_study(families, seeds, colours=None, distances=None, cache=None, conf
     rows, meas = [], {}
     for key, enc, truth, cam, rig in family_frames(families, seeds, colours, distances, cache):
         ck = (cam, rig)
+        img = cv2.imdecode(np.frombuffer(enc, np.uint8), cv2.IMREAD_COLOR)
         if ck not in meas:
             meas[ck] = Measurer(_family_config(cam, rig, config_path))
-        img = cv2.imdecode(np.frombuffer(enc, np.uint8), cv2.IMREAD_COLOR)
+            meas[ck].measure(img)       # warm-up (first-call imports), not timed
         c0 = time.thread_time()
         m = meas[ck].measure(img, source=key)
         cpu_ms = 1e3 * (time.thread_time() - c0)
