@@ -320,3 +320,16 @@ def test_bubble_study_records_and_summary():
     line = evaluate.bubble_line(rows)
     assert line.startswith("merged bubbles over 1 of 1 frames measured ok")
     assert evaluate.bubble_line([{"m": None}]) == "merged bubbles: no frame measured"
+
+
+def test_family_study_records_and_breakdown(tmp_path):
+    """The acceptance benchmark's pieces: one frame measured and timed, its
+    record, and the per-band table that counts it."""
+    from lvs.evaluate import breakdown_table, family_study, row_record
+    rows = family_study(["base"], [0], colours=("red",), distances=(0.5,), cache=tmp_path)
+    assert len(rows) == 1 and (tmp_path / "base_red_0.5_0.jpg").exists()
+    rec = row_record(rows[0])
+    assert rec["expected"] == "ok" and rec["cpu_ms"] > 0 and rec["true_d"] == 0.5
+    table = breakdown_table([rec], "band")
+    ok = int(rec["status"] == "ok" and not rec["wrong"])
+    assert f"| 0.3-0.7 m | 1 | {ok}/1" in table and table.count("\n") == 3
