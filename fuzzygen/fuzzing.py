@@ -223,8 +223,11 @@ def _tree_digest(d: Path | None) -> str:
 # ----------------------------------------------------------------------------------------
 
 def _small(text: str) -> str:
-    """The shipped controller with small tables and few check points (fast to generate)."""
-    text = re.sub(r"table: \{points: \[65, 65\]", "table: {points: [17, 17], check_points: 200", text)
+    """The shipped controller with small uniform tables and few check points (fast to generate:
+    its table scheme "mesh" would size every mutant's meshes; the mutations still reach the
+    scheme's fields through the tiny seed's and the mutated values)."""
+    text = re.sub(r"table: \{points: \[65, 65\], dtype: \[float32, q15\][^\n]*\}",
+                  "table: {points: [17, 17], check_points: 200, dtype: [float32, q15]}", text)
     return re.sub(r"points: (257|201)\}", "points: 101}", text)
 
 
@@ -281,9 +284,14 @@ controllers:
 
 
 def controller_seeds() -> dict[str, str]:
-    """Seed controller files: the README's tiny controller and the shipped vehicle (small tables)."""
+    """Seed controller files: the README's tiny controller (also with the table scheme "mesh") and
+    the shipped vehicle (small uniform tables)."""
     openrov = (ROOT / "firmware" / "controllers" / "openrov.yaml").read_text()
-    return {"tiny.yaml": TINY, "openrov.yaml": _small(openrov)}
+    mesh = TINY.replace("table: {points: [17, 17], dtype: [float32, q15], check_points: 200}",
+                        "table: {points: [17, 17], dtype: [float32, q15], check_points: 200, scheme: mesh, "
+                        "tolerance: {percent: 3.0}, budget_bytes: 4096}")
+    assert mesh != TINY
+    return {"tiny.yaml": TINY, "tiny_mesh.yaml": mesh, "openrov.yaml": _small(openrov)}
 
 
 def fis_seeds() -> dict[str, str]:
