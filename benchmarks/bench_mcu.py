@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fuzzygen import cbind  # noqa: E402
-from fuzzygen.targets import avr, build, cortexm, fixed, golden, measure, sanitize, vectors  # noqa: E402
+from fuzzygen import fixed  # noqa: E402
+from fuzzygen.targets import avr, build, cortexm, golden, measure, sanitize, vectors  # noqa: E402
 
 F_CPU = 16e6
 GOAL_AVR_LOOKUP, GOAL_AVR_STEP, GOAL_M4F_LOOKUP = 200, 2000, 40
