@@ -13,7 +13,7 @@ time limit and classifies the outcome:
 
 ``accepted``   exit 0
 ``error``      exit 1 with ``file:line: error: field: message`` (or ``lvs`` frame statuses)
-``status``     a documented status (``generate`` exit 2: tolerance not met)
+``status``     a documented status (``generate`` exit 3: tolerance not met)
 ``fileerror``  ``file: error: ...`` without a line (the whole file is the problem: too large, not UTF-8)
 ``traceback``  a Python traceback (or an ``internal error``) reached the user
 ``timeout``    over the time limit
@@ -198,7 +198,7 @@ def classify(rc: int, stderr: str, program: str = "fuzzygen") -> str:
         return "accepted"
     if program == "lvs":
         return "error" if rc == 1 else ("fileerror" if rc == 2 and _FILE_ERROR.search(stderr) else "other")
-    if rc == 2 and "tolerance not met" in stderr:
+    if rc == 3 and "tolerance not met" in stderr:   # EXIT_NOT_MET: the files hold the best meshes reached
         return "status"
     if rc == 1 and _LINE_ERROR.search(stderr):
         return "error"
