@@ -97,19 +97,19 @@ def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
     n_steps = 2 * len(new_man["files"]) + 2   # a write and a rename per file, the manifest's too
 
     def self_killed(k: int):   # SIGKILL just before the k-th write or rename of the write phase
-        import fuzzygen.cli.generate as g
-        real = g.write_files
+        # generate imports write_files from fuzzygen.output when it runs: patch it there
+        real = output.write_files
         calls = []
 
         def fault(step):
             calls.append(step)
             if len(calls) == k:
                 os.kill(os.getpid(), signal.SIGKILL)
-        g.write_files = lambda files, directory: real(files, directory, fault=fault)
+        output.write_files = lambda files, directory, **kw: real(files, directory, fault=fault, **kw)
         cli_main(["generate", str(new_yaml), "-o", str(d), "-q"])
     old_man = output.verify_set(old_set, "openrov.json")
     counts = {"old": 0, "new": 0, "refused": 0, "finished": 0, "temporaries_left": 0, "rolled_forward": 0,
-              "rolled_back": 0, "cleaned_by_next_run": 0}
+              "rolled_back": 0, "cleaned_by_next_run": 0, "injection_missed": 0}
     for i in range(n):
         shutil.rmtree(d)
         shutil.copytree(old_set, d)
@@ -119,6 +119,8 @@ def kill_generate(n: int, rng: random.Random, work: Path) -> dict:
         else:   # killed from inside at a random step of the write phase (k = n_steps + 1: after it)
             k = rng.randint(1, n_steps + 1)
             alive = _fork_wait(lambda: self_killed(k))
+            if not alive and k <= n_steps:
+                counts["injection_missed"] += 1   # the fault hook was not reached: the harness is broken
         if not alive:
             counts["finished"] += 1
         if [p for p in d.iterdir() if p.name.startswith(output.TMP_PREFIX)]:
@@ -194,7 +196,7 @@ def main(argv=None) -> int:
             t0 = time.monotonic()
             c = fn(args.kills, rng, w)
             print(f"{label}: {args.kills} kills in {time.monotonic() - t0:.0f} s: {c}", flush=True)
-            bad += c.get("partial", 0) + c.get("refused", 0) + c["temporaries_left"] - c["cleaned_by_next_run"]
+            bad += c.get("partial", 0) + c.get("refused", 0) + c.get("injection_missed", 0) + c["temporaries_left"] - c["cleaned_by_next_run"]
     return 1 if bad else 0
 
 

@@ -178,6 +178,9 @@ def run_case(argv: list[str], *, program: str = "fuzzygen", timeout_s: float = 3
     rss = rusage.ru_maxrss / 1024.0 if rusage else 0.0
     if status is None:
         return Outcome("timeout", None, seconds, rss, text)
+    if rss > memory_mb:   # resident over the limit, even if the command then failed cleanly
+        return Outcome("memory", os.WEXITSTATUS(status) if os.WIFEXITED(status) else None, seconds, rss,
+                       text + f"\npeak RSS {rss:.0f} MB over {memory_mb:.0f} MB")
     if os.WIFSIGNALED(status):
         sig = os.WTERMSIG(status)
         kind = "timeout" if sig == signal.SIGALRM else "memory" if sig in (signal.SIGKILL, signal.SIGSEGV) else "other"
@@ -577,6 +580,23 @@ def png_bomb(width: int, height: int, depth: int = 8) -> bytes:
     return (b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", data) + _png_chunk(b"IEND", b""))
 
 
+def tiff_bomb(width: int, height: int, bits: int = 16, rows_per_strip: int = 64) -> bytes:
+    """A deflate-compressed all-zero grey TIFF of ``width`` x ``height``: every strip points at one
+    compressed block, so the file stays a few KB however large the image it decodes to."""
+    strip = zlib.compress(b"\0" * (width * bits // 8 * rows_per_strip), 9)
+    n = (height + rows_per_strip - 1) // rows_per_strip
+    offs = 8 + len(strip)
+    cnts = offs + 4 * n
+    ifd = cnts + 4 * n
+    tags = [(256, 4, 1, width), (257, 4, 1, height), (258, 3, 1, bits), (259, 3, 1, 8), (262, 3, 1, 1),
+            (273, 4, n, offs), (277, 3, 1, 1), (278, 4, 1, rows_per_strip), (279, 4, n, cnts)]
+    body = struct.pack("<H", len(tags))
+    for tag, typ, count, val in tags:
+        body += struct.pack("<HHIHH" if typ == 3 else "<HHII", tag, typ, count, *((val, 0) if typ == 3 else (val,)))
+    return (b"II*\0" + struct.pack("<I", ifd) + strip + struct.pack(f"<{n}I", *[8] * n)
+            + struct.pack(f"<{n}I", *[len(strip)] * n) + body + struct.pack("<I", 0))
+
+
 def image_seed() -> bytes:
     """A rendered frame (PNG bytes) of the default camera: the seed of the image mutations."""
     import cv2
@@ -595,8 +615,11 @@ def mutate_image(rng: random.Random, data: bytes) -> tuple[str, bytes]:
     if op < 0.1:
         w, h = rng.choice([(100000, 100000), (20000, 20000), (65535, 65535), (1, 1), (0, 0), (2 ** 31 - 1, 1)])
         return ".png", png_header_only(w, h, rng.choice([8, 16]))
-    if op < 0.15:
+    if op < 0.13:
         return ".png", png_bomb(rng.choice([9000, 12000]), rng.choice([9000, 12000]), rng.choice([8, 16]))
+    if op < 0.16:   # a few KB that decode to 0.2-2 GB (TIFF: no PNG-style header check applies)
+        return ".tif", tiff_bomb(rng.choice([7000, 12000, 30000]), rng.choice([7000, 12000, 30000]),
+                                 rng.choice([8, 16]))
     if op < 0.25:  # IHDR width/height rewritten in a real PNG (CRC fixed up or not)
         w, h = rng.randrange(1, 2 ** 31), rng.randrange(1, 2 ** 31)
         body = struct.pack(">II", w, h) + data[24:29]

@@ -8,6 +8,12 @@ Library entry points:
 * :func:`lvs.control.to_step_inputs` -- measurement -> controller inputs.
 """
 
+import os as _os
+
+# OpenCV's own decode limit (read once, when cv2 is loaded) set to lvs's pixel limit: a format
+# whose header lvs.frames does not parse is refused by the decoder before it allocates.
+_os.environ.setdefault("OPENCV_IO_MAX_IMAGE_PIXELS", _os.environ.get("LVS_MAX_PIXELS", "40000000"))
+
 __version__ = "0.1.0"
 
 __all__ = ["__version__"]

@@ -62,13 +62,41 @@ def expand_paths(paths):
 MAX_PIXELS = int(os.environ.get("LVS_MAX_PIXELS", 40_000_000))
 
 
+def _tiff_size(data):
+    """(width, height) of the first image of a TIFF or BigTIFF file, None when its IFD is unreadable."""
+    bo = "<" if data[:2] == b"II" else ">"
+    big = struct.unpack(bo + "H", data[2:4])[0] == 43
+    if big:
+        off = struct.unpack(bo + "Q", data[8:16])[0]
+        n = struct.unpack(bo + "Q", data[off:off + 8])[0]
+        entries, size, head = off + 8, 20, "HHQ"
+    else:
+        off = struct.unpack(bo + "I", data[4:8])[0]
+        n = struct.unpack(bo + "H", data[off:off + 2])[0]
+        entries, size, head = off + 2, 12, "HHI"
+    dims = {}
+    for k in range(min(n, 4096)):
+        e = data[entries + k * size:entries + (k + 1) * size]
+        tag, typ, _ = struct.unpack(bo + head, e[:size - (8 if big else 4)])
+        if tag in (256, 257):
+            val = e[size - (8 if big else 4):]
+            fmt = {3: "H", 4: "I", 16: "Q"}.get(typ)
+            if fmt is None:
+                return None
+            dims[tag] = struct.unpack(bo + fmt, val[:struct.calcsize(fmt)])[0]
+    return (dims[256], dims[257]) if len(dims) == 2 else None
+
+
 def header_size(data):
-    """(width, height) from the header of a PNG, JPEG, BMP, GIF, PNM or WebP file, or None when
-    the format is not one of those (OpenCV's own pixel limit then applies) or the header is cut short.
+    """(width, height) from the header of a PNG, JPEG, BMP, GIF, PNM, TIFF or WebP file, or None
+    when the format is not one of those (OpenCV's own pixel limit, set to the same figure, then
+    applies) or the header is cut short.
     """
     try:
         if data[:8] == b"\x89PNG\r\n\x1a\n":
             return struct.unpack(">II", data[16:24])
+        if data[:4] in (b"II*\0", b"MM\0*", b"II+\0", b"MM\0+"):
+            return _tiff_size(data)
         if data[:2] == b"BM":
             w, h = struct.unpack("<ii", data[18:26])
             return abs(w), abs(h)
@@ -142,6 +170,9 @@ def read_image(path, max_pixels=None):
     try:
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error as exc:
+        if "CV_IO_MAX_IMAGE_PIXELS" in str(exc):   # a format whose header is not parsed above
+            return None, (st.BAD_SIZE, f"the decoder's header claims more than {limit:,} pixels "
+                          f"(LVS_MAX_PIXELS); not decoded: {path}")
         msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else "decoder error"
         return None, (st.UNREADABLE, f"not decodable ({msg[:120]}): {path}")
     except MemoryError:

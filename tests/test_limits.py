@@ -214,3 +214,52 @@ def test_frames_directory_continues_past_a_bomb(tmp_path):
     recs = {Path(r["source"]).name: r["status"] for r in map(json.loads, out.read_text().splitlines())}
     assert rc == 1
     assert recs == {"a.png": "ok", "b.png": "bad_size", "c.png": "unreadable", "d.png": "bad_size", "e.png": "ok"}
+
+
+def test_frames_directory_continues_past_a_tiff_bomb_and_a_corrupt_header(tmp_path):
+    """A 4 KB TIFF that decodes to 288 MB (it was decoded, 614 MB peak, before its size was refused),
+    a PNG whose IHDR is overwritten, and one whose IHDR claims 0 x 0: each reported with its status
+    before decoding or by the decoder, every other frame measured."""
+    import json
+    import resource
+    import struct
+
+    from lvs.cli import main as lvs_main
+
+    good = fuzzing.image_seed()
+    d = tmp_path / "frames"
+    d.mkdir()
+    (d / "a.png").write_bytes(good)
+    (d / "b.tif").write_bytes(fuzzing.tiff_bomb(12000, 12000, 16))
+    (d / "c.png").write_bytes(good[:16] + b"\xff" * 17 + good[33:])            # IHDR and its CRC overwritten
+    (d / "d.png").write_bytes(good[:16] + struct.pack(">II", 0, 0) + good[24:])  # 0 x 0, CRC now wrong
+    (d / "e.png").write_bytes(good)
+    assert len((d / "b.tif").read_bytes()) < 16384
+    out = tmp_path / "r.jsonl"
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rc = lvs_main(["measure", str(d), "--format", "jsonl", "-o", str(out), "-q"])
+    recs = {Path(r["source"]).name: r for r in map(json.loads, out.read_text().splitlines())}
+    assert rc == 1
+    assert {k: r["status"] for k, r in recs.items()} == {
+        "a.png": "ok", "b.tif": "bad_size", "c.png": "bad_size", "d.png": "unreadable", "e.png": "ok"}
+    assert "header claims 12000 x 12000" in recs["b.tif"]["message"] and "not decoded" in recs["b.tif"]["message"]
+    # the bomb was not decoded: this process grew by far less than its 288 MB of pixels
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 150 * 1024
+
+
+def test_opencv_refuses_formats_whose_header_lvs_does_not_parse(tmp_path):
+    """A 120-byte PFM claiming 8000 x 8000 (64 M pixels): OpenCV's own limit is lvs's, so the
+    decoder refuses it before allocating (status bad_size), in a process that imports lvs first."""
+    import json
+    import subprocess
+    import sys
+
+    f = tmp_path / "big.pfm"
+    f.write_bytes(b"PF\n8000 8000\n-1.0\n" + b"\0" * 100)
+    code = ("import sys, json; import lvs; from lvs import frames; img, fail = frames.read_image(sys.argv[1]); "
+            "print(json.dumps(fail))")
+    proc = subprocess.run([sys.executable, "-c", code, str(f)], capture_output=True, text=True, cwd=ROOT,
+                          timeout=120)
+    status, message = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert status == "bad_size", message
+    assert "LVS_MAX_PIXELS" in message
