@@ -162,3 +162,22 @@ def test_plausible_variants_compile_with_the_strict_flags(tmp_path):
     tally, failures, compiled = fuzzing.fuzz_accepted(4, 0, tmp_path, timeout_s=120)
     assert tally.bad == 0, tally.examples
     assert compiled >= 1 and failures == [], failures
+
+
+def test_kill_harness_lands_its_injected_kills(tmp_path):
+    """benchmarks/kill_outputs.py's in-run SIGKILLs reach the write phase of the real ``generate``
+    (its hook once patched a name generate no longer looks up: none of 50 injected kills fired)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "kill_outputs", Path(__file__).resolve().parent.parent / "benchmarks" / "kill_outputs.py")
+    kill_outputs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(kill_outputs)
+    fuzzing.preload()
+    # seed 3: kills 1 and 3 are injected before steps 9 and 10 of 10 (5 writes, then 5 renames,
+    # the manifest last): after the journal, so both leave temporaries that recovery rolls forward
+    c = kill_outputs.kill_generate(4, random.Random(3), tmp_path)
+    assert c["write_steps"] == 10
+    assert c["injection_missed"] == 0, c
+    assert c["refused"] == 0 and c["old"] + c["new"] == 4
+    assert c["temporaries_left"] >= 1 and c["temporaries_left"] == c["cleaned_by_next_run"], c
