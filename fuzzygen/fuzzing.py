@@ -19,6 +19,7 @@ time limit and classifies the outcome:
 ``timeout``    over the time limit
 ``memory``     over the memory limit (MemoryError or killed)
 ``changed``    a failure that altered the previous output set
+``leftover``   a run that finished and left a temporary (``.fzw-*``) in the output directory
 ``other``      anything else (an unexpected exit status)
 
 ``benchmarks/fuzz_inputs.py`` runs thousands of cases; ``tests/test_fuzz_inputs.py`` a few dozen.
@@ -499,6 +500,7 @@ def fuzz_accepted(n: int, seed: int, work: Path, *, timeout_s=30.0, memory_mb=10
         f.write_bytes(mutate_yaml_benign(rng, seeds[sname]))
         out = work / f"ok{i:05d}"
         res = run_case(["generate", str(f), "-o", str(out), "-q"], timeout_s=timeout_s, memory_mb=memory_mb)
+        _check_temporaries(res, out)
         tally.add(f.name, res)
         if res.kind in ("accepted", "status"):
             compiled += 1
@@ -671,9 +673,22 @@ class Tally:
         return sum(v for k, v in self.counts.items() if k not in ("accepted", "error", "status", "fileerror"))
 
     def line(self, label: str) -> str:
-        keys = ("accepted", "error", "status", "fileerror", "traceback", "timeout", "memory", "changed", "other")
+        keys = ("accepted", "error", "status", "fileerror", "traceback", "timeout", "memory", "changed", "leftover",
+                "other")
         body = ", ".join(f"{k} {self.counts.get(k, 0)}" for k in keys)
         return f"{label:10s} {self.total:6d} cases: {body}; slowest {self.worst_s:.1f} s, peak RSS {self.peak_rss_mb:.0f} MB"
+
+
+def _check_temporaries(res: Outcome, out_dir: Path) -> None:
+    """A run that finished (accepted or not) must leave no temporary of the output set."""
+    from .output import TMP_PREFIX
+
+    if res.kind in ("timeout", "memory") or not out_dir.is_dir():
+        return
+    left = sorted(p.name for p in out_dir.iterdir() if p.name.startswith(TMP_PREFIX))
+    if left:
+        res.kind = "leftover"
+        res.stderr += f"\ntemporaries left in the output directory: {left[:3]}"
 
 
 def _previous_set(work: Path, seed_file: Path, name: str) -> Path:
@@ -715,6 +730,7 @@ def fuzz_controllers(n: int, seed: int, work: Path, *, timeout_s=30.0, memory_mb
         shutil.copytree(prev[sname], out_dir)
         res = run_case(["generate", str(f), "-o", str(out_dir), "-q"], timeout_s=timeout_s,
                        memory_mb=memory_mb, snapshot=out_dir)
+        _check_temporaries(res, out_dir)
         tally.add(cname, res)
         if res.kind == "accepted" and len(tally.accepted_dirs) < keep_accepted:
             keep = work / f"accepted-{k:05d}"

@@ -181,3 +181,21 @@ def test_kill_harness_lands_its_injected_kills(tmp_path):
     assert c["injection_missed"] == 0, c
     assert c["refused"] == 0 and c["old"] + c["new"] == 4
     assert c["temporaries_left"] >= 1 and c["temporaries_left"] == c["cleaned_by_next_run"], c
+
+
+def test_fuzzer_counts_a_temporary_left_by_a_finished_run(tmp_path):
+    """The campaign's check that a run which finished (exit 0 or an error) left no ``.fzw-*``."""
+    d = tmp_path / "out"
+    d.mkdir()
+    (d / "s.json").write_text("{}")
+    ok = fuzzing.Outcome("accepted", 0, 0.1, 50.0)
+    fuzzing._check_temporaries(ok, d)
+    assert ok.kind == "accepted"
+    (d / f"{output.TMP_PREFIX}123-s_tables.c").write_text("half")
+    for kind in ("accepted", "error"):
+        res = fuzzing.Outcome(kind, 0, 0.1, 50.0)
+        fuzzing._check_temporaries(res, d)
+        assert res.kind == "leftover" and "s_tables.c" in res.stderr
+    t = fuzzing.Tally()
+    t.add("x", res)
+    assert t.bad == 1 and "leftover 1" in t.line("controller")
