@@ -19,6 +19,7 @@ time limit and classifies the outcome:
 ``timeout``    over the time limit
 ``memory``     over the memory limit (MemoryError or killed)
 ``changed``    a failure that altered the previous output set
+``leftover``   a run that finished and left a temporary (``.fzw-*``) in the output directory
 ``other``      anything else (an unexpected exit status)
 
 ``benchmarks/fuzz_inputs.py`` runs thousands of cases; ``tests/test_fuzz_inputs.py`` a few dozen.
@@ -178,6 +179,9 @@ def run_case(argv: list[str], *, program: str = "fuzzygen", timeout_s: float = 3
     rss = rusage.ru_maxrss / 1024.0 if rusage else 0.0
     if status is None:
         return Outcome("timeout", None, seconds, rss, text)
+    if rss > memory_mb:   # resident over the limit, even if the command then failed cleanly
+        return Outcome("memory", os.WEXITSTATUS(status) if os.WIFEXITED(status) else None, seconds, rss,
+                       text + f"\npeak RSS {rss:.0f} MB over {memory_mb:.0f} MB")
     if os.WIFSIGNALED(status):
         sig = os.WTERMSIG(status)
         kind = "timeout" if sig == signal.SIGALRM else "memory" if sig in (signal.SIGKILL, signal.SIGSEGV) else "other"
@@ -504,6 +508,7 @@ def fuzz_accepted(n: int, seed: int, work: Path, *, timeout_s=30.0, memory_mb=10
         f.write_bytes(mutate_yaml_benign(rng, seeds[sname]))
         out = work / f"ok{i:05d}"
         res = run_case(["generate", str(f), "-o", str(out), "-q"], timeout_s=timeout_s, memory_mb=memory_mb)
+        _check_temporaries(res, out)
         tally.add(f.name, res)
         if res.kind in ("accepted", "status"):
             compiled += 1
@@ -585,6 +590,23 @@ def png_bomb(width: int, height: int, depth: int = 8) -> bytes:
     return (b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", data) + _png_chunk(b"IEND", b""))
 
 
+def tiff_bomb(width: int, height: int, bits: int = 16, rows_per_strip: int = 64) -> bytes:
+    """A deflate-compressed all-zero grey TIFF of ``width`` x ``height``: every strip points at one
+    compressed block, so the file stays a few KB however large the image it decodes to."""
+    strip = zlib.compress(b"\0" * (width * bits // 8 * rows_per_strip), 9)
+    n = (height + rows_per_strip - 1) // rows_per_strip
+    offs = 8 + len(strip)
+    cnts = offs + 4 * n
+    ifd = cnts + 4 * n
+    tags = [(256, 4, 1, width), (257, 4, 1, height), (258, 3, 1, bits), (259, 3, 1, 8), (262, 3, 1, 1),
+            (273, 4, n, offs), (277, 3, 1, 1), (278, 4, 1, rows_per_strip), (279, 4, n, cnts)]
+    body = struct.pack("<H", len(tags))
+    for tag, typ, count, val in tags:
+        body += struct.pack("<HHIHH" if typ == 3 else "<HHII", tag, typ, count, *((val, 0) if typ == 3 else (val,)))
+    return (b"II*\0" + struct.pack("<I", ifd) + strip + struct.pack(f"<{n}I", *[8] * n)
+            + struct.pack(f"<{n}I", *[len(strip)] * n) + body + struct.pack("<I", 0))
+
+
 def image_seed() -> bytes:
     """A rendered frame (PNG bytes) of the default camera: the seed of the image mutations."""
     import cv2
@@ -603,8 +625,11 @@ def mutate_image(rng: random.Random, data: bytes) -> tuple[str, bytes]:
     if op < 0.1:
         w, h = rng.choice([(100000, 100000), (20000, 20000), (65535, 65535), (1, 1), (0, 0), (2 ** 31 - 1, 1)])
         return ".png", png_header_only(w, h, rng.choice([8, 16]))
-    if op < 0.15:
+    if op < 0.13:
         return ".png", png_bomb(rng.choice([9000, 12000]), rng.choice([9000, 12000]), rng.choice([8, 16]))
+    if op < 0.16:   # a few KB that decode to 0.2-2 GB (TIFF: no PNG-style header check applies)
+        return ".tif", tiff_bomb(rng.choice([7000, 12000, 30000]), rng.choice([7000, 12000, 30000]),
+                                 rng.choice([8, 16]))
     if op < 0.25:  # IHDR width/height rewritten in a real PNG (CRC fixed up or not)
         w, h = rng.randrange(1, 2 ** 31), rng.randrange(1, 2 ** 31)
         body = struct.pack(">II", w, h) + data[24:29]
@@ -656,9 +681,22 @@ class Tally:
         return sum(v for k, v in self.counts.items() if k not in ("accepted", "error", "status", "fileerror"))
 
     def line(self, label: str) -> str:
-        keys = ("accepted", "error", "status", "fileerror", "traceback", "timeout", "memory", "changed", "other")
+        keys = ("accepted", "error", "status", "fileerror", "traceback", "timeout", "memory", "changed", "leftover",
+                "other")
         body = ", ".join(f"{k} {self.counts.get(k, 0)}" for k in keys)
         return f"{label:10s} {self.total:6d} cases: {body}; slowest {self.worst_s:.1f} s, peak RSS {self.peak_rss_mb:.0f} MB"
+
+
+def _check_temporaries(res: Outcome, out_dir: Path) -> None:
+    """A run that finished (accepted or not) must leave no temporary of the output set."""
+    from .output import TMP_PREFIX
+
+    if res.kind in ("timeout", "memory") or not out_dir.is_dir():
+        return
+    left = sorted(p.name for p in out_dir.iterdir() if p.name.startswith(TMP_PREFIX))
+    if left:
+        res.kind = "leftover"
+        res.stderr += f"\ntemporaries left in the output directory: {left[:3]}"
 
 
 def _previous_set(work: Path, seed_file: Path, name: str) -> Path:
@@ -700,6 +738,7 @@ def fuzz_controllers(n: int, seed: int, work: Path, *, timeout_s=30.0, memory_mb
         shutil.copytree(prev[sname], out_dir)
         res = run_case(["generate", str(f), "-o", str(out_dir), "-q"], timeout_s=timeout_s,
                        memory_mb=memory_mb, snapshot=out_dir)
+        _check_temporaries(res, out_dir)
         tally.add(cname, res)
         if res.kind == "accepted" and len(tally.accepted_dirs) < keep_accepted:
             keep = work / f"accepted-{k:05d}"
