@@ -9,6 +9,7 @@ There is no second implementation of anything here: the Python side only marshal
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -163,15 +164,11 @@ def build(name: str, cdef: str, source: str, sources, *, cflags, ldflags=(), inc
 
     The module is cached in :func:`cache_dir` under ``<name>_<hash>``, the hash covering the
     cdef, the wrapper source, the flags, the Python version and the bytes of ``sources`` and
-    ``hash_files`` (those that exist), so any change rebuilds. Each build runs in a private
-    directory and is renamed into place atomically: processes that build the same module at
-    once all succeed and load identical files.
+    ``hash_files`` (those that exist), so any change rebuilds. Processes that want the same
+    module at once (test workers) build it once: one holds :func:`build_lock` and compiles, the
+    others wait and load its file. Each build runs in a private directory and is renamed into
+    place atomically, so a module file is never seen half written.
     """
-    import shutil
-    import tempfile
-
-    from cffi import FFI
-
     h = hashlib.sha256()
     for part in (cdef, source, " ".join(cflags), " ".join(ldflags), sys.version):
         h.update(part.encode())
@@ -182,28 +179,65 @@ def build(name: str, cdef: str, source: str, sources, *, cflags, ldflags=(), inc
     modname = f"{name}_{h.hexdigest()[:12]}"
     out = cache_dir()
     out.mkdir(parents=True, exist_ok=True)
-    found = sorted(out.glob(f"{modname}*.so")) + sorted(out.glob(f"{modname}*.pyd"))
-    if found:
-        target = found[0]
-    else:
-        ffi = FFI()
-        ffi.cdef(cdef)
-        ffi.set_source(modname, source, sources=[str(s) for s in sources],
-                       include_dirs=[str(d) for d in include_dirs],
-                       extra_compile_args=list(cflags), extra_link_args=list(ldflags))
-        build_dir = tempfile.mkdtemp(prefix=f"{modname}.", dir=out)
-        try:
-            lib_path = ffi.compile(tmpdir=build_dir, verbose=False)
-            target = out / Path(lib_path).name
-            os.replace(lib_path, target)
-        except Exception as exc:  # distutils/setuptools raise several types
-            raise FuzzygenError(f"building {what} failed: {exc}", file=str(file) if file else None) from None
-        finally:
-            shutil.rmtree(build_dir, ignore_errors=True)
-    spec = importlib.util.spec_from_file_location(modname, target)
+
+    def cached():
+        return sorted(out.glob(f"{modname}*.so")) + sorted(out.glob(f"{modname}*.pyd"))
+
+    found = cached()
+    if not found:
+        with build_lock(out / f"{modname}.lock"):
+            found = cached()    # built by another process while this one waited
+            if not found:
+                found = [_compile(modname, cdef, source, sources, cflags, ldflags, include_dirs, out, what, file)]
+    spec = importlib.util.spec_from_file_location(modname, found[0])
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod.ffi, mod.lib
+
+
+@contextlib.contextmanager
+def build_lock(path: Path):
+    """An exclusive lock on ``path`` (created if missing) while the block runs: processes that
+    want the same cache entry at once build it once; the others wait, then find it. Where
+    ``fcntl`` is missing (not POSIX) the block runs unlocked: builds are still renamed into place
+    atomically, only possibly done twice."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _compile(modname: str, cdef: str, source: str, sources, cflags, ldflags, include_dirs, out: Path,
+             what: str, file) -> Path:
+    """Compile one cffi module in a private directory and rename it into ``out``."""
+    import shutil
+    import tempfile
+
+    from cffi import FFI
+
+    ffi = FFI()
+    ffi.cdef(cdef)
+    ffi.set_source(modname, source, sources=[str(s) for s in sources],
+                   include_dirs=[str(d) for d in include_dirs],
+                   extra_compile_args=list(cflags), extra_link_args=list(ldflags))
+    build_dir = tempfile.mkdtemp(prefix=f"{modname}.", dir=out)
+    try:
+        lib_path = ffi.compile(tmpdir=build_dir, verbose=False)
+        target = out / Path(lib_path).name
+        os.replace(lib_path, target)
+    except Exception as exc:  # distutils/setuptools raise several types
+        raise FuzzygenError(f"building {what} failed: {exc}", file=str(file) if file else None) from None
+    finally:
+        shutil.rmtree(build_dir, ignore_errors=True)
+    return target
 
 
 def _generated_symbols(header: Path) -> list[tuple[str, str]]:

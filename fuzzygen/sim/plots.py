@@ -251,22 +251,31 @@ def membership(system, path) -> Path:
 
 
 def surfaces(system, path, points: int = 61) -> Path:
-    """Every output surface: scikit-fuzzy reference | generated table | difference."""
+    """Every output surface: scikit-fuzzy reference | generated table | difference.
+
+    The reference is :func:`fuzzygen.reference.evaluate_fast`, the scikit-fuzzy system the
+    generator samples (the same values as ``ControlSystemSimulation`` to ~1e-14,
+    tests/test_evaluator.py), evaluated once per controller on the table grid and the plot grid.
+    """
     from mpl_toolkits.mplot3d import Axes3D  # noqa: F401
 
     from .. import reference, sampling, tables
     items = [(c, o) for c in system.controllers.values() for o in c.outputs]
-    # the figure generate reports (max over its check set, float32 table), for the caption
-    checked = {(r.controller.name, sr.surface.output.name): sr.f32.max for r in tables.tabulate(system)
-               for sr in r.surfaces}
+    # the figure generate reports (max over its check set, float32 table), for the caption; the
+    # check-set statistics do not depend on the domain bounds, which are not computed here
+    checked = {(r.controller.name, sr.surface.output.name): sr.f32.max
+               for r in tables.tabulate(system, bounds=False) for sr in r.surfaces}
     fig = plt.figure(figsize=(12, 3.3 * len(items)))
+    on_grid, on_plot = {}, {}
     for r, (c, o) in enumerate(items):
-        ge, gd = sampling.grid(c)
-        surf = sampling.Surface(c, o, reference.evaluate(c, ge, gd)[o.name])
         xe = np.linspace(c.error.universe.min, c.error.universe.max, points)
         xd = np.linspace(c.rate.universe.min, c.rate.universe.max, points)
         E, D = np.meshgrid(xe, xd)
-        ref = reference.evaluate(c, E, D)[o.name]
+        if c.name not in on_grid:
+            on_grid[c.name] = reference.evaluate_fast(c, *sampling.grid(c))
+            on_plot[c.name] = reference.evaluate_fast(c, E, D)
+        surf = sampling.Surface(c, o, on_grid[c.name][o.name])
+        ref = on_plot[c.name][o.name]
         tab = tables.lookup_f32(surf, E, D)
         for col, (z, name) in enumerate(((ref, "scikit-fuzzy reference"),
                                          (tab, f"table {c.table.points[0]}x{c.table.points[1]} (float32 lookup)"))):

@@ -8,6 +8,7 @@ call, minus the same count for an empty function with the same signature.
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -81,7 +82,9 @@ def run(generated_c: str | Path, vector_words: list[list[int]], probes: list[tup
     """
     gen = Path(generated_c).resolve()
     prefix = gen.name[: -len("_tables.c")]
-    work = work or cbind.cache_root() / "targets" / "avr-data"
+    # fzt_data.h is rewritten per run: a directory of this process, so that concurrent runs with
+    # other vectors never compile each other's (the image cache is keyed by its bytes)
+    work = work or cbind.cache_root() / "targets" / f"avr-data-{os.getpid()}"
     work.mkdir(parents=True, exist_ok=True)
     header = work / "fzt_data.h"
     build.write_avr_data(header, prefix, vector_words, probes, tables)

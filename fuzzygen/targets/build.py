@@ -17,6 +17,7 @@ cortex-m0plus-f32  same, FZ_FORMAT_F32                       float32 fz_step (so
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import subprocess
 from dataclasses import dataclass
@@ -147,11 +148,15 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
     if elf.exists():
         return elf
     out.mkdir(parents=True, exist_ok=True)
-    cmd = [t.cc, *flags, *(f"-I{i}" for i in incs), *map(str, src), *ldflags, "-o", str(elf) + ".tmp"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise FuzzygenError(f"building the {target} image failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
-    Path(str(elf) + ".tmp").replace(elf)
+    with cbind.build_lock(out / "image.lock"):    # processes wanting this image build it once
+        if elf.exists():
+            return elf
+        tmp = f"{elf}.{os.getpid()}.tmp"
+        cmd = [t.cc, *flags, *(f"-I{i}" for i in incs), *map(str, src), *ldflags, "-o", tmp]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise FuzzygenError(f"building the {target} image failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+        Path(tmp).replace(elf)
     return elf
 
 

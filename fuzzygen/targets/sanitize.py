@@ -67,13 +67,17 @@ def build_check(generated_c: str | Path, fmt: str, fuzzer: bool = False) -> Path
     if exe.exists():
         return exe
     out.mkdir(parents=True, exist_ok=True)
-    _config_header(out, prefix)
-    incs = [fw / "include", gen.parent, fw / "targets" / "common", out]
-    cmd = [cc, *flags, *(f"-I{i}" for i in incs), *map(str, src), "-lm", "-o", str(exe) + ".tmp"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise FuzzygenError(f"the sanitizer build failed:\n{' '.join(cmd)}\n{proc.stderr}")
-    Path(str(exe) + ".tmp").replace(exe)
+    with cbind.build_lock(out / "build.lock"):    # processes wanting this build do it once
+        if exe.exists():
+            return exe
+        _config_header(out, prefix)
+        incs = [fw / "include", gen.parent, fw / "targets" / "common", out]
+        tmp = f"{exe}.{os.getpid()}.tmp"
+        cmd = [cc, *flags, *(f"-I{i}" for i in incs), *map(str, src), "-lm", "-o", tmp]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise FuzzygenError(f"the sanitizer build failed:\n{' '.join(cmd)}\n{proc.stderr}")
+        Path(tmp).replace(exe)
     return exe
 
 
