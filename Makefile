@@ -1,7 +1,8 @@
 # fuzzygen: two commands set everything up.
 #   make firmware   set up, regenerate the tables, build host / Cortex-M4F / Cortex-M0+ / ATmega2560,
 #                   print the datasheet (sizes, cycles per step, table errors)
-#   make test       set up, check the generated files are current, run the test suite
+#   make test       set up, check the generated files are current, run the test suite (not the slow tests)
+#   make test-slow  the same set-up, then the slow tests (CI runs make test and make test-slow)
 #   make arduino    the Arduino library folder build/arduino/FuzzygenOpenROV, its example built for the Mega 2560
 #
 # Setup: a virtualenv in .venv with fuzzygen installed editable; as root, the Debian cross
@@ -44,14 +45,21 @@ AVR_CC := avr-gcc
 AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -ffunction-sections -fdata-sections
 AVR_LDFLAGS := -Wl,--gc-sections
 
-.PHONY: firmware test setup toolchains generate check-generated verify host cortex-m4f cortex-m0plus atmega2560 datasheet arduino clean
+.PHONY: firmware test test-slow setup toolchains generate check-generated verify host cortex-m4f cortex-m0plus atmega2560 datasheet arduino clean
 
 firmware: setup generate verify host cortex-m4f cortex-m0plus atmega2560 datasheet
 
-# PYTEST_ARGS: e.g. make test PYTEST_ARGS="-m 'not slow'" for a quicker local run (CI runs everything)
+# make test: every test but the `slow` ones (long equivalence sweeps, the README walk-through);
+# make test-slow: only those (CI, .ci/run, runs both). On every core: pytest-xdist, tests grouped
+# and ordered by tests/conftest.py (longest first, one worker per costly module fixture).
+# PYTEST_ARGS: extra pytest arguments, e.g. PYTEST_ARGS="-k sizing".
 PYTEST_ARGS ?=
+PYTEST_XDIST := -n auto --dist loadgroup --no-loadscope-reorder
 test: setup check-generated verify host cortex-m4f cortex-m0plus atmega2560
-	$(PY) -m pytest -q -n auto $(PYTEST_ARGS)
+	$(PY) -m pytest -q $(PYTEST_XDIST) -m "not slow" $(PYTEST_ARGS)
+
+test-slow: setup check-generated verify host cortex-m4f cortex-m0plus atmega2560
+	$(PY) -m pytest -q $(PYTEST_XDIST) -m slow $(PYTEST_ARGS)
 
 # --- setup -----------------------------------------------------------------------------------
 

@@ -77,3 +77,51 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.section("measured figures")
         for line in _SHOWN:
             terminalreporter.write_line(line)
+
+
+# --- scheduling under pytest-xdist (make test runs -n auto --dist loadgroup) ---------------------
+#
+# The suite's wall time on a few cores is set by its longest tests and by work done twice. Two
+# rules, applied at collection (they change where and when tests run, never what they assert):
+#
+# 1. Longest first: the modules below run first, in this order (measured with --durations on a
+#    fresh clone), so the long ones start at once on their own worker instead of ending the run
+#    alone; every other module keeps its place after them.
+# 2. One worker per module with a costly module-scoped fixture: each of GROUPED runs all its tests
+#    on one worker (an xdist_group), so its fixture (a sizing run, a reference sweep, a simavr
+#    image, ...) is computed once, not once per worker that happens to get one of its tests.
+LONG_FIRST = (
+    "test_readme.py",                  # the README walk-through (slow): the longest test by far
+    "test_sizing.py", "test_targets_avr.py", "test_evaluator.py", "test_ndtable.py",
+    "test_reference_equivalence.py", "test_sim_scenario.py", "test_verify.py", "test_lvs_accuracy.py",
+    "test_general_controllers.py", "test_generate.py", "test_targets_unicorn.py", "test_sim_campaign.py",
+    "test_output_sets.py", "test_lint.py", "test_step.py", "test_sim_controllers.py", "test_packaging.py",
+    "test_fuzz.py", "test_sanitize.py",
+)
+GROUPED = (
+    "test_sizing.py",                  # sized: the shipped controller sized, per mesh order
+    "test_targets_avr.py",             # run: the golden vectors on simavr
+    "test_targets_unicorn.py",         # machine: one image per target
+    "test_evaluator.py",               # the scikit-fuzzy outputs per factory (_REFERENCE_CACHE)
+    "test_reference_equivalence.py",   # truth: scikit-fuzzy on the check sets
+    "test_verify.py",                  # generated: two controllers generated
+    "test_lvs_accuracy.py",            # grid: the rendered and measured frames
+    "test_sim_campaign.py",            # result: a 12-run campaign
+    "test_sim_scenario.py",            # fig14 / fig14_c
+    "test_step.py",                    # pair: C step and its mirror
+    "test_packaging.py",               # wheel: pip wheel of the tree
+    "test_sanitize.py", "test_arduino.py", "test_generate.py", "test_lvs_control.py", "test_lvs_status.py",
+    "test_lvs_detect.py", "test_sim_controllers.py",
+)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(config, items):
+    def module(item):
+        return item.nodeid.split("::", 1)[0].rsplit("/", 1)[-1]
+
+    rank = {name: i for i, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda it: rank.get(module(it), len(rank)))   # stable: module order kept after them
+    for it in items:
+        if module(it) in GROUPED:
+            it.add_marker(pytest.mark.xdist_group(module(it)))
