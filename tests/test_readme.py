@@ -4,7 +4,7 @@ in a fresh copy of the repository: a README command that fails as printed is a f
 The copy holds the tracked and untracked-but-not-ignored files of this tree (what a fresh clone of
 it would hold), with ``.venv`` pointing at the running virtualenv (``make`` is told that it is set
 up) and the copy's packages first on ``PYTHONPATH``, so the commands run the copy's code. ``make
-test`` is left out: it is what runs this test.
+test`` and ``make test-slow`` are left out: the latter is what runs this test.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import pytest
 from conftest import ROOT
 
 #: README commands not run here, and why.
-SKIPPED = {"make test": "it is the command that runs this test"}
+SKIPPED = {"make test": "make test-slow runs this test (and make test the rest of the suite)"}
 
 
 def blocks(text: str, runnable_only: bool) -> list[str]:
