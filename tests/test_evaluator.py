@@ -609,7 +609,13 @@ def test_intermediary_variables_are_not_supported():
 
 
 def test_chunk_sizes_agree():
-    system, points, _ = reference("orientation")
+    # the system and points of reference("orientation"); its scikit-fuzzy outputs are not used
+    # here, so they are not computed for this test alone
+    if "orientation" in _REFERENCE_CACHE:
+        system, points, _ = reference("orientation")
+    else:
+        system = FACTORIES["orientation"]()
+        points = sample_points(system)
     ev = Evaluator.from_control_system(system)
     small = {k: v[:3000] for k, v in points.items()}
     one = ev.evaluate({k: v[:200] for k, v in small.items()}, chunk=1)
