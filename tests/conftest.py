@@ -116,7 +116,7 @@ def pytest_terminal_summary(terminalreporter):
 #    image, ...) is computed once, not once per worker that happens to get one of its tests.
 LONG_FIRST = (
     "test_readme.py",                  # the README walk-through (slow): the longest test by far
-    "test_sizing.py", "test_targets_avr.py", "test_evaluator.py", "test_ndtable.py",
+    "test_sizing.py", "test_targets_avr.py", "test_mesh_avr.py", "test_evaluator.py", "test_ndtable.py",
     "test_reference_equivalence.py", "test_sim_scenario.py", "test_verify.py", "test_lvs_accuracy.py",
     "test_general_controllers.py", "test_generate.py", "test_targets_unicorn.py", "test_sim_campaign.py",
     "test_output_sets.py", "test_lint.py", "test_step.py", "test_sim_controllers.py", "test_packaging.py",
@@ -125,6 +125,7 @@ LONG_FIRST = (
 GROUPED = (
     "test_sizing.py",                  # sized: the shipped controller sized, per mesh order
     "test_targets_avr.py",             # run: the golden vectors on simavr
+    "test_mesh_avr.py",                # the mesh-lookup probe images on simavr
     "test_targets_unicorn.py",         # machine: one image per target
     "test_evaluator.py",               # the scikit-fuzzy outputs per factory (_REFERENCE_CACHE)
     "test_reference_equivalence.py",   # truth: scikit-fuzzy on the check sets
