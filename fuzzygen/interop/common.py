@@ -521,6 +521,14 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
             parts.append(f"points: [{tp[0]}, {tp[1]}]")
         if td:
             parts.append(f"dtype: [{', '.join(td)}]")
+        if fs.meta.get("table_scheme"):
+            parts.append(f"scheme: {fs.meta['table_scheme']}")
+        if fs.meta.get("table_tolerance"):
+            tol = fs.meta["table_tolerance"]
+            kind, value = tol if isinstance(tol, tuple) else (tol.partition(":")[0], float(tol.partition(":")[2]))
+            parts.append(f"tolerance: {{{kind}: {fnum(value)}}}")
+        if fs.meta.get("table_budget"):
+            parts.append(f"budget_bytes: {fs.meta['table_budget']}")
         body.append(f"    table: {{{', '.join(parts)}}}")
 
     head = [f"# Controller file written by `fuzzygen import` from {limits.safe_text(_basename(fs.file))} "
@@ -581,6 +589,12 @@ def from_controller(system: System, c: Controller) -> FuzzySystem:
     meta = {"system": system.name, "control_period_s": system.control_period_s,
             "system_description": system.description, "controller_description": c.description,
             "table_points": list(c.table.points), "table_dtype": list(c.table.dtypes)}
+    if c.table.scheme != "uniform":   # the table scheme "mesh" / "auto" and what it sizes to
+        meta["table_scheme"] = c.table.scheme
+        if c.table.tolerance is not None:
+            meta["table_tolerance"] = f"{c.table.tolerance[0]}:{fnum(c.table.tolerance[1])}"
+        if c.table.budget_bytes is not None:
+            meta["table_budget"] = int(c.table.budget_bytes)
     ops = c.operators
     meta["operators"] = {k: v for k, v, d in (("and", ops.and_, "min"), ("or", ops.or_, "max"),
                                               ("implication", ops.implication, "min"),

@@ -595,9 +595,23 @@ def _p_role(v, name, line, key):
     return v
 
 
+def _p_scheme(v, name, line, key):
+    if v not in ("uniform", "mesh", "auto"):
+        raise FuzzygenError(f"fuzzygen comment: {key}={v} must be uniform, mesh or auto", file=name, line=line)
+    return v
+
+
+def _p_tolerance(v, name, line, key):
+    kind, _, value = str(v).partition(":")
+    if kind not in ("us", "percent", "value"):
+        raise FuzzygenError(f"fuzzygen comment: {key}={v} takes us:X, percent:X or value:X", file=name, line=line)
+    return (kind, _p_float(value, name, line, key))
+
+
 _SYSTEM_PRAGMAS = {"system": _p_str, "control_period_s": _p_float, "system_description": _p_str,
                    "controller_description": _p_str, "table_points": _p_points, "table_dtype": _p_list,
-                   "table_rows": _p_str}
+                   "table_rows": _p_str, "table_scheme": _p_scheme, "table_tolerance": _p_tolerance,
+                   "table_budget": _p_int}
 _VAR_PRAGMAS = {"role": _p_role, "scale": _p_float, "unit": _p_str, "points": _p_int,
                 "description": _p_str, "thrusters": _p_list}
 
@@ -701,7 +715,8 @@ def write(fs: FuzzySystem) -> str:
            _pragma(None, {"system": m.get("system"), "control_period_s": _num_or_none(m.get("control_period_s")),
                           "table_points": ",".join(map(str, m.get("table_points") or [])),
                           "table_dtype": ",".join(m.get("table_dtype") or []),
-                          "table_rows": m.get("table_rows")}),
+                          "table_rows": m.get("table_rows"), "table_scheme": m.get("table_scheme"),
+                          "table_tolerance": m.get("table_tolerance"), "table_budget": m.get("table_budget")}),
            ]
     for key in ("system_description", "controller_description"):
         if m.get(key):
