@@ -2,7 +2,7 @@
 #   make firmware   set up, regenerate the tables, build host / Cortex-M4F / Cortex-M0+ / ATmega2560,
 #                   print the datasheet (sizes, cycles per step, table errors)
 #   make test       set up, check the generated files are current, run the test suite (not the slow tests)
-#   make test-slow  the same set-up, then the slow tests (CI runs make test and make test-slow)
+#   make test-slow  the same set-up, then the slow tests (CI runs the whole suite in one make test)
 #   make arduino    the Arduino library folder build/arduino/FuzzygenOpenROV, its example built for the Mega 2560
 #
 # Setup: a virtualenv in .venv with fuzzygen installed editable; as root, the Debian cross
@@ -53,7 +53,7 @@ AVR_SRC := firmware/src/fz_mesh_avr.S
 firmware: setup generate verify host cortex-m4f cortex-m0plus atmega2560 datasheet
 
 # make test: every test but the `slow` ones (long equivalence sweeps, the README walk-through);
-# make test-slow: only those (CI, .ci/run, runs both). On every core: pytest-xdist, tests grouped
+# make test-slow: only those (CI, .ci/run, runs both in one make test). On every core: pytest-xdist, tests grouped
 # and ordered by tests/conftest.py (longest first, one worker per costly module fixture).
 # PYTEST_ARGS: extra pytest arguments, e.g. PYTEST_ARGS="-k sizing".
 PYTEST_ARGS ?=
