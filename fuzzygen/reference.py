@@ -55,6 +55,26 @@ OR_FUNCS = {"max": np.fmax, "probor": probor}
 ACCUMULATION_FUNCS = {"max": np.fmax, "sum": np.add, "probor": probor}
 
 
+class ControlSystem(ctrl.ControlSystem):
+    """scikit-fuzzy's ``ControlSystem`` with the rules' calculation order derived once.
+
+    ``ControlSystem.rules`` returns a new ``RuleOrderGenerator`` on every access, and that
+    generator's cache dies with it, so every ``ControlSystemSimulation.compute()`` derives the
+    order again by composing one networkx graph per rule, several times per call (about 0.14 s
+    of the 0.15 s a call takes for the shipped 49-rule controllers). The order depends only on
+    the system's graph, which does not change once the rules are added; this class keeps it per
+    graph. The rules, their order and every computation stay scikit-fuzzy's own.
+    """
+
+    @property
+    def rules(self):
+        cached = self.__dict__.get("_rule_order")
+        if cached is None or cached[0] is not self.graph:
+            cached = (self.graph, tuple(ctrl.controlsystem.RuleOrderGenerator(self)))
+            self.__dict__["_rule_order"] = cached
+        return iter(cached[1])
+
+
 def _variable(var: Variable, cls, accumulation: str = "max"):
     kwargs = {"defuzzify_method": var.defuzzify} if cls is ctrl.Consequent else {}
     v = cls(universe_array(var), var.name, **kwargs)
@@ -92,7 +112,7 @@ def build(controller: Controller, outputs: tuple[str, ...] | None = None) -> ctr
             cons.append(t % rule.weight if rule.weight != 1.0 else t)
         rules.append(ctrl.Rule(antecedent=ante, consequent=cons, label=rule.origin or None,
                                and_func=and_func, or_func=or_func))
-    return ctrl.ControlSystem(rules)
+    return ControlSystem(rules)
 
 
 def no_rule_error(controller: Controller, output: Variable, inputs: Mapping[str, np.ndarray],

@@ -93,3 +93,23 @@ def test_recorded_bounds_are_in_generated_header(manifest):
         assert f"FZ_OPENROV_{name.upper()}_MAX_ERR_F32" in text
         assert f"{s['bound_f32']['value']:.3g} (" in text and f"{s['bound_q15']['value']:.3g} (" in text
         assert f"{s['error_q15']['max']:.3g} (" in text  # the check-set maximum beside the bound
+
+
+def test_reference_system_is_scikit_fuzzys_own(system):
+    """reference.ControlSystem only keeps scikit-fuzzy's rule order: the same rules in the same
+    order as a fresh ``RuleOrderGenerator``, and ``compute()`` gives identical outputs to a plain
+    ``skfuzzy.control.ControlSystem`` built from the same rules."""
+    from skfuzzy import control as ctrl
+
+    rng = np.random.default_rng(20261221)
+    for c in system.controllers.values():
+        fast = reference.build(c)
+        assert isinstance(fast, ctrl.ControlSystem)
+        plain = ctrl.ControlSystem(list(ctrl.controlsystem.RuleOrderGenerator(fast)))
+        assert list(fast.rules) == list(ctrl.controlsystem.RuleOrderGenerator(fast))
+        assert list(fast.rules) == list(fast.rules)  # a fresh iterator on every access
+        e, de = rng.uniform(-1.1, 1.1, 64), rng.uniform(-1.1, 1.1, 64)
+        got = reference._simulate(c, fast, {c.error.name: e, c.rate.name: de}, 2048, [o.name for o in c.outputs])
+        want = reference._simulate(c, plain, {c.error.name: e, c.rate.name: de}, 2048, [o.name for o in c.outputs])
+        for o in c.outputs:
+            assert np.array_equal(got[o.name], want[o.name]), o.name
