@@ -30,7 +30,7 @@ over points, universe samples or segments. It reads a built :class:`skfuzzy.cont
   ``mom``, ``som``, ``lom``. Method names are matched like scikit-fuzzy does (case-insensitive
   substring, in that order).
 
-Two code paths compute the same thing:
+Three code paths compute the same thing:
 
 * The *general* path builds, per chunk of points, the output membership on the whole universe
   and the sorted, de-duplicated upsampled universe, and runs scikit-fuzzy's formulas on it with
@@ -45,6 +45,15 @@ Two code paths compute the same thing:
   crossings in one universe segment are merged exactly). That is O(terms) work per point and
   agrees with scikit-fuzzy to ~1e-15; points with three or more crossings in one segment go to
   the general path. ``Evaluator.from_control_system(..., fast=False)`` disables it.
+* The *segment* path serves every other output (and method): the same output membership on
+  the universe and the same extra points as the general path, but without merging them into
+  one sorted universe per point. Centroid sums are one product of the membership with fixed
+  trapezoid weights plus, in the few segments holding extra points, the polyline through them
+  minus the segment's chord; mom / som / lom take the maxima over both point sets; bisector
+  finds the half-area segment from the corrected cumulative areas (points whose half-area
+  segment, or the one before it, holds extra points go to the general path). It agrees with the
+  general path to rounding (~1e-14 of the range: sums in another order), in blocks of about
+  65,536 values. ``fast=False`` also disables it.
 
 Deliberate differences from scikit-fuzzy, all for inputs it does not handle meaningfully:
 
@@ -104,6 +113,9 @@ _EPS = float(np.finfo(float).eps)
 #: Points per block on the fast centroid path. Its widest temporaries are (crossing slots x
 #: points); numpy is markedly faster while they stay below ~128 kB (no fresh pages per call).
 _FAST_BLOCK = 1536
+
+#: Points x universe samples per block on the segment path (its (points x n) temporaries).
+_SEGMENT_ELEMENTS = 65536
 
 
 # ----------------------------------------------------------------------------------------
@@ -538,6 +550,11 @@ class _OutputVar:
                             for t in used], dtype=np.float64).reshape(T, n - 1)
         self.slopes = (self.m[:, 1:] - self.m[:, :-1]) / (x[1:] - x[:-1])
         self.mmax_pos = self.m.max(axis=1) > 0 if T else np.zeros(0, bool)
+        # per term the index range [lo, hi) outside which its membership is <= 0
+        self.support = []
+        for t in range(T):
+            pos = np.flatnonzero(self.m[t] > 0)
+            self.support.append((int(pos[0]), int(pos[-1]) + 1) if pos.size else (0, 0))
         # Monotone runs of every term (general path): one crossing slot each.
         runs = [(t, a, b, inc) for t in range(T) for a, b, inc in _monotone_runs(self.m[t])]
         self.run_term = np.array([r[0] for r in runs], dtype=np.intp)
@@ -550,6 +567,15 @@ class _OutputVar:
         self.run_right0 = (np.array([np.searchsorted(v, 0.0, side="right") for v in vals],
                                     dtype=np.intp)[:, None] if runs else None)
         self.chain = _Chain.build(self) if self.method == "centroid" else None
+        # Trapezoid sums on the universe as one product F @ W: column 0 the area, column 1 the
+        # first moment about x[0] (segment j: dx^2 (F_j + 2 F_j+1) / 6 + (x_j - x_0) area_j).
+        xs, d = x - x[0], np.diff(x)
+        W = np.zeros((n, 2))
+        W[:-1, 0] += 0.5 * d
+        W[1:, 0] += 0.5 * d
+        W[:-1, 1] += d * d / 6.0 + 0.5 * xs[:-1] * d
+        W[1:, 1] += d * d / 3.0 + 0.5 * xs[:-1] * d
+        self._trapezoid_weights = W
 
     @staticmethod
     def _parse_method(method: str, label: str) -> str:
@@ -568,8 +594,17 @@ class _OutputVar:
 
     def defuzz(self, cuts: np.ndarray, force_general: bool = False) -> np.ndarray:
         """Crisp outputs for cut levels ``cuts`` (used terms x points); no empty points."""
-        if self.chain is None or force_general:
+        if force_general:
             return self._general(cuts)
+        if self.chain is None:
+            P = cuts.shape[1]
+            block = max(64, _SEGMENT_ELEMENTS // self.n)
+            if P <= block:
+                return self._segmented(cuts)
+            out = np.empty(P)
+            for start in range(0, P, block):
+                out[start:start + block] = self._segmented(cuts[:, start:start + block])
+            return out
         # The fast path works on (rows x points) arrays; numpy is much faster while such
         # temporaries stay small (about 100 kB), so it runs on blocks of points.
         P = cuts.shape[1]
@@ -583,13 +618,20 @@ class _OutputVar:
 
     # -- general path: materialise skfuzzy's upsampled universe and membership per point ----
 
-    def _general(self, cuts: np.ndarray) -> np.ndarray:
+    def _knots(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The output membership F on the universe (points x n) and skfuzzy's extra points:
+        Z (points x slots) sorted per point, de-duplicated and without universe points, +inf
+        after the last one (``fin`` marks the finite ones)."""
         P = cuts.shape[1]
         T, n, x = self.m.shape[0], self.n, self.x
         # Output membership on the universe: max(0, max_t min(cut_t, mf_t)), in skfuzzy's ops.
+        # (only where the term is positive: elsewhere min(cut, 0) does not raise the max)
         F = np.zeros((P, n))
-        for t in range(T):
-            np.maximum(F, np.minimum(cuts[t][:, None], self.m[t]), out=F)
+        tmp = np.empty((P, n))
+        for t, (lo, hi) in enumerate(self.support):
+            g = tmp[:, :hi - lo]
+            np.minimum(cuts[t][:, None], self.m[t, lo:hi], out=g)
+            np.maximum(F[:, lo:hi], g, out=F[:, lo:hi])
 
         # Crossing points (skfuzzy's _interp_universe_fast): where mf >= cut (mf > 0 for a cut
         # of exactly 0) changes along the universe; one slot per monotone run of each term.
@@ -625,6 +667,12 @@ class _OutputVar:
             Z[on_grid | dup] = np.inf
             Z.sort(axis=1)
             fin = np.isfinite(Z)
+        return F, Z, fin
+
+    def _general(self, cuts: np.ndarray) -> np.ndarray:
+        P = cuts.shape[1]
+        T, n, x = self.m.shape[0], self.n, self.x
+        F, Z, fin = self._knots(cuts)
         ncross = fin.sum(axis=1)
         kmax = int(ncross.max()) if P else 0
         M = n + kmax
@@ -652,6 +700,128 @@ class _OutputVar:
             last = X[np.arange(P), length - 1]
             X[pad] = np.broadcast_to(last[:, None], (P, M))[pad]
         return _DEFUZZ[self.method](X, Y, ~pad)
+
+    # -- segment path: the same upsampled function, summed per universe segment --------------
+
+    def _segmented(self, cuts: np.ndarray) -> np.ndarray:
+        """What :meth:`_general` computes, without materialising the merged universe.
+
+        The upsampled output membership is piecewise linear between the universe points and
+        skfuzzy's extra points. Its integrals are the trapezoid sums over the universe, one
+        matrix product of F with fixed weights, corrected in the few segments that hold extra
+        points (their chord replaced by the polyline through them). ``mom`` / ``som`` / ``lom``
+        take the maximum over both sets of points. ``bisector`` finds the half-area segment from
+        the corrected cumulative areas and applies skfuzzy's formula there; the points whose
+        half-area segment (or the one before it) holds extra points go to :meth:`_general`.
+        Results agree with :meth:`_general` to rounding (sums in another order), not bit for bit.
+        """
+        P = cuts.shape[1]
+        T, n, x = self.m.shape[0], self.n, self.x
+        F, Z, fin = self._knots(cuts)
+        rows, cols = np.nonzero(fin)
+        z = Z[rows, cols]
+        j = np.searchsorted(x, z, side="right") - 1
+        out_of_range = (j < 0) | (j > n - 2)
+        fallback = np.zeros(P, dtype=bool)
+        if out_of_range.any():
+            fallback[rows[out_of_range]] = True
+        if fallback.any():
+            keep = ~fallback[rows]
+            rows, z, j = rows[keep], z[keep], j[keep]
+        fz = np.zeros(z.size)
+        for t in range(T):
+            u = np.interp(z, x, self.m[t], left=0.0, right=0.0)
+            np.maximum(fz, np.minimum(cuts[t, rows], u), out=fz)
+        method = self.method
+        if method in ("mom", "som", "lom"):
+            top = F.max(axis=1)
+            if rows.size:
+                np.maximum.at(top, rows, fz)
+            at = F == top[:, None]
+            zat = fz == top[rows]
+            if method == "mom":
+                total = (at * x).sum(axis=1)
+                count = at.sum(axis=1).astype(float)
+                np.add.at(total, rows[zat], z[zat])
+                np.add.at(count, rows[zat], 1.0)
+                res = total / count
+            elif method == "som":
+                res = np.where(at, x, np.inf).min(axis=1)
+                np.minimum.at(res, rows[zat], z[zat])
+            else:
+                res = np.where(at, x, -np.inf).max(axis=1)
+                np.maximum.at(res, rows[zat], z[zat])
+        else:
+            # polyline pieces through the extra points of one segment, minus its chord
+            x0 = x[0]
+            same_prev = np.zeros(z.size, dtype=bool)
+            if z.size > 1:
+                same_prev[1:] = (rows[1:] == rows[:-1]) & (j[1:] == j[:-1])
+            last = np.ones(z.size, dtype=bool)
+            last[:-1] = ~same_prev[1:]
+            fj, fj1 = F[rows, j], F[rows, j + 1]
+            ax = np.where(same_prev, np.roll(z, 1), x[j]) - x0
+            ay = np.where(same_prev, np.roll(fz, 1), fj)
+            bx = z - x0
+            d_area = 0.5 * (bx - ax) * (ay + fz)
+            d_mom = (bx - ax) ** 2 * (ay + 2.0 * fz) / 6.0 + ax * d_area
+            lr, lj, lz, lf = rows[last], j[last], z[last] - x0, fz[last]
+            l0, l1 = fj[last], fj1[last]
+            xa, xb = x[lj] - x0, x[lj + 1] - x0
+            tail_area = 0.5 * (xb - lz) * (lf + l1)
+            chord_area = 0.5 * (xb - xa) * (l0 + l1)
+            if method == "centroid":
+                sums = F @ self._trapezoid_weights
+                area, moment = sums[:, 0].copy(), sums[:, 1].copy()
+                tail_mom = (xb - lz) ** 2 * (lf + 2.0 * l1) / 6.0 + lz * tail_area
+                chord_mom = (xb - xa) ** 2 * (l0 + 2.0 * l1) / 6.0 + xa * chord_area
+                area += np.bincount(rows, weights=d_area, minlength=P)
+                area += np.bincount(lr, weights=tail_area - chord_area, minlength=P)
+                moment += np.bincount(rows, weights=d_mom, minlength=P)
+                moment += np.bincount(lr, weights=tail_mom - chord_mom, minlength=P)
+                res = x0 + moment / np.fmax(area, _EPS)
+            else:
+                res = self._bisector_segments(F, rows, j, d_area, lr, lj, tail_area - chord_area, fallback)
+        if fallback.any():
+            res[fallback] = self._general(cuts[:, fallback])
+        return res
+
+    def _bisector_segments(self, F, rows, j, d_area, lr, lj, d_last, fallback) -> np.ndarray:
+        """skfuzzy's bisector (see :func:`_bisector_rows`) from per-segment areas; marks in
+        ``fallback`` the points it leaves to the general path."""
+        x, dx = self.x, self.dx
+        P = F.shape[0]
+        # Skipped segments (no membership at either end, or zero width) have zero area, so
+        # the first index with cum >= half (half > 0) is never one of them; skfuzzy's
+        # accumulated area is 0 there, which only matters as the "previous" segment below.
+        seg = F[:, :-1] + F[:, 1:]
+        seg *= 0.5 * dx
+        crossed = np.zeros(seg.shape, dtype=bool)
+        if rows.size:
+            np.add.at(seg, (rows, j), d_area)
+            np.add.at(seg, (lr, lj), d_last)
+            crossed[rows, j] = True
+        cum = np.cumsum(seg, axis=1)
+        half = cum[:, -1] / 2.0
+        index = np.argmax(cum >= half[:, None], axis=1)
+        r = np.arange(P)
+        prev_i = np.maximum(index - 1, 0)
+        fallback |= crossed[r, index] | ((index > 0) & crossed[r, prev_i])
+        prev_skipped = ((F[r, prev_i] == 0.0) & (F[r, index] == 0.0)) | (dx[prev_i] == 0.0)
+        prev = np.where((index == 0) | prev_skipped, 0.0, cum[r, prev_i])
+        subarea = half - prev
+        a1, a2 = x[index], x[index + 1]
+        b1, b2 = F[r, index], F[r, index + 1]
+        w = a2 - a1
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rect = subarea / b1 + a1
+            up = a1 + np.sqrt(2.0 * subarea * w / b2)
+            down = a2 - np.sqrt(w * w - (2.0 * subarea * w / b1))
+            slope = (b2 - b1) / w
+            gen = a1 - (b1 - np.sqrt(b1 * b1 + 2.0 * slope * subarea)) / slope
+        return np.where(b1 == b2, rect,
+                        np.where((b1 == 0.0) & (b2 != 0.0), up,
+                                 np.where((b2 == 0.0) & (b1 != 0.0), down, gen)))
 
     # -- fast path: centroid of a chain of terms ----------------------------------------------
 
@@ -965,7 +1135,7 @@ class Evaluator:
         """Compile ``system`` as ``ControlSystemSimulation(system, clip_to_bounds=...)`` runs it.
 
         The system is read once, here: later changes to it are not seen. ``fast=False`` turns
-        off the fast centroid path (every output then uses the general path, which is slower
+        off the fast centroid path and the segment path (every output then uses the general path, which is slower
         and follows scikit-fuzzy's operations one by one).
 
         Raises

@@ -673,3 +673,44 @@ def test_membership_is_bit_identical_to_np_interp():
         v = np.clip(v, x[0], x[-1])
         got = var.membership("t", v, var.segment(v), None, v == x[-1])
         assert np.array_equal(got, np.interp(v, universe, a["t"].mf, left=0.0, right=0.0))
+
+
+def gaussian_centroid_system() -> ctrl.ControlSystem:
+    """Gaussian output terms (every term overlaps every other: no chain) on a non-uniform
+    universe, with centroid."""
+    u = np.linspace(-1, 1, 41)
+    a = ctrl.Antecedent(u, "a")
+    partition(a, ["lo", "mid", "hi"], kind="trimf")
+    y = ctrl.Consequent(np.linspace(0, 1, 97) ** 1.3, "y")
+    for k, name in enumerate(["lo", "mid", "hi"]):
+        y[name] = fuzz.gaussmf(y.universe, 0.5 * k, 0.18)
+    return ctrl.ControlSystem([ctrl.Rule(a[t], y[t]) for t in ("lo", "mid", "hi")])
+
+
+@pytest.mark.parametrize("factory", [methods_controller, gaussian_centroid_system])
+def test_segment_path_on_arbitrary_cuts(factory):
+    """The segment path (outputs that are not a chain, every method) against skfuzzy's own
+    CrispValueCalculator on cut vectors no rule base produces (exact 0 and 1, sampled membership
+    values, several terms at once), and against the operation-by-operation general path."""
+    rng = np.random.default_rng(11)
+    system = factory()
+    ev = Evaluator.from_control_system(system)
+    lines = []
+    for out in ev._outputs:
+        assert out.chain is None
+        var = next(c for c in system.consequents if c.label == out.name)
+        P = 1500
+        pool = np.concatenate([np.unique(out.m), [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12]])
+        cuts = np.where(rng.uniform(size=(len(out.labels), P)) < 0.5,
+                        rng.choice(pool, (len(out.labels), P)), rng.uniform(0, 1, (len(out.labels), P)))
+        cuts[:, rng.uniform(size=P) < 0.3] *= rng.uniform(size=(len(out.labels), 1)) < 0.5
+        cuts = cuts[:, ~out.empty(cuts)]
+        want = _skfuzzy_defuzz_at_cuts(var, system, cuts, out.labels)
+        seg = out.defuzz(cuts)
+        gen = out.defuzz(cuts, force_general=True)
+        d_seg, d_gen = float(np.max(np.abs(seg - want))), float(np.max(np.abs(gen - want)))
+        lines.append(f"{out.name} {d_seg:.2g}")
+        assert d_seg <= TOL and d_gen <= TOL, out.name
+    line = f"evaluator segment path, arbitrary cuts on {factory.__name__}: max |segment - skfuzzy| = " + ", ".join(lines)
+    print("\n" + line)
+    FIGURES.append(line)
