@@ -66,8 +66,19 @@ class ControlSystem(ctrl.ControlSystem):
     graph. The rules, their order and every computation stay scikit-fuzzy's own.
     """
 
+    def __init__(self, rules=None):
+        # While the rules are added, scikit-fuzzy walks ``rules`` only to check that labels are
+        # unique, once per rule added: the rules in the graph serve that without the order.
+        self._adding = True
+        try:
+            super().__init__(rules)
+        finally:
+            self._adding = False
+
     @property
     def rules(self):
+        if self.__dict__.get("_adding"):
+            return iter([n for n in self.graph.nodes() if isinstance(n, ctrl.Rule)])
         cached = self.__dict__.get("_rule_order")
         if cached is None or cached[0] is not self.graph:
             cached = (self.graph, tuple(ctrl.controlsystem.RuleOrderGenerator(self)))

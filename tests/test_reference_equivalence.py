@@ -113,3 +113,8 @@ def test_reference_system_is_scikit_fuzzys_own(system):
         want = reference._simulate(c, plain, {c.error.name: e, c.rate.name: de}, 2048, [o.name for o in c.outputs])
         for o in c.outputs:
             assert np.array_equal(got[o.name], want[o.name]), o.name
+    # scikit-fuzzy's own check of unique rule labels (of the rules added before each one) still runs
+    r = list(reference.build(c).rules)
+    twin = ctrl.Rule(r[0].antecedent, r[0].consequent, label=r[0].label)
+    with pytest.raises(ValueError, match="same label"):
+        reference.ControlSystem([twin] + r)
