@@ -12,7 +12,8 @@ both, points per second, the speed-up and the largest difference between them.
 ``--cases`` times the evaluator on the whole 257 x 257 grid (best of 3) and scikit-fuzzy on a
 random subset of the same grid (--subset points, scaled per point) for each variant of the 5x5
 controller in :data:`CASES` (gaussian output terms, each defuzzification method, the new
-membership functions, prod / probor), all in one run, with the largest difference / range.
+membership functions, prod / probor), all in one run, with the largest difference / range;
+then the held-out controllers of 1, 3 and 4 inputs (tests/data/heldout) on as many random points.
 """
 
 from __future__ import annotations
@@ -180,6 +181,38 @@ def run_cases(args) -> int:
         ratio = (t_sk / idx.size) / (t_ours / n)
         worst = min(worst, ratio)
         diff = max(float(np.max(np.abs(ours[k][idx] - ref[k]))) for k in ref) / 2.0
+        print(f"{label:<34} {n / t_ours:16,.0f} {idx.size / t_sk:14,.0f} {ratio:8.0f}x {diff:15.2e}")
+    # Controllers of 1, 3 and 4 inputs (tests/data/heldout): random points over their universes
+    # (a 257^d grid is out of reach for d > 2), scikit-fuzzy on a subset of them.
+    from fuzzygen import interop, model
+    from fuzzygen.reference import build
+    heldout = ROOT / "tests" / "data" / "heldout"
+    for fname in ("blender1.yaml", "tipper3.fis", "washer4.fis"):
+        if fname.endswith(".fis"):
+            text, _ = interop.import_file(heldout / fname)
+            sysm = model.loads_system(text, fname)
+        else:
+            sysm = model.load_system(heldout / fname)
+        (c,) = sysm.controllers.values()
+        plain = ctrl.ControlSystem(list(build(c).rules))      # scikit-fuzzy's own class
+        n = args.grid * args.grid
+        points = {v.name: rng.uniform(v.universe.min, v.universe.max, n) for v in c.inputs}
+        ev = Evaluator.from_control_system(plain)
+        ours = ev.evaluate(points, chunk=args.chunk, on_empty="nan")
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            ours = ev.evaluate(points, chunk=args.chunk, on_empty="nan")
+            times.append(time.perf_counter() - t0)
+        t_ours = min(times)
+        idx = np.flatnonzero(np.all([np.isfinite(ours[o.name]) for o in c.outputs], axis=0))
+        idx = np.sort(rng.choice(idx, size=min(args.subset, idx.size), replace=False))
+        ref, t_sk = run_skfuzzy(plain, {k: v[idx] for k, v in points.items()})
+        ratio = (t_sk / idx.size) / (t_ours / n)
+        worst = min(worst, ratio)
+        diff = max(float(np.max(np.abs(ours[o.name][idx] - ref[o.name])))
+                   / (o.universe.max - o.universe.min) for o in c.outputs)
+        label = f"{len(c.inputs)} input(s), {fname} ({n} pts)"
         print(f"{label:<34} {n / t_ours:16,.0f} {idx.size / t_sk:14,.0f} {ratio:8.0f}x {diff:15.2e}")
     print(f"smallest speed-up {worst:.0f}x (goal >= 100x: {'met' if worst >= 100 else 'NOT met'})")
     return 0
