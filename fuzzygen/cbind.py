@@ -27,11 +27,12 @@ typedef struct { uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uin
     float x_min; float x_max; float y_min; float y_max; float x_mscale; float y_mscale; const float *x_node; const float *x_inv;
     const float *y_node; const float *y_inv; const uint16_t *x_map; const uint16_t *y_map;
     const uint8_t *diag; const float *data; } fz_mesh_f32_t;
-typedef struct { uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uint8_t order;
+typedef struct { uint16_t start; uint16_t pmul; uint16_t off; uint16_t recip; } fz_mesh_seg_q15_t;
+typedef struct { uint8_t fast; uint8_t x_mmul; uint8_t y_mmul; const uint8_t *x_map; const fz_mesh_seg_q15_t *x_seg;
+    const uint8_t *y_map; const fz_mesh_seg_q15_t *y_seg; const int16_t *data;
+    uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uint8_t order;
     float x_min; float x_max; float y_min; float y_max; float x_qscale; float y_qscale; float out_lsb;
-    const uint16_t *x_start; const uint16_t *x_recip; const uint8_t *x_shift;
-    const uint16_t *y_start; const uint16_t *y_recip; const uint8_t *y_shift;
-    const uint16_t *x_map; const uint16_t *y_map; const uint8_t *diag; const int16_t *data; } fz_mesh_q15_t;
+    const uint8_t *diag; } fz_mesh_q15_t;
 typedef struct { uint32_t x_cells; uint32_t y_cells; float x_min; float x_scale; float y_min; float y_scale;
                  const float *data; uint16_t nx; uint16_t ny; float x_max; float y_max;
                  const fz_mesh_f32_t *mesh; } fz_table_f32_t;

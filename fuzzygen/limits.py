@@ -271,7 +271,7 @@ def core_names() -> set[str]:
 
 
 _SYMBOL_SUFFIXES = ("", "_data", "_size_check", "_xm", "_ym", "_diag", "_xs", "_ys", "_xr", "_yr", "_xn", "_yn",
-                    "_xi", "_yi", "_xh", "_yh")
+                    "_xi", "_yi", "_xh", "_yh", "_xg", "_yg")
 _MACRO_SUFFIXES = ("", "_NX", "_NY", "_MAX_ERR_Q15", "_MAX_ERR_F32", "_TOLERANCE", "_MAX_ERR")
 
 

@@ -229,6 +229,34 @@ def _ints(values, per_line: int) -> list[str]:
     return _rows([str(int(v)) for v in values], per_line)
 
 
+def _q15_mesh_view(m, ax, ay, bits) -> dict:
+    """The table ABI 4 fields of a Q15 mesh (fz_mesh.h): interval records, uint8 maps, the
+    separable diagonal halves (else the bitmap) and the flags of the AVR fast path."""
+    halves = sizing.diag_halves(m.diag)
+    nx, ny = m.shape
+    fast = (m.order == 1 and halves is not None and ax.map_stored and ay.map_stored and ax.exact_map
+            and ay.exact_map and nx <= 255 and nx * ny <= 32768)
+    hx, hy = halves if halves is not None else (np.zeros(ax.start.size, bool), np.zeros(ay.start.size, bool))
+
+    def segs(a, h, step):
+        off = (np.arange(a.start.size, dtype=np.int64) * step if fast else np.zeros(a.start.size, np.int64))
+        off = off | (h.astype(np.int64) << 15)
+        items = [f"{{{int(st)}u, {int(pm)}u, {int(o)}u, {int(r)}u}}"
+                 for st, pm, o, r in zip(a.start, a.pmul, off, a.recip)]
+        return _rows(items, 6)
+
+    def mmul(a):
+        return (1 << (a.mbits - 1)) if a.mbits <= 8 else (1 << (a.mbits - 8))
+
+    flags = (0x80 | (0x01 if ax.mbits > 8 else 0) | (0x02 if ay.mbits > 8 else 0)) if fast else 0
+    return {"mbits_x": ax.mbits, "mbits_y": ay.mbits, "fast": flags,
+            "x_mmul": mmul(ax) if fast else 0, "y_mmul": mmul(ay) if fast else 0,
+            "x_seg_n": ax.start.size, "y_seg_n": ay.start.size, "x_seg": segs(ax, hx, 1), "y_seg": segs(ay, hy, nx),
+            "x_map_n": ax.map.size if ax.map_stored else 0, "y_map_n": ay.map.size if ay.map_stored else 0,
+            "x_map": ", ".join(str(int(v)) for v in ax.map), "y_map": ", ".join(str(int(v)) for v in ay.map),
+            "diag_stored": halves is None}
+
+
 def _surface_view(prefix: str, s: SurfaceSizing, dt: str) -> dict:
     d = s.designs[dt]
     m = d.mesh
@@ -250,19 +278,21 @@ def _surface_view(prefix: str, s: SurfaceSizing, dt: str) -> dict:
     }
     ax = sizing.q15_axis(m.ex, c.error)
     ay = sizing.q15_axis(m.ey, c.rate)
-    view.update({"order": m.order, "n_ex": m.ex.size, "n_ey": m.ey.size, "mbits_x": ax.mbits, "mbits_y": ay.mbits, "x_map_n": ax.map.size, "y_map_n": ay.map.size,
-                 "x_map": ", ".join(str(int(v)) for v in ax.map), "y_map": ", ".join(str(int(v)) for v in ay.map)})
+    view.update({"order": m.order, "n_ex": m.ex.size, "n_ey": m.ey.size})
     if dt == "q15":
+        view.update(_q15_mesh_view(m, ax, ay, bits))
         view.update({
-            "x_start": ", ".join(str(int(v)) for v in ax.start), "x_recip": ", ".join(str(int(v)) for v in ax.recip),
-            "x_shift": ", ".join(str(int(v)) for v in ax.shift),
-            "y_start": ", ".join(str(int(v)) for v in ay.start), "y_recip": ", ".join(str(int(v)) for v in ay.recip),
-            "y_shift": ", ".join(str(int(v)) for v in ay.shift),
             "qscale_x": c_float(sampling.q15_input_scale(c.error)), "qscale_y": c_float(sampling.q15_input_scale(c.rate)),
             "lsb": c_float(m.span / sampling.Q15_ONE),
             "data": _ints(sampling.to_q15(m.values, m.span).ravel(), 12),
         })
     else:
+        fx = sizing.f32_axis_map(m.ex, c.error)
+        fy = sizing.f32_axis_map(m.ey, c.rate)
+        view.update({"mbits_x": fx[1], "mbits_y": fy[1], "x_map_n": fx[0].size, "y_map_n": fy[0].size,
+                     "x_map": ", ".join(str(int(v)) for v in fx[0]), "y_map": ", ".join(str(int(v)) for v in fy[0])})
+        ax = sizing.Q15Axis(ax.start, ax.recip, ax.shift, fx[0], fx[1])
+        ay = sizing.Q15Axis(ay.start, ay.recip, ay.shift, fy[0], fy[1])
         xn, yn = m.ex.astype(np.float32), m.ey.astype(np.float32)
         xi = (np.float32(1.0) / np.diff(xn)).astype(np.float32)
         yi = (np.float32(1.0) / np.diff(yn)).astype(np.float32)
@@ -298,11 +328,12 @@ typedef struct { uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uin
     float x_min; float x_max; float y_min; float y_max; float x_mscale; float y_mscale; const float *x_node; const float *x_inv;
     const float *y_node; const float *y_inv; const uint16_t *x_map; const uint16_t *y_map;
     const uint8_t *diag; const float *data; } fz_mesh_f32_t;
-typedef struct { uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uint8_t order;
+typedef struct { uint16_t start; uint16_t pmul; uint16_t off; uint16_t recip; } fz_mesh_seg_q15_t;
+typedef struct { uint8_t fast; uint8_t x_mmul; uint8_t y_mmul; const uint8_t *x_map; const fz_mesh_seg_q15_t *x_seg;
+    const uint8_t *y_map; const fz_mesh_seg_q15_t *y_seg; const int16_t *data;
+    uint16_t nx; uint16_t ny; uint8_t mbits_x; uint8_t mbits_y; uint8_t order;
     float x_min; float x_max; float y_min; float y_max; float x_qscale; float y_qscale; float out_lsb;
-    const uint16_t *x_start; const uint16_t *x_recip; const uint8_t *x_shift;
-    const uint16_t *y_start; const uint16_t *y_recip; const uint8_t *y_shift;
-    const uint16_t *x_map; const uint16_t *y_map; const uint8_t *diag; const int16_t *data; } fz_mesh_q15_t;
+    const uint8_t *diag; } fz_mesh_q15_t;
 float fz_mesh_lookup_f32(const fz_mesh_f32_t *m, float x, float y);
 int16_t fz_mesh_lookup_q15(const fz_mesh_q15_t *m, int16_t x, int16_t y);
 float fz_mesh_eval_f32(const fz_mesh_f32_t *m, float x, float y);

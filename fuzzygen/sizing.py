@@ -49,7 +49,11 @@ from .sampling import ErrorStats, Q15_ONE
 
 #: Struct sizes counted in the byte figures (32-bit target: pointers 4 bytes).
 MESH_STRUCT_BYTES_F32 = 4 + 2 + 6 * 4 + 9 * 4
-MESH_STRUCT_BYTES_Q15 = 4 + 2 + 7 * 4 + 11 * 4
+MESH_STRUCT_BYTES_Q15 = 3 + 4 + 3 + 7 * 4 + 6 * 4
+#: Flash bytes of one Q15 interval record (``fz_mesh_seg_q15_t``: start, pmul, off, recip).
+Q15_SEG_BYTES = 8
+#: Largest Q15 map (bits) chosen so that no bucket holds a breakpoint inside it (no scan step).
+Q15_EXACT_MAP_BITS = 10
 UNIFORM_STRUCT_BYTES = 36
 
 Evaluate = Callable[[Controller, np.ndarray, np.ndarray], dict[str, np.ndarray]]
@@ -220,8 +224,35 @@ class Q15Axis:
     start: np.ndarray   # uint16 (n-1,): u of each interval's left node (start[0] = 0)
     recip: np.ndarray   # uint16 (n-1,): round(2^(sh + 15) / width)
     shift: np.ndarray   # uint8 (n-1,): floor(log2(width))
-    map: np.ndarray     # uint16 (2^mbits,): interval holding each bucket's left edge
+    map: np.ndarray     # (2^mbits,): interval holding each bucket's left edge
     mbits: int
+
+    @property
+    def exact_map(self) -> bool:
+        """No bucket holds a breakpoint inside it: the map gives the interval without a scan."""
+        return bool(np.all((self.start.astype(np.int64)[1:] & ((1 << (16 - self.mbits)) - 1)) == 0))
+
+    @property
+    def pmul(self) -> np.ndarray:
+        """``fz_mesh_seg_q15_t.pmul``: 2^(15 - shift) mod 2^15, bit 15 set when recip != 32768."""
+        p = (1 << (15 - self.shift.astype(np.int64))) & 0x7FFF
+        return (p | np.where(self.recip.astype(np.int64) != 32768, 0x8000, 0)).astype(np.uint16)
+
+    @property
+    def map_stored(self) -> bool:
+        """The C stores the map (uint8 entries); without it (over 256 intervals) it searches."""
+        return self.start.size <= 256
+
+
+def diag_halves(diag: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(hx, hy) with diag[j, i] = hx[i] ^ hy[j] (the union-jack pattern), or None if the
+    diagonal bits are not separable (the C then keeps the bitmap)."""
+    d = np.asarray(diag).astype(bool)
+    hx = d[0, :] ^ d[0, 0]
+    hy = d[:, 0]
+    if np.array_equal(d, hx[None, :] ^ hy[:, None]):
+        return hx, hy
+    return None
 
 
 def q15_axis(b: np.ndarray, var: Variable) -> Q15Axis:
@@ -232,11 +263,31 @@ def q15_axis(b: np.ndarray, var: Variable) -> Q15Axis:
     width = np.diff(u)
     shift = np.floor(np.log2(width)).astype(np.int64)
     recip = np.floor(2.0 ** (shift + 15) / width + 0.5).astype(np.int64)
-    mbits = map_bits(start)
+    mbits = q15_map_bits(start)
     edges = np.arange(1 << mbits, dtype=np.int64) << (16 - mbits)
     m = np.searchsorted(start, edges, side="right") - 1
     return Q15Axis(start.astype(np.uint16), recip.astype(np.uint16), shift.astype(np.uint8),
                    m.astype(np.uint16), mbits)
+
+
+def f32_axis_map(b: np.ndarray, var: Variable) -> tuple[np.ndarray, int]:
+    """(map, mbits) of a float32 mesh axis: uint16 intervals of each bucket's left edge, sized by
+    :func:`map_bits` (a forward scan of <= 2 steps)."""
+    start = to_counts(b, var)[:-1]
+    mbits = map_bits(start)
+    edges = np.arange(1 << mbits, dtype=np.int64) << (16 - mbits)
+    return (np.searchsorted(start, edges, side="right") - 1).astype(np.uint16), mbits
+
+
+def q15_map_bits(start_counts: np.ndarray) -> int:
+    """Bucket bits of a Q15 map: the fewest (4 .. Q15_EXACT_MAP_BITS) for which every breakpoint
+    is a bucket edge (the lookup needs no scan step), else :func:`map_bits`."""
+    start = np.asarray(start_counts, dtype=np.int64)
+    inner = start[1:]
+    for mbits in range(4, Q15_EXACT_MAP_BITS + 1):
+        if np.all((inner & ((1 << (16 - mbits)) - 1)) == 0):
+            return mbits
+    return map_bits(start)
 
 
 def map_bits(start_counts: np.ndarray, max_scan: int = 2) -> int:
@@ -457,7 +508,9 @@ def mesh_bytes(mesh: Mesh, controller: Controller, dtype: str) -> int:
     diag = (bits + 7) // 8
     if dtype == "q15":
         ax = [q15_axis(mesh.ex, controller.error), q15_axis(mesh.ey, controller.rate)]
-        axes = sum(a.start.size * 5 + 2 * a.map.size for a in ax)
+        axes = sum(a.start.size * Q15_SEG_BYTES + (a.map.size if a.map_stored else 0) for a in ax)
+        if diag_halves(mesh.diag) is not None:
+            diag = 0
         return 2 * nx * ny + diag + axes + MESH_STRUCT_BYTES_Q15
     axes = sum((b.size * 4 + (b.size - 1) * 4 + 2 * (1 << map_bits(to_counts(b, v)[:-1])))
                for b, v in ((mesh.ex, controller.error), (mesh.ey, controller.rate)))
@@ -826,5 +879,5 @@ def tolerance_of(system: System, controller: Controller, out: Variable) -> float
 
 
 __all__ = ["Mesh", "Design", "design_mesh", "measure", "mesh_lookup", "mesh_lookup_f32", "mesh_eval_q15",
-           "mesh_lookup_q15", "q15_axis", "mesh_bytes", "uniform_bytes", "mesh_check_set", "fast_evaluate",
+           "mesh_lookup_q15", "q15_axis", "diag_halves", "mesh_bytes", "uniform_bytes", "mesh_check_set", "fast_evaluate",
            "discretisation_error", "tolerance_of", "us_per_unit_span"]

@@ -105,28 +105,78 @@ def _mesh_struct(text: str, path: Path, symbol: str, ctype: str) -> tuple[int, i
     return tuple(int(v) for v in m.groups())
 
 
+def _mesh_struct_q15(text: str, path: Path, symbol: str):
+    """(fast, (x_mmul, y_mmul), nx, ny, mbits_x, mbits_y, order, has a diag bitmap) of a generated
+    fz_mesh_q15_t (table ABI 4)."""
+    m = re.search(rf"static const fz_mesh_q15_t {symbol} = \{{\s*(\d+)u, (\d+)u, (\d+)u,\s*(\w+), \w+, (\w+), \w+, \w+,"
+                  rf"\s*(\d+)u, (\d+)u, (\d+)u, (\d+)u, (\d+)u,[^}}]*?,\s*(\w+)\s*\}};", text)
+    if m is None:
+        raise FuzzygenError(f"no fz_mesh_q15_t {symbol}", file=str(path))
+    g = m.groups()
+    return (int(g[0]), (int(g[1]), int(g[2])), int(g[5]), int(g[6]), int(g[7]), int(g[8]), int(g[9]), g[10] != "0")
+
+
+def _records(text: str, path: Path, symbol: str, count: int) -> np.ndarray:
+    """The (count, 4) fields {start, pmul, off, recip} of a generated fz_mesh_seg_q15_t array."""
+    m = re.search(rf"static const fz_mesh_seg_q15_t {symbol}\[(\d+)\][^=]*=\s*\{{(.*?)\}};", text, re.S)
+    if m is None:
+        raise FuzzygenError(f"no fz_mesh_seg_q15_t array {symbol}", file=str(path))
+    recs = re.findall(r"\{\s*(\d+)u?,\s*(\d+)u?,\s*(\d+)u?,\s*(\d+)u?\s*\}", m.group(2))
+    if len(recs) != count or int(m.group(1)) != count:
+        raise FuzzygenError(f"{symbol} has {len(recs)} records, the mesh needs {count}", file=str(path),
+                            line=_line_of(text, m.start()))
+    v = np.array(recs, dtype=np.int64).reshape(count, 4)
+    if np.any(v > 0xFFFF):
+        raise FuzzygenError(f"{symbol}: a field is out of range", file=str(path), line=_line_of(text, m.start()))
+    return v
+
+
 def _read_mesh(sec: str, path: Path, sym: str, fmt: str, controller, span: float):
     """The mesh of a table of the scheme "mesh" as written in ``sec``: (looked-up function on
     normalised inputs, sizing.Mesh of the stored values, C arithmetic slack, data line)."""
     from . import sizing
 
-    nx, ny, mbx, mby, order = _mesh_struct(sec, path, f"{sym}_mesh", "fz_mesh_q15_t" if fmt == "q15" else "fz_mesh_f32_t")
+    if fmt == "q15":
+        fast, mmul, nx, ny, mbx, mby, order, has_diag = _mesh_struct_q15(sec, path, f"{sym}_mesh")
+    else:
+        nx, ny, mbx, mby, order = _mesh_struct(sec, path, f"{sym}_mesh", "fz_mesh_f32_t")
+        has_diag = True
     if order != 1:
         raise FuzzygenError(f"{sym}_mesh: order {order}; the tables of the scheme mesh are order 1", file=str(path))
-    diag_bytes, _ = _values(sec, path, f"{sym}_diag", "uint8_t")
-    bits = np.unpackbits(diag_bytes.astype(np.uint8), bitorder="little")[:(nx - 1) * (ny - 1)]
-    diag = bits.reshape(ny - 1, nx - 1).astype(bool)
+    diag = None
+    if has_diag:
+        diag_bytes, _ = _values(sec, path, f"{sym}_diag", "uint8_t")
+        bits = np.unpackbits(diag_bytes.astype(np.uint8), bitorder="little")[:(nx - 1) * (ny - 1)]
+        if bits.size != (nx - 1) * (ny - 1):
+            raise FuzzygenError(f"{sym}_diag: too few bits for the mesh's {nx} x {ny} nodes", file=str(path))
+        diag = bits.reshape(ny - 1, nx - 1).astype(bool)
     ex, ey = controller.error.universe, controller.rate.universe
     if fmt == "q15":
-        axes = []
-        for a, mb, n in (("x", mbx, nx), ("y", mby, ny)):
-            st = _values(sec, path, f"{sym}_{a}s", "uint16_t")[0].astype(np.uint16)
-            rc = _values(sec, path, f"{sym}_{a}r", "uint16_t")[0].astype(np.uint16)
-            sh = _values(sec, path, f"{sym}_{a}h", "uint8_t")[0].astype(np.uint8)
-            mp = _values(sec, path, f"{sym}_{a}m", "uint16_t")[0].astype(np.uint16)
-            if not (st.size == rc.size == sh.size == n - 1 and mp.size == 1 << mb):
-                raise FuzzygenError(f"{sym}: the {a} axis arrays do not match the mesh's {n} nodes", file=str(path))
-            axes.append(sizing.Q15Axis(st, rc, sh, mp, mb))
+        axes, halves = [], []
+        for a, mb, n, step, mm, wide in (("x", mbx, nx, 1, mmul[0], 0x01), ("y", mby, ny, nx, mmul[1], 0x02)):
+            rec = _records(sec, path, f"{sym}_{a}g", n - 1)
+            st, pm, off, rc = (rec[:, k] for k in range(4))
+            p = pm & 0x7FFF
+            sh = np.where(p == 0, 0, 15 - np.log2(np.maximum(p, 1)).astype(np.int64))
+            if np.any((p != 0) & ((p & (p - 1)) != 0)) or np.any(((pm & 0x8000) != 0) != (rc != 32768)):
+                raise FuzzygenError(f"{sym}_{a}g: a pmul field does not match its recip", file=str(path))
+            if mb and re.search(rf"\b{sym}_{a}m\b", sec):
+                mp = _values(sec, path, f"{sym}_{a}m", "uint8_t")[0].astype(np.uint16)
+                if mp.size != 1 << mb:
+                    raise FuzzygenError(f"{sym}: the {a} map does not match mbits {mb}", file=str(path))
+            else:
+                edges = np.arange(1 << mb, dtype=np.int64) << (16 - mb)
+                mp = (np.searchsorted(st, edges, side="right") - 1).astype(np.uint16)
+            ax = sizing.Q15Axis(st.astype(np.uint16), rc.astype(np.uint16), sh.astype(np.uint8), mp, mb)
+            if fast:   # what only the AVR assembly reads: data offsets, exact map, bucket multiplier
+                want = (1 << (mb - 1)) if mb <= 8 else (1 << (mb - 8))
+                if (not ax.exact_map or np.any((off & 0x7FFF) != np.arange(n - 1) * step) or mm != want
+                        or bool(fast & wide) != (mb > 8)):
+                    raise FuzzygenError(f"{sym}_{a}g: the fast-path fields do not match the axis", file=str(path))
+            axes.append(ax)
+            halves.append((off >> 15).astype(bool))
+        if diag is None:
+            diag = halves[0][None, :] != halves[1][:, None]
         data, line = _values(sec, path, f"{sym}_mdata", "int16_t")
         q = data.astype(np.int64).reshape(ny, nx)
         table = sizing.MeshTableQ15(axes[0], axes[1], diag, q.astype(np.int16), 1)

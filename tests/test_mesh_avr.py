@@ -91,9 +91,7 @@ def test_shipped_meshes_every_boundary_and_random_inputs(g):
     from fuzzygen.targets import cortexm
 
     syms = cortexm.Elf.read(run.elf).symbols
-    names = ["fz_mesh_avr_pow2", "fz_mesh_avr_bit"] + [f"{g.surfaces[k]}_{a}" for k, _ in meshes
-                                                       for a in ("xs", "xr", "xh", "ys", "yr", "yh", "xm", "ym",
-                                                                 "diag", "mdata")]
+    names = [f"{g.surfaces[k]}_{a}" for k, _ in meshes for a in ("xg", "yg", "xm", "ym", "mdata")]
     for n in names:
         assert n in syms, n
         assert syms[n] < 0x10000, n
@@ -101,15 +99,7 @@ def test_shipped_meshes_every_boundary_and_random_inputs(g):
         assert syms[f"{g.surfaces[k]}_mdata"] + 2 * m.data.size <= 0x10000
 
 
-def _synthetic_axis(rng, n_int: int, mbits: int) -> sizing.Q15Axis:
-    """Random interval starts: widths from 3 counts to several thousand, none a power of two
-    by construction except by chance."""
-    w = rng.choice([3, 5, 77, 200, 255, 300, 1000, 1500, 3001, 5000], size=n_int).astype(np.float64)
-    w *= 65536.0 / w.sum()
-    u = np.concatenate([[0], np.cumsum(np.maximum(np.round(w), 3))]).astype(np.int64)
-    u = np.minimum(u, 65536 - 3 * (n_int - np.arange(n_int + 1)))  # strictly increasing, ends at 65536
-    u[-1] = 65536
-    assert np.all(np.diff(u) > 0)
+def _axis_of(u: np.ndarray, mbits: int) -> sizing.Q15Axis:
     start, width = u[:-1], np.diff(u)
     shift = np.floor(np.log2(width)).astype(np.int64)
     recip = np.floor(2.0 ** (shift + 15) / width + 0.5).astype(np.int64)
@@ -119,56 +109,110 @@ def _synthetic_axis(rng, n_int: int, mbits: int) -> sizing.Q15Axis:
                           m.astype(np.uint16), mbits)
 
 
-def _c_array(text: str, name: str, ctype: str, values) -> str:
-    pat = re.compile(r"static const " + ctype + r" " + re.escape(name) + r"\[\d+\] FZ_PROGMEM = \{.*?\};", re.S)
-    vals = ", ".join(str(int(v)) for v in np.asarray(values).ravel())
-    new, n = pat.subn(lambda _m: f"static const {ctype} {name}[{np.asarray(values).size}] FZ_PROGMEM = {{ {vals} }};",
-                      text)
-    assert n == 1, name
-    return new
+def _synthetic_axis(rng, n_int: int, mbits: int) -> sizing.Q15Axis:
+    """Random interval starts: widths from 3 counts to several thousand, none a power of two
+    by construction except by chance (maps with scan steps: not for the assembly)."""
+    w = rng.choice([3, 5, 77, 200, 255, 300, 1000, 1500, 3001, 5000], size=n_int).astype(np.float64)
+    w *= 65536.0 / w.sum()
+    u = np.concatenate([[0], np.cumsum(np.maximum(np.round(w), 3))]).astype(np.int64)
+    u = np.minimum(u, 65536 - 3 * (n_int - np.arange(n_int + 1)))  # strictly increasing, ends at 65536
+    u[-1] = 65536
+    assert np.all(np.diff(u) > 0)
+    return _axis_of(u, mbits)
 
 
-def test_synthetic_mesh_other_paths(g, tmp_path):
-    """The first mesh with new axes, diagonals and values (17-bit corner differences)."""
+def _grid_axis(rng, n_int: int, mbits: int) -> sizing.Q15Axis:
+    """Random widths that are multiples of the bucket (every breakpoint a bucket edge: the
+    assembly's maps), powers of two and not, some under 256 counts."""
+    q = 1 << (16 - mbits)
+    k = np.ones(n_int, dtype=np.int64)
+    extra = rng.choice(n_int, size=65536 // q - n_int, p=rng.dirichlet(np.full(n_int, 0.3)))
+    np.add.at(k, extra, 1)
+    u = np.concatenate([[0], np.cumsum(k)]) * q
+    return _axis_of(u.astype(np.int64), mbits)
+
+
+def _render(text: str, sym: str, ax: sizing.Q15Axis, ay: sizing.Q15Axis, diag: np.ndarray, data: np.ndarray) -> str:
+    """text with the Q15 mesh sym_mesh replaced: the arrays and struct fuzzygen would write."""
+    from types import SimpleNamespace
+
+    from fuzzygen import codegen, meshgen
+
+    ny, nx = data.shape
+    view = meshgen._q15_mesh_view(SimpleNamespace(diag=diag.astype(np.uint8), order=1, shape=(nx, ny)), ax, ay, None)
+    bits = np.packbits(diag.astype(np.uint8).ravel(), bitorder="little")
+    view.update({"diag_n": bits.size, "diag": codegen._rows([str(int(b)) for b in bits], 16), "count": data.size,
+                 "data": codegen._rows([str(int(v)) for v in data.ravel()], 12)})
+    arrays = codegen._env().from_string('{% from "mesh_q15.j2" import q15_arrays %}{{ q15_arrays(m, sym, "mdata") }}'
+                                        ).render(m=view, sym=sym)
+    a = text.index(f"static const fz_mesh_seg_q15_t {sym}_xg[")
+    head = re.compile(r"static const fz_mesh_q15_t " + re.escape(sym) + r"_mesh = \{\s*\d+u, \d+u, \d+u,\s*[^\n]*\n"
+                      r"\s*\d+u, \d+u, \d+u, \d+u, \d+u,(?P<mid>.*?),\s*\w+\s*\};", re.S)
+    mm = head.search(text, a)
+    assert mm is not None
+    xm = f"{sym}_xm" if view["x_map_n"] else "0"
+    ym = f"{sym}_ym" if view["y_map_n"] else "0"
+    struct = (f"static const fz_mesh_q15_t {sym}_mesh = {{\n    {view['fast']}u, {view['x_mmul']}u, {view['y_mmul']}u,\n"
+              f"    {xm}, {sym}_xg, {ym}, {sym}_yg, {sym}_mdata,\n"
+              f"    {nx}u, {ny}u, {ax.mbits}u, {ay.mbits}u, 1u,{mm.group('mid')},\n"
+              f"    {sym + '_diag' if view['diag_stored'] else '0'}\n}};")
+    return text[:a] + arrays + "\n" + struct + text[mm.end():], view
+
+
+def _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng):
     k, m = _meshes(g)[0]
     sym = g.surfaces[k]
     ny, nx = m.data.shape
-    rng = np.random.default_rng(SYNTH_SEED)
-    ax_x, ax_y = _synthetic_axis(rng, nx - 1, 10), _synthetic_axis(rng, ny - 1, 3)
+    assert ax_x.start.size == nx - 1 and ax_y.start.size == ny - 1
     data = rng.integers(-32768, 32768, size=(ny, nx))
     data[::2, ::2] = 32767          # a checkerboard of extremes: differences beyond int16
     data[1::2, 1::2] = -32768
-    diag = rng.random((ny - 1, nx - 1)) < 0.5
     synth = dataclasses.replace(m, x=ax_x, y=ax_y, diag=diag, data=data.astype(np.int16))
     src = Path(g.generated_c).parent
     for f in src.glob(f"{g.prefix}_*"):
         shutil.copy(f, tmp_path / f.name)
     p = tmp_path / Path(g.generated_c).name
-    text = p.read_text()
-    for suffix, ctype, v in (("xs", "uint16_t", ax_x.start), ("xr", "uint16_t", ax_x.recip),
-                             ("xh", "uint8_t", ax_x.shift), ("ys", "uint16_t", ax_y.start),
-                             ("yr", "uint16_t", ax_y.recip), ("yh", "uint8_t", ax_y.shift),
-                             ("xm", "uint16_t", ax_x.map), ("ym", "uint16_t", ax_y.map),
-                             ("diag", "uint8_t", np.packbits(diag.ravel(), bitorder="little")),
-                             ("mdata", "int16_t", data)):
-        text = _c_array(text, f"{sym}_{suffix}", ctype, v)
-    head = re.compile(r"(static const fz_mesh_q15_t " + re.escape(sym) + r"_mesh = \{\s*)(\d+)u, (\d+)u, (\d+)u, (\d+)u,")
-    text, n = head.subn(lambda mm: f"{mm.group(1)}{mm.group(2)}u, {mm.group(3)}u, {ax_x.mbits}u, {ax_y.mbits}u,", text)
-    assert n == 1
+    text, view = _render(p.read_text(), sym, ax_x, ax_y, diag, data)
     p.write_text(text)
     assert int(np.max(np.abs(np.diff(data.astype(np.int64), axis=1)))) > 32767
-    assert np.any(ax_x.recip != 32768) and np.any(ax_x.shift < 8)
     sx = np.append(ax_x.start.astype(np.int64), 65536)
-    sy = np.append(ax_y.start.astype(np.int64), 65536)
     probes = _boundary_probes(k, synth, rng)
     probes += [(k, int(x), int(y)) for x, y in rng.integers(-32768, 32768, size=(1500, 2))]
-    # inside the narrowest cells (shift < 8) and the map buckets with the longest scans
+    # inside the narrowest cells (shift < 8)
     for i in np.flatnonzero(np.diff(sx) < 256)[:40]:
         for _ in range(5):
             probes.append((k, int(rng.integers(sx[i], sx[i + 1])) - 32768, int(rng.integers(0, 65536)) - 32768))
-    assert sy.size > 3
     run = _run(g, p, probes, g.surfaces)
     expect = [int(synth.lookup(np.array([x]), np.array([y]))[0]) for _, x, y in probes]
     bad = [(pr, r, e) for pr, r, e in zip(probes, run.lookups, expect) if r != e]
     assert len(run.lookups) == len(probes)
     assert not bad, bad[:10]
+    return view
+
+
+def test_synthetic_mesh_assembly_paths(g, tmp_path):
+    """The first mesh with new axes the assembly takes (a 10-bit and a 3-bit map, widths that are
+    not powers of two, cells under 256 counts), random separable diagonals, 17-bit differences."""
+    k, m = _meshes(g)[0]
+    ny, nx = m.data.shape
+    rng = np.random.default_rng(SYNTH_SEED)
+    ax_x = _grid_axis(rng, nx - 1, 10)
+    ax_y = _grid_axis(rng, ny - 1, 3 if ny - 1 <= 8 else 6)
+    hx, hy = rng.random(nx - 1) < 0.5, rng.random(ny - 1) < 0.5
+    diag = hx[None, :] != hy[:, None]
+    assert np.any(ax_x.recip != 32768) and np.any(ax_x.shift < 8) and np.any(ax_y.recip != 32768)
+    view = _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng)
+    assert view["fast"] == 0x81, "the assembly must take this mesh"
+
+
+def test_synthetic_mesh_c_fallback(g, tmp_path):
+    """Maps with scan steps and a diagonal bitmap that is not separable: the assembly hands the
+    mesh to the C, which must agree too."""
+    k, m = _meshes(g)[0]
+    ny, nx = m.data.shape
+    rng = np.random.default_rng(SYNTH_SEED + 1)
+    ax_x, ax_y = _synthetic_axis(rng, nx - 1, 10), _synthetic_axis(rng, ny - 1, 3)
+    diag = rng.random((ny - 1, nx - 1)) < 0.5
+    assert sizing.diag_halves(diag) is None
+    view = _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng)
+    assert view["fast"] == 0

@@ -223,18 +223,20 @@ float fz_mesh_eval_f32(const fz_mesh_f32_t *m, float x, float y)
     return fz_mesh_lookup_f32(m, x, y);
 }
 
-/* Interval and Q15 fraction (0 .. 32768) of the biased count u on one axis. */
-static uint16_t fz_mesh_cell_q15(const uint16_t *start, const uint16_t *recip, const uint8_t *shift,
-                                 uint16_t n, const uint16_t *map, uint8_t mbits, uint16_t u,
-                                 uint16_t *frac)
+/* Interval and Q15 fraction (0 .. 32768) of the biased count u on one axis; *off gets the
+ * interval's off field (its diagonal half in bit 15). */
+static uint16_t fz_mesh_cell_q15(const fz_mesh_seg_q15_t *seg, uint16_t n, const uint8_t *map, uint8_t mbits,
+                                 uint16_t u, uint16_t *frac, uint16_t *off)
 {
     uint16_t last = (uint16_t)(n - 2u);
     uint16_t i;
+    uint16_t pm;
+    uint16_t d;
     uint32_t f;
 
     if (map != NULL) {
-        i = FZ_MESH_READ_U16(&map[u >> (16u - mbits)]);
-        while (i < last && FZ_MESH_READ_U16(&start[i + 1u]) <= u) {
+        i = FZ_MESH_READ_U8(&map[u >> (16u - mbits)]);
+        while (i < last && FZ_MESH_READ_U16(&seg[i + 1u].start) <= u) {
             ++i;
         }
     } else {
@@ -242,7 +244,7 @@ static uint16_t fz_mesh_cell_q15(const uint16_t *start, const uint16_t *recip, c
         uint16_t z = last;
         while (a < z) {
             uint16_t mid = (uint16_t)((uint16_t)(a + z + 1u) >> 1);
-            if (FZ_MESH_READ_U16(&start[mid]) <= u) {
+            if (FZ_MESH_READ_U16(&seg[mid].start) <= u) {
                 a = mid;
             } else {
                 z = (uint16_t)(mid - 1u);
@@ -250,26 +252,30 @@ static uint16_t fz_mesh_cell_q15(const uint16_t *start, const uint16_t *recip, c
         }
         i = a;
     }
-    f = ((uint32_t)(uint16_t)(u - FZ_MESH_READ_U16(&start[i])) * FZ_MESH_READ_U16(&recip[i]))
-        >> FZ_MESH_READ_U8(&shift[i]);
+    pm = FZ_MESH_READ_U16(&seg[i].pmul);
+    d = (uint16_t)((uint16_t)(u - FZ_MESH_READ_U16(&seg[i].start)) * (uint16_t)(pm & 0x7FFFu));
+    if ((pm & 0x8000u) == 0u) {
+        f = d; /* a power-of-two width: d < width, so d' < 32768 */
+    } else {
+        f = ((uint32_t)d * FZ_MESH_READ_U16(&seg[i].recip)) >> 15;
+    }
     *frac = (f > 32768u) ? (uint16_t)32768u : (uint16_t)f;
+    *off = FZ_MESH_READ_U16(&seg[i].off);
     return i;
 }
 
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
  * AVR cores with MUL: fz_mesh_lookup_q15() is the assembly of fz_mesh_avr.S, which reads the
- * struct at these offsets and falls back to this C (order 2, no map, ...); 'used' keeps it
- * (and its name) under -flto.
+ * struct and the interval records at these offsets and falls back to this C (fast == 0);
+ * 'used' keeps it (and its name) under -flto.
  */
-typedef char fz_mesh_q15_layout_check[(offsetof(fz_mesh_q15_t, nx) == 0 && offsetof(fz_mesh_q15_t, ny) == 2
-                                       && offsetof(fz_mesh_q15_t, mbits_x) == 4 && offsetof(fz_mesh_q15_t, mbits_y) == 5
-                                       && offsetof(fz_mesh_q15_t, order) == 6
-                                       && offsetof(fz_mesh_q15_t, x_start) == 35 && offsetof(fz_mesh_q15_t, x_recip) == 37
-                                       && offsetof(fz_mesh_q15_t, x_shift) == 39 && offsetof(fz_mesh_q15_t, y_start) == 41
-                                       && offsetof(fz_mesh_q15_t, y_recip) == 43 && offsetof(fz_mesh_q15_t, y_shift) == 45
-                                       && offsetof(fz_mesh_q15_t, x_map) == 47 && offsetof(fz_mesh_q15_t, y_map) == 49
-                                       && offsetof(fz_mesh_q15_t, diag) == 51 && offsetof(fz_mesh_q15_t, data) == 53
+typedef char fz_mesh_q15_layout_check[(offsetof(fz_mesh_q15_t, fast) == 0 && offsetof(fz_mesh_q15_t, x_mmul) == 1
+                                       && offsetof(fz_mesh_q15_t, y_mmul) == 2 && offsetof(fz_mesh_q15_t, x_map) == 3
+                                       && offsetof(fz_mesh_q15_t, x_seg) == 5 && offsetof(fz_mesh_q15_t, y_map) == 7
+                                       && offsetof(fz_mesh_q15_t, y_seg) == 9 && offsetof(fz_mesh_q15_t, data) == 11
+                                       && sizeof(fz_mesh_seg_q15_t) == 8 && offsetof(fz_mesh_seg_q15_t, pmul) == 2
+                                       && offsetof(fz_mesh_seg_q15_t, off) == 4 && offsetof(fz_mesh_seg_q15_t, recip) == 6
                                        && sizeof(void *) == 2) ? 1 : -1];
 int16_t fz_mesh_lookup_q15_c(const fz_mesh_q15_t *m, int16_t x, int16_t y) __attribute__((used));
 #define FZ_MESH_LOOKUP_Q15_C fz_mesh_lookup_q15_c
@@ -285,6 +291,9 @@ int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
     uint16_t t;
     uint16_t i;
     uint16_t j;
+    uint16_t ox;
+    uint16_t oy;
+    uint8_t anti;
     uint32_t k;
     uint32_t a;
     uint32_t b;
@@ -293,14 +302,18 @@ int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
     uint32_t acc;
     const uint32_t one = 32768u;
 
-    i = fz_mesh_cell_q15(m->x_start, m->x_recip, m->x_shift, (uint16_t)(fz_mesh_ncell(m->nx, m->order) + 1u),
-                         m->x_map, m->mbits_x, ux, &s);
-    j = fz_mesh_cell_q15(m->y_start, m->y_recip, m->y_shift, (uint16_t)(fz_mesh_ncell(m->ny, m->order) + 1u),
-                         m->y_map, m->mbits_y, uy, &t);
+    i = fz_mesh_cell_q15(m->x_seg, (uint16_t)(fz_mesh_ncell(m->nx, m->order) + 1u), m->x_map, m->mbits_x, ux, &s,
+                         &ox);
+    j = fz_mesh_cell_q15(m->y_seg, (uint16_t)(fz_mesh_ncell(m->ny, m->order) + 1u), m->y_map, m->mbits_y, uy, &t,
+                         &oy);
+    if (m->diag != NULL) {
+        anti = fz_mesh_bit(m->diag, (uint32_t)j * fz_mesh_ncell(m->nx, m->order) + i);
+    } else {
+        anti = (uint8_t)((uint16_t)(ox ^ oy) >> 15);
+    }
 #if !defined(FZ_MESH_ORDER1_ONLY)
     if (m->order == 2u) {
-        return fz_mesh_p2_q15(m->data, m->nx, i, j, s, t,
-                              fz_mesh_bit(m->diag, (uint32_t)j * fz_mesh_ncell(m->nx, 2u) + i));
+        return fz_mesh_p2_q15(m->data, m->nx, i, j, s, t, anti);
     }
 #endif
     k = (uint32_t)j * m->nx + i;
@@ -308,7 +321,7 @@ int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
     b = (uint32_t)((int32_t)FZ_READ_Q15(&m->data[k + 1u]) + 32768);
     c = (uint32_t)((int32_t)FZ_READ_Q15(&m->data[k + m->nx]) + 32768);
     d = (uint32_t)((int32_t)FZ_READ_Q15(&m->data[k + m->nx + 1u]) + 32768);
-    if (fz_mesh_bit(m->diag, (uint32_t)j * (uint32_t)(m->nx - 1u) + i) == 0u) {
+    if (anti == 0u) {
         if (s >= t) {
             acc = a * (one - s) + b * (uint32_t)(s - t) + d * t;
         } else {

@@ -89,18 +89,40 @@ def _diag(ffi, m) -> np.ndarray:
     return bits[:cx * cy].reshape(cy, cx).astype(bool)
 
 
+def _q15_axis_of(ffi, seg, mp, mbits: int, n: int) -> "sizing.Q15Axis":
+    """The Q15Axis of n interval records (``fz_mesh_seg_q15_t``) and a uint8 map (or NULL)."""
+    from .. import sizing
+
+    rec = _array(ffi, ffi.cast("uint16_t *", seg), 4 * n, np.uint16).reshape(n, 4)
+    start, pmul, recip = rec[:, 0], rec[:, 1].astype(np.int64), rec[:, 3]
+    p = pmul & 0x7FFF
+    shift = np.where(p == 0, 0, 15 - np.log2(np.maximum(p, 1)).astype(np.int64)).astype(np.uint8)
+    if mp != ffi.NULL:
+        mv = _array(ffi, mp, 1 << mbits, np.uint8).astype(np.uint16)
+    else:   # binary search in the C: the map the mirror uses is the exact one
+        edges = np.arange(1 << mbits, dtype=np.int64) << (16 - mbits)
+        mv = (np.searchsorted(start.astype(np.int64), edges, side="right") - 1).astype(np.uint16)
+    return sizing.Q15Axis(start.copy(), recip.copy(), shift, mv, int(mbits))
+
+
+def _q15_diag(ffi, m) -> np.ndarray:
+    """The diagonal bits of a Q15 mesh: its bitmap, or the separable halves of the records."""
+    if m.diag != ffi.NULL:
+        return _diag(ffi, m)
+    cx, cy = _cells(m)
+    hx = _array(ffi, ffi.cast("uint16_t *", m.x_seg), 4 * cx, np.uint16).reshape(cx, 4)[:, 2] >> 15
+    hy = _array(ffi, ffi.cast("uint16_t *", m.y_seg), 4 * cy, np.uint16).reshape(cy, 4)[:, 2] >> 15
+    return (hx[None, :] != hy[:, None])
+
+
 def mesh_q15(ffi, m) -> "sizing.MeshTableQ15":
     """A ``fz_mesh_q15_t`` of a build as :class:`fuzzygen.sizing.MeshTableQ15`."""
     from .. import sizing
 
     cx, cy = _cells(m)
-    axes = []
-    for start, recip, shift, mp, mbits, n in ((m.x_start, m.x_recip, m.x_shift, m.x_map, m.mbits_x, cx),
-                                              (m.y_start, m.y_recip, m.y_shift, m.y_map, m.mbits_y, cy)):
-        axes.append(sizing.Q15Axis(_array(ffi, start, n, np.uint16), _array(ffi, recip, n, np.uint16),
-                                   _array(ffi, shift, n, np.uint8), _array(ffi, mp, 1 << mbits, np.uint16), int(mbits)))
+    axes = [_q15_axis_of(ffi, m.x_seg, m.x_map, m.mbits_x, cx), _q15_axis_of(ffi, m.y_seg, m.y_map, m.mbits_y, cy)]
     data = _array(ffi, m.data, m.nx * m.ny, np.int16).reshape(m.ny, m.nx)
-    return sizing.MeshTableQ15(axes[0], axes[1], _diag(ffi, m), data, int(m.order))
+    return sizing.MeshTableQ15(axes[0], axes[1], _q15_diag(ffi, m), data, int(m.order))
 
 
 def mesh_f32(ffi, m) -> "sizing.MeshTableF32":
