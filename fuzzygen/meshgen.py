@@ -242,7 +242,7 @@ def _q15_mesh_view(m, ax, ay, bits) -> dict:
         off = (np.arange(a.start.size, dtype=np.int64) * step if fast else np.zeros(a.start.size, np.int64))
         off = off | (h.astype(np.int64) << 15)
         items = [f"{{{int(st)}u, {int(pm)}u, {int(o)}u, {int(r)}u}}"
-                 for st, pm, o, r in zip(a.start, a.pmul, off, a.recip)]
+                 for st, pm, o, r in zip(a.start, a.pmul, off, a.recip_c)]
         return _rows(items, 6)
 
     def mmul(a):

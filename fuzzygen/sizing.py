@@ -233,10 +233,17 @@ class Q15Axis:
         return bool(np.all((self.start.astype(np.int64)[1:] & ((1 << (16 - self.mbits)) - 1)) == 0))
 
     @property
+    def recip_c(self) -> np.ndarray:
+        """``fz_mesh_seg_q15_t.recip``: recip, but 16384 (with shift 15) for the one interval of
+        width 65536 (shift 16): (d * 16384) >> 15 = (d * 32768) >> 16."""
+        r = self.recip.astype(np.int64)
+        return np.where(self.shift.astype(np.int64) >= 16, r >> 1, r).astype(np.uint16)
+
+    @property
     def pmul(self) -> np.ndarray:
-        """``fz_mesh_seg_q15_t.pmul``: 2^(15 - shift) mod 2^15, bit 15 set when recip != 32768."""
-        p = (1 << (15 - self.shift.astype(np.int64))) & 0x7FFF
-        return (p | np.where(self.recip.astype(np.int64) != 32768, 0x8000, 0)).astype(np.uint16)
+        """``fz_mesh_seg_q15_t.pmul``: 2^(15 - shift) mod 2^15, bit 15 set when recip_c != 32768."""
+        p = (1 << np.maximum(15 - self.shift.astype(np.int64), 0)) & 0x7FFF
+        return (p | np.where(self.recip_c.astype(np.int64) != 32768, 0x8000, 0)).astype(np.uint16)
 
     @property
     def map_stored(self) -> bool:

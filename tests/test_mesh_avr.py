@@ -216,3 +216,17 @@ def test_synthetic_mesh_c_fallback(g, tmp_path):
     assert sizing.diag_halves(diag) is None
     view = _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng)
     assert view["fast"] == 0
+
+
+def test_fraction_never_needs_the_clamp():
+    """fz_mesh_avr.S leaves out the C's min(s, 32768): for every width 2 .. 65536 the largest
+    d = width - 1 gives (d * recip) >> shift <= 32768, and recip < 32768 unless the width is a
+    power of two (so d' * recip < 2^31). (Width 65536, shift 16, is stored as recip 16384 with
+    pmul 1: sizing.Q15Axis.recip_c.)"""
+    w = np.arange(2, 65536, dtype=np.int64)
+    sh = np.floor(np.log2(w)).astype(np.int64)
+    r = np.floor(2.0 ** (sh + 15) / w + 0.5).astype(np.int64)
+    assert int(np.max(((w - 1) * r) >> sh)) <= 32768
+    pow2 = (w & (w - 1)) == 0
+    assert np.all(r[pow2] == 32768) and np.all(r[~pow2] < 32768)
+    assert np.all((w - 1) << (15 - sh) < 65536)

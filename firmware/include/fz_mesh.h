@@ -75,7 +75,8 @@ typedef struct {
  * s = d' when bit 15 of pmul is clear (a power-of-two width: recip = 32768), else
  * s = min((d' * recip) >> 15, 32768). pmul & 0x7FFF = 2^(15 - shift) mod 2^15 and recip =
  * round(2^(shift + 15) / width) with shift = floor(log2(width)), so s = min((d * recip) >> shift,
- * 32768): one 16 x 16 -> 32-bit multiply, no division (fuzzygen.sizing.mesh_lookup_q15).
+ * 32768): one 16 x 16 -> 32-bit multiply, no division (fuzzygen.sizing.mesh_lookup_q15). The
+ * one interval of a 2-node axis (width 65536, shift 16) is stored as pmul = 0x8001, recip = 16384.
  * off: bit 15 is the axis's half of the diagonal bit (see fz_mesh_q15_t.diag); bits 0 .. 14
  * are, for the assembly of order-1 meshes (fz_mesh_q15_t.fast), the data offset of the
  * interval's first node: i along x, j * nx along y (0 where fast is 0).

@@ -50,8 +50,8 @@
  * FZ_MESH_AXIS: one axis. Y = the mesh, r19 = its fast flags, u in uH:uL (biased count; uH is
  * r21 or r23, as fmul wants) -> Q15 fraction in uH:uL (replaces u), X = off (first) or X += off;
  * r0, r1, r16, r17, r18, r24, r25, r30, r31 clobbered.
- * Cycles, counted: 57 for mbits <= 8 and a power-of-two width; mbits > 8: + 10; a width that is
- * not a power of two: + 31 (+ 3 when the product reaches 32768).
+ * Cycles, counted: 59 for mbits <= 8 and a power-of-two width; mbits > 8: + 10; a width that is
+ * not a power of two: + 24.
  */
 .macro FZ_MESH_AXIS uL, uH, o_mmul, o_map, o_seg, wide, first
     ldd  r18, Y+\o_mmul
@@ -108,7 +108,7 @@
     add  r30, r0
     adc  r31, r1
     rjmp 6b
-7:  lpm  r24, Z+               /* recip: s = min((d' * recip) >> 15, 32768) */
+7:  lpm  r24, Z+               /* recip: s = (d' * recip) >> 15 */
     lpm  r25, Z
     clr  r31                   /* zero */
     mul  r17, r25              /* bytes 1..3 of d' * recip in uH:uL:r30 */
@@ -123,17 +123,9 @@
     add  r30, r0
     adc  \uL, r1
     adc  \uH, r31
-    lsl  r30
-    rol  \uL
-    rol  \uH
-    brcs 9f                    /* >= 65536 */
-    cpi  \uL, 0x01             /* min(s, 32768) */
-    ldi  r30, 0x80
-    cpc  \uH, r30
-    brsh 9f
-    rjmp 8b
-9:  ldi  \uL, 0x00
-    ldi  \uH, 0x80
+    lsl  r30                   /* the C's min(s, 32768) never acts: d < width and recip < 32768 */
+    rol  \uL                   /* give d' recip < 2^31 and (d recip) >> shift <= 32768 for every */
+    rol  \uH                   /* width 2 .. 65536 (checked exhaustively in tests/test_mesh_avr.py) */
     rjmp 8b
     .subsection 0
 .endm
