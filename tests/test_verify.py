@@ -158,3 +158,36 @@ def test_box_bound_is_exact_for_a_linear_error():
     # the box [0.75, 1] x [0, 1]: corner max 0.5, slopes 0.5 and 0.25 -> 0.5 + (0.5 * 0.25 + 0.25 * 1) / 2
     assert ub[0, 3] == pytest.approx(0.5 + (0.5 * 0.25 + 0.25 * 1) / 2)
     assert (ub >= np.abs(d).max() - 1e-12).any()
+
+
+def _mesh_records(text: str):
+    """(start, end) of the first Q15 interval-record array's body and its records."""
+    start = text.index("static const fz_mesh_seg_q15_t")
+    body = text.index("{", start) + 1
+    end = text.index("};", body)
+    return body, end, re.findall(r"\{(\d+)u, (\d+)u, (\d+)u, (\d+)u\}", text[body:end])
+
+
+@pytest.mark.parametrize("field", ["pmul", "off"])
+def test_verify_rejects_a_corrupted_mesh_record(field, generated, tmp_path, capsys):
+    """The assembly reads fields the Python mirror does not (pmul's flag, the data offsets): a
+    record that disagrees with its axis is refused, not just a wrong value."""
+    src, out, system, _ = generated
+    c = out / f"{system.name}_tables.c"
+    text = c.read_text()
+    if "static const fz_mesh_seg_q15_t" not in text:
+        pytest.skip("not a mesh")
+    body, end, recs = _mesh_records(text)
+    fast = re.search(r"static const fz_mesh_q15_t \w+ = \{\s*(\d+)u,", text).group(1) != "0"
+    if field == "off" and not fast:
+        pytest.skip("the assembly does not take this mesh: off carries only the diagonal halves")
+    st, pm, off, rc = (int(v) for v in recs[1])
+    new = (f"{{{st}u, {pm ^ 0x8000}u, {off}u, {rc}u}}" if field == "pmul" else f"{{{st}u, {pm}u, {off ^ 1}u, {rc}u}}")
+    old = f"{{{st}u, {pm}u, {off}u, {rc}u}}"
+    bad = tmp_path / "bad"
+    shutil.copytree(out, bad)
+    seg = text[body:end]
+    (bad / c.name).write_text(text[:body] + seg.replace(old, new, 1) + text[end:])
+    assert cli.main(["verify", str(src), str(bad), "-q"]) == 1
+    err = capsys.readouterr().err
+    assert f"{system.name}_tables.c" in err and ("pmul field" in err or "fast-path fields" in err)
