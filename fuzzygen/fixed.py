@@ -407,6 +407,16 @@ def _ratio_q15(n: int, d: int) -> int:
     return min((nh * _recip_q15(dh) + 32768) >> 16, Q15_ONE)
 
 
+def _dbl_sat(e: int) -> int:
+    """2 e saturated to int32 (the heading hold's error counts twice)."""
+    return max(-(1 << 31), min((1 << 31) - 1, 2 * e))
+
+
+def wrap_heading(e: int) -> int:
+    """fz_step_q15's heading error wrap: one turn (36000) off above 18000 or below -18000."""
+    return e - 36000 if e > 18000 else (e + 36000 if e < -18000 else e)
+
+
 def command_q28(p: Pwm, t: int) -> int:
     return min(t, THRUST_MAX) * p.modifier[0] if t > 0 else min(-t, THRUST_MAX) * p.modifier[1]
 
@@ -437,16 +447,18 @@ class FixedStep:
         self.reset()
 
     def reset(self) -> None:
-        self.prev: dict[str, int | None] = {"distance": None, "orientation": None, "depth": None}
+        self.prev: dict[str, int | None] = {"distance": None, "orientation": None, "depth": None, "heading": None}
+        self.heading_hold = 0
         self.d_ref, self.psi_ref, self.cruise_thrust = self.v.d_ref, self.v.psi_ref, self.v.cruise_thrust
         self.blind_steps = 0
         self.mode = 0
         self.seen_far = False      # distance has_prev 2 (FZ_SEEN_FAR) rather than 1
 
-    def _fpd(self, f: Fpd, e: int, gap: int = 0) -> list[int]:
-        prev = self.prev[f.role]
+    def _fpd(self, f: Fpd, e: int, gap: int = 0, key: str | None = None) -> list[int]:
+        key = key or f.role
+        prev = self.prev[key]
         de = 0 if prev is None else _sub_sat(e, prev)
-        self.prev[f.role] = e
+        self.prev[key] = e
         gap = min(gap, len(f.gap_de))
         # after a dropout the change over the whole gap goes through that gap's rate map
         qx, qy = f.e(e), (f.gap_de[gap - 1](de) if gap and prev is not None else f.de(de))
@@ -456,7 +468,7 @@ class FixedStep:
         return [(lookup_q15(self.tables[s], qx, qy) * k) >> 14 for s, k in zip(f.surfaces, f.k_tau)]
 
     def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_valid: bool = True,
-             depth_valid: bool = True) -> dict:
+             depth_valid: bool = True, imu_valid: bool = False, heading: int = 0) -> dict:
         v = self.v
         gap = self.blind_steps
         if lvs_valid:
@@ -474,6 +486,7 @@ class FixedStep:
             mode = 0
         tn1, tn2 = [0, 0], [0, 0]
         hold_fpd = False
+        e_heading = None
         if mode == 1:
             self.seen_far = False
             tn1 = self._fpd(v.distance, _sub_sat(d_hat, self.d_ref), gap) + [0]
@@ -489,6 +502,14 @@ class FixedStep:
         elif not self.seen_far and self.blind_steps <= v.hold_steps:   # HOLD near: (e_last, 0), reverse only
             hold_fpd = True
             tn1 = [min(0, self._fpd(v.distance, self.prev["distance"])[0]), 0]
+        if mode != 1 and imu_valid:
+            # heading hold in CRUISE and HOLD: the orientation FPD on the heading change since the hold began
+            if self.prev["heading"] is None:
+                self.heading_hold = heading
+            e_heading = _dbl_sat(wrap_heading(_sub_sat(heading, self.heading_hold)))
+            tn2 = self._fpd(v.orientation, e_heading, key="heading")
+        else:
+            self.prev["heading"] = None    # AVOID or no IMU: captured again afterwards
         self.mode = mode
         if depth_valid:
             tz = [max(-32768, min(32767, self._fpd(v.depth, _sub_sat(depth_ref, depth))[0] + v.vertical_trim))]
@@ -504,7 +525,8 @@ class FixedStep:
         pq = [pulse_q19(p, x, y) for p, x, y in zip(v.pwm, t, r)]
         return {"pulse_us": tuple((x + (1 << 18)) >> 19 for x in pq), "command": tuple(r), "t_n1": tn1[0],
                 "t_n2_rm": tn2[0], "t_n2_lm": tn2[1], "t_z": tz[0], "mode": mode, "pulse_q19": tuple(pq),
-                "t": tuple(t), "m": tuple(m), "gap": gap, "hold_fpd": hold_fpd}
+                "t": tuple(t), "m": tuple(m), "gap": gap, "hold_fpd": hold_fpd, "e_heading": e_heading,
+                "heading_hold": self.heading_hold}
 
 
 __all__ = ["Scale", "GapScale", "MAX_GAP_MAPS", "derive_gap_scales", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
@@ -618,14 +640,16 @@ class BoundTracker:
         self.reset()
 
     def reset(self) -> None:
-        self.prev: dict[str, float | None] = {"distance": None, "orientation": None, "depth": None}
+        self.prev: dict[str, float | None] = {"distance": None, "orientation": None, "depth": None, "heading": None}
 
-    def _fpd(self, f: Fpd, e_units: float, inputs: tuple[float, ...], gap: int = 0) -> list[float]:
+    def _fpd(self, f: Fpd, e_units: float, inputs: tuple[float, ...], gap: int = 0,
+             key: str | None = None) -> list[float]:
+        key = key or f.role
         units = ROLE_UNITS[f.role]
         phys = [abs(x) / units for x in inputs]
         e = e_units / units
         err_e = _ulp_err(*phys, e)                      # float32 inputs and the subtraction
-        prev = self.prev[f.role]
+        prev = self.prev[key]
         if prev is None:
             err_de = 0.0
         else:
@@ -641,7 +665,7 @@ class BoundTracker:
             g = f.gap_de[min(gap, len(f.gap_de)) - 1]
             err_de = err_de / (gap + 1) + 2 * U32 * abs(e - pe) / (gap + 1)
             pos_gap = ((1 << g.shift) - 1) * f.de.slope / (gap + 1)
-        self.prev[f.role] = e_units
+        self.prev[key] = e_units
         pos_e = 0.75 + 0.05 + f.e.slope * units * err_e * (1 + 4 * U32)
         pos_de = 0.75 + 0.05 + pos_gap + f.de.slope * units * err_de * (1 + 4 * U32)
         out = []
@@ -660,6 +684,8 @@ class BoundTracker:
             self.reset()
         # periods without a usable measurement before this step, when the rate spans them
         gap = fixed_res["gap"] if self.prev["distance"] is not None else 0
+        if mode == 1 or not getattr(vec, "imu_valid", False):
+            self.prev["heading"] = None
         if mode == 1:
             tn1 = self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), gap)
             tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat), gap)
@@ -675,6 +701,11 @@ class BoundTracker:
             # does not widen the difference)
             pe = self.prev["distance"]
             tn1 = self._fpd(v.distance, pe, (pe + vec.d_ref, vec.d_ref), 0)
+        if fixed_res.get("e_heading") is not None:
+            # heading hold (CRUISE, HOLD): e = heading - hold (one more rounding when wrapped by 360 deg)
+            e_h, hold = fixed_res["e_heading"], fixed_res["heading_hold"]
+            wrapped = e_h != 2 * (vec.heading - hold)
+            tn2 = self._fpd(v.orientation, e_h, (2 * vec.heading, 2 * hold, 72000 if wrapped else 0), key="heading")
         if vec.depth_valid:
             tz = self._fpd(v.depth, vec.depth_ref - vec.depth, (vec.depth_ref, vec.depth))
             if v.vertical_trim or self.trim_f:

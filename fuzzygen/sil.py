@@ -121,11 +121,13 @@ class CController:
         self.state.cruise_thrust = v
 
     def step(self, d_hat_m: float, psi_hat_deg: float, lvs_valid: bool, depth_m: float,
-             depth_ref_m: float) -> tuple[int, int, int]:
-        """One control step; returns the (right, left, vertical) pulses in µs."""
+             depth_ref_m: float, heading_deg: float | None = None) -> tuple[int, int, int]:
+        """One control step; returns the (right, left, vertical) pulses in µs. ``heading_deg``:
+        the IMU heading (clockwise, deg), None for no valid IMU."""
         i = self._in
         i.d_hat_m, i.psi_hat_deg, i.lvs_valid = d_hat_m, psi_hat_deg, 1 if lvs_valid else 0
         i.depth_m, i.depth_ref_m = depth_m, depth_ref_m
+        i.heading_deg, i.imu_valid = (0.0, 0) if heading_deg is None else (heading_deg, 1)
         o = self._out
         rc = self.lib.fz_step(self.cfg, self.state, i, o)
         if rc != 0:
@@ -171,7 +173,8 @@ class ReferenceController:
 
     def reset(self) -> None:
         s = self.v.supervisor
-        self.prev = {"distance": None, "orientation": None, "depth": None}
+        self.prev = {"distance": None, "orientation": None, "depth": None, "heading": None}
+        self.heading_hold_deg = 0.0
         self.d_ref_m, self.psi_ref_deg, self.cruise_thrust = s.d_ref_m, s.psi_ref_deg, s.cruise_thrust
         self.blind_steps = 0
         self.mode = "cruise"
@@ -194,6 +197,7 @@ class ReferenceController:
                 for o in controller.outputs}
 
     def _fpd(self, role: str, controller, e: float, periods: int = 1) -> dict[str, float]:
+        """One FPD step; ``role`` names the state (``heading``: the orientation FPD's heading hold)."""
         if not math.isfinite(e):
             self.prev[role] = None
             return {o.name: 0.0 for o in controller.outputs}
@@ -206,7 +210,7 @@ class ReferenceController:
         return {o.name: o.scale * vals[o.name] for o in controller.outputs}
 
     def step(self, d_hat_m: float, psi_hat_deg: float, lvs_valid: bool, depth_m: float,
-             depth_ref_m: float) -> tuple[int, int, int]:
+             depth_ref_m: float, heading_deg: float | None = None) -> tuple[int, int, int]:
         sup = self.v.supervisor
         gap = self.blind_steps
         usable = bool(lvs_valid) and math.isfinite(d_hat_m) and math.isfinite(psi_hat_deg)
@@ -241,7 +245,17 @@ class ReferenceController:
         elif not self.seen_far and self.blind_steps <= sup.hold_steps:
             # hold near the wall, first hold_steps periods: distance table at (e_last, 0), reverse only
             tn1 = min(0.0, self._fpd("distance", self.dist, self.prev["distance"])[self.dist.outputs[0].name])
-        # hold: no yaw action; the distance and orientation FPDs keep their last error
+        # hold: the distance and orientation FPDs keep their last error
+        if mode != "avoid" and heading_deg is not None and math.isfinite(heading_deg):
+            # heading hold in CRUISE and HOLD: the orientation FPD on the heading change since the
+            # hold began (captured on the first such step after AVOID, a reset or an IMU outage)
+            if self.prev["heading"] is None:
+                self.heading_hold_deg = heading_deg
+            # twice the heading error: the orientation tables with k_e / 2 and k_de / 2
+            o = self._fpd("heading", self.orient, 2.0 * wrap_deg(heading_deg - self.heading_hold_deg))
+            tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
+        else:
+            self.prev["heading"] = None    # AVOID or no IMU: captured again afterwards
         self.mode = mode
         e_z = depth_ref_m - depth_m
         tz = self._fpd("depth", self.depth, e_z)[self.depth.outputs[0].name]
@@ -256,6 +270,12 @@ class ReferenceController:
         self.last = {"mode": mode, "t_n1": tn1, "t_n2_rm": tn2_rm, "t_n2_lm": tn2_lm, "t_z": tz, "gain": gain,
                      "thrust": tuple(thrust), "pulse": tuple(pulse), "pulse_us": pulse_us}
         return pulse_us
+
+
+def wrap_deg(e):
+    """fz_step's heading error wrap: 360 deg off above 180 or below -180 (once; numpy arrays too)."""
+    return np.where(e > 180.0, e - 360.0, np.where(e < -180.0, e + 360.0, e)) if isinstance(e, np.ndarray) \
+        else (e - 360.0 if e > 180.0 else (e + 360.0 if e < -180.0 else e))
 
 
 def pwm_command(p: PwmSpec, thrust: float) -> float:

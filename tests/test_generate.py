@@ -189,7 +189,7 @@ def test_shipped_header_lists_sources_that_link(tmp_path):
     header = (gen / "openrov_tables.h").read_text()
     cases = {
         "fz_fpd_step": ('#include "openrov_tables.h"\nint main(void) {\n    fz_state_t s; fz_output_t o;\n'
-                        '    fz_input_t in = {0.8f, 80.0f, 1u, 2.0f, 2.5f};\n    fz_state_init(&s, &fz_openrov_vehicle);\n'
+                        '    fz_input_t in = {0.8f, 80.0f, 1u, 2.0f, 2.5f, 30.0f, 1u};\n    fz_state_init(&s, &fz_openrov_vehicle);\n'
                         '    return fz_step(&fz_openrov_vehicle, &s, &in, &o) == FZ_OK ? 0 : 1;\n}\n'),
         "fz_step_q15": ('#include "openrov_q15.h"\nint main(void) {\n    fz_state_q15_t s; fz_output_q15_t o;\n'
                         '    fz_input_q15_t in;\n    unsigned char *p = (unsigned char *)&in; unsigned i;\n'

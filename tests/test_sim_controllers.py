@@ -67,6 +67,48 @@ def test_vectorised_reference_is_the_reference_controller(system):
     assert modes == {"cruise", "avoid", "hold"}
 
 
+def _headings(rng, k, n):
+    """IMU headings drifting across 0/360 deg, with outages (NaN)."""
+    h = (350.0 + np.cumsum(rng.normal(0.0, 4.0, (k, n)), axis=0)) % 360.0
+    return np.where(rng.random((k, n)) > 0.1, h, np.nan)
+
+
+def test_heading_hold_in_every_copy(system):
+    """CBatch = CController and ReferenceBatch = ReferenceController step by step with the IMU
+    heading (wrap across 0/360, outages, AVOID / HOLD between CRUISE stretches)."""
+    rng = np.random.default_rng(13)
+    k, n = 30, 3
+    d, psi, valid, depth, depth_ref = _inputs(rng, k, n)
+    d[:, 1] += 1.0                               # run 1 cruises mostly (beyond detect_range)
+    heading = _headings(rng, k, n)
+    for batch, singles in ((ctl.CBatch(system, n), [CController(system) for _ in range(n)]),
+                           (ctl.ReferenceBatch(system, n), [ReferenceController(system) for _ in range(n)])):
+        held = 0
+        for j in range(k):
+            out = batch.step(d[j], psi[j], valid[j], depth[j], depth_ref[j], heading[j])
+            for i, c in enumerate(singles):
+                h = float(heading[j, i])
+                pulses = c.step(float(d[j, i]), float(psi[j, i]), bool(valid[j, i]), float(depth[j, i]),
+                                float(depth_ref[j, i]), None if np.isnan(h) else h)
+                assert tuple(out["pulse_us"][i]) == pulses
+                assert out["t_n2_rm"][i] == pytest.approx(c.last["t_n2_rm"], abs=1e-12)
+                held += c.last["mode"] != "avoid" and c.last["t_n2_rm"] != 0.0
+        assert held > 10
+
+
+def test_heading_hold_turns_back(system):
+    """Cruising, a heading that drifts to starboard (clockwise) gives T_N2,RM > 0 > T_N2,LM (turn
+    left), to port the opposite; across 0/360 the error is wrapped; no IMU: T_N2 = 0."""
+    for c in (CController(system), ReferenceController(system)):
+        c.step(5.0, 90.0, False, 1.0, 1.0, 359.0)              # captures 359 deg
+        c.step(5.0, 90.0, False, 1.0, 1.0, 9.0)                # 10 deg to starboard across 0
+        assert c.last["mode"] == "cruise" and c.last["t_n2_rm"] > 0 > c.last["t_n2_lm"]
+        c.step(5.0, 90.0, False, 1.0, 1.0, 349.0)              # 10 deg to port
+        assert c.last["t_n2_rm"] < 0 < c.last["t_n2_lm"]
+        c.step(5.0, 90.0, False, 1.0, 1.0, None)               # IMU lost: no heading action
+        assert c.last["t_n2_rm"] == 0.0 and c.last["t_n2_lm"] == 0.0
+
+
 def test_make_rejects_unknown_kinds(system):
     with pytest.raises(ValueError):
         ctl.make("matlab", system, 1)

@@ -190,16 +190,17 @@ def test_random_extremes_and_dropouts_match_the_portable_c(g, tmp_path):
 
 
 def _dropout_vectors(cases, rng):
-    """One measured step, `gap` lost ones, then a step where psi_hat moved by delta (d_hat by delta / 3)."""
+    """From a reset: one measured step, `gap` lost ones, then a step where psi_hat moved by delta (d_hat by
+    delta / 3)."""
     out = []
     for gap, delta in cases:
         psi, d = int(rng.integers(-30000, 30001)), int(rng.integers(200, 900))
-        out.append(vectors.Vector(False, d, psi, 2000, 2000, True, True, 500, 9000))
+        out.append(vectors.Vector(True, d, psi, 2000, 2000, True, True, 500, 9000))   # each case from init
         out += [vectors.Vector(False, d, psi, 2000, 2000, False, True, 500, 9000)] * gap
         out.append(vectors.Vector(False, max(-vectors.INT32 - 1, min(900, d + delta // 3)),
                                   max(-vectors.INT32 - 1, min(vectors.INT32, psi + delta)), 2000, 2000, True, True,
                                   500, 9000))
-    assert len(out) <= 630  # the vectors of one image stay below 32 KB (52 bytes each)
+    assert len(out) <= 2 * 540  # the vectors of each of the two images stay below 32 KB (60 bytes each)
     return out
 
 
@@ -229,11 +230,20 @@ def test_long_dropouts_and_gap_rate_edges_match(tmp_path):
     big = [0, 1, -1, 7, 100, 65535, 65536, 1 << 20, vectors.INT32, -vectors.INT32 - 1]
     cases += [(int(n), int(x)) for n, x in zip(rng.integers(1, 13, 8), rng.choice(big, 8))]
     out = _dropout_vectors(cases, rng)
-    words = [v.words() for v in out]
-    asm = avr.run(g64.generated_c, words, g64.probes, g64.surfaces, work=tmp_path / "asm")
-    c = avr.run(g64.generated_c, words, g64.probes, g64.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
-    assert set(asm.status) == {0}
-    assert asm.results == c.results
+    # two images (one vector array must stay under the 32 KB object limit of AVR), split where a
+    # vector resets the states
+    cut = next(k for k in range(len(out) // 2, len(out)) if out[k].reset)
+    asm_results, c_results = [], []
+    for part, vs in enumerate((out[:cut], out[cut:])):
+        words = [v.words() for v in vs]
+        asm = avr.run(g64.generated_c, words, g64.probes, g64.surfaces, work=tmp_path / f"asm{part}")
+        c = avr.run(g64.generated_c, words, g64.probes, g64.surfaces, work=tmp_path / f"c{part}",
+                    extra_flags=("-DFZ_NO_ASM",))
+        assert set(asm.status) == {0}
+        asm_results += asm.results
+        c_results += c.results
+    assert asm_results == c_results
+    asm.results = asm_results
     assert [r[10] for r in asm.results] == [1 if v.lvs_valid else 2 for v in out]
     expected = [vectors.fixed_words(r) for r in vectors.expected_fixed(g64.fv, g64.q15, out)]
     assert [r[:11] for r in asm.results] == expected

@@ -83,7 +83,7 @@ def test_c_step_matches_mirror_on_golden_vectors(g):
         if v.reset:
             step.reset()
         step.state.d_ref, step.state.psi_ref = v.d_ref, v.psi_ref
-        got = step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_valid, v.depth_valid)
+        got = step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_valid, v.depth_valid, v.imu_valid, v.heading)
         assert got == {k: exp[k] for k in got}
 
 
@@ -101,7 +101,8 @@ def test_c_step_matches_mirror_on_random_steps(g):
                 d += int(rng.integers(-300, 300))
             psi += int(rng.integers(-3000, 3000))
             z += int(rng.integers(-400, 400))
-            args = (d, psi, z, zr, bool(rng.random() > 0.1), bool(rng.random() > 0.05))
+            h = int(rng.integers(-(1 << 31), 1 << 31)) if rng.random() < 0.05 else int(rng.integers(-18000, 36000))
+            args = (d, psi, z, zr, bool(rng.random() > 0.1), bool(rng.random() > 0.05), bool(rng.random() > 0.2), h)
             a, b = c.step(*args), py.step(*args)
             assert a == {k: b[k] for k in a}, (ep, k, args)
 
@@ -164,7 +165,7 @@ def test_fixed_step_within_the_derived_bound_of_the_float_path(g):
         w = hf.run([v])[0]
         b = bt.step(v, fr, tuple(hf.out.thrust))
         assert fr["mode"] == w[3]
-        if max(abs(x) for x in (v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.d_ref, v.psi_ref)) > 10 ** 6:
+        if max(abs(x) for x in (v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.d_ref, v.psi_ref, v.heading)) > 10 ** 6:
             skipped += 3   # outside the bound's domain: int32 differences may saturate
             continue
         for i in range(3):

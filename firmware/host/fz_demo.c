@@ -56,6 +56,7 @@ int main(int argc, char **argv)
         in.lvs_valid = (v[2] > 0.5f || v[2] < -0.5f) ? 1u : 0u;
         in.depth_m = v[3];
         in.depth_ref_m = v[4];
+        in.imu_valid = 0u; /* no IMU in the demo input */
         return run_step(&st, &in);
     }
     if (argc != 1) {
@@ -79,6 +80,7 @@ int main(int argc, char **argv)
         in.lvs_valid = valid != 0 ? 1u : 0u;
         in.depth_m = v[3];
         in.depth_ref_m = v[4];
+        in.imu_valid = 0u; /* no IMU in the demo input */
         if (run_step(&st, &in) != 0) {
             return 1;
         }

@@ -10,16 +10,16 @@
  *     - usable and d_hat <= detect_range_m: FZ_MODE_AVOID, the distance and orientation
  *       FPD controllers drive the horizontal thrusters;
  *     - usable and d_hat > detect_range_m: FZ_MODE_CRUISE, both horizontal thrusters get
- *       cruise_thrust; the errors e_d and e_psi of the wall seen are recorded as the FPDs'
- *       previous errors (a wall seen is not forgotten);
+ *       cruise_thrust (plus the heading hold below); the errors e_d and e_psi of the wall seen
+ *       are recorded as the FPDs' previous errors (a wall seen is not forgotten);
  *     - not usable after a usable measurement within detect_range_m (the distance FPD's
  *       has_prev is 1): FZ_MODE_HOLD for as long as the frames stay lost -- for the first
  *       hold_steps periods T_N1 = min(0, distance table at (e_last, de = 0)), the thrust that held
- *       the vehicle off the wall, reverse only; then horizontal neutral, depth held. A camera
+ *       the vehicle off the wall, reverse only; then T_N1 = 0 (T_N2 from the heading hold), depth held. A camera
  *       that dies near a wall ends here, never in CRUISE towards what it last saw; only a usable
  *       measurement (or fz_forget_obstacle()) leaves HOLD;
  *     - not usable after a usable measurement beyond detect_range_m (has_prev 2): FZ_MODE_HOLD,
- *       horizontal neutral, for hold_steps periods, then the wall is forgotten (FPDs reset);
+ *       T_N1 = 0, for hold_steps periods, then the wall is forgotten (FPDs reset);
  *     - not usable otherwise: FZ_MODE_CRUISE (nothing has been seen).
  *     The first AVOID step after CRUISE or HOLD rates the change since the last usable
  *     measurement, de = (e - e_last) / ((n + 1) period_s) after n lost periods (n capped at
@@ -27,6 +27,15 @@
  *     speed while braking. Only with nothing seen (after fz_state_init(), fz_forget_obstacle()
  *     or a far wall forgotten) does the first
  *     AVOID step have de = 0.
+ *     Heading hold (every step that is not FZ_MODE_AVOID, while imu_valid is set and
+ *     heading_deg is finite): the first such step captures heading_hold_deg = heading_deg (at
+ *     start, after every AVOID step and after an IMU outage); then the orientation FPD (its
+ *     tables, k_e, k_de, k_tau; its own state s->heading, no gap rate) gets e = 2 (heading_deg -
+ *     heading_hold_deg), the difference wrapped once into [-180, 180] (e > 0: turned to
+ *     starboard, turn left, as e_psi; twice the error: the tables at k_e / 2, k_de / 2) and gives T_N2,RM / T_N2,LM, added to CRUISE's cruise_thrust or HOLD's T_N1. So a
+ *     thrust mismatch does not turn the vehicle while it cruises, and a vehicle that is unstable
+ *     in yaw does not spin while it holds blind. Without a valid IMU, CRUISE and HOLD have
+ *     T_N2 = 0 (as before the IMU input existed).
  *  2. FPD: e and de = (e - e_prev) / period_s, normalised by k_e and k_de, looked up in
  *     the tables, scaled by k_tau:
  *     - distance:    e = d_hat - d_ref        (> 0 wall far: forward)  -> T_N1
@@ -67,7 +76,7 @@ enum {
 typedef enum {
     FZ_MODE_CRUISE = 0, /**< no obstacle in range: cruise_thrust forward */
     FZ_MODE_AVOID = 1,  /**< obstacle in range: distance + orientation FPD */
-    FZ_MODE_HOLD = 2    /**< lost sight of a near obstacle: horizontal neutral */
+    FZ_MODE_HOLD = 2    /**< lost sight of an obstacle: T_N1 reverse only or 0, heading held */
 } fz_mode_t;
 
 /** Return codes: 0 is success, negative values are errors. */
@@ -113,6 +122,8 @@ typedef struct {
     uint8_t lvs_valid;  /**< nonzero when d_hat and psi_hat are valid */
     float depth_m;      /**< measured depth, positive down */
     float depth_ref_m;  /**< depth to hold */
+    float heading_deg;  /**< IMU heading (yaw), deg, increasing clockwise seen from above, always in [0, 360) or always in [-180, 180) */
+    uint8_t imu_valid;  /**< nonzero when heading_deg is valid (else no heading hold) */
 } fz_input_t;
 
 /** Results of one step (pulses plus the intermediate signals, for logging and tests). */
@@ -138,6 +149,8 @@ typedef struct {
     float cruise_thrust; /**< thrust in FZ_MODE_CRUISE */
     uint16_t blind_steps;/**< periods without a usable LVS measurement */
     uint8_t mode;        /**< fz_mode_t of the last step */
+    fz_fpd_state_t heading; /**< the orientation FPD's state for the heading hold in CRUISE */
+    float heading_hold_deg; /**< heading held in CRUISE (captured when heading.has_prev is 0) */
 } fz_state_t;
 
 /** Forget the previous error: the next step has de = 0. */

@@ -19,6 +19,11 @@
  *  - Supervisor: the same rules as fz_step() (a usable frame beyond detect_range records the
  *    errors, distance has_prev 2; a lost frame after a near sighting holds while the frames stay
  *    lost, with min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one for hold_steps).
+ *  - Heading hold in CRUISE and HOLD (fz_step()'s rule): with imu_valid, heading_hold = heading
+ *    on the first such step after AVOID, an IMU outage or init (heading.has_prev 0), then
+ *    e = sat(heading - heading_hold), minus 36000 above 18000, plus 36000 below -18000, doubled
+ *    (saturated to int32), goes through the orientation FPD (its maps, no gap map) with the state s->heading. Every
+ *    AVOID step and every step without imu_valid clears heading.has_prev.
  *  - Rate after a dropout: like fz_step(), HOLD keeps the distance and orientation FPD states,
  *    and the first AVOID step after n HOLD periods maps the change e - e_prev over the n + 1
  *    periods with the gap's own rate map (fz_q15_gap_scale_t, gap_de[k][n - 1]; n is capped at
@@ -140,6 +145,8 @@ typedef struct {
     int32_t depth_ref;   /**< depth to hold, mm */
     uint8_t lvs_valid;   /**< nonzero when d_hat and psi_hat are valid */
     uint8_t depth_valid; /**< nonzero when depth and depth_ref are valid (else T_z = 0, FPD reset) */
+    uint8_t imu_valid;   /**< nonzero when heading is valid (else no heading hold) */
+    int32_t heading;     /**< IMU heading, 0.01 deg, clockwise seen from above, in [0, 36000) or [-18000, 18000) */
 } fz_input_q15_t;
 
 /** Results of one step. */
@@ -169,6 +176,8 @@ typedef struct {
     int16_t cruise_thrust;  /**< thrust in FZ_MODE_CRUISE, Q15 */
     uint16_t blind_steps;   /**< periods without a usable LVS measurement (saturates at 0xFFFF) */
     uint8_t mode;           /**< fz_mode_t of the last step */
+    fz_fpd_q15_state_t heading; /**< the orientation FPD's state for the heading hold in CRUISE */
+    int32_t heading_hold;   /**< heading held in CRUISE, 0.01 deg (captured when heading.has_prev is 0) */
 } fz_state_q15_t;
 
 /** Map an input onto a Q15 table axis (see fz_q15_scale_t). */

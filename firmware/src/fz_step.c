@@ -42,6 +42,8 @@ void fz_state_init(fz_state_t *s, const fz_vehicle_config_t *cfg)
     fz_fpd_reset(&s->distance);
     fz_fpd_reset(&s->orientation);
     fz_fpd_reset(&s->depth);
+    fz_fpd_reset(&s->heading);
+    s->heading_hold_deg = 0.0f;
     s->d_ref_m = cfg->d_ref_m;
     s->psi_ref_deg = cfg->psi_ref_deg;
     s->cruise_thrust = cfg->cruise_thrust;
@@ -133,7 +135,26 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
             tn1 = 0.0f;
         }
     }
-    /* FZ_MODE_HOLD after hold_steps: horizontal neutral (a dead sensor ends here) */
+    /* FZ_MODE_HOLD after hold_steps: T_N1 = 0 (a dead sensor ends here) */
+    if (mode != (uint8_t)FZ_MODE_AVOID && in->imu_valid && FZ_ISFINITE(in->heading_deg)) {
+        /* heading hold in CRUISE and HOLD: the orientation FPD on the heading change since the
+         * hold began (captured on the first such step after AVOID, init or an IMU outage) */
+        float e_h;
+
+        if (!s->heading.has_prev) {
+            s->heading_hold_deg = in->heading_deg;
+        }
+        e_h = in->heading_deg - s->heading_hold_deg;
+        if (e_h > 180.0f) {
+            e_h -= 360.0f;
+        } else if (e_h < -180.0f) {
+            e_h += 360.0f;
+        }
+        /* twice the heading error (and so its rate): the orientation tables with k_e / 2, k_de / 2 */
+        fz_fpd_step(&cfg->orientation, &s->heading, 2.0f * e_h, cfg->period_s, tn2);
+    } else {
+        fz_fpd_reset(&s->heading); /* AVOID or no IMU: captured again afterwards */
+    }
     s->mode = mode;
     {
         const float e_z = in->depth_ref_m - in->depth_m;

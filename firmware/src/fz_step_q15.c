@@ -497,6 +497,8 @@ void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
     fz_fpd_q15_reset(&s->distance);
     fz_fpd_q15_reset(&s->orientation);
     fz_fpd_q15_reset(&s->depth);
+    fz_fpd_q15_reset(&s->heading);
+    s->heading_hold = 0;
     s->d_ref = cfg->d_ref;
     s->psi_ref = cfg->psi_ref;
     s->cruise_thrust = cfg->cruise_thrust;
@@ -1030,7 +1032,26 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
             tn1 = 0;
         }
     }
-    /* FZ_MODE_HOLD after hold_steps: horizontal neutral; the FPDs keep their last error */
+    /* FZ_MODE_HOLD after hold_steps: T_N1 = 0; the FPDs keep their last error */
+    if (mode != (uint8_t)FZ_MODE_AVOID && in->imu_valid) {
+        /* heading hold in CRUISE and HOLD: the orientation FPD on the heading change */
+        int32_t e_h;
+
+        if (!s->heading.has_prev) {
+            s->heading_hold = in->heading;
+        }
+        e_h = fz_sub_sat(in->heading, s->heading_hold);
+        if (e_h > 18000L) {
+            e_h -= 36000L;
+        } else if (e_h < -18000L) {
+            e_h += 36000L;
+        }
+        /* twice the heading error, saturated (fz_step()'s 2 e_h) */
+        e_h = e_h > INT32_MAX / 2 ? INT32_MAX : (e_h < INT32_MIN / 2 ? INT32_MIN : e_h * 2);
+        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->heading, e_h, 0);
+    } else {
+        s->heading.has_prev = 0u; /* AVOID or no IMU: captured again afterwards */
+    }
     s->mode = mode;
     if (in->depth_valid) {
         int32_t t = (int32_t)fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth), 0)
@@ -1075,6 +1096,10 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_input_q15_t, depth_ref) == 12
                                        && offsetof(fz_input_q15_t, lvs_valid) == 16
                                        && offsetof(fz_input_q15_t, depth_valid) == 17
+                                       && offsetof(fz_input_q15_t, imu_valid) == 18
+                                       && offsetof(fz_input_q15_t, heading) == 19
+                                       && offsetof(fz_state_q15_t, heading) == 28
+                                       && offsetof(fz_state_q15_t, heading_hold) == 33
                                        && offsetof(fz_output_q15_t, t_n1) == 12 && offsetof(fz_output_q15_t, t_n2_rm) == 14
                                        && offsetof(fz_output_q15_t, t_n2_lm) == 16 && offsetof(fz_output_q15_t, t_z) == 18
                                        && offsetof(fz_output_q15_t, mode) == 20 && FZ_MODE_CRUISE == 0
@@ -1178,6 +1203,7 @@ __asm__(
     "    brlt 33b\n"
     "    ldi  r24, 1\n"              /* AVOID */
     "    std  Y+27, r24\n"
+    "    std  Y+32, r1\n"             /* heading.has_prev = 0 (captured again in CRUISE) */
     "    cp   r26, r1\n"             /* gap, for the distance and orientation FPD steps: */
     "    cpc  r27, r1\n"             /* at most hold_steps (a longer gap: over hold_steps + 1) */
     "    breq 59f\n"
@@ -1212,11 +1238,12 @@ __asm__(
     "46: std  Z+12, r24\n"           /* t_n1 */
     "    std  Z+13, r25\n"
     "    FZ_E_PSI r18, r19, r20, r21\n"
-    "    movw r24, r10\n"            /* &cfg->orientation, &s->orientation */
-    "    adiw r24, 33\n"
-    "    movw r22, r28\n"
-    "    subi r22, 0xFB\n"
-    "    sbci r23, 0xFF\n"
+    "    ldi  r22, 5\n"              /* &s->orientation */
+    "48: movw r24, r10\n"            /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
+    "    adiw r24, 33\n"             /* here with e_h, s->heading and no gap) */
+    "    add  r22, r28\n"
+    "    mov  r23, r29\n"
+    "    adc  r23, r1\n"
     "    FZ_FPD2 191\n"              /* gap_de[1] at cfg + 191 */
     "    movw r28, r8\n"
     "    movw r30, r10\n"           /* the output scales: LM (r25:r24) */
@@ -1241,7 +1268,7 @@ __asm__(
     "    clr  r25\n"
     "47: std  Z+12, r24\n"
     "    std  Z+13, r25\n"
-    "    rjmp 32f\n"
+    "    rjmp 49f\n"
     "30: ldd  r24, Y+15\n"           /* CRUISE with a usable frame: e_d and e_psi recorded */
     "    ldd  r25, Y+16\n"           /* as the FPDs' previous errors (has_prev = 1) */
     "    ldd  r26, Y+17\n"
@@ -1298,10 +1325,10 @@ __asm__(
     "    clr  r6\n"
     "    clr  r7\n"
     "    rjmp 44b\n"
-    "22: movw r30, r14\n"            /* later: horizontal neutral */
+    "22: movw r30, r14\n"            /* later: T_N1 = 0 */
     "    std  Z+12, r1\n"
     "    std  Z+13, r1\n"
-    "    rjmp 32f\n"
+    "    rjmp 49f\n"
     "31: std  Y+27, r1\n"            /* CRUISE, nothing seen: FPDs reset, cruise thrust */
     "    std  Y+0, r1\n"
     "    std  Y+1, r1\n"
@@ -1318,6 +1345,68 @@ __asm__(
     "    movw r30, r14\n"
     "    std  Z+12, r24\n"
     "    std  Z+13, r25\n"
+    "49: movw r30, r12\n"            /* CRUISE, HOLD: the heading hold while imu_valid */
+    "    ldd  r24, Z+18\n"
+    "    tst  r24\n"
+    "    brne 38f\n"
+    "    std  Y+32, r1\n"             /* no IMU: heading.has_prev = 0, T_N2 = 0 */
+    "    movw r30, r14\n"
+    "    rjmp 32f\n"
+    "38: ldd  r18, Z+19\n"           /* heading */
+    "    ldd  r19, Z+20\n"
+    "    ldd  r20, Z+21\n"
+    "    ldd  r21, Z+22\n"
+    "    ldd  r24, Y+32\n"           /* first step of the hold: heading_hold = heading */
+    "    tst  r24\n"
+    "    brne 39f\n"
+    "    std  Y+33, r18\n"
+    "    std  Y+34, r19\n"
+    "    std  Y+35, r20\n"
+    "    std  Y+36, r21\n"
+    "39: ldd  r24, Y+33\n"           /* e_h = heading - heading_hold, saturated */
+    "    ldd  r25, Y+34\n"
+    "    ldd  r26, Y+35\n"
+    "    ldd  r27, Y+36\n"
+    "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
+    "    ldi  r24, lo8(18000)\n"     /* 18000 < e_h: e_h -= 36000 */
+    "    ldi  r25, hi8(18000)\n"
+    "    cp   r24, r18\n"
+    "    cpc  r25, r19\n"
+    "    cpc  r1, r20\n"
+    "    cpc  r1, r21\n"
+    "    brge 34f\n"
+    "    subi r18, lo8(36000)\n"
+    "    sbci r19, hi8(36000)\n"
+    "    sbci r20, hlo8(36000)\n"
+    "    sbci r21, hhi8(36000)\n"
+    "    rjmp 35f\n"
+    "34: ldi  r24, lo8(-18000)\n"    /* e_h < -18000: e_h += 36000 */
+    "    ldi  r25, hi8(-18000)\n"
+    "    ldi  r26, 0xFF\n"
+    "    cp   r18, r24\n"
+    "    cpc  r19, r25\n"
+    "    cpc  r20, r26\n"
+    "    cpc  r21, r26\n"
+    "    brge 35f\n"
+    "    subi r18, lo8(-36000)\n"
+    "    sbci r19, hi8(-36000)\n"
+    "    sbci r20, hlo8(-36000)\n"
+    "    sbci r21, hhi8(-36000)\n"
+    "35: lsl  r18\n"                 /* e_h *= 2, saturated */
+    "    rol  r19\n"
+    "    rol  r20\n"
+    "    rol  r21\n"
+    "    brvc 36f\n"
+    "    lsl  r21\n"                 /* wrapped to the other sign: negative means above INT32_MAX */
+    "    sbc  r18, r18\n"
+    "    mov  r19, r18\n"
+    "    mov  r20, r18\n"
+    "    mov  r21, r18\n"
+    "    subi r21, 0x80\n"
+    "36: clr  r6\n"                 /* no gap */
+    "    clr  r7\n"
+    "    ldi  r22, 28\n"             /* &s->heading */
+    "    rjmp 48b\n"
     "32: std  Z+14, r1\n"
     "    std  Z+15, r1\n"
     "    std  Z+16, r1\n"

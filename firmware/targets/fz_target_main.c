@@ -32,6 +32,8 @@ int main(void)
         in.psi_hat = fz_in_psi;
         in.depth = fz_in_depth;
         in.depth_ref = fz_in_depth_ref;
+        in.imu_valid = 0u;
+        in.heading = 0;
         in.lvs_valid = 1u;
         in.depth_valid = 1u;
         if (fz_step_q15(&fz_openrov_vehicle_q15, &st, &in, &out) == FZ_OK) {
@@ -64,6 +66,8 @@ int main(void)
         in.lvs_valid = 1u;
         in.depth_m = fz_in_depth;
         in.depth_ref_m = fz_in_depth_ref;
+        in.imu_valid = 0u;
+        in.heading_deg = 0.0f;
         if (fz_step(&fz_openrov_vehicle, &st, &in, &out) == FZ_OK) {
             for (i = 0u; i < (uint8_t)FZ_N_THRUSTERS; ++i) {
                 fz_out_pulse[i] = out.pulse_us[i];

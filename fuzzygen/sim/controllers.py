@@ -11,20 +11,22 @@
 
 Every batch has ``n``, ``reset()``, ``set_psi_ref(array)``, ``set_cruise_thrust(array)``,
 ``forget_obstacle(mask)`` (``fz_forget_obstacle`` on the runs where mask is true) and
-``step(d_hat, psi_hat, valid, depth, depth_ref) -> dict`` of arrays: ``mode`` (0 cruise,
+``step(d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict`` of arrays (``heading``: the
+IMU heading in degrees, clockwise, NaN where the IMU is not valid; None: no IMU): ``mode`` (0 cruise,
 1 avoid, 2 hold as ``fz_mode_t``), ``t_n1``, ``t_n2_rm``, ``t_n2_lm``, ``t_z``, ``gain``,
 ``thrust`` (n, 3), ``pulse`` (n, 3) and ``pulse_us`` (n, 3).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from .. import model, reference
 from ..model import System, output_for
-from ..sil import MODES, CController, ReferenceController
+from ..sil import MODES, CController, ReferenceController, wrap_deg
 
 CRUISE, AVOID, HOLD = 0, 1, 2
 KINDS = ("c", "reference", "reference-scalar", "c-q15")
@@ -70,7 +72,7 @@ class CBatch:
             if m:
                 self.lib.fz_forget_obstacle(p)
 
-    def step(self, d_hat, psi_hat, valid, depth, depth_ref) -> dict:
+    def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
         res = _empty(self.n)
         i_, o = self._in, self._out
         step = self.lib.fz_step
@@ -79,9 +81,11 @@ class CBatch:
         thrust, pulse, pulse_us = res["thrust"], res["pulse"], res["pulse_us"]
         dh, ph, va = d_hat.tolist(), psi_hat.tolist(), valid.tolist()
         dz, dr = depth.tolist(), np.broadcast_to(depth_ref, (self.n,)).tolist()
+        hd = [float("nan")] * self.n if heading is None else np.broadcast_to(heading, (self.n,)).tolist()
         for k, ptr in enumerate(self._ptrs):
             i_.d_hat_m, i_.psi_hat_deg, i_.lvs_valid = dh[k], ph[k], 1 if va[k] else 0
             i_.depth_m, i_.depth_ref_m = dz[k], dr[k]
+            i_.heading_deg, i_.imu_valid = (hd[k], 1) if hd[k] == hd[k] else (0.0, 0)
             if step(cfg, ptr, i_, o) != 0:
                 raise RuntimeError("fz_step failed")
             mode[k], tn1[k], tr[k], tl[k], tz[k], gain[k] = o.mode, o.t_n1, o.t_n2_rm, o.t_n2_lm, o.t_z, o.gain
@@ -116,11 +120,14 @@ class ScalarBatch:
             if m:
                 c.forget_obstacle()
 
-    def step(self, d_hat, psi_hat, valid, depth, depth_ref) -> dict:
+    def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
         res = _empty(self.n)
         dr = np.broadcast_to(depth_ref, (self.n,))
+        hd = np.full(self.n, np.nan) if heading is None else np.broadcast_to(heading, (self.n,))
         for k, c in enumerate(self.ctrls):
-            c.step(float(d_hat[k]), float(psi_hat[k]), bool(valid[k]), float(depth[k]), float(dr[k]))
+            h = float(hd[k])
+            c.step(float(d_hat[k]), float(psi_hat[k]), bool(valid[k]), float(depth[k]), float(dr[k]),
+                   h if math.isfinite(h) else None)
             last = c.last
             res["mode"][k] = MODES.index(last["mode"])
             for key in ("t_n1", "t_n2_rm", "t_n2_lm", "t_z", "gain"):
@@ -153,7 +160,8 @@ class ReferenceBatch:
 
     def reset(self) -> None:
         n = self.n
-        self.prev = {k: np.full(n, np.nan) for k in ("distance", "orientation", "depth")}
+        self.prev = {k: np.full(n, np.nan) for k in ("distance", "orientation", "depth", "heading")}
+        self.heading_hold = np.zeros(n)
         self.d_ref = np.full(n, self.sup.d_ref_m)
         self.psi_ref = np.full(n, self.sup.psi_ref_deg)
         self.cruise = np.full(n, self.sup.cruise_thrust)
@@ -195,7 +203,7 @@ class ReferenceBatch:
                 outs[o.name][idx] = o.scale * vals[o.name]
         return outs
 
-    def step(self, d_hat, psi_hat, valid, depth, depth_ref) -> dict:
+    def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
         n, sup = self.n, self.sup
         d_hat = np.asarray(d_hat, dtype=float)
         psi_hat = np.asarray(psi_hat, dtype=float)
@@ -228,6 +236,16 @@ class ReferenceBatch:
         tn1 = np.where(avoid, t_d, np.where(hold_fpd, np.minimum(t_d, 0.0), np.where(mode == CRUISE, self.cruise, 0.0)))
         tn2_rm = orient[self.out_rm]
         tn2_lm = orient[self.out_lm]
+        # heading hold in CRUISE and HOLD with a valid IMU: the orientation FPD on the heading change
+        # since the hold began (captured when the heading state is empty); other rows: state reset
+        hd = np.full(n, np.nan) if heading is None else np.broadcast_to(np.asarray(heading, dtype=float), (n,))
+        hh = (mode != AVOID) & np.isfinite(hd)
+        self.heading_hold = np.where(hh & np.isnan(self.prev["heading"]), hd, self.heading_hold)
+        with np.errstate(invalid="ignore"):
+            e_h = 2.0 * wrap_deg(hd - self.heading_hold)     # twice the heading error
+        hold_out = self._fpd("heading", self.orient, e_h, hh)
+        tn2_rm = np.where(hh, hold_out[self.out_rm], tn2_rm)
+        tn2_lm = np.where(hh, hold_out[self.out_lm], tn2_lm)
         self.mode = mode
         e_z = np.asarray(depth_ref, dtype=float) - np.asarray(depth, dtype=float)
         e_z = np.broadcast_to(e_z, (n,))

@@ -41,6 +41,7 @@ import yaml
 from .. import model
 from ..model import System
 from . import controllers as ctl
+from .imu import ImuSensor
 from .sensors import DepthSensor, LaserSensor, Wall
 from .vehicle import Vehicle
 
@@ -104,6 +105,7 @@ class Scenario:
     wall: Wall = field(default_factory=Wall)
     sensor: LaserSensor = field(default_factory=LaserSensor)
     depth_sensor: DepthSensor = field(default_factory=DepthSensor)
+    imu: ImuSensor = field(default_factory=ImuSensor)
     depth_ref_m: float | None = 1.0
     cruise_thrust: float | None = None     # None: the controller file's supervisor.cruise_thrust
     turn_away: TurnAway | None = None
@@ -137,7 +139,7 @@ class Scenario:
 
         kw = {}
         for key, klass in (("wall", Wall), ("sensor", LaserSensor), ("depth_sensor", DepthSensor),
-                           ("run", RunSetup)):
+                           ("imu", ImuSensor), ("run", RunSetup)):
             v = sub(key, klass)
             if v is not None:
                 kw[key] = v
@@ -340,6 +342,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     sig_px, p_drop = arr("sigma_px"), arr("dropout")
     normals, drops = _noise(setups, K)
     drops = np.where(stress["burst"], -1.0, drops)      # a burst frame is always dropped
+    imu_bias, imu_noise = scn.imu.draws([s.seed for s in setups], K)
     depth_ref = np.full(n, np.nan if scn.depth_ref_m is None else float(scn.depth_ref_m))
 
     names = ("x", "y", "z", "heading_deg", "u", "v", "w", "r_deg_s", "f_right", "f_left", "f_vertical",
@@ -374,6 +377,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
                                                      sigma_px=sig_px, dropout=p_drop,
                                                      outlier_px=stress["outlier"][:, k, :])
         depth_meas = scn.depth_sensor.measure(z, normals[:, k, 4])
+        heading_meas = scn.imu.measure(psi, t, imu_bias, imu_noise[:, k])
 
         if ta is not None:
             in_band = (last_mode == ctl.AVOID) & valid & (np.abs(np.nan_to_num(d_hat, nan=1e9) - d_ref) <= ta.band_m)
@@ -403,7 +407,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
             psi_ref = np.where(rearm, ta.resume_psi_ref_deg, psi_ref)
             batch.set_psi_ref(psi_ref)
 
-        out = batch.step(d_hat, psi_hat, valid, depth_meas, depth_ref)
+        out = batch.step(d_hat, psi_hat, valid, depth_meas, depth_ref, heading_meas)
         last_mode = out["mode"]
 
         S["x"][:, k], S["y"][:, k], S["z"][:, k] = x, y, z

@@ -85,7 +85,7 @@ def write_avr_data(path: Path, prefix: str, vector_words: list[list[int]], probe
              f"#define FZT_VEHICLE_Q15 fz_{prefix}_vehicle_q15", f"#define FZT_N_VECTORS {len(vector_words)}u",
              f"#define FZT_N_PROBES {len(probes)}u", "",
              "/* above the code: read with memcpy_PF (the Q15 tables keep the low 64 KB) */",
-             f"static const uint32_t fzt_vector_words[{max(1, 13 * len(vector_words))}] "
+             f"static const uint32_t fzt_vector_words[{max(1, 15 * len(vector_words))}] "
              '__attribute__((section(".text.fzt_vectors"), used)) = {']
     for w in vector_words:
         lines.append("    " + ", ".join(f"0x{x:08x}u" for x in w) + ",")

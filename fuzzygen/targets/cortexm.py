@@ -152,7 +152,7 @@ def run_vectors(m: Machine, vectors: list[Vector], prefix: str, fixed: bool) -> 
     if fixed:
         stq, inq, oq = m.sym("fzt_state_q15"), m.sym("fzt_input_q15"), m.sym("fzt_output_q15")
     for v in vectors:
-        m.write(vec, struct.pack("<13I", *v.words()))
+        m.write(vec, struct.pack("<15I", *v.words()))
         m.call("fzt_apply", cfg, cfg_q)
         if fixed:
             r0, _, n = m.call("fz_step_q15", cfg_q, stq, inq, oq, count=True)

@@ -25,13 +25,13 @@ typedef struct { fz_fpd_q15_config_t distance; fz_fpd_q15_config_t orientation; 
                  fz_pwm_q15_t pwm[3]; int32_t detect_range; int32_t d_ref; int32_t psi_ref;
                  int16_t cruise_thrust; uint16_t hold_steps; ...; } fz_vehicle_q15_t;
 typedef struct { int32_t d_hat; int32_t psi_hat; int32_t depth; int32_t depth_ref; uint8_t lvs_valid;
-                 uint8_t depth_valid; ...; } fz_input_q15_t;
+                 uint8_t depth_valid; uint8_t imu_valid; int32_t heading; ...; } fz_input_q15_t;
 typedef struct { uint16_t pulse_us[3]; uint16_t command[3]; int16_t t_n1; int16_t t_n2_rm; int16_t t_n2_lm;
                  int16_t t_z; uint8_t mode; ...; } fz_output_q15_t;
 typedef struct { int32_t prev_e; uint8_t has_prev; ...; } fz_fpd_q15_state_t;
 typedef struct { fz_fpd_q15_state_t distance; fz_fpd_q15_state_t orientation; fz_fpd_q15_state_t depth;
                  int32_t d_ref; int32_t psi_ref; int16_t cruise_thrust; uint16_t blind_steps; uint8_t mode;
-                 ...; } fz_state_q15_t;
+                 fz_fpd_q15_state_t heading; int32_t heading_hold; ...; } fz_state_q15_t;
 int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v);
 void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg);
 void fz_forget_obstacle_q15(fz_state_q15_t *s);
@@ -152,10 +152,11 @@ class HostFixed:
         self.lib.fz_state_q15_init(self.state, self.cfg)
 
     def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_valid: bool = True,
-             depth_valid: bool = True) -> dict:
+             depth_valid: bool = True, imu_valid: bool = False, heading: int = 0) -> dict:
         i, o = self._in, self._out
         i.d_hat, i.psi_hat, i.depth, i.depth_ref = d_hat, psi_hat, depth, depth_ref
         i.lvs_valid, i.depth_valid = 1 if lvs_valid else 0, 1 if depth_valid else 0
+        i.imu_valid, i.heading = 1 if imu_valid else 0, heading
         if self.lib.fz_step_q15(self.cfg, self.state, i, o) != 0:
             raise RuntimeError("fz_step_q15 failed")
         return {"pulse_us": tuple(o.pulse_us), "command": tuple(o.command), "t_n1": o.t_n1, "t_n2_rm": o.t_n2_rm,

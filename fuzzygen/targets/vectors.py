@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import fixed
 
-RESET, LVS_VALID, DEPTH_VALID = 1, 2, 4
+RESET, LVS_VALID, DEPTH_VALID, IMU_VALID = 1, 2, 4, 8
 RESULT_WORDS = 22
 INT32 = (1 << 31) - 1
 
@@ -51,11 +51,18 @@ class Vector:
     d_ref: int          # mm
     psi_ref: int        # 0.01 deg
     nan_lvs: bool = False   # the float inputs carry NaN for d_hat and psi_hat (lvs_valid is then 0)
+    imu_valid: bool = False
+    heading: int = 0        # 0.01 deg (IMU heading, clockwise)
 
     @property
     def flags(self) -> int:
         return (RESET if self.reset else 0) | (LVS_VALID if self.lvs_valid else 0) | \
-            (DEPTH_VALID if self.depth_valid else 0)
+            (DEPTH_VALID if self.depth_valid else 0) | (IMU_VALID if self.imu_valid else 0)
+
+    @property
+    def f_heading(self) -> float:
+        """The heading as the float step gets it (float32 deg)."""
+        return float(np.float32(self.heading) / np.float32(fixed.UNITS_PER_DEG))
 
     def floats(self) -> tuple[float, ...]:
         """(d_hat m, psi_hat deg, depth m, depth_ref m, d_ref m, psi_ref deg) as float32 values."""
@@ -71,7 +78,8 @@ class Vector:
 
     def words(self) -> list[int]:
         ints = [self.d_hat, self.psi_hat, self.depth, self.depth_ref, self.d_ref, self.psi_ref]
-        return [self.flags] + [v & 0xFFFFFFFF for v in ints] + [f32_bits(f) for f in self.floats()]
+        return [self.flags] + [v & 0xFFFFFFFF for v in ints] + [f32_bits(f) for f in self.floats()] + \
+            [self.heading & 0xFFFFFFFF, f32_bits(self.f_heading)]
 
 
 def _clip32(v: float) -> int:
@@ -92,6 +100,11 @@ def random_extremes(n: int = 400, seed: int = 5) -> list[Vector]:
         out.append(Vector(k % 97 == 0, pick(600, 700), pick(9000, 9000), pick(2000, 3000),
                           pick(2000, 3000), lvs, bool(rng.random() > 0.1),
                           pick(500, 0) if k % 23 == 0 else 500, pick(9000, 0) if k % 29 == 0 else 9000))
+    # the IMU heading, from its own generator (the draws above are unchanged)
+    rng_h = np.random.default_rng([seed, 0x1311])
+    for k, v in enumerate(out):
+        h = int(rng_h.choice(big)) if rng_h.random() < 0.2 else int(rng_h.integers(-18000, 36000))
+        out[k] = replace(v, imu_valid=bool(rng_h.random() > 0.15), heading=h)
     return out
 
 
@@ -100,9 +113,10 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
     rng = np.random.default_rng(seed)
     out: list[Vector] = []
 
-    def add(d, psi, z, zr, lvs=True, dv=True, d_ref=fv.d_ref, psi_ref=fv.psi_ref, nan=False, reset=False):
+    def add(d, psi, z, zr, lvs=True, dv=True, d_ref=fv.d_ref, psi_ref=fv.psi_ref, nan=False, reset=False,
+            imu=False, heading=0):
         out.append(Vector(reset, _clip32(d), _clip32(psi), _clip32(z), _clip32(zr), lvs, dv, _clip32(d_ref),
-                          _clip32(psi_ref), nan and not lvs))
+                          _clip32(psi_ref), nan and not lvs, imu, _clip32(heading)))
 
     # approach a wall from beyond the detection range, yawing, while diving to the setpoint depth
     for k in range(48):
@@ -164,6 +178,27 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
             z += rng.normal(0, 120)
             lvs = rng.random() > 0.08
             add(d, psi, z, zr, lvs=lvs, dv=rng.random() > 0.05, nan=rng.random() < 0.5, reset=(k == 0))
+    # heading hold in CRUISE (IMU valid): a far wall seen while the heading drifts across 0 / 360 deg
+    # (the error wrapped), an IMU outage (captured again), AVOID and back (captured again), nothing
+    # seen with the heading across +-180 deg, large errors (desaturation with the cruise thrust)
+    far = fv.detect_range + 400
+    for k, h in enumerate((35800, 35850, 35950, 20, 150, 400, 700, 650, 500, 35990, 35700, 35500)):
+        add(far - 10 * k, 9000 + 50 * k, 2000, 2000, imu=True, heading=h, reset=(k == 0))
+    for k in range(4):
+        add(far, 9000, 2000, 2000, imu=(k % 3 != 1), heading=1000 + 300 * k)
+    add(fv.detect_range - 100, 9000, 2000, 2000, imu=True, heading=2000)
+    add(fv.detect_range - 80, 9100, 2000, 2000, imu=True, heading=2100)
+    for k in range(6):
+        add(far, 9100, 2000, 2000, imu=True, heading=2100 + 250 * k)
+    for k, h in enumerate((-17900, -17990, 17950, 17800, -17950, -17000, 0, 9000, 18000, -18000, 27000, 4500)):
+        add(far, 9000, 2000, 2000, lvs=False, imu=True, heading=h, reset=(k == 0), nan=(k % 2 == 0))
+    for k, h in enumerate((INT32, -INT32 - 1, 0, INT32, 36000, -36000, 1 << 30, 100)):
+        add(far, 9000, 2000, 2000, lvs=(k % 2 == 0), imu=True, heading=h, reset=(k == 0))
+    hs = rng.uniform(0, 36000)
+    for k in range(40):
+        hs = (hs + rng.normal(0, 300)) % 36000
+        add(far + rng.normal(0, 100), 9000, 2000, 2000, lvs=rng.random() > 0.3, imu=rng.random() > 0.1,
+            heading=hs, reset=(k == 0))
     return out
 
 
@@ -200,7 +235,8 @@ def expected_fixed(fv: fixed.FixedVehicle, tables: dict, vectors: list[Vector]) 
         if v.reset:
             step.reset()
         step.d_ref, step.psi_ref = v.d_ref, v.psi_ref
-        res.append(step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_valid, v.depth_valid))
+        res.append(step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_valid, v.depth_valid, v.imu_valid,
+                             v.heading))
     return res
 
 
@@ -225,6 +261,7 @@ class HostFloat:
             fd, fp, fz, fzr, fdr, fpr = v.floats()
             s.d_ref_m, s.psi_ref_deg = fdr, fpr
             i.d_hat_m, i.psi_hat_deg, i.lvs_valid, i.depth_m, i.depth_ref_m = fd, fp, int(v.lvs_valid), fz, fzr
+            i.heading_deg, i.imu_valid = v.f_heading, int(v.imu_valid)
             if self.lib.fz_step(self.cfg, s, i, o) != 0:
                 raise RuntimeError("fz_step failed")
             res.append([*o.pulse_us, o.mode, *(f32_bits(p) for p in o.pulse), f32_bits(o.t_n1),

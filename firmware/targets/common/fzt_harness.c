@@ -14,7 +14,7 @@ fz_input_q15_t fzt_input_q15;
 fz_output_q15_t fzt_output_q15;
 #endif
 
-typedef char fzt_vector_size_check[(sizeof(fzt_vector_t) == 52u) ? 1 : -1];
+typedef char fzt_vector_size_check[(sizeof(fzt_vector_t) == 60u) ? 1 : -1];
 
 static uint32_t fzt_bits(float f)
 {
@@ -48,6 +48,8 @@ void fzt_apply(const fz_vehicle_config_t *cfg, const void *cfg_q15)
     fzt_input.lvs_valid = (uint8_t)((v->flags & FZT_LVS_VALID) ? 1u : 0u);
     fzt_input.depth_m = v->f_depth;
     fzt_input.depth_ref_m = v->f_depth_ref;
+    fzt_input.imu_valid = (uint8_t)((v->flags & FZT_IMU_VALID) ? 1u : 0u);
+    fzt_input.heading_deg = v->f_heading;
 #if FZ_TABLE_FORMAT == FZ_FORMAT_Q15
     fzt_state_q15.d_ref = v->d_ref;
     fzt_state_q15.psi_ref = v->psi_ref;
@@ -57,6 +59,8 @@ void fzt_apply(const fz_vehicle_config_t *cfg, const void *cfg_q15)
     fzt_input_q15.depth_ref = v->depth_ref;
     fzt_input_q15.lvs_valid = fzt_input.lvs_valid;
     fzt_input_q15.depth_valid = (uint8_t)((v->flags & FZT_DEPTH_VALID) ? 1u : 0u);
+    fzt_input_q15.imu_valid = fzt_input.imu_valid;
+    fzt_input_q15.heading = v->heading;
 #endif
 }
 

@@ -18,12 +18,15 @@
 #define FZT_RESET 1u       /* initialise both states before this step */
 #define FZT_LVS_VALID 2u   /* lvs_valid */
 #define FZT_DEPTH_VALID 4u /* depth_valid (the float inputs carry NaN when it is clear) */
+#define FZT_IMU_VALID 8u   /* imu_valid (the heading) */
 
-/* 13 words, no padding on any of the targets. */
+/* 15 words, no padding on any of the targets. */
 typedef struct {
     uint32_t flags;
     int32_t d_hat, psi_hat, depth, depth_ref, d_ref, psi_ref; /* mm, 0.01 deg */
     float f_d_hat, f_psi_hat, f_depth, f_depth_ref, f_d_ref, f_psi_ref; /* m, deg */
+    int32_t heading;  /* 0.01 deg */
+    float f_heading;  /* deg */
 } fzt_vector_t;
 
 #define FZT_RESULT_WORDS 22

@@ -97,6 +97,8 @@ static void fzt_float_step(fzt_stream_t *s, fz_state_t *st)
     in.lvs_valid = (uint8_t)(flags & 1u);
     in.depth_m = fzt_take_f32(s);
     in.depth_ref_m = fzt_take_f32(s);
+    in.imu_valid = (uint8_t)((flags >> 3) & 1u);
+    in.heading_deg = in.imu_valid ? fzt_take_f32(s) : 0.0f;
     if (flags & 2u) { /* change a setpoint between steps, to anything */
         st->psi_ref_deg = fzt_take_f32(s);
     }
@@ -136,6 +138,8 @@ static void fzt_fixed_step(fzt_stream_t *s, fz_state_q15_t *st)
     in.depth_ref = fzt_take_i32(s);
     in.lvs_valid = (uint8_t)(flags & 1u);
     in.depth_valid = (uint8_t)((flags >> 1) & 1u);
+    in.imu_valid = (uint8_t)((flags >> 3) & 1u);
+    in.heading = in.imu_valid ? fzt_take_i32(s) : 0;
     if (flags & 4u) {
         st->psi_ref = fzt_take_i32(s);
         st->cruise_thrust = (int16_t)fzt_take_i32(s);
@@ -215,14 +219,14 @@ static int fzt_vectors(const char *path)
         return 2;
     }
     while (fgets(line, sizeof line, f) != NULL) {
-        uint32_t w[13];
+        uint32_t w[15];
         unsigned i;
         char *p = line;
-        for (i = 0; i < 13u; ++i) {
+        for (i = 0; i < 15u; ++i) {
             char *end;
             w[i] = (uint32_t)strtoul(p, &end, 16);
             if (end == p) {
-                fprintf(stderr, "%s:%lu: expected 13 hex words\n", path, n + 1);
+                fprintf(stderr, "%s:%lu: expected 15 hex words\n", path, n + 1);
                 fclose(f);
                 return 2;
             }
