@@ -407,6 +407,22 @@ def _ratio_q15(n: int, d: int) -> int:
     return min((nh * _recip_q15(dh) + 32768) >> 16, Q15_ONE)
 
 
+#: fz_step.h FZ_HYST_N1_ON / _OFF, FZ_HYST_N2_ON / _OFF (thrust fractions) and their Q15
+#: (fz_step_q15.h FZ_HYST_*_Q15 = round(x * 32768)): the no-chatter hysteresis of T_N1 and T_N2,RM.
+HYST_N1 = (0.007, 0.0035)
+HYST_N2 = (0.08, 0.04)
+HYST_N1_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N1)
+HYST_N2_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N2)
+
+
+def hysteresis(direction: int, v, on, off):
+    """(output, new direction): v passes from |v| >= on, then while its sign stays and |v| >= off."""
+    sg = (v > 0) - (v < 0)
+    if not (abs(v) >= on) and not (sg == direction and sg != 0 and abs(v) >= off):
+        return (0 if isinstance(v, int) else 0.0), 0
+    return v, sg
+
+
 def _dbl_sat(e: int) -> int:
     """2 e saturated to int32 (the heading hold's error counts twice)."""
     return max(-(1 << 31), min((1 << 31) - 1, 2 * e))
@@ -449,6 +465,7 @@ class FixedStep:
     def reset(self) -> None:
         self.prev: dict[str, int | None] = {"distance": None, "orientation": None, "depth": None, "heading": None}
         self.heading_hold = 0
+        self.dir_n1 = self.dir_n2 = 0
         self.d_ref, self.psi_ref, self.cruise_thrust = self.v.d_ref, self.v.psi_ref, self.v.cruise_thrust
         self.blind_steps = 0
         self.mode = 0
@@ -510,6 +527,11 @@ class FixedStep:
             tn2 = self._fpd(v.orientation, e_heading, key="heading")
         else:
             self.prev["heading"] = None    # AVOID or no IMU: captured again afterwards
+        raw_n1, raw_n2 = tn1[0], tn2[0]
+        tn1[0], self.dir_n1 = hysteresis(self.dir_n1, tn1[0], *HYST_N1_Q15)
+        _, self.dir_n2 = hysteresis(self.dir_n2, tn2[0], *HYST_N2_Q15)
+        if self.dir_n2 == 0:
+            tn2 = [0, 0]    # LM follows RM's band
         self.mode = mode
         if depth_valid:
             tz = [max(-32768, min(32767, self._fpd(v.depth, _sub_sat(depth_ref, depth))[0] + v.vertical_trim))]
@@ -526,7 +548,7 @@ class FixedStep:
         return {"pulse_us": tuple((x + (1 << 18)) >> 19 for x in pq), "command": tuple(r), "t_n1": tn1[0],
                 "t_n2_rm": tn2[0], "t_n2_lm": tn2[1], "t_z": tz[0], "mode": mode, "pulse_q19": tuple(pq),
                 "t": tuple(t), "m": tuple(m), "gap": gap, "hold_fpd": hold_fpd, "e_heading": e_heading,
-                "heading_hold": self.heading_hold}
+                "heading_hold": self.heading_hold, "raw_n1": raw_n1, "raw_n2": raw_n2}
 
 
 __all__ = ["Scale", "GapScale", "MAX_GAP_MAPS", "derive_gap_scales", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",

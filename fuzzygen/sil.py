@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cbind, codegen, model, reference, tables
+from . import cbind, codegen, fixed, model, reference, tables
 from .model import PwmSpec, System, output_for
 from .output import seal, verify_set, write_files
 
@@ -175,6 +175,7 @@ class ReferenceController:
         s = self.v.supervisor
         self.prev = {"distance": None, "orientation": None, "depth": None, "heading": None}
         self.heading_hold_deg = 0.0
+        self.dir_n1 = self.dir_n2 = 0
         self.d_ref_m, self.psi_ref_deg, self.cruise_thrust = s.d_ref_m, s.psi_ref_deg, s.cruise_thrust
         self.blind_steps = 0
         self.mode = "cruise"
@@ -256,6 +257,11 @@ class ReferenceController:
             tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
         else:
             self.prev["heading"] = None    # AVOID or no IMU: captured again afterwards
+        # no chatter: T_N1 and T_N2,RM through the hysteresis (LM with RM)
+        tn1, self.dir_n1 = fixed.hysteresis(self.dir_n1, tn1, *fixed.HYST_N1)
+        tn2_rm, self.dir_n2 = fixed.hysteresis(self.dir_n2, tn2_rm, *fixed.HYST_N2)
+        if self.dir_n2 == 0:
+            tn2_lm = 0.0
         self.mode = mode
         e_z = depth_ref_m - depth_m
         tz = self._fpd("depth", self.depth, e_z)[self.depth.outputs[0].name]

@@ -4,6 +4,7 @@ the Q15 lookup (including its 17-bit-difference path), and the derived bound aga
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -168,10 +169,13 @@ def test_fixed_step_within_the_derived_bound_of_the_float_path(g):
         if max(abs(x) for x in (v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.d_ref, v.psi_ref, v.heading)) > 10 ** 6:
             skipped += 3   # outside the bound's domain: int32 differences may saturate
             continue
+        # the no-chatter hysteresis decided differently on the two sides (a command within the
+        # bound of a threshold): the horizontal commands differ by a whole T_N1 / T_N2 there
+        split = any((fr[k] == 0) != (vectors.bits_f32(w[j]) == 0) for k, j in (("t_n1", 7), ("t_n2_rm", 8)))
         for i in range(3):
             lo, hi = g.fv.pwm[i].limits_us
             assert lo <= fr["pulse_us"][i] <= hi
-            if b.discontinuous[i]:
+            if b.discontinuous[i] or (split and i < 2):
                 skipped += 1
                 continue
             err = abs(vectors.bits_f32(w[4 + i]) - fr["pulse_q19"][i] / 2 ** 19)
@@ -269,3 +273,24 @@ def test_a_wall_seen_is_not_forgotten_in_fixed_point(g):
     assert c.state.blind_steps == 0xFFFF
     c.lib.fz_forget_obstacle_q15(c.state)
     assert c.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0
+
+
+def test_hysteresis_thresholds_agree_with_the_headers():
+    """fz_step.h FZ_HYST_* (float) and fz_step_q15.h FZ_HYST_*_Q15 are the mirror's HYST_N1 / HYST_N2,
+    the Q15 ones round(x * 32768); a command in the band gives 0, one that passes keeps passing
+    down to the off threshold, a reversal starts from 0."""
+    import re
+
+    inc = Path(__file__).resolve().parents[1] / "firmware" / "include"
+    f = dict(re.findall(r"#define (FZ_HYST_N[12]_O(?:N|FF)) ([0-9.]+)f", (inc / "fz_step.h").read_text()))
+    q = dict(re.findall(r"#define (FZ_HYST_N[12]_O(?:N|FF))_Q15 ([0-9]+)", (inc / "fz_step_q15.h").read_text()))
+    assert (float(f["FZ_HYST_N1_ON"]), float(f["FZ_HYST_N1_OFF"])) == fixed.HYST_N1
+    assert (float(f["FZ_HYST_N2_ON"]), float(f["FZ_HYST_N2_OFF"])) == fixed.HYST_N2
+    assert (int(q["FZ_HYST_N1_ON"]), int(q["FZ_HYST_N1_OFF"])) == fixed.HYST_N1_Q15
+    assert (int(q["FZ_HYST_N2_ON"]), int(q["FZ_HYST_N2_OFF"])) == fixed.HYST_N2_Q15
+    on, off = fixed.HYST_N2_Q15
+    d, seq = 0, []
+    for v in (on - 1, on, off, off - 1, -off, -on, 0):
+        y, d = fixed.hysteresis(d, v, on, off)
+        seq.append(y)
+    assert seq == [0, on, off, 0, 0, -on, 0]

@@ -44,7 +44,11 @@
  *     Depth runs in every mode while depth and depth_ref are finite, and its output gets
  *     vertical_trim added (the thrust that holds the vehicle's net buoyancy, so the PD does
  *     not need a steady error for it); otherwise T_z = 0.
- *  3. Mixing (Fig. 6): T_RM = T_N1 + T_N2,RM, T_LM = T_N1 + T_N2,LM, desaturated together
+ *  3. No chatter: T_N1 and T_N2,RM each pass a hysteresis before mixing -- 0 until |T| >=
+ *     FZ_HYST_*_ON, then T while its sign stays and |T| >= FZ_HYST_*_OFF, else 0 again (the
+ *     passing signs are s->dir_n1, s->dir_n2; T_N2,LM is 0 whenever T_N2,RM is), so sensor noise
+ *     around a held setpoint does not flip the ESCs between forward and reverse every period.
+ *  4. Mixing (Fig. 6): T_RM = T_N1 + T_N2,RM, T_LM = T_N1 + T_N2,LM, desaturated together
  *     with one gain (fz_mix_desaturate()), then fz_pwm_pulse_us() per thruster.
  *
  * Angles are degrees, psi_hat = 90 when the vehicle axis is perpendicular to the wall,
@@ -64,6 +68,12 @@ extern "C" {
 #endif
 
 #define FZ_FPD_MAX_OUT 2 /**< outputs per FPD controller */
+
+/* The no-chatter hysteresis (file comment, 3.; fz_step_q15.h has them in Q15, fuzzygen.fixed.HYST_*) */
+#define FZ_HYST_N1_ON 0.007f  /**< |T_N1| that starts passing (thrust fraction) */
+#define FZ_HYST_N1_OFF 0.0035f /**< |T_N1| below which a passing T_N1 stops */
+#define FZ_HYST_N2_ON 0.08f   /**< |T_N2,RM| that starts passing */
+#define FZ_HYST_N2_OFF 0.04f  /**< |T_N2,RM| below which a passing T_N2 stops */
 
 enum {
     FZ_RIGHT = 0,    /**< right horizontal thruster RM */
@@ -151,6 +161,8 @@ typedef struct {
     uint8_t mode;        /**< fz_mode_t of the last step */
     fz_fpd_state_t heading; /**< the orientation FPD's state for the heading hold in CRUISE */
     float heading_hold_deg; /**< heading held in CRUISE (captured when heading.has_prev is 0) */
+    int8_t dir_n1;       /**< sign of T_N1 passed by the hysteresis (0: none) */
+    int8_t dir_n2;       /**< sign of T_N2,RM passed by the hysteresis (0: none) */
 } fz_state_t;
 
 /** Forget the previous error: the next step has de = 0. */

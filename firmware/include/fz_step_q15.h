@@ -24,6 +24,9 @@
  *    e = sat(heading - heading_hold), minus 36000 above 18000, plus 36000 below -18000, doubled
  *    (saturated to int32), goes through the orientation FPD (its maps, no gap map) with the state s->heading. Every
  *    AVOID step and every step without imu_valid clears heading.has_prev.
+ *  - No chatter (fz_step()'s rule): T_N1 and T_N2,RM pass only from |T| >= FZ_HYST_*_ON_Q15 on
+ *    and while their sign stays and |T| >= FZ_HYST_*_OFF_Q15, else they are 0 (LM with RM);
+ *    the passing signs are s->dir_n1, s->dir_n2.
  *  - Rate after a dropout: like fz_step(), HOLD keeps the distance and orientation FPD states,
  *    and the first AVOID step after n HOLD periods maps the change e - e_prev over the n + 1
  *    periods with the gap's own rate map (fz_q15_gap_scale_t, gap_de[k][n - 1]; n is capped at
@@ -72,6 +75,12 @@ extern "C" {
 
 #define FZ_Q15_UNITS_PER_M 1000   /**< length input units per metre (mm) */
 #define FZ_Q15_UNITS_PER_DEG 100  /**< angle input units per degree (0.01 deg) */
+
+/* The hysteresis thresholds of fz_step.h in Q15 thrust: round(FZ_HYST_* * 32768). */
+#define FZ_HYST_N1_ON_Q15 229
+#define FZ_HYST_N1_OFF_Q15 115
+#define FZ_HYST_N2_ON_Q15 2621
+#define FZ_HYST_N2_OFF_Q15 1311
 
 /** Physical input -> Q15 table axis: w = clamp(v, lo, hi) * pre, q = sat16(w + floor((w * mul + add) / 2^16)). */
 typedef struct {
@@ -178,6 +187,8 @@ typedef struct {
     uint8_t mode;           /**< fz_mode_t of the last step */
     fz_fpd_q15_state_t heading; /**< the orientation FPD's state for the heading hold in CRUISE */
     int32_t heading_hold;   /**< heading held in CRUISE, 0.01 deg (captured when heading.has_prev is 0) */
+    int8_t dir_n1;          /**< sign of T_N1 passed by the hysteresis (0: none) */
+    int8_t dir_n2;          /**< sign of T_N2,RM passed by the hysteresis (0: none) */
 } fz_state_q15_t;
 
 /** Map an input onto a Q15 table axis (see fz_q15_scale_t). */

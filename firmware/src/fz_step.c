@@ -44,6 +44,8 @@ void fz_state_init(fz_state_t *s, const fz_vehicle_config_t *cfg)
     fz_fpd_reset(&s->depth);
     fz_fpd_reset(&s->heading);
     s->heading_hold_deg = 0.0f;
+    s->dir_n1 = 0;
+    s->dir_n2 = 0;
     s->d_ref_m = cfg->d_ref_m;
     s->psi_ref_deg = cfg->psi_ref_deg;
     s->cruise_thrust = cfg->cruise_thrust;
@@ -62,6 +64,23 @@ void fz_forget_obstacle(fz_state_t *s)
         fz_fpd_reset(&s->distance);
         fz_fpd_reset(&s->orientation);
     }
+}
+
+/*
+ * No chatter: a command near zero is 0 until it exceeds on (either sign), then it passes while
+ * its sign stays and |v| >= off; the state dir is the sign that passes (0: none).
+ */
+static float fz_hysteresis(int8_t *dir, float v, float on, float off)
+{
+    const float a = v < 0.0f ? -v : v;
+    const int8_t sg = (int8_t)(v > 0.0f ? 1 : (v < 0.0f ? -1 : 0));
+
+    if (!(a >= on) && !(sg == *dir && sg != 0 && a >= off)) {
+        *dir = 0;
+        return 0.0f;
+    }
+    *dir = sg;
+    return v;
 }
 
 static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_input_t *in)
@@ -154,6 +173,11 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         fz_fpd_step(&cfg->orientation, &s->heading, 2.0f * e_h, cfg->period_s, tn2);
     } else {
         fz_fpd_reset(&s->heading); /* AVOID or no IMU: captured again afterwards */
+    }
+    tn1 = fz_hysteresis(&s->dir_n1, tn1, FZ_HYST_N1_ON, FZ_HYST_N1_OFF);
+    tn2[0] = fz_hysteresis(&s->dir_n2, tn2[0], FZ_HYST_N2_ON, FZ_HYST_N2_OFF);
+    if (s->dir_n2 == 0) {
+        tn2[1] = 0.0f; /* LM follows RM's band */
     }
     s->mode = mode;
     {

@@ -499,6 +499,8 @@ void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
     fz_fpd_q15_reset(&s->depth);
     fz_fpd_q15_reset(&s->heading);
     s->heading_hold = 0;
+    s->dir_n1 = 0;
+    s->dir_n2 = 0;
     s->d_ref = cfg->d_ref;
     s->psi_ref = cfg->psi_ref;
     s->cruise_thrust = cfg->cruise_thrust;
@@ -515,6 +517,20 @@ void fz_forget_obstacle_q15(fz_state_q15_t *s)
 }
 
 #if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
+/* fz_step()'s hysteresis: v passes from |v| >= on, then while its sign stays and |v| >= off. */
+static int16_t fz_hyst_q15(int8_t *dir, int16_t v, int16_t on, int16_t off)
+{
+    const int32_t a = v < 0 ? -(int32_t)v : (int32_t)v;
+    const int8_t sg = (int8_t)(v > 0 ? 1 : (v < 0 ? -1 : 0));
+
+    if (a < on && !(sg == *dir && sg != 0 && a >= off)) {
+        *dir = 0;
+        return 0;
+    }
+    *dir = sg;
+    return v;
+}
+
 static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in)
 {
     if (in->lvs_valid) {
@@ -1052,6 +1068,10 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     } else {
         s->heading.has_prev = 0u; /* AVOID or no IMU: captured again afterwards */
     }
+    tn1 = fz_hyst_q15(&s->dir_n1, tn1, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15);
+    if (fz_hyst_q15(&s->dir_n2, fz_s16((uint16_t)tn2), FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15) == 0) {
+        tn2 = 0u; /* LM follows RM's band */
+    }
     s->mode = mode;
     if (in->depth_valid) {
         int32_t t = (int32_t)fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth), 0)
@@ -1080,6 +1100,8 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
  * distance and orientation FPD steps in r7:r6 (0 for depth), which map de with its rate map. The PWM
  * stage gets Y = out and Z = cfg->pwm.
  */
+#define FZ_STR_(x) #x
+#define FZ_STR(x) FZ_STR_(x)
 typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) == 33
                                        && offsetof(fz_vehicle_q15_t, depth) == 66 && offsetof(fz_vehicle_q15_t, pwm) == 99
                                        && offsetof(fz_vehicle_q15_t, detect_range) == 171
@@ -1100,6 +1122,8 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_input_q15_t, heading) == 19
                                        && offsetof(fz_state_q15_t, heading) == 28
                                        && offsetof(fz_state_q15_t, heading_hold) == 33
+                                       && offsetof(fz_state_q15_t, dir_n1) == 37
+                                       && offsetof(fz_state_q15_t, dir_n2) == 38
                                        && offsetof(fz_output_q15_t, t_n1) == 12 && offsetof(fz_output_q15_t, t_n2_rm) == 14
                                        && offsetof(fz_output_q15_t, t_n2_lm) == 16 && offsetof(fz_output_q15_t, t_z) == 18
                                        && offsetof(fz_output_q15_t, mode) == 20 && FZ_MODE_CRUISE == 0
@@ -1133,6 +1157,45 @@ __asm__(
     "    ldd  \\e2, Y+21\n"
     "    ldd  \\e3, Y+22\n"
     "    FZ_SUB_SAT \\e0, \\e1, \\e2, \\e3, r24, r25, r26, r27\n"
+    ".endm\n"
+    /* the hysteresis of one output: out (Z = r15:r14) + o, s (Y) + d the passing sign; r18..r20,
+     * r24..r27 clobbered */
+    ".macro FZ_HYST o, d, on, off\n"
+    "    movw r30, r14\n"
+    "    ldd  r24, Z+\\o\n"
+    "    ldd  r25, Z+\\o+1\n"
+    "    ldd  r26, Y+\\d\n"
+    "    movw r18, r24\n"             /* a = |v|, unsigned (32768 for -32768) */
+    "    sbrs r25, 7\n"
+    "    rjmp 1f\n"
+    "    com  r19\n"
+    "    neg  r18\n"
+    "    sbci r19, 0xFF\n"
+    "1:  clr  r27\n"                 /* sg */
+    "    cp   r24, r1\n"
+    "    cpc  r25, r1\n"
+    "    breq 2f\n"
+    "    ldi  r27, 1\n"
+    "    sbrc r25, 7\n"
+    "    ldi  r27, 0xFF\n"
+    "2:  cpi  r18, lo8(\\on)\n"      /* a >= on: passes */
+    "    ldi  r20, hi8(\\on)\n"
+    "    cpc  r19, r20\n"
+    "    brsh 4f\n"
+    "    tst  r27\n"                 /* same nonzero sign and a >= off: passes */
+    "    breq 3f\n"
+    "    cp   r27, r26\n"
+    "    brne 3f\n"
+    "    cpi  r18, lo8(\\off)\n"
+    "    ldi  r20, hi8(\\off)\n"
+    "    cpc  r19, r20\n"
+    "    brsh 4f\n"
+    "3:  std  Z+\\o, r1\n"            /* else 0, no sign */
+    "    std  Z+\\o+1, r1\n"
+    "    std  Y+\\d, r1\n"
+    "    rjmp 5f\n"
+    "4:  std  Y+\\d, r27\n"
+    "5:\n"
     ".endm\n"
     ".section .text.fz_step_q15,\"ax\",@progbits\n"
     ".global fz_step_q15\n"
@@ -1411,7 +1474,14 @@ __asm__(
     "    std  Z+15, r1\n"
     "    std  Z+16, r1\n"
     "    std  Z+17, r1\n"
-    "50: movw r30, r12\n"            /* depth */
+    "50: FZ_HYST 12, 37, " FZ_STR(FZ_HYST_N1_ON_Q15) ", " FZ_STR(FZ_HYST_N1_OFF_Q15) "\n"
+    "    FZ_HYST 14, 38, " FZ_STR(FZ_HYST_N2_ON_Q15) ", " FZ_STR(FZ_HYST_N2_OFF_Q15) "\n"
+    "    ldd  r27, Y+38\n"           /* T_N2,RM in the band (no passing sign): LM too */
+    "    tst  r27\n"
+    "    brne 58f\n"
+    "    std  Z+16, r1\n"
+    "    std  Z+17, r1\n"
+    "58: movw r30, r12\n"            /* depth */
     "    ldd  r24, Z+17\n"           /* depth_valid */
     "    tst  r24\n"
     "    brne 51f\n"

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import model, reference
+from .. import fixed, model, reference
 from ..model import System, output_for
 from ..sil import MODES, CController, ReferenceController, wrap_deg
 
@@ -162,6 +162,8 @@ class ReferenceBatch:
         n = self.n
         self.prev = {k: np.full(n, np.nan) for k in ("distance", "orientation", "depth", "heading")}
         self.heading_hold = np.zeros(n)
+        self.dir_n1 = np.zeros(n, dtype=np.int8)
+        self.dir_n2 = np.zeros(n, dtype=np.int8)
         self.d_ref = np.full(n, self.sup.d_ref_m)
         self.psi_ref = np.full(n, self.sup.psi_ref_deg)
         self.cruise = np.full(n, self.sup.cruise_thrust)
@@ -246,6 +248,10 @@ class ReferenceBatch:
         hold_out = self._fpd("heading", self.orient, e_h, hh)
         tn2_rm = np.where(hh, hold_out[self.out_rm], tn2_rm)
         tn2_lm = np.where(hh, hold_out[self.out_lm], tn2_lm)
+        # no chatter: T_N1 and T_N2,RM through the hysteresis (LM with RM)
+        tn1, self.dir_n1 = _hysteresis(self.dir_n1, tn1, *fixed.HYST_N1)
+        tn2_rm, self.dir_n2 = _hysteresis(self.dir_n2, tn2_rm, *fixed.HYST_N2)
+        tn2_lm = np.where(self.dir_n2 == 0, 0.0, tn2_lm)
         self.mode = mode
         e_z = np.asarray(depth_ref, dtype=float) - np.asarray(depth, dtype=float)
         e_z = np.broadcast_to(e_z, (n,))
@@ -261,6 +267,15 @@ class ReferenceBatch:
         pulse = np.stack([_pwm_pulse(self.pwm[i], thrust[:, i]) for i in range(3)], axis=1)
         return {"mode": mode, "t_n1": tn1, "t_n2_rm": tn2_rm, "t_n2_lm": tn2_lm, "t_z": tz, "gain": gain,
                 "thrust": thrust, "pulse": pulse, "pulse_us": np.floor(pulse + 0.5).astype(np.int32)}
+
+
+def _hysteresis(direction: np.ndarray, v: np.ndarray, on: float, off: float):
+    """Vectorised ``fuzzygen.fixed.hysteresis``."""
+    sg = np.sign(v).astype(np.int8)
+    a = np.abs(v)
+    with np.errstate(invalid="ignore"):
+        passes = (a >= on) | ((sg == direction) & (sg != 0) & (a >= off))
+    return np.where(passes, v, 0.0), np.where(passes, sg, 0).astype(np.int8)
 
 
 def _pwm_command(p, t: np.ndarray) -> np.ndarray:
