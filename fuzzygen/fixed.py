@@ -519,8 +519,9 @@ class FixedStep:
         elif not self.seen_far and self.blind_steps <= v.hold_steps:   # HOLD near: (e_last, 0), reverse only
             hold_fpd = True
             tn1 = [min(0, self._fpd(v.distance, self.prev["distance"])[0]), 0]
-        if mode != 1 and imu_valid:
-            # heading hold in CRUISE and HOLD: the orientation FPD on the heading change since the hold began
+        if (mode == 0 or (mode == 2 and self.seen_far)) and imu_valid:
+            # heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
+            # heading change since the hold began
             if self.prev["heading"] is None:
                 self.heading_hold = heading
             e_heading = _dbl_sat(wrap_heading(_sub_sat(heading, self.heading_hold)))

@@ -96,6 +96,15 @@ class CController:
         """``fz_forget_obstacle``: lost frames give CRUISE again instead of HOLD."""
         self.lib.fz_forget_obstacle(self.state)
 
+    def set_heading_hold(self, hold_deg: float, heading_deg: float) -> None:
+        """Hold ``hold_deg`` from the next step on (the mission's heading, e.g. after a turn-away):
+        the heading state as if the hold had been captured at ``hold_deg`` and the last step had
+        seen ``heading_deg`` (so the first rate is 0)."""
+        st = self.state
+        st.heading_hold_deg = hold_deg
+        st.heading.prev_e = 2.0 * wrap_deg(heading_deg - hold_deg)
+        st.heading.has_prev = 1
+
     @property
     def psi_ref_deg(self) -> float:
         return self.state.psi_ref_deg
@@ -185,6 +194,13 @@ class ReferenceController:
         """Mirror of ``fz_forget_obstacle``."""
         self.prev["distance"] = self.prev["orientation"] = None
 
+    def set_heading_hold(self, hold_deg: float, heading_deg: float) -> None:
+        """Hold ``hold_deg`` from the next step on (the mission's heading, e.g. after a turn-away):
+        the heading state as if the hold had been captured at ``hold_deg`` and the last step had
+        seen ``heading_deg`` (so the first rate is 0)."""
+        self.heading_hold_deg = hold_deg
+        self.prev["heading"] = 2.0 * wrap_deg(heading_deg - hold_deg)
+
     def _surface(self, controller, en: float, den: float) -> dict[str, float]:
         if self.mode_surfaces == "reference":
             if math.isnan(en) or math.isnan(den):
@@ -247,9 +263,11 @@ class ReferenceController:
             # hold near the wall, first hold_steps periods: distance table at (e_last, 0), reverse only
             tn1 = min(0.0, self._fpd("distance", self.dist, self.prev["distance"])[self.dist.outputs[0].name])
         # hold: the distance and orientation FPDs keep their last error
-        if mode != "avoid" and heading_deg is not None and math.isfinite(heading_deg):
-            # heading hold in CRUISE and HOLD: the orientation FPD on the heading change since the
-            # hold began (captured on the first such step after AVOID, a reset or an IMU outage)
+        if (mode == "cruise" or (mode == "hold" and self.seen_far)) and heading_deg is not None \
+                and math.isfinite(heading_deg):
+            # heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
+            # heading change since the hold began (captured on the first such step after AVOID, a
+            # near HOLD, a reset or an IMU outage)
             if self.prev["heading"] is None:
                 self.heading_hold_deg = heading_deg
             # twice the heading error: the orientation tables with k_e / 2 and k_de / 2

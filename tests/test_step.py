@@ -198,7 +198,7 @@ def test_rate_after_a_dropout_spans_the_gap(system, lost):
     from fuzzygen import reference
 
     c = sil.CController(system, "f32")
-    d0, d1, psi0, psi1 = 0.70, 0.58, 100.0, 94.0
+    d0, d1, psi0, psi1 = 0.70, 0.58, 125.0, 118.0   # T_N2 beyond the no-chatter band
     c.step(d0, psi0, True, 2.0, 2.0)
     for _ in range(lost):
         c.step(math.nan, math.nan, False, 2.0, 2.0)

@@ -27,15 +27,17 @@
  *     speed while braking. Only with nothing seen (after fz_state_init(), fz_forget_obstacle()
  *     or a far wall forgotten) does the first
  *     AVOID step have de = 0.
- *     Heading hold (every step that is not FZ_MODE_AVOID, while imu_valid is set and
- *     heading_deg is finite): the first such step captures heading_hold_deg = heading_deg (at
- *     start, after every AVOID step and after an IMU outage); then the orientation FPD (its
+ *     Heading hold (FZ_MODE_CRUISE, and FZ_MODE_HOLD after a far sighting -- distance has_prev
+ *     2 --, while imu_valid is set and heading_deg is finite): the first such step captures
+ *     heading_hold_deg = heading_deg (at start, after every AVOID or near-HOLD step and after an
+ *     IMU outage); then the orientation FPD (its
  *     tables, k_e, k_de, k_tau; its own state s->heading, no gap rate) gets e = 2 (heading_deg -
  *     heading_hold_deg), the difference wrapped once into [-180, 180] (e > 0: turned to
- *     starboard, turn left, as e_psi; twice the error: the tables at k_e / 2, k_de / 2) and gives T_N2,RM / T_N2,LM, added to CRUISE's cruise_thrust or HOLD's T_N1. So a
+ *     starboard, turn left, as e_psi; twice the error: the tables at k_e / 2, k_de / 2) and gives T_N2,RM / T_N2,LM, added to CRUISE's cruise_thrust or HOLD's T_N1 = 0. So a
  *     thrust mismatch does not turn the vehicle while it cruises, and a vehicle that is unstable
- *     in yaw does not spin while it holds blind. Without a valid IMU, CRUISE and HOLD have
- *     T_N2 = 0 (as before the IMU input existed).
+ *     in yaw does not spin while it coasts after losing a far wall. A HOLD after a near sighting
+ *     has no yaw action (a turn-away that lost the wall keeps turning). Without a valid IMU,
+ *     CRUISE and HOLD have T_N2 = 0 (as before the IMU input existed).
  *  2. FPD: e and de = (e - e_prev) / period_s, normalised by k_e and k_de, looked up in
  *     the tables, scaled by k_tau:
  *     - distance:    e = d_hat - d_ref        (> 0 wall far: forward)  -> T_N1

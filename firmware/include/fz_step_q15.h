@@ -19,11 +19,12 @@
  *  - Supervisor: the same rules as fz_step() (a usable frame beyond detect_range records the
  *    errors, distance has_prev 2; a lost frame after a near sighting holds while the frames stay
  *    lost, with min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one for hold_steps).
- *  - Heading hold in CRUISE and HOLD (fz_step()'s rule): with imu_valid, heading_hold = heading
- *    on the first such step after AVOID, an IMU outage or init (heading.has_prev 0), then
+ *  - Heading hold in CRUISE and in HOLD after a far sighting (fz_step()'s rule): with imu_valid,
+ *    heading_hold = heading on the first such step after AVOID, a near HOLD, an IMU outage or
+ *    init (heading.has_prev 0), then
  *    e = sat(heading - heading_hold), minus 36000 above 18000, plus 36000 below -18000, doubled
  *    (saturated to int32), goes through the orientation FPD (its maps, no gap map) with the state s->heading. Every
- *    AVOID step and every step without imu_valid clears heading.has_prev.
+ *    AVOID step, near HOLD step and step without imu_valid clears heading.has_prev.
  *  - No chatter (fz_step()'s rule): T_N1 and T_N2,RM pass only from |T| >= FZ_HYST_*_ON_Q15 on
  *    and while their sign stays and |T| >= FZ_HYST_*_OFF_Q15, else they are 0 (LM with RM);
  *    the passing signs are s->dir_n1, s->dir_n2.

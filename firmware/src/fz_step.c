@@ -155,9 +155,11 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         }
     }
     /* FZ_MODE_HOLD after hold_steps: T_N1 = 0 (a dead sensor ends here) */
-    if (mode != (uint8_t)FZ_MODE_AVOID && in->imu_valid && FZ_ISFINITE(in->heading_deg)) {
-        /* heading hold in CRUISE and HOLD: the orientation FPD on the heading change since the
-         * hold began (captured on the first such step after AVOID, init or an IMU outage) */
+    if ((mode == (uint8_t)FZ_MODE_CRUISE || s->distance.has_prev == FZ_SEEN_FAR) && in->imu_valid
+        && FZ_ISFINITE(in->heading_deg)) {
+        /* heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
+         * heading change since the hold began (captured on the first such step after AVOID, a
+         * near HOLD, init or an IMU outage) */
         float e_h;
 
         if (!s->heading.has_prev) {
@@ -172,7 +174,7 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         /* twice the heading error (and so its rate): the orientation tables with k_e / 2, k_de / 2 */
         fz_fpd_step(&cfg->orientation, &s->heading, 2.0f * e_h, cfg->period_s, tn2);
     } else {
-        fz_fpd_reset(&s->heading); /* AVOID or no IMU: captured again afterwards */
+        fz_fpd_reset(&s->heading); /* AVOID, near HOLD or no IMU: captured again afterwards */
     }
     tn1 = fz_hysteresis(&s->dir_n1, tn1, FZ_HYST_N1_ON, FZ_HYST_N1_OFF);
     tn2[0] = fz_hysteresis(&s->dir_n2, tn2[0], FZ_HYST_N2_ON, FZ_HYST_N2_OFF);

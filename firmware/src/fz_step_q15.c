@@ -1049,8 +1049,9 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         }
     }
     /* FZ_MODE_HOLD after hold_steps: T_N1 = 0; the FPDs keep their last error */
-    if (mode != (uint8_t)FZ_MODE_AVOID && in->imu_valid) {
-        /* heading hold in CRUISE and HOLD: the orientation FPD on the heading change */
+    if ((mode == (uint8_t)FZ_MODE_CRUISE || s->distance.has_prev == FZ_SEEN_FAR) && in->imu_valid) {
+        /* heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
+         * heading change */
         int32_t e_h;
 
         if (!s->heading.has_prev) {
@@ -1066,7 +1067,7 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         e_h = e_h > INT32_MAX / 2 ? INT32_MAX : (e_h < INT32_MIN / 2 ? INT32_MIN : e_h * 2);
         tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->heading, e_h, 0);
     } else {
-        s->heading.has_prev = 0u; /* AVOID or no IMU: captured again afterwards */
+        s->heading.has_prev = 0u; /* AVOID, near HOLD or no IMU: captured again afterwards */
     }
     tn1 = fz_hyst_q15(&s->dir_n1, tn1, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15);
     if (fz_hyst_q15(&s->dir_n2, fz_s16((uint16_t)tn2), FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15) == 0) {
@@ -1331,7 +1332,8 @@ __asm__(
     "    clr  r25\n"
     "47: std  Z+12, r24\n"
     "    std  Z+13, r25\n"
-    "    rjmp 49f\n"
+    "    std  Y+32, r1\n"             /* near HOLD: no heading hold (heading.has_prev = 0) */
+    "    rjmp 32f\n"
     "30: ldd  r24, Y+15\n"           /* CRUISE with a usable frame: e_d and e_psi recorded */
     "    ldd  r25, Y+16\n"           /* as the FPDs' previous errors (has_prev = 1) */
     "    ldd  r26, Y+17\n"
@@ -1391,7 +1393,11 @@ __asm__(
     "22: movw r30, r14\n"            /* later: T_N1 = 0 */
     "    std  Z+12, r1\n"
     "    std  Z+13, r1\n"
-    "    rjmp 49f\n"
+    "    ldd  r24, Y+4\n"            /* HOLD after a far sighting: the heading hold */
+    "    cpi  r24, 2\n"
+    "    breq 49f\n"
+    "    std  Y+32, r1\n"             /* near: none (heading.has_prev = 0) */
+    "    rjmp 32f\n"
     "31: std  Y+27, r1\n"            /* CRUISE, nothing seen: FPDs reset, cruise thrust */
     "    std  Y+0, r1\n"
     "    std  Y+1, r1\n"

@@ -72,6 +72,15 @@ class CBatch:
             if m:
                 self.lib.fz_forget_obstacle(p)
 
+    def set_heading_hold(self, mask, hold, heading) -> None:
+        """``CController.set_heading_hold`` on the runs where mask is true."""
+        for p, m, h, x in zip(self._ptrs, np.broadcast_to(mask, (self.n,)), np.broadcast_to(hold, (self.n,)),
+                              np.broadcast_to(heading, (self.n,))):
+            if m and math.isfinite(h) and math.isfinite(x):
+                p.heading_hold_deg = float(h)
+                p.heading.prev_e = float(2.0 * wrap_deg(float(x) - float(h)))
+                p.heading.has_prev = 1
+
     def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
         res = _empty(self.n)
         i_, o = self._in, self._out
@@ -119,6 +128,12 @@ class ScalarBatch:
         for c, m in zip(self.ctrls, np.broadcast_to(mask, (self.n,))):
             if m:
                 c.forget_obstacle()
+
+    def set_heading_hold(self, mask, hold, heading) -> None:
+        for c, m, h, x in zip(self.ctrls, np.broadcast_to(mask, (self.n,)), np.broadcast_to(hold, (self.n,)),
+                              np.broadcast_to(heading, (self.n,))):
+            if m and math.isfinite(h) and math.isfinite(x):
+                c.set_heading_hold(float(h), float(x))
 
     def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
         res = _empty(self.n)
@@ -182,6 +197,14 @@ class ReferenceBatch:
         for role in ("distance", "orientation"):
             self.prev[role] = np.where(m, np.nan, self.prev[role])
 
+    def set_heading_hold(self, mask, hold, heading) -> None:
+        hold = np.broadcast_to(np.asarray(hold, dtype=float), (self.n,))
+        heading = np.broadcast_to(np.asarray(heading, dtype=float), (self.n,))
+        m = np.broadcast_to(np.asarray(mask, dtype=bool), (self.n,)) & np.isfinite(hold) & np.isfinite(heading)
+        self.heading_hold = np.where(m, hold, self.heading_hold)
+        with np.errstate(invalid="ignore"):
+            self.prev["heading"] = np.where(m, 2.0 * wrap_deg(heading - hold), self.prev["heading"])
+
     def _fpd(self, role: str, controller, e: np.ndarray, active: np.ndarray, keep=None, periods=None) -> dict:
         """FPD on the rows where ``active``; rows where ``keep``: output 0, state kept; other
         rows: output 0 and state reset. ``periods``: the rate's span in control periods."""
@@ -241,7 +264,7 @@ class ReferenceBatch:
         # heading hold in CRUISE and HOLD with a valid IMU: the orientation FPD on the heading change
         # since the hold began (captured when the heading state is empty); other rows: state reset
         hd = np.full(n, np.nan) if heading is None else np.broadcast_to(np.asarray(heading, dtype=float), (n,))
-        hh = (mode != AVOID) & np.isfinite(hd)
+        hh = ((mode == CRUISE) | ((mode == HOLD) & self.far)) & np.isfinite(hd)
         self.heading_hold = np.where(hh & np.isnan(self.prev["heading"]), hd, self.heading_hold)
         with np.errstate(invalid="ignore"):
             e_h = 2.0 * wrap_deg(hd - self.heading_hold)     # twice the heading error

@@ -365,6 +365,8 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     last_mode = np.zeros(n, dtype=np.int8)
     cruised = np.zeros(n)
     blind_held = np.zeros(n, dtype=np.int64)
+    seen_heading = np.full(n, np.nan)     # the IMU heading and psi_hat of the last sighting (the mission's)
+    seen_psi = np.full(n, np.nan)
 
     jitter = stress["jitter"]
     stressed = bool(np.any(jitter != 0.0) or np.any(n_delay > 0) or np.any(gains != 1.0))
@@ -380,6 +382,9 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
         heading_meas = scn.imu.measure(psi, t, imu_bias, imu_noise[:, k])
 
         if ta is not None:
+            seen = valid & np.isfinite(heading_meas)
+            seen_heading = np.where(seen, heading_meas, seen_heading)
+            seen_psi = np.where(seen, psi_hat, seen_psi)
             in_band = (last_mode == ctl.AVOID) & valid & (np.abs(np.nan_to_num(d_hat, nan=1e9) - d_ref) <= ta.band_m)
             held = np.where((phase == APPROACH) & in_band, held + T, 0.0)
             start = (phase == APPROACH) & (held >= ta.hold_s - 1e-9)
@@ -392,7 +397,11 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
             # the C holds while the frames stay lost (it never drives blind by itself); having
             # turned the vehicle away, the mission decides to leave after hold_steps lost periods
             blind_held = np.where(lost, blind_held + 1, 0)
-            batch.forget_obstacle(blind_held >= int(sup.hold_steps))
+            leave = blind_held >= int(sup.hold_steps)
+            batch.forget_obstacle(leave)
+            # and leaves at the orientation it turned to: the heading that puts psi_hat at psi_ref,
+            # from the last sighting (its heading and psi_hat), held from the next step on
+            batch.set_heading_hold(leave, (seen_heading - (psi_ref - seen_psi)) % 360.0, heading_meas)
             resumed = turning & (last_mode == ctl.CRUISE)
             t_resume = np.where(resumed & np.isnan(t_resume), t, t_resume)
             phase = np.where(resumed, RESUMED, phase)
