@@ -19,6 +19,15 @@
  *  - Supervisor: the same rules as fz_step() (a usable frame beyond detect_range records the
  *    errors, distance has_prev 2; a lost frame after a near sighting holds while the frames stay
  *    lost, with min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one for hold_steps).
+ *  - Heading hold in CRUISE and in HOLD after a far sighting (fz_step()'s rule): with imu_valid,
+ *    heading_hold = heading on the first such step after AVOID, a near HOLD, an IMU outage or
+ *    init (heading.has_prev 0), then
+ *    e = sat(heading - heading_hold), minus 36000 above 18000, plus 36000 below -18000, doubled
+ *    (saturated to int32), goes through the orientation FPD (its maps, no gap map) with the state s->heading. Every
+ *    AVOID step, near HOLD step and step without imu_valid clears heading.has_prev.
+ *  - No chatter (fz_step()'s rule): T_N1 and T_N2,RM pass only from |T| >= FZ_HYST_*_ON_Q15 on
+ *    and while their sign stays and |T| >= FZ_HYST_*_OFF_Q15, else they are 0 (LM with RM);
+ *    the passing signs are s->dir_n1, s->dir_n2.
  *  - Rate after a dropout: like fz_step(), HOLD keeps the distance and orientation FPD states,
  *    and the first AVOID step after n HOLD periods maps the change e - e_prev over the n + 1
  *    periods with the gap's own rate map (fz_q15_gap_scale_t, gap_de[k][n - 1]; n is capped at
@@ -67,6 +76,12 @@ extern "C" {
 
 #define FZ_Q15_UNITS_PER_M 1000   /**< length input units per metre (mm) */
 #define FZ_Q15_UNITS_PER_DEG 100  /**< angle input units per degree (0.01 deg) */
+
+/* The hysteresis thresholds of fz_step.h in Q15 thrust: round(FZ_HYST_* * 32768). */
+#define FZ_HYST_N1_ON_Q15 229
+#define FZ_HYST_N1_OFF_Q15 115
+#define FZ_HYST_N2_ON_Q15 2621
+#define FZ_HYST_N2_OFF_Q15 1311
 
 /** Physical input -> Q15 table axis: w = clamp(v, lo, hi) * pre, q = sat16(w + floor((w * mul + add) / 2^16)). */
 typedef struct {
@@ -140,6 +155,8 @@ typedef struct {
     int32_t depth_ref;   /**< depth to hold, mm */
     uint8_t lvs_valid;   /**< nonzero when d_hat and psi_hat are valid */
     uint8_t depth_valid; /**< nonzero when depth and depth_ref are valid (else T_z = 0, FPD reset) */
+    uint8_t imu_valid;   /**< nonzero when heading is valid (else no heading hold) */
+    int32_t heading;     /**< IMU heading, 0.01 deg, clockwise seen from above, in [0, 36000) or [-18000, 18000) */
 } fz_input_q15_t;
 
 /** Results of one step. */
@@ -169,6 +186,10 @@ typedef struct {
     int16_t cruise_thrust;  /**< thrust in FZ_MODE_CRUISE, Q15 */
     uint16_t blind_steps;   /**< periods without a usable LVS measurement (saturates at 0xFFFF) */
     uint8_t mode;           /**< fz_mode_t of the last step */
+    fz_fpd_q15_state_t heading; /**< the orientation FPD's state for the heading hold in CRUISE */
+    int32_t heading_hold;   /**< heading held in CRUISE, 0.01 deg (captured when heading.has_prev is 0) */
+    int8_t dir_n1;          /**< sign of T_N1 passed by the hysteresis (0: none) */
+    int8_t dir_n2;          /**< sign of T_N2,RM passed by the hysteresis (0: none) */
 } fz_state_q15_t;
 
 /** Map an input onto a Q15 table axis (see fz_q15_scale_t). */

@@ -497,6 +497,10 @@ void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
     fz_fpd_q15_reset(&s->distance);
     fz_fpd_q15_reset(&s->orientation);
     fz_fpd_q15_reset(&s->depth);
+    fz_fpd_q15_reset(&s->heading);
+    s->heading_hold = 0;
+    s->dir_n1 = 0;
+    s->dir_n2 = 0;
     s->d_ref = cfg->d_ref;
     s->psi_ref = cfg->psi_ref;
     s->cruise_thrust = cfg->cruise_thrust;
@@ -513,6 +517,20 @@ void fz_forget_obstacle_q15(fz_state_q15_t *s)
 }
 
 #if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
+/* fz_step()'s hysteresis: v passes from |v| >= on, then while its sign stays and |v| >= off. */
+static int16_t fz_hyst_q15(int8_t *dir, int16_t v, int16_t on, int16_t off)
+{
+    const int32_t a = v < 0 ? -(int32_t)v : (int32_t)v;
+    const int8_t sg = (int8_t)(v > 0 ? 1 : (v < 0 ? -1 : 0));
+
+    if (a < on && !(sg == *dir && sg != 0 && a >= off)) {
+        *dir = 0;
+        return 0;
+    }
+    *dir = sg;
+    return v;
+}
+
 static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in)
 {
     if (in->lvs_valid) {
@@ -1030,7 +1048,31 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
             tn1 = 0;
         }
     }
-    /* FZ_MODE_HOLD after hold_steps: horizontal neutral; the FPDs keep their last error */
+    /* FZ_MODE_HOLD after hold_steps: T_N1 = 0; the FPDs keep their last error */
+    if ((mode == (uint8_t)FZ_MODE_CRUISE || s->distance.has_prev == FZ_SEEN_FAR) && in->imu_valid) {
+        /* heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
+         * heading change */
+        int32_t e_h;
+
+        if (!s->heading.has_prev) {
+            s->heading_hold = in->heading;
+        }
+        e_h = fz_sub_sat(in->heading, s->heading_hold);
+        if (e_h > 18000L) {
+            e_h -= 36000L;
+        } else if (e_h < -18000L) {
+            e_h += 36000L;
+        }
+        /* twice the heading error, saturated (fz_step()'s 2 e_h) */
+        e_h = e_h > INT32_MAX / 2 ? INT32_MAX : (e_h < INT32_MIN / 2 ? INT32_MIN : e_h * 2);
+        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->heading, e_h, 0);
+    } else {
+        s->heading.has_prev = 0u; /* AVOID, near HOLD or no IMU: captured again afterwards */
+    }
+    tn1 = fz_hyst_q15(&s->dir_n1, tn1, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15);
+    if (fz_hyst_q15(&s->dir_n2, fz_s16((uint16_t)tn2), FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15) == 0) {
+        tn2 = 0u; /* LM follows RM's band */
+    }
     s->mode = mode;
     if (in->depth_valid) {
         int32_t t = (int32_t)fz_fpd_q15_step1(&cfg->depth, &s->depth, fz_sub_sat(in->depth_ref, in->depth), 0)
@@ -1059,6 +1101,8 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
  * distance and orientation FPD steps in r7:r6 (0 for depth), which map de with its rate map. The PWM
  * stage gets Y = out and Z = cfg->pwm.
  */
+#define FZ_STR_(x) #x
+#define FZ_STR(x) FZ_STR_(x)
 typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) == 33
                                        && offsetof(fz_vehicle_q15_t, depth) == 66 && offsetof(fz_vehicle_q15_t, pwm) == 99
                                        && offsetof(fz_vehicle_q15_t, detect_range) == 171
@@ -1075,6 +1119,12 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_input_q15_t, depth_ref) == 12
                                        && offsetof(fz_input_q15_t, lvs_valid) == 16
                                        && offsetof(fz_input_q15_t, depth_valid) == 17
+                                       && offsetof(fz_input_q15_t, imu_valid) == 18
+                                       && offsetof(fz_input_q15_t, heading) == 19
+                                       && offsetof(fz_state_q15_t, heading) == 28
+                                       && offsetof(fz_state_q15_t, heading_hold) == 33
+                                       && offsetof(fz_state_q15_t, dir_n1) == 37
+                                       && offsetof(fz_state_q15_t, dir_n2) == 38
                                        && offsetof(fz_output_q15_t, t_n1) == 12 && offsetof(fz_output_q15_t, t_n2_rm) == 14
                                        && offsetof(fz_output_q15_t, t_n2_lm) == 16 && offsetof(fz_output_q15_t, t_z) == 18
                                        && offsetof(fz_output_q15_t, mode) == 20 && FZ_MODE_CRUISE == 0
@@ -1108,6 +1158,45 @@ __asm__(
     "    ldd  \\e2, Y+21\n"
     "    ldd  \\e3, Y+22\n"
     "    FZ_SUB_SAT \\e0, \\e1, \\e2, \\e3, r24, r25, r26, r27\n"
+    ".endm\n"
+    /* the hysteresis of one output: out (Z = r15:r14) + o, s (Y) + d the passing sign; r18..r20,
+     * r24..r27 clobbered */
+    ".macro FZ_HYST o, d, on, off\n"
+    "    movw r30, r14\n"
+    "    ldd  r24, Z+\\o\n"
+    "    ldd  r25, Z+\\o+1\n"
+    "    ldd  r26, Y+\\d\n"
+    "    movw r18, r24\n"             /* a = |v|, unsigned (32768 for -32768) */
+    "    sbrs r25, 7\n"
+    "    rjmp 1f\n"
+    "    com  r19\n"
+    "    neg  r18\n"
+    "    sbci r19, 0xFF\n"
+    "1:  clr  r27\n"                 /* sg */
+    "    cp   r24, r1\n"
+    "    cpc  r25, r1\n"
+    "    breq 2f\n"
+    "    ldi  r27, 1\n"
+    "    sbrc r25, 7\n"
+    "    ldi  r27, 0xFF\n"
+    "2:  cpi  r18, lo8(\\on)\n"      /* a >= on: passes */
+    "    ldi  r20, hi8(\\on)\n"
+    "    cpc  r19, r20\n"
+    "    brsh 4f\n"
+    "    tst  r27\n"                 /* same nonzero sign and a >= off: passes */
+    "    breq 3f\n"
+    "    cp   r27, r26\n"
+    "    brne 3f\n"
+    "    cpi  r18, lo8(\\off)\n"
+    "    ldi  r20, hi8(\\off)\n"
+    "    cpc  r19, r20\n"
+    "    brsh 4f\n"
+    "3:  std  Z+\\o, r1\n"            /* else 0, no sign */
+    "    std  Z+\\o+1, r1\n"
+    "    std  Y+\\d, r1\n"
+    "    rjmp 5f\n"
+    "4:  std  Y+\\d, r27\n"
+    "5:\n"
     ".endm\n"
     ".section .text.fz_step_q15,\"ax\",@progbits\n"
     ".global fz_step_q15\n"
@@ -1178,6 +1267,7 @@ __asm__(
     "    brlt 33b\n"
     "    ldi  r24, 1\n"              /* AVOID */
     "    std  Y+27, r24\n"
+    "    std  Y+32, r1\n"             /* heading.has_prev = 0 (captured again in CRUISE) */
     "    cp   r26, r1\n"             /* gap, for the distance and orientation FPD steps: */
     "    cpc  r27, r1\n"             /* at most hold_steps (a longer gap: over hold_steps + 1) */
     "    breq 59f\n"
@@ -1212,11 +1302,12 @@ __asm__(
     "46: std  Z+12, r24\n"           /* t_n1 */
     "    std  Z+13, r25\n"
     "    FZ_E_PSI r18, r19, r20, r21\n"
-    "    movw r24, r10\n"            /* &cfg->orientation, &s->orientation */
-    "    adiw r24, 33\n"
-    "    movw r22, r28\n"
-    "    subi r22, 0xFB\n"
-    "    sbci r23, 0xFF\n"
+    "    ldi  r22, 5\n"              /* &s->orientation */
+    "48: movw r24, r10\n"            /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
+    "    adiw r24, 33\n"             /* here with e_h, s->heading and no gap) */
+    "    add  r22, r28\n"
+    "    mov  r23, r29\n"
+    "    adc  r23, r1\n"
     "    FZ_FPD2 191\n"              /* gap_de[1] at cfg + 191 */
     "    movw r28, r8\n"
     "    movw r30, r10\n"           /* the output scales: LM (r25:r24) */
@@ -1241,6 +1332,7 @@ __asm__(
     "    clr  r25\n"
     "47: std  Z+12, r24\n"
     "    std  Z+13, r25\n"
+    "    std  Y+32, r1\n"             /* near HOLD: no heading hold (heading.has_prev = 0) */
     "    rjmp 32f\n"
     "30: ldd  r24, Y+15\n"           /* CRUISE with a usable frame: e_d and e_psi recorded */
     "    ldd  r25, Y+16\n"           /* as the FPDs' previous errors (has_prev = 1) */
@@ -1298,9 +1390,13 @@ __asm__(
     "    clr  r6\n"
     "    clr  r7\n"
     "    rjmp 44b\n"
-    "22: movw r30, r14\n"            /* later: horizontal neutral */
+    "22: movw r30, r14\n"            /* later: T_N1 = 0 */
     "    std  Z+12, r1\n"
     "    std  Z+13, r1\n"
+    "    ldd  r24, Y+4\n"            /* HOLD after a far sighting: the heading hold */
+    "    cpi  r24, 2\n"
+    "    breq 49f\n"
+    "    std  Y+32, r1\n"             /* near: none (heading.has_prev = 0) */
     "    rjmp 32f\n"
     "31: std  Y+27, r1\n"            /* CRUISE, nothing seen: FPDs reset, cruise thrust */
     "    std  Y+0, r1\n"
@@ -1318,11 +1414,80 @@ __asm__(
     "    movw r30, r14\n"
     "    std  Z+12, r24\n"
     "    std  Z+13, r25\n"
+    "49: movw r30, r12\n"            /* CRUISE, HOLD: the heading hold while imu_valid */
+    "    ldd  r24, Z+18\n"
+    "    tst  r24\n"
+    "    brne 38f\n"
+    "    std  Y+32, r1\n"             /* no IMU: heading.has_prev = 0, T_N2 = 0 */
+    "    movw r30, r14\n"
+    "    rjmp 32f\n"
+    "38: ldd  r18, Z+19\n"           /* heading */
+    "    ldd  r19, Z+20\n"
+    "    ldd  r20, Z+21\n"
+    "    ldd  r21, Z+22\n"
+    "    ldd  r24, Y+32\n"           /* first step of the hold: heading_hold = heading */
+    "    tst  r24\n"
+    "    brne 39f\n"
+    "    std  Y+33, r18\n"
+    "    std  Y+34, r19\n"
+    "    std  Y+35, r20\n"
+    "    std  Y+36, r21\n"
+    "39: ldd  r24, Y+33\n"           /* e_h = heading - heading_hold, saturated */
+    "    ldd  r25, Y+34\n"
+    "    ldd  r26, Y+35\n"
+    "    ldd  r27, Y+36\n"
+    "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
+    "    ldi  r24, lo8(18000)\n"     /* 18000 < e_h: e_h -= 36000 */
+    "    ldi  r25, hi8(18000)\n"
+    "    cp   r24, r18\n"
+    "    cpc  r25, r19\n"
+    "    cpc  r1, r20\n"
+    "    cpc  r1, r21\n"
+    "    brge 34f\n"
+    "    subi r18, lo8(36000)\n"
+    "    sbci r19, hi8(36000)\n"
+    "    sbci r20, hlo8(36000)\n"
+    "    sbci r21, hhi8(36000)\n"
+    "    rjmp 35f\n"
+    "34: ldi  r24, lo8(-18000)\n"    /* e_h < -18000: e_h += 36000 */
+    "    ldi  r25, hi8(-18000)\n"
+    "    ldi  r26, 0xFF\n"
+    "    cp   r18, r24\n"
+    "    cpc  r19, r25\n"
+    "    cpc  r20, r26\n"
+    "    cpc  r21, r26\n"
+    "    brge 35f\n"
+    "    subi r18, lo8(-36000)\n"
+    "    sbci r19, hi8(-36000)\n"
+    "    sbci r20, hlo8(-36000)\n"
+    "    sbci r21, hhi8(-36000)\n"
+    "35: lsl  r18\n"                 /* e_h *= 2, saturated */
+    "    rol  r19\n"
+    "    rol  r20\n"
+    "    rol  r21\n"
+    "    brvc 36f\n"
+    "    lsl  r21\n"                 /* wrapped to the other sign: negative means above INT32_MAX */
+    "    sbc  r18, r18\n"
+    "    mov  r19, r18\n"
+    "    mov  r20, r18\n"
+    "    mov  r21, r18\n"
+    "    subi r21, 0x80\n"
+    "36: clr  r6\n"                 /* no gap */
+    "    clr  r7\n"
+    "    ldi  r22, 28\n"             /* &s->heading */
+    "    rjmp 48b\n"
     "32: std  Z+14, r1\n"
     "    std  Z+15, r1\n"
     "    std  Z+16, r1\n"
     "    std  Z+17, r1\n"
-    "50: movw r30, r12\n"            /* depth */
+    "50: FZ_HYST 12, 37, " FZ_STR(FZ_HYST_N1_ON_Q15) ", " FZ_STR(FZ_HYST_N1_OFF_Q15) "\n"
+    "    FZ_HYST 14, 38, " FZ_STR(FZ_HYST_N2_ON_Q15) ", " FZ_STR(FZ_HYST_N2_OFF_Q15) "\n"
+    "    ldd  r27, Y+38\n"           /* T_N2,RM in the band (no passing sign): LM too */
+    "    tst  r27\n"
+    "    brne 58f\n"
+    "    std  Z+16, r1\n"
+    "    std  Z+17, r1\n"
+    "58: movw r30, r12\n"            /* depth */
     "    ldd  r24, Z+17\n"           /* depth_valid */
     "    tst  r24\n"
     "    brne 51f\n"

@@ -41,6 +41,7 @@ import yaml
 from .. import model
 from ..model import System
 from . import controllers as ctl
+from .imu import ImuSensor
 from .sensors import DepthSensor, LaserSensor, Wall
 from .vehicle import Vehicle
 
@@ -104,6 +105,7 @@ class Scenario:
     wall: Wall = field(default_factory=Wall)
     sensor: LaserSensor = field(default_factory=LaserSensor)
     depth_sensor: DepthSensor = field(default_factory=DepthSensor)
+    imu: ImuSensor = field(default_factory=ImuSensor)
     depth_ref_m: float | None = 1.0
     cruise_thrust: float | None = None     # None: the controller file's supervisor.cruise_thrust
     turn_away: TurnAway | None = None
@@ -137,7 +139,7 @@ class Scenario:
 
         kw = {}
         for key, klass in (("wall", Wall), ("sensor", LaserSensor), ("depth_sensor", DepthSensor),
-                           ("run", RunSetup)):
+                           ("imu", ImuSensor), ("run", RunSetup)):
             v = sub(key, klass)
             if v is not None:
                 kw[key] = v
@@ -340,6 +342,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     sig_px, p_drop = arr("sigma_px"), arr("dropout")
     normals, drops = _noise(setups, K)
     drops = np.where(stress["burst"], -1.0, drops)      # a burst frame is always dropped
+    imu_bias, imu_noise = scn.imu.draws([s.seed for s in setups], K)
     depth_ref = np.full(n, np.nan if scn.depth_ref_m is None else float(scn.depth_ref_m))
 
     names = ("x", "y", "z", "heading_deg", "u", "v", "w", "r_deg_s", "f_right", "f_left", "f_vertical",
@@ -362,6 +365,8 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     last_mode = np.zeros(n, dtype=np.int8)
     cruised = np.zeros(n)
     blind_held = np.zeros(n, dtype=np.int64)
+    seen_heading = np.full(n, np.nan)     # the IMU heading and psi_hat of the last sighting (the mission's)
+    seen_psi = np.full(n, np.nan)
 
     jitter = stress["jitter"]
     stressed = bool(np.any(jitter != 0.0) or np.any(n_delay > 0) or np.any(gains != 1.0))
@@ -374,8 +379,12 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
                                                      sigma_px=sig_px, dropout=p_drop,
                                                      outlier_px=stress["outlier"][:, k, :])
         depth_meas = scn.depth_sensor.measure(z, normals[:, k, 4])
+        heading_meas = scn.imu.measure(psi, t, imu_bias, imu_noise[:, k])
 
         if ta is not None:
+            seen = valid & np.isfinite(heading_meas)
+            seen_heading = np.where(seen, heading_meas, seen_heading)
+            seen_psi = np.where(seen, psi_hat, seen_psi)
             in_band = (last_mode == ctl.AVOID) & valid & (np.abs(np.nan_to_num(d_hat, nan=1e9) - d_ref) <= ta.band_m)
             held = np.where((phase == APPROACH) & in_band, held + T, 0.0)
             start = (phase == APPROACH) & (held >= ta.hold_s - 1e-9)
@@ -388,7 +397,11 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
             # the C holds while the frames stay lost (it never drives blind by itself); having
             # turned the vehicle away, the mission decides to leave after hold_steps lost periods
             blind_held = np.where(lost, blind_held + 1, 0)
-            batch.forget_obstacle(blind_held >= int(sup.hold_steps))
+            leave = blind_held >= int(sup.hold_steps)
+            batch.forget_obstacle(leave)
+            # and leaves at the orientation it turned to: the heading that puts psi_hat at psi_ref,
+            # from the last sighting (its heading and psi_hat), held from the next step on
+            batch.set_heading_hold(leave, (seen_heading - (psi_ref - seen_psi)) % 360.0, heading_meas)
             resumed = turning & (last_mode == ctl.CRUISE)
             t_resume = np.where(resumed & np.isnan(t_resume), t, t_resume)
             phase = np.where(resumed, RESUMED, phase)
@@ -403,7 +416,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
             psi_ref = np.where(rearm, ta.resume_psi_ref_deg, psi_ref)
             batch.set_psi_ref(psi_ref)
 
-        out = batch.step(d_hat, psi_hat, valid, depth_meas, depth_ref)
+        out = batch.step(d_hat, psi_hat, valid, depth_meas, depth_ref, heading_meas)
         last_mode = out["mode"]
 
         S["x"][:, k], S["y"][:, k], S["z"][:, k] = x, y, z
