@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from . import status as st
 from .config import load_config
 from .errors import ControlError
@@ -34,6 +36,54 @@ def _status(m):
     return m.get("status") if isinstance(m, dict) else getattr(m, "status", None)
 
 
+def _trusted(val, sig, limit, ok=True):
+    """Element-wise: value and sigma finite and sigma within limit (and ok)."""
+    val, sig = np.asarray(val, dtype=float), np.asarray(sig, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.asarray(ok, dtype=bool) & np.isfinite(val) & np.isfinite(sig) & (sig <= limit)
+
+
+def trust(ok, d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2, control, psi_range=(20.0, 160.0)):
+    """The trust policy: what the controller's step receives (element-wise over arrays).
+
+    This one function is used by :func:`to_step_inputs` (``lvs measure --control``) and by the
+    simulation's sensor model (``fuzzygen.sim.sensors.LaserSensor``), so the campaigns measure
+    the policy the tool ships.
+
+    Parameters
+    ----------
+    ok : bool or ndarray
+        The frame has both dots and passed the plausibility limits (status ok).
+    d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2 : float or ndarray
+        Distance (m), angle (deg), axial distance (m), laser ranges (m) and their sigmas.
+    control : object
+        With ``max_sigma_psi_deg``, ``max_sigma_d_m`` and ``psi_policy`` (``lvs.config.Control``).
+    psi_range : (float, float)
+        The angles a wall can be seen at (``limits.psi_min_deg``, ``limits.psi_max_deg``).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``d_hat_m``, ``psi_hat_deg`` (finite: 0.0 m and 90.0 deg where not valid) and
+        ``lvs_valid`` (bool).
+    """
+    psi_ok = _trusted(psi, sigma_psi, control.max_sigma_psi_deg, ok)
+    d_ok = _trusted(d, sigma_d, control.max_sigma_d_m, ok)
+    axis_ok = _trusted(d_axis, sigma_d_axis, control.max_sigma_d_m, ok)
+    d, psi, d_axis = (np.asarray(x, dtype=float) for x in (d, psi, d_axis))
+    if control.psi_policy == "invalidate":
+        valid = d_ok & psi_ok
+        d_hat, psi_hat = d, psi
+    else:
+        valid = np.where(psi_ok, d_ok, axis_ok)
+        d_hat = np.where(psi_ok, d, d_axis)
+        psi_hat = np.where(psi_ok, psi, 90.0)
+    with np.errstate(invalid="ignore"):
+        d_hat = np.where(np.isfinite(d_hat), d_hat, 0.0)
+        psi_hat = np.where(np.isfinite(psi_hat), psi_hat, 90.0)
+    return d_hat, psi_hat, np.asarray(valid, dtype=bool)
+
+
 def validity(measurement, config=None):
     """Decide which parts of a measurement the controller may trust.
 
@@ -53,8 +103,7 @@ def validity(measurement, config=None):
     ok = _status(measurement) == st.OK
 
     def good(val, sig, limit):
-        v, s = _get(measurement, val), _get(measurement, sig)
-        return ok and math.isfinite(v) and math.isfinite(s) and s <= limit
+        return bool(_trusted(_get(measurement, val), _get(measurement, sig), limit, ok))
 
     return {"d_valid": good("d", "sigma_d", cfg.max_sigma_d_m),
             "psi_valid": good("psi", "sigma_psi", cfg.max_sigma_psi_deg),
@@ -62,7 +111,7 @@ def validity(measurement, config=None):
 
 
 def to_step_inputs(measurement, config=None):
-    """Turn a measurement into the inputs of the controller's step function.
+    """Turn a measurement into the inputs of the controller's step function (:func:`trust`).
 
     With ``control.psi_policy: invalidate`` ``lvs_valid`` is True only when
     the status is ok and both sigma_d and sigma_psi are within their limits.
@@ -83,16 +132,11 @@ def to_step_inputs(measurement, config=None):
         ``d_hat_m`` (float), ``psi_hat_deg`` (float), ``lvs_valid`` (bool).
     """
     cfg = config or load_config()
-    val = validity(measurement, cfg)
-    d, psi = _get(measurement, "d"), _get(measurement, "psi")
-    if val["psi_valid"] or cfg.control.psi_policy == "invalidate":
-        valid = val["d_valid"] and val["psi_valid"]
-    else:
-        d, psi = _get(measurement, "d_axis"), 90.0
-        valid = val["d_axis_valid"]
-    return {"d_hat_m": d if math.isfinite(d) else 0.0,
-            "psi_hat_deg": psi if math.isfinite(psi) else 90.0,
-            "lvs_valid": bool(valid)}
+    g = lambda k: _get(measurement, k)  # noqa: E731
+    d, psi, valid = trust(_status(measurement) == st.OK, g("d"), g("sigma_d"), g("psi"), g("sigma_psi"),
+                          g("d_axis"), g("sigma_d_axis"), g("L1"), g("L2"), cfg.control,
+                          (cfg.limits.psi_min_deg, cfg.limits.psi_max_deg))
+    return {"d_hat_m": float(d), "psi_hat_deg": float(psi), "lvs_valid": bool(valid)}
 
 
 def load_controller(path):

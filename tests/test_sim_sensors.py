@@ -111,3 +111,68 @@ def test_lvs_policy_invalidates_far_noisy_angles():
     x, y, h = _pose(wall, s, far, 100.0)
     d_hat, p_hat, valid, L1, L2 = s.measure(x, y, h, wall, np.zeros((1, 4)), np.ones(1), sigma_px=np.array([0.1]))
     assert valid[0] and p_hat[0] == 90.0 and d_hat[0] == pytest.approx(0.5 * (L1[0] + L2[0]), rel=1e-9)
+
+
+def test_lvs_policy_is_the_lvs_tools_own(monkeypatch):
+    """The simulation takes its trust decision with lvs.control.trust, with lvs's default thresholds."""
+    from lvs import control
+    from lvs.config import load_config
+
+    ctl = load_config().control
+    s = LaserSensor()
+    assert (s.max_sigma_psi_deg, s.max_sigma_d_m, s.lvs_policy) == \
+        (ctl.max_sigma_psi_deg, ctl.max_sigma_d_m, ctl.psi_policy)
+    lim = load_config().limits
+    assert (s.psi_min_deg, s.psi_max_deg) == (lim.psi_min_deg, lim.psi_max_deg)
+    calls = []
+    real = control.trust
+
+    def spy(*a, **kw):
+        calls.append(a)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(control, "trust", spy)
+    wall = Wall()
+    x, y, h = _pose(wall, s, 0.8, 95.0)
+    _measure(s, wall, x, y, h, n=7)
+    assert len(calls) == 1 and np.shape(calls[0][1]) == (7,)       # one vectorised call per frame
+
+
+def test_lvs_policy_matches_to_step_inputs_frame_by_frame():
+    """The sensor's (d_hat, psi_hat, valid) are what lvs.control.to_step_inputs gives on the same numbers."""
+    from lvs import control
+    from lvs.config import load_config
+
+    cfg = load_config()
+    s = LaserSensor(sigma_px=0.2)
+    wall = Wall()
+    rng = np.random.default_rng(5)
+    n = 400
+    d = rng.uniform(0.3, 2.5, n)
+    ph = rng.uniform(30.0, 150.0, n)
+    poses = [_pose(wall, s, a, b) for a, b in zip(d, ph)]
+    x, y, h = (np.concatenate([p[i] for p in poses]) for i in range(3))
+    noise = rng.standard_normal((n, 4))
+    d_hat, p_hat, valid, _, _ = s.measure(x, y, h, wall, noise, np.ones(n))
+    raw = s.with_(lvs_policy=None).measure(x, y, h, wall, noise, np.ones(n))
+    assert valid.any() and (~valid).any() and np.any(valid & (p_hat == 90.0))
+    # each frame as an lvs record (status ok) of the sensor model's fields, through the scalar path
+    out = sensors.solve_centroids(*_centroids(s, x, y, h, wall, noise), s.fx_px, 0.0, 0.0, s.right_y_m,
+                                  s.laser_z_m, s.left_y_m, s.laser_z_m)
+    f = s.fields(out, s.sigma_px)
+    checked = 0
+    for i in np.flatnonzero(raw[2]):
+        rec = {"status": "ok", **{k: float(v[i]) for k, v in f.items()}}
+        inp = control.to_step_inputs(rec, cfg)
+        assert inp["lvs_valid"] == bool(valid[i]), i
+        if valid[i]:
+            assert inp["d_hat_m"] == d_hat[i] and inp["psi_hat_deg"] == p_hat[i], i
+        checked += 1
+    assert checked > 300
+
+
+def _centroids(s, x, y, h, wall, noise):
+    L1, L2, _ = s.ranges(x, y, h, wall)
+    f, sig = s.fx_px, s.sigma_px
+    return (f * s.right_y_m / L1 + sig * noise[:, 0], f * s.laser_z_m / L1 + sig * noise[:, 1],
+            f * s.left_y_m / L2 + sig * noise[:, 2], f * s.laser_z_m / L2 + sig * noise[:, 3])

@@ -133,11 +133,13 @@ class LaserSensor:
     psi_min_deg: float = 20.0       # LVS plausibility window on the measured psi_hat
     psi_max_deg: float = 160.0
     dropout: float = 0.0            # probability that a frame has a dot missing
-    # The LVS tool's own trust policy (lvs/control.py): None = off (raw geometry);
-    # "invalidate" = lvs_valid False when sigma_psi > max_sigma_psi_deg or sigma_d > max_sigma_d_m;
-    # "neutral" (default, as the lvs tool's default config) = an untrusted angle sends
-    # psi_hat = 90 and d_hat = (L1 + L2) / 2 instead.
-    # sigma_psi, sigma_d: first-order propagation of sigma_px (no angle prior).
+    # The LVS tool's own trust policy, applied by its own code (lvs.control.trust): None = off
+    # (raw geometry); "invalidate" = lvs_valid False when sigma_psi > max_sigma_psi_deg or
+    # sigma_d > max_sigma_d_m; "neutral" (default, as the lvs tool's default config) = an
+    # untrusted angle sends psi_hat = 90 and d_hat = (L1 + L2) / 2 instead.
+    # The thresholds default to lvs/config/default.yaml's (control section; a test checks).
+    # sigma_psi, sigma_d: first-order propagation of sigma_px (no angle prior) -- the sensor
+    # model is the simulation's, the decision taken on it is lvs's.
     lvs_policy: str | None = "neutral"
     max_sigma_psi_deg: float = 2.0
     max_sigma_d_m: float = 0.05
@@ -206,10 +208,13 @@ class LaserSensor:
         psi_hat = np.where(valid, psi_est, np.nan)
         return d_hat, psi_hat, valid, L1, L2
 
-    def _policy(self, out, sig):
-        """The LVS control policy on one frame (see the ``lvs_policy`` field)."""
-        if self.lvs_policy not in ("invalidate", "neutral"):
-            raise ValueError("lvs_policy must be None, 'invalidate' or 'neutral'")
+    def fields(self, out, sig) -> dict:
+        """The LVS record fields of frames (arrays): L1, L2, d, psi and the sensor model's sigmas.
+
+        ``sigma_psi`` (deg), ``sigma_d`` and ``sigma_d_axis`` (m) are the first-order
+        propagation of ``sig`` px per centroid coordinate (no angle prior); ``d_axis`` is
+        (L1 + L2) / 2. Keys as in ``lvs.measure.Measurement``.
+        """
         L1, L2 = out["L1"], out["L2"]
         k1 = self.fx_px * math.hypot(self.right_y_m, self.laser_z_m)
         k2 = self.fx_px * math.hypot(self.left_y_m, self.laser_z_m)
@@ -222,15 +227,22 @@ class LaserSensor:
         s_mid = 0.5 * s_delta
         var_sin = (np.cos(psi) * s_psi) ** 2 + 0.5 * (np.sin(psi) * s_psi ** 2) ** 2
         s_d = np.sqrt(mid * mid * var_sin + np.sin(psi) ** 2 * s_mid ** 2)
-        with np.errstate(invalid="ignore"):
-            psi_ok = np.degrees(s_psi) <= self.max_sigma_psi_deg
-            d_ok = s_d <= self.max_sigma_d_m
-            axis_ok = s_mid <= self.max_sigma_d_m
-        if self.lvs_policy == "invalidate":
-            return out["d"], out["psi"], psi_ok & d_ok
-        d = np.where(psi_ok, out["d"], mid)
-        p = np.where(psi_ok, out["psi"], 90.0)
-        return d, p, np.where(psi_ok, d_ok, axis_ok)
+        return {"L1": L1, "L2": L2, "d": out["d"], "sigma_d": s_d, "psi": out["psi"],
+                "sigma_psi": np.degrees(s_psi), "d_axis": mid, "sigma_d_axis": s_mid}
+
+    def _policy(self, out, sig):
+        """The LVS control policy on one frame (see the ``lvs_policy`` field): lvs.control.trust."""
+        if self.lvs_policy not in ("invalidate", "neutral"):
+            raise ValueError("lvs_policy must be None, 'invalidate' or 'neutral'")
+        from types import SimpleNamespace
+
+        from lvs import control
+        f = self.fields(out, sig)
+        ctl = SimpleNamespace(max_sigma_psi_deg=self.max_sigma_psi_deg, max_sigma_d_m=self.max_sigma_d_m,
+                              psi_policy=self.lvs_policy)
+        ok = np.ones(np.shape(f["L1"]), dtype=bool)
+        return control.trust(ok, f["d"], f["sigma_d"], f["psi"], f["sigma_psi"], f["d_axis"], f["sigma_d_axis"],
+                             f["L1"], f["L2"], ctl, (self.psi_min_deg, self.psi_max_deg))
 
     def with_(self, **kw) -> "LaserSensor":
         from dataclasses import replace
