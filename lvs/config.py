@@ -190,6 +190,9 @@ class Control:
     max_sigma_psi_deg: float = 2.0
     max_sigma_d_m: float = 0.05
     psi_policy: str = "neutral"
+    untrusted_distance: str = "axial"
+    untrusted_angle: str = "neutral"
+    untrusted_psi_sigmas: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -477,6 +480,17 @@ def from_dict(data):
         raise ConfigError("control.psi_policy must be 'invalidate' or 'neutral'")
     _num(ctl.max_sigma_psi_deg, "control.max_sigma_psi_deg", True)
     _num(ctl.max_sigma_d_m, "control.max_sigma_d_m", True)
+    if ctl.untrusted_distance not in ("axial", "safe"):
+        raise ConfigError("control.untrusted_distance must be 'axial' or 'safe'")
+    if ctl.untrusted_angle not in ("neutral", "bound"):
+        raise ConfigError("control.untrusted_angle must be 'neutral' or 'bound'")
+    try:
+        k = float(ctl.untrusted_psi_sigmas)
+    except (TypeError, ValueError):
+        k = math.nan
+    if not k >= 0:
+        raise ConfigError("control.untrusted_psi_sigmas must be a number >= 0 (.inf: the whole "
+                          f"psi range), got {ctl.untrusted_psi_sigmas!r}")
 
     trk = _section(data, "tracking", Tracking)
     _num(trk.gate_sigma, "tracking.gate_sigma", True)

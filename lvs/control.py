@@ -43,6 +43,38 @@ def _trusted(val, sig, limit, ok=True):
         return np.asarray(ok, dtype=bool) & np.isfinite(val) & np.isfinite(sig) & (sig <= limit)
 
 
+def safe_distance(L1, L2, psi, sigma_psi, k, psi_range=(20.0, 160.0)):
+    """The distance to the wall that is safe when the angle is not trusted (element-wise).
+
+    The wall is at ``L_i sin(psi)`` from laser i; with psi only known to lie within
+    ``psi +- k sigma_psi`` (clipped to ``psi_range``, the angles a wall can be seen at; the whole
+    range where psi or its sigma is not finite or ``k`` is infinite) the smallest distance it
+    can be at is ``min(L1, L2)`` times the smallest ``sin`` over that interval (an endpoint:
+    sin is concave on 0..180 deg). Never more than the axial distance ``(L1 + L2) / 2``, which
+    at 30 deg is twice the true distance.
+    """
+    lo_r, hi_r = float(psi_range[0]), float(psi_range[1])
+    psi, sig = np.asarray(psi, dtype=float), np.asarray(sigma_psi, dtype=float)
+    with np.errstate(invalid="ignore"):
+        known = np.isfinite(psi) & np.isfinite(sig) & np.isfinite(k)
+        w = np.where(known, k * np.where(known, sig, 0.0), 0.0)
+        lo = np.where(known, np.clip(psi - w, lo_r, hi_r), lo_r)
+        hi = np.where(known, np.clip(psi + w, lo_r, hi_r), hi_r)
+        s_min = np.minimum(np.sin(np.radians(lo)), np.sin(np.radians(hi)))
+        return np.fmin(np.asarray(L1, dtype=float), np.asarray(L2, dtype=float)) * s_min
+
+
+def safe_angle(psi, sigma_psi, k):
+    """The angle that is safe to act on when psi is not trusted (element-wise): of the interval
+    ``psi +- k sigma_psi`` the end nearest to 90 deg, 90 deg (no yaw action) when the interval
+    holds 90 or psi is not finite."""
+    psi, sig = np.asarray(psi, dtype=float), np.asarray(sigma_psi, dtype=float)
+    with np.errstate(invalid="ignore"):
+        w = k * sig
+        out = np.where(psi - w > 90.0, psi - w, np.where(psi + w < 90.0, psi + w, 90.0))
+        return np.where(np.isfinite(out), out, 90.0)
+
+
 def trust(ok, d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2, control, psi_range=(20.0, 160.0)):
     """The trust policy: what the controller's step receives (element-wise over arrays).
 
@@ -76,8 +108,12 @@ def trust(ok, d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2, control,
         d_hat, psi_hat = d, psi
     else:
         valid = np.where(psi_ok, d_ok, axis_ok)
-        d_hat = np.where(psi_ok, d, d_axis)
-        psi_hat = np.where(psi_ok, psi, 90.0)
+        k = float(getattr(control, "untrusted_psi_sigmas", 3.0))
+        safe = getattr(control, "untrusted_distance", "axial") == "safe"
+        d_far = safe_distance(L1, L2, psi, sigma_psi, k, psi_range) if safe else d_axis
+        d_hat = np.where(psi_ok, d, d_far)
+        bound = getattr(control, "untrusted_angle", "neutral") == "bound"
+        psi_hat = np.where(psi_ok, psi, safe_angle(psi, sigma_psi, k) if bound else 90.0)
     with np.errstate(invalid="ignore"):
         d_hat = np.where(np.isfinite(d_hat), d_hat, 0.0)
         psi_hat = np.where(np.isfinite(psi_hat), psi_hat, 90.0)
@@ -116,9 +152,13 @@ def to_step_inputs(measurement, config=None):
     With ``control.psi_policy: invalidate`` ``lvs_valid`` is True only when
     the status is ok and both sigma_d and sigma_psi are within their limits.
     With ``neutral`` (the default), a frame whose angle is not trusted but
-    whose axial range is still sends ``d_hat_m = d_axis``,
-    ``psi_hat_deg = 90`` and ``lvs_valid = True`` (treat the wall as
-    perpendicular: no yaw action, distance still regulated).  Invalid
+    whose axial range is still sends ``lvs_valid = True`` with
+    ``d_hat_m = d_axis`` (``control.untrusted_distance: axial``, the default)
+    or the safe distance (``safe``, :func:`safe_distance`: the smaller laser
+    range times the worst-case geometry over ``psi +- untrusted_psi_sigmas
+    sigma_psi`` within the limits' psi range) and ``psi_hat_deg = 90``
+    (``control.untrusted_angle: neutral``, no yaw action) or the end of that
+    interval nearest 90 deg (``bound``, :func:`safe_angle`).  Invalid
     values are replaced by 0.0 m and 90.0 deg so the C side never sees NaN.
 
     Parameters

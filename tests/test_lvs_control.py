@@ -6,6 +6,7 @@ import sys
 import types
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lvs import control
@@ -158,3 +159,46 @@ def test_real_bindings(tmp_path):
     ctl.reset()
     want = ctl.step(float(rec["d_hat_m"]), float(rec["psi_hat_deg"]), rec["lvs_valid"] == "True", 2.0, 2.5)
     assert int(float(rec["vm_us"])) == want[2] > 1500
+
+
+def test_safe_distance_never_exceeds_the_true_distance():
+    """min(L1, L2) times the worst sin over psi +- k sigma: below the true d wherever the true psi is in it."""
+    rng = np.random.default_rng(3)
+    psi = rng.uniform(20.0, 160.0, 2000)
+    d = rng.uniform(0.2, 3.0, 2000)
+    dh = CFG.rig.d_h
+    # laser i at y_i: range L_i = (d - y_i cos psi) / sin psi  (the midpoint at d)
+    L1 = (d - 0.5 * dh * np.cos(np.radians(psi))) / np.sin(np.radians(psi))
+    L2 = (d + 0.5 * dh * np.cos(np.radians(psi))) / np.sin(np.radians(psi))
+    sig = rng.uniform(0.0, 20.0, 2000)
+    meas = psi + sig * rng.uniform(-3.0, 3.0, 2000)          # within 3 sigma of the truth
+    safe = control.safe_distance(L1, L2, meas, sig, 3.0, (20.0, 160.0))
+    assert np.all(safe <= d + 1e-12)
+    axial = 0.5 * (L1 + L2)
+    at30 = np.abs(psi - 30.0) < 1.0
+    assert np.all(axial[at30] > 1.9 * d[at30])               # what the axial distance does at 30 deg
+    # exact at a trusted-looking angle (k sigma = 0) and the whole range when psi is unknown
+    assert control.safe_distance(1.0, 1.2, 70.0, 0.0, 3.0) == pytest.approx(math.sin(math.radians(70.0)))
+    assert control.safe_distance(1.0, 1.2, math.nan, 1.0, 3.0) == pytest.approx(math.sin(math.radians(20.0)))
+    assert control.safe_distance(1.0, 1.2, 90.0, 1.0, math.inf) == pytest.approx(math.sin(math.radians(20.0)))
+
+
+def test_untrusted_options_change_what_is_sent(far):
+    assert far.sigma_psi > CFG.control.max_sigma_psi_deg
+    safe = load_config(overrides={"control": {"untrusted_distance": "safe", "untrusted_angle": "bound"}})
+    inp = control.to_step_inputs(far, safe)
+    k = safe.control.untrusted_psi_sigmas
+    assert inp["lvs_valid"] is True
+    assert inp["d_hat_m"] == pytest.approx(float(control.safe_distance(far.L1, far.L2, far.psi, far.sigma_psi, k)))
+    assert inp["d_hat_m"] < far.d_axis
+    assert inp["psi_hat_deg"] == float(control.safe_angle(far.psi, far.sigma_psi, k))
+    assert control.safe_angle(60.0, 5.0, 3.0) == 75.0 and control.safe_angle(120.0, 5.0, 3.0) == 105.0
+    assert control.safe_angle(85.0, 5.0, 3.0) == 90.0 and control.safe_angle(math.nan, 1.0, 3.0) == 90.0
+
+
+@pytest.mark.parametrize("key, value", [("untrusted_distance", "closest"), ("untrusted_angle", "x"),
+                                        ("untrusted_psi_sigmas", -1.0), ("untrusted_psi_sigmas", "a")])
+def test_untrusted_options_are_validated(key, value):
+    from lvs.errors import ConfigError
+    with pytest.raises(ConfigError, match=key):
+        load_config(overrides={"control": {key: value}})

@@ -120,8 +120,9 @@ def test_lvs_policy_is_the_lvs_tools_own(monkeypatch):
 
     ctl = load_config().control
     s = LaserSensor()
-    assert (s.max_sigma_psi_deg, s.max_sigma_d_m, s.lvs_policy) == \
-        (ctl.max_sigma_psi_deg, ctl.max_sigma_d_m, ctl.psi_policy)
+    keys = ("max_sigma_psi_deg", "max_sigma_d_m", "untrusted_distance", "untrusted_angle", "untrusted_psi_sigmas")
+    assert [getattr(s, k) for k in keys] == [getattr(ctl, k) for k in keys]
+    assert s.lvs_policy == ctl.psi_policy
     lim = load_config().limits
     assert (s.psi_min_deg, s.psi_max_deg) == (lim.psi_min_deg, lim.psi_max_deg)
     calls = []

@@ -136,13 +136,19 @@ class LaserSensor:
     # The LVS tool's own trust policy, applied by its own code (lvs.control.trust): None = off
     # (raw geometry); "invalidate" = lvs_valid False when sigma_psi > max_sigma_psi_deg or
     # sigma_d > max_sigma_d_m; "neutral" (default, as the lvs tool's default config) = an
-    # untrusted angle sends psi_hat = 90 and d_hat = (L1 + L2) / 2 instead.
+    # untrusted angle sends psi_hat = 90 and d_hat = (L1 + L2) / 2 instead (untrusted_distance
+    # "safe": min(L1, L2) times the worst-case sin(psi) over psi_hat +- untrusted_psi_sigmas
+    # sigma_psi within psi_min_deg..psi_max_deg; untrusted_angle "bound": the end of that
+    # interval nearest 90 deg).
     # The thresholds default to lvs/config/default.yaml's (control section; a test checks).
     # sigma_psi, sigma_d: first-order propagation of sigma_px (no angle prior) -- the sensor
     # model is the simulation's, the decision taken on it is lvs's.
     lvs_policy: str | None = "neutral"
     max_sigma_psi_deg: float = 2.0
     max_sigma_d_m: float = 0.05
+    untrusted_distance: str = "axial"   # neutral, psi untrusted: "axial" or "safe" (lvs config)
+    untrusted_angle: str = "neutral"    # neutral, psi untrusted: "neutral" (90) or "bound"
+    untrusted_psi_sigmas: float = 3.0   # the psi interval of "safe" / "bound", in sigma_psi
 
     @property
     def d_h(self) -> float:
@@ -239,7 +245,8 @@ class LaserSensor:
         from lvs import control
         f = self.fields(out, sig)
         ctl = SimpleNamespace(max_sigma_psi_deg=self.max_sigma_psi_deg, max_sigma_d_m=self.max_sigma_d_m,
-                              psi_policy=self.lvs_policy)
+                              psi_policy=self.lvs_policy, untrusted_psi_sigmas=self.untrusted_psi_sigmas,
+                              untrusted_distance=self.untrusted_distance, untrusted_angle=self.untrusted_angle)
         ok = np.ones(np.shape(f["L1"]), dtype=bool)
         return control.trust(ok, f["d"], f["sigma_d"], f["psi"], f["sigma_psi"], f["d_axis"], f["sigma_d_axis"],
                              f["L1"], f["L2"], ctl, (self.psi_min_deg, self.psi_max_deg))

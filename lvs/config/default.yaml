@@ -231,6 +231,19 @@ control:
   # neutral is the default: with invalidate, sigma_psi (growing as L^2) keeps the wall
   # undetected until ~0.4 m at 0.2 px of noise, too late to brake (docs/simulation.md).
   psi_policy: neutral
+  # With neutral, what a frame whose psi is not trusted sends (README "Trust policy"):
+  # untrusted_distance: "axial" = (L1 + L2) / 2, which is d / sin(psi) (+100 % at a wall met
+  # at 30 deg); "safe" = min(L1, L2) times the smallest sin(psi) over
+  # psi +- untrusted_psi_sigmas * sigma_psi (clipped to limits.psi_min_deg..psi_max_deg;
+  # .inf = the whole range). untrusted_angle: "neutral" = 90 deg (no yaw action); "bound" =
+  # the end of that interval nearest 90 deg (90 when it holds 90).
+  # axial / neutral stay the defaults: with the step's CRUISE/AVOID not holding heading, safe
+  # gave 8-17 collisions in 1,000 baseline runs of the stress campaign (seeds 30001-31000,
+  # none with axial): an under-estimated distance backs the vehicle off to ranges where psi
+  # stays untrusted, it yaws away unchecked and loses the wall (README, Deviations).
+  untrusted_distance: axial
+  untrusted_angle: neutral
+  untrusted_psi_sigmas: 3.0
 
 tracking:
   # lvs measure over a sequence (a directory, a video, a camera) gates each
