@@ -204,6 +204,14 @@ class Tracking:
     max_step_fraction: float = 0.05
     reacquire_frames: int = 3
     max_gap_frames: int = 10
+    step_gate: bool = True
+    step_gate_sigma: float = 3.0
+    d_step_m: float = 0.035
+    axis_step_m: float = 0.06
+    psi_step_deg: float = 9.0
+    d_rate_m: float = 0.2
+    axis_rate_m: float = 0.45
+    psi_rate_deg: float = 11.0
 
 
 @dataclass(frozen=True)
@@ -495,6 +503,11 @@ def from_dict(data):
     trk = _section(data, "tracking", Tracking)
     _num(trk.gate_sigma, "tracking.gate_sigma", True)
     _num(trk.max_step_fraction, "tracking.max_step_fraction", True)
+    if not isinstance(trk.step_gate, bool):
+        raise ConfigError("tracking.step_gate must be true or false")
+    for name in ("step_gate_sigma", "d_step_m", "axis_step_m", "psi_step_deg", "d_rate_m", "axis_rate_m",
+                 "psi_rate_deg"):
+        _num(getattr(trk, name), f"tracking.{name}", True)
     for name in ("reacquire_frames", "max_gap_frames"):
         if not isinstance(getattr(trk, name), int) or getattr(trk, name) < 1:
             raise ConfigError(f"tracking.{name} must be a positive integer")

@@ -19,7 +19,7 @@ from .errors import ControlError
 STEP_KEYS = ("d_hat_m", "psi_hat_deg", "lvs_valid")
 
 #: Extra record fields written by ``lvs measure --control``.
-PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_valid", "depth_m", "depth_ref_m", "rm_us", "lm_us", "vm_us")
+PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_valid", "gate_innovation", "depth_m", "depth_ref_m", "rm_us", "lm_us", "vm_us")
 
 
 def _get(m, key):
@@ -177,6 +177,32 @@ def to_step_inputs(measurement, config=None):
                           g("d_axis"), g("sigma_d_axis"), g("L1"), g("L2"), cfg.control,
                           (cfg.limits.psi_min_deg, cfg.limits.psi_max_deg))
     return {"d_hat_m": float(d), "psi_hat_deg": float(psi), "lvs_valid": bool(valid)}
+
+
+def new_gate(config=None):
+    """The trust policy's outlier gate for one sequence (``lvs.track.Gate``), or None when
+    ``tracking.step_gate`` (or ``tracking.enabled``) is off."""
+    from .track import Gate
+
+    trk = (config or load_config()).tracking
+    return Gate.from_config(1, trk) if trk.enabled and trk.step_gate else None
+
+
+def gated_step_inputs(measurement, gate, frame=None, config=None):
+    """:func:`to_step_inputs` of one frame of a sequence, through the outlier gate.
+
+    ``lvs_valid`` is also False while the gate does not trust the frame (a jump against the
+    track, or the first frame of a track, until the next frame confirms it). Returns the
+    inputs dict with ``gate_innovation`` (NaN where the frame was not tested) added.
+    """
+    inputs = to_step_inputs(measurement, config)
+    if gate is None:
+        return {**inputs, "gate_innovation": float("nan")}
+    g = lambda k: _get(measurement, k)  # noqa: E731
+    trusted, nu = gate.update(_status(measurement) == st.OK, g("d"), g("d_axis"), g("psi"), g("sigma_d"),
+                              g("sigma_d_axis"), g("sigma_psi"), frame)
+    inputs["lvs_valid"] = bool(inputs["lvs_valid"] and trusted[0])
+    return {**inputs, "gate_innovation": float(nu[0])}
 
 
 def load_controller(path):

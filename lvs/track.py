@@ -101,3 +101,125 @@ class Tracker:
                      f"(innovation {nu:.1f} sigma, gate {float(self.cfg.gate_sigma):g}); "
                      "not passed on until confirmed")
         return m
+
+
+class Gate:
+    """Innovation gate on the controller's inputs (d, psi) for ``n`` independent sequences.
+
+    The trust policy's outlier stage: a frame is passed on to the step (``trusted``) only when
+    its distance and angle agree with the recent track, or when the next frame confirms it.
+    Used by :class:`Tracker` (``lvs measure``, n = 1) and by the simulation's sensor model
+    (``fuzzygen.sim.sensors.LaserSensor``, one sequence per run), vectorised over the runs.
+
+    Each sequence is in one of three states (README "Trust policy"):
+
+    * ``NONE`` -- no track. A usable frame becomes the *candidate* and is not trusted.
+    * ``CANDIDATE`` (no track yet) -- a usable frame that agrees with the candidate starts the
+      track from both and is trusted; one that does not replaces the candidate.
+    * ``TRACK`` -- predicted from the last two accepted frames (constant rate; constant from
+      one), each usable frame is tested: the innovation of channel x (d in m, psi in deg) is
+      ``|x - x_pred| / sqrt(sigma_x^2 + sigma_pred^2 + (step_x g^2)^2)`` (``g`` frames since
+      the last accepted one, ``step_x`` the change of rate allowed per frame), the largest of
+      the three is recorded (d_axis, whose sigma stays small where psi is not resolved, is
+      what catches one moved dot at long range). Within ``gate_sigma`` the frame is accepted and trusted. Beyond it
+      the frame is not trusted; it becomes the candidate, and the next frame that agrees with
+      the candidate (and not the track) starts a new track from both (a new wall). After
+      ``max_gap_frames`` frames without an accepted one the track is dropped (``NONE``).
+
+    So a single outlier frame is never trusted, and the first frame of a track waits one frame.
+
+    Parameters
+    ----------
+    n : int
+        Number of sequences.
+    gate_sigma, d_step_m, psi_step_deg : float
+    max_gap_frames : int
+    """
+
+    NONE, CANDIDATE, TRACK = 0, 1, 2
+
+    def __init__(self, n, gate_sigma=3.0, d_step_m=0.035, axis_step_m=0.06, psi_step_deg=9.0, max_gap_frames=10,
+                 d_rate_m=0.2, axis_rate_m=0.45, psi_rate_deg=11.0):
+        import numpy as np
+
+        self.n = int(n)
+        self.gate = float(gate_sigma)
+        self.step = np.array([float(d_step_m), float(axis_step_m), float(psi_step_deg)])
+        self.rate = np.array([float(d_rate_m), float(axis_rate_m), float(psi_rate_deg)])
+        self.max_gap = int(max_gap_frames)
+        nan = np.full((self.n, 3), np.nan)
+        self.x1, self.s1, self.x0, self.s0 = nan.copy(), nan.copy(), nan.copy(), nan.copy()
+        self.f1 = np.full(self.n, -10 ** 9)
+        self.f0 = np.full(self.n, -10 ** 9)
+        self.cx, self.cs = nan.copy(), nan.copy()
+        self.cf = np.full(self.n, -10 ** 9)
+        self.state = np.zeros(self.n, dtype=np.int8)
+        self.frame = -1
+
+    @classmethod
+    def from_config(cls, n, tracking):
+        """A gate with the ``tracking`` section's parameters (``lvs.config.Tracking``)."""
+        return cls(n, tracking.step_gate_sigma, tracking.d_step_m, tracking.axis_step_m, tracking.psi_step_deg,
+                   tracking.max_gap_frames, tracking.d_rate_m, tracking.axis_rate_m, tracking.psi_rate_deg)
+
+    def _innov(self, x, s, px, ps, allow):
+        import numpy as np
+
+        with np.errstate(invalid="ignore"):
+            excess = np.maximum(np.abs(x - px) - allow, 0.0)
+            nu = excess / np.sqrt(s * s + ps * ps)
+        return np.max(np.where(np.isfinite(nu), nu, np.inf), axis=1)
+
+    def update(self, ok, d, d_axis, psi, sigma_d, sigma_d_axis, sigma_psi, frame=None):
+        """Gate one frame of every sequence; return ``(trusted, innovation)`` (arrays of n).
+
+        ``ok``: the frame is usable (both dots, within the limits); ``d``, ``d_axis`` (m) and
+        ``psi`` (deg) with their sigmas: scalars or arrays of n; ``frame``: its index
+        (default: one more than the last call's). A frame that is not ok leaves the state as
+        it is (the gap grows) and is not trusted; ``innovation`` is NaN where not tested.
+        """
+        import numpy as np
+
+        self.frame = self.frame + 1 if frame is None else int(frame)
+        f = self.frame
+        col = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (self.n,))  # noqa: E731
+        x = np.stack([col(d), col(d_axis), col(psi)], axis=1)
+        s = np.stack([col(sigma_d), col(sigma_d_axis), col(sigma_psi)], axis=1)
+        ok = np.broadcast_to(np.asarray(ok, dtype=bool), (self.n,)) & np.all(np.isfinite(x) & np.isfinite(s), axis=1)
+        # a track (or candidate) older than max_gap frames is dropped
+        stale = (self.state == self.TRACK) & (f - self.f1 > self.max_gap)
+        self.state = np.where(stale, self.NONE, self.state)
+        old_c = np.isfinite(self.cx[:, 0]) & (f - self.cf > self.max_gap)
+        self.cx[old_c] = np.nan
+        self.state = np.where((self.state == self.CANDIDATE) & old_c, self.NONE, self.state)
+        # the track's prediction
+        two = np.isfinite(self.x0[:, 0])[:, None]
+        k = ((f - self.f1) / np.maximum(self.f1 - self.f0, 1))[:, None]
+        px = np.where(two, self.x1 + k * (self.x1 - self.x0), self.x1)
+        ps = np.where(two, np.hypot(self.s1 * (1 + k), self.s0 * k), self.s1)
+        g_t = (f - self.f1).astype(float)[:, None]
+        g_c = (f - self.cf).astype(float)[:, None]
+        # against the track: the change of rate allowed over g frames (step g^2); against a lone
+        # candidate (no rate known): the rate allowed (rate g)
+        nu_t = self._innov(x, s, px, ps, np.where(two, self.step * g_t * g_t, self.rate * g_t))
+        nu_c = self._innov(x, s, self.cx, self.cs, self.rate * g_c)
+        track = self.state == self.TRACK
+        has_c = np.isfinite(self.cx[:, 0])
+        accept = ok & track & (nu_t <= self.gate)
+        restart = ok & ~accept & has_c & (nu_c <= self.gate)        # confirmed candidate: a new track
+        become_c = ok & ~accept & ~restart
+        trusted = accept | restart
+        # accepted frames shift the history; a restart starts it from the candidate
+        a, r = accept[:, None], restart[:, None]
+        self.x0 = np.where(a, self.x1, np.where(r, self.cx, self.x0))
+        self.s0 = np.where(a, self.s1, np.where(r, self.cs, self.s0))
+        self.f0 = np.where(accept, self.f1, np.where(restart, self.cf, self.f0))
+        self.x1 = np.where(a | r, x, self.x1)
+        self.s1 = np.where(a | r, s, self.s1)
+        self.f1 = np.where(trusted, f, self.f1)
+        self.cx = np.where(trusted[:, None], np.nan, np.where(become_c[:, None], x, self.cx))
+        self.cs = np.where(trusted[:, None], np.nan, np.where(become_c[:, None], s, self.cs))
+        self.cf = np.where(become_c, f, self.cf)
+        self.state = np.where(trusted, self.TRACK, np.where(become_c & ~track, self.CANDIDATE, self.state))
+        innovation = np.where(ok & track, nu_t, np.where(ok & has_c, nu_c, np.nan))
+        return trusted, innovation

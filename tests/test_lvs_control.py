@@ -202,3 +202,19 @@ def test_untrusted_options_are_validated(key, value):
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match=key):
         load_config(overrides={"control": {key: value}})
+
+
+def test_gated_step_inputs_hold_back_an_outlier_frame():
+    """lvs measure --control over a sequence: one jumping frame is sent with lvs_valid False."""
+    gate = control.new_gate(CFG)
+    recs = []
+    for k in range(8):
+        d = 0.9 - 0.02 * k
+        psi = 150.0 if k == 5 else 88.0          # frame 5: one dot moved, a wild angle
+        recs.append({"status": "ok", "d": d, "sigma_d": 0.003, "psi": psi, "sigma_psi": 1.0, "d_axis": d,
+                     "sigma_d_axis": 0.002, "L1": d, "L2": d})
+    out = [control.gated_step_inputs(r, gate, k, CFG) for k, r in enumerate(recs)]
+    assert [o["lvs_valid"] for o in out] == [False, True, True, True, True, False, True, True]
+    assert out[5]["gate_innovation"] > CFG.tracking.step_gate_sigma
+    assert all(control.to_step_inputs(r, CFG)["lvs_valid"] for r in recs)   # the frame alone looks fine
+    assert control.gated_step_inputs(recs[5], None, 0, CFG)["lvs_valid"] is True

@@ -177,3 +177,36 @@ def _centroids(s, x, y, h, wall, noise):
     f, sig = s.fx_px, s.sigma_px
     return (f * s.right_y_m / L1 + sig * noise[:, 0], f * s.laser_z_m / L1 + sig * noise[:, 1],
             f * s.left_y_m / L2 + sig * noise[:, 2], f * s.laser_z_m / L2 + sig * noise[:, 3])
+
+
+def test_sensor_gate_holds_back_one_moved_dot():
+    """The simulated LVS with its outlier gate: a frame with one dot moved 5 px is not valid."""
+    from lvs.config import load_config
+
+    trk = load_config().tracking
+    s = LaserSensor(sigma_px=0.1)
+    keys = ("step_gate", "step_gate_sigma", "d_step_m", "axis_step_m", "psi_step_deg", "max_gap_frames",
+            "d_rate_m", "axis_rate_m", "psi_rate_deg")
+    assert [getattr(s, k) for k in keys] == [getattr(trk, k) for k in keys]
+    wall = Wall()
+    rng = np.random.default_rng(4)
+    n = 50
+    gate = s.new_gate(n)
+    x, y, h = _pose(wall, s, 0.6, 95.0)
+    X, Y, H = (np.repeat(v, n) for v in (x, y, h))
+    for k in range(12):
+        moved = np.zeros((n, 4))
+        if k == 6:
+            # along the right laser's image line (the direction that changes its range), either way
+            sign = np.where(rng.random(n) < 0.5, -1.0, 1.0)
+            r = math.hypot(s.right_y_m, s.laser_z_m)
+            moved[:, 0], moved[:, 1] = 5.0 * sign * s.right_y_m / r, 5.0 * sign * s.laser_z_m / r
+        d_hat, p_hat, valid, _, _ = s.measure(X, Y, H, wall, rng.standard_normal((n, 4)), np.ones(n),
+                                              outlier_px=moved, gate=gate)
+        raw = s.measure(X, Y, H, wall, rng.standard_normal((n, 4)), np.ones(n), outlier_px=moved)[2]
+        if k == 0:
+            assert not valid.any() and raw.all()       # a track's first frame waits for the next
+        elif k == 6:
+            assert not valid.any() and raw.all()       # plausible alone, held back by the gate
+        else:
+            assert valid.all(), k

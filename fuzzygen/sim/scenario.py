@@ -321,6 +321,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     d_ref = float(sup.d_ref_m)
     wall = scn.wall
     sensor = replace(scn.sensor, camera_x_m=vehicle.camera_x)
+    gate = sensor.new_gate(n)      # the trust policy's outlier gate (state per run)
     scalar = n == 1
 
     # initial state
@@ -372,7 +373,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
         x, y, z, psi = (np.asarray(state[i], dtype=float).reshape(n) for i in range(4))
         d_hat, psi_hat, valid, _, _ = sensor.measure(x, y, psi, wall, normals[:, k, :4], drops[:, k],
                                                      sigma_px=sig_px, dropout=p_drop,
-                                                     outlier_px=stress["outlier"][:, k, :])
+                                                     outlier_px=stress["outlier"][:, k, :], gate=gate)
         depth_meas = scn.depth_sensor.measure(z, normals[:, k, 4])
 
         if ta is not None:

@@ -149,6 +149,17 @@ class LaserSensor:
     untrusted_distance: str = "axial"   # neutral, psi untrusted: "axial" or "safe" (lvs config)
     untrusted_angle: str = "neutral"    # neutral, psi untrusted: "neutral" (90) or "bound"
     untrusted_psi_sigmas: float = 3.0   # the psi interval of "safe" / "bound", in sigma_psi
+    # The outlier gate on (d, psi) of the trust policy (lvs.track.Gate, lvs config "tracking"):
+    # a frame that jumps against the run's track is not trusted until the next frame confirms it.
+    step_gate: bool = True
+    step_gate_sigma: float = 3.0
+    d_step_m: float = 0.035
+    axis_step_m: float = 0.06
+    psi_step_deg: float = 9.0
+    d_rate_m: float = 0.2
+    axis_rate_m: float = 0.45
+    psi_rate_deg: float = 11.0
+    max_gap_frames: int = 10
 
     @property
     def d_h(self) -> float:
@@ -172,12 +183,22 @@ class LaserSensor:
         """Perpendicular distance of the laser midpoint (camera) to the wall."""
         return wall.distance(x + self.camera_x_m * np.cos(psi), y + self.camera_x_m * np.sin(psi))
 
-    def measure(self, x, y, psi, wall: Wall, noise, drop, sigma_px=None, dropout=None, outlier_px=None):
+    def new_gate(self, n: int):
+        """The outlier gate of n runs (``lvs.track.Gate``), or None when ``step_gate`` is off."""
+        if not self.step_gate or self.lvs_policy is None:
+            return None
+        from lvs.track import Gate
+        return Gate(n, self.step_gate_sigma, self.d_step_m, self.axis_step_m, self.psi_step_deg, self.max_gap_frames,
+                    self.d_rate_m, self.axis_rate_m, self.psi_rate_deg)
+
+    def measure(self, x, y, psi, wall: Wall, noise, drop, sigma_px=None, dropout=None, outlier_px=None,
+                gate=None):
         """One LVS frame for arrays of vehicle poses.
 
         ``noise`` (n, 4) standard normals for (u1, v1, u2, v2), ``drop`` (n,) uniforms in
         [0, 1); ``sigma_px``/``dropout`` optional per-run arrays overriding the sensor's;
-        ``outlier_px`` (n, 4) optional centroid displacements (outlier frames, stress campaign).
+        ``outlier_px`` (n, 4) optional centroid displacements (outlier frames, stress campaign);
+        ``gate``: the runs' outlier gate (:meth:`new_gate`, one call per frame in order).
         Returns ``d_hat``, ``psi_hat`` (NaN where invalid), ``valid`` (bool) and the true L1, L2.
         """
         sig = self.sigma_px if sigma_px is None else np.asarray(sigma_px)
@@ -209,6 +230,11 @@ class LaserSensor:
         d_est, psi_est = out["d"], out["psi"]
         if self.lvs_policy is not None:
             d_est, psi_est, trusted = self._policy(out, sig)
+            if gate is not None:
+                f = self.fields(out, sig)
+                confirmed, _ = gate.update(valid, f["d"], f["d_axis"], f["psi"], f["sigma_d"], f["sigma_d_axis"],
+                                           f["sigma_psi"])
+                trusted = trusted & confirmed
             valid &= trusted
         d_hat = np.where(valid, d_est, np.nan)
         psi_hat = np.where(valid, psi_est, np.nan)

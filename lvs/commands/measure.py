@@ -92,6 +92,7 @@ def run(args):
     tracker = Tracker(cfg.tracking)
     seq = bool(args.video or args.camera is not None
                or any(Path(p).is_dir() for p in args.paths))
+    gate = control.new_gate(cfg) if controller is not None and seq else None
     try:
         from fuzzygen.cliutil import progress
 
@@ -100,12 +101,14 @@ def run(args):
                 m = failed(fail[0], fail[1], name, idx)
             else:
                 m = meas.measure(img, name, idx)
+            # frames of a directory are in name order; their position in it is
+            # the frame number for the tracker and the gate
+            pos = idx if (args.video or args.camera is not None) else n
             if seq:
-                # frames of a directory are in name order; their position in
-                # it is the frame number for the tracker
-                tracker.update(m, idx if (args.video or args.camera is not None) else n)
+                tracker.update(m, pos)
             if controller is not None:
-                inputs = control.to_step_inputs(m, cfg)
+                # the outlier gate of the trust policy runs over a sequence only
+                inputs = control.gated_step_inputs(m, gate, pos, cfg)
                 rm, lm, vm = control.step(controller, inputs, depth, depth_ref)
                 m.extra.update(inputs)
                 m.extra.update({"depth_m": depth, "depth_ref_m": depth_ref, "rm_us": rm, "lm_us": lm, "vm_us": vm})

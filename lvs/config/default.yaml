@@ -257,3 +257,21 @@ tracking:
   max_step_fraction: 0.05
   reacquire_frames: 3
   max_gap_frames: 10
+  # The outlier gate of the trust policy (lvs.track.Gate; README "Trust policy"): with
+  # --control over a sequence, a frame whose d, d_axis or psi jumps against the track by more
+  # than the change the vehicle can make per frame (d_step_m, axis_step_m, psi_step_deg: the
+  # largest second differences per frame of the simulated campaign's true values at the
+  # controller's 5 Hz, 0.031 m, 0.055 m (p99.9) and 8.0 deg, rounded up) plus step_gate_sigma
+  # sigmas is sent with lvs_valid false until the next frame confirms it; so is the first
+  # frame of a track. Against a lone candidate frame (no rate known) the allowance is the
+  # change per frame instead (d_rate_m, axis_rate_m, psi_rate_deg: the largest first
+  # differences, 0.17 m, 0.43 m and 10.2 deg, rounded up). max_gap_frames frames without an
+  # accepted one drop the track.
+  step_gate: true
+  step_gate_sigma: 3.0
+  d_step_m: 0.035
+  axis_step_m: 0.06
+  psi_step_deg: 9.0
+  d_rate_m: 0.2
+  axis_rate_m: 0.45
+  psi_rate_deg: 11.0
