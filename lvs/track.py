@@ -165,9 +165,10 @@ class Gate:
     def _innov(self, x, s, px, ps, allow):
         import numpy as np
 
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore", divide="ignore"):
             excess = np.maximum(np.abs(x - px) - allow, 0.0)
-            nu = excess / np.sqrt(s * s + ps * ps)
+            # within the allowance: 0 (also for noise-free values, sigma 0)
+            nu = np.where(excess > 0, excess / np.sqrt(s * s + ps * ps), 0.0)
         return np.max(np.where(np.isfinite(nu), nu, np.inf), axis=1)
 
     def update(self, ok, d, d_axis, psi, sigma_d, sigma_d_axis, sigma_psi, frame=None):

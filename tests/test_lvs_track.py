@@ -151,3 +151,12 @@ def test_step_gate_config_is_validated():
     for key, value in (("step_gate", "yes"), ("psi_step_deg", 0), ("step_gate_sigma", -1)):
         with pytest.raises(ConfigError, match=key):
             load_config(overrides={"tracking": {key: value}})
+
+
+def test_gate_trusts_noise_free_values_within_the_allowance():
+    d, da, ps, _, _, _ = _seq()
+    t = _run(Gate(1), d, da, ps, 0.0, 0.0, 0.0)
+    assert not t[0] and t[1:].all()
+    ps = ps.copy()
+    ps[9] += 10.0                                            # beyond psi_step_deg with sigma 0
+    assert not _run(Gate(1), d, da, ps, 0.0, 0.0, 0.0)[9]
