@@ -192,7 +192,9 @@ def gated_step_inputs(measurement, gate, frame=None, config=None):
     """:func:`to_step_inputs` of one frame of a sequence, through the outlier gate.
 
     ``lvs_valid`` is also False while the gate does not trust the frame (a jump against the
-    track, or the first frame of a track, until the next frame confirms it). Returns the
+    track, until the next frame confirms it); a frame with no track to test it against (the
+    first of a sequence or after ``max_gap_frames`` lost ones) keeps its distance and is sent
+    with ``psi_hat_deg = 90``. Returns the
     inputs dict with ``gate_innovation`` (NaN where the frame was not tested) added.
     """
     inputs = to_step_inputs(measurement, config)
@@ -201,7 +203,9 @@ def gated_step_inputs(measurement, gate, frame=None, config=None):
     g = lambda k: _get(measurement, k)  # noqa: E731
     trusted, nu = gate.update(_status(measurement) == st.OK, g("d"), g("d_axis"), g("psi"), g("sigma_d"),
                               g("sigma_d_axis"), g("sigma_psi"), frame)
-    inputs["lvs_valid"] = bool(inputs["lvs_valid"] and trusted[0])
+    if gate.fresh[0]:      # no track to test it against: the distance is sent, the angle is not
+        inputs["psi_hat_deg"] = 90.0
+    inputs["lvs_valid"] = bool(inputs["lvs_valid"] and (trusted[0] or gate.fresh[0]))
     return {**inputs, "gate_innovation": float(nu[0])}
 
 

@@ -113,7 +113,8 @@ class Gate:
 
     Each sequence is in one of three states (README "Trust policy"):
 
-    * ``NONE`` -- no track. A usable frame becomes the *candidate* and is not trusted.
+    * ``NONE`` -- no track. A usable frame becomes the *candidate* and is not trusted
+      (``fresh``).
     * ``CANDIDATE`` (no track yet) -- a usable frame that agrees with the candidate starts the
       track from both and is trusted; one that does not replaces the candidate.
     * ``TRACK`` -- predicted from the last two accepted frames (constant rate; constant from
@@ -126,7 +127,10 @@ class Gate:
       the candidate (and not the track) starts a new track from both (a new wall). After
       ``max_gap_frames`` frames without an accepted one the track is dropped (``NONE``).
 
-    So a single outlier frame is never trusted, and the first frame of a track waits one frame.
+    So a single outlier frame against a track is never trusted. A frame with no track to test
+    it against (``NONE`` or ``CANDIDATE`` before it; :attr:`fresh` after :meth:`update`) is not
+    trusted either, but the trust policy passes its distance on with psi = 90 deg (a wall first
+    seen close must not wait a frame to be braked for; its angle waits for confirmation).
 
     Parameters
     ----------
@@ -154,6 +158,7 @@ class Gate:
         self.cx, self.cs = nan.copy(), nan.copy()
         self.cf = np.full(self.n, -10 ** 9)
         self.state = np.zeros(self.n, dtype=np.int8)
+        self.fresh = np.zeros(self.n, dtype=bool)
         self.frame = -1
 
     @classmethod
@@ -223,4 +228,7 @@ class Gate:
         self.cf = np.where(become_c, f, self.cf)
         self.state = np.where(trusted, self.TRACK, np.where(become_c & ~track, self.CANDIDATE, self.state))
         innovation = np.where(ok & track, nu_t, np.where(ok & has_c, nu_c, np.nan))
+        # a usable frame with no track to test it against (the first sighting, or the first
+        # after max_gap_frames lost ones): its distance is passed on, its angle not (fresh)
+        self.fresh = become_c & ~track
         return trusted, innovation

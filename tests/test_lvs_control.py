@@ -214,7 +214,9 @@ def test_gated_step_inputs_hold_back_an_outlier_frame():
         recs.append({"status": "ok", "d": d, "sigma_d": 0.003, "psi": psi, "sigma_psi": 1.0, "d_axis": d,
                      "sigma_d_axis": 0.002, "L1": d, "L2": d})
     out = [control.gated_step_inputs(r, gate, k, CFG) for k, r in enumerate(recs)]
-    assert [o["lvs_valid"] for o in out] == [False, True, True, True, True, False, True, True]
+    # frame 0 has no track to test it against: its distance goes, its angle does not (90 deg)
+    assert [o["lvs_valid"] for o in out] == [True, True, True, True, True, False, True, True]
+    assert out[0]["psi_hat_deg"] == 90.0 and out[1]["psi_hat_deg"] == 88.0
     assert out[5]["gate_innovation"] > CFG.tracking.step_gate_sigma
     assert all(control.to_step_inputs(r, CFG)["lvs_valid"] for r in recs)   # the frame alone looks fine
     assert control.gated_step_inputs(recs[5], None, 0, CFG)["lvs_valid"] is True

@@ -80,17 +80,21 @@ def _seq(n=30, d0=1.0, rate=-0.02, psi=80.0, sd=0.002, sp=0.7):
     return d, d / math.sin(math.radians(psi)), np.full(n, psi), sd, sd, sp
 
 
-def _run(gate, d, da, ps, sd, sda, sp, ok=None):
+def _run(gate, d, da, ps, sd, sda, sp, ok=None, fresh=None):
     out = []
     for k in range(d.size):
         t, nu = gate.update(True if ok is None else ok[k], d[k], da[k], ps[k], sd, sda, sp)
         out.append(bool(t[0]))
+        if fresh is not None:
+            fresh.append(bool(gate.fresh[0]))
     return np.array(out)
 
 
 def test_gate_trusts_a_smooth_track_after_its_first_frame():
-    t = _run(Gate(1), *_seq())
+    fresh = []
+    t = _run(Gate(1), *_seq(), fresh=fresh)
     assert not t[0] and t[1:].all()
+    assert fresh[0] and not any(fresh[1:])                   # the first: no track to test it against
 
 
 def test_gate_never_trusts_a_single_outlier():
@@ -120,8 +124,10 @@ def test_gate_drops_a_stale_track_and_waits_for_confirmation():
     ok = np.ones(40, dtype=bool)
     ok[10:22] = False                                         # 12 lost frames > max_gap_frames 10
     g = Gate(1, max_gap_frames=10)
-    t = _run(g, d, da, ps, sd, sda, sp, ok)
+    fresh = []
+    t = _run(g, d, da, ps, sd, sda, sp, ok, fresh)
     assert not t[10:23].any() and t[23:].all()
+    assert fresh[22] and not any(fresh[1:22]) and not any(fresh[23:])
     ok[10:22], ok[10:15] = True, False                        # 5 lost frames: the track holds
     t = _run(Gate(1, max_gap_frames=10), d, da, ps, sd, sda, sp, ok)
     assert t[15] and t[16:].all()

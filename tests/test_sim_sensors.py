@@ -204,8 +204,8 @@ def test_sensor_gate_holds_back_one_moved_dot():
         d_hat, p_hat, valid, _, _ = s.measure(X, Y, H, wall, rng.standard_normal((n, 4)), np.ones(n),
                                               outlier_px=moved, gate=gate)
         raw = s.measure(X, Y, H, wall, rng.standard_normal((n, 4)), np.ones(n), outlier_px=moved)[2]
-        if k == 0:
-            assert not valid.any() and raw.all()       # a track's first frame waits for the next
+        if k == 0:                                     # no track yet: distance sent, angle not
+            assert valid.all() and raw.all() and np.all(p_hat == 90.0)
         elif k == 6:
             assert not valid.any() and raw.all()       # plausible alone, held back by the gate
         else:

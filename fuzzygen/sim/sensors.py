@@ -234,7 +234,9 @@ class LaserSensor:
                 f = self.fields(out, sig)
                 confirmed, _ = gate.update(valid, f["d"], f["d_axis"], f["psi"], f["sigma_d"], f["sigma_d_axis"],
                                            f["sigma_psi"])
-                trusted = trusted & confirmed
+                # a frame with no track yet: its distance is sent, its angle is not (90 deg)
+                psi_est = np.where(gate.fresh, 90.0, psi_est)
+                trusted = trusted & (confirmed | gate.fresh)
             valid &= trusted
         d_hat = np.where(valid, d_est, np.nan)
         psi_hat = np.where(valid, psi_est, np.nan)
