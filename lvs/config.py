@@ -190,6 +190,9 @@ class Control:
     max_sigma_psi_deg: float = 2.0
     max_sigma_d_m: float = 0.05
     psi_policy: str = "neutral"
+    untrusted_distance: str = "axial"
+    untrusted_angle: str = "neutral"
+    untrusted_psi_sigmas: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -201,6 +204,14 @@ class Tracking:
     max_step_fraction: float = 0.05
     reacquire_frames: int = 3
     max_gap_frames: int = 10
+    step_gate: bool = True
+    step_gate_sigma: float = 3.0
+    d_step_m: float = 0.035
+    axis_step_m: float = 0.06
+    psi_step_deg: float = 9.0
+    d_rate_m: float = 0.2
+    axis_rate_m: float = 0.45
+    psi_rate_deg: float = 11.0
 
 
 @dataclass(frozen=True)
@@ -477,10 +488,26 @@ def from_dict(data):
         raise ConfigError("control.psi_policy must be 'invalidate' or 'neutral'")
     _num(ctl.max_sigma_psi_deg, "control.max_sigma_psi_deg", True)
     _num(ctl.max_sigma_d_m, "control.max_sigma_d_m", True)
+    if ctl.untrusted_distance not in ("axial", "safe"):
+        raise ConfigError("control.untrusted_distance must be 'axial' or 'safe'")
+    if ctl.untrusted_angle not in ("neutral", "bound"):
+        raise ConfigError("control.untrusted_angle must be 'neutral' or 'bound'")
+    try:
+        k = float(ctl.untrusted_psi_sigmas)
+    except (TypeError, ValueError):
+        k = math.nan
+    if not k >= 0:
+        raise ConfigError("control.untrusted_psi_sigmas must be a number >= 0 (.inf: the whole "
+                          f"psi range), got {ctl.untrusted_psi_sigmas!r}")
 
     trk = _section(data, "tracking", Tracking)
     _num(trk.gate_sigma, "tracking.gate_sigma", True)
     _num(trk.max_step_fraction, "tracking.max_step_fraction", True)
+    if not isinstance(trk.step_gate, bool):
+        raise ConfigError("tracking.step_gate must be true or false")
+    for name in ("step_gate_sigma", "d_step_m", "axis_step_m", "psi_step_deg", "d_rate_m", "axis_rate_m",
+                 "psi_rate_deg"):
+        _num(getattr(trk, name), f"tracking.{name}", True)
     for name in ("reacquire_frames", "max_gap_frames"):
         if not isinstance(getattr(trk, name), int) or getattr(trk, name) < 1:
             raise ConfigError(f"tracking.{name} must be a positive integer")

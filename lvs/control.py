@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from . import status as st
 from .config import load_config
 from .errors import ControlError
@@ -17,7 +19,7 @@ from .errors import ControlError
 STEP_KEYS = ("d_hat_m", "psi_hat_deg", "lvs_valid")
 
 #: Extra record fields written by ``lvs measure --control``.
-PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_valid", "depth_m", "depth_ref_m", "rm_us", "lm_us", "vm_us")
+PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_valid", "gate_innovation", "depth_m", "depth_ref_m", "rm_us", "lm_us", "vm_us")
 
 
 def _get(m, key):
@@ -32,6 +34,90 @@ def _get(m, key):
 
 def _status(m):
     return m.get("status") if isinstance(m, dict) else getattr(m, "status", None)
+
+
+def _trusted(val, sig, limit, ok=True):
+    """Element-wise: value and sigma finite and sigma within limit (and ok)."""
+    val, sig = np.asarray(val, dtype=float), np.asarray(sig, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.asarray(ok, dtype=bool) & np.isfinite(val) & np.isfinite(sig) & (sig <= limit)
+
+
+def safe_distance(L1, L2, psi, sigma_psi, k, psi_range=(20.0, 160.0)):
+    """The distance to the wall that is safe when the angle is not trusted (element-wise).
+
+    The wall is at ``L_i sin(psi)`` from laser i; with psi only known to lie within
+    ``psi +- k sigma_psi`` (clipped to ``psi_range``, the angles a wall can be seen at; the whole
+    range where psi or its sigma is not finite or ``k`` is infinite) the smallest distance it
+    can be at is ``min(L1, L2)`` times the smallest ``sin`` over that interval (an endpoint:
+    sin is concave on 0..180 deg). Never more than the axial distance ``(L1 + L2) / 2``, which
+    at 30 deg is twice the true distance.
+    """
+    lo_r, hi_r = float(psi_range[0]), float(psi_range[1])
+    psi, sig = np.asarray(psi, dtype=float), np.asarray(sigma_psi, dtype=float)
+    with np.errstate(invalid="ignore"):
+        known = np.isfinite(psi) & np.isfinite(sig) & np.isfinite(k)
+        w = np.where(known, k * np.where(known, sig, 0.0), 0.0)
+        lo = np.where(known, np.clip(psi - w, lo_r, hi_r), lo_r)
+        hi = np.where(known, np.clip(psi + w, lo_r, hi_r), hi_r)
+        s_min = np.minimum(np.sin(np.radians(lo)), np.sin(np.radians(hi)))
+        return np.fmin(np.asarray(L1, dtype=float), np.asarray(L2, dtype=float)) * s_min
+
+
+def safe_angle(psi, sigma_psi, k):
+    """The angle that is safe to act on when psi is not trusted (element-wise): of the interval
+    ``psi +- k sigma_psi`` the end nearest to 90 deg, 90 deg (no yaw action) when the interval
+    holds 90 or psi is not finite."""
+    psi, sig = np.asarray(psi, dtype=float), np.asarray(sigma_psi, dtype=float)
+    with np.errstate(invalid="ignore"):
+        w = k * sig
+        out = np.where(psi - w > 90.0, psi - w, np.where(psi + w < 90.0, psi + w, 90.0))
+        return np.where(np.isfinite(out), out, 90.0)
+
+
+def trust(ok, d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2, control, psi_range=(20.0, 160.0)):
+    """The trust policy: what the controller's step receives (element-wise over arrays).
+
+    This one function is used by :func:`to_step_inputs` (``lvs measure --control``) and by the
+    simulation's sensor model (``fuzzygen.sim.sensors.LaserSensor``), so the campaigns measure
+    the policy the tool ships.
+
+    Parameters
+    ----------
+    ok : bool or ndarray
+        The frame has both dots and passed the plausibility limits (status ok).
+    d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2 : float or ndarray
+        Distance (m), angle (deg), axial distance (m), laser ranges (m) and their sigmas.
+    control : object
+        With ``max_sigma_psi_deg``, ``max_sigma_d_m`` and ``psi_policy`` (``lvs.config.Control``).
+    psi_range : (float, float)
+        The angles a wall can be seen at (``limits.psi_min_deg``, ``limits.psi_max_deg``).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``d_hat_m``, ``psi_hat_deg`` (finite: 0.0 m and 90.0 deg where not valid) and
+        ``lvs_valid`` (bool).
+    """
+    psi_ok = _trusted(psi, sigma_psi, control.max_sigma_psi_deg, ok)
+    d_ok = _trusted(d, sigma_d, control.max_sigma_d_m, ok)
+    axis_ok = _trusted(d_axis, sigma_d_axis, control.max_sigma_d_m, ok)
+    d, psi, d_axis = (np.asarray(x, dtype=float) for x in (d, psi, d_axis))
+    if control.psi_policy == "invalidate":
+        valid = d_ok & psi_ok
+        d_hat, psi_hat = d, psi
+    else:
+        valid = np.where(psi_ok, d_ok, axis_ok)
+        k = float(getattr(control, "untrusted_psi_sigmas", 3.0))
+        safe = getattr(control, "untrusted_distance", "axial") == "safe"
+        d_far = safe_distance(L1, L2, psi, sigma_psi, k, psi_range) if safe else d_axis
+        d_hat = np.where(psi_ok, d, d_far)
+        bound = getattr(control, "untrusted_angle", "neutral") == "bound"
+        psi_hat = np.where(psi_ok, psi, safe_angle(psi, sigma_psi, k) if bound else 90.0)
+    with np.errstate(invalid="ignore"):
+        d_hat = np.where(np.isfinite(d_hat), d_hat, 0.0)
+        psi_hat = np.where(np.isfinite(psi_hat), psi_hat, 90.0)
+    return d_hat, psi_hat, np.asarray(valid, dtype=bool)
 
 
 def validity(measurement, config=None):
@@ -53,8 +139,7 @@ def validity(measurement, config=None):
     ok = _status(measurement) == st.OK
 
     def good(val, sig, limit):
-        v, s = _get(measurement, val), _get(measurement, sig)
-        return ok and math.isfinite(v) and math.isfinite(s) and s <= limit
+        return bool(_trusted(_get(measurement, val), _get(measurement, sig), limit, ok))
 
     return {"d_valid": good("d", "sigma_d", cfg.max_sigma_d_m),
             "psi_valid": good("psi", "sigma_psi", cfg.max_sigma_psi_deg),
@@ -62,14 +147,18 @@ def validity(measurement, config=None):
 
 
 def to_step_inputs(measurement, config=None):
-    """Turn a measurement into the inputs of the controller's step function.
+    """Turn a measurement into the inputs of the controller's step function (:func:`trust`).
 
     With ``control.psi_policy: invalidate`` ``lvs_valid`` is True only when
     the status is ok and both sigma_d and sigma_psi are within their limits.
     With ``neutral`` (the default), a frame whose angle is not trusted but
-    whose axial range is still sends ``d_hat_m = d_axis``,
-    ``psi_hat_deg = 90`` and ``lvs_valid = True`` (treat the wall as
-    perpendicular: no yaw action, distance still regulated).  Invalid
+    whose axial range is still sends ``lvs_valid = True`` with
+    ``d_hat_m = d_axis`` (``control.untrusted_distance: axial``, the default)
+    or the safe distance (``safe``, :func:`safe_distance`: the smaller laser
+    range times the worst-case geometry over ``psi +- untrusted_psi_sigmas
+    sigma_psi`` within the limits' psi range) and ``psi_hat_deg = 90``
+    (``control.untrusted_angle: neutral``, no yaw action) or the end of that
+    interval nearest 90 deg (``bound``, :func:`safe_angle`).  Invalid
     values are replaced by 0.0 m and 90.0 deg so the C side never sees NaN.
 
     Parameters
@@ -83,16 +172,41 @@ def to_step_inputs(measurement, config=None):
         ``d_hat_m`` (float), ``psi_hat_deg`` (float), ``lvs_valid`` (bool).
     """
     cfg = config or load_config()
-    val = validity(measurement, cfg)
-    d, psi = _get(measurement, "d"), _get(measurement, "psi")
-    if val["psi_valid"] or cfg.control.psi_policy == "invalidate":
-        valid = val["d_valid"] and val["psi_valid"]
-    else:
-        d, psi = _get(measurement, "d_axis"), 90.0
-        valid = val["d_axis_valid"]
-    return {"d_hat_m": d if math.isfinite(d) else 0.0,
-            "psi_hat_deg": psi if math.isfinite(psi) else 90.0,
-            "lvs_valid": bool(valid)}
+    g = lambda k: _get(measurement, k)  # noqa: E731
+    d, psi, valid = trust(_status(measurement) == st.OK, g("d"), g("sigma_d"), g("psi"), g("sigma_psi"),
+                          g("d_axis"), g("sigma_d_axis"), g("L1"), g("L2"), cfg.control,
+                          (cfg.limits.psi_min_deg, cfg.limits.psi_max_deg))
+    return {"d_hat_m": float(d), "psi_hat_deg": float(psi), "lvs_valid": bool(valid)}
+
+
+def new_gate(config=None):
+    """The trust policy's outlier gate for one sequence (``lvs.track.Gate``), or None when
+    ``tracking.step_gate`` (or ``tracking.enabled``) is off."""
+    from .track import Gate
+
+    trk = (config or load_config()).tracking
+    return Gate.from_config(1, trk) if trk.enabled and trk.step_gate else None
+
+
+def gated_step_inputs(measurement, gate, frame=None, config=None):
+    """:func:`to_step_inputs` of one frame of a sequence, through the outlier gate.
+
+    ``lvs_valid`` is also False while the gate does not trust the frame (a jump against the
+    track, until the next frame confirms it); a frame with no track to test it against (the
+    first of a sequence or after ``max_gap_frames`` lost ones) keeps its distance and is sent
+    with ``psi_hat_deg = 90``. Returns the
+    inputs dict with ``gate_innovation`` (NaN where the frame was not tested) added.
+    """
+    inputs = to_step_inputs(measurement, config)
+    if gate is None:
+        return {**inputs, "gate_innovation": float("nan")}
+    g = lambda k: _get(measurement, k)  # noqa: E731
+    trusted, nu = gate.update(_status(measurement) == st.OK, g("d"), g("d_axis"), g("psi"), g("sigma_d"),
+                              g("sigma_d_axis"), g("sigma_psi"), frame)
+    if gate.fresh[0]:      # no track to test it against: the distance is sent, the angle is not
+        inputs["psi_hat_deg"] = 90.0
+    inputs["lvs_valid"] = bool(inputs["lvs_valid"] and (trusted[0] or gate.fresh[0]))
+    return {**inputs, "gate_innovation": float(nu[0])}
 
 
 def load_controller(path):

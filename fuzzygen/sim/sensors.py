@@ -133,14 +133,33 @@ class LaserSensor:
     psi_min_deg: float = 20.0       # LVS plausibility window on the measured psi_hat
     psi_max_deg: float = 160.0
     dropout: float = 0.0            # probability that a frame has a dot missing
-    # The LVS tool's own trust policy (lvs/control.py): None = off (raw geometry);
-    # "invalidate" = lvs_valid False when sigma_psi > max_sigma_psi_deg or sigma_d > max_sigma_d_m;
-    # "neutral" (default, as the lvs tool's default config) = an untrusted angle sends
-    # psi_hat = 90 and d_hat = (L1 + L2) / 2 instead.
-    # sigma_psi, sigma_d: first-order propagation of sigma_px (no angle prior).
+    # The LVS tool's own trust policy, applied by its own code (lvs.control.trust): None = off
+    # (raw geometry); "invalidate" = lvs_valid False when sigma_psi > max_sigma_psi_deg or
+    # sigma_d > max_sigma_d_m; "neutral" (default, as the lvs tool's default config) = an
+    # untrusted angle sends psi_hat = 90 and d_hat = (L1 + L2) / 2 instead (untrusted_distance
+    # "safe": min(L1, L2) times the worst-case sin(psi) over psi_hat +- untrusted_psi_sigmas
+    # sigma_psi within psi_min_deg..psi_max_deg; untrusted_angle "bound": the end of that
+    # interval nearest 90 deg).
+    # The thresholds default to lvs/config/default.yaml's (control section; a test checks).
+    # sigma_psi, sigma_d: first-order propagation of sigma_px (no angle prior) -- the sensor
+    # model is the simulation's, the decision taken on it is lvs's.
     lvs_policy: str | None = "neutral"
     max_sigma_psi_deg: float = 2.0
     max_sigma_d_m: float = 0.05
+    untrusted_distance: str = "axial"   # neutral, psi untrusted: "axial" or "safe" (lvs config)
+    untrusted_angle: str = "neutral"    # neutral, psi untrusted: "neutral" (90) or "bound"
+    untrusted_psi_sigmas: float = 3.0   # the psi interval of "safe" / "bound", in sigma_psi
+    # The outlier gate on (d, psi) of the trust policy (lvs.track.Gate, lvs config "tracking"):
+    # a frame that jumps against the run's track is not trusted until the next frame confirms it.
+    step_gate: bool = True
+    step_gate_sigma: float = 3.0
+    d_step_m: float = 0.035
+    axis_step_m: float = 0.06
+    psi_step_deg: float = 9.0
+    d_rate_m: float = 0.2
+    axis_rate_m: float = 0.45
+    psi_rate_deg: float = 11.0
+    max_gap_frames: int = 10
 
     @property
     def d_h(self) -> float:
@@ -164,12 +183,22 @@ class LaserSensor:
         """Perpendicular distance of the laser midpoint (camera) to the wall."""
         return wall.distance(x + self.camera_x_m * np.cos(psi), y + self.camera_x_m * np.sin(psi))
 
-    def measure(self, x, y, psi, wall: Wall, noise, drop, sigma_px=None, dropout=None, outlier_px=None):
+    def new_gate(self, n: int):
+        """The outlier gate of n runs (``lvs.track.Gate``), or None when ``step_gate`` is off."""
+        if not self.step_gate or self.lvs_policy is None:
+            return None
+        from lvs.track import Gate
+        return Gate(n, self.step_gate_sigma, self.d_step_m, self.axis_step_m, self.psi_step_deg, self.max_gap_frames,
+                    self.d_rate_m, self.axis_rate_m, self.psi_rate_deg)
+
+    def measure(self, x, y, psi, wall: Wall, noise, drop, sigma_px=None, dropout=None, outlier_px=None,
+                gate=None):
         """One LVS frame for arrays of vehicle poses.
 
         ``noise`` (n, 4) standard normals for (u1, v1, u2, v2), ``drop`` (n,) uniforms in
         [0, 1); ``sigma_px``/``dropout`` optional per-run arrays overriding the sensor's;
-        ``outlier_px`` (n, 4) optional centroid displacements (outlier frames, stress campaign).
+        ``outlier_px`` (n, 4) optional centroid displacements (outlier frames, stress campaign);
+        ``gate``: the runs' outlier gate (:meth:`new_gate`, one call per frame in order).
         Returns ``d_hat``, ``psi_hat`` (NaN where invalid), ``valid`` (bool) and the true L1, L2.
         """
         sig = self.sigma_px if sigma_px is None else np.asarray(sigma_px)
@@ -201,15 +230,25 @@ class LaserSensor:
         d_est, psi_est = out["d"], out["psi"]
         if self.lvs_policy is not None:
             d_est, psi_est, trusted = self._policy(out, sig)
+            if gate is not None:
+                f = self.fields(out, sig)
+                confirmed, _ = gate.update(valid, f["d"], f["d_axis"], f["psi"], f["sigma_d"], f["sigma_d_axis"],
+                                           f["sigma_psi"])
+                # a frame with no track yet: its distance is sent, its angle is not (90 deg)
+                psi_est = np.where(gate.fresh, 90.0, psi_est)
+                trusted = trusted & (confirmed | gate.fresh)
             valid &= trusted
         d_hat = np.where(valid, d_est, np.nan)
         psi_hat = np.where(valid, psi_est, np.nan)
         return d_hat, psi_hat, valid, L1, L2
 
-    def _policy(self, out, sig):
-        """The LVS control policy on one frame (see the ``lvs_policy`` field)."""
-        if self.lvs_policy not in ("invalidate", "neutral"):
-            raise ValueError("lvs_policy must be None, 'invalidate' or 'neutral'")
+    def fields(self, out, sig) -> dict:
+        """The LVS record fields of frames (arrays): L1, L2, d, psi and the sensor model's sigmas.
+
+        ``sigma_psi`` (deg), ``sigma_d`` and ``sigma_d_axis`` (m) are the first-order
+        propagation of ``sig`` px per centroid coordinate (no angle prior); ``d_axis`` is
+        (L1 + L2) / 2. Keys as in ``lvs.measure.Measurement``.
+        """
         L1, L2 = out["L1"], out["L2"]
         k1 = self.fx_px * math.hypot(self.right_y_m, self.laser_z_m)
         k2 = self.fx_px * math.hypot(self.left_y_m, self.laser_z_m)
@@ -222,15 +261,23 @@ class LaserSensor:
         s_mid = 0.5 * s_delta
         var_sin = (np.cos(psi) * s_psi) ** 2 + 0.5 * (np.sin(psi) * s_psi ** 2) ** 2
         s_d = np.sqrt(mid * mid * var_sin + np.sin(psi) ** 2 * s_mid ** 2)
-        with np.errstate(invalid="ignore"):
-            psi_ok = np.degrees(s_psi) <= self.max_sigma_psi_deg
-            d_ok = s_d <= self.max_sigma_d_m
-            axis_ok = s_mid <= self.max_sigma_d_m
-        if self.lvs_policy == "invalidate":
-            return out["d"], out["psi"], psi_ok & d_ok
-        d = np.where(psi_ok, out["d"], mid)
-        p = np.where(psi_ok, out["psi"], 90.0)
-        return d, p, np.where(psi_ok, d_ok, axis_ok)
+        return {"L1": L1, "L2": L2, "d": out["d"], "sigma_d": s_d, "psi": out["psi"],
+                "sigma_psi": np.degrees(s_psi), "d_axis": mid, "sigma_d_axis": s_mid}
+
+    def _policy(self, out, sig):
+        """The LVS control policy on one frame (see the ``lvs_policy`` field): lvs.control.trust."""
+        if self.lvs_policy not in ("invalidate", "neutral"):
+            raise ValueError("lvs_policy must be None, 'invalidate' or 'neutral'")
+        from types import SimpleNamespace
+
+        from lvs import control
+        f = self.fields(out, sig)
+        ctl = SimpleNamespace(max_sigma_psi_deg=self.max_sigma_psi_deg, max_sigma_d_m=self.max_sigma_d_m,
+                              psi_policy=self.lvs_policy, untrusted_psi_sigmas=self.untrusted_psi_sigmas,
+                              untrusted_distance=self.untrusted_distance, untrusted_angle=self.untrusted_angle)
+        ok = np.ones(np.shape(f["L1"]), dtype=bool)
+        return control.trust(ok, f["d"], f["sigma_d"], f["psi"], f["sigma_psi"], f["d_axis"], f["sigma_d_axis"],
+                             f["L1"], f["L2"], ctl, (self.psi_min_deg, self.psi_max_deg))
 
     def with_(self, **kw) -> "LaserSensor":
         from dataclasses import replace

@@ -231,6 +231,19 @@ control:
   # neutral is the default: with invalidate, sigma_psi (growing as L^2) keeps the wall
   # undetected until ~0.4 m at 0.2 px of noise, too late to brake (docs/simulation.md).
   psi_policy: neutral
+  # With neutral, what a frame whose psi is not trusted sends (README "Trust policy"):
+  # untrusted_distance: "axial" = (L1 + L2) / 2, which is d / sin(psi) (+100 % at a wall met
+  # at 30 deg); "safe" = min(L1, L2) times the smallest sin(psi) over
+  # psi +- untrusted_psi_sigmas * sigma_psi (clipped to limits.psi_min_deg..psi_max_deg;
+  # .inf = the whole range). untrusted_angle: "neutral" = 90 deg (no yaw action); "bound" =
+  # the end of that interval nearest 90 deg (90 when it holds 90).
+  # axial / neutral stay the defaults: with the step's CRUISE/AVOID not holding heading, safe
+  # gave 8-17 collisions in 1,000 baseline runs of the stress campaign (seeds 30001-31000,
+  # none with axial): an under-estimated distance backs the vehicle off to ranges where psi
+  # stays untrusted, it yaws away unchecked and loses the wall (README, Deviations).
+  untrusted_distance: axial
+  untrusted_angle: neutral
+  untrusted_psi_sigmas: 3.0
 
 tracking:
   # lvs measure over a sequence (a directory, a video, a camera) gates each
@@ -244,3 +257,21 @@ tracking:
   max_step_fraction: 0.05
   reacquire_frames: 3
   max_gap_frames: 10
+  # The outlier gate of the trust policy (lvs.track.Gate; README "Trust policy"): with
+  # --control over a sequence, a frame whose d, d_axis or psi jumps against the track by more
+  # than the change the vehicle can make per frame (d_step_m, axis_step_m, psi_step_deg: the
+  # largest second differences per frame of the simulated campaign's true values at the
+  # controller's 5 Hz, 0.031 m, 0.055 m (p99.9) and 8.0 deg, rounded up) plus step_gate_sigma
+  # sigmas is sent with lvs_valid false until the next frame confirms it; so is the first
+  # frame of a track. Against a lone candidate frame (no rate known) the allowance is the
+  # change per frame instead (d_rate_m, axis_rate_m, psi_rate_deg: the largest first
+  # differences, 0.17 m, 0.43 m and 10.2 deg, rounded up). max_gap_frames frames without an
+  # accepted one drop the track.
+  step_gate: true
+  step_gate_sigma: 3.0
+  d_step_m: 0.035
+  axis_step_m: 0.06
+  psi_step_deg: 9.0
+  d_rate_m: 0.2
+  axis_rate_m: 0.45
+  psi_rate_deg: 11.0
