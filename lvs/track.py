@@ -167,6 +167,17 @@ class Gate:
         return cls(n, tracking.step_gate_sigma, tracking.d_step_m, tracking.axis_step_m, tracking.psi_step_deg,
                    tracking.max_gap_frames, tracking.d_rate_m, tracking.axis_rate_m, tracking.psi_rate_deg)
 
+    @staticmethod
+    def _axis_slope(x):
+        """|d(d_axis)/d(psi)| per radian at the (d, ., psi) rows of ``x`` (0 where unknown)."""
+        import numpy as np
+
+        with np.errstate(invalid="ignore"):
+            r = np.radians(x[:, 2])
+            sin = np.maximum(np.abs(np.sin(r)), 0.1)
+            slope = np.abs(x[:, 0] * np.cos(r)) / (sin * sin)
+        return np.where(np.isfinite(slope), slope, 0.0)
+
     def _innov(self, x, s, px, ps, allow):
         import numpy as np
 
@@ -207,8 +218,17 @@ class Gate:
         g_c = (f - self.cf).astype(float)[:, None]
         # against the track: the change of rate allowed over g frames (step g^2); against a lone
         # candidate (no rate known): the rate allowed (rate g)
-        nu_t = self._innov(x, s, px, ps, np.where(two, self.step * g_t * g_t, self.rate * g_t))
-        nu_c = self._innov(x, s, self.cx, self.cs, self.rate * g_c)
+        allow_t = np.where(two, self.step * g_t * g_t, self.rate * g_t)
+        allow_c = self.rate * g_c
+        # d_axis = d / sin(psi) follows psi: a change of psi within its allowance moves it by up
+        # to |d cos(psi) / sin(psi)^2| per radian (0 at a perpendicular wall, where d_axis is
+        # what catches one moved dot; about 1.5 d at psi = 140 deg)
+        allow_t = allow_t.copy()
+        allow_c = allow_c.copy()
+        allow_t[:, 1] += self._axis_slope(px) * np.radians(allow_t[:, 2])
+        allow_c[:, 1] += self._axis_slope(self.cx) * np.radians(allow_c[:, 2])
+        nu_t = self._innov(x, s, px, ps, allow_t)
+        nu_c = self._innov(x, s, self.cx, self.cs, allow_c)
         track = self.state == self.TRACK
         has_c = np.isfinite(self.cx[:, 0])
         accept = ok & track & (nu_t <= self.gate)
