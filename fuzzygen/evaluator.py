@@ -116,6 +116,8 @@ _FAST_BLOCK = 1536
 
 #: Points x universe samples per block on the segment path (its (points x n) temporaries).
 _SEGMENT_ELEMENTS = 65536
+#: points per block of the mom / som / lom chain path (per point a few (terms x slots) arrays)
+_MAXIMA_BLOCK = 1536
 
 
 # ----------------------------------------------------------------------------------------
@@ -435,6 +437,8 @@ class _Chain:
         self.block = _FAST_BLOCK
         self.lo, self.hi, self.p0, self.p1 = lo, hi, p0, p1
         self.fall_len = hi - p0 + 1
+        self.mmax = mo.max(axis=1)
+        self.x_prefix = np.concatenate(([0.0], np.cumsum(x.astype(np.longdouble))))
         self.m_flat = mo.ravel()
         self.dm_flat = np.concatenate([out.dm[order], np.ones((T, 1))], axis=1).ravel()
 
@@ -566,7 +570,7 @@ class _OutputVar:
         # searchsorted(values, 0, 'right'): used where the cut is exactly 0
         self.run_right0 = (np.array([np.searchsorted(v, 0.0, side="right") for v in vals],
                                     dtype=np.intp)[:, None] if runs else None)
-        self.chain = _Chain.build(self) if self.method == "centroid" else None
+        self.chain = _Chain.build(self) if self.method in ("centroid", "mom", "som", "lom") else None
         # Trapezoid sums on the universe as one product F @ W: column 0 the area, column 1 the
         # first moment about x[0] (segment j: dx^2 (F_j + 2 F_j+1) / 6 + (x_j - x_0) area_j).
         xs, d = x - x[0], np.diff(x)
@@ -608,12 +612,15 @@ class _OutputVar:
         # The fast path works on (rows x points) arrays; numpy is much faster while such
         # temporaries stay small (about 100 kB), so it runs on blocks of points.
         P = cuts.shape[1]
-        block = self.chain.block
+        if self.method == "centroid":
+            block, fast = self.chain.block, self._centroid_fast
+        else:
+            block, fast = _MAXIMA_BLOCK, self._maxima_fast
         if P <= block:
-            return self._centroid_fast(cuts)
+            return fast(cuts)
         out = np.empty(P)
         for start in range(0, P, block):
-            out[start:start + block] = self._centroid_fast(cuts[:, start:start + block])
+            out[start:start + block] = fast(cuts[:, start:start + block])
         return out
 
     # -- general path: materialise skfuzzy's upsampled universe and membership per point ----
@@ -632,7 +639,13 @@ class _OutputVar:
             g = tmp[:, :hi - lo]
             np.minimum(cuts[t][:, None], self.m[t, lo:hi], out=g)
             np.maximum(F[:, lo:hi], g, out=F[:, lo:hi])
+        Z, fin = self._crossings(cuts)
+        return F, Z, fin
 
+    def _crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``."""
+        P = cuts.shape[1]
+        n, x = self.n, self.x
         # Crossing points (skfuzzy's _interp_universe_fast): where mf >= cut (mf > 0 for a cut
         # of exactly 0) changes along the universe; one slot per monotone run of each term.
         K = self.run_term.size
@@ -667,7 +680,7 @@ class _OutputVar:
             Z[on_grid | dup] = np.inf
             Z.sort(axis=1)
             fin = np.isfinite(Z)
-        return F, Z, fin
+        return Z, fin
 
     def _general(self, cuts: np.ndarray) -> np.ndarray:
         P = cuts.shape[1]
@@ -822,6 +835,80 @@ class _OutputVar:
         return np.where(b1 == b2, rect,
                         np.where((b1 == 0.0) & (b2 != 0.0), up,
                                  np.where((b2 == 0.0) & (b1 != 0.0), down, gen)))
+
+    # -- fast path: mom / som / lom of a chain of terms ---------------------------------------
+
+    def _maxima_fast(self, cuts: np.ndarray) -> np.ndarray:
+        """mom / som / lom of skfuzzy's upsampled output membership for a chain of terms.
+
+        The largest value on the universe is top_F = max(0, max_t min(cut_t, max mf_t)), and
+        F_i = top_F exactly where some term with cut_t >= top_F has mf_t,i >= top_F: for a
+        unimodal term one index range [a_t, b_t] (two level searches), and in a chain only
+        neighbours' ranges overlap, so the maxima on the universe are a union of sorted ranges,
+        summed with prefix sums (extended precision) minus the neighbours' overlaps. The extra
+        points (cut crossings) are then added as the segment path does: those whose membership
+        equals the overall maximum (which they may exceed by rounding, emptying the universe's
+        share). The same points as :meth:`_general`; mom's sum in another order.
+        """
+        ch = self.chain
+        x, T = self.x, ch.T
+        P = cuts.shape[1]
+        C = cuts[ch.order] if ch.reorder else cuts                  # (T, P) chain order
+        top_f = np.minimum(C, ch.mmax[:, None]).max(axis=0)
+        np.maximum(top_f, 0.0, out=top_f)
+        Z, fin = self._crossings(cuts)
+        rows, cols = np.nonzero(fin)
+        z = Z[rows, cols]
+        # membership at the extra points from the few terms with mf > 0 at either end of their
+        # universe segment, in np.interp's operations (s * (z - x_j) + mf_j)
+        j = np.clip(np.searchsorted(x, z, side="right") - 1, 0, self.n - 2)
+        Cf = np.zeros((T + 1, P))                                    # row T: "no term", cut 0
+        Cf[:T] = C
+        Cf = Cf.ravel()
+        fz = np.zeros(z.size)
+        dz = z - x[j]
+        for col in range(len(ch.sact)):
+            cut = Cf[ch.sact[col][j] * P + rows]
+            lz = np.minimum(cut, ch.sact_s[col][j] * dz + ch.sact_m0[col][j])
+            np.maximum(fz, lz, out=fz)
+        top = top_f.copy()
+        if rows.size:
+            np.maximum.at(top, rows, fz)
+        q = np.broadcast_to(top, (T, P))
+        B = ch.search.buckets(top)[None, :]
+        a = ch.lo[:, None] + ch.search.search(ch.rise_tables, B, q)
+        b = (ch.p0 + ch.fall_len - 1)[:, None] - ch.search.search(ch.fall_tables, B, q)
+        on = (C >= top) & (ch.mmax[:, None] >= top) & (top == top_f) & (top > 0)
+        method = self.method
+        if method == "som":
+            res = np.where(on, x[np.minimum(a, self.n - 1)], np.inf).min(axis=0)
+        elif method == "lom":
+            res = np.where(on, x[np.maximum(b, 0)], -np.inf).max(axis=0)
+        else:
+            sx = ch.x_prefix
+            a0 = np.where(on, a, 0)
+            b1 = np.where(on, b + 1, 0)
+            total = (sx[b1] - sx[a0]).sum(axis=0)
+            count = (b1 - a0).sum(axis=0)
+            if T > 1:
+                # neighbours' ranges overlap on [a_t+1, b_t]
+                both = on[:-1] & on[1:] & (a[1:] <= b[:-1])
+                o0 = np.where(both, a[1:], 0)
+                o1 = np.where(both, b[:-1] + 1, 0)
+                total -= (sx[o1] - sx[o0]).sum(axis=0)
+                count -= (o1 - o0).sum(axis=0)
+        if rows.size:
+            zat = fz == top[rows]
+            if method == "som":
+                np.minimum.at(res, rows[zat], z[zat])
+            elif method == "lom":
+                np.maximum.at(res, rows[zat], z[zat])
+            else:
+                total += np.bincount(rows[zat], weights=z[zat], minlength=P).astype(np.longdouble)
+                count += np.bincount(rows[zat], minlength=P)
+        if method == "mom":
+            res = (total / count).astype(np.float64)
+        return res
 
     # -- fast path: centroid of a chain of terms ----------------------------------------------
 

@@ -697,7 +697,9 @@ def test_segment_path_on_arbitrary_cuts(factory):
     ev = Evaluator.from_control_system(system)
     lines = []
     for out in ev._outputs:
-        assert out.chain is None
+        # the chains among them (triangles with mom / som / lom) take the maxima path by
+        # default: the segment path is called directly for every output here
+        assert out.chain is None or out.method in ("mom", "som", "lom")
         var = next(c for c in system.consequents if c.label == out.name)
         P = 1500
         pool = np.concatenate([np.unique(out.m), [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12]])
@@ -706,11 +708,53 @@ def test_segment_path_on_arbitrary_cuts(factory):
         cuts[:, rng.uniform(size=P) < 0.3] *= rng.uniform(size=(len(out.labels), 1)) < 0.5
         cuts = cuts[:, ~out.empty(cuts)]
         want = _skfuzzy_defuzz_at_cuts(var, system, cuts, out.labels)
-        seg = out.defuzz(cuts)
+        seg = np.concatenate([out._segmented(cuts[:, s:s + 512]) for s in range(0, cuts.shape[1], 512)])
         gen = out.defuzz(cuts, force_general=True)
         d_seg, d_gen = float(np.max(np.abs(seg - want))), float(np.max(np.abs(gen - want)))
         lines.append(f"{out.name} {d_seg:.2g}")
         assert d_seg <= TOL and d_gen <= TOL, out.name
     line = f"evaluator segment path, arbitrary cuts on {factory.__name__}: max |segment - skfuzzy| = " + ", ".join(lines)
+    print("\n" + line)
+    FIGURES.append(line)
+
+
+def _with_method(factory, method):
+    system = factory()
+    for c in system.consequents:
+        c.defuzzify_method = method
+    return system
+
+
+@pytest.mark.parametrize("factory, method", [(methods_controller, None)]
+                         + [(crowded_output_system, m) for m in ("mom", "som", "lom")]
+                         + [(orientation_controller, m) for m in ("mom", "som", "lom")])
+def test_maxima_path_on_arbitrary_cuts(factory, method):
+    """mom / som / lom of a chain of terms (the maxima path: level searches and prefix sums,
+    no membership on the universe) against skfuzzy's own CrispValueCalculator on cut vectors no
+    rule base produces: ties between terms, cuts equal to sampled membership values (plateaus
+    that start on a universe point), exact 0 and 1, levels above 1; and against the general
+    path."""
+    rng = np.random.default_rng(13)
+    system = factory() if method is None else _with_method(factory, method)
+    ev = Evaluator.from_control_system(system)
+    outs = [o for o in ev._outputs if o.method in ("mom", "som", "lom") and o.chain is not None]
+    assert outs
+    lines = []
+    for out in outs:
+        var = next(c for c in system.consequents if c.label == out.name)
+        L, P = len(out.labels), 1500
+        pool = np.concatenate([np.unique(out.m), [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12, 1.2]])
+        cuts = np.where(rng.uniform(size=(L, P)) < 0.5, rng.choice(pool, (L, P)), rng.uniform(0, 1, (L, P)))
+        cuts[:, rng.uniform(size=P) < 0.3] *= rng.uniform(size=(L, 1)) < 0.5
+        tie = rng.uniform(size=P) < 0.2                  # two terms at the same level
+        cuts[1, tie] = cuts[0, tie]
+        cuts = cuts[:, ~out.empty(cuts)]
+        want = _skfuzzy_defuzz_at_cuts(var, system, cuts, out.labels)
+        fast = out.defuzz(cuts)
+        gen = out.defuzz(cuts, force_general=True)
+        d_fast, d_gen = float(np.max(np.abs(fast - want))), float(np.max(np.abs(gen - want)))
+        lines.append(f"{out.name} ({out.method}) {d_fast:.2g}")
+        assert d_fast <= TOL and d_gen <= TOL, out.name
+    line = f"evaluator maxima path, arbitrary cuts on {factory.__name__}: max |fast - skfuzzy| = " + ", ".join(lines)
     print("\n" + line)
     FIGURES.append(line)
