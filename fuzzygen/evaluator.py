@@ -646,6 +646,29 @@ class _OutputVar:
         """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``."""
         P = cuts.shape[1]
         n, x = self.n, self.x
+        K = self.run_term.size
+        Z = np.full((P, max(K, 1)), np.inf)
+        pp, kk, z, _ = self._raw_crossings(cuts)
+        if pp.size:
+            Z[pp, kk] = z
+
+        # Merge with the universe like np.union1d: sorted, duplicates (also of universe points)
+        # removed.
+        Z.sort(axis=1)
+        fin = np.isfinite(Z)
+        if fin.any():
+            j = np.searchsorted(x, np.where(fin, Z, x[0]), side="right") - 1
+            on_grid = fin & (j >= 0) & (x[np.clip(j, 0, n - 1)] == Z)
+            dup = np.zeros_like(fin)
+            dup[:, 1:] = fin[:, 1:] & (Z[:, 1:] == Z[:, :-1])
+            Z[on_grid | dup] = np.inf
+            Z.sort(axis=1)
+            fin = np.isfinite(Z)
+        return Z, fin
+
+    def _raw_crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The cut crossings before merging: point, slot, value and universe segment of each."""
+        x = self.x
         # Crossing points (skfuzzy's _interp_universe_fast): where mf >= cut (mf > 0 for a cut
         # of exactly 0) changes along the universe; one slot per monotone run of each term.
         K = self.run_term.size
@@ -661,26 +684,11 @@ class _OutputVar:
         seg = np.where(self.run_inc, first_true - 1, self.run_start + n_true - 1)
         valid = np.where(self.run_inc, (first_true > self.run_start)
                          & (first_true <= self.run_stop), (n_true > 0) & (n_true < length))
-        Z = np.full((P, max(K, 1)), np.inf)
-        if valid.any():
-            kk, pp = np.nonzero(valid)
-            sv = seg[kk, pp]
-            tk = self.run_term[kk]
-            Z[pp, kk] = x[sv] + (c[kk, pp] - self.m[tk, sv]) * self.dx[sv] / self.dm[tk, sv]
-
-        # Merge with the universe like np.union1d: sorted, duplicates (also of universe points)
-        # removed.
-        Z.sort(axis=1)
-        fin = np.isfinite(Z)
-        if fin.any():
-            j = np.searchsorted(x, np.where(fin, Z, x[0]), side="right") - 1
-            on_grid = fin & (j >= 0) & (x[np.clip(j, 0, n - 1)] == Z)
-            dup = np.zeros_like(fin)
-            dup[:, 1:] = fin[:, 1:] & (Z[:, 1:] == Z[:, :-1])
-            Z[on_grid | dup] = np.inf
-            Z.sort(axis=1)
-            fin = np.isfinite(Z)
-        return Z, fin
+        kk, pp = np.nonzero(valid)
+        sv = seg[kk, pp]
+        tk = self.run_term[kk]
+        z = x[sv] + (c[kk, pp] - self.m[tk, sv]) * self.dx[sv] / self.dm[tk, sv]
+        return pp, kk, z, sv
 
     def _general(self, cuts: np.ndarray) -> np.ndarray:
         P = cuts.shape[1]
@@ -856,12 +864,20 @@ class _OutputVar:
         C = cuts[ch.order] if ch.reorder else cuts                  # (T, P) chain order
         top_f = np.minimum(C, ch.mmax[:, None]).max(axis=0)
         np.maximum(top_f, 0.0, out=top_f)
-        Z, fin = self._crossings(cuts)
-        rows, cols = np.nonzero(fin)
-        z = Z[rows, cols]
+        # The extra points need not be sorted here: duplicates change no maximum, minimum or
+        # maximum position (mom removes them among its few maxima below). Those on a universe
+        # point are dropped, as np.union1d does.
+        rows, _, z, j = self._raw_crossings(cuts)
+        off = (z < x[j]) | (z >= x[j + 1])                           # rounded out of its segment
+        if off.any():
+            j = j.copy()
+            j[off] = np.searchsorted(x, z[off], side="right") - 1
+        keep = x[np.clip(j, 0, self.n - 1)] != z
+        if not keep.all():
+            rows, z, j = rows[keep], z[keep], j[keep]
+        j = np.clip(j, 0, self.n - 2)
         # membership at the extra points from the few terms with mf > 0 at either end of their
         # universe segment, in np.interp's operations (s * (z - x_j) + mf_j)
-        j = np.clip(np.searchsorted(x, z, side="right") - 1, 0, self.n - 2)
         Cf = np.zeros((T + 1, P))                                    # row T: "no term", cut 0
         Cf[:T] = C
         Cf = Cf.ravel()
@@ -899,13 +915,19 @@ class _OutputVar:
                 count -= (o1 - o0).sum(axis=0)
         if rows.size:
             zat = fz == top[rows]
+            rz, zz = rows[zat], z[zat]
             if method == "som":
-                np.minimum.at(res, rows[zat], z[zat])
+                np.minimum.at(res, rz, zz)
             elif method == "lom":
-                np.maximum.at(res, rows[zat], z[zat])
+                np.maximum.at(res, rz, zz)
             else:
-                total += np.bincount(rows[zat], weights=z[zat], minlength=P).astype(np.longdouble)
-                count += np.bincount(rows[zat], minlength=P)
+                order = np.lexsort((zz, rz))
+                rz, zz = rz[order], zz[order]
+                first = np.ones(rz.size, dtype=bool)
+                first[1:] = (rz[1:] != rz[:-1]) | (zz[1:] != zz[:-1])
+                rz, zz = rz[first], zz[first]
+                total += np.bincount(rz, weights=zz, minlength=P).astype(np.longdouble)
+                count += np.bincount(rz, minlength=P)
         if method == "mom":
             res = (total / count).astype(np.float64)
         return res
