@@ -237,6 +237,81 @@ def size_for(controller: Controller, percent: float, max_k: int = 8, dtype: str 
     return 0, 0, best
 
 
+@dataclass
+class NdSizing:
+    """What :func:`size_to_tolerance` chose for one controller."""
+
+    points: tuple[int, ...]           # per axis, first input first
+    met: bool                         # every output within its tolerance on the check set
+    worst: dict[str, float]           # per output: largest check-set error / tolerance
+    bytes: int                        # per output table, of the widest dtype the spec asks for
+    tried: int                        # tables sampled and measured
+
+
+def size_to_tolerance(system, controller: Controller, budget: int | None = None) -> NdSizing:
+    """Points per axis (each 2^k + 1) for a controller of 1, 3 or 4 inputs with ``table.tolerance``:
+    greedy, from 3 points per axis, doubling the cells of the axis (or of every axis at once)
+    whose refinement lowers the worst error / tolerance most (where none does, the 99.9th
+    percentile), while one output's table stays within ``budget`` bytes
+    (``table.budget_bytes``, else :data:`fuzzygen.meshgen.DEFAULT_BUDGET`). Errors are the largest
+    on each table's check set (:func:`check_set`), in the spec's dtypes: a sampled maximum, not a
+    bound. Returns the first table that meets every tolerance or, when no refinement fits the
+    budget, the best one reached."""
+    from .meshgen import DEFAULT_BUDGET
+    from .sizing import tolerance_of
+
+    spec = controller.table
+    tol = {o.name: tolerance_of(system, controller, o) for o in controller.outputs}
+    per = 4 if "float32" in spec.dtypes else 2
+    budget = budget or spec.budget_bytes or DEFAULT_BUDGET
+    tried = 0
+
+    def score(pts):
+        nonlocal tried
+        tried += 1
+        reps = measure(controller, pts)
+        worst, p999 = {}, 0.0
+        for r in reps:
+            stats = [st for dt, st in (("float32", r.f32), ("q15", r.q15)) if dt in spec.dtypes]
+            worst[r.output.name] = max(st.max for st in stats) / tol[r.output.name]
+            p999 = max(p999, max(st.p999 for st in stats) / tol[r.output.name])
+        return worst, p999
+
+    def fits(pts):
+        return per * int(np.prod(pts)) <= budget
+
+    pts = (3,) * controller.dims
+    if not fits(pts):
+        from .errors import FuzzygenError
+
+        raise FuzzygenError(f"budget_bytes {budget} is below the smallest table of {controller.dims} inputs "
+                            f"({per * 3 ** controller.dims} bytes: 3 points per axis)",
+                            file=controller.source or None, line=spec.line or None,
+                            field=f"controllers.{controller.name}.table.budget_bytes")
+    worst, _ = score(pts)
+    best = (max(worst.values()), pts, worst)
+    while max(worst.values()) > 1.0:
+        cur = max(worst.values())
+        cands = []
+        steps = [tuple(2 * (n - 1) + 1 if i == k else n for i, n in enumerate(pts)) for k in range(controller.dims)]
+        if controller.dims > 1:
+            steps.append(tuple(2 * (n - 1) + 1 for n in pts))       # every axis at once
+        for nxt in steps:
+            if fits(nxt):
+                w, p999 = score(nxt)
+                m = max(w.values())
+                # a step that lowers the largest error first; where none does (one steep spot
+                # holds it), the one that lowers the 99.9th percentile most
+                cands.append((min(m, cur) if m < 0.999 * cur else cur, p999, int(np.prod(nxt)), nxt, w))
+        if not cands:
+            break
+        pts, worst = min(cands)[3:]
+        if max(worst.values()) < best[0]:
+            best = (max(worst.values()), pts, worst)
+    met = best[0] <= 1.0
+    return NdSizing(best[1], met, best[2], per * int(np.prod(best[1])), tried)
+
+
 # ----------------------------------------------------------------------------------------
 # cffi bindings over fz_ndtable.c (tests)
 # ----------------------------------------------------------------------------------------
@@ -328,10 +403,12 @@ def _ints(values, per_line: int = 12) -> list[str]:
     return _rows([str(int(v)) for v in values], per_line)
 
 
-def render(system, controllers: list[Controller]) -> tuple[dict[str, str], list[str]]:
+def render(system, controllers: list[Controller],
+           points: dict[str, tuple[int, ...]] | None = None) -> tuple[dict[str, str], list[str]]:
     """``<name>_nd.h`` / ``<name>_nd.c`` (pure) and one summary line per output: every output of
     ``controllers`` as an ``fz_ndtable_f32_t`` and an ``fz_ndtable_q15_t``, with the measured
-    errors (check set: :func:`check_set`) in the banner and per-table macros."""
+    errors (check set: :func:`check_set`) in the banner and per-table macros. ``points``: per
+    controller name, the points per axis (:func:`size_to_tolerance`) instead of ``table.points``."""
     from . import __version__
     from .codegen import c_float
 
@@ -342,13 +419,13 @@ def render(system, controllers: list[Controller]) -> tuple[dict[str, str], list[
               f" * (sha256 of the canonical YAML {system.sha256}). Do not edit: regenerate.",
               " * Multilinear tables of controllers with 1, 3 or 4 inputs (fz_ndtable.h); errors are",
               " * max |table lookup - scikit-fuzzy reference| on each controller's check set, in output",
-              " * units and % of the output range. */"]
+              " * units and % of the output range: sampled maxima, not bounds over the domain. */"]
     h = [b.format(file=h_name) for b in banner] + [
         f"#ifndef {P}_ND_H", f"#define {P}_ND_H", "", '#include "fz_ndtable.h"', ""]
     c = [b.format(file=c_name) for b in banner] + [f'#include "{h_name}"', ""]
     lines = []
     for ctrl in controllers:
-        pts = tuple(ctrl.table.points)
+        pts = tuple((points or {}).get(ctrl.name) or ctrl.table.points)
         tabs = sample(ctrl, pts)
         reports = {r.output.name: r for r in measure(ctrl, pts)}
         fields = f32_fields(ctrl, pts[::-1])

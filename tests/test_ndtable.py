@@ -202,3 +202,79 @@ def test_q15_offset_keeps_resolution_on_any_range():
     assert np.max(np.abs(back - t)) <= lsb / 2 + 2.0 ** -8
     # scaling by max |edge| (the two-input tables') would give 1 LSB = 100025 / 32768 = 3.05, 12 % of the range
     assert lsb < 1e-3 * (100025.0 / 32768)
+
+
+SMOOTH3 = """\
+fuzzygen: 1
+name: smooth
+controllers:
+  mix:
+    table: {tolerance: {percent: 1.0}, dtype: [q15]}
+    inputs:
+      a: {scale: 1.0, universe: {min: -1, max: 1, points: 81}, terms: {N: {mf: trimf, params: [-2, -1, 1]}, P: {mf: trimf, params: [-1, 1, 2]}}}
+      b: {scale: 1.0, universe: {min: -1, max: 1, points: 81}, terms: {N: {mf: trimf, params: [-2, -1, 1]}, P: {mf: trimf, params: [-1, 1, 2]}}}
+      c: {scale: 1.0, universe: {min: 0, max: 4, points: 81}, terms: {L: {mf: trimf, params: [-4, 0, 4]}, H: {mf: trimf, params: [0, 4, 8]}}}
+    outputs:
+      y:
+        scale: 1.0
+        universe: {min: -1, max: 1, points: 201}
+        terms: {lo: {mf: trimf, params: [-2, -1, 0.2]}, mid: {mf: trimf, params: [-0.8, 0, 0.8]}, hi: {mf: trimf, params: [-0.2, 1, 2]}}
+    rules:
+      list:
+        - {if: {a: N, b: N}, then: {y: lo}}
+        - {if: {a: N, b: P}, then: {y: mid}}
+        - {if: {a: P, b: N}, then: {y: mid}}
+        - {if: {a: P, b: P, c: L}, then: {y: hi}}
+        - {if: {a: P, b: P, c: H}, then: {y: mid}}
+"""
+
+
+def test_nd_tables_are_sized_to_the_tolerance(tmp_path):
+    """table.tolerance on a controller of 3 inputs: the points per axis are chosen (not the
+    default 9), the written table's errors on its check set are within the tolerance, exit 0."""
+    y = tmp_path / "smooth.yaml"
+    y.write_text(SMOOTH3)
+    system = model.load_system(y)
+    c = system.controllers["mix"]
+    sized = ndtable.size_to_tolerance(system, c)
+    assert sized.met and max(sized.worst.values()) <= 1.0
+    (rep,) = ndtable.measure(c, sized.points)
+    assert rep.q15.max <= 0.01 * 2.0                      # 1 % of the output range [-1, 1]
+    coarser = [tuple((n - 1) // 2 + 1 if i == k else n for i, n in enumerate(sized.points))
+               for k in range(3) if sized.points[k] > 3]
+    # not oversized: halving any axis misses the tolerance
+    assert coarser and all(ndtable.measure(c, p)[0].q15.max > 0.01 * 2.0 for p in coarser)
+    out = tmp_path / "gen"
+    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    assert f"mix.y: {'x'.join(map(str, sized.points))} table" in p.stdout
+    assert f"mix: {'x'.join(map(str, sized.points))} points per axis" in p.stderr
+    h = (out / "smooth_nd.h").read_text()
+    assert "sampled maxima, not bounds" in h
+
+
+def test_nd_tolerance_not_met_exits_3_with_the_best_table(tmp_path):
+    """The 4-input washer asks for 0.5 % of range: its centroid jumps where a rule's strength
+    leaves zero (load 3, fabric 4, dirt 90), which no multilinear table within the budget follows:
+    exit 3, the figure reached named, the files written."""
+    y = tmp_path / "washer.yaml"
+    text, _ = interop.import_file(HELDOUT / "washer4.fis")
+    text = text.replace('    description: "imported from washer4.fis (MATLAB FIS)"\n',
+                        '    description: "imported from washer4.fis (MATLAB FIS)"\n'
+                        '    table: {tolerance: {percent: 0.5}}\n', 1)
+    assert "tolerance" in text
+    y.write_text(text)
+    out = tmp_path / "gen"
+    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 3, p.stderr
+    assert "Traceback" not in p.stderr
+    assert "tolerance not met within the budget for the N-D tables of: washer (worst error / tolerance" in p.stderr
+    assert (out / "washer_nd.h").exists() and (out / "washer_nd.c").exists()
+    bad = text.replace("table: {tolerance: {percent: 0.5}}", "table: {tolerance: {percent: 0.5}, budget_bytes: 256}")
+    y.write_text(bad)
+    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(tmp_path / "g2")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+    assert f"{y}:" in p.stderr and "budget_bytes 256 is below the smallest table of 4 inputs" in p.stderr

@@ -39,11 +39,25 @@ def run(args) -> int:
     files = codegen.render(system, reports) if reports else {}
     nd = [c for c in system.controllers.values() if c.dims != 2]
     nd_lines: list[str] = []
+    nd_missed: list[str] = []
     if nd:   # controllers of 1, 3 or 4 inputs: multilinear tables (fz_ndtable.h)
         from .. import ndtable
 
         log(f"sampling {', '.join(f'{c.name} ({c.dims} inputs)' for c in nd)} into N-D tables")
-        nd_files, nd_lines = ndtable.render(system, nd)
+        nd_points = {}
+        with limits.evaluation_errors(system):
+            for c in nd:
+                if c.table.tolerance is None:
+                    continue
+                sized = ndtable.size_to_tolerance(system, c)
+                nd_points[c.name] = sized.points
+                log(f"{c.name}: {'x'.join(map(str, sized.points))} points per axis after {sized.tried} tables "
+                    f"({sized.bytes} bytes per output)")
+                if not sized.met:
+                    nd_missed.append(f"{c.name} (worst error / tolerance {max(sized.worst.values()):.3g} at "
+                                     f"{'x'.join(map(str, sized.points))}, {sized.bytes} bytes per output; "
+                                     f"the largest on the check set)")
+            nd_files, nd_lines = ndtable.render(system, nd, nd_points)
         files.update(nd_files)
     for r in reports:   # printed even with -q: the table holds a value no rule gave
         for out, where in r.defaults:
@@ -92,8 +106,12 @@ def run(args) -> int:
             print(line)
         for name in written:
             print(f"wrote {name}")
+    if nd_missed:
+        print(f"fuzzygen: tolerance not met within the budget for the N-D tables of: {', '.join(nd_missed)}; "
+              f"the files hold the best tables reached", file=sys.stderr)
     if missed:
         print(f"fuzzygen: tolerance not met within the budget for: {', '.join(missed)}; the tables "
               f"hold the best meshes reached (see 'fuzzygen report')", file=sys.stderr)
+    if missed or nd_missed:
         return EXIT_NOT_MET
     return 0
