@@ -171,6 +171,7 @@ class Uncertainty:
     scale: float = 1.54
     noise_scale: float = 4.6
     albedo_scale: float = 14.0
+    size_scale: float = 0.01
     asymmetry_tol_px: float = 0.2
     line_scale: float = 3.0
     line_tol_px: float = 0.05
@@ -472,6 +473,7 @@ def from_dict(data):
     _num(unc.scale, "uncertainty.scale", True)
     _num(unc.noise_scale, "uncertainty.noise_scale")
     _num(unc.albedo_scale, "uncertainty.albedo_scale")
+    _num(unc.size_scale, "uncertainty.size_scale")
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
     _num(unc.line_scale, "uncertainty.line_scale")
     _num(unc.line_tol_px, "uncertainty.line_tol_px")

@@ -26,12 +26,16 @@ import numpy as np
 from .config import Camera, Rig
 from .render import Scene, Spot, hit_ranges
 
-#: Families used while tuning the detector.
-TUNING = ("base", "walls", "lighting", "bubbles")
+#: Families used while tuning the detector (``rig_c``, cameras and rigs
+#: drawn at random with long focal lengths, was added to fit how the
+#: centroid error scales with the dot's size in the image).
+TUNING = ("base", "walls", "lighting", "bubbles", "rig_c")
 #: Families kept out of all tuning (``one_beam`` was added after the line
 #: search was written, and never used to tune it).
 HELD_OUT = ("water", "distractors", "rig_b", "mixed", "one_beam")
-FAMILIES = TUNING + HELD_OUT
+#: Every family; the order seeds the draws (:func:`scene`), so new families
+#: go at the end and the frames of the others stay the same.
+FAMILIES = ("base", "walls", "lighting", "bubbles") + HELD_OUT + ("rig_c",)
 COLOURS = ("red", "green", "blue")
 #: Wall distances (m) of the family grids.
 DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)
@@ -53,6 +57,14 @@ BANDS = ((0.3, 0.7), (1.0, 1.5), (2.0, 3.0))
 #: off centre, lasers 60 mm apart and 20 mm below the optical axis.
 CAMERA_B = Camera(1920, 1080, 1400.0, 1400.0, 1003.0, 571.0)
 RIG_B_OFFSETS = ((0.030, 0.020), (-0.030, 0.020))
+#: Ranges of the cameras and rigs drawn per (seed, colour) in the tuning
+#: family ``rig_c`` (kept clear of ``rig_b``'s): focal length (px),
+#: principal point offset from the image centre (px, either sign), half
+#: the laser spacing and the lasers' height below the axis (m).
+RIG_C_F = (1150.0, 1900.0)
+RIG_C_PP = ((40.0, 90.0), (15.0, 50.0))
+RIG_C_HALF = (0.035, 0.05)
+RIG_C_HEIGHT = (0.025, 0.04)
 
 _WALLS = ((0.8, 0.8, 0.8), (0.9, 0.35, 0.2), (0.35, 0.8, 0.4), (0.3, 0.45, 0.9),
           (0.9, 0.8, 0.3), (1.0, 1.0, 1.0), (0.6, 0.3, 0.5))
@@ -151,15 +163,21 @@ def scene(family, colour, distance_m, seed, base_camera, base_rig):
     if family in ("rig_b", "mixed"):
         cam = CAMERA_B
         rig = Rig(RIG_B_OFFSETS[0], RIG_B_OFFSETS[1], colour)
+    elif family == "rig_c":
+        f = float(r.uniform(*RIG_C_F))
+        du, dv = (float(r.uniform(*lim)) * (1.0 if r.random() < 0.5 else -1.0) for lim in RIG_C_PP)
+        cam = Camera(1920, 1080, f, f, 959.5 + du, 539.5 + dv)
+        h, z = float(r.uniform(*RIG_C_HALF)), float(r.uniform(*RIG_C_HEIGHT))
+        rig = Rig((h, z), (-h, z), colour)
     kw = {"laser_rgb": colour, "jpeg_quality": int(r.integers(70, 96)),
           "spot_mm": float(r.uniform(1.5, 3.0)), "divergence_mrad": float(r.uniform(0.5, 2.0)),
           "brightness": float(r.uniform(15.0, 60.0))}
     L = hit_ranges(distance_m, psi, rig)
-    if family in ("walls", "mixed"):
+    if family in ("walls", "mixed", "rig_c"):
         _walls(r, kw)
     if family in ("water", "rig_b", "mixed", "one_beam"):
         _water(r, kw)
-    if family in ("lighting", "rig_b", "mixed"):
+    if family in ("lighting", "rig_b", "mixed", "rig_c"):
         _lighting(r, kw)
     if family in ("distractors", "mixed", "one_beam"):
         _distractors(r, kw, cam)

@@ -143,6 +143,13 @@ def _expected_width(cfg, range_m):
     return math.hypot(sb, det.psf_sigma_px)
 
 
+def _dot_width(blob):
+    """The dot's fitted Gaussian width (px), or its detector radius taken as
+    a half width at half maximum when the fine centroid gave none."""
+    w = blob.width_px
+    return float(w) if math.isfinite(w) and w > 0 else float(blob.radius) / 1.1774
+
+
 def _range_of(cfg, blob, side):
     cam = cfg.camera
     ly, lz = (cfg.rig.right, cfg.rig.left)[side]
@@ -456,7 +463,8 @@ class Measurer:
         if blob is None:
             return float(unc.sigma_px_floor)
         lone2 = unc.scale ** 2 * (unc.sigma_px_floor ** 2 + (unc.noise_scale * blob.sigma_px) ** 2
-                                  + (unc.albedo_scale * blob.albedo_px) ** 2)
+                                  + (unc.albedo_scale * blob.albedo_px) ** 2
+                                  + (unc.size_scale * _dot_width(blob)) ** 2)
         # The albedo correction removes the gradient of the ambient-lit wall;
         # where the light, not the wall, makes that gradient it is wrong.
         lone2 += (unc.shift_scale * blob.albedo_shift_px) ** 2

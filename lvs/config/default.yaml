@@ -184,6 +184,15 @@ uncertainty:
   scale: 1.54
   noise_scale: 4.6
   albedo_scale: 14.0
+  # A term size_scale times the dot's fitted Gaussian width (px), inside the
+  # bracket scaled by `scale`: the wall's texture under the dot and JPEG
+  # bias the centroid by a fraction of the dot's size in the image, which
+  # grows with the focal length and the beam (large close up on a long
+  # lens).  0.01: the least value for which no frame of the tuning families
+  # (seeds 0-7, with rig_c, cameras of f = 1150-1900 px) has a psi error
+  # beyond 3 sigma_psi but one, a wall textured at the dot's own scale
+  # (docs/lvs.md, "Uncertainty").  0 = off.
+  size_scale: 0.01
   # A dot's centroids in windows of one and two dot widths agree for a lone
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
