@@ -333,3 +333,27 @@ def test_family_study_records_and_breakdown(tmp_path):
     table = breakdown_table([rec], "band")
     ok = int(rec["status"] == "ok" and not rec["wrong"])
     assert f"| 0.3-0.7 m | 1 | {ok}/1" in table and table.count("\n") == 3
+
+
+def test_size_term_grows_the_centroid_sigma_with_the_dot_width():
+    """uncertainty.size_scale adds size_scale x the fitted dot width inside
+    the scaled bracket; a wider dot (a long lens close up) gets more sigma,
+    and the term is off at 0."""
+    from lvs.detect import Blob
+    unc = CFG.uncertainty
+    meas = Measurer(CFG)
+    off = Measurer(load_config(overrides={"uncertainty": {"size_scale": 0.0}}))
+    for w in (1.5, 4.0, 8.0):
+        b = Blob(0.0, 0.0, 2.0, 0.004, 1000.0, 255.0, width_px=w, albedo_px=0.002)
+        s, s0 = meas._sigma(CFG, b), off._sigma(off.config, b)
+        assert s ** 2 - s0 ** 2 == pytest.approx((unc.scale * unc.size_scale * w) ** 2, rel=1e-9)
+    assert unc.size_scale > 0
+    # a frame of a long lens close up: the term dominates the dots' sigma
+    cam = {"width": 1920, "height": 1080, "fx": 1800.0, "fy": 1800.0, "cx": 1010.0, "cy": 510.0}
+    cfg = load_config(overrides={"camera": cam})
+    fr = render(distance_m=0.3, psi_deg=100, seed=31, camera=cfg.camera, rig=cfg.rig)
+    m = Measurer(cfg).measure(fr.image)
+    m0 = Measurer(load_config(overrides={"camera": cam, "uncertainty": {"size_scale": 0.0}})).measure(fr.image)
+    assert m.status == m0.status == "ok"
+    assert m.sigma_psi > 1.5 * m0.sigma_psi and m.psi == pytest.approx(m0.psi, abs=0.05)
+    assert abs(m.psi - 100) <= 4 * m.sigma_psi

@@ -91,3 +91,28 @@ def test_render_family_cli(tmp_path, capsys):
     assert main(["render", "--family", "rig_b", "--psi", "90", "-o", str(tmp_path / "x.jpg")]) == 1
     assert "leave out --psi" in capsys.readouterr().err
     assert main(["render", "--family", "nope", "-o", str(tmp_path / "x.jpg")]) == 1
+
+
+def test_rig_c_family_draws_long_lens_cameras_and_leaves_the_others_unchanged():
+    """rig_c (tuning only) draws a camera and rig per seed and colour within
+    its ranges, clear of rig_b's; it is appended to FAMILIES, whose order
+    seeds every family's draws, so the held-out frames stay the same."""
+    from lvs import families as fam
+    assert fam.FAMILIES[:9] == ("base", "walls", "lighting", "bubbles", "water", "distractors",
+                                "rig_b", "mixed", "one_beam")
+    assert "rig_c" in fam.TUNING and "rig_c" not in fam.HELD_OUT
+    fs = set()
+    for seed in range(8):
+        for col in fam.COLOURS:
+            sc, cam, rig = fam.scene("rig_c", col, 0.5, seed, CAM, RIG)
+            assert sc.camera == cam and sc.rig == rig and rig.colour == col
+            assert fam.RIG_C_F[0] <= cam.fx <= fam.RIG_C_F[1] and cam.fy == cam.fx
+            for off, (lo, hi) in zip((cam.cx - 959.5, cam.cy - 539.5), fam.RIG_C_PP):
+                assert lo <= abs(off) <= hi
+            assert 2 * fam.RIG_C_HALF[0] <= rig.d_h <= 2 * fam.RIG_C_HALF[1]
+            assert fam.RIG_C_HEIGHT[0] <= rig.right[1] == rig.left[1] <= fam.RIG_C_HEIGHT[1]
+            assert rig.d_h > 0.06 + 1e-9 and rig.right[1] > 0.02 + 1e-9    # not rig_b's
+            fs.add(cam.fx)
+    assert len(fs) == 24
+    # the same (seed, colour) draws the same camera at every distance
+    assert fam.scene("rig_c", "red", 2.0, 3, CAM, RIG)[1] == fam.scene("rig_c", "red", 0.3, 3, CAM, RIG)[1]
