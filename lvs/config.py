@@ -151,6 +151,9 @@ class Detection:
     max_asymmetry_px: float = 0.3
     max_outward_skew_px: float = 0.25
     beam_stops_at_wall: bool = True
+    twin_rescue: bool = True
+    twin_white_margin: float = 3.0
+    twin_prominence_ratio: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -461,6 +464,11 @@ def from_dict(data):
         raise ConfigError("detection.max_width_ratio must be at least 1")
     if not isinstance(det.beam_stops_at_wall, bool):
         raise ConfigError("detection.beam_stops_at_wall must be true or false")
+    if not isinstance(det.twin_rescue, bool):
+        raise ConfigError("detection.twin_rescue must be true or false")
+    _num(det.twin_white_margin, "detection.twin_white_margin", True)
+    if not det.twin_prominence_ratio >= 1.0:
+        raise ConfigError("detection.twin_prominence_ratio must be at least 1")
     lim = _section(data, "limits", Limits)
     if not 0 < lim.min_range_m < lim.max_range_m:
         raise ConfigError("limits: need 0 < min_range_m < max_range_m")

@@ -169,6 +169,10 @@ class Detection:
     mean_dn: float
     saturated_fraction: float
     crowded: list = dataclasses.field(default_factory=list)
+    #: Per laser (0 starboard, 1 port): the line's most prominent peak when
+    #: it passed every test but the colour test and is still far from white
+    #: (``LineSearch.reserve``), else None.
+    reserve: list = dataclasses.field(default_factory=lambda: [None, None])
 
 
 def thresholds(config):
@@ -272,6 +276,7 @@ class LineSearch:
         det = self.config.detection
         out = []
         self.crowded = []
+        self.reserve = [None, None]
         for side, line in enumerate(self.lines):
             if line is None:
                 continue
@@ -311,8 +316,17 @@ class LineSearch:
                 rng = kn / float(s[pk])
                 ti = int(np.argmax(lc[:, pk]))
                 cu, cv_ = float(mx[ti, pk]), float(my[ti, pk])
-                cand = self._photometry(bgr, cu, cv_, prom, width, rng)
+                colour = []
+                cand = self._photometry(bgr, cu, cv_, prom, width, rng, colour=colour)
                 if cand is None:
+                    if j == order[0] and colour:
+                        # the line's strongest peak, of the dot's size,
+                        # lifting the laser channel well beyond what white
+                        # would: the partner of a twin (Measurer)
+                        c_cross, c_lift, c_white = colour
+                        if c_lift >= float(det.twin_white_margin) * c_white:
+                            self.reserve[side] = Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom,
+                                                           prom / noise, c_cross, c_lift, rng)
                     continue
                 n_valid += int(comparable)
                 out.append(Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom, prom / noise,
@@ -326,9 +340,10 @@ class LineSearch:
                 kept.append(c)
         return kept
 
-    def _photometry(self, bgr, u, v, prom, width, rng, why=None):
+    def _photometry(self, bgr, u, v, prom, width, rng, why=None, colour=None):
         """Colour and size tests of a peak at (u, v); (cross, lift) or None
-        (the reason appended to the list *why*, if given)."""
+        (the reason appended to the list *why*, if given; when only the
+        colour test failed, (cross, lift, white) appended to *colour*)."""
         def no(reason):
             if why is not None:
                 why.append(reason)
@@ -398,6 +413,8 @@ class LineSearch:
         lim = min(float(det.max_cross_ratio if not clipped_core else det.max_cross_ratio_clipped),
                   float(det.cross_margin) * min(tex, 1.0))
         if lift < need and cross > lim:
+            if colour is not None:
+                colour.extend((cross, lift, white))
             return no(f"colour: lift {lift:.2f} < {need:.2f} (white {white:.2f}) and cross "
                       f"{cross:.2f} > {lim:.2f}{' (clipped)' if clipped_core else ''}")
         return cross, lift
@@ -511,7 +528,7 @@ class Detector:
         if self.line_search is not None:
             cands = self.line_search.search(bgr)
             return Detection(cands, np.zeros((0, roi.shape[1]), np.uint8), r0, mean_dn, sat,
-                             list(self.line_search.crowded))
+                             list(self.line_search.crowded), list(self.line_search.reserve))
         mask, white = self._masks(roi)
         # Over-exposed laser cores turn white; keep them when they touch a
         # coloured rim (checked per blob below).

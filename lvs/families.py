@@ -28,14 +28,16 @@ from .render import Scene, Spot, hit_ranges
 
 #: Families used while tuning the detector (``rig_c``, cameras and rigs
 #: drawn at random with long focal lengths, was added to fit how the
-#: centroid error scales with the dot's size in the image).
-TUNING = ("base", "walls", "lighting", "bubbles", "rig_c")
+#: centroid error scales with the dot's size in the image; ``line_lights``,
+#: lights of any colour placed on the laser lines and one beam blocked in
+#: half the frames, to test that a light is not paired as a dot).
+TUNING = ("base", "walls", "lighting", "bubbles", "rig_c", "line_lights")
 #: Families kept out of all tuning (``one_beam`` was added after the line
 #: search was written, and never used to tune it).
 HELD_OUT = ("water", "distractors", "rig_b", "mixed", "one_beam")
 #: Every family; the order seeds the draws (:func:`scene`), so new families
 #: go at the end and the frames of the others stay the same.
-FAMILIES = ("base", "walls", "lighting", "bubbles") + HELD_OUT + ("rig_c",)
+FAMILIES = ("base", "walls", "lighting", "bubbles") + HELD_OUT + ("rig_c", "line_lights")
 COLOURS = ("red", "green", "blue")
 #: Wall distances (m) of the family grids.
 DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)
@@ -113,6 +115,28 @@ def _distractors(r, kw, cam, lower_only=True):
     kw["extras"] = tuple(spots)
 
 
+def _line_lights(r, kw, cam, rig, L):
+    """1-3 lights on the laser lines (within 3 px), at 0.6-1.4 times the
+    wall's range on that beam: white clipped highlights or lights of any
+    colour, the lasers' included."""
+    spots = list(kw.get("extras", ()))
+    for _ in range(int(r.integers(1, 4))):
+        side = int(r.integers(2))
+        rb = float(L[side] * r.uniform(0.6, 1.4))
+        ly, lz = (rig.right, rig.left)[side]
+        u, v = _line_point(cam, (ly, lz), rb)
+        k = np.array([cam.fx * ly, cam.fy * lz])
+        n = np.array([-k[1], k[0]]) / np.hypot(*k)
+        off = float(r.uniform(-3.0, 3.0))
+        u, v = u + off * n[0], v + off * n[1]
+        if r.random() < 0.4:
+            rgb, peak = (1.0, 1.0, 1.0), float(r.uniform(300, 3000))
+        else:
+            rgb, peak = _LIGHTS[r.integers(len(_LIGHTS))], float(r.uniform(100, 2000))
+        spots.append(Spot(float(u), float(v), float(r.uniform(1.0, 5.0)), rgb, peak))
+    kw["extras"] = tuple(spots)
+
+
 def _bubbles(r, kw, cam, rig, L, laser_rgb):
     spots = list(kw.get("extras", ()))
     for _ in range(int(r.integers(1, 6))):
@@ -173,7 +197,7 @@ def scene(family, colour, distance_m, seed, base_camera, base_rig):
           "spot_mm": float(r.uniform(1.5, 3.0)), "divergence_mrad": float(r.uniform(0.5, 2.0)),
           "brightness": float(r.uniform(15.0, 60.0))}
     L = hit_ranges(distance_m, psi, rig)
-    if family in ("walls", "mixed", "rig_c"):
+    if family in ("walls", "mixed", "rig_c", "line_lights"):
         _walls(r, kw)
     if family in ("water", "rig_b", "mixed", "one_beam"):
         _water(r, kw)
@@ -183,6 +207,10 @@ def scene(family, colour, distance_m, seed, base_camera, base_rig):
         _distractors(r, kw, cam)
     if family == "one_beam":           # one beam blocked: one dot only
         kw["laser_gain"] = (0.0, 1.0) if r.random() < 0.5 else (1.0, 0.0)
+    if family == "line_lights":
+        if r.random() < 0.5:
+            kw["laser_gain"] = (0.0, 1.0) if r.random() < 0.5 else (1.0, 0.0)
+        _line_lights(r, kw, cam, rig, L)
     if family in ("bubbles", "mixed"):
         _bubbles(r, kw, cam, rig, L, LASER_RGB[colour])
     sc = Scene(distance_m=distance_m, psi_deg=psi, camera=cam, rig=rig,

@@ -290,6 +290,44 @@ class Measurer:
             return failed(st.AMBIGUOUS, f"more than {det_cfg.max_line_dots} laser-like spots "
                           f"on the {side} laser's line (bubbles, lights): cannot pick its dot",
                           source, frame, n)
+        m = self._from_candidates(image, cfg, detector, det, list(det.candidates), source, frame)
+        if m.status == st.ONE_DOT and det_cfg.twin_rescue:
+            twin = self._twin(m, det, cfg)
+            if twin is not None:
+                blobs = self.last_blobs
+                m2 = self._from_candidates(image, cfg, detector, det,
+                                           list(det.candidates) + [twin], source, frame)
+                if m2.status == st.OK:
+                    return m2
+                self.last_blobs = blobs
+        return m
+
+    @staticmethod
+    def _twin(m, det, cfg):
+        """The other laser's reserve peak (``Detection.reserve``) when it can
+        be the twin of the one dot found: as prominent within
+        ``detection.twin_prominence_ratio`` and not the same spot.  None
+        otherwise."""
+        side = 0 if math.isfinite(m.L1) else 1
+        r = det.reserve[1 - side] if det.reserve else None
+        if r is None:
+            return None
+        u, v = (m.s1_x, m.s1_y) if side == 0 else (m.s2_x, m.s2_y)
+        mine = [c for c in det.candidates if c.side == side]
+        if not mine:
+            return None
+        a = min(mine, key=lambda c: (c.u - u) ** 2 + (c.v - v) ** 2)
+        q = float(cfg.detection.twin_prominence_ratio)
+        if not (a.prominence / q <= r.prominence <= a.prominence * q):
+            return None
+        if any(math.hypot(c.u - r.u, c.v - r.v) <= 1.5 * c.radius + 2.0 for c in det.candidates):
+            return None
+        return r
+
+    def _from_candidates(self, image, cfg, detector, det, cands, source, frame):
+        """Refine, pair and check the candidates *cands* of detection *det*."""
+        det_cfg, lim, cam, rig = cfg.detection, cfg.limits, cfg.camera, cfg.rig
+        n = len(cands)
         if n == 0:
             if det.mean_dn < det_cfg.dark_mean_dn:
                 return failed(st.DARK, f"frame is dark (mean {det.mean_dn:.1f} DN, "
@@ -301,9 +339,9 @@ class Measurer:
         lasers = (rig.right, rig.left)
         tol = float(det_cfg.epipolar_tol_px)
         # Coarse gate on the detector's blob centres before refining.
-        cu = np.array([c.u for c in det.candidates])
-        cv_ = np.array([c.v for c in det.candidates])
-        rad = np.array([c.radius for c in det.candidates])
+        cu = np.array([c.u for c in cands])
+        cv_ = np.array([c.v for c in cands])
+        rad = np.array([c.radius for c in cands])
         near = np.zeros(n, bool)
         for ly, lz in lasers:
             wv, e = geometry.inverse_range(cu - cam.cx, cv_ - cam.cy, cam.fx, cam.fy, ly, lz)
@@ -318,7 +356,7 @@ class Measurer:
             others = np.hypot(cu - cu[i], cv_ - cv_[i])
             others[i] = np.inf
             nearest = others.min() if n > 1 else np.inf
-            b = detector.refine(image, det.candidates[i],
+            b = detector.refine(image, cands[i],
                                 None if not np.isfinite(nearest) else 0.5 * nearest)
             if b is not None:
                 blobs.append(b)
@@ -432,6 +470,13 @@ class Measurer:
         are alike and hit one wall at nearly the same range); (3) an
         asymmetric profile in any direction."""
         det_cfg = cfg.detection
+        if det_cfg.fine_centroid:
+            for i, b in enumerate((b1, b2)):
+                if not math.isfinite(b.width_px):
+                    # the fine centroid left the coarse one by 2 px or more
+                    # (or had no window): two spots, or not a beam's dot
+                    return (f"the {_fmt_side(i)} dot's fine centroid did not settle on it "
+                            "(a spot overlaps it, or it is not a laser dot)")
         for i, b in enumerate((b1, b2)):
             out = _outward_skew(cfg, b, i)
             if out > det_cfg.max_outward_skew_px:

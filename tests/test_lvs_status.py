@@ -359,3 +359,59 @@ def test_pair_check_settings_are_validated(key, value):
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match=key):
         load_config(overrides={"detection": {key: value}})
+
+
+def _family_frame(family, colour, D, seed, **over):
+    """A scene-family frame and a Measurer with its rig written in (and
+    *over* merged into the configuration)."""
+    from lvs import families as fam
+    from lvs.evaluate import _family_config
+    sc, cam, rig = fam.scene(family, colour, D, seed, CFG.camera, CFG.rig)
+    cfg = _family_config(cam, rig)
+    if over:
+        cfg = load_config(overrides={**{"camera": dataclasses.asdict(cam),
+                                        "lasers": {"right": {"y": rig.right[0], "z": rig.right[1]},
+                                                   "left": {"y": rig.left[0], "z": rig.left[1]},
+                                                   "colour": colour}}, **over})
+    return render(sc), Measurer(cfg)
+
+
+def test_clipped_green_dot_whose_colour_fails_is_found_as_the_twin():
+    """A tuning frame (walls, green laser on a yellow wall, 0.7 m): JPEG
+    smears the white of the clipped port dot's core over its rim and the
+    colour test fails; the port line's strongest peak is taken as the twin
+    of the starboard dot, and the pair is ok and right.  Without the rescue
+    the frame is one_dot."""
+    fr, meas = _family_frame("walls", "green", 0.7, 4)
+    m = meas.measure(fr.image)
+    assert m.status == st.OK, m.message
+    t = fr.truth
+    assert abs(m.d_axis - 0.5 * (t["L1"] + t["L2"])) < 0.01 * t["d"]
+    assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
+    fr2, off = _family_frame("walls", "green", 0.7, 4, detection={"twin_rescue": False})
+    assert off.measure(fr2.image).status == st.ONE_DOT
+
+
+def test_white_highlight_on_a_blocked_beams_line_is_not_a_twin(meas):
+    """One beam blocked and a clipped white highlight on its line at the
+    wall's range: the highlight lifts every channel alike, so it is no twin
+    and the frame stays one_dot."""
+    clean = render(distance_m=0.6, psi_deg=90, seed=4, laser_gain=(1.0, 0.0))
+    t = clean.truth["dots"][0]
+    cam, (ly, lz) = CFG.camera, CFG.rig.left
+    u, v = cam.cx + cam.fx * ly / t["L"], cam.cy + cam.fy * lz / t["L"]
+    fr = render(distance_m=0.6, psi_deg=90, seed=4, laser_gain=(1.0, 0.0),
+                extras=(Spot(u, v, 2.0, (1.0, 1.0, 1.0), 2000.0),))
+    m = meas.measure(fr.image)
+    assert m.status == st.ONE_DOT, m.message
+    assert meas.last_detection.reserve[1] is None
+
+
+def test_dot_whose_fine_centroid_does_not_settle_is_refused():
+    """A tuning frame of line_lights (red, 0.3 m): a light on the port line
+    nearer than the wall was paired as its dot (psi 20 deg off, sigma_psi
+    0.4 deg) before; its fine centroid leaves the coarse one, so the frame
+    is refused with the reason."""
+    fr, meas = _family_frame("line_lights", "red", 0.3, 1)
+    m = meas.measure(fr.image)
+    assert m.status == st.AMBIGUOUS and "fine centroid did not settle" in m.message

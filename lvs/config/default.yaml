@@ -154,6 +154,18 @@ detection:
   # particle, not the wall's dot; such pairs are not eligible (false: only
   # penalised, as before).
   beam_stops_at_wall: true
+  # Twin rescue (docs/lvs.md, "Twins"): JPEG smears the white of a clipped
+  # core over the rim whose colour the test reads, so a bright dot of a
+  # green laser on a green or yellow wall can fail the colour test.  When
+  # only one laser's dot is found, the other line's most prominent peak
+  # that passed every other test is taken as its twin if it lifts the laser
+  # channel at least twin_white_margin times more than a white excess
+  # would, is within twin_prominence_ratio of the found dot's prominence,
+  # and the pair then passes every pair check and limit; otherwise the
+  # frame stays one_dot.
+  twin_rescue: true
+  twin_white_margin: 3.0
+  twin_prominence_ratio: 2.0
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
