@@ -174,7 +174,7 @@ class Uncertainty:
     scale: float = 1.54
     noise_scale: float = 4.6
     albedo_scale: float = 14.0
-    size_scale: float = 0.01
+    size_scale: float = 0.004
     asymmetry_tol_px: float = 0.2
     line_scale: float = 3.0
     line_tol_px: float = 0.05

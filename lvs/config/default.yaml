@@ -200,11 +200,13 @@ uncertainty:
   # bracket scaled by `scale`: the wall's texture under the dot and JPEG
   # bias the centroid by a fraction of the dot's size in the image, which
   # grows with the focal length and the beam (large close up on a long
-  # lens).  0.01: the least value for which no frame of the tuning families
-  # (seeds 0-7, with rig_c, cameras of f = 1150-1900 px) has a psi error
-  # beyond 3 sigma_psi but one, a wall textured at the dot's own scale
-  # (docs/lvs.md, "Uncertainty").  0 = off.
-  size_scale: 0.01
+  # lens).  0.004: the value for which the RMS of psi error / sigma_psi is
+  # 1.0 on the tuning family rig_c (seeds 0-7, cameras of f = 1150-1900 px;
+  # 1.13 without the term); the maximum-likelihood fit to the centroid
+  # errors of all tuning families is 0.003, and 0.005 makes the sigma of the
+  # project's own frames too generous for test_centroid_error_matches_
+  # reported_sigma (docs/lvs.md, "Uncertainty").  0 = off.
+  size_scale: 0.004
   # A dot's centroids in windows of one and two dot widths agree for a lone
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
