@@ -50,7 +50,8 @@ HELD_OUT_FIRST_SEED = 100000
 #: looked at before; these had not.
 EVAL_SEEDS = range(200000, 200020)
 #: The tuning frames the pair checks were chosen on: :data:`TUNING`
-#: families at these seeds (672 frames).
+#: families at these seeds (672 frames of base, walls, lighting and bubbles;
+#: 1,008 with rig_c and line_lights, added later).
 TUNING_SEEDS = range(0, 8)
 #: Range bands (m) of the per-band tables.
 BANDS = ((0.3, 0.7), (1.0, 1.5), (2.0, 3.0))

@@ -354,11 +354,19 @@ def test_spot_farther_along_the_beam_than_the_dot_is_refused():
 
 
 @pytest.mark.parametrize("key,value", [("max_width_ratio", 0.9), ("max_outward_skew_px", "x"),
-                                       ("beam_stops_at_wall", 1), ("crowd_fraction", -1)])
+                                       ("beam_stops_at_wall", 1), ("crowd_fraction", -1),
+                                       ("twin_rescue", "yes"), ("twin_white_margin", 0),
+                                       ("twin_prominence_ratio", 0.5)])
 def test_pair_check_settings_are_validated(key, value):
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match=key):
         load_config(overrides={"detection": {key: value}})
+
+
+def test_size_scale_is_validated():
+    from lvs.errors import ConfigError
+    with pytest.raises(ConfigError, match="uncertainty.size_scale"):
+        load_config(overrides={"uncertainty": {"size_scale": "big"}})
 
 
 def _family_frame(family, colour, D, seed, **over):
