@@ -26,12 +26,18 @@ import numpy as np
 from .config import Camera, Rig
 from .render import Scene, Spot, hit_ranges
 
-#: Families used while tuning the detector.
-TUNING = ("base", "walls", "lighting", "bubbles")
+#: Families used while tuning the detector (``rig_c``, cameras and rigs
+#: drawn at random with long focal lengths, was added to fit how the
+#: centroid error scales with the dot's size in the image; ``line_lights``,
+#: lights of any colour placed on the laser lines and one beam blocked in
+#: half the frames, to test that a light is not paired as a dot).
+TUNING = ("base", "walls", "lighting", "bubbles", "rig_c", "line_lights")
 #: Families kept out of all tuning (``one_beam`` was added after the line
 #: search was written, and never used to tune it).
 HELD_OUT = ("water", "distractors", "rig_b", "mixed", "one_beam")
-FAMILIES = TUNING + HELD_OUT
+#: Every family; the order seeds the draws (:func:`scene`), so new families
+#: go at the end and the frames of the others stay the same.
+FAMILIES = ("base", "walls", "lighting", "bubbles") + HELD_OUT + ("rig_c", "line_lights")
 COLOURS = ("red", "green", "blue")
 #: Wall distances (m) of the family grids.
 DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)
@@ -44,7 +50,8 @@ HELD_OUT_FIRST_SEED = 100000
 #: looked at before; these had not.
 EVAL_SEEDS = range(200000, 200020)
 #: The tuning frames the pair checks were chosen on: :data:`TUNING`
-#: families at these seeds (672 frames).
+#: families at these seeds (672 frames of base, walls, lighting and bubbles;
+#: 1,008 with rig_c and line_lights, added later).
 TUNING_SEEDS = range(0, 8)
 #: Range bands (m) of the per-band tables.
 BANDS = ((0.3, 0.7), (1.0, 1.5), (2.0, 3.0))
@@ -53,6 +60,14 @@ BANDS = ((0.3, 0.7), (1.0, 1.5), (2.0, 3.0))
 #: off centre, lasers 60 mm apart and 20 mm below the optical axis.
 CAMERA_B = Camera(1920, 1080, 1400.0, 1400.0, 1003.0, 571.0)
 RIG_B_OFFSETS = ((0.030, 0.020), (-0.030, 0.020))
+#: Ranges of the cameras and rigs drawn per (seed, colour) in the tuning
+#: family ``rig_c`` (kept clear of ``rig_b``'s): focal length (px),
+#: principal point offset from the image centre (px, either sign), half
+#: the laser spacing and the lasers' height below the axis (m).
+RIG_C_F = (1150.0, 1900.0)
+RIG_C_PP = ((40.0, 90.0), (15.0, 50.0))
+RIG_C_HALF = (0.035, 0.05)
+RIG_C_HEIGHT = (0.025, 0.04)
 
 _WALLS = ((0.8, 0.8, 0.8), (0.9, 0.35, 0.2), (0.35, 0.8, 0.4), (0.3, 0.45, 0.9),
           (0.9, 0.8, 0.3), (1.0, 1.0, 1.0), (0.6, 0.3, 0.5))
@@ -98,6 +113,28 @@ def _distractors(r, kw, cam, lower_only=True):
         else:                          # a light of any colour, the lasers' included
             spots.append(Spot(u, v, float(r.uniform(1.5, 10.0)),
                               _LIGHTS[r.integers(len(_LIGHTS))], float(r.uniform(100, 2000))))
+    kw["extras"] = tuple(spots)
+
+
+def _line_lights(r, kw, cam, rig, L):
+    """1-3 lights on the laser lines (within 3 px), at 0.6-1.4 times the
+    wall's range on that beam: white clipped highlights or lights of any
+    colour, the lasers' included."""
+    spots = list(kw.get("extras", ()))
+    for _ in range(int(r.integers(1, 4))):
+        side = int(r.integers(2))
+        rb = float(L[side] * r.uniform(0.6, 1.4))
+        ly, lz = (rig.right, rig.left)[side]
+        u, v = _line_point(cam, (ly, lz), rb)
+        k = np.array([cam.fx * ly, cam.fy * lz])
+        n = np.array([-k[1], k[0]]) / np.hypot(*k)
+        off = float(r.uniform(-3.0, 3.0))
+        u, v = u + off * n[0], v + off * n[1]
+        if r.random() < 0.4:
+            rgb, peak = (1.0, 1.0, 1.0), float(r.uniform(300, 3000))
+        else:
+            rgb, peak = _LIGHTS[r.integers(len(_LIGHTS))], float(r.uniform(100, 2000))
+        spots.append(Spot(float(u), float(v), float(r.uniform(1.0, 5.0)), rgb, peak))
     kw["extras"] = tuple(spots)
 
 
@@ -151,20 +188,30 @@ def scene(family, colour, distance_m, seed, base_camera, base_rig):
     if family in ("rig_b", "mixed"):
         cam = CAMERA_B
         rig = Rig(RIG_B_OFFSETS[0], RIG_B_OFFSETS[1], colour)
+    elif family == "rig_c":
+        f = float(r.uniform(*RIG_C_F))
+        du, dv = (float(r.uniform(*lim)) * (1.0 if r.random() < 0.5 else -1.0) for lim in RIG_C_PP)
+        cam = Camera(1920, 1080, f, f, 959.5 + du, 539.5 + dv)
+        h, z = float(r.uniform(*RIG_C_HALF)), float(r.uniform(*RIG_C_HEIGHT))
+        rig = Rig((h, z), (-h, z), colour)
     kw = {"laser_rgb": colour, "jpeg_quality": int(r.integers(70, 96)),
           "spot_mm": float(r.uniform(1.5, 3.0)), "divergence_mrad": float(r.uniform(0.5, 2.0)),
           "brightness": float(r.uniform(15.0, 60.0))}
     L = hit_ranges(distance_m, psi, rig)
-    if family in ("walls", "mixed"):
+    if family in ("walls", "mixed", "rig_c", "line_lights"):
         _walls(r, kw)
     if family in ("water", "rig_b", "mixed", "one_beam"):
         _water(r, kw)
-    if family in ("lighting", "rig_b", "mixed"):
+    if family in ("lighting", "rig_b", "mixed", "rig_c"):
         _lighting(r, kw)
     if family in ("distractors", "mixed", "one_beam"):
         _distractors(r, kw, cam)
     if family == "one_beam":           # one beam blocked: one dot only
         kw["laser_gain"] = (0.0, 1.0) if r.random() < 0.5 else (1.0, 0.0)
+    if family == "line_lights":
+        if r.random() < 0.5:
+            kw["laser_gain"] = (0.0, 1.0) if r.random() < 0.5 else (1.0, 0.0)
+        _line_lights(r, kw, cam, rig, L)
     if family in ("bubbles", "mixed"):
         _bubbles(r, kw, cam, rig, L, LASER_RGB[colour])
     sc = Scene(distance_m=distance_m, psi_deg=psi, camera=cam, rig=rig,

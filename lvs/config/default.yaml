@@ -154,6 +154,18 @@ detection:
   # particle, not the wall's dot; such pairs are not eligible (false: only
   # penalised, as before).
   beam_stops_at_wall: true
+  # Twin rescue (docs/lvs.md, "Twins"): JPEG smears the white of a clipped
+  # core over the rim whose colour the test reads, so a bright dot of a
+  # green laser on a green or yellow wall can fail the colour test.  When
+  # only one laser's dot is found, the other line's most prominent peak
+  # that passed every other test is taken as its twin if it lifts the laser
+  # channel at least twin_white_margin times more than a white excess
+  # would, is within twin_prominence_ratio of the found dot's prominence,
+  # and the pair then passes every pair check and limit; otherwise the
+  # frame stays one_dot.
+  twin_rescue: true
+  twin_white_margin: 3.0
+  twin_prominence_ratio: 2.0
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
@@ -184,6 +196,17 @@ uncertainty:
   scale: 1.54
   noise_scale: 4.6
   albedo_scale: 14.0
+  # A term size_scale times the dot's fitted Gaussian width (px), inside the
+  # bracket scaled by `scale`: the wall's texture under the dot and JPEG
+  # bias the centroid by a fraction of the dot's size in the image, which
+  # grows with the focal length and the beam (large close up on a long
+  # lens).  0.004: the value for which the RMS of psi error / sigma_psi is
+  # 1.0 on the tuning family rig_c (seeds 0-7, cameras of f = 1150-1900 px;
+  # 1.13 without the term); the maximum-likelihood fit to the centroid
+  # errors of all tuning families is 0.003, and 0.005 makes the sigma of the
+  # project's own frames too generous for test_centroid_error_matches_
+  # reported_sigma (docs/lvs.md, "Uncertainty").  0 = off.
+  size_scale: 0.004
   # A dot's centroids in windows of one and two dot widths agree for a lone
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
