@@ -114,8 +114,10 @@ _EPS = float(np.finfo(float).eps)
 #: points); numpy is markedly faster while they stay below ~128 kB (no fresh pages per call).
 _FAST_BLOCK = 1536
 
-#: Points x universe samples per block on the segment path (its (points x n) temporaries).
-_SEGMENT_ELEMENTS = 65536
+#: Points x universe samples per block on the segment path (its (points x n) temporaries); with
+#: fewer, larger blocks the per-call cost of its ~40 small numpy calls for the extra points falls
+#: (bench_evaluator --cases: bisector 2.2x, gaussian terms 1.5x faster than at 65,536).
+_SEGMENT_ELEMENTS = 262144
 #: points per block of the mom / som / lom chain path (per point a few (terms x slots) arrays)
 _MAXIMA_BLOCK = 1536
 
@@ -802,15 +804,24 @@ class _OutputVar:
                 moment += np.bincount(lr, weights=tail_mom - chord_mom, minlength=P)
                 res = x0 + moment / np.fmax(area, _EPS)
             else:
-                res = self._bisector_segments(F, rows, j, d_area, lr, lj, tail_area - chord_area, fallback)
+                tail = np.zeros(z.size)
+                tail[last] = tail_area
+                res = self._bisector_segments(F, rows, j, z, fz, d_area, last, tail, chord_area, fallback)
         if fallback.any():
             res[fallback] = self._general(cuts[:, fallback])
         return res
 
-    def _bisector_segments(self, F, rows, j, d_area, lr, lj, d_last, fallback) -> np.ndarray:
-        """skfuzzy's bisector (see :func:`_bisector_rows`) from per-segment areas; marks in
-        ``fallback`` the points it leaves to the general path."""
-        x, dx = self.x, self.dx
+    def _bisector_segments(self, F, rows, j, z, fz, d_area, last, tail, chord_area, fallback) -> np.ndarray:
+        """skfuzzy's bisector (see :func:`_bisector_rows`) from per-segment areas.
+
+        The half-area universe segment comes from the corrected cumulative areas. Where it holds
+        extra points, skfuzzy's upsampled segment is one of its pieces (universe point or extra
+        point to the next): the first whose cumulative area reaches half, from the pieces' own
+        areas. skfuzzy's "previous accumulated area" is 0 where the previous upsampled segment is
+        skipped (no membership at either end, or zero width): that segment is the piece before,
+        or the last piece of the universe segment before. Marks in ``fallback`` the points whose
+        cumulative area ties with half within rounding (the general path decides them)."""
+        x, dx, n = self.x, self.dx, self.n
         P = F.shape[0]
         # Skipped segments (no membership at either end, or zero width) have zero area, so
         # the first index with cum >= half (half > 0) is never one of them; skfuzzy's
@@ -820,20 +831,74 @@ class _OutputVar:
         crossed = np.zeros(seg.shape, dtype=bool)
         if rows.size:
             np.add.at(seg, (rows, j), d_area)
-            np.add.at(seg, (lr, lj), d_last)
+            np.add.at(seg, (rows[last], j[last]), tail[last] - chord_area)
             crossed[rows, j] = True
         cum = np.cumsum(seg, axis=1)
         half = cum[:, -1] / 2.0
         index = np.argmax(cum >= half[:, None], axis=1)
         r = np.arange(P)
         prev_i = np.maximum(index - 1, 0)
-        fallback |= crossed[r, index] | ((index > 0) & crossed[r, prev_i])
-        prev_skipped = ((F[r, prev_i] == 0.0) & (F[r, index] == 0.0)) | (dx[prev_i] == 0.0)
-        prev = np.where((index == 0) | prev_skipped, 0.0, cum[r, prev_i])
-        subarea = half - prev
+        before = np.where(index == 0, 0.0, cum[r, prev_i])
+        # Summed in another order than skfuzzy's (pieces of crossed segments), a cumulative area
+        # within rounding of half may fall on the other side of it, and the answer can jump (a
+        # gap of zero membership follows): such ties go to the general path.
+        tie_tol = 64 * _EPS * cum[:, -1]
+        fallback |= (np.abs(cum[r, index] - half) <= tie_tol) | (np.abs(before - half) <= tie_tol)
+        # the upsampled segment before universe segment `index`: its last piece
+        py1, pwidth = F[r, prev_i], dx[prev_i].copy()
+        key = rows * n + j                     # crossings sorted by point, then position
+        cp = (index > 0) & crossed[r, prev_i]
+        if cp.any():
+            pk = np.searchsorted(key, r[cp] * n + prev_i[cp], side="right") - 1   # its last crossing
+            py1[cp] = fz[pk]
+            pwidth[cp] = x[index[cp]] - z[pk]
+        prev_skipped = ((py1 == 0.0) & (F[r, index] == 0.0)) | (pwidth == 0.0)
+        prev = np.where((index == 0) | prev_skipped, 0.0, before)
         a1, a2 = x[index], x[index + 1]
         b1, b2 = F[r, index], F[r, index + 1]
+        ci = crossed[r, index]
+        if ci.any():
+            a1, a2, b1, b2 = a1.copy(), a2.copy(), b1.copy(), b2.copy()
+            pa = r[ci]
+            k0 = np.searchsorted(key, pa * n + index[pa], side="left")
+            m = np.searchsorted(key, pa * n + index[pa], side="right") - k0
+            acc = before[pa].copy()
+            piece = np.full(pa.size, -1)
+            acc_at = acc.copy()
+            for k in range(int(m.max()) + 1):
+                open_ = (piece < 0) & (k <= m)
+                idx = np.minimum(k0 + k, k0 + m - 1)
+                area = np.where(k < m, d_area[idx], tail[k0 + m - 1])
+                nxt = acc + area
+                fallback[pa[open_ & (np.abs(nxt - half[pa]) <= tie_tol[pa])]] = True
+                hit = open_ & ((nxt >= half[pa]) | (k == m))
+                piece[hit] = k
+                acc_at[hit] = acc[hit]
+                acc = np.where(open_, nxt, acc)
+            first, mid = piece == 0, piece > 0
+            # start of the piece: the universe point or the extra point before it
+            s_i = np.maximum(k0 + piece - 1, 0)
+            sx = np.where(first, a1[pa], z[s_i])
+            sy = np.where(first, b1[pa], fz[s_i])
+            e_i = np.minimum(k0 + piece, k0 + m - 1)
+            at_end = piece == m
+            ex = np.where(at_end, a2[pa], z[e_i])
+            ey = np.where(at_end, b2[pa], fz[e_i])
+            # the piece before (piece >= 1): from the universe point or the extra point before
+            b_i = np.maximum(k0 + piece - 2, 0)
+            qx = np.where(piece == 1, x[index[pa]], z[b_i])
+            qy = np.where(piece == 1, F[pa, index[pa]], fz[b_i])
+            q_skip = ((qy == 0.0) & (sy == 0.0)) | (sx - qx == 0.0)
+            pv = np.where(mid, np.where(q_skip, 0.0, acc_at), prev[pa])
+            prev = prev.copy()
+            prev[pa] = pv
+            a1[pa], a2[pa], b1[pa], b2[pa] = sx, ex, sy, ey
+        subarea = half - prev
         w = a2 - a1
+        # skfuzzy's general formula with a slope of a few ulps (two ends equal but for rounding)
+        # amplifies the rounding of subarea without bound: the general path, summed as skfuzzy
+        # sums, decides those
+        fallback |= (b1 != b2) & (np.abs(b2 - b1) <= 1e-9 * np.maximum(np.abs(b1), np.abs(b2)))
         with np.errstate(divide="ignore", invalid="ignore"):
             rect = subarea / b1 + a1
             up = a1 + np.sqrt(2.0 * subarea * w / b2)

@@ -687,7 +687,30 @@ def gaussian_centroid_system() -> ctrl.ControlSystem:
     return ctrl.ControlSystem([ctrl.Rule(a[t], y[t]) for t in ("lo", "mid", "hi")])
 
 
-@pytest.mark.parametrize("factory", [methods_controller, gaussian_centroid_system])
+def crowded_bisector_system() -> ctrl.ControlSystem:
+    """The crowded output (three cut crossings can share a universe segment) by bisector."""
+    system = crowded_output_system()
+    for c in system.consequents:
+        c.defuzzify_method = "bisector"
+    return system
+
+
+def gappy_bisector_system() -> ctrl.ControlSystem:
+    """Output terms with gaps between them on a coarse universe: the half-area point often lies
+    in a piece right after a segment with no membership (skfuzzy then counts no area before)."""
+    u = np.linspace(0, 10, 41)
+    a = ctrl.Antecedent(u, "a")
+    a["lo"], a["hi"] = fuzz.trimf(u, [0, 0, 10]), fuzz.trimf(u, [0, 10, 10])
+    y = ctrl.Consequent(np.linspace(0, 10, 21), "y", defuzzify_method="bisector")
+    y["A"] = fuzz.trimf(y.universe, [0, 1, 2])
+    y["D"] = fuzz.trimf(y.universe, [2.2, 2.6, 3.1])
+    y["B"] = fuzz.trimf(y.universe, [4, 5, 6])
+    y["C"] = fuzz.trapmf(y.universe, [7, 8, 9, 10])
+    return ctrl.ControlSystem([ctrl.Rule(a["lo"], (y["A"], y["D"])), ctrl.Rule(a["hi"], (y["B"], y["C"]))])
+
+
+@pytest.mark.parametrize("factory", [methods_controller, gaussian_centroid_system, crowded_bisector_system,
+                                     gappy_bisector_system])
 def test_segment_path_on_arbitrary_cuts(factory):
     """The segment path (outputs that are not a chain, every method) against skfuzzy's own
     CrispValueCalculator on cut vectors no rule base produces (exact 0 and 1, sampled membership
@@ -710,6 +733,10 @@ def test_segment_path_on_arbitrary_cuts(factory):
         want = _skfuzzy_defuzz_at_cuts(var, system, cuts, out.labels)
         seg = np.concatenate([out._segmented(cuts[:, s:s + 512]) for s in range(0, cuts.shape[1], 512)])
         gen = out.defuzz(cuts, force_general=True)
+        if out.method == "bisector":
+            # the half-area segment holds extra points for part of them (resolved per piece)
+            F, Z, fin = out._knots(cuts)
+            assert np.isfinite(Z).any()
         d_seg, d_gen = float(np.max(np.abs(seg - want))), float(np.max(np.abs(gen - want)))
         lines.append(f"{out.name} {d_seg:.2g}")
         assert d_seg <= TOL and d_gen <= TOL, out.name
@@ -758,3 +785,25 @@ def test_maxima_path_on_arbitrary_cuts(factory, method):
     line = f"evaluator maxima path, arbitrary cuts on {factory.__name__}: max |fast - skfuzzy| = " + ", ".join(lines)
     print("\n" + line)
     FIGURES.append(line)
+
+
+@pytest.mark.parametrize("factory", [crowded_bisector_system, gappy_bisector_system])
+def test_bisector_segment_path_on_ties(factory):
+    """Bisector on cut vectors made of exact zeros and sampled membership values (symmetric humps
+    whose half-area point falls on a gap of zero membership, ends equal but for rounding):
+    where skfuzzy's answer jumps with the rounding of its cumulative sums, the segment path must
+    leave the point to the general path (bit-identical to skfuzzy, tests above): the two agree
+    on every point, NaN where skfuzzy gives NaN."""
+    rng = np.random.default_rng(21)
+    system = factory()
+    (out,) = Evaluator.from_control_system(system)._outputs
+    L, P = len(out.labels), 20000
+    pool = np.concatenate([np.unique(out.m), [0.0] * 6, [1.0, 0.5]])
+    cuts = np.where(rng.uniform(size=(L, P)) < 0.7, rng.choice(pool, (L, P)), rng.uniform(0, 1, (L, P)))
+    cuts = cuts[:, ~out.empty(cuts)]
+    with np.errstate(invalid="ignore"):
+        seg = np.concatenate([out._segmented(cuts[:, s:s + 512]) for s in range(0, cuts.shape[1], 512)])
+        gen = out.defuzz(cuts, force_general=True)
+    assert np.array_equal(np.isnan(seg), np.isnan(gen))
+    ok = ~np.isnan(gen)
+    assert np.max(np.abs(seg[ok] - gen[ok])) <= TOL
