@@ -22,6 +22,8 @@ pytestmark = pytest.mark.skipif(not avr.available(), reason="simavr / avr-gcc no
 # Held-out random inputs: seeds fixed before the assembly was measured, used nowhere else.
 RANDOM_SEED = 20261221
 SYNTH_SEED = 1313
+# Held-out for the call-clobbered lookup body (fixed before that body was written, used nowhere else)
+HELDOUT_SEED = 13250213
 
 
 @pytest.fixture(scope="module")
@@ -97,6 +99,21 @@ def test_shipped_meshes_every_boundary_and_random_inputs(g):
         assert syms[n] < 0x10000, n
     for k, m in meshes:
         assert syms[f"{g.surfaces[k]}_mdata"] + 2 * m.data.size <= 0x10000
+
+
+def test_shipped_meshes_heldout_random_inputs(g):
+    """Uniform random Q15 inputs (HELDOUT_SEED), 2,000 per shipped mesh, plus their corners."""
+    meshes = _meshes(g)
+    rng = np.random.default_rng(HELDOUT_SEED)
+    probes = []
+    for k, _ in meshes:
+        probes += [(k, int(x), int(y)) for x, y in rng.integers(-32768, 32768, size=(2000, 2))]
+        probes += [(k, x, y) for x in (-32768, 32767) for y in (-32768, 32767)]
+    run = _run(g, g.generated_c, probes, g.surfaces)
+    expect = [int(g.q15[g.surfaces[t]].lookup(np.array([x]), np.array([y]))[0]) for t, x, y in probes]
+    assert len(run.lookups) == len(probes)
+    bad = [(p, r, e) for p, r, e in zip(probes, run.lookups, expect) if r != e]
+    assert not bad, bad[:10]
 
 
 def _axis_of(u: np.ndarray, mbits: int) -> sizing.Q15Axis:
