@@ -128,6 +128,35 @@ __asm__(
     "    FZ_CELL r24\n"
     "    clr  r1\n"
     ".endm\n"
+#if defined(FZ_Q15_MESH_ONLY)
+    /* every table is a mesh (fz_table.c): FZ_LOOKUP1_NS is the call of fz_mesh_lookup_q15_ns on
+     * t->mesh (t r25:r24, x r23:r22, y r21:r20 -> r25:r24; 9 cycles besides the mesh lookup), and
+     * FZ_LOOKUP2 0 the C fz_lookup2_q15_c (two mesh lookups); no uniform-grid code is emitted */
+    ".macro FZ_LOOKUP1_NS\n"
+    "    movw r30, r24\n"
+    "    ldd  r24, Z+36\n"        /* t->mesh */
+    "    ldd  r25, Z+37\n"
+    "    " FZ_AVR_CALL " fz_mesh_lookup_q15_ns\n"
+    ".endm\n"
+    ".macro FZ_LOOKUP2 save\n"
+    ".if \\save\n"
+    ".error \"FZ_LOOKUP2 1: the uniform-grid fz_lookup2_q15 (not built with FZ_Q15_MESH_ONLY)\"\n"
+    ".endif\n"
+    "    push r1\n"               /* the results via int16_t v[2] on the stack */
+    "    push r1\n"
+    "    push r1\n"
+    "    push r1\n"
+    "    in   r16, __SP_L__\n"
+    "    in   r17, __SP_H__\n"
+    "    subi r16, 0xFF\n"
+    "    sbci r17, 0xFF\n"
+    "    " FZ_AVR_CALL " fz_lookup2_q15_c\n"
+    "    pop  r4\n"
+    "    pop  r5\n"
+    "    pop  r24\n"
+    "    pop  r25\n"
+    ".endm\n"
+#else
     /* FZ_LOOKUP1_NS: fz_lookup_q15_ns() inline: t r25:r24, x r23:r22, y r21:r20 -> r25:r24 */
     ".macro FZ_LOOKUP1_NS\n"
     "    movw r30, r24\n"          /* Z = t */
@@ -275,6 +304,7 @@ __asm__(
     "    clr  r1\n"
     "79:\n"
     ".endm\n"
+#endif
     ".endif\n");
 
 #endif

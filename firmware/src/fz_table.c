@@ -171,6 +171,7 @@ float fz_lookup_f32(const fz_table_f32_t *t, float x, float y)
 
 #endif
 
+#if !defined(FZ_Q15_MESH_ONLY)
 /*
  * One interpolation stage of fz_lookup_q15(): a + floor(((b - a) * f + 2^15) / 2^16), exact for
  * any int16 a, b and Q16 weight f. This equals the biased form documented in fz_table.h
@@ -333,6 +334,54 @@ __asm__(
     ".size fz_lookup2_q15, .-fz_lookup2_q15\n"
     ".text\n");
 #endif
+
+#endif /* !FZ_Q15_MESH_ONLY */
+
+#if defined(FZ_Q15_MESH_ONLY)
+/*
+ * FZ_Q15_MESH_ONLY (set by the builds of make firmware and fuzzygen.targets.build when every Q15
+ * table of the generated tables is a mesh; a uniform table refuses to compile with it, #error):
+ * fz_lookup_q15() is the mesh lookup of t->mesh and the uniform-grid code is left out of the image.
+ */
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+typedef char fz_q15_mesh_layout_check[(offsetof(fz_table_q15_t, mesh) == 36 && sizeof(void *) == 2) ? 1 : -1];
+
+#include "fz_avr_lookup.h"
+
+/* 8 cycles before fz_mesh_lookup_q15 (fz_mesh_avr.S): movw, two ldd, jmp */
+__asm__(
+    ".section .text.fz_lookup_q15,\"ax\",@progbits\n"
+    ".global fz_lookup_q15\n"
+    ".type fz_lookup_q15, @function\n"
+    "fz_lookup_q15:\n"
+    "    movw r30, r24\n"
+    "    ldd  r24, Z+36\n"        /* t->mesh */
+    "    ldd  r25, Z+37\n"
+    "    " FZ_AVR_JMP " fz_mesh_lookup_q15\n"
+    ".size fz_lookup_q15, .-fz_lookup_q15\n"
+    ".section .text.fz_lookup_q15_ns,\"ax\",@progbits\n"
+    ".global fz_lookup_q15_ns\n"
+    ".type fz_lookup_q15_ns, @function\n"
+    "fz_lookup_q15_ns:\n"
+    "    movw r30, r24\n"
+    "    ldd  r24, Z+36\n"
+    "    ldd  r25, Z+37\n"
+    "    " FZ_AVR_JMP " fz_mesh_lookup_q15_ns\n"
+    ".size fz_lookup_q15_ns, .-fz_lookup_q15_ns\n"
+    ".section .text.fz_lookup2_q15,\"ax\",@progbits\n"
+    ".global fz_lookup2_q15\n"
+    ".type fz_lookup2_q15, @function\n"
+    "fz_lookup2_q15:\n"
+    "    " FZ_AVR_JMP " fz_lookup2_q15_c\n"
+    ".size fz_lookup2_q15, .-fz_lookup2_q15\n"
+    ".text\n");
+#else
+int16_t fz_lookup_q15(const fz_table_q15_t *t, int16_t x, int16_t y)
+{
+    return fz_mesh_lookup_q15(t->mesh, x, y);
+}
+#endif
+#endif /* FZ_Q15_MESH_ONLY */
 
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /* reached only from the assembly above */

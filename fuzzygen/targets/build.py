@@ -104,6 +104,17 @@ def write_avr_data(path: Path, prefix: str, vector_words: list[list[int]], probe
         path.write_text(text)
 
 
+#: What the generated tables write for a uniform Q15 table (tables.c.j2): its #error under FZ_Q15_MESH_ONLY.
+UNIFORM_Q15_MARK = "build without FZ_Q15_MESH_ONLY"
+
+
+def mesh_only_flags(generated_c: str | Path) -> tuple[str, ...]:
+    """``-DFZ_Q15_MESH_ONLY`` when every Q15 table of the generated tables is a mesh (the
+    uniform-grid lookup code is then left out of the image, fz_table.c), else nothing; the
+    Makefile's Q15 images decide the same way."""
+    return () if UNIFORM_Q15_MARK in Path(generated_c).read_text() else ("-DFZ_Q15_MESH_ONLY",)
+
+
 def build(target: str, generated_c: str | Path, *, data_header: Path | None = None, out_root: Path | None = None,
           extra_sources: tuple[Path, ...] = (), extra_flags: tuple[str, ...] = (), tag: str = "") -> Path:
     """Build the test image of ``target``; returns the ELF path.
@@ -121,7 +132,7 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
         src += [fw / "src" / "fz_step_q15.c", gen.with_name(f"{prefix}_q15.c")]
     incs = [fw / "include", gen.parent, fw / "targets" / "common"]
     flags = [*WARN, "-Os", *t.arch, f"-DFZ_TABLE_FORMAT={cbind.FORMATS[t.fmt]}", "-ffunction-sections",
-             "-fdata-sections", *extra_flags]
+             "-fdata-sections", *(mesh_only_flags(gen) if t.fmt == "q15" else ()), *extra_flags]
     if t.kind == "avr":
         if data_header is None:
             raise ValueError("the AVR image needs its fzt_data.h")
