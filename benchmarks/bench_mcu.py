@@ -10,8 +10,9 @@ arithmetic, variable shifts) on the ATmega2560; CMSIS-DSP's arm_bilinear_interp_
 (grid coordinates in, no scaling, no clamping). Without --efll / --cmsis (or the default
 /tmp/fz_anchors/{eFLL,CMSIS-DSP}) those rows say "not built".
 
-Goals (issue 5): ATmega2560 <= 200 cycles per lookup and <= 2,000 per full step; M4F <= 40
-instructions per lookup including scaling and clamping.
+Goals: ATmega2560 <= 250 cycles per lookup (issue 13, the mesh lookup; issue 5 asked 200 of the
+uniform one) and <= 2,000 per full step; M4F <= 40 instructions per lookup including scaling and
+clamping.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from fuzzygen import fixed  # noqa: E402
 from fuzzygen.targets import avr, build, cortexm, golden, measure, sanitize, vectors  # noqa: E402
 
 F_CPU = 16e6
-GOAL_AVR_LOOKUP, GOAL_AVR_STEP, GOAL_M4F_LOOKUP = 200, 2000, 40
+GOAL_AVR_LOOKUP, GOAL_AVR_STEP, GOAL_M4F_LOOKUP = 250, 2000, 40
 
 
 def _stats(xs):
@@ -182,7 +183,8 @@ def _t(st) -> tuple[float, int]:
 
 def ours_avr(g) -> dict:
     a = measure.avr_golden(g)
-    return {"lookup": _t(a["lookup"]), "step_q15": _t(a["step"]), "step_q15_avoid": _t(a["avoid"]),
+    return {"lookup": _t(a["lookup"]), "lookup_by": {k: _t(v) for k, v in a["lookup_by"].items()},
+            "step_q15": _t(a["step"]), "step_q15_avoid": _t(a["avoid"]),
             "step_q15_avoid_plain": _t(a["avoid_plain"]), "step_q15_avoid_gap": _t(a["avoid_gap"]),
             "step_q15_cruise": _t(a["cruise"]), "step_q15_hold": _t(a["hold"]), "step_float": _t(a["float"]),
             "elf": a["elf"]}
@@ -268,6 +270,8 @@ def main(argv=None) -> int:
     rows = [("ATmega2560 cycles / lookup", "fz_lookup_q15", cyc(a["lookup"]),
              f"naive Q15: {cyc(anchors['naive'][0])}" if "naive" in anchors else "naive Q15: not built",
              f"<= {GOAL_AVR_LOOKUP}", a["lookup"][1] <= GOAL_AVR_LOOKUP),
+            *[(f"  same, {name.removeprefix(f'fz_{g.prefix}_')}", "fz_lookup_q15", cyc(st), "", f"<= {GOAL_AVR_LOOKUP}",
+               st[1] <= GOAL_AVR_LOOKUP) for name, st in a["lookup_by"].items()],
             ("ATmega2560 cycles / full step", "fz_step_q15", cyc(a["step_q15"]),
              "eFLL orientation only: {:,.0f} ({:,.0f}-{:,.0f}, {:.1f} ms), {:.0f} mallocs / eval".format(
                  anchors["efll"][0], anchors["efll"][1], anchors["efll"][2], anchors["efll"][0] / F_CPU * 1e3,

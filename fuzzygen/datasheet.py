@@ -150,6 +150,9 @@ def _run(args) -> int:
         print(f"  {'':<28}CRUISE mean {a['cruise'].mean:,.0f} (max {a['cruise'].max:,}), HOLD mean "
               f"{a['hold'].mean:,.0f} (max {a['hold'].max:,}); one lookup mean {a['lookup'].mean:.0f}, max "
               f"{a['lookup'].max} cycles")
+        by = a["lookup_by"]
+        print(f"  {'':<28}lookup by surface: " + "; ".join(
+            f"{name.removeprefix(f'fz_{g.prefix}_')} {st.mean:.0f} (max {st.max})" for name, st in by.items()))
         print(f"  {'':<28}goals: AVOID step <= {GOAL_AVR_STEP:,}: {'met' if worst <= GOAL_AVR_STEP else 'NOT MET'}; "
               f"lookup <= {GOAL_AVR_LOOKUP}: {'met' if a['lookup'].max <= GOAL_AVR_LOOKUP else 'NOT MET'}")
         if worst > GOAL_AVR_STEP:

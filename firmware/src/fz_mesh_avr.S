@@ -46,24 +46,18 @@
  * fz_mesh_lookup_q15_ns are one routine, without a stack frame. X walks the struct (RAM) field
  * by field with ld X+; Z reads the flash.
  *
- * FZ_MESH_AXIS: one axis. X at the axis's map field (left past its seg field), r19 = the fast
- * flags (bit wide tested first), mm = the register holding the axis's mmul, tt a free register
- * other than mm, u in uH:uL (biased count) -> the Q15 fraction in uH:uL; first: the interval's
- * off field into r25:r18 (hi:lo), else added to it (through tA, tB); tA, tB, tt, Z, r0, r1
- * clobbered. The first axis keeps r19 and r24 (the y axis's flags and mmul).
- * Cycles, counted: 57 (first axis) / 60 (second) for mbits <= 8 and a power-of-two width;
- * mbits > 8: + 8 (second axis + 7); a width that is not a power of two: + 34 (first axis + 38:
- * r19 saved).
+ * FZ_MESH_AXIS: one axis. X at the axis's map field (left past its seg field), r24 = the fast
+ * flags (bit wide tested first), mm (r16..r23, for fmul) = the register holding the axis's mmul,
+ * tt a free register other than mm, u in uH:uL (biased count) -> the Q15 fraction in uH:uL;
+ * first: the interval's off field into r25:r18 (hi:lo), else added to it (through tA, tB); tA,
+ * tB, tt, Z, r0, r1 clobbered. The first axis keeps r19 and r24 (the y axis's mmul and the flags).
+ * Cycles, counted: 57 (first axis) / 59 (second) for mbits <= 8 and a power-of-two width;
+ * mbits > 8: + 8; a width that is not a power of two: + 34 (first axis + 38: r19 saved).
  */
 .macro FZ_MESH_AXIS uL, uH, mm, tt, tA, tB, wide, first
-    sbrc r19, \wide
+    sbrc r24, \wide
     rjmp 5f                    /* mbits > 8: out of line */
-.if \first
     fmul \uH, \mm              /* r1 = u >> (16 - mbits) */
-.else
-    mov  r19, \mm              /* fmul takes r16..r23 only */
-    fmul \uH, r19
-.endif
     ld   r30, X+               /* map */
     ld   r31, X+
     add  r30, r1
@@ -186,11 +180,11 @@
  * where the unsigned view of a negative base differs, is dropped). A corner difference that
  * overflows int16 is the 17-bit difference d -+ 2^16, corrected by -+ w << 16 afterwards.
  *
- * Cycles, counted (mbits <= 8, power-of-two widths): entry 12, the axes 57 + 60, the triangle
- * 109 .. 120: the diagonal bit, data pointer and nx 13, the choice 4 (main diagonal, s >= t),
+ * Cycles, counted (mbits <= 8, power-of-two widths): entry 11, the axes 57 + 59, the triangle
+ * 108 .. 119: the diagonal bit, data pointer and nx 12, the choice 4 (main diagonal, s >= t),
  * 5 (s < t), 9 (anti-diagonal, near) or 10 (far); the corners 22 / 22 / 23 / 29 (the far one
  * negates s); the differences 9, the jump to the products 2 (not from the far triangle), the
- * products 48, the end with the return 11: 238 .. 249 in all, the C ABI's and the step's alike
+ * products 48, the end with the return 11: 235 .. 246 in all, the C ABI's and the step's alike
  * (simavr, tests/test_mesh_avr.py; benchmarks/bench_mcu.py). A 17-bit difference adds about 8.
  */
     .section .text.fz_mesh_lookup_q15, "ax", @progbits
@@ -201,26 +195,25 @@
 fz_mesh_lookup_q15:
 fz_mesh_lookup_q15_ns:
     movw r26, r24              /* X = m */
-    ld   r19, X+               /* fast */
-    sbrs r19, 7
-    FZ_JMP fz_mesh_lookup_q15_c
+    ld   r24, X+               /* fast */
+    sbrs r24, 7
+    rjmp 99f                   /* not fast: the C */
     ld   r18, X+               /* x_mmul */
-    ld   r24, X+               /* y_mmul */
+    ld   r19, X+               /* y_mmul */
     subi r23, 0x80             /* biased counts */
     subi r21, 0x80
     FZ_MESH_AXIS r22, r23, r18, r25, r18, r25, 0, 1 /* s r23:r22, r25:r18 = off_x */
-    FZ_MESH_AXIS r20, r21, r24, r19, r19, r24, 1, 0 /* t r21:r20, r25:r18 += off_y */
-    bst  r25, 7                /* T: the diagonal bit */
-    lsl  r18                   /* 2 k */
+    FZ_MESH_AXIS r20, r21, r19, r24, r19, r24, 1, 0 /* t r21:r20, r25:r18 += off_y */
+    lsl  r18                   /* 2 k, C = the diagonal bit */
     rol  r25
     ld   r30, X+               /* data */
     ld   r31, X+
     ld   r19, X                /* nx (< 256) */
+    brcs 39f
     add  r30, r18              /* Z = &data[k] (A; B = A + 1, C = A + nx, D = C + 1) */
     adc  r31, r25
     dec  r19                   /* nx - 1 */
     clr  r1                    /* the zero of FZ_MESH_ROW */
-    brts 40f
     cp   r22, r20              /* main diagonal: s >= t? */
     cpc  r23, r21
     brlo 20f
@@ -246,7 +239,11 @@ fz_mesh_lookup_q15_ns:
     FZ_MESH_DIFF r26, r27, r18, r19, 1, 4
     FZ_MESH_DIFF r18, r19, r24, r25, 2, 8
     rjmp 60f
-40: movw r24, r22              /* anti-diagonal: s + t <= 32768? */
+39: add  r30, r18
+    adc  r31, r25
+    dec  r19
+    clr  r1
+    movw r24, r22              /* anti-diagonal: s + t <= 32768? */
     add  r24, r20
     adc  r25, r21
     brcs 50f                   /* s = t = 32768 */
@@ -347,6 +344,9 @@ fz_mesh_lookup_q15_ns:
 74: add  r24, r20
     adc  r25, r21
     rjmp 71b
+99: movw r24, r26              /* m, as it came */
+    sbiw r24, 1
+    FZ_JMP fz_mesh_lookup_q15_c
     .size fz_mesh_lookup_q15, . - fz_mesh_lookup_q15
 
 #endif

@@ -54,7 +54,9 @@ def avr_golden(g) -> dict:
     modes = [r[10] for r in run.results]
     after_hold = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and k > 0 and modes[k - 1] == 2]
     plain = [c for k, c in enumerate(run.cycles_q15) if modes[k] == 1 and not (k > 0 and modes[k - 1] == 2)]
-    return {"lookup": Stats.of(run.cycles_lookup), "step": Stats.of(run.cycles_q15),
+    by_surface = {s: Stats.of(c for (t, _, _), c in zip(g.probes, run.cycles_lookup) if t == k)
+                  for k, s in enumerate(g.surfaces)}
+    return {"lookup": Stats.of(run.cycles_lookup), "lookup_by": by_surface, "step": Stats.of(run.cycles_q15),
             "avoid": Stats.of(c for c, m in zip(run.cycles_q15, modes) if m == 1),
             "avoid_plain": Stats.of(plain), "avoid_gap": Stats.of(after_hold),
             "cruise": Stats.of(c for c, m in zip(run.cycles_q15, modes) if m == 0),
