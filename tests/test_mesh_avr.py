@@ -116,6 +116,32 @@ def test_shipped_meshes_heldout_random_inputs(g):
     assert not bad, bad[:10]
 
 
+def test_mesh_only_images_leave_out_the_uniform_lookups(g, uniform_controller):
+    """Every shipped table is a mesh: the images are built with FZ_Q15_MESH_ONLY and link no
+    uniform-grid lookup; a controller with uniform tables gets them back, and its tables refuse
+    to compile under the option (so no build reads a uniform table as a mesh)."""
+    import subprocess
+
+    from fuzzygen import cbind
+    from fuzzygen.targets import build, cortexm
+
+    assert build.mesh_only_flags(g.generated_c) == ("-DFZ_Q15_MESH_ONLY",)
+    run = _run(g, g.generated_c, [(0, 0, 0)], g.surfaces)
+    syms = cortexm.Elf.read(run.elf).symbols
+    assert "fz_mesh_lookup_q15" in syms and "fz_lookup_q15" in syms
+    assert "fz_lookup_q15_c" not in syms
+    gu = golden.load(str(uniform_controller))
+    assert build.mesh_only_flags(gu.generated_c) == ()
+    ru = avr.run(gu.generated_c, [gu.vectors[0].words()], gu.probes[:50], gu.surfaces)
+    assert "fz_lookup_q15_c" in cortexm.Elf.read(ru.elf).symbols
+    assert ru.lookups == gu.expected_lookup_q15()[:50]
+    fw = cbind.firmware_dir()
+    proc = subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DFZ_TABLE_FORMAT=2", "-DFZ_Q15_MESH_ONLY", "-fsyntax-only",
+                           f"-I{fw / 'include'}", f"-I{Path(gu.generated_c).parent}", str(gu.generated_c)],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0 and "is a uniform Q15 table: build without FZ_Q15_MESH_ONLY" in proc.stderr
+
+
 def _axis_of(u: np.ndarray, mbits: int) -> sizing.Q15Axis:
     start, width = u[:-1], np.diff(u)
     shift = np.floor(np.log2(width)).astype(np.int64)
