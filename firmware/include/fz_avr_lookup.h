@@ -131,7 +131,8 @@ __asm__(
 #if defined(FZ_Q15_MESH_ONLY)
     /* every table is a mesh (fz_table.c): FZ_LOOKUP1_NS is the call of fz_mesh_lookup_q15_ns on
      * t->mesh (t r25:r24, x r23:r22, y r21:r20 -> r25:r24; 9 cycles besides the mesh lookup), and
-     * FZ_LOOKUP2 0 the C fz_lookup2_q15_c (two mesh lookups); no uniform-grid code is emitted */
+     * FZ_LOOKUP2 0 two calls of fz_mesh_lookup_q15 (the C ABI: r2..r17, r28, r29 kept, so b, x and
+     * y wait in r3:r2, r7:r6, r17:r16; 27 cycles besides the two lookups); no uniform-grid code */
     ".macro FZ_LOOKUP1_NS\n"
     "    movw r30, r24\n"
     "    ldd  r24, Z+36\n"        /* t->mesh */
@@ -142,19 +143,22 @@ __asm__(
     ".if \\save\n"
     ".error \"FZ_LOOKUP2 1: the uniform-grid fz_lookup2_q15 (not built with FZ_Q15_MESH_ONLY)\"\n"
     ".endif\n"
-    "    push r1\n"               /* the results via int16_t v[2] on the stack */
-    "    push r1\n"
-    "    push r1\n"
-    "    push r1\n"
-    "    in   r16, __SP_L__\n"
-    "    in   r17, __SP_H__\n"
-    "    subi r16, 0xFF\n"
-    "    sbci r17, 0xFF\n"
-    "    " FZ_AVR_CALL " fz_lookup2_q15_c\n"
-    "    pop  r4\n"
-    "    pop  r5\n"
-    "    pop  r24\n"
-    "    pop  r25\n"
+    "    movw r2, r22\n"          /* b */
+    "    movw r6, r20\n"          /* x */
+    "    movw r16, r18\n"         /* y */
+    "    movw r30, r24\n"
+    "    ldd  r24, Z+36\n"        /* a->mesh */
+    "    ldd  r25, Z+37\n"
+    "    movw r22, r20\n"
+    "    movw r20, r18\n"
+    "    " FZ_AVR_CALL " fz_mesh_lookup_q15\n"
+    "    movw r4, r24\n"          /* a's result */
+    "    movw r30, r2\n"
+    "    ldd  r24, Z+36\n"        /* b->mesh */
+    "    ldd  r25, Z+37\n"
+    "    movw r22, r6\n"
+    "    movw r20, r16\n"
+    "    " FZ_AVR_CALL " fz_mesh_lookup_q15\n"
     ".endm\n"
 #else
     /* FZ_LOOKUP1_NS: fz_lookup_q15_ns() inline: t r25:r24, x r23:r22, y r21:r20 -> r25:r24 */
