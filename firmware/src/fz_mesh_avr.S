@@ -6,8 +6,9 @@
  * without scan steps, separable diagonal bits); anything else jumps to the C with the arguments
  * untouched.
  *
- * The struct (RAM) is read with ldd at the offsets below, which fz_mesh.c checks with offsetof;
- * the maps, interval records (fz_mesh_seg_q15_t, 8 bytes) and data are in flash (lpm).
+ * The struct (RAM) is read field by field in the order of the offsets below (ld X+), which
+ * fz_mesh.c checks with offsetof; the maps, interval records (fz_mesh_seg_q15_t, 8 bytes) and
+ * data are in flash (lpm).
  *
  * Per axis (FZ_MESH_AXIS): bucket u >> (16 - mbits) with one fmul by mmul = 2^(mbits - 1)
  * (mbits <= 8) or two muls by 2^(mbits - 8) (mbits > 8); the map gives the interval i (no scan:
@@ -15,7 +16,7 @@
  * (and recip): d = u - start, d' = d (pmul & 0x7FFF) (the low word: d < 2^(shift + 1)), s = d'
  * when pmul bit 15 is clear (a power-of-two width), else min((d' recip) >> 15, 32768) out of
  * line. off (the data offset i or j nx, bit 15 the axis's half of the diagonal bit) is summed
- * over the two axes in X: bit 15 of the sum is the cell's diagonal bit (i + j nx < 2^15).
+ * over the two axes in r25:r18: bit 15 of the sum is the cell's diagonal bit (i + j nx < 2^15).
  *
  * The triangle and the cycle counts: at fz_mesh_lookup_q15 below.
  */
@@ -29,7 +30,7 @@
 #define FZ_CALL rcall
 #endif
 
-/* fz_mesh_q15_t on AVR (checked in fz_mesh.c) */
+/* fz_mesh_q15_t on AVR (checked in fz_mesh.c): the order in which the routine reads it */
 #define M_FAST 0
 #define M_X_MMUL 1
 #define M_Y_MMUL 2
