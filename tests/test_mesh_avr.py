@@ -22,6 +22,8 @@ pytestmark = pytest.mark.skipif(not avr.available(), reason="simavr / avr-gcc no
 # Held-out random inputs: seeds fixed before the assembly was measured, used nowhere else.
 RANDOM_SEED = 20261221
 SYNTH_SEED = 1313
+# Held-out for the call-clobbered lookup body (fixed before that body was written, used nowhere else)
+HELDOUT_SEED = 13250213
 
 
 @pytest.fixture(scope="module")
@@ -97,6 +99,47 @@ def test_shipped_meshes_every_boundary_and_random_inputs(g):
         assert syms[n] < 0x10000, n
     for k, m in meshes:
         assert syms[f"{g.surfaces[k]}_mdata"] + 2 * m.data.size <= 0x10000
+
+
+def test_shipped_meshes_heldout_random_inputs(g):
+    """Uniform random Q15 inputs (HELDOUT_SEED), 2,000 per shipped mesh, plus their corners."""
+    meshes = _meshes(g)
+    rng = np.random.default_rng(HELDOUT_SEED)
+    probes = []
+    for k, _ in meshes:
+        probes += [(k, int(x), int(y)) for x, y in rng.integers(-32768, 32768, size=(2000, 2))]
+        probes += [(k, x, y) for x in (-32768, 32767) for y in (-32768, 32767)]
+    run = _run(g, g.generated_c, probes, g.surfaces)
+    expect = [int(g.q15[g.surfaces[t]].lookup(np.array([x]), np.array([y]))[0]) for t, x, y in probes]
+    assert len(run.lookups) == len(probes)
+    bad = [(p, r, e) for p, r, e in zip(probes, run.lookups, expect) if r != e]
+    assert not bad, bad[:10]
+
+
+def test_mesh_only_images_leave_out_the_uniform_lookups(g, uniform_controller):
+    """Every shipped table is a mesh: the images are built with FZ_Q15_MESH_ONLY and link no
+    uniform-grid lookup; a controller with uniform tables gets them back, and its tables refuse
+    to compile under the option (so no build reads a uniform table as a mesh)."""
+    import subprocess
+
+    from fuzzygen import cbind
+    from fuzzygen.targets import build, cortexm
+
+    assert build.mesh_only_flags(g.generated_c) == ("-DFZ_Q15_MESH_ONLY",)
+    run = _run(g, g.generated_c, [(0, 0, 0)], g.surfaces)
+    syms = cortexm.Elf.read(run.elf).symbols
+    assert "fz_mesh_lookup_q15" in syms and "fz_lookup_q15" in syms
+    assert "fz_lookup_q15_c" not in syms
+    gu = golden.load(str(uniform_controller))
+    assert build.mesh_only_flags(gu.generated_c) == ()
+    ru = avr.run(gu.generated_c, [gu.vectors[0].words()], gu.probes[:50], gu.surfaces)
+    assert "fz_lookup_q15_c" in cortexm.Elf.read(ru.elf).symbols
+    assert ru.lookups == gu.expected_lookup_q15()[:50]
+    fw = cbind.firmware_dir()
+    proc = subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DFZ_TABLE_FORMAT=2", "-DFZ_Q15_MESH_ONLY", "-fsyntax-only",
+                           f"-I{fw / 'include'}", f"-I{Path(gu.generated_c).parent}", str(gu.generated_c)],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0 and "is a uniform Q15 table: build without FZ_Q15_MESH_ONLY" in proc.stderr
 
 
 def _axis_of(u: np.ndarray, mbits: int) -> sizing.Q15Axis:
