@@ -114,10 +114,11 @@ _EPS = float(np.finfo(float).eps)
 #: points); numpy is markedly faster while they stay below ~128 kB (no fresh pages per call).
 _FAST_BLOCK = 1536
 
-#: Points x universe samples per block on the segment path (its (points x n) temporaries); with
-#: fewer, larger blocks the per-call cost of its ~40 small numpy calls for the extra points falls
-#: (bench_evaluator --cases: bisector 2.2x, gaussian terms 1.5x faster than at 65,536).
-_SEGMENT_ELEMENTS = 262144
+#: Points x universe samples per block on the segment path (its (points x n) temporaries): the
+#: best of 65,536 / 131,072 / 262,144 on each of the washer (4 inputs, n = 241), bisector,
+#: gaussian and bell output terms (n = 121), timed side by side in one process; larger blocks
+#: spread the cost of the ~40 small numpy calls for the extra points, smaller ones stay in cache.
+_SEGMENT_ELEMENTS = 131072
 #: points per block of the mom / som / lom chain path (per point a few (terms x slots) arrays)
 _MAXIMA_BLOCK = 1536
 
