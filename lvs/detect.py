@@ -368,35 +368,35 @@ class LineSearch:
         r_out = r_in + max(int(np.ceil(0.5 * width)), 4)
         ui, vi = int(round(u)), int(round(v))
         x0, x1, y0, y1 = max(ui - r_out, 0), min(ui + r_out + 1, W), max(vi - r_out, 0), min(vi + r_out + 1, H)
-        win = bgr[y0:y1, x0:x1].astype(np.float32)
+        win = bgr[y0:y1, x0:x1]                     # uint8: float32 only where used
         yy, xx = np.ogrid[y0 - vi:y1 - vi, x0 - ui:x1 - ui]
         rr = xx * xx + yy * yy
         ring = win[rr >= r_in * r_in]
         if ring.shape[0] < 8:
             return no("no background")
-        bg = np.median(ring, axis=0)
-        exc = win - bg
+        # the median of whole DN values is exact in float32 (as on a float32 copy)
+        bg = np.median(ring, axis=0).astype(np.float32)
         inner = rr < r_in * r_in
-        clip = (win.max(axis=2) >= _CLIP_DN).astype(np.uint8)
         clipped_core = bool(np.any(win[..., self.c][inner] >= _CLIP_DN))
         if clipped_core:
             # JPEG smears the white core's chroma over its neighbours
-            clip = cv2.dilate(clip, np.ones((3, 3), np.uint8))
-        if clipped_core:
-            use = inner & (clip == 0) & (exc[..., self.c] >= 0.2 * prom)
+            wmax = win.max(axis=2)
+            clip = cv2.dilate((wmax >= _CLIP_DN).astype(np.uint8), np.ones((3, 3), np.uint8))
+            exc_c = win[..., self.c].astype(np.float32) - bg[self.c]
+            use = inner & (clip == 0) & (exc_c >= 0.2 * prom)
+            if np.count_nonzero(use) < 3:
+                # a steep rim (little blur, no noise): its faint outer pixels
+                use = inner & (wmax < _CLIP_DN) & (exc_c >= 0.05 * prom)
         else:
             use = inner
-        if clipped_core and np.count_nonzero(use) < 3:
-            # a steep rim (little blur, no noise): its faint outer pixels
-            use = inner & (win.max(axis=2) < _CLIP_DN) & (exc[..., self.c] >= 0.05 * prom)
         if np.count_nonzero(use) < 3:
             return no("no unclipped pixels")
         # weighted towards the peak (a Gaussian of the dot's half-width, at
         # least 3 px): the wall's texture at the disc's edge would otherwise
         # outweigh a small, dim dot
         sw = max(0.5 * width, 3.0)
-        wgt = np.exp(rr * (-0.5 / (sw * sw)))
-        e = (exc[use] * wgt[use][:, None]).sum(axis=0)
+        wgt = np.exp(rr[use] * (-0.5 / (sw * sw)))
+        e = ((win[use].astype(np.float32) - bg) * wgt[:, None]).sum(axis=0)
         ec = float(e[self.c])
         if ec <= 0:
             return no("no excess")
