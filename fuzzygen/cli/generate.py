@@ -7,9 +7,6 @@ import sys
 
 from ..cliutil import EXIT_NOT_MET
 
-from .. import codegen, limits, model, tables
-from ..output import seal, write_files
-
 
 def add_parser(sub) -> None:
     p = sub.add_parser("generate", help="generate C tables and configuration from a controller file",
@@ -29,8 +26,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from .. import codegen, model, tables
-    from ..output import write_files
+    from .. import codegen, limits, model, tables
+    from ..output import seal, write_files
 
     system = model.load_system(args.controller)
     log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))

@@ -7,7 +7,6 @@ import sys
 import time
 
 from ..cliutil import EXIT_NOT_MET
-from .. import limits, meshgen, model, sizing, tables
 from ..errors import FuzzygenError
 
 #: meshgen.DEFAULT_TOLERANCE_US / DEFAULT_TOLERANCE_PCT / DEFAULT_BUDGET (checked by tests/test_cli.py; not imported here
@@ -64,7 +63,7 @@ class Progress:
 
 
 def run(args) -> int:
-    from .. import meshgen, model, sizing, tables
+    from .. import limits, meshgen, model, sizing, tables
     from ..output import write_files
 
     system = model.load_system(args.controller)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 
-from .. import calibrate as cal
 from .common import add_config_options, config_from
 
 
@@ -30,6 +29,8 @@ def add_parser(sub):
 
 def run(args):
     """Run ``lvs calibrate``; return the exit status."""
+    from .. import calibrate as cal
+
     cfg = config_from(args)
     listing = cal.read_listing(args.listing)
     samples, skipped = cal.observe(listing, cfg, args.tolerance_px)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from ..config import load_config
-
 
 def add_config_options(p):
     """Add ``--config`` and ``--calib`` to parser *p*."""
@@ -15,4 +13,6 @@ def add_config_options(p):
 
 def config_from(args):
     """Load the configuration named by the parsed arguments."""
+    from ..config import load_config
+
     return load_config(getattr(args, "config", None), getattr(args, "calib", None))

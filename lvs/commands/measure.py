@@ -5,15 +5,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import cv2
-
-from .. import control, frames as fr
-from ..annotate import annotate
 from ..errors import LvsError
-from ..measure import FIELDS, Measurer, failed
-from ..output import RecordWriter
-from ..track import Tracker
 from .common import add_config_options, config_from
+
+# numpy, OpenCV and the measurement modules are imported by the functions that use them, so that
+# `lvs measure --help` stays fast
 
 
 def add_parser(sub):
@@ -53,6 +49,8 @@ def add_parser(sub):
 
 
 def _sources(args):
+    from .. import frames as fr
+
     given = sum(bool(x) for x in (args.paths, args.video, args.camera is not None))
     if given != 1:
         raise LvsError("give image PATHs, --video FILE or --camera N (exactly one)")
@@ -66,6 +64,14 @@ def _sources(args):
 
 def run(args):
     """Run ``lvs measure``; return the exit status."""
+    import cv2
+
+    from .. import control
+    from ..annotate import annotate
+    from ..measure import FIELDS, Measurer, failed
+    from ..output import RecordWriter
+    from ..track import Tracker
+
     cfg = config_from(args)
     controller = control.load_controller(args.control) if args.control else None
     depth = args.depth

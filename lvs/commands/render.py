@@ -7,9 +7,7 @@ import io
 import itertools
 from pathlib import Path
 
-from .. import fileio
 from ..errors import LvsError
-from ..render import LASER_RGB, Scene, render
 from .common import add_config_options, config_from
 
 
@@ -20,7 +18,16 @@ def _floats(text):
         raise LvsError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+#: lvs.render.Scene's defaults, copied so that `lvs render --help` imports neither numpy nor OpenCV
+#: (tests/test_newcomer.py checks they match)
+SCENE_DEFAULTS = {"spot_mm": 2.0, "divergence_mrad": 1.0, "brightness": 40.0, "attenuation_per_m": 0.1,
+                  "blur_px": 0.8, "read_noise_dn": 1.5, "shot_gain": 0.05, "texture_contrast": 0.3,
+                  "texture_mm": 4.0, "ambient_rgb": (10.0, 32.0, 30.0), "jpeg_quality": 90}
+
+
 def _colour(text):
+    from ..render import LASER_RGB
+
     if text in LASER_RGB:
         return text
     vals = _floats(text)
@@ -55,26 +62,26 @@ def add_parser(sub):
     p.add_argument("--fps", type=float, default=5.0, help="frame rate of --video (default 5, the control rate)")
     p.add_argument("--colour", "--color", default="red", type=_colour,
                    help="laser colour: red, green, blue or R,G,B sensor response")
-    p.add_argument("--spot-mm", type=float, default=Scene.spot_mm, help="beam FWHM at the laser")
-    p.add_argument("--divergence-mrad", type=float, default=Scene.divergence_mrad,
+    p.add_argument("--spot-mm", type=float, default=SCENE_DEFAULTS["spot_mm"], help="beam FWHM at the laser")
+    p.add_argument("--divergence-mrad", type=float, default=SCENE_DEFAULTS["divergence_mrad"],
                    help="beam divergence (FWHM growth, mrad)")
-    p.add_argument("--brightness", type=float, default=Scene.brightness,
+    p.add_argument("--brightness", type=float, default=SCENE_DEFAULTS["brightness"],
                    help="peak laser signal at zero range, units of 255 DN")
-    p.add_argument("--attenuation", type=float, default=Scene.attenuation_per_m,
+    p.add_argument("--attenuation", type=float, default=SCENE_DEFAULTS["attenuation_per_m"],
                    help="water attenuation of the laser light (1/m)")
-    p.add_argument("--blur", type=float, default=Scene.blur_px, help="optical blur sigma (px)")
-    p.add_argument("--noise", type=float, default=Scene.read_noise_dn,
+    p.add_argument("--blur", type=float, default=SCENE_DEFAULTS["blur_px"], help="optical blur sigma (px)")
+    p.add_argument("--noise", type=float, default=SCENE_DEFAULTS["read_noise_dn"],
                    help="read noise sigma (DN)")
-    p.add_argument("--shot-gain", type=float, default=Scene.shot_gain,
+    p.add_argument("--shot-gain", type=float, default=SCENE_DEFAULTS["shot_gain"],
                    help="photon-noise variance per DN")
-    p.add_argument("--texture", type=float, default=Scene.texture_contrast,
+    p.add_argument("--texture", type=float, default=SCENE_DEFAULTS["texture_contrast"],
                    help="wall texture contrast (relative albedo sigma)")
-    p.add_argument("--texture-mm", type=float, default=Scene.texture_mm,
+    p.add_argument("--texture-mm", type=float, default=SCENE_DEFAULTS["texture_mm"],
                    help="wall texture feature size (mm)")
-    p.add_argument("--ambient", default=",".join(f"{v:g}" for v in Scene.ambient_rgb),
+    p.add_argument("--ambient", default=",".join(f"{v:g}" for v in SCENE_DEFAULTS["ambient_rgb"]),
                    metavar="R,G,B", help="ambient light on the wall (DN)")
     q = p.add_mutually_exclusive_group()
-    q.add_argument("--jpeg-quality", type=int, default=Scene.jpeg_quality,
+    q.add_argument("--jpeg-quality", type=int, default=SCENE_DEFAULTS["jpeg_quality"],
                    help="JPEG quality 1-100 (default %(default)s)")
     q.add_argument("--lossless", action="store_true", help="no JPEG compression (PNG)")
     p.add_argument("--width", type=int, help="image width (default: from the config)")
@@ -86,6 +93,8 @@ def add_parser(sub):
 
 def run(args):
     """Run ``lvs render``; return the exit status."""
+    from ..render import Scene, render
+
     cfg = config_from(args)
     cam = cfg.camera
     if args.width or args.height:
@@ -135,6 +144,8 @@ def run(args):
 
 def _write_listing(out: Path, rows) -> None:
     """listing.csv (file, distance_m, psi_deg) of the frames written to ``out``: lvs calibrate's input."""
+    from .. import fileio
+
     listing = io.StringIO()
     w = csv.writer(listing, lineterminator="\n")
     w.writerow(("file", "distance_m", "psi_deg"))
@@ -150,6 +161,8 @@ def _video(args, base, grid):
     import os
 
     import cv2
+
+    from ..render import render
 
     path = Path(args.video)
     fourcc = {".mp4": "mp4v", ".avi": "MJPG"}.get(path.suffix.lower())
@@ -177,6 +190,8 @@ def _video(args, base, grid):
 def _run_family(args, cfg):
     """``lvs render --family``: frames of one scene family."""
     from .. import families
+    from ..render import render
+
     if args.family not in families.FAMILIES:
         raise LvsError(f"unknown --family {args.family!r}; one of {', '.join(families.FAMILIES)}")
     if args.psi is not None:
