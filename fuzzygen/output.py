@@ -157,6 +157,40 @@ def atomic_write(path: str | Path, data: str | bytes) -> None:
     _fsync_dir(p.parent)
 
 
+class atomic_open:
+    """``with atomic_open(path) as fh:`` a text file written to a temporary sibling and renamed over
+    ``path`` when the block ends (also on Ctrl-C: the records written so far are whole); when the
+    block raises anything else the temporary is removed and the old file is left whole. Opening
+    raises OSError (nothing changed)."""
+
+    def __init__(self, path: str | Path, *, encoding: str = "utf-8", newline: str | None = None) -> None:
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise IsADirectoryError(21, "is a directory", str(self.path))
+        self.tmp = _temp_path(self.path)
+        fd = os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_EXCL, 0o666 & ~_umask())
+        self.fh = os.fdopen(fd, "w", encoding=encoding, newline=newline)
+
+    def __enter__(self):
+        return self.fh
+
+    def __exit__(self, kind, exc, tb) -> None:
+        try:
+            if kind is not None and not issubclass(kind, KeyboardInterrupt):
+                self.fh.close()
+                self.tmp.unlink(missing_ok=True)
+                return
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+            self.fh.close()
+            os.replace(self.tmp, self.path)
+        except BaseException:
+            self.fh.close()
+            self.tmp.unlink(missing_ok=True)
+            raise
+        _fsync_dir(self.path.parent)
+
+
 # -- sealed sets ------------------------------------------------------------------------------
 
 def sha256(data: str | bytes) -> str:

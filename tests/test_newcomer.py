@@ -38,3 +38,67 @@ def test_render_defaults_copied_into_the_parser_match_the_scene():
     fields = {f.name: f.default for f in dataclasses.fields(Scene)}
     for name, value in SCENE_DEFAULTS.items():
         assert fields[name] == value, name
+
+
+def test_a_plot_that_cannot_be_written_leaves_the_old_file_whole(tmp_path, monkeypatch):
+    """The PNG is rendered in memory and written through fuzzygen.output.atomic_write: when the
+    final rename fails, the previous plot is untouched and no temporary is left."""
+    import os
+
+    import matplotlib.pyplot as plt
+
+    from fuzzygen.sim import plots
+
+    target = tmp_path / "x_waveforms.png"
+    target.write_bytes(b"old plot")
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+
+    def refuse(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", refuse)
+    try:
+        plots._save(fig, target)
+    except OSError:
+        pass
+    assert target.read_bytes() == b"old plot"
+    assert [p.name for p in tmp_path.iterdir()] == [target.name]
+    monkeypatch.undo()
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    plots._save(fig, target)
+    assert target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_lvs_measure_output_is_replaced_whole_or_not_at_all(tmp_path, monkeypatch, capsys):
+    """``lvs measure -o FILE`` used to truncate FILE first and write record by record: a run that
+    stopped on an error left half a file where the user's records were."""
+    from lvs import fileio
+    from lvs.cli import main as lvs_main
+
+    frames = tmp_path / "frames"
+    assert lvs_main(["-q", "render", "--distance", "0.8,1.2", "--output-dir", str(frames)]) == 0
+    out = tmp_path / "records.csv"
+    out.write_text("the user's records\n")
+
+    calls = []
+    real = fileio.write_bytes
+
+    def fail_on_the_second(path, data):
+        calls.append(path)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        real(path, data)
+
+    monkeypatch.setattr(fileio, "write_bytes", fail_on_the_second)
+    jpgs = sorted(str(p) for p in frames.glob("*.jpg"))
+    argv = ["measure", *jpgs, "-o", str(out), "--annotate", str(tmp_path / "ann")]
+    assert lvs_main(argv) == 1
+    assert "No space left" in capsys.readouterr().err
+    assert out.read_text() == "the user's records\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ann", "frames", "records.csv"]
+    monkeypatch.undo()
+    assert lvs_main(argv) == 0
+    lines = out.read_text().splitlines()
+    assert len(lines) == 3 and lines[0].startswith("source,frame,status")

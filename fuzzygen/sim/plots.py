@@ -31,15 +31,26 @@ MAX_PNG_BYTES = 200_000
 
 
 def _save(fig, path: Path) -> Path:
+    """Render ``fig`` as PNG in memory and write it atomically (an interrupted plot leaves the
+    previous file whole)."""
+    import io
+
+    from ..output import atomic_write
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
     plt.close(fig)
-    if path.stat().st_size > MAX_PNG_BYTES:
+    data = buf.getvalue()
+    if len(data) > MAX_PNG_BYTES:
         from PIL import Image
-        with Image.open(path) as im:
+        with Image.open(io.BytesIO(data)) as im:
             q = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
-        q.save(path, optimize=True)
+        buf = io.BytesIO()
+        q.save(buf, format="png", optimize=True)
+        data = buf.getvalue()
+    atomic_write(path, data)
     return path
 
 

@@ -28,7 +28,9 @@ def add_parser(sub):
                    help="stop after N frames (video/camera)")
     p.add_argument("--format", choices=("csv", "jsonl"), default="csv",
                    help="record format (default csv)")
-    p.add_argument("-o", "--output", metavar="FILE", help="write records here (default stdout)")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write records here (default stdout; the file is replaced when the run ends, "
+                   "also on Ctrl-C, and left as it was when the command stops on an error)")
     p.add_argument("--annotate", metavar="DIR",
                    help="write annotated frames (mask, dots, figures) to DIR")
     p.add_argument("--controller", "--control", dest="control", metavar="YAML",
@@ -64,9 +66,15 @@ def _sources(args):
 
 def run(args):
     """Run ``lvs measure``; return the exit status."""
+    import contextlib
+
     import cv2
 
+    from fuzzygen.cliutil import progress
+    from fuzzygen.output import atomic_open
+
     from .. import control
+    from .. import fileio
     from ..annotate import annotate
     from ..measure import FIELDS, Measurer, failed
     from ..output import RecordWriter
@@ -88,20 +96,18 @@ def run(args):
         except OSError as exc:
             raise LvsError(f"cannot create annotation directory {ann_dir}: {exc}") from None
     fields = list(FIELDS) + (list(control.PULSE_FIELDS) if controller else [])
-    try:
-        out = open(args.output, "w", encoding="utf-8", newline="") if args.output else sys.stdout
-    except OSError as exc:
-        raise LvsError(f"cannot write {args.output}: {exc}") from None
     meas = Measurer(cfg, rescale=args.rescale)
-    writer = RecordWriter(out, args.format, fields)
     n, hard, bad = 0, 0, []
     tracker = Tracker(cfg.tracking)
     seq = bool(args.video or args.camera is not None
                or any(Path(p).is_dir() for p in args.paths))
     gate = control.new_gate(cfg) if controller is not None and seq else None
-    try:
-        from fuzzygen.cliutil import progress
-
+    try:   # the records go to a temporary sibling, renamed over -o when the run ends
+        sink = atomic_open(args.output, newline="") if args.output else contextlib.nullcontext(sys.stdout)
+    except OSError as exc:
+        raise LvsError(f"cannot write {args.output}: {exc}") from None
+    with sink as out:
+        writer = RecordWriter(out, args.format, fields)
         for name, idx, img, fail in progress(sources, desc="measure", unit="frame", quiet=args.quiet):
             if fail is not None:
                 m = failed(fail[0], fail[1], name, idx)
@@ -128,10 +134,13 @@ def run(args):
                 pic = annotate(img, m, meas.last_detection, meas.last_blobs, cfg)
                 stem = Path(name).stem if idx == 0 and not (args.video or args.camera is not None) \
                     else f"frame_{idx:06d}"
-                cv2.imwrite(str(ann_dir / f"{stem}_lvs.jpg"), pic)
-    finally:
-        if out is not sys.stdout:
-            out.close()
+                ok, jpg = cv2.imencode(".jpg", pic)
+                try:   # written whole or not at all, like every output
+                    if not ok:
+                        raise OSError(f"cannot encode {stem}_lvs.jpg")
+                    fileio.write_bytes(ann_dir / f"{stem}_lvs.jpg", jpg.tobytes())
+                except OSError as exc:
+                    raise LvsError(f"cannot write {ann_dir / (stem + '_lvs.jpg')}: {exc}") from None
     if not args.quiet:
         if n == 0:
             print("lvs: no frames read", file=sys.stderr)
