@@ -43,6 +43,23 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         return f"{text} (default: %(default)s)"
 
 
+class FpdOldSpelling(argparse.Action):
+    """``--controller NAME``, the old spelling of ``--fpd NAME`` in ``lint`` and ``export``: still
+    accepted (hidden from ``--help``), with a note on standard error, since everywhere else
+    ``--controller`` is a controller file."""
+
+    def __init__(self, option_strings, dest, append=False, **kw):
+        self.append = append
+        super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: note: {option_string} NAME is the old spelling of --fpd NAME "
+              f"(--controller is a controller file in the other commands)", file=sys.stderr)
+        if self.append:
+            values = [*(getattr(namespace, self.dest, None) or []), values]
+        setattr(namespace, self.dest, values)
+
+
 def add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:
     """``--debug`` and ``-q`` on ``p``. On subcommands their default is SUPPRESS, so a flag given
     before the subcommand is not reset by the subparser; a command's own ``-q`` is kept (it then

@@ -102,3 +102,56 @@ def test_lvs_measure_output_is_replaced_whole_or_not_at_all(tmp_path, monkeypatc
     assert lvs_main(argv) == 0
     lines = out.read_text().splitlines()
     assert len(lines) == 3 and lines[0].startswith("source,frame,status")
+
+
+#: the least each subcommand needs to parse
+MINIMAL = {"generate": ["c.yaml"], "report": ["c.yaml"], "lint": ["c.yaml"], "simulate": ["fig14"],
+           "campaign": [], "plot": [], "arduino": ["c.yaml", "-o", "lib"], "import": ["a.fis"],
+           "export": ["c.yaml"], "verify": ["c.yaml", "gen"], "paths": [],
+           "measure": ["a.jpg"], "calibrate": ["listing.csv", "-o", "calib.yaml"], "render": []}
+
+
+def _parsers():
+    from fuzzygen.cli import COMMANDS as FC, build_parser as fz
+    from lvs.cli import COMMANDS as LC, build_parser as lvs
+
+    assert set(FC) | set(LC) == set(MINIMAL), "a new subcommand: add it to MINIMAL"
+    return [(fz, name) for name in FC] + [(lvs, name) for name in LC]
+
+
+def test_quiet_and_debug_reach_every_command_from_either_side():
+    for build, name in _parsers():
+        rest = MINIMAL[name]
+        for argv in (["-q", "--debug", name, *rest], [name, *rest, "--quiet", "--debug"],
+                     ["--debug", name, *rest, "-q"]):
+            args = build(argv).parse_args(argv)
+            assert (args.quiet, args.debug) == (True, True), argv
+        args = build([name, *rest]).parse_args([name, *rest])
+        assert (args.quiet, args.debug) == (False, False), name
+
+
+def test_the_same_flag_means_the_same_thing_in_every_help():
+    """``-o`` writes a DIR or a FILE (the metavar says which); ``--controller`` is always a
+    controller YAML file (``--fpd NAME`` is one controller inside it)."""
+    import re
+
+    for build, name in _parsers():
+        sub = next(a for a in build([name])._actions if a.dest == "command").choices[name]
+        text = sub.format_help()
+        for action in sub._actions:
+            if "-o" in action.option_strings:
+                assert action.metavar in ("DIR", "FILE"), (name, action.metavar)
+        assert set(re.findall(r"--controller[ =](\w+)", text)) <= {"YAML"}, name
+        assert not re.findall(r"--fpd[ =](?!NAME\b)", text), name
+
+
+def test_controller_name_is_the_old_spelling_of_fpd(capsys):
+    from fuzzygen.cli import build_parser
+
+    argv = ["lint", "c.yaml", "--fpd", "depth", "--controller", "distance"]
+    assert build_parser(argv).parse_args(argv).names == ["depth", "distance"]
+    assert "old spelling of --fpd NAME" in capsys.readouterr().err
+    argv = ["export", "c.yaml", "--controller", "depth"]
+    assert build_parser(argv).parse_args(argv).name == "depth"
+    sub = next(a for a in build_parser(["export"])._actions if a.dest == "command")
+    assert "--controller" not in sub.choices["export"].format_help()

@@ -11,7 +11,7 @@ def add_parser(sub) -> None:
                                    "example for the Mega 2560 against the Arduino AVR core and print its "
                                    "size. Copy the folder into a sketchbook's libraries/ or a PlatformIO lib/.")
     p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file (with a vehicle section)")
-    p.add_argument("-o", "--output", required=True, help="library folder to write (replaced if fuzzygen wrote it)")
+    p.add_argument("-o", "--output", metavar="DIR", required=True, help="library folder to write (replaced if fuzzygen wrote it)")
     p.add_argument("--name", help="library name (default: the -o folder's name when it is a valid one, "
                                   "as the specification wants, else Fuzzygen<System>)")
     p.add_argument("--generated", metavar="DIR",

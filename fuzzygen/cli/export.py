@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..cliutil import FpdOldSpelling
 from ..errors import FuzzygenError
 
 #: interop.FORMATS (checked by tests/test_cli.py; not imported here to keep --help fast)
@@ -26,10 +27,10 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
     p.add_argument("--to", choices=FORMATS, help="output format (default: from the -o extension)")
-    p.add_argument("--fpd", "--controller", dest="name", metavar="NAME",
-                   help="the FPD controller of the file to export (required when the file has several; "
-                        "--controller is the old spelling)")
-    p.add_argument("-o", "--output", help="file to write (default: standard output)")
+    p.add_argument("--fpd", dest="name", metavar="NAME",
+                   help="the FPD controller of the file to export (required when the file has several)")
+    p.add_argument("--controller", dest="name", action=FpdOldSpelling, metavar="NAME")
+    p.add_argument("-o", "--output", metavar="FILE", help="file to write (default: standard output)")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run)
 

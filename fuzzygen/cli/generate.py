@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
                                    "exit status 3 if the files in DIR are out of date.",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
-    p.add_argument("-o", "--output", default=".", help="output directory (created if missing)")
+    p.add_argument("-o", "--output", metavar="DIR", default=".", help="output directory, created if missing")
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 3 if the files in DIR differ from what would be generated")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")

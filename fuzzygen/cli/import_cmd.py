@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
                     "the controller model cannot represent is an error naming the construct and line.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.fis|FILE.fcl", help="the .fis or .fcl file")
-    p.add_argument("-o", "--output", help="controller YAML to write (default: standard output)")
+    p.add_argument("-o", "--output", metavar="FILE", help="controller YAML to write (default: standard output)")
     p.add_argument("--format", choices=FORMATS, help="input format (default: from the extension)")
     p.add_argument("--error", metavar="INPUT", help="the input that is the error (default: the first)")
     p.add_argument("--rate", metavar="INPUT", help="the input that is the rate (default: the second)")

@@ -6,20 +6,22 @@ import argparse
 import json
 import sys
 
+from ..cliutil import FpdOldSpelling
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "lint", help="check rule bases: completeness, coverage, monotonicity, symmetry, duplicates, unused terms",
-        description="Check every controller of CONTROLLER.yaml (or those given with --controller) and "
+        description="Check every controller of CONTROLLER.yaml (or those given with --fpd) and "
                     "print one line per finding: file:line: severity: code controller: message. "
                     "The symmetries listed in the file's lint: section (antisymmetric, point_symmetric) "
                     "are checked as if given on the command line. "
                     "Exit status 3 if there are errors (or warnings, with --strict).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
-    p.add_argument("--fpd", "--controller", dest="names", action="append", metavar="NAME",
-                   help="lint only this FPD controller of the file (repeatable; --controller is the old spelling)")
+    p.add_argument("--fpd", dest="names", action="append", metavar="NAME",
+                   help="lint only this FPD controller of the file (repeatable)")
+    p.add_argument("--controller", dest="names", action=FpdOldSpelling, append=True, metavar="NAME")
     p.add_argument("--antisymmetric", action="append", default=[], metavar="[CTRL.]A=-B",
                    help="check A(e, de) = -B(e, de) on the rule table (by term mirror) and on the surface; "
                         "repeatable (e.g. T_N2_RM=-T_N2_LM for a pure rotation controller)")

@@ -12,7 +12,7 @@ def add_parser(sub) -> None:
                                    "scikit-fuzzy reference, the generated table and their difference, "
                                    "Fig. 11) into DIR.")
     p.add_argument("controller", nargs="?", metavar="CONTROLLER", help="controller YAML file (default: the shipped openrov.yaml)")
-    p.add_argument("-o", "--output", default=".", help="output directory (default: the current one)")
+    p.add_argument("-o", "--output", metavar="DIR", default=".", help="output directory (default: the current one)")
     p.add_argument("--points", type=int, default=41, help="grid points per axis of the surface plots")
     p.set_defaults(run=run)
 
