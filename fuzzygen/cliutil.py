@@ -150,3 +150,49 @@ def progress(iterable=None, *, total: int | None = None, desc: str = "", quiet: 
 
     return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False, file=sys.stderr,
                 disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True)
+
+
+class Stages:
+    """Progress of a command made of named stages (sampling, bounding, building ...): on a terminal
+    one tqdm line on standard error with the stage and the elapsed time; when standard error is
+    not a terminal, one ``prog: stage`` line per stage (a log); nothing under ``-q``. Call it with
+    each stage's name; close it (or leave the ``with`` block) before printing results."""
+
+    def __init__(self, desc: str, *, quiet: bool = False, prog: str = "fuzzygen") -> None:
+        self.prog, self.quiet, self.bar = prog, quiet, None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            import threading
+
+            self.desc = desc
+            self.bar = tqdm(desc=desc, unit="stage", leave=False, file=sys.stderr, dynamic_ncols=True,
+                            bar_format="{desc} [{elapsed}]")
+            self._stop = threading.Event()
+            threading.Thread(target=self._tick, daemon=True).start()
+
+    def _tick(self) -> None:
+        """Redraw once a second, so the elapsed time runs during a long stage."""
+        while not self._stop.wait(1.0):
+            bar = self.bar
+            if bar is not None:
+                bar.refresh()
+
+    def __call__(self, stage: str) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_description_str(f"{self.desc}: {stage}", refresh=True)
+        elif not self.quiet:
+            print(f"{self.prog}: {stage}", file=sys.stderr)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self._stop.set()
+            bar, self.bar = self.bar, None
+            bar.close()
+
+    def __enter__(self) -> "Stages":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

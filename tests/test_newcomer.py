@@ -155,3 +155,66 @@ def test_controller_name_is_the_old_spelling_of_fpd(capsys):
     assert build_parser(argv).parse_args(argv).name == "depth"
     sub = next(a for a in build_parser(["export"])._actions if a.dest == "command")
     assert "--controller" not in sub.choices["export"].format_help()
+
+
+class _Terminal:
+    """A standard error that says it is a terminal (80 columns), recording what is written."""
+
+    def __init__(self):
+        import io
+
+        self.buf = io.StringIO()
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        return self.buf.write(s)
+
+    def flush(self):
+        pass
+
+    def fileno(self):
+        raise OSError("not a real terminal")
+
+
+TINY = (ROOT / "README.md").read_text().split("```yaml\nfuzzygen: 1", 1)[1].split("```", 1)[0]
+
+
+def test_stages_are_a_bar_on_a_terminal_a_log_elsewhere_and_nothing_under_quiet(monkeypatch, capsys):
+    from fuzzygen.cliutil import Stages
+
+    with Stages("generate") as s:
+        s("sampling x")
+    assert capsys.readouterr().err == "fuzzygen: sampling x\n"
+    with Stages("generate", quiet=True) as s:
+        s("sampling x")
+    assert capsys.readouterr().err == ""
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    monkeypatch.setenv("COLUMNS", "80")
+    with Stages("generate") as s:
+        s("sampling x")
+    assert "generate: sampling x [00:00]" in term.buf.getvalue()
+    assert "fuzzygen: sampling" not in term.buf.getvalue()
+
+
+def test_generate_and_arduino_show_their_stages_on_a_terminal(tmp_path, monkeypatch, capsys):
+    """generate (5 s on the README's tiny controller, minutes with meshes), verify, arduino and
+    lvs calibrate are made of stages: on a terminal the stage line with the elapsed time."""
+    from fuzzygen.cli import main
+
+    src = tmp_path / "tiny.yaml"
+    src.write_text("fuzzygen: 1" + TINY)
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    monkeypatch.setenv("COLUMNS", "120")
+    assert main(["generate", str(src), "-o", str(tmp_path / "gen")]) == 0
+    shown = term.buf.getvalue()
+    assert "generate: bounding the error of dist over its domain [" in shown, shown
+    assert "fuzzygen: sampling" not in shown
+    assert main(["arduino", str(ROOT / "firmware" / "controllers" / "openrov.yaml"), "-o", str(tmp_path / "Lib")]) == 0
+    assert "arduino: writing the library [" in term.buf.getvalue()
+    monkeypatch.undo()
+    assert main(["generate", str(src), "-o", str(tmp_path / "gen")]) == 0
+    assert "fuzzygen: sampling dist (17x17 grid)\n" in capsys.readouterr().err

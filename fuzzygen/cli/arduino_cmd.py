@@ -35,14 +35,20 @@ def run(args) -> int:
 
     folder = Path(args.output).resolve().name
     name = args.name or (folder if re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,62}", folder) else None)
-    out = arduino.package(args.controller, args.output, generated=args.generated, firmware=args.firmware,
-                          name=name, url=args.url, maintainer=args.maintainer)
+    from ..cliutil import Stages
+
+    with Stages("arduino", quiet=args.quiet) as stages:
+        stages("writing the library")
+        out = arduino.package(args.controller, args.output, generated=args.generated, firmware=args.firmware,
+                              name=name, url=args.url, maintainer=args.maintainer)
     print(f"wrote Arduino library {out}")
     if args.build:
         if shutil.which("avr-g++") is None:
             print("skipping the example build: avr-g++ not installed")
             return 0
-        r = arduino.build_example(out, args.build)
+        with Stages("arduino", quiet=args.quiet) as stages:
+            stages("building the example for the ATmega2560")
+            r = arduino.build_example(out, args.build)
         print(f"{r.elf}: ATmega2560 flash {r.flash} of {arduino.MEGA_FLASH} bytes, RAM {r.ram} of "
               f"{arduino.MEGA_RAM} bytes (core: {r.core}; Servo: stand-in)")
     return 0

@@ -30,7 +30,9 @@ def run(args) -> int:
     from ..output import seal, write_files
 
     system = model.load_system(args.controller)
-    log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
+    from ..cliutil import Stages
+
+    log = Stages("generate", quiet=args.quiet)
     with limits.evaluation_errors(system):
         reports = tables.tabulate(system, progress=log)
     files = codegen.render(system, reports) if reports else {}
@@ -56,6 +58,7 @@ def run(args) -> int:
                                      f"the largest on the check set)")
             nd_files, nd_lines = ndtable.render(system, nd, nd_points)
         files.update(nd_files)
+    log.close()
     for r in reports:   # printed even with -q: the table holds a value no rule gave
         for out, where in r.defaults:
             print(f"{system.source}:{out.line}: warning: controllers.{r.controller.name}.outputs.{out.name}.default: "

@@ -19,10 +19,11 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from ..cliutil import Stages
     from ..verify import verify
 
-    checks, findings = verify(args.controller, args.directory,
-                              progress=None if args.quiet else (lambda m: print(f"fuzzygen: {m}", file=sys.stderr)))
+    with Stages("verify", quiet=args.quiet) as stages:
+        checks, findings = verify(args.controller, args.directory, progress=stages)
     if not args.quiet:
         print(f"{'surface':<22} {'format':<6} {'claim':>22} {'C lookup, dense grid':>24} {'search: largest found':>24}")
         for c in checks:

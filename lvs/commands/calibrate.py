@@ -31,12 +31,18 @@ def run(args):
     """Run ``lvs calibrate``; return the exit status."""
     from .. import calibrate as cal
 
+    from fuzzygen.cliutil import Stages
+
     cfg = config_from(args)
     listing = cal.read_listing(args.listing)
-    samples, skipped = cal.observe(listing, cfg, args.tolerance_px)
+    with Stages("calibrate", quiet=args.quiet, prog="lvs") as stages:
+        stages(f"detecting the dots in {len(listing)} frame(s)")
+        samples, skipped = cal.observe(listing, cfg, args.tolerance_px)
     for name, why in skipped:
         print(f"lvs: skipped {name}: {why}", file=sys.stderr)
-    res = cal.fit(samples, cfg, args.fit_spacing)
+    with Stages("calibrate", quiet=args.quiet, prog="lvs") as stages:
+        stages("fitting")
+        res = cal.fit(samples, cfg, args.fit_spacing)
     for name, why in res.skipped:
         print(f"lvs: skipped {name}: {why}", file=sys.stderr)
     cal.write(args.output, res)
