@@ -40,6 +40,8 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
             return text
         if action.default in (None, False, True, argparse.SUPPRESS) or action.default == []:
             return text
+        if text.endswith(")"):   # "... (m)" -> "... (m; default: 1.0)", not "(m) (default: 1.0)"
+            return f"{text[:-1]}; default: %(default)s)"
         return f"{text} (default: %(default)s)"
 
 

@@ -218,3 +218,15 @@ def test_generate_and_arduino_show_their_stages_on_a_terminal(tmp_path, monkeypa
     monkeypatch.undo()
     assert main(["generate", str(src), "-o", str(tmp_path / "gen")]) == 0
     assert "fuzzygen: sampling dist (17x17 grid)\n" in capsys.readouterr().err
+
+
+def test_help_defaults_join_a_closing_parenthesis():
+    """``(m) (default: 1.0)`` read as noise: the default goes inside, ``(m; default: 1.0)``."""
+    import re
+
+    for build, name in _parsers():
+        sub = next(a for a in build([name])._actions if a.dest == "command").choices[name]
+        text = " ".join(sub.format_help().split())
+        assert not re.search(r"\) \(default", text), (name, re.findall(r".{30}\) \(default[^)]*\)", text))
+    sub = next(a for a in _parsers()[-1][0](["render"])._actions if a.dest == "command").choices["render"]
+    assert "(m; default: 1.0)" in " ".join(sub.format_help().split())
