@@ -230,3 +230,37 @@ def test_help_defaults_join_a_closing_parenthesis():
         assert not re.search(r"\) \(default", text), (name, re.findall(r".{30}\) \(default[^)]*\)", text))
     sub = next(a for a in _parsers()[-1][0](["render"])._actions if a.dest == "command").choices["render"]
     assert "(m; default: 1.0)" in " ".join(sub.format_help().split())
+
+
+def test_every_imported_package_is_declared_and_pinned():
+    """Every third-party module fuzzygen and lvs import is a declared dependency (pillow was
+    imported, not declared), and every declared one is pinned in constraints.txt, which make
+    installs with (`pip install -c constraints.txt`), so regenerated files are reproducible."""
+    import ast
+    import importlib.metadata as md
+    import re
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = project["dependencies"] + project["optional-dependencies"]["test"]
+    canon = lambda n: re.sub(r"[-_.]+", "-", n).lower()   # noqa: E731
+    names = {canon(re.match(r"[A-Za-z0-9_.-]+", d).group()) for d in declared}
+    pinned = {canon(line.split("==")[0]) for line in (ROOT / "constraints.txt").read_text().splitlines()
+              if "==" in line and not line.startswith("#")}
+    assert names <= pinned, f"declared, not pinned in constraints.txt: {sorted(names - pinned)}"
+    assert "-c constraints.txt" in (ROOT / "Makefile").read_text()
+
+    dist_of = md.packages_distributions()
+    own = {"fuzzygen", "lvs"}
+    used = set()
+    for package in own:
+        for path in (ROOT / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.Import):
+                    used |= {a.name.split(".")[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    used.add(node.module.split(".")[0])
+    third = {m for m in used - own if m not in sys.stdlib_module_names and m in dist_of}
+    undeclared = {m: dist_of[m] for m in third if not {canon(d) for d in dist_of[m]} & names}
+    assert not undeclared, f"imported but not declared in pyproject.toml: {undeclared}"
+    assert {"numpy", "skfuzzy", "cv2", "PIL", "yaml", "tqdm"} <= third   # the scan sees them
