@@ -2,7 +2,7 @@
 ``--help`` (goal < 0.3 s), beside the anchor ``python -c pass`` (the interpreter alone) in the same
 run, as separate processes from the source tree. Median and max of N runs each.
 
-Run: ``python benchmarks/bench_cli.py [-n 15]``
+Run: ``python benchmarks/bench_cli.py [-n 15] [--all]`` (``--all``: every subcommand's ``--help`` too)
 """
 
 from __future__ import annotations
@@ -30,16 +30,24 @@ def _time(argv, n):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-n", type=int, default=15, help="runs per command")
+    ap.add_argument("--all", action="store_true", help="also time --help of every subcommand")
     args = ap.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f}; {args.n} runs each")
     anchor = _time(["-c", "pass"], args.n)
-    print(f"{'command':<22} {'median s':>9} {'max s':>7}  {'goal':>6}  met")
-    print(f"{'python -c pass':<22} {anchor[0]:9.3f} {anchor[1]:7.3f}  {'':>6}  (anchor)")
+    print(f"{'command':<26} {'median s':>9} {'max s':>7}  {'goal':>6}  met")
+    print(f"{'python -c pass':<26} {anchor[0]:9.3f} {anchor[1]:7.3f}  {'':>6}  (anchor)")
     ok = True
-    for cmd in (["fuzzygen", "--version"], ["fuzzygen", "--help"], ["lvs", "--version"], ["lvs", "--help"]):
+    cmds = [["fuzzygen", "--version"], ["fuzzygen", "--help"], ["lvs", "--version"], ["lvs", "--help"]]
+    if args.all:   # every subcommand's --help (each builds its own parser only)
+        sys.path.insert(0, ROOT)
+        from fuzzygen.cli import COMMANDS as FC
+        from lvs.cli import COMMANDS as LC
+
+        cmds += [["fuzzygen", c, "--help"] for c in FC] + [["lvs", c, "--help"] for c in LC]
+    for cmd in cmds:
         med, mx = _time(["-m", *cmd], args.n)
         ok &= med < GOAL_S
-        print(f"{' '.join(cmd):<22} {med:9.3f} {mx:7.3f}  {GOAL_S:6.2f}  {'yes' if med < GOAL_S else 'no'}")
+        print(f"{' '.join(cmd):<26} {med:9.3f} {mx:7.3f}  {GOAL_S:6.2f}  {'yes' if med < GOAL_S else 'no'}")
     return 0 if ok else 3
 
 
