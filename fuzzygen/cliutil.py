@@ -115,7 +115,10 @@ def run_main(prog: str, parser: argparse.ArgumentParser, argv, user_errors: tupl
     import os
     import traceback
 
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:   # name the subcommand's usage, not the top-level one (argparse's default)
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        sub.choices[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         if args.quiet and not getattr(args, "own_quiet", False):
             with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):

@@ -264,3 +264,19 @@ def test_every_imported_package_is_declared_and_pinned():
     undeclared = {m: dist_of[m] for m in third if not {canon(d) for d in dist_of[m]} & names}
     assert not undeclared, f"imported but not declared in pyproject.toml: {undeclared}"
     assert {"numpy", "skfuzzy", "cv2", "PIL", "yaml", "tqdm"} <= third   # the scan sees them
+
+
+def test_an_unknown_option_shows_the_usage_of_its_command(capsys):
+    import pytest
+
+    from fuzzygen.cli import main as fz_main
+    from lvs.cli import main as lvs_main
+
+    for main, argv, prog, extra in ((lvs_main, ["render", "--bogus"], "lvs render", "--bogus"),
+                                    (fz_main, ["-q", "paths", "--nope", "x"], "fuzzygen paths", "--nope x")):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"usage: {prog} "), err
+        assert f"{prog}: error: unrecognized arguments: {extra}" in err, err
