@@ -280,3 +280,18 @@ def test_an_unknown_option_shows_the_usage_of_its_command(capsys):
         err = capsys.readouterr().err
         assert err.startswith(f"usage: {prog} "), err
         assert f"{prog}: error: unrecognized arguments: {extra}" in err, err
+
+
+def test_an_error_of_no_file_names_the_program(tmp_path, capsys):
+    from fuzzygen.cli import main
+
+    shipped = str(ROOT / "firmware" / "controllers" / "openrov.yaml")
+    assert main(["export", shipped, "--fpd", "depth"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("fuzzygen: error: give the format with --to"), err
+    # export's option is --to: the message does not send the user to import's --format
+    assert main(["export", shipped, "--fpd", "depth", "-o", str(tmp_path / "x.txt")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{tmp_path / 'x.txt'}: error: give the format with --to fis|fcl"), err
+    assert main(["lint", str(tmp_path / "missing.yaml")]) == 1
+    assert capsys.readouterr().err.startswith(f"{tmp_path / 'missing.yaml'}: error: no such file")

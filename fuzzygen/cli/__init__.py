@@ -42,7 +42,13 @@ def main(argv: list[str] | None = None) -> int:
     from ..errors import FuzzygenError
 
     argv = sys.argv[1:] if argv is None else list(argv)
-    return run_main("fuzzygen", build_parser(argv), argv, (FuzzygenError,))
+    return run_main("fuzzygen", build_parser(argv), argv, (FuzzygenError,), format_error=_format_error)
+
+
+def _format_error(exc) -> str:
+    """``file:line: error: ...``; an error of no file is ``fuzzygen: error: ...`` (like lvs)."""
+    text = str(exc)
+    return f"fuzzygen: {text}" if text.startswith("error: ") else text
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -41,8 +41,10 @@ def run(args) -> int:
 
     fmt = args.to
     if fmt is None:
-        if args.output is None:
-            raise FuzzygenError("give the format with --to fis|fcl (or an -o file ending in .fis or .fcl)")
+        suffix = args.output.rpartition(".")[2].lower() if args.output and "." in args.output else ""
+        if suffix not in FORMATS:   # export's option is --to (interop's message names import's --format)
+            raise FuzzygenError("give the format with --to fis|fcl (or an -o file ending in .fis or .fcl)",
+                                file=args.output)
         fmt = interop.detect_format(args.output)
     system = model.load_system(args.controller)
     text = interop.export_controller(system, args.name, fmt)
