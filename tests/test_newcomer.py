@@ -295,3 +295,24 @@ def test_an_error_of_no_file_names_the_program(tmp_path, capsys):
     assert err.startswith(f"{tmp_path / 'x.txt'}: error: give the format with --to fis|fcl"), err
     assert main(["lint", str(tmp_path / "missing.yaml")]) == 1
     assert capsys.readouterr().err.startswith(f"{tmp_path / 'missing.yaml'}: error: no such file")
+
+
+def test_atomic_open_keeps_the_old_file_on_an_error_and_the_records_on_ctrl_c(tmp_path):
+    import pytest
+
+    from fuzzygen.output import atomic_open
+
+    path = tmp_path / "r.csv"
+    path.write_text("old\n")
+    with pytest.raises(ValueError):
+        with atomic_open(path) as fh:
+            fh.write("half")
+            raise ValueError
+    assert path.read_text() == "old\n" and sorted(tmp_path.iterdir()) == [path]
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_open(path) as fh:
+            fh.write("a\nb\n")
+            raise KeyboardInterrupt
+    assert path.read_text() == "a\nb\n" and sorted(tmp_path.iterdir()) == [path]
+    with pytest.raises(IsADirectoryError):
+        atomic_open(tmp_path)
