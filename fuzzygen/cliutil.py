@@ -125,6 +125,7 @@ def run_main(prog: str, parser: argparse.ArgumentParser, argv, user_errors: tupl
                 return int(args.run(args) or 0)
         return int(args.run(args) or 0)
     except user_errors as exc:
+        _clear_stages()
         if args.debug:
             traceback.print_exc()
         print(format_error(exc), file=sys.stderr)
@@ -134,14 +135,17 @@ def run_main(prog: str, parser: argparse.ArgumentParser, argv, user_errors: tupl
             sys.stdout = open(os.devnull, "w")
         return EXIT_USER
     except KeyboardInterrupt:
+        _clear_stages()
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
     except (RecursionError, MemoryError) as exc:
+        _clear_stages()
         if args.debug:
             raise
         print(f"{prog}: error: the input is too large or too deeply nested ({type(exc).__name__})", file=sys.stderr)
         return EXIT_USER
     except Exception as exc:  # a bug, not bad input: one line unless --debug
+        _clear_stages()
         if args.debug:
             raise
         print(f"{prog}: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
@@ -155,6 +159,15 @@ def progress(iterable=None, *, total: int | None = None, desc: str = "", quiet: 
 
     return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False, file=sys.stderr,
                 disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True)
+
+
+#: Stage lines on the terminal not closed yet: run_main clears them before printing an error.
+_OPEN_STAGES: set = set()
+
+
+def _clear_stages() -> None:
+    for stages in list(_OPEN_STAGES):
+        stages.close()
 
 
 class Stages:
@@ -175,6 +188,7 @@ class Stages:
                             bar_format="{desc} [{elapsed}]")
             self._stop = threading.Event()
             threading.Thread(target=self._tick, daemon=True).start()
+            _OPEN_STAGES.add(self)
 
     def _tick(self) -> None:
         """Redraw once a second, so the elapsed time runs during a long stage."""
@@ -193,6 +207,7 @@ class Stages:
     def close(self) -> None:
         if self.bar is not None:
             self._stop.set()
+            _OPEN_STAGES.discard(self)
             bar, self.bar = self.bar, None
             bar.close()
 

@@ -316,3 +316,28 @@ def test_atomic_open_keeps_the_old_file_on_an_error_and_the_records_on_ctrl_c(tm
     assert path.read_text() == "a\nb\n" and sorted(tmp_path.iterdir()) == [path]
     with pytest.raises(IsADirectoryError):
         atomic_open(tmp_path)
+
+
+def test_an_error_clears_the_stage_line_first(monkeypatch):
+    """A user error raised in the middle of a stage prints on a clean line, not over the bar."""
+    import argparse
+
+    from fuzzygen import cliutil
+    from fuzzygen.errors import FuzzygenError
+
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    monkeypatch.setenv("COLUMNS", "80")
+
+    def run(args):
+        cliutil.Stages("generate")("sampling x")
+        raise FuzzygenError("bad value", file="c.yaml", line=3)
+
+    parser = argparse.ArgumentParser(prog="fuzzygen")
+    cliutil.add_common(parser, top=True)
+    parser.set_defaults(run=run)
+    assert cliutil.run_main("fuzzygen", parser, [], (FuzzygenError,)) == cliutil.EXIT_USER
+    shown = term.buf.getvalue()
+    assert "generate: sampling x" in shown
+    assert shown.rsplit("\r", 1)[1] == "c.yaml:3: error: bad value\n", repr(shown[-120:])
+    assert not cliutil._OPEN_STAGES
