@@ -166,8 +166,13 @@ _OPEN_STAGES: set = set()
 
 
 def _clear_stages() -> None:
+    """Close the stage lines and the progress bars still open (an error interrupted them)."""
     for stages in list(_OPEN_STAGES):
         stages.close()
+    tqdm = sys.modules.get("tqdm")
+    if tqdm is not None:
+        for bar in list(getattr(tqdm.tqdm, "_instances", ())):
+            bar.close()
 
 
 class Stages:

@@ -330,14 +330,24 @@ def test_an_error_clears_the_stage_line_first(monkeypatch):
     monkeypatch.setenv("COLUMNS", "80")
 
     def run(args):
+        if args.bar:   # a bar driven by hand (as report's), open when the error comes
+            bar = cliutil.progress(total=3, desc="report")
+            bar.update(1)
+            raise FuzzygenError("bad value", file="c.yaml", line=3)
         cliutil.Stages("generate")("sampling x")
         raise FuzzygenError("bad value", file="c.yaml", line=3)
 
     parser = argparse.ArgumentParser(prog="fuzzygen")
     cliutil.add_common(parser, top=True)
+    parser.add_argument("--bar", action="store_true")
     parser.set_defaults(run=run)
     assert cliutil.run_main("fuzzygen", parser, [], (FuzzygenError,)) == cliutil.EXIT_USER
     shown = term.buf.getvalue()
     assert "generate: sampling x" in shown
     assert shown.rsplit("\r", 1)[1] == "c.yaml:3: error: bad value\n", repr(shown[-120:])
     assert not cliutil._OPEN_STAGES
+    term.buf.truncate(0)
+    assert cliutil.run_main("fuzzygen", parser, ["--bar"], (FuzzygenError,)) == cliutil.EXIT_USER
+    shown = term.buf.getvalue()
+    assert "report:" in shown
+    assert shown.rsplit("\r", 1)[1] == "c.yaml:3: error: bad value\n", repr(shown[-120:])
