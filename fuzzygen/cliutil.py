@@ -40,7 +40,26 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
             return text
         if action.default in (None, False, True, argparse.SUPPRESS) or action.default == []:
             return text
+        if text.endswith(")"):   # "... (m)" -> "... (m; default: 1.0)", not "(m) (default: 1.0)"
+            return f"{text[:-1]}; default: %(default)s)"
         return f"{text} (default: %(default)s)"
+
+
+class FpdOldSpelling(argparse.Action):
+    """``--controller NAME``, the old spelling of ``--fpd NAME`` in ``lint`` and ``export``: still
+    accepted (hidden from ``--help``), with a note on standard error, since everywhere else
+    ``--controller`` is a controller file."""
+
+    def __init__(self, option_strings, dest, append=False, **kw):
+        self.append = append
+        super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: note: {option_string} NAME is the old spelling of --fpd NAME "
+              f"(--controller is a controller file in the other commands)", file=sys.stderr)
+        if self.append:
+            values = [*(getattr(namespace, self.dest, None) or []), values]
+        setattr(namespace, self.dest, values)
 
 
 def add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:
@@ -96,13 +115,17 @@ def run_main(prog: str, parser: argparse.ArgumentParser, argv, user_errors: tupl
     import os
     import traceback
 
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:   # name the subcommand's usage, not the top-level one (argparse's default)
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        sub.choices[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         if args.quiet and not getattr(args, "own_quiet", False):
             with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
                 return int(args.run(args) or 0)
         return int(args.run(args) or 0)
     except user_errors as exc:
+        _clear_stages()
         if args.debug:
             traceback.print_exc()
         print(format_error(exc), file=sys.stderr)
@@ -112,14 +135,17 @@ def run_main(prog: str, parser: argparse.ArgumentParser, argv, user_errors: tupl
             sys.stdout = open(os.devnull, "w")
         return EXIT_USER
     except KeyboardInterrupt:
+        _clear_stages()
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
     except (RecursionError, MemoryError) as exc:
+        _clear_stages()
         if args.debug:
             raise
         print(f"{prog}: error: the input is too large or too deeply nested ({type(exc).__name__})", file=sys.stderr)
         return EXIT_USER
     except Exception as exc:  # a bug, not bad input: one line unless --debug
+        _clear_stages()
         if args.debug:
             raise
         print(f"{prog}: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
@@ -133,3 +159,65 @@ def progress(iterable=None, *, total: int | None = None, desc: str = "", quiet: 
 
     return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False, file=sys.stderr,
                 disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True)
+
+
+#: Stage lines on the terminal not closed yet: run_main clears them before printing an error.
+_OPEN_STAGES: set = set()
+
+
+def _clear_stages() -> None:
+    """Close the stage lines and the progress bars still open (an error interrupted them)."""
+    for stages in list(_OPEN_STAGES):
+        stages.close()
+    tqdm = sys.modules.get("tqdm")
+    if tqdm is not None:
+        for bar in list(getattr(tqdm.tqdm, "_instances", ())):
+            bar.close()
+
+
+class Stages:
+    """Progress of a command made of named stages (sampling, bounding, building ...): on a terminal
+    one tqdm line on standard error with the stage and the elapsed time; when standard error is
+    not a terminal, one ``prog: stage`` line per stage (a log); nothing under ``-q``. Call it with
+    each stage's name; close it (or leave the ``with`` block) before printing results."""
+
+    def __init__(self, desc: str, *, quiet: bool = False, prog: str = "fuzzygen") -> None:
+        self.prog, self.quiet, self.bar = prog, quiet, None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            import threading
+
+            self.desc = desc
+            self.bar = tqdm(desc=desc, unit="stage", leave=False, file=sys.stderr, dynamic_ncols=True,
+                            bar_format="{desc} [{elapsed}]")
+            self._stop = threading.Event()
+            threading.Thread(target=self._tick, daemon=True).start()
+            _OPEN_STAGES.add(self)
+
+    def _tick(self) -> None:
+        """Redraw once a second, so the elapsed time runs during a long stage."""
+        while not self._stop.wait(1.0):
+            bar = self.bar
+            if bar is not None:
+                bar.refresh()
+
+    def __call__(self, stage: str) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_description_str(f"{self.desc}: {stage}", refresh=True)
+        elif not self.quiet:
+            print(f"{self.prog}: {stage}", file=sys.stderr)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self._stop.set()
+            _OPEN_STAGES.discard(self)
+            bar, self.bar = self.bar, None
+            bar.close()
+
+    def __enter__(self) -> "Stages":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

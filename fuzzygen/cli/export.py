@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..cliutil import FpdOldSpelling
 from ..errors import FuzzygenError
 
 #: interop.FORMATS (checked by tests/test_cli.py; not imported here to keep --help fast)
@@ -26,10 +27,10 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
     p.add_argument("--to", choices=FORMATS, help="output format (default: from the -o extension)")
-    p.add_argument("--fpd", "--controller", dest="name", metavar="NAME",
-                   help="the FPD controller of the file to export (required when the file has several; "
-                        "--controller is the old spelling)")
-    p.add_argument("-o", "--output", help="file to write (default: standard output)")
+    p.add_argument("--fpd", dest="name", metavar="NAME",
+                   help="the FPD controller of the file to export (required when the file has several)")
+    p.add_argument("--controller", dest="name", action=FpdOldSpelling, metavar="NAME")
+    p.add_argument("-o", "--output", metavar="FILE", help="file to write (default: standard output)")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run)
 
@@ -40,8 +41,10 @@ def run(args) -> int:
 
     fmt = args.to
     if fmt is None:
-        if args.output is None:
-            raise FuzzygenError("give the format with --to fis|fcl (or an -o file ending in .fis or .fcl)")
+        suffix = args.output.rpartition(".")[2].lower() if args.output and "." in args.output else ""
+        if suffix not in FORMATS:   # export's option is --to (interop's message names import's --format)
+            raise FuzzygenError("give the format with --to fis|fcl (or an -o file ending in .fis or .fcl)",
+                                file=args.output)
         fmt = interop.detect_format(args.output)
     system = model.load_system(args.controller)
     text = interop.export_controller(system, args.name, fmt)

@@ -7,9 +7,6 @@ import sys
 
 from ..cliutil import EXIT_NOT_MET
 
-from .. import codegen, limits, model, tables
-from ..output import seal, write_files
-
 
 def add_parser(sub) -> None:
     p = sub.add_parser("generate", help="generate C tables and configuration from a controller file",
@@ -21,7 +18,7 @@ def add_parser(sub) -> None:
                                    "exit status 3 if the files in DIR are out of date.",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("controller", metavar="CONTROLLER", help="controller YAML file")
-    p.add_argument("-o", "--output", default=".", help="output directory (created if missing)")
+    p.add_argument("-o", "--output", metavar="DIR", default=".", help="output directory, created if missing")
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 3 if the files in DIR differ from what would be generated")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
@@ -29,11 +26,13 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from .. import codegen, model, tables
-    from ..output import write_files
+    from .. import codegen, limits, model, tables
+    from ..output import seal, write_files
 
     system = model.load_system(args.controller)
-    log = (lambda msg: None) if args.quiet else (lambda msg: print(f"fuzzygen: {msg}", file=sys.stderr))
+    from ..cliutil import Stages
+
+    log = Stages("generate", quiet=args.quiet)
     with limits.evaluation_errors(system):
         reports = tables.tabulate(system, progress=log)
     files = codegen.render(system, reports) if reports else {}
@@ -59,6 +58,7 @@ def run(args) -> int:
                                      f"the largest on the check set)")
             nd_files, nd_lines = ndtable.render(system, nd, nd_points)
         files.update(nd_files)
+    log.close()
     for r in reports:   # printed even with -q: the table holds a value no rule gave
         for out, where in r.defaults:
             print(f"{system.source}:{out.line}: warning: controllers.{r.controller.name}.outputs.{out.name}.default: "
