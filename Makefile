@@ -123,9 +123,12 @@ $(BUILD)/host/fz_demo: firmware/host/fz_demo.c $(BUILD)/host/libfz.a
 Q15_SRC := $(CORE_SRC) firmware/src/fz_step_q15.c $(GEN_DIR)/openrov_tables.c $(GEN_DIR)/openrov_q15.c \
            firmware/targets/fz_target_main.c
 # FZ_Q15_MESH_ONLY when every Q15 table is a mesh (a uniform one writes the mark below): the
-# uniform-grid lookups are left out of the images (fz_table.c; fuzzygen.targets.build does the same)
+# uniform-grid lookups are left out of the images (fz_table.c); FZ_MESH_FAST_ONLY when every Q15
+# mesh has the fast flag: the portable-C mesh lookup is left out of the AVR image (fz_mesh.c).
+# fuzzygen.targets.build and the Arduino library (fz_options.h) do the same.
 Q15_DEF := -DFZ_TABLE_FORMAT=FZ_FORMAT_Q15 \
-           $$(grep -q 'build without FZ_Q15_MESH_ONLY' $(GEN_DIR)/openrov_tables.c || echo -DFZ_Q15_MESH_ONLY)
+           $$(grep -q 'build without FZ_Q15_MESH_ONLY' $(GEN_DIR)/openrov_tables.c || echo -DFZ_Q15_MESH_ONLY) \
+           $$(grep -q 'build without FZ_MESH_FAST_ONLY' $(GEN_DIR)/openrov_tables.c || echo -DFZ_MESH_FAST_ONLY)
 ARM_M0P_CFLAGS := $(WARN) -Os -mcpu=cortex-m0plus -mthumb -mfloat-abi=soft -ffunction-sections -fdata-sections
 
 cortex-m4f: $(GEN)

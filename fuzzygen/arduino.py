@@ -5,7 +5,8 @@
     DIR/library.properties          Arduino library format 1.5 (also read by PlatformIO)
     DIR/README.md
     DIR/src/<Name>.h                the entry header: includes <system>_tables.h
-    DIR/src/fz_*.h, fz_*.c          firmware/include/*.h and firmware/src/*.c (*.S), byte for byte
+    DIR/src/fz_*.h, fz_*.c          firmware/include/*.h and firmware/src/*.c (*.S), byte for byte,
+                                    but fz_options.h: the build options the tables allow
     DIR/src/<system>_tables.{h,c}   the generated tables, copied byte for byte
     DIR/examples/SerialThrusters/SerialThrusters.ino
 
@@ -125,6 +126,7 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
         for p in sorted((firmware / sub).glob(pattern)):
             if p.is_file():
                 files[f"src/{p.name}"] = _read(p)
+    files["src/fz_options.h"] = options_header(files[f"src/{tables_c}"].decode("utf-8", "replace"))
     if any(k.lower() == f"src/{name}.h".lower() for k in files):
         raise FuzzygenError(f"library name '{name}' would replace the library's own {name}.h: choose another")
     if not any(k.startswith("src/fz_step") for k in files):
@@ -147,6 +149,21 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
     files[f"src/{name}.h"] = env.get_template("library.h.j2").render(view).encode()
     files[f"examples/{EXAMPLE}/{EXAMPLE}.ino"] = env.get_template("example.ino.j2").render(view).encode()
     return files
+
+
+def options_header(tables_c: str) -> bytes:
+    """The library's fz_options.h (firmware/include/fz_options.h): the build options its generated
+    tables allow (FZ_Q15_MESH_ONLY, FZ_MESH_FAST_ONLY, decided as make firmware does), so every
+    build of the library leaves out the code they do not need, without -D flags."""
+    from .targets.build import table_options
+
+    lines = ["/* fz_options.h of this library, written by fuzzygen from its generated tables (see the",
+             " * C core's fz_options.h): the build options they allow. Do not edit. */",
+             "#ifndef FZ_OPTIONS_H", "#define FZ_OPTIONS_H", ""]
+    for d in table_options(tables_c):
+        lines += [f"#ifndef {d}", f"#define {d} 1", "#endif"]
+    lines += ["", "#endif /* FZ_OPTIONS_H */", ""]
+    return "\n".join(lines).encode()
 
 
 def package(controller: str | Path, out: str | Path, *, generated: str | Path | None = None,

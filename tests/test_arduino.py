@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -37,7 +38,8 @@ def test_layout(library):
 def test_sources_are_copied_verbatim(library):
     for sub, pattern in arduino.CORE_GLOBS:
         for p in (ROOT / "firmware" / sub).glob(pattern):
-            assert (library / "src" / p.name).read_bytes() == p.read_bytes()
+            if p.name != "fz_options.h":   # the library's own: the options its tables allow
+                assert (library / "src" / p.name).read_bytes() == p.read_bytes()
     for g in ("openrov_tables.h", "openrov_tables.c", "openrov_q15.h", "openrov_q15.c"):
         assert (library / "src" / g).read_bytes() == (GENERATED / g).read_bytes()
 
@@ -114,6 +116,29 @@ def test_example_builds_for_the_mega_2560(library, tmp_path, use_core):
     # the four Q15 tables (4 x 65 x 65 x 2 bytes) are in flash, and everything fits
     assert 4 * 65 * 65 * 2 < r.flash <= arduino.MEGA_FLASH
     assert r.ram <= arduino.MEGA_RAM // 2
+    # every shipped table is a fast mesh: the library's fz_options.h leaves out the uniform-grid
+    # lookups and the portable-C mesh lookup (the 6-byte stub the assembly's fallback jumps to)
+    nm = subprocess.run(["avr-nm", "-S", str(r.elf)], capture_output=True, text=True, check=True).stdout
+    size = {ln.split()[3]: int(ln.split()[1], 16) for ln in nm.splitlines() if len(ln.split()) == 4}
+    assert "fz_mesh_lookup_q15" in size and "fz_lookup_q15_c" not in size
+    assert size["fz_mesh_lookup_q15_c"] <= 8
+
+
+def test_options_header_follows_the_tables(library, tmp_path):
+    """fz_options.h defines what the generated tables allow (as make firmware's -D flags), and a
+    table that needs the left-out code takes its option away."""
+    from fuzzygen.targets import build
+
+    opts = (library / "src" / "fz_options.h").read_text()
+    assert build.mesh_only_defines(GENERATED / "openrov_tables.c") == ("FZ_Q15_MESH_ONLY", "FZ_MESH_FAST_ONLY")
+    assert "#define FZ_Q15_MESH_ONLY 1" in opts and "#define FZ_MESH_FAST_ONLY 1" in opts
+    tables = (GENERATED / "openrov_tables.c").read_text()
+    slow = tables + '\n#if defined(FZ_MESH_FAST_ONLY)\n#error "x: build without FZ_MESH_FAST_ONLY"\n#endif\n'
+    opts = arduino.options_header(slow).decode()
+    assert "#define FZ_Q15_MESH_ONLY 1" in opts and "FZ_MESH_FAST_ONLY" not in opts
+    uniform = tables + '\n#error "y: build without FZ_Q15_MESH_ONLY"\n'
+    opts = arduino.options_header(uniform).decode()
+    assert "FZ_Q15_MESH_ONLY" not in opts and "#define FZ_MESH_FAST_ONLY 1" in opts
 
 
 PARSE_CASES = [  # text, decimals, expected value (None: refused), rest of the text after the number

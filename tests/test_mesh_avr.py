@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fuzzygen import sizing
-from fuzzygen.targets import avr, golden
+from fuzzygen.targets import avr, build, golden
 
 pytestmark = pytest.mark.skipif(not avr.available(), reason="simavr / avr-gcc not installed (make test installs them)")
 
@@ -125,13 +125,13 @@ def test_mesh_only_images_leave_out_the_uniform_lookups(g, uniform_controller):
     from fuzzygen import cbind
     from fuzzygen.targets import build, cortexm
 
-    assert build.mesh_only_flags(g.generated_c) == ("-DFZ_Q15_MESH_ONLY",)
+    assert build.mesh_only_flags(g.generated_c) == ("-DFZ_Q15_MESH_ONLY", "-DFZ_MESH_FAST_ONLY")
     run = _run(g, g.generated_c, [(0, 0, 0)], g.surfaces)
     syms = cortexm.Elf.read(run.elf).symbols
     assert "fz_mesh_lookup_q15" in syms and "fz_lookup_q15" in syms
     assert "fz_lookup_q15_c" not in syms
     gu = golden.load(str(uniform_controller))
-    assert build.mesh_only_flags(gu.generated_c) == ()
+    assert "-DFZ_Q15_MESH_ONLY" not in build.mesh_only_flags(gu.generated_c)
     ru = avr.run(gu.generated_c, [gu.vectors[0].words()], gu.probes[:50], gu.surfaces)
     assert "fz_lookup_q15_c" in cortexm.Elf.read(ru.elf).symbols
     assert ru.lookups == gu.expected_lookup_q15()[:50]
@@ -195,7 +195,10 @@ def _render(text: str, sym: str, ax: sizing.Q15Axis, ay: sizing.Q15Axis, diag: n
     assert mm is not None
     xm = f"{sym}_xm" if view["x_map_n"] else "0"
     ym = f"{sym}_ym" if view["y_map_n"] else "0"
-    struct = (f"static const fz_mesh_q15_t {sym}_mesh = {{\n    {view['fast']}u, {view['x_mmul']}u, {view['y_mmul']}u,\n"
+    # the generator's #error for a mesh without the fast flag (the build then keeps the portable C)
+    mark = ('#if defined(FZ_MESH_FAST_ONLY)\n#error "synthetic is a Q15 mesh without the fast flag: '
+            'build without FZ_MESH_FAST_ONLY"\n#endif\n') if view["fast"] == 0 else ""
+    struct = mark + (f"static const fz_mesh_q15_t {sym}_mesh = {{\n    {view['fast']}u, {view['x_mmul']}u, {view['y_mmul']}u,\n"
               f"    {xm}, {sym}_xg, {ym}, {sym}_yg, {sym}_mdata,\n"
               f"    {nx}u, {ny}u, {ax.mbits}u, {ay.mbits}u, 1u,{mm.group('mid')},\n"
               f"    {sym + '_diag' if view['diag_stored'] else '0'}\n}};")
@@ -259,6 +262,40 @@ def test_synthetic_mesh_c_fallback(g, tmp_path):
     assert sizing.diag_halves(diag) is None
     view = _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng)
     assert view["fast"] == 0
+    assert build.mesh_only_flags(tmp_path / Path(g.generated_c).name) == ("-DFZ_Q15_MESH_ONLY",)
+
+
+def test_fast_only_images_leave_out_the_portable_mesh_lookup(g, tmp_path):
+    """Every shipped mesh is fast: the AVR image is built with FZ_MESH_FAST_ONLY and its
+    fz_mesh_lookup_q15_c is the 6-byte stub (the portable C is about 1.4 KB); tables holding a
+    mesh without the fast flag refuse to compile under the option."""
+    import subprocess
+
+    from fuzzygen import cbind
+    from fuzzygen.targets import cortexm
+
+    run = _run(g, g.generated_c, [(0, 0, 0)], g.surfaces)
+    elf = cortexm.Elf.read(run.elf)
+    assert "fz_mesh_lookup_q15_c" in elf.symbols
+    nm = subprocess.run(["avr-nm", "-S", str(run.elf)], capture_output=True, text=True, check=True).stdout
+    size = {ln.split()[3]: int(ln.split()[1], 16) for ln in nm.splitlines() if len(ln.split()) == 4}
+    assert size["fz_mesh_lookup_q15_c"] <= 8, size["fz_mesh_lookup_q15_c"]
+    k, m = _meshes(g)[0]
+    ny, nx = m.data.shape
+    rng = np.random.default_rng(SYNTH_SEED + 1)
+    diag = rng.random((ny - 1, nx - 1)) < 0.5
+    src = Path(g.generated_c).parent
+    for f in src.glob(f"{g.prefix}_*"):
+        shutil.copy(f, tmp_path / f.name)
+    p = tmp_path / Path(g.generated_c).name
+    text, view = _render(p.read_text(), g.surfaces[k], _synthetic_axis(rng, nx - 1, 10),
+                         _synthetic_axis(rng, ny - 1, 3), diag, m.data)
+    assert view["fast"] == 0
+    p.write_text(text)
+    fw = cbind.firmware_dir()
+    proc = subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DFZ_TABLE_FORMAT=2", "-DFZ_MESH_FAST_ONLY", "-fsyntax-only",
+                           f"-I{fw / 'include'}", f"-I{tmp_path}", str(p)], capture_output=True, text=True)
+    assert proc.returncode != 0 and "without the fast flag: build without FZ_MESH_FAST_ONLY" in proc.stderr
 
 
 def test_fraction_never_needs_the_clamp():

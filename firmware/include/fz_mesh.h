@@ -28,6 +28,13 @@
  * lookups leave out the order-2 code (about 1 KB on AVR). Generated sources that hold an order-2
  * mesh refuse to compile with it (#error), so no build can read one as order 1.
  *
+ * FZ_MESH_FAST_ONLY (a build option; make firmware, fuzzygen.targets.build and the Arduino
+ * library's fz_options.h set it when every generated Q15 mesh has the fast flag): on AVR cores
+ * with MUL the portable-C Q15 mesh lookup is left out (about 1.4 KB; the assembly's jump for a
+ * mesh without the flag gets 0), elsewhere (and with FZ_NO_ASM) the C keeps only the fast
+ * meshes' path (one map read per axis, the separable diagonal, order 1). Generated sources that
+ * hold a mesh without the flag refuse to compile with it (#error).
+ *
  * Edges and NaN: as fz_table.h -- inputs are clamped to the mesh (+-Inf gives the edge
  * value), NaN in either input gives 0. No heap, no libm. On AVR all arrays are FZ_PROGMEM.
  */
@@ -35,6 +42,8 @@
 #define FZ_MESH_H
 
 #include <stdint.h>
+
+#include "fz_options.h"
 
 /* No #include "fz_table.h" here: fz_table.h includes this header (a table of the scheme
  * "mesh" points at a mesh; mesh builds, FZ_TABLE_FORMAT = FZ_FORMAT_MESH_F32 / _Q15, make

@@ -83,14 +83,6 @@ static const uint8_t fz_mesh_p2_off[4][6][2] = {
     {{2u, 2u}, {2u, 0u}, {0u, 2u}, {2u, 1u}, {1u, 1u}, {1u, 2u}},
 };
 
-static uint8_t fz_mesh_p2_tri(uint8_t anti, uint32_t s, uint32_t t, uint32_t one)
-{
-    if (anti == 0u) {
-        return (uint8_t)((s >= t) ? 0u : 1u);
-    }
-    return (uint8_t)((s + t <= one) ? 2u : 3u);
-}
-
 static uint32_t fz_mesh_p2_node(uint32_t k0, uint16_t nx, uint8_t tri, uint8_t n)
 {
     return k0 + (uint32_t)fz_mesh_p2_off[tri][n][1] * nx + fz_mesh_p2_off[tri][n][0];
@@ -123,6 +115,15 @@ static float fz_mesh_p2_f32(const float *data, uint16_t nx, uint16_t i, uint16_t
     }
     return v[0] * l1 * (2.0f * l1 - 1.0f) + v[1] * l2 * (2.0f * l2 - 1.0f) + v[2] * l3 * (2.0f * l3 - 1.0f)
            + 4.0f * (v[3] * l1 * l2 + v[4] * l2 * l3 + v[5] * l1 * l3);
+}
+
+#if !defined(FZ_MESH_FAST_ONLY)
+static uint8_t fz_mesh_p2_tri(uint8_t anti, uint32_t s, uint32_t t, uint32_t one)
+{
+    if (anti == 0u) {
+        return (uint8_t)((s >= t) ? 0u : 1u);
+    }
+    return (uint8_t)((s + t <= one) ? 2u : 3u);
 }
 
 /*
@@ -170,6 +171,7 @@ static int16_t fz_mesh_p2_q15(const int16_t *data, uint16_t nx, uint16_t i, uint
     u = ((uint32_t)(-acc) + (one >> 1) - 1u) >> 15;
     return (int16_t)((u > 32768u) ? -32768 : -(int32_t)u);
 }
+#endif /* !FZ_MESH_FAST_ONLY */
 #endif /* !FZ_MESH_ORDER1_ONLY */
 
 float fz_mesh_lookup_f32(const fz_mesh_f32_t *m, float x, float y)
@@ -223,6 +225,11 @@ float fz_mesh_eval_f32(const fz_mesh_f32_t *m, float x, float y)
     return fz_mesh_lookup_f32(m, x, y);
 }
 
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM) && defined(FZ_MESH_FAST_ONLY)
+#define FZ_MESH_C_LEFT_OUT 1
+#endif
+
+#if !defined(FZ_MESH_C_LEFT_OUT)
 /* Interval and Q15 fraction (0 .. 32768) of the biased count u on one axis; *off gets the
  * interval's off field (its diagonal half in bit 15). */
 static uint16_t fz_mesh_cell_q15(const fz_mesh_seg_q15_t *seg, uint16_t n, const uint8_t *map, uint8_t mbits,
@@ -234,6 +241,11 @@ static uint16_t fz_mesh_cell_q15(const fz_mesh_seg_q15_t *seg, uint16_t n, const
     uint16_t d;
     uint32_t f;
 
+#if defined(FZ_MESH_FAST_ONLY)
+    (void)n;
+    (void)last;
+    i = FZ_MESH_READ_U8(&map[u >> (16u - mbits)]); /* fast: a map without scan steps */
+#else
     if (map != NULL) {
         i = FZ_MESH_READ_U8(&map[u >> (16u - mbits)]);
         while (i < last && FZ_MESH_READ_U16(&seg[i + 1u].start) <= u) {
@@ -252,6 +264,7 @@ static uint16_t fz_mesh_cell_q15(const fz_mesh_seg_q15_t *seg, uint16_t n, const
         }
         i = a;
     }
+#endif
     pm = FZ_MESH_READ_U16(&seg[i].pmul);
     d = (uint16_t)((uint16_t)(u - FZ_MESH_READ_U16(&seg[i].start)) * (uint16_t)(pm & 0x7FFFu));
     if ((pm & 0x8000u) == 0u) {
@@ -263,6 +276,7 @@ static uint16_t fz_mesh_cell_q15(const fz_mesh_seg_q15_t *seg, uint16_t n, const
     *off = FZ_MESH_READ_U16(&seg[i].off);
     return i;
 }
+#endif
 
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
@@ -282,6 +296,21 @@ int16_t fz_mesh_lookup_q15_c(const fz_mesh_q15_t *m, int16_t x, int16_t y) __att
 #else
 #define FZ_MESH_LOOKUP_Q15_C fz_mesh_lookup_q15
 #endif
+
+#if defined(FZ_MESH_C_LEFT_OUT)
+/*
+ * FZ_MESH_FAST_ONLY with the assembly: every Q15 mesh of the build has the fast flag (generated
+ * tables #error otherwise), so the portable C is left out. The assembly's jump for a mesh without
+ * the flag, which no generated table takes, lands here and gets 0, as NaN inputs do.
+ */
+int16_t fz_mesh_lookup_q15_c(const fz_mesh_q15_t *m, int16_t x, int16_t y)
+{
+    (void)m;
+    (void)x;
+    (void)y;
+    return 0;
+}
+#else
 
 int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
 {
@@ -306,12 +335,16 @@ int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
                          &ox);
     j = fz_mesh_cell_q15(m->y_seg, (uint16_t)(fz_mesh_ncell(m->ny, m->order) + 1u), m->y_map, m->mbits_y, uy, &t,
                          &oy);
+#if defined(FZ_MESH_FAST_ONLY)
+    anti = (uint8_t)((uint16_t)(ox ^ oy) >> 15); /* fast: separable, order 1 */
+#else
     if (m->diag != NULL) {
         anti = fz_mesh_bit(m->diag, (uint32_t)j * fz_mesh_ncell(m->nx, m->order) + i);
     } else {
         anti = (uint8_t)((uint16_t)(ox ^ oy) >> 15);
     }
-#if !defined(FZ_MESH_ORDER1_ONLY)
+#endif
+#if !defined(FZ_MESH_ORDER1_ONLY) && !defined(FZ_MESH_FAST_ONLY)
     if (m->order == 2u) {
         return fz_mesh_p2_q15(m->data, m->nx, i, j, s, t, anti);
     }
@@ -335,6 +368,7 @@ int16_t FZ_MESH_LOOKUP_Q15_C(const fz_mesh_q15_t *m, int16_t x, int16_t y)
     /* weights sum to 32768 and corners are <= 65535: acc < 2^31 */
     return (int16_t)((int32_t)((acc + (one >> 1)) >> 15) - 32768);
 }
+#endif /* the portable C */
 
 float fz_mesh_eval_q15(const fz_mesh_q15_t *m, float x, float y)
 {

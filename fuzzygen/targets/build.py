@@ -108,11 +108,28 @@ def write_avr_data(path: Path, prefix: str, vector_words: list[list[int]], probe
 UNIFORM_Q15_MARK = "build without FZ_Q15_MESH_ONLY"
 
 
+#: What they write for a Q15 mesh without the fast flag: its #error under FZ_MESH_FAST_ONLY.
+SLOW_MESH_MARK = "build without FZ_MESH_FAST_ONLY"
+
+
+def mesh_only_defines(generated_c: str | Path) -> tuple[str, ...]:
+    """The table options the generated tables allow: ``FZ_Q15_MESH_ONLY`` when every Q15 table is
+    a mesh (the uniform-grid lookup code is then left out, fz_table.c), ``FZ_MESH_FAST_ONLY`` when
+    every Q15 mesh has the fast flag (the portable-C mesh lookup is then left out of AVR images
+    and reduced to the fast meshes' path elsewhere, fz_mesh.c). The Makefile's Q15 images and the
+    Arduino library (fz_options.h) decide the same way."""
+    return table_options(Path(generated_c).read_text())
+
+
+def table_options(text: str) -> tuple[str, ...]:
+    """:func:`mesh_only_defines` of the generated tables' text."""
+    return tuple(d for d, mark in (("FZ_Q15_MESH_ONLY", UNIFORM_Q15_MARK), ("FZ_MESH_FAST_ONLY", SLOW_MESH_MARK))
+                 if mark not in text)
+
+
 def mesh_only_flags(generated_c: str | Path) -> tuple[str, ...]:
-    """``-DFZ_Q15_MESH_ONLY`` when every Q15 table of the generated tables is a mesh (the
-    uniform-grid lookup code is then left out of the image, fz_table.c), else nothing; the
-    Makefile's Q15 images decide the same way."""
-    return () if UNIFORM_Q15_MARK in Path(generated_c).read_text() else ("-DFZ_Q15_MESH_ONLY",)
+    """:func:`mesh_only_defines` as compiler flags."""
+    return tuple(f"-D{d}" for d in mesh_only_defines(generated_c))
 
 
 def build(target: str, generated_c: str | Path, *, data_header: Path | None = None, out_root: Path | None = None,
