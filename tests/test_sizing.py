@@ -264,3 +264,27 @@ def test_generate_emits_meshes_when_the_yaml_asks(tmp_path, capsys):
         assert f"&fz_openrov_{sym}_mesh" in c_text
     err = capsys.readouterr().err
     assert rc == 3 and "depth.T_z (q15" in err and "distance" not in err and "orientation" not in err
+
+def test_fast_only_refuses_meshes_without_the_fast_flag(sized, system, tmp_path):
+    """Q15 meshes the AVR assembly cannot take (order 2 here) write the #error that keeps
+    FZ_MESH_FAST_ONLY (which leaves the portable C out) away from them; fast ones write none."""
+    import subprocess
+
+    from fuzzygen import cbind
+
+    result, _ = sized
+    files = meshgen.render(system, result)
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    views = [meshgen._surface_view(system.name.lower(), s, dt) for s in result for dt in s.designs]
+    slow = [v for v in views if v["dtype"] == "q15" and not v["fast"]]
+    assert bool(slow) == all(d.mesh.order == 2 for s in result for d in s.designs.values())
+    text = files[f"{system.name.lower()}_mesh.c"]
+    assert ("build without FZ_MESH_FAST_ONLY" in text) == bool(slow)
+    fw = cbind.firmware_dir()
+    proc = subprocess.run(["gcc", "-std=c99", "-fsyntax-only", "-DFZ_MESH_FAST_ONLY", f"-I{fw / 'include'}",
+                           f"-I{tmp_path}", str(tmp_path / f"{system.name.lower()}_mesh.c")],
+                          capture_output=True, text=True)
+    assert (proc.returncode != 0) == bool(slow), proc.stderr
+    if slow:
+        assert "without the fast flag: build without FZ_MESH_FAST_ONLY" in proc.stderr
