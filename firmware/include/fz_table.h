@@ -162,9 +162,10 @@ float fz_lookup_f32(const fz_table_f32_t *t, float x, float y);
  * 200 cycles for tables up to 129 x 129 points (larger ones use the C). fuzzygen.sampling.lookup_q15
  * is the bit-exact Python mirror.
  *
- * FZ_Q15_MESH_ONLY (a build option, which make firmware and fuzzygen.targets.build set when every
- * generated Q15 table is a mesh; a generated uniform table #errors under it): the uniform-grid
- * code is left out and fz_lookup_q15(t, x, y) is fz_mesh_lookup_q15(t->mesh, x, y).
+ * FZ_Q15_MESH_ONLY (a build option, which make firmware, fuzzygen.targets.build and the Arduino
+ * library's fz_options.h set when every generated Q15 table is a mesh; a generated uniform table
+ * #errors under it): the uniform-grid code is left out and fz_lookup_q15(t, x, y) is
+ * fz_mesh_lookup_q15(t->mesh, x, y).
  *
  * @param[in] t  table
  * @param[in] x  error in Q15 (-32768 is x_min, 32767 just below x_max)
