@@ -211,10 +211,12 @@ controllers:
           Z:  [NB, NS, Z,  PS, PB]
           PS: [NS, Z,  PS, PB, PB]
           PB: [Z,  PS, PB, PB, PB]
-    # 5 us, not 1: with k_tau = 1 a us is half what it is for the horizontal outputs, and the
-    # sizer's meshes stop improving at 2.8 us (65 x 65 to 81 x 81 nodes, 10-15 KB); 5 us takes
-    # 57 x 57 nodes (7.8 KB), which keeps the ATmega2560 image within 40 KB (README "Table schemes")
-    table: {points: [65, 65], dtype: [float32, q15], scheme: mesh, tolerance: {us: 5.0}, budget_bytes: 16384}
+    # 3 us, not 1: with k_tau = 1 a us is half what it is for the horizontal outputs, and the
+    # sizer's error falls only as h^2 here (4.6 us at 57 x 57 nodes, 2.8 at 73 x 73, 1.8 at
+    # 97 x 97, 1.3 at 113 x 113 = 27.9 KB): 1 us needs about 130 x 130 nodes (~36 KB), over the
+    # 16 KB budget; 3 us takes 73 x 73 nodes (12.1 KB), and the ATmega2560 image stays within
+    # 40 KB (README "Table schemes")
+    table: {points: [65, 65], dtype: [float32, q15], scheme: mesh, tolerance: {us: 3.0}, budget_bytes: 16384}
 
 vehicle:
   controllers: {distance: distance, orientation: orientation, depth: depth}
