@@ -411,6 +411,10 @@ def _ratio_q15(n: int, d: int) -> int:
 #: (fz_step_q15.h FZ_HYST_*_Q15 = round(x * 32768)): the no-chatter hysteresis of T_N1 and T_N2,RM.
 HYST_N1 = (0.007, 0.0035)
 HYST_N2 = (0.08, 0.04)
+#: A far wall lost is forgotten once the heading is this far from the one that faces it
+#: (FZ_WALL_AHEAD_DEG of fz_step.c; FZ_WALL_AHEAD, 0.01 deg, of fz_step_q15.c): it no longer lies ahead.
+WALL_AHEAD_DEG = 90.0
+WALL_AHEAD = 9000
 HYST_N1_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N1)
 HYST_N2_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N2)
 
@@ -470,6 +474,8 @@ class FixedStep:
         self.blind_steps = 0
         self.mode = 0
         self.seen_far = False      # distance has_prev 2 (FZ_SEEN_FAR) rather than 1
+        self.wall_heading = 0      # heading that faces the far wall last seen (0.01 deg)
+        self.wall_heading_ok = False
 
     def _fpd(self, f: Fpd, e: int, gap: int = 0, key: str | None = None) -> list[int]:
         key = key or f.role
@@ -494,11 +500,13 @@ class FixedStep:
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2
-        elif self.prev["distance"] is not None and self.blind_steps < v.hold_steps:   # a far wall
-            self.blind_steps += 1
+        elif self.prev["distance"] is not None and not (self.wall_heading_ok and imu_valid and abs(
+                wrap_heading(_sub_sat(heading, self.wall_heading))) >= WALL_AHEAD):
+            # a far wall lost: HOLD while the frames stay lost, until the heading is turned away from it
+            self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2
         else:
-            if self.prev["distance"] is not None:   # a far wall lost for hold_steps periods: cruise
+            if self.prev["distance"] is not None:   # turned away from the far wall: cruise
                 self.prev["distance"] = self.prev["orientation"] = None
             mode = 0
         tn1, tn2 = [0, 0], [0, 0]
@@ -513,6 +521,8 @@ class FixedStep:
                 self.prev["distance"] = _sub_sat(d_hat, self.d_ref)
                 self.prev["orientation"] = _sub_sat(self.psi_ref, psi_hat)
                 self.seen_far = True
+                self.wall_heading = _sub_sat(heading, _sub_sat(9000, psi_hat))
+                self.wall_heading_ok = bool(imu_valid)
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = [self.cruise_thrust, 0]

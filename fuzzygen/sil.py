@@ -189,6 +189,8 @@ class ReferenceController:
         self.blind_steps = 0
         self.mode = "cruise"
         self.seen_far = False      # distance has_prev 2 (FZ_SEEN_FAR) rather than 1
+        self.wall_heading_deg = 0.0   # heading that faces the far wall last seen
+        self.wall_heading_ok = False
 
     def forget_obstacle(self) -> None:
         """Mirror of ``fz_forget_obstacle``."""
@@ -237,11 +239,15 @@ class ReferenceController:
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"
-        elif self.prev["distance"] is not None and self.blind_steps < sup.hold_steps:   # a far wall
-            self.blind_steps += 1
+        elif self.prev["distance"] is not None and not (
+                self.wall_heading_ok and heading_deg is not None and math.isfinite(heading_deg)
+                and abs(float(np.float32(wrap_deg(np.float32(heading_deg) - np.float32(self.wall_heading_deg)))))
+                >= fixed.WALL_AHEAD_DEG):
+            # a far wall lost: HOLD while the frames stay lost, until the heading is turned away from it
+            self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"
         else:
-            if self.prev["distance"] is not None:   # a far wall lost for hold_steps periods: cruise
+            if self.prev["distance"] is not None:   # turned away from the far wall: cruise
                 self.prev["distance"] = self.prev["orientation"] = None
             mode = "cruise"
         gap = min(gap, sup.hold_steps)             # a longer gap is rated over hold_steps + 1
@@ -256,6 +262,11 @@ class ReferenceController:
                 self.prev["distance"] = d_hat_m - self.d_ref_m
                 self.prev["orientation"] = self.psi_ref_deg - psi_hat_deg
                 self.seen_far = True
+                # the heading that faces it (fz_step: float32 heading + (psi_hat - 90))
+                self.wall_heading_ok = heading_deg is not None and math.isfinite(heading_deg)
+                if self.wall_heading_ok:
+                    self.wall_heading_deg = float(np.float32(np.float32(heading_deg)
+                                                             + np.float32(np.float32(psi_hat_deg) - np.float32(90.0))))
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = self.cruise_thrust

@@ -116,14 +116,25 @@ def test_supervisor_modes(system):
     assert c.last["mode"] == "hold", "an invalid frame after a sighting is not 'nothing in range'"
     c.step(2.5, 90.0, True, 2.0, 2.0)
     assert c.last["mode"] == "cruise", "a usable frame beyond detect_range cruises again"
-    # a wall seen beyond detect_range and lost: HOLD (neutral: slow down) for hold_steps periods,
-    # then CRUISE (it may be out of view, e.g. turned away)
-    for k in range(sup.hold_steps):
+    # a wall seen beyond detect_range and lost: HOLD (neutral: slow down) for as long as the
+    # frames stay lost too -- a long gap never drives forward (no IMU: never forgotten)
+    for k in range(10 * sup.hold_steps + 7):
         assert c.step(0.7, 90.0, False, 2.0, 2.0)[:2] == (1500, 1500)
         assert c.last["mode"] == "hold"
-    for k in range(3):
-        c.step(0.7, 90.0, False, 2.0, 2.0)
-        assert c.last["mode"] == "cruise"
+    # with the IMU: forgotten once the heading is turned 90 deg away from the one that faced it
+    # (seen at heading 350 with psi_hat 100: the wall's normal lies at heading 0)
+    c.step(2.5, 100.0, True, 2.0, 2.0, 350.0)
+    assert c.last["mode"] == "cruise"
+    for h in (350.0, 20.0, 60.0, 89.5, 271.0):
+        c.step(0.7, 90.0, False, 2.0, 2.0, h)
+        assert c.last["mode"] == "hold", h
+    c.step(0.7, 90.0, False, 2.0, 2.0, 90.5)
+    assert c.last["mode"] == "cruise", "turned away from the far wall: it no longer lies ahead"
+    c.step(0.7, 90.0, False, 2.0, 2.0, 0.0)
+    assert c.last["mode"] == "cruise", "forgotten: turning back does not bring it back"
+    c.step(2.5, 100.0, True, 2.0, 2.0, 350.0)
+    c.step(0.7, 90.0, False, 2.0, 2.0, 269.5)
+    assert c.last["mode"] == "cruise", "turned 90.5 deg the other way"
     c.reset()
     for _ in range(3):
         c.step(0.7, 90.0, False, 2.0, 2.0)

@@ -162,12 +162,18 @@ def test_fixed_step_within_the_derived_bound_of_the_float_path(g):
     bt = fixed.BoundTracker(g.system, g.fv, g.f32)
     checked = skipped = whole_us_diff = gap_checked = 0
     worst_ratio = max_bound = gap_bound = gap_err = 0.0
+    prev_big = False
     for v, fr in zip(vs, fres):
         w = hf.run([v])[0]
         b = bt.step(v, fr, tuple(hf.out.thrust))
         assert fr["mode"] == w[3]
-        if max(abs(x) for x in (v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.d_ref, v.psi_ref, v.heading)) > 10 ** 6:
-            skipped += 3   # outside the bound's domain: int32 differences may saturate
+        big = max(abs(x) for x in (v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.d_ref, v.psi_ref, v.heading)) > 10 ** 6
+        held = fr["e_heading"] is not None and abs(fr["heading_hold"]) > 10 ** 6
+        big, prev_big = big or held or (prev_big and not v.reset), big
+        if big:
+            # outside the bound's domain: int32 differences may saturate (this step's inputs, the
+            # previous step's, which its rates difference, or an extreme heading held)
+            skipped += 3
             continue
         # the no-chatter hysteresis decided differently on the two sides (a command within the
         # bound of a threshold): the horizontal commands differ by a whole T_N1 / T_N2 there
@@ -259,10 +265,24 @@ def test_a_wall_seen_is_not_forgotten_in_fixed_point(g):
             r = step.step(0, 0, 2000, 2000, lvs_valid=False)
             assert r["mode"] == 2 and r["t_n1"] == 0 and r["t_n2_rm"] == r["t_n2_lm"] == 0
         assert step.step(fv.detect_range + 500, 9000, 2000, 2000)["mode"] == 0
-        for _ in range(fv.hold_steps):                              # seen beyond: hold_steps, then cruise
-            assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 2
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0
+        for _ in range(5 * fv.hold_steps):                          # seen beyond: held too (no IMU)
+            r = step.step(0, 0, 2000, 2000, lvs_valid=False)
+            assert r["mode"] == 2 and r["t_n1"] == 0
+        # with the IMU: forgotten once the heading is 90 deg from the one that faced the wall
+        # (seen at heading 35000 with psi_hat 10000: its normal at 36000, i.e. 0)
+        assert step.step(fv.detect_range + 500, 10000, 2000, 2000, imu_valid=True, heading=35000)["mode"] == 0
+        for h in (35000, 2000, 8999, 27001, -8999, 35999):
+            assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=h)["mode"] == 2, h
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=False, heading=18000)["mode"] == 2
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=9000)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=0)["mode"] == 0
+        assert step.step(fv.detect_range + 500, 8000, 2000, 2000, imu_valid=True, heading=100)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=-17900)["mode"] == 0
+        # saturated extremes: the offset saturates, wraps once and is far from the wall
+        assert step.step(fv.detect_range + 500, -2**31, 2000, 2000, imu_valid=True, heading=2**31 - 1)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=-2**31)["mode"] == 0
+        assert step.step(fv.detect_range + 500, 9000, 2000, 2000, imu_valid=True, heading=-2**31)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=-2**31)["mode"] == 2
         step.reset()
         assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0   # nothing seen: cruise
     c = host.HostFixed(*g.host_q15)

@@ -165,6 +165,8 @@ typedef struct {
     float heading_hold_deg; /**< heading held in CRUISE (captured when heading.has_prev is 0) */
     int8_t dir_n1;       /**< sign of T_N1 passed by the hysteresis (0: none) */
     int8_t dir_n2;       /**< sign of T_N2,RM passed by the hysteresis (0: none) */
+    float wall_heading_deg; /**< heading that faces the far wall last seen: heading + (psi_hat - 90) */
+    uint8_t wall_heading_ok; /**< nonzero when wall_heading_deg was recorded (IMU valid at that sighting) */
 } fz_state_t;
 
 /** Forget the previous error: the next step has de = 0. */

@@ -17,8 +17,11 @@
  *    so that q is within 0.25 count (before the floor) of the exact map floor(v / (k * units) *
  *    32768 + 0.5) the float path's fz_input_q15() computes; [lo, hi] are where q saturates.
  *  - Supervisor: the same rules as fz_step() (a usable frame beyond detect_range records the
- *    errors, distance has_prev 2; a lost frame after a near sighting holds while the frames stay
- *    lost, with min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one for hold_steps).
+ *    errors, distance has_prev 2, and wall_heading = sat(heading - sat(9000 - psi_hat)) with
+ *    imu_valid; a lost frame after a near sighting holds while the frames stay lost, with
+ *    min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one too, neutral, until
+ *    off = sat(heading - wall_heading), wrapped once by 36000 into [-18000, 18000], reaches
+ *    |off| >= 9000 with imu_valid: then the wall is forgotten, CRUISE).
  *  - Heading hold in CRUISE and in HOLD after a far sighting (fz_step()'s rule): with imu_valid,
  *    heading_hold = heading on the first such step after AVOID, a near HOLD, an IMU outage or
  *    init (heading.has_prev 0), then
@@ -190,6 +193,8 @@ typedef struct {
     int32_t heading_hold;   /**< heading held in CRUISE, 0.01 deg (captured when heading.has_prev is 0) */
     int8_t dir_n1;          /**< sign of T_N1 passed by the hysteresis (0: none) */
     int8_t dir_n2;          /**< sign of T_N2,RM passed by the hysteresis (0: none) */
+    int32_t wall_heading;   /**< heading that faces the far wall last seen, 0.01 deg: heading - (9000 - psi_hat), saturated */
+    uint8_t wall_heading_ok; /**< nonzero when wall_heading was recorded (imu_valid at that sighting) */
 } fz_state_q15_t;
 
 /** Map an input onto a Q15 table axis (see fz_q15_scale_t). */

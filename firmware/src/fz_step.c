@@ -4,6 +4,8 @@
 /* distance.has_prev after a usable frame: 1 within detect_range (set by the FPD step), 2 beyond */
 #define FZ_SEEN_NEAR 1u
 #define FZ_SEEN_FAR 2u
+/* a far wall whose normal is at least this far off the heading no longer lies ahead: forgotten */
+#define FZ_WALL_AHEAD_DEG 90.0f
 
 void fz_fpd_reset(fz_fpd_state_t *s)
 {
@@ -51,6 +53,8 @@ void fz_state_init(fz_state_t *s, const fz_vehicle_config_t *cfg)
     s->cruise_thrust = cfg->cruise_thrust;
     s->blind_steps = 0u;
     s->mode = (uint8_t)FZ_MODE_CRUISE;
+    s->wall_heading_deg = 0.0f;
+    s->wall_heading_ok = 0u;
 }
 
 /*
@@ -98,13 +102,26 @@ static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const
         return (uint8_t)FZ_MODE_HOLD;
     }
     if (s->distance.has_prev == FZ_SEEN_FAR) {
-        if (s->blind_steps < cfg->hold_steps) {
-            s->blind_steps++;
-            return (uint8_t)FZ_MODE_HOLD;
+        if (s->wall_heading_ok && in->imu_valid && FZ_ISFINITE(in->heading_deg)) {
+            float off = in->heading_deg - s->wall_heading_deg;
+
+            if (off > 180.0f) {
+                off -= 360.0f;
+            } else if (off < -180.0f) {
+                off += 360.0f;
+            }
+            if (off >= FZ_WALL_AHEAD_DEG || off <= -FZ_WALL_AHEAD_DEG) {
+                /* the vehicle has turned away from the far wall (it no longer lies ahead): cruise */
+                fz_fpd_reset(&s->distance);
+                fz_fpd_reset(&s->orientation);
+                return (uint8_t)FZ_MODE_CRUISE;
+            }
         }
-        /* a far wall lost for hold_steps periods (out of view, e.g. turned away): cruise */
-        fz_fpd_reset(&s->distance);
-        fz_fpd_reset(&s->orientation);
+        /* a far wall lost: HOLD (neutral, heading held) for as long as the frames stay lost */
+        if (s->blind_steps < 0xFFFFu) {
+            s->blind_steps++;
+        }
+        return (uint8_t)FZ_MODE_HOLD;
     }
     return (uint8_t)FZ_MODE_CRUISE;
 }
@@ -138,6 +155,9 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
              * step has the closing rate and a lost frame afterwards holds */
             s->distance.prev_e = in->d_hat_m - s->d_ref_m;
             s->distance.has_prev = FZ_SEEN_FAR;
+            /* the heading that faces it (psi_hat > 90: the nose is turned to port of its normal) */
+            s->wall_heading_ok = (uint8_t)(in->imu_valid && FZ_ISFINITE(in->heading_deg));
+            s->wall_heading_deg = in->heading_deg + (in->psi_hat_deg - 90.0f);
             s->orientation.prev_e = s->psi_ref_deg - in->psi_hat_deg;
             s->orientation.has_prev = 1u;
         } else {

@@ -406,6 +406,8 @@ int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v)
 /* distance.has_prev after a usable frame: 1 within detect_range (set by the FPD step), 2 beyond */
 #define FZ_SEEN_NEAR 1u
 #define FZ_SEEN_FAR 2u
+/* a far wall whose normal is at least this far off the heading (0.01 deg) no longer lies ahead */
+#define FZ_WALL_AHEAD 9000L
 
 static void fz_fpd_q15_reset(fz_fpd_q15_state_t *s)
 {
@@ -506,6 +508,8 @@ void fz_state_q15_init(fz_state_q15_t *s, const fz_vehicle_q15_t *cfg)
     s->cruise_thrust = cfg->cruise_thrust;
     s->blind_steps = 0u;
     s->mode = (uint8_t)FZ_MODE_CRUISE;
+    s->wall_heading = 0;
+    s->wall_heading_ok = 0u;
 }
 
 void fz_forget_obstacle_q15(fz_state_q15_t *s)
@@ -544,12 +548,24 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
         return (uint8_t)FZ_MODE_HOLD;
     }
     if (s->distance.has_prev == FZ_SEEN_FAR) {
-        if (s->blind_steps < cfg->hold_steps) {
-            s->blind_steps++;
-            return (uint8_t)FZ_MODE_HOLD;
+        if (s->wall_heading_ok && in->imu_valid) {
+            int32_t off = fz_sub_sat(in->heading, s->wall_heading);
+
+            if (off > 18000L) {
+                off -= 36000L;
+            } else if (off < -18000L) {
+                off += 36000L;
+            }
+            if (off >= FZ_WALL_AHEAD || off <= -FZ_WALL_AHEAD) {
+                fz_fpd_q15_reset(&s->distance); /* turned away from the far wall: cruise */
+                fz_fpd_q15_reset(&s->orientation);
+                return (uint8_t)FZ_MODE_CRUISE;
+            }
         }
-        fz_fpd_q15_reset(&s->distance); /* a far wall lost for hold_steps periods: cruise */
-        fz_fpd_q15_reset(&s->orientation);
+        if (s->blind_steps < 0xFFFFu) { /* a far wall lost: HOLD while the frames stay lost */
+            s->blind_steps++;
+        }
+        return (uint8_t)FZ_MODE_HOLD;
     }
     return (uint8_t)FZ_MODE_CRUISE;
 }
@@ -1034,6 +1050,8 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
             s->distance.prev_e = fz_sub_sat(in->d_hat, s->d_ref);
             s->distance.has_prev = FZ_SEEN_FAR;
             s->orientation.prev_e = fz_sub_sat(s->psi_ref, in->psi_hat);
+            s->wall_heading = fz_sub_sat(in->heading, fz_sub_sat(9000L, in->psi_hat));
+            s->wall_heading_ok = in->imu_valid;
             s->orientation.has_prev = 1u;
         } else {
             fz_fpd_q15_reset(&s->distance);
@@ -1125,6 +1143,8 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_state_q15_t, heading_hold) == 33
                                        && offsetof(fz_state_q15_t, dir_n1) == 37
                                        && offsetof(fz_state_q15_t, dir_n2) == 38
+                                       && offsetof(fz_state_q15_t, wall_heading) == 39
+                                       && offsetof(fz_state_q15_t, wall_heading_ok) == 43
                                        && offsetof(fz_output_q15_t, t_n1) == 12 && offsetof(fz_output_q15_t, t_n2_rm) == 14
                                        && offsetof(fz_output_q15_t, t_n2_lm) == 16 && offsetof(fz_output_q15_t, t_z) == 18
                                        && offsetof(fz_output_q15_t, mode) == 20 && FZ_MODE_CRUISE == 0
@@ -1353,22 +1373,98 @@ __asm__(
     "    ldi  r24, 2\n"              /* distance has_prev = FZ_SEEN_FAR */
     "    std  Y+4, r24\n"
     "    std  Y+27, r1\n"
+    "    movw r30, r12\n"            /* wall_heading = heading - (9000 - psi_hat), saturated */
+    "    ldi  r18, lo8(9000)\n"
+    "    ldi  r19, hi8(9000)\n"
+    "    clr  r20\n"
+    "    clr  r21\n"
+    "    ldd  r24, Z+4\n"
+    "    ldd  r25, Z+5\n"
+    "    ldd  r26, Z+6\n"
+    "    ldd  r27, Z+7\n"
+    "    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27\n"
+    "    ldd  r22, Z+19\n"
+    "    ldd  r23, Z+20\n"
+    "    ldd  r24, Z+21\n"
+    "    ldd  r25, Z+22\n"
+    "    FZ_SUB_SAT r22, r23, r24, r25, r18, r19, r20, r21\n"
+    "    std  Y+39, r22\n"
+    "    std  Y+40, r23\n"
+    "    std  Y+41, r24\n"
+    "    std  Y+42, r25\n"
+    "    ldd  r24, Z+18\n"           /* wall_heading_ok = imu_valid */
+    "    std  Y+43, r24\n"
     "    rjmp 37f\n"
     "20: ldd  r24, Y+4\n"            /* no measurement: distance has_prev 1 (near wall): HOLD */
-    "    ldd  r18, Y+25\n"           /* as long as the frames stay lost; 2 (far wall): HOLD for */
-    "    ldd  r19, Y+26\n"           /* hold_steps periods, then CRUISE; 0: CRUISE */
+    "    ldd  r18, Y+25\n"           /* as long as the frames stay lost; 2 (far wall): the same */
+    "    ldd  r19, Y+26\n"           /* until the heading turns away from it; 0: CRUISE */
     "    movw r30, r10\n"
     "    subi r30, lo8(-185)\n"
     "    sbci r31, hi8(-185)\n"
     "    ld   r22, Z\n"              /* hold_steps */
     "    ldd  r23, Z+1\n"
     "    cpi  r24, 1\n"
+    "    brne 86f\n"
+    "    rjmp 24f\n"                 /* beyond the reach of a branch */
+    "86: cpi  r24, 2\n"
+    "    breq 87f\n"
+    "    rjmp 31f\n"
+    "87: ldd  r25, Y+43\n"           /* far wall: forgotten once the heading is turned 90 deg */
+    "    tst  r25\n"                 /* away from the one that faces it (both IMU valid) */
     "    breq 24f\n"
-    "    cpi  r24, 2\n"
-    "    brne 31f\n"
-    "    cp   r18, r22\n"
-    "    cpc  r19, r23\n"
-    "    brsh 31f\n"                 /* far wall lost for hold_steps periods: forget it, CRUISE */
+    "    movw r30, r12\n"
+    "    ldd  r25, Z+18\n"
+    "    tst  r25\n"
+    "    breq 24f\n"
+    "    ldd  r20, Z+19\n"           /* off = heading - wall_heading, saturated */
+    "    ldd  r21, Z+20\n"
+    "    ldd  r22, Z+21\n"
+    "    ldd  r23, Z+22\n"
+    "    ldd  r24, Y+39\n"
+    "    ldd  r25, Y+40\n"
+    "    ldd  r26, Y+41\n"
+    "    ldd  r27, Y+42\n"
+    "    FZ_SUB_SAT r20, r21, r22, r23, r24, r25, r26, r27\n"
+    "    ldi  r24, lo8(18000)\n"     /* 18000 < off: off -= 36000 */
+    "    ldi  r25, hi8(18000)\n"
+    "    cp   r24, r20\n"
+    "    cpc  r25, r21\n"
+    "    cpc  r1, r22\n"
+    "    cpc  r1, r23\n"
+    "    brge 84f\n"
+    "    subi r20, lo8(36000)\n"
+    "    sbci r21, hi8(36000)\n"
+    "    sbci r22, hlo8(36000)\n"
+    "    sbci r23, hhi8(36000)\n"
+    "    rjmp 85f\n"
+    "84: ldi  r24, lo8(-18000)\n"    /* off < -18000: off += 36000 */
+    "    ldi  r25, hi8(-18000)\n"
+    "    ldi  r26, 0xFF\n"
+    "    cp   r20, r24\n"
+    "    cpc  r21, r25\n"
+    "    cpc  r22, r26\n"
+    "    cpc  r23, r26\n"
+    "    brge 85f\n"
+    "    subi r20, lo8(-36000)\n"
+    "    sbci r21, hi8(-36000)\n"
+    "    sbci r22, hlo8(-36000)\n"
+    "    sbci r23, hhi8(-36000)\n"
+    "85: ldi  r24, lo8(9000)\n"      /* off >= 9000: forget it, CRUISE */
+    "    ldi  r25, hi8(9000)\n"
+    "    cp   r20, r24\n"
+    "    cpc  r21, r25\n"
+    "    cpc  r22, r1\n"
+    "    cpc  r23, r1\n"
+    "    brge 31f\n"
+    "    ldi  r24, lo8(-9000)\n"     /* off <= -9000: likewise */
+    "    ldi  r25, hi8(-9000)\n"
+    "    ldi  r26, 0xFF\n"
+    "    cp   r24, r20\n"
+    "    cpc  r25, r21\n"
+    "    cpc  r26, r22\n"
+    "    cpc  r26, r23\n"
+    "    brge 31f\n"
+    "    ldi  r24, 2\n"
     "24: subi r18, 0xFF\n"           /* blind_steps + 1, saturated at 0xFFFF */
     "    sbci r19, 0xFF\n"
     "    brne 21f\n"

@@ -185,6 +185,7 @@ class ReferenceBatch:
         self.blind = np.zeros(n, dtype=np.int64)
         self.mode = np.zeros(n, dtype=np.int8)
         self.far = np.zeros(n, dtype=bool)     # distance has_prev 2 (FZ_SEEN_FAR) rather than 1
+        self.wall_heading = np.full(n, np.nan)   # heading that faces the far wall last seen (NaN: none)
 
     def set_psi_ref(self, psi_ref) -> None:
         self.psi_ref = np.array(np.broadcast_to(psi_ref, (self.n,)), dtype=float)
@@ -234,8 +235,12 @@ class ReferenceBatch:
         psi_hat = np.asarray(psi_hat, dtype=float)
         usable = np.asarray(valid, dtype=bool) & np.isfinite(d_hat) & np.isfinite(psi_hat)
         seen = ~np.isnan(self.prev["distance"])
-        # a near wall is not forgotten (HOLD while the frames stay lost); a far one for hold_steps
-        hold = ~usable & seen & (~self.far | (self.blind < sup.hold_steps))
+        hd = np.full(n, np.nan) if heading is None else np.broadcast_to(np.asarray(heading, dtype=float), (n,))
+        # a wall seen is not forgotten (HOLD while the frames stay lost), unless it was far and the
+        # heading has turned away from it (NaN: no IMU at the sighting or now, never turned away)
+        with np.errstate(invalid="ignore"):
+            away = self.far & (np.abs(wrap_deg(hd - self.wall_heading)) >= fixed.WALL_AHEAD_DEG)
+        hold = ~usable & seen & ~away
         forget = ~usable & seen & ~hold
         for role in ("distance", "orientation"):
             self.prev[role] = np.where(forget, np.nan, self.prev[role])
@@ -257,13 +262,13 @@ class ReferenceBatch:
         self.prev["distance"] = np.where(rec, e_d, self.prev["distance"])
         self.prev["orientation"] = np.where(rec, e_psi, self.prev["orientation"])
         self.far = np.where(rec, True, np.where(avoid, False, self.far))
+        self.wall_heading = np.where(rec, hd + (psi_hat - 90.0), self.wall_heading)
         t_d = dist[self.dist.outputs[0].name]
         tn1 = np.where(avoid, t_d, np.where(hold_fpd, np.minimum(t_d, 0.0), np.where(mode == CRUISE, self.cruise, 0.0)))
         tn2_rm = orient[self.out_rm]
         tn2_lm = orient[self.out_lm]
         # heading hold in CRUISE and HOLD with a valid IMU: the orientation FPD on the heading change
         # since the hold began (captured when the heading state is empty); other rows: state reset
-        hd = np.full(n, np.nan) if heading is None else np.broadcast_to(np.asarray(heading, dtype=float), (n,))
         hh = ((mode == CRUISE) | ((mode == HOLD) & self.far)) & np.isfinite(hd)
         self.heading_hold = np.where(hh & np.isnan(self.prev["heading"]), hd, self.heading_hold)
         with np.errstate(invalid="ignore"):

@@ -130,7 +130,7 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
         add(500, 9000, 2100, 2000, lvs=False, nan=(k % 2 == 0))
     for k in range(6):
         add(700 - 20 * k, 8000, 2100, 2000)
-    # a wall seen beyond detect_range and lost: HOLD for hold_steps periods, then CRUISE (forgotten);
+    # a wall seen beyond detect_range and lost: HOLD for as long as the frames stay lost (no IMU);
     # seen again, lost briefly, then within range: the first AVOID step has the rate from the CRUISE
     # sightings over the gap; without any sighting (reset) an invalid frame cruises
     add(fv.detect_range + 300, 8800, 2000, 2000, reset=True)
@@ -194,6 +194,18 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
         add(far, 9000, 2000, 2000, lvs=False, imu=True, heading=h, reset=(k == 0), nan=(k % 2 == 0))
     for k, h in enumerate((INT32, -INT32 - 1, 0, INT32, 36000, -36000, 1 << 30, 100)):
         add(far, 9000, 2000, 2000, lvs=(k % 2 == 0), imu=True, heading=h, reset=(k == 0))
+    # a far wall lost with the IMU valid: HOLD while the heading stays within 90 deg of the one that
+    # faced it (heading - (9000 - psi_hat)), then forgotten (CRUISE); across 0 / 36000 and +-18000,
+    # an IMU outage (kept), and saturating extremes
+    for seq in (((far, 9500, 35500), (35500, 0, 4000, 8999, 9000, 9100, 0)),
+                ((far + 200, 8000, 1000), (-8000, -8999, 27001, 27000, 26000)),
+                ((far, 12000, -17000), (-17000, 17500, -5001, -5000, 12000)),
+                ((far, -INT32 - 1, INT32), (-INT32 - 1, 0, INT32)),
+                ((far, 9000, -INT32 - 1), (-INT32 - 1, -INT32 - 1 + 8000, 30000, 20000))):
+        (d0, psi0, h0), hs_ = seq
+        add(d0, psi0, 2000, 2000, imu=True, heading=h0, reset=True)
+        for k, h in enumerate(hs_):
+            add(far, 9000, 2000, 2000, lvs=False, imu=(k != 1), heading=h, nan=(k % 2 == 0))
     hs = rng.uniform(0, 36000)
     for k in range(40):
         hs = (hs + rng.normal(0, 300)) % 36000
