@@ -19,7 +19,11 @@
  *       that dies near a wall ends here, never in CRUISE towards what it last saw; only a usable
  *       measurement (or fz_forget_obstacle()) leaves HOLD;
  *     - not usable after a usable measurement beyond detect_range_m (has_prev 2): FZ_MODE_HOLD,
- *       T_N1 = 0, for hold_steps periods, then the wall is forgotten (FPDs reset);
+ *       T_N1 = 0 (heading held), for as long as the frames stay lost; the wall is forgotten (FPDs
+ *       reset, FZ_MODE_CRUISE) only when the IMU heading has turned FZ_WALL_AHEAD_DEG (90) or more
+ *       from wall_heading_deg, the heading that faced it at the last sighting (heading + psi_hat
+ *       - 90): the wall no longer lies ahead. Without a valid IMU (now or at the sighting) it is
+ *       never forgotten this way: a dead sensor ends in HOLD;
  *     - not usable otherwise: FZ_MODE_CRUISE (nothing has been seen).
  *     The first AVOID step after CRUISE or HOLD rates the change since the last usable
  *     measurement, de = (e - e_last) / ((n + 1) period_s) after n lost periods (n capped at
