@@ -112,3 +112,26 @@ def test_heading_hold_turns_back(system):
 def test_make_rejects_unknown_kinds(system):
     with pytest.raises(ValueError):
         ctl.make("matlab", system, 1)
+
+
+def test_a_far_wall_lost_is_held_until_the_heading_turns_away(system):
+    """fz_step, ReferenceController and ReferenceBatch: a far wall lost gives HOLD for any number of
+    lost frames and is forgotten (CRUISE) once the heading is 90 deg or more from the one that
+    faced it (heading + psi_hat - 90); seen without an IMU, it is never forgotten that way."""
+    nan = float("nan")
+    seq = [(2.0, 100.0, True, 350.0)] + [(nan, nan, False, h) for h in (350.0, 30.0, 89.0, 89.9, 91.0, 0.0)]
+    seq += [(2.0, 80.0, True, 10.0)] + [(nan, nan, False, h) for h in (300.0, 271.0, 269.0)]
+    seq += [(2.0, 90.0, True, None)] + [(nan, nan, False, h) for h in (None, 180.0, None, 270.0)]
+    expect = ["cruise"] + ["hold"] * 4 + ["cruise"] * 2 + ["cruise", "hold", "hold", "cruise"] + ["cruise"] + ["hold"] * 4
+    c, r = CController(system), ReferenceController(system, "f32")
+    cb, rb = ctl.CBatch(system, 1), ctl.ReferenceBatch(system, 1)
+    for (d, psi, valid, h), want in zip(seq, expect):
+        c.step(d, psi, valid, 1.0, 1.0, h)
+        r.step(d, psi, valid, 1.0, 1.0, h)
+        hb = np.array([nan if h is None else h])
+        args = (np.array([d]), np.array([psi]), np.array([valid]), np.array([1.0]), np.array([1.0]), hb)
+        mc = ctl.mode_name(cb.step(*args)["mode"][0])
+        mr = ctl.mode_name(rb.step(*args)["mode"][0])
+        assert (c.last["mode"], r.last["mode"], mc, mr) == (want,) * 4, (d, psi, valid, h)
+        if want == "hold":
+            assert c.last["t_n1"] == 0.0 and r.last["t_n1"] == 0.0   # never forward
