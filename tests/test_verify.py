@@ -51,7 +51,12 @@ def _controller_yaml(kind: str, n: int, points: int, defuzz: str, seed: int, sch
             f"\n    table: {{{scheme}points: [{points}, {points}], dtype: [float32, q15], check_points: 2000}}\n")
 
 
-@pytest.fixture(scope="module", params=[GAUSS, TRI, GAUSS_MESH], ids=["gauss7", "tri5", "gauss7-mesh"])
+# The mesh controller's tests run under the slow marker (CI, make test-slow): generating its meshes
+# and verifying them four times takes ~110 s of one worker, the largest share of make test; the
+# shipped meshes are verified by `make verify` on every make test, and gauss7 / tri5 keep the
+# corrupted-entry and lowered-claim rejections there.
+@pytest.fixture(scope="module", params=[GAUSS, TRI, pytest.param(GAUSS_MESH, marks=pytest.mark.slow)],
+                ids=["gauss7", "tri5", "gauss7-mesh"])
 def generated(request, tmp_path_factory):
     d = tmp_path_factory.mktemp("gen")
     src = d / "ctrl.yaml"
