@@ -48,7 +48,7 @@ AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -DFZ_MESH_ORDER1_O
 AVR_LDFLAGS := -Wl,--gc-sections
 AVR_SRC := firmware/src/fz_mesh_avr.S
 
-.PHONY: firmware test test-slow setup toolchains generate check-generated verify host cortex-m4f cortex-m0plus atmega2560 datasheet arduino clean
+.PHONY: firmware test test-slow setup toolchains generate check-generated verify gate host cortex-m4f cortex-m0plus atmega2560 datasheet arduino clean
 
 firmware: setup generate verify host cortex-m4f cortex-m0plus atmega2560 datasheet
 
@@ -58,11 +58,15 @@ firmware: setup generate verify host cortex-m4f cortex-m0plus atmega2560 datashe
 # PYTEST_ARGS: extra pytest arguments, e.g. PYTEST_ARGS="-k sizing".
 PYTEST_ARGS ?=
 PYTEST_XDIST := -n auto --dist loadgroup --no-loadscope-reorder
-test: setup check-generated verify host cortex-m4f cortex-m0plus atmega2560
+test: setup gate host cortex-m4f cortex-m0plus atmega2560
 	$(PY) -m pytest -q $(PYTEST_XDIST) -m "not slow" $(PYTEST_ARGS)
 
-test-slow: setup check-generated verify host cortex-m4f cortex-m0plus atmega2560
+test-slow: setup gate host cortex-m4f cortex-m0plus atmega2560
 	$(PY) -m pytest -q $(PYTEST_XDIST) -m slow $(PYTEST_ARGS)
+
+# the generated files' two gates side by side (one core each): current, and every claim holds
+gate: $(VENV)/.installed
+	$(MAKE) --no-print-directory -j2 check-generated verify
 
 # --- setup -----------------------------------------------------------------------------------
 

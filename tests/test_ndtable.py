@@ -170,6 +170,7 @@ def _held_out_files(tmp_path) -> list[Path]:
     return files
 
 
+@pytest.mark.slow   # every held-out file through every command: a sweep (~30 s); CI runs it
 @pytest.mark.parametrize("cmd", ["generate", "lint", "plot", "export"])
 def test_no_traceback_from_any_command_on_the_held_out_files(cmd, tmp_path):
     for f in _held_out_files(tmp_path):
