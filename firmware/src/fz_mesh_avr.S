@@ -4,7 +4,8 @@
  * fuzzygen.sizing.mesh_lookup_q15 describe it. What the assembly handles: the meshes fuzzygen
  * marks fast (fz_mesh_q15_t.fast bit 7: order 1, nx <= 255, nx * ny <= 32768, both maps
  * without scan steps, separable diagonal bits); anything else jumps to the C with the arguments
- * untouched.
+ * untouched. Under FZ_MESH_FAST_ONLY (every generated mesh fast; a non-fast one #errors) that C
+ * is a stub returning 0 that no table reaches.
  *
  * The struct (RAM) is read field by field in the order of the offsets below (ld X+), which
  * fz_mesh.c checks with offsetof; the maps, interval records (fz_mesh_seg_q15_t, 8 bytes) and
