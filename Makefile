@@ -42,9 +42,10 @@ ARM_CFLAGS := $(WARN) -Os -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp
               -ffunction-sections -fdata-sections
 ARM_LDFLAGS := -Wl,--gc-sections -specs=nano.specs -specs=nosys.specs
 AVR_CC := avr-gcc
-# FZ_MESH_ORDER1_ONLY: the tables are order-1 meshes; leaving out the order-2 lookup code keeps the
-# image inside 40 KB (fz_mesh.h)
-AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -DFZ_MESH_ORDER1_ONLY -ffunction-sections -fdata-sections
+# FZ_MESH_ORDER1_ONLY when no table is an order-2 mesh (one writes the mark below): leaving out the
+# order-2 lookup code keeps the image inside 40 KB (fz_mesh.h)
+AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -ffunction-sections -fdata-sections \
+              $$(grep -q 'build without FZ_MESH_ORDER1_ONLY' $(GEN_DIR)/openrov_tables.c || echo -DFZ_MESH_ORDER1_ONLY)
 AVR_LDFLAGS := -Wl,--gc-sections
 AVR_SRC := firmware/src/fz_mesh_avr.S
 
