@@ -895,20 +895,11 @@ class _OutputVar:
             prev[pa] = pv
             a1[pa], a2[pa], b1[pa], b2[pa] = sx, ex, sy, ey
         subarea = half - prev
-        w = a2 - a1
         # skfuzzy's general formula with a slope of a few ulps (two ends equal but for rounding)
         # amplifies the rounding of subarea without bound: the general path, summed as skfuzzy
         # sums, decides those
         fallback |= (b1 != b2) & (np.abs(b2 - b1) <= 1e-9 * np.maximum(np.abs(b1), np.abs(b2)))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rect = subarea / b1 + a1
-            up = a1 + np.sqrt(2.0 * subarea * w / b2)
-            down = a2 - np.sqrt(w * w - (2.0 * subarea * w / b1))
-            slope = (b2 - b1) / w
-            gen = a1 - (b1 - np.sqrt(b1 * b1 + 2.0 * slope * subarea)) / slope
-        return np.where(b1 == b2, rect,
-                        np.where((b1 == 0.0) & (b2 != 0.0), up,
-                                 np.where((b2 == 0.0) & (b1 != 0.0), down, gen)))
+        return _bisector_in_segment(a1, a2, b1, b2, subarea)
 
     # -- fast path: mom / som / lom of a chain of terms ---------------------------------------
 
@@ -1191,6 +1182,12 @@ def _bisector_rows(X: np.ndarray, Y: np.ndarray, valid: np.ndarray) -> np.ndarra
     subarea = sum_area / 2.0 - prev
     a1, a2 = X[rows, index], X[rows, index + 1]
     b1, b2 = Y[rows, index], Y[rows, index + 1]
+    return _bisector_in_segment(a1, a2, b1, b2, subarea)
+
+
+def _bisector_in_segment(a1, a2, b1, b2, subarea):
+    """skfuzzy's bisector inside the segment (a1, b1)-(a2, b2) that holds ``subarea`` of the
+    half area beyond a1, in its operations (rectangle, rising / falling triangle, trapezoid)."""
     w = a2 - a1
     with np.errstate(divide="ignore", invalid="ignore"):
         rect = subarea / b1 + a1

@@ -380,6 +380,21 @@ def _skfuzzy_defuzz_at_cuts(var: ctrl.Consequent, system: ctrl.ControlSystem,
     return out
 
 
+def _arbitrary_cuts(rng, out, P: int, levels, ties: bool = False) -> np.ndarray:
+    """Cut vectors no two-input AND rule base produces, for ``out``'s used terms: half of them
+    drawn from its sampled membership values and ``levels``, half uniform; 30 % of the points
+    with about half their terms at 0; with ``ties`` 20 % with the first two terms equal; points
+    that fire nothing dropped."""
+    L = len(out.labels)
+    pool = np.concatenate([np.unique(out.m), levels])
+    cuts = np.where(rng.uniform(size=(L, P)) < 0.5, rng.choice(pool, (L, P)), rng.uniform(0, 1, (L, P)))
+    cuts[:, rng.uniform(size=P) < 0.3] *= rng.uniform(size=(L, 1)) < 0.5
+    if ties:
+        tie = rng.uniform(size=P) < 0.2
+        cuts[1, tie] = cuts[0, tie]
+    return cuts[:, ~out.empty(cuts)]
+
+
 def crowded_output_system() -> ctrl.ControlSystem:
     """A partition on a coarse universe with a term one sample wide: three cut crossings can
     fall into one universe segment."""
@@ -409,12 +424,7 @@ def test_centroid_fast_path_on_arbitrary_cuts(factory, output):
     out = next(o for o in ev._outputs if o.name == output)
     assert out.chain is not None
     labels = out.labels
-    P = 2500
-    pool = np.concatenate([np.unique(out.m), [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12, 1.2]])
-    cuts = np.where(rng.uniform(size=(len(labels), P)) < 0.5,
-                    rng.choice(pool, (len(labels), P)), rng.uniform(0, 1, (len(labels), P)))
-    cuts[:, rng.uniform(size=P) < 0.3] *= rng.uniform(size=(len(labels), 1)) < 0.5
-    cuts = cuts[:, ~out.empty(cuts)]
+    cuts = _arbitrary_cuts(rng, out, 2500, [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12, 1.2])
     want = _skfuzzy_defuzz_at_cuts(var, system, cuts, labels)
     fast = out.defuzz(cuts)
     general = out.defuzz(cuts, force_general=True)
@@ -724,12 +734,7 @@ def test_segment_path_on_arbitrary_cuts(factory):
         # default: the segment path is called directly for every output here
         assert out.chain is None or out.method in ("mom", "som", "lom")
         var = next(c for c in system.consequents if c.label == out.name)
-        P = 1500
-        pool = np.concatenate([np.unique(out.m), [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12]])
-        cuts = np.where(rng.uniform(size=(len(out.labels), P)) < 0.5,
-                        rng.choice(pool, (len(out.labels), P)), rng.uniform(0, 1, (len(out.labels), P)))
-        cuts[:, rng.uniform(size=P) < 0.3] *= rng.uniform(size=(len(out.labels), 1)) < 0.5
-        cuts = cuts[:, ~out.empty(cuts)]
+        cuts = _arbitrary_cuts(rng, out, 1500, [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12])
         want = _skfuzzy_defuzz_at_cuts(var, system, cuts, out.labels)
         seg = np.concatenate([out._segmented(cuts[:, s:s + 512]) for s in range(0, cuts.shape[1], 512)])
         gen = out.defuzz(cuts, force_general=True)
@@ -769,13 +774,7 @@ def test_maxima_path_on_arbitrary_cuts(factory, method):
     lines = []
     for out in outs:
         var = next(c for c in system.consequents if c.label == out.name)
-        L, P = len(out.labels), 1500
-        pool = np.concatenate([np.unique(out.m), [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12, 1.2]])
-        cuts = np.where(rng.uniform(size=(L, P)) < 0.5, rng.choice(pool, (L, P)), rng.uniform(0, 1, (L, P)))
-        cuts[:, rng.uniform(size=P) < 0.3] *= rng.uniform(size=(L, 1)) < 0.5
-        tie = rng.uniform(size=P) < 0.2                  # two terms at the same level
-        cuts[1, tie] = cuts[0, tie]
-        cuts = cuts[:, ~out.empty(cuts)]
+        cuts = _arbitrary_cuts(rng, out, 1500, [0.0, 1.0, 0.5, 1e-12, 1 - 1e-12, 1.2], ties=True)
         want = _skfuzzy_defuzz_at_cuts(var, system, cuts, out.labels)
         fast = out.defuzz(cuts)
         gen = out.defuzz(cuts, force_general=True)
