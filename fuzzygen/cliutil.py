@@ -62,6 +62,21 @@ class FpdOldSpelling(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
+class OldSpelling(argparse.Action):
+    """An option renamed to the project's convention (e.g. ``lvs render --output-dir DIR``, now
+    ``-o DIR``): still accepted, hidden from ``--help``, with a note on standard error naming the
+    new spelling. ``new`` is that spelling as the note prints it."""
+
+    def __init__(self, option_strings, dest, new: str = "", **kw):
+        self.new = new
+        super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: note: {option_string} is the old spelling of {self.new}",
+              file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
 def add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:
     """``--debug`` and ``-q`` on ``p``. On subcommands their default is SUPPRESS, so a flag given
     before the subcommand is not reset by the subparser; a command's own ``-q`` is kept (it then

@@ -83,7 +83,7 @@ def test_calibrate_recovers_the_camera(tmp_path, capsys):
                                                     "fx": 980.0, "fy": 980.0,
                                                     "cx": 965.0, "cy": 531.0}}))
     assert main(["render", "--distance", "0.35,0.5,0.8,1.2", "--psi", "90",
-                 "--output-dir", str(grid), "--config", str(true_yaml)]) == 0
+                 "-o", str(grid), "--config", str(true_yaml)]) == 0
     out = tmp_path / "calib.yaml"
     assert main(["calibrate", str(grid / "listing.csv"), "-o", str(out)]) == 0
     cal = load_config(calib=out)
@@ -108,7 +108,9 @@ def test_calibrate_recovers_the_camera(tmp_path, capsys):
     (["measure"], "give image PATHs"),
     (["measure", "--video", "/nonexistent.avi"], "video file not found"),
     (["render", "--distance", "a,b", "-o", "x.jpg"], "comma-separated numbers"),
-    (["render", "--distance", "1,2"], "--output-dir"),
+    (["render", "--distance", "1,2"], "-o DIR"),
+    (["render", "--distance", "1,2", "-o", "x.jpg"], "2 frames are asked for"),
+    (["render", "-o", "x.gif"], "give a .jpg or .png file"),
     (["calibrate", "/nonexistent.csv", "-o", "c.yaml"], "listing not found"),
 ])
 def test_user_errors(argv, needle, capsys):
@@ -140,20 +142,20 @@ def test_empty_directory_and_too_few_calibration_frames(tmp_path, capsys):
 
 
 def test_render_video_is_a_sample_input_for_measure(tmp_path, capsys):
-    """lvs render --video writes the grid as a short video that lvs measure --video reads back:
+    """lvs render -o FILE.mp4 writes the grid as a short video that lvs measure --video reads back:
     one record per frame, each measured near its rendered distance."""
     import csv
     import io
 
     video = tmp_path / "dive.mp4"
-    assert main(["render", "--distance", "1.0,0.8,0.6", "--psi", "90", "--video", str(video)]) == 0
+    assert main(["render", "--distance", "1.0,0.8,0.6", "--psi", "90", "-o", str(video)]) == 0
     assert "wrote 3 frame(s)" in capsys.readouterr().out and video.stat().st_size > 0
     assert main(["measure", "--video", str(video), "-q"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
     assert [r["frame"] for r in rows] == ["0", "1", "2"]
     for r, d in zip(rows, (1.0, 0.8, 0.6)):
         assert r["status"] == "ok" and abs(float(r["d_axis"]) - d) < 0.02 * d, r
-    assert main(["render", "--video", str(tmp_path / "x.mkv")]) == 1
+    assert main(["render", "--video", str(tmp_path / "x.mkv")]) == 1   # the old spelling
     assert "give a .mp4 or .avi file" in capsys.readouterr().err
     assert not list(tmp_path.glob(".*tmp*"))      # written beside and renamed
 
@@ -185,7 +187,7 @@ def test_calibrate_recovers_a_held_out_rig_from_ten_frames(tmp_path):
                    "cx": 1003.0, "cy": 571.0},
         "lasers": {"right": {"y": 0.030, "z": 0.020}, "left": {"y": -0.030, "z": 0.020}}}))
     assert main(["render", "--distance", "0.4,0.6,0.9,1.3,1.8", "--psi", "70,110",
-                 "--output-dir", str(grid), "--config", str(true)]) == 0
+                 "-o", str(grid), "--config", str(true)]) == 0
     nominal = tmp_path / "nominal.yaml"
     nominal.write_text(yaml.safe_dump({
         "camera": {"width": 1920, "height": 1080, "fx": 1300.0, "fy": 1300.0,

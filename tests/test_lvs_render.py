@@ -82,7 +82,7 @@ def test_render_family_cli(tmp_path, capsys):
     from lvs.cli import main
     out = tmp_path / "fam"
     assert main(["render", "--family", "rig_b", "--colour", "green", "--distance", "0.5,1.0",
-                 "--seed", "3", "--output-dir", str(out)]) == 0
+                 "--seed", "3", "-o", str(out)]) == 0
     rows = list(csv.DictReader((out / "listing.csv").open()))
     assert [float(r["distance_m"]) for r in rows] == [0.5, 1.0]
     truth = json.loads((out / rows[0]["file"]).with_suffix(".json").read_text())

@@ -78,7 +78,7 @@ def test_lvs_measure_output_is_replaced_whole_or_not_at_all(tmp_path, monkeypatc
     from lvs.cli import main as lvs_main
 
     frames = tmp_path / "frames"
-    assert lvs_main(["-q", "render", "--distance", "0.8,1.2", "--output-dir", str(frames)]) == 0
+    assert lvs_main(["-q", "render", "--distance", "0.8,1.2", "-o", str(frames)]) == 0
     out = tmp_path / "records.csv"
     out.write_text("the user's records\n")
 
@@ -131,18 +131,63 @@ def test_quiet_and_debug_reach_every_command_from_either_side():
 
 
 def test_the_same_flag_means_the_same_thing_in_every_help():
-    """``-o`` writes a DIR or a FILE (the metavar says which); ``--controller`` is always a
-    controller YAML file (``--fpd NAME`` is one controller inside it)."""
+    """``-o`` writes a DIR or a FILE (the metavar says which); a run's figures are ``--plot DIR``,
+    its metrics ``--json FILE``, annotated frames ``--annotate DIR``, no other option writes;
+    ``--controller`` is always a controller YAML file (``--fpd NAME`` is one controller inside it)."""
+    import argparse
     import re
 
     for build, name in _parsers():
         sub = next(a for a in build([name])._actions if a.dest == "command").choices[name]
         text = sub.format_help()
         for action in sub._actions:
-            if "-o" in action.option_strings:
-                assert action.metavar in ("DIR", "FILE"), (name, action.metavar)
+            if action.help == argparse.SUPPRESS:          # an old spelling, hidden
+                continue
+            opts = set(action.option_strings)
+            if "-o" in opts:
+                assert opts == {"-o", "--output"}, (name, opts)
+                assert action.metavar in ("DIR", "FILE", "FILE|DIR"), (name, action.metavar)
+            # what a command writes has one of four names, each always a DIR or always a FILE
+            writes = {o for o in opts if re.search(r"out|emit|dir|save|write|dump", o)} - {"-o", "--output"}
+            assert not writes, (name, writes)
+            for flag, metavar in (("--plot", "DIR"), ("--json", "FILE"), ("--annotate", "DIR")):
+                if flag in opts:
+                    assert action.metavar == metavar, (name, flag, action.metavar)
         assert set(re.findall(r"--controller[ =](\w+)", text)) <= {"YAML"}, name
         assert not re.findall(r"--fpd[ =](?!NAME\b)", text), name
+
+
+def test_renamed_output_options_keep_their_old_spelling_with_a_note(capsys):
+    from fuzzygen.cli import build_parser as fz
+    import re
+
+    from lvs.cli import build_parser as lv, main as lv_main
+
+    for build, argv, dest, value, new in (
+            (fz, ["report", "c.yaml", "--emit", "d"], "emit", "d", "-o DIR"),
+            (lv, ["render", "--output-dir", "d"], "output_dir", "d", "-o DIR"),
+            (lv, ["render", "--video", "v.mp4"], "video", "v.mp4", "-o FILE.mp4")):
+        assert getattr(build(argv).parse_args(argv), dest) == value
+        assert f"old spelling of {new}" in capsys.readouterr().err, argv
+    for build, name, old in ((fz, "report", "--emit"), (lv, "render", "--output-dir"), (lv, "render", "--video")):
+        sub = next(a for a in build([name])._actions if a.dest == "command")
+        assert not re.search(rf"^\s+{old}\b", sub.choices[name].format_help(), re.M), (name, old)
+    assert lv_main(["render", "-o", "x.jpg", "--output-dir", "d"]) == 1
+    assert "error: give one output, not -o and --output-dir" in capsys.readouterr().err
+
+
+def test_lvs_render_output_suffix_chooses_frame_video_or_directory(tmp_path, capsys):
+    from lvs.cli import main
+
+    assert main(["-q", "render", "--distance", "0.8", "--lossless", "-o", str(tmp_path / "f.png")]) == 0
+    assert (tmp_path / "f.png").is_file() and (tmp_path / "f.json").is_file()
+    assert main(["-q", "render", "--distance", "0.8,1.0", "--lossless", "-o", str(tmp_path / "grid")]) == 0
+    assert sorted(p.suffix for p in (tmp_path / "grid").iterdir()).count(".png") == 2
+    assert (tmp_path / "grid" / "listing.csv").is_file()
+    assert main(["-q", "render", "--distance", "0.8", "-o", str(tmp_path / "one.d") + "/"]) == 0
+    assert (tmp_path / "one.d" / "listing.csv").is_file()
+    assert main(["render", "--distance", "0.8,1.0", "-o", str(tmp_path / "x.jpg")]) == 1
+    assert "2 frames are asked for" in capsys.readouterr().err and not (tmp_path / "x.jpg").exists()
 
 
 def test_controller_name_is_the_old_spelling_of_fpd(capsys):

@@ -55,9 +55,9 @@ def test_extraction():
     cmds = [c for _, c in commands()]
     assert cmds[0].startswith("make firmware") and cmds[1].startswith("make test") and cmds[2].startswith(". .venv/bin/activate")
     first = {key: next(i for i, c in enumerate(cmds) if key in c) for key in
-             ("--output-dir out/cal/", "lvs calibrate out/cal/listing.csv", "--video out/dive.mp4", "lvs measure --video out/dive.mp4")}
-    assert first["--output-dir out/cal/"] < first["lvs calibrate out/cal/listing.csv"]
-    assert first["--video out/dive.mp4"] < first["lvs measure --video out/dive.mp4"]
+             ("-o out/cal/", "lvs calibrate out/cal/listing.csv", "-o out/dive.mp4", "lvs measure --video out/dive.mp4")}
+    assert first["-o out/cal/"] < first["lvs calibrate out/cal/listing.csv"]
+    assert first["-o out/dive.mp4"] < first["lvs measure --video out/dive.mp4"]
     assert not any(c.startswith(("fuzzygen:", "name:", "#include")) for c in cmds)
     assert sum(src.startswith("docs/") for src, _ in commands()) >= 2
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from ..cliutil import EXIT_NOT_MET
+from ..cliutil import EXIT_NOT_MET, OldSpelling
 from ..errors import FuzzygenError
 
 #: meshgen.DEFAULT_TOLERANCE_US / DEFAULT_TOLERANCE_PCT / DEFAULT_BUDGET (checked by tests/test_cli.py; not imported here
@@ -37,8 +37,9 @@ def add_parser(sub) -> None:
     p.add_argument("--budget", type=int, default=None,
                    help=f"bytes per surface; default: the YAML's table.budget_bytes, else {DEFAULT_BUDGET}")
     p.add_argument("--dtype", choices=("q15", "float32", "both"), default="both", help="table formats to size")
-    p.add_argument("-o", "--output", "--emit", dest="emit", metavar="DIR", default=None,
+    p.add_argument("-o", "--output", dest="emit", metavar="DIR", default=None,
                    help="also write the sized meshes as <name>_mesh.h / <name>_mesh.c into DIR")
+    p.add_argument("--emit", dest="emit", action=OldSpelling, new="-o DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 

@@ -7,8 +7,15 @@ import io
 import itertools
 from pathlib import Path
 
+from fuzzygen.cliutil import OldSpelling
+
 from ..errors import LvsError
 from .common import add_config_options, config_from
+
+#: what ``-o PATH`` writes, by its suffix; any other path (no suffix, an existing directory, a
+#: trailing slash) is a directory of frames with their listing.csv
+FRAME_SUFFIXES = (".jpg", ".jpeg", ".png")
+VIDEO_FOURCC = {".mp4": "mp4v", ".avi": "MJPG"}
 
 
 def _floats(text):
@@ -43,8 +50,8 @@ def add_parser(sub):
                        description="Render a wall at a given distance and angle lit by "
                        "the two lasers, seen by the configured camera.  The ground truth "
                        "is written beside each image as JSON.  Several distances/angles "
-                       "(comma lists) render a grid into --output-dir with a listing.csv "
-                       "usable by `lvs calibrate`.")
+                       "(comma lists) render a grid into the directory -o DIR with a listing.csv "
+                       "usable by `lvs calibrate`, or into one video file -o FILE.mp4.")
     p.add_argument("--distance", default="1.0", metavar="M[,M...]",
                    help="perpendicular distance(s) from the laser midpoint (m)")
     p.add_argument("--psi", default=None, metavar="DEG[,DEG...]",
@@ -54,12 +61,14 @@ def add_parser(sub):
                    "(wall, water, lighting, distractors, bubbles, camera and rig at random "
                    "from --seed; the angle too, so not with --psi); the options above then "
                    "only give the laser colour (a name)")
-    p.add_argument("-o", "--output", metavar="FILE", help="image to write (single frame)")
-    p.add_argument("--output-dir", metavar="DIR", help="directory for a grid of frames")
-    p.add_argument("--video", metavar="FILE",
-                   help="write the frames (in grid order: distances outer, angles inner) as a "
-                   "video file (.mp4 or .avi; a sample input for lvs measure --video)")
-    p.add_argument("--fps", type=float, default=5.0, help="frame rate of --video (default 5, the control rate)")
+    p.add_argument("-o", "--output", metavar="FILE|DIR",
+                   help="what to write: FILE.jpg / FILE.png one frame (and its truth JSON beside it); "
+                   "FILE.mp4 / FILE.avi every frame as a video (in grid order: distances outer, "
+                   "angles inner; a sample input for lvs measure --video); any other path a "
+                   "directory of frames, their truth files and listing.csv")
+    p.add_argument("--output-dir", dest="output_dir", action=OldSpelling, new="-o DIR")
+    p.add_argument("--video", dest="video", action=OldSpelling, new="-o FILE.mp4")
+    p.add_argument("--fps", type=float, default=5.0, help="frame rate of a video (default 5, the control rate)")
     p.add_argument("--colour", "--color", default="red", type=_colour,
                    help="laser colour: red, green, blue or R,G,B sensor response")
     p.add_argument("--spot-mm", type=float, default=SCENE_DEFAULTS["spot_mm"], help="beam FWHM at the laser")
@@ -91,6 +100,35 @@ def add_parser(sub):
     return p
 
 
+def _target(args, n_frames: int) -> tuple[str, Path]:
+    """(kind, path) that ``-o`` (or an old spelling) names: ``frame``, ``video`` or ``dir``."""
+    given = [(flag, v) for flag, v in (("-o", args.output), ("--output-dir", getattr(args, "output_dir", None)),
+                                       ("--video", getattr(args, "video", None))) if v]
+    if not given:
+        raise LvsError("give -o FILE.jpg for one frame, -o DIR for a directory of frames "
+                       "or -o FILE.mp4 for a video")
+    if len(given) > 1:
+        raise LvsError(f"give one output, not {' and '.join(f for f, _ in given)}")
+    flag, text = given[0]
+    path = Path(text)
+    suffix = path.suffix.lower()
+    if flag == "--output-dir":
+        return "dir", path
+    if flag == "--video" or suffix in VIDEO_FOURCC:
+        if suffix not in VIDEO_FOURCC:
+            raise LvsError(f"{flag} {text}: give a .mp4 or .avi file")
+        return "video", path
+    if text.endswith(("/", "\\")) or path.is_dir() or not suffix:
+        return "dir", path
+    if suffix not in FRAME_SUFFIXES:
+        raise LvsError(f"-o {text}: give a .jpg or .png file (one frame), a .mp4 or .avi file "
+                       "(a video) or a directory")
+    if n_frames != 1:
+        raise LvsError(f"-o {text} is one image, but {n_frames} frames are asked for: give a "
+                       "directory (-o DIR) or a video (-o FILE.mp4)")
+    return "frame", path
+
+
 def run(args):
     """Run ``lvs render``; return the exit status."""
     from ..render import Scene, render
@@ -118,17 +156,15 @@ def run(args):
         raise LvsError("--distance and --psi need at least one value")
     ext = ".png" if args.lossless else ".jpg"
     grid = list(itertools.product(dists, psis))
-    if args.video:
-        return _video(args, base, grid)
-    if len(grid) == 1 and args.output:
+    kind, out = _target(args, len(grid))
+    if kind == "video":
+        return _video(args, base, grid, out)
+    if kind == "frame":
         d, psi = grid[0]
         frame = render(base, distance_m=d, psi_deg=psi, seed=args.seed)
-        jpath = frame.save(args.output)
-        print(f"wrote {args.output} and {jpath}")
+        jpath = frame.save(out)
+        print(f"wrote {out} and {jpath}")
         return 0
-    if not args.output_dir:
-        raise LvsError("give --output FILE for one frame or --output-dir DIR for a grid")
-    out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     from fuzzygen.cliutil import progress
@@ -156,18 +192,15 @@ def _write_listing(out: Path, rows) -> None:
         raise LvsError(f"cannot write {out / 'listing.csv'}: {exc.strerror}") from None
 
 
-def _video(args, base, grid):
-    """Render ``grid`` into the video file ``args.video`` (written beside, then renamed)."""
+def _video(args, base, grid, path: Path):
+    """Render ``grid`` into the video file ``path`` (written beside, then renamed)."""
     import os
 
     import cv2
 
     from ..render import render
 
-    path = Path(args.video)
-    fourcc = {".mp4": "mp4v", ".avi": "MJPG"}.get(path.suffix.lower())
-    if fourcc is None:
-        raise LvsError(f"--video {path}: give a .mp4 or .avi file")
+    fourcc = VIDEO_FOURCC[path.suffix.lower()]
     if args.fps <= 0:
         raise LvsError("--fps must be > 0")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -205,14 +238,14 @@ def _run_family(args, cfg):
     for i, d in enumerate(dists):
         sc, cam, rig = families.scene(args.family, args.colour, d, args.seed + i, cfg.camera, cfg.rig)
         frames.append((d, sc, cam, rig))
-    if len(frames) == 1 and args.output:
+    kind, out = _target(args, len(frames))
+    if kind == "video":
+        raise LvsError("--family writes frames with their truth files: give -o FILE.jpg or -o DIR")
+    if kind == "frame":
         d, sc, cam, rig = frames[0]
-        jpath = render(sc).save(args.output)
-        print(f"wrote {args.output} and {jpath} ({args.family}, psi {sc.psi_deg:.1f} deg)")
+        jpath = render(sc).save(out)
+        print(f"wrote {out} and {jpath} ({args.family}, psi {sc.psi_deg:.1f} deg)")
         return 0
-    if not args.output_dir:
-        raise LvsError("give --output FILE for one frame or --output-dir DIR for several")
-    out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for i, (d, sc, cam, rig) in enumerate(frames):
