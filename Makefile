@@ -59,15 +59,19 @@ firmware: setup generate verify host cortex-m4f cortex-m0plus atmega2560 datashe
 # PYTEST_ARGS: extra pytest arguments, e.g. PYTEST_ARGS="-k sizing".
 PYTEST_ARGS ?=
 PYTEST_XDIST := -n auto --dist loadgroup --no-loadscope-reorder
-test: setup gate host cortex-m4f cortex-m0plus atmega2560
+test: setup
+	@$(MAKE) --no-print-directory -j2 $(GATE_AND_BUILDS)
 	$(PY) -m pytest -q $(PYTEST_XDIST) -m "not slow" $(PYTEST_ARGS)
 
-test-slow: setup gate host cortex-m4f cortex-m0plus atmega2560
+test-slow: setup
+	@$(MAKE) --no-print-directory -j2 $(GATE_AND_BUILDS)
 	$(PY) -m pytest -q $(PYTEST_XDIST) -m slow $(PYTEST_ARGS)
 
-# the generated files' two gates side by side (one core each): current, and every claim holds
+# the generated files' two gates side by side (one core each): current, and every claim holds;
+# before the tests, the images are built on the core the shorter gate leaves free
 gate: $(VENV)/.installed
 	$(MAKE) --no-print-directory -j2 check-generated verify
+GATE_AND_BUILDS := check-generated verify host cortex-m4f cortex-m0plus atmega2560
 
 # --- setup -----------------------------------------------------------------------------------
 
@@ -75,7 +79,8 @@ setup: $(VENV)/.installed toolchains
 
 $(VENV)/.installed: pyproject.toml constraints.txt setup.py
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --disable-pip-version-check -c constraints.txt -e '.[test]'
+	@# --no-compile: bytecode is written on first import, for the modules used only (faster set-up)
+	$(PY) -m pip install -q --no-compile --disable-pip-version-check -c constraints.txt -e '.[test]'
 	@touch $@
 
 toolchains:

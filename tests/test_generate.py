@@ -10,15 +10,26 @@ import pytest
 
 from test_model_errors import GOOD
 
-from conftest import ROOT
+from conftest import ROOT, uniform_text
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
           "-Wdouble-promotion", "-Wfloat-equal", "-Wcast-align"]
 
 
 def _gen(path, out, *extra):
-    return subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(path), "-o", str(out), "-q", *extra],
-                          capture_output=True, text=True)
+    """``fuzzygen generate PATH -o OUT -q EXTRA...`` in this process (``python -m fuzzygen`` runs as a subprocess in test_cli_version_and_help, the console
+    entry point in the README walk-through):
+    its exit status, standard output and standard error."""
+    import contextlib
+    import io
+    import types
+
+    from fuzzygen.cli import main
+
+    out_buf, err_buf = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out_buf), contextlib.redirect_stderr(err_buf):
+        rc = main(["generate", str(path), "-o", str(out), "-q", *extra])
+    return types.SimpleNamespace(returncode=rc, stdout=out_buf.getvalue(), stderr=err_buf.getvalue())
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +110,7 @@ def test_cli_version_and_help():
 def test_a_config_the_fixed_point_step_cannot_take_is_reported(tmp_path):
     """hold_steps above fixed.MAX_GAP_MAPS: the float files are generated, the Q15 configuration is
     an #error, and the generator says so with the file, the vehicle section's line and the field."""
-    src = (ROOT / "firmware" / "controllers" / "openrov.yaml").read_text()
+    src = uniform_text()        # the tables do not matter here: uniform ones are generated at once
     bad = src.replace("hold_steps: 10 ", "hold_steps: 65 ")
     assert bad != src
     path = tmp_path / "openrov.yaml"

@@ -124,19 +124,32 @@ def test_sigkill_at_random_points(tmp_path):
     assert sum(seen.values()) == 8
 
 
-def test_generated_sources_refuses_a_mixed_set(tmp_path, system):
+def test_generated_sources_refuses_a_mixed_set(tmp_path, system, monkeypatch):
+    """A whole set is used; a set with one file changed is not: the sources are generated afresh
+    into the cache instead (that generation is stopped here, test_cached_generation_is_keyed_by_
+    the_generator runs one)."""
     from fuzzygen import sil
+
+    class Generating(Exception):
+        pass
+
+    def tabulate(_system):
+        raise Generating
 
     gen = Path(__file__).resolve().parent.parent / "firmware" / "generated"
     d = tmp_path / "gen"
     d.mkdir()
     for p in gen.iterdir():
         (d / p.name).write_bytes(p.read_bytes())
+    monkeypatch.setattr(sil.cbind, "cache_root", lambda: tmp_path / "cache")
+    monkeypatch.setattr(sil.tables, "tabulate", tabulate)
     assert sil.generated_sources(system, d) == d / "openrov_tables.c"
     (d / "openrov_tables.c").write_text((d / "openrov_tables.c").read_text() + "/* older */\n")
-    assert sil.generated_sources(system, d) != d / "openrov_tables.c"
+    with pytest.raises(Generating):
+        sil.generated_sources(system, d)
 
 
+@pytest.mark.slow      # a sweep of mutated inputs, each through its command (~15 s)
 def test_fuzz_short_run_has_no_tracebacks(tmp_path):
     """A few dozen mutated inputs of every kind (seeds 0-9; the long run uses 1000+)."""
     fuzzing.preload()

@@ -123,7 +123,9 @@ def test_a_far_wall_lost_is_held_until_the_heading_turns_away(system):
     seq += [(2.0, 80.0, True, 10.0)] + [(nan, nan, False, h) for h in (300.0, 271.0, 269.0)]
     seq += [(2.0, 90.0, True, None)] + [(nan, nan, False, h) for h in (None, 180.0, None, 270.0)]
     expect = ["cruise"] + ["hold"] * 4 + ["cruise"] * 2 + ["cruise", "hold", "hold", "cruise"] + ["cruise"] + ["hold"] * 4
-    c, r = CController(system), ReferenceController(system, "f32")
+    # the supervisor's modes do not depend on the surfaces: the mirror evaluates scikit-fuzzy
+    # itself here (its table path is test_step's; sizing the meshes for it would take 10 s)
+    c, r = CController(system), ReferenceController(system, "reference")
     cb, rb = ctl.CBatch(system, 1), ctl.ReferenceBatch(system, 1)
     for (d, psi, valid, h), want in zip(seq, expect):
         c.step(d, psi, valid, 1.0, 1.0, h)
