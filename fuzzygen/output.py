@@ -157,6 +157,38 @@ def atomic_write(path: str | Path, data: str | bytes) -> None:
     _fsync_dir(p.parent)
 
 
+class atomic_path:
+    """``with atomic_path(path) as tmp:`` for writers that need a file name (a video writer, an
+    image encoder): they write ``tmp``, a temporary sibling with ``path``'s suffix; when the block
+    ends it is flushed to disk and renamed over ``path``. When the block raises, the temporary is
+    removed and the old file is left whole."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise IsADirectoryError(21, "is a directory", str(self.path))
+        self.tmp = _temp_path(self.path)
+
+    def __enter__(self) -> Path:
+        return self.tmp
+
+    def __exit__(self, kind, exc, tb) -> None:
+        try:
+            if kind is not None:
+                self.tmp.unlink(missing_ok=True)
+                return
+            fd = os.open(self.tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.replace(self.tmp, self.path)
+        except BaseException:
+            self.tmp.unlink(missing_ok=True)
+            raise
+        _fsync_dir(self.path.parent)
+
+
 class atomic_open:
     """``with atomic_open(path) as fh:`` a text file written to a temporary sibling and renamed over
     ``path`` when the block ends (also on Ctrl-C: the records written so far are whole); when the

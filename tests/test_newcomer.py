@@ -7,6 +7,8 @@ import dataclasses
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 HEAVY = ("numpy", "skfuzzy", "cv2", "matplotlib", "scipy", "tqdm", "yaml", "jinja2", "cffi")
@@ -396,3 +398,43 @@ def test_an_error_clears_the_stage_line_first(monkeypatch):
     shown = term.buf.getvalue()
     assert "report:" in shown
     assert shown.rsplit("\r", 1)[1] == "c.yaml:3: error: bad value\n", repr(shown[-120:])
+
+
+def test_a_video_that_fails_half_way_leaves_the_old_file_whole(tmp_path, monkeypatch, capsys):
+    """``lvs render -o FILE.mp4`` writes a temporary sibling, flushed and renamed at the end: a
+    render that fails on its second frame leaves the previous video byte for byte, and no temporary."""
+    import lvs.render
+    from lvs.cli import main
+
+    video = tmp_path / "dive.mp4"
+    assert main(["-q", "render", "--distance", "1.0,0.8", "-o", str(video)]) == 0
+    before = video.read_bytes()
+    real, calls = lvs.render.render, []
+
+    def failing(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        return real(*a, **kw)
+
+    monkeypatch.setattr(lvs.render, "render", failing)
+    assert main(["render", "--distance", "1.2,1.0,0.8", "-o", str(video)]) == 1
+    assert "cannot write video" in capsys.readouterr().err and len(calls) == 2
+    assert video.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dive.mp4"]
+
+
+def test_atomic_path_renames_on_success_and_removes_on_error(tmp_path):
+    from fuzzygen.output import atomic_path
+
+    target = tmp_path / "a.bin"
+    target.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_bytes(b"half")
+            raise RuntimeError
+    assert target.read_bytes() == b"old" and sorted(tmp_path.iterdir()) == [target]
+    with atomic_path(target) as tmp:
+        assert tmp.suffix == ".bin" and tmp.parent == tmp_path
+        tmp.write_bytes(b"new")
+    assert target.read_bytes() == b"new" and sorted(tmp_path.iterdir()) == [target]

@@ -193,10 +193,11 @@ def _write_listing(out: Path, rows) -> None:
 
 
 def _video(args, base, grid, path: Path):
-    """Render ``grid`` into the video file ``path`` (written beside, then renamed)."""
-    import os
-
+    """Render ``grid`` into the video file ``path`` (written beside, flushed, then renamed)."""
     import cv2
+
+    from fuzzygen.cliutil import progress
+    from fuzzygen.output import atomic_path
 
     from ..render import render
 
@@ -204,20 +205,21 @@ def _video(args, base, grid, path: Path):
     if args.fps <= 0:
         raise LvsError("--fps must be > 0")
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     size = (base.camera.width, base.camera.height)
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), args.fps, size)
-    if not writer.isOpened():
-        raise LvsError(f"cannot write video {path} (no {fourcc} encoder in this OpenCV)")
     try:
-        from fuzzygen.cliutil import progress
-
-        for i, (d, psi) in enumerate(progress(grid, desc="render", unit="frame", quiet=args.quiet)):
-            writer.write(render(base, distance_m=d, psi_deg=psi, seed=args.seed + i).image)
-    finally:
-        writer.release()
-    os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), args.fps, size)
+            if not writer.isOpened():
+                raise LvsError(f"cannot write video {path} (no {fourcc} encoder in this OpenCV)")
+            try:
+                for i, (d, psi) in enumerate(progress(grid, desc="render", unit="frame", quiet=args.quiet)):
+                    writer.write(render(base, distance_m=d, psi_deg=psi, seed=args.seed + i).image)
+            finally:
+                writer.release()
+    except OSError as exc:
+        raise LvsError(f"cannot write video {path}: {exc.strerror}") from None
     print(f"wrote {len(grid)} frame(s) to {path}")
+    return 0
 
 
 def _run_family(args, cfg):
