@@ -75,6 +75,29 @@ _SHOWN: list[str] = []
 _sent = 0
 
 
+def run_cli(*argv: str, prog: str = "fuzzygen", cwd: str | Path | None = None):
+    """``prog ARGV...`` run in this process (saves the 2-3 s of imports a subprocess pays; the
+    console entry points themselves run as subprocesses in test_cli, test_generate and the README
+    walk-through): a CompletedProcess-like object with ``returncode``, ``stdout`` and ``stderr``.
+    An exception the command does not handle propagates, failing the test."""
+    import contextlib
+    import io
+    import types
+
+    if prog == "fuzzygen":
+        from fuzzygen.cli import main
+    else:
+        from lvs.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        if cwd is not None:
+            stack.enter_context(contextlib.chdir(cwd))
+        stack.enter_context(contextlib.redirect_stdout(out))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        rc = main([str(a) for a in argv])
+    return types.SimpleNamespace(returncode=rc, stdout=out.getvalue(), stderr=err.getvalue(), args=list(argv))
+
+
 def pytest_report_header(config):
     import fuzzygen
 

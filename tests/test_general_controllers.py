@@ -9,14 +9,13 @@ the output range (it normally agrees to ~1e-15).
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import conftest
 from fuzzygen import model, reference
 from fuzzygen.errors import FuzzygenError
 
@@ -420,8 +419,7 @@ def test_heldout_quirks_fis_imports_with_a_warning_per_repair():
 
 
 def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "fuzzygen", *args], capture_output=True, text=True,
-                          cwd=cwd or ROOT, timeout=600)
+    return conftest.run_cli(*args, cwd=cwd or ROOT)
 
 
 def test_heldout_quirks_fis_through_the_cli(tmp_path):

@@ -10,26 +10,15 @@ import pytest
 
 from test_model_errors import GOOD
 
-from conftest import ROOT, uniform_text
+from conftest import ROOT, run_cli, uniform_text
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
           "-Wdouble-promotion", "-Wfloat-equal", "-Wcast-align"]
 
 
 def _gen(path, out, *extra):
-    """``fuzzygen generate PATH -o OUT -q EXTRA...`` in this process (``python -m fuzzygen`` runs as a subprocess in test_cli_version_and_help, the console
-    entry point in the README walk-through):
-    its exit status, standard output and standard error."""
-    import contextlib
-    import io
-    import types
-
-    from fuzzygen.cli import main
-
-    out_buf, err_buf = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out_buf), contextlib.redirect_stderr(err_buf):
-        rc = main(["generate", str(path), "-o", str(out), "-q", *extra])
-    return types.SimpleNamespace(returncode=rc, stdout=out_buf.getvalue(), stderr=err_buf.getvalue())
+    """``fuzzygen generate PATH -o OUT -q EXTRA...`` in this process (conftest.run_cli)."""
+    return run_cli("generate", path, "-o", out, "-q", *extra)
 
 
 @pytest.fixture(scope="module")

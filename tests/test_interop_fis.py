@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from conftest import run_cli
 
 from fuzzygen import interop, model, reference
 from fuzzygen.cli import main
@@ -278,12 +278,11 @@ def test_cli_import_and_export(tmp_path, capsys):
 def test_cli_errors_have_file_and_line_and_no_traceback(tmp_path):
     bad = tmp_path / "bad.fis"
     bad.write_text(CONSTRUCTS.replace("ImpMethod='min'", "ImpMethod='prod'"))
-    proc = subprocess.run([sys.executable, "-m", "fuzzygen", "import", str(bad)], capture_output=True, text=True)
+    proc = run_cli("import", str(bad))
     assert proc.returncode == 1
     assert proc.stderr.startswith(f"{bad}:10: error: [System] ImpMethod: ImpMethod='prod' is not supported")
     assert "Traceback" not in proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "fuzzygen", "export", str(SHIPPED), "--to", "fis"],
-                          capture_output=True, text=True)
+    proc = run_cli("export", str(SHIPPED), "--to", "fis")
     assert proc.returncode == 1 and "--fpd NAME" in proc.stderr and "Traceback" not in proc.stderr
 
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import textwrap
 
 import pytest
+
+from conftest import run_cli
 
 from fuzzygen.errors import FuzzygenError
 from fuzzygen.model import load_system, loads_system
@@ -143,8 +143,7 @@ def test_cli_reports_without_traceback(tmp_path, case):
     out = tmp_path / "out"
     out.mkdir()
     (out / "keep.txt").write_text("user data")
-    r = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(path), "-o", str(out)],
-                       capture_output=True, text=True)
+    r = run_cli("generate", str(path), "-o", str(out))
     assert r.returncode == 1
     assert "Traceback" not in r.stderr
     assert r.stderr.startswith(f"{path}:") and ": error: " in r.stderr
@@ -152,8 +151,7 @@ def test_cli_reports_without_traceback(tmp_path, case):
 
 
 def test_missing_file(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(tmp_path / "nope.yaml")],
-                       capture_output=True, text=True)
+    r = run_cli("generate", str(tmp_path / "nope.yaml"))
     assert r.returncode == 1 and "no such file" in r.stderr and "Traceback" not in r.stderr
 
 

@@ -9,11 +9,12 @@ Held out (tests/data/heldout, written before the code): washer4.fis (4 inputs), 
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from conftest import run_cli
 
 from fuzzygen import interop, model, ndtable, reference
 from fuzzygen.errors import FuzzygenError
@@ -131,19 +132,17 @@ def test_nd_model_errors():
 @pytest.mark.parametrize("cmd", ["lint", "plot"])
 def test_two_input_commands_refuse_nd_controllers_clearly(cmd, tmp_path):
     args = [cmd, str(HELDOUT / "blender1.yaml")] + (["-o", str(tmp_path)] if cmd == "plot" else [])
-    p = subprocess.run([sys.executable, "-m", "fuzzygen", *args], capture_output=True, text=True, cwd=ROOT)
+    p = run_cli(*args)
     assert p.returncode == 1 and "Traceback" not in p.stderr
     assert "has 1 input(s)" in p.stderr and str(HELDOUT / "blender1.yaml") in p.stderr
 
 
 def test_generate_writes_nd_tables_that_compile_and_regenerate_identically(tmp_path):
     y = tmp_path / "washer.yaml"
-    p = subprocess.run([sys.executable, "-m", "fuzzygen", "import", str(HELDOUT / "washer4.fis"), "-o", str(y)],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = run_cli("import", str(HELDOUT / "washer4.fis"), "-o", str(y))
     assert p.returncode == 0, p.stderr
     out = tmp_path / "gen"
-    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out)],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = run_cli("generate", str(y), "-o", str(out))
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
     assert "washer.minutes: 9x9x9x9 table, max error float32" in p.stdout
     h = (out / "washer_nd.h").read_text()
@@ -155,8 +154,7 @@ def test_generate_writes_nd_tables_that_compile_and_regenerate_identically(tmp_p
                         f"-I{out}", "-c", str(out / "washer_nd.c"), "-o", str(tmp_path / "w.o")],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out), "--check"],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = run_cli("generate", str(y), "-o", str(out), "--check")
     assert p.returncode == 0, p.stderr
 
 
@@ -179,8 +177,7 @@ def test_no_traceback_from_any_command_on_the_held_out_files(cmd, tmp_path):
         args = {"generate": ["generate", str(f), "-o", str(tmp_path / "g"), "-q"],
                 "lint": ["lint", str(f)], "plot": ["plot", str(f), "-o", str(tmp_path / "p")],
                 "export": ["export", str(f), "--to", "fis", "-o", str(tmp_path / "x.fis")]}[cmd]
-        p = subprocess.run([sys.executable, "-m", "fuzzygen", *args], capture_output=True, text=True, cwd=ROOT,
-                           timeout=600)
+        p = run_cli(*args)
         assert "Traceback" not in p.stderr, (f, p.stderr)
         assert p.returncode in (0, 1, 2, 3), (f, p.returncode)   # 3: findings / goal not met
         if p.returncode == 1:
@@ -246,8 +243,7 @@ def test_nd_tables_are_sized_to_the_tolerance(tmp_path):
     # not oversized: halving any axis misses the tolerance
     assert coarser and all(ndtable.measure(c, p)[0].q15.max > 0.01 * 2.0 for p in coarser)
     out = tmp_path / "gen"
-    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out)],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = run_cli("generate", str(y), "-o", str(out))
     assert p.returncode == 0, p.stderr
     assert f"mix.y: {'x'.join(map(str, sized.points))} table" in p.stdout
     assert f"mix: {'x'.join(map(str, sized.points))} points per axis" in p.stderr
@@ -267,15 +263,13 @@ def test_nd_tolerance_not_met_exits_3_with_the_best_table(tmp_path):
     assert "tolerance" in text
     y.write_text(text)
     out = tmp_path / "gen"
-    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(out)],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = run_cli("generate", str(y), "-o", str(out))
     assert p.returncode == 3, p.stderr
     assert "Traceback" not in p.stderr
     assert "tolerance not met within the budget for the N-D tables of: washer (worst error / tolerance" in p.stderr
     assert (out / "washer_nd.h").exists() and (out / "washer_nd.c").exists()
     bad = text.replace("table: {tolerance: {percent: 0.5}}", "table: {tolerance: {percent: 0.5}, budget_bytes: 256}")
     y.write_text(bad)
-    p = subprocess.run([sys.executable, "-m", "fuzzygen", "generate", str(y), "-o", str(tmp_path / "g2")],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = run_cli("generate", str(y), "-o", str(tmp_path / "g2"))
     assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
     assert f"{y}:" in p.stderr and "budget_bytes 256 is below the smallest table of 4 inputs" in p.stderr
