@@ -47,7 +47,7 @@ AVR_CC := avr-gcc
 AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -ffunction-sections -fdata-sections \
               $$(grep -q 'build without FZ_MESH_ORDER1_ONLY' $(GEN_DIR)/openrov_tables.c || echo -DFZ_MESH_ORDER1_ONLY)
 AVR_LDFLAGS := -Wl,--gc-sections
-AVR_SRC := firmware/src/fz_mesh_avr.S
+AVR_SRC := firmware/src/fz_mesh_avr.S firmware/src/fz_table_avr.S firmware/src/fz_step_q15_avr.S
 
 .PHONY: firmware test test-slow setup toolchains generate check-generated verify gate host cortex-m4f cortex-m0plus atmega2560 datasheet arduino clean
 

@@ -114,7 +114,8 @@ def avr_anchors(g, efll_dir: Path | None, n_eval: int = 24) -> dict:
         subprocess.run(["avr-g++", *common, "-std=gnu++11", "-fno-exceptions", "-fno-rtti", "-c", str(src), "-o",
                         str(o)], check=True)
         objs.append(o)
-    for src in [fw / "src" / "fz_table.c", fw / "src" / "fz_mesh.c", fw / "src" / "fz_mesh_avr.S", g.generated_c]:
+    for src in [fw / "src" / "fz_table.c", fw / "src" / "fz_mesh.c", fw / "src" / "fz_mesh_avr.S",
+                fw / "src" / "fz_table_avr.S", g.generated_c]:
         o = work / (src.stem + ".o")
         subprocess.run(["avr-gcc", *common, "-std=c99", "-c", str(src), "-o", str(o)], check=True)
         objs.append(o)

@@ -25,6 +25,7 @@
  *   fz_fpd_step, fz_step: fz_table.c fz_mesh.c fz_mixer.c fz_step.c openrov_tables.c
  *   fz_step_q15 (integer step, -DFZ_TABLE_FORMAT=FZ_FORMAT_Q15): fz_table.c fz_mesh.c fz_step_q15.c openrov_tables.c openrov_q15.c
  *   mesh builds (FZ_TABLE_FORMAT = FZ_FORMAT_MESH_*): also openrov_mesh.c
+ *   AVR cores with MUL (unless -DFZ_NO_ASM): also fz_mesh_avr.S fz_table_avr.S fz_step_q15_avr.S
  * (fz_step.c also holds fz_step, which calls the mixer: link fz_mixer.c with it.)
  */
 #ifndef FZ_GEN_OPENROV_TABLES_H

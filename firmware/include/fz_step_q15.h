@@ -68,15 +68,6 @@
 #ifndef FZ_STEP_Q15_H
 #define FZ_STEP_Q15_H
 
-#include <stdint.h>
-
-#include "fz_step.h"
-#include "fz_table.h"
-
-#ifdef __cplusplus
-extern "C" {
-#endif
-
 #define FZ_Q15_UNITS_PER_M 1000   /**< length input units per metre (mm) */
 #define FZ_Q15_UNITS_PER_DEG 100  /**< angle input units per degree (0.01 deg) */
 
@@ -85,6 +76,16 @@ extern "C" {
 #define FZ_HYST_N1_OFF_Q15 115
 #define FZ_HYST_N2_ON_Q15 2621
 #define FZ_HYST_N2_OFF_Q15 1311
+
+#if !defined(__ASSEMBLER__) /* the AVR assembly (fz_step_q15_avr.S) reads only the constants above */
+#include <stdint.h>
+
+#include "fz_step.h"
+#include "fz_table.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
 
 /** Physical input -> Q15 table axis: w = clamp(v, lo, hi) * pre, q = sat16(w + floor((w * mul + add) / 2^16)). */
 typedef struct {
@@ -220,5 +221,6 @@ FZ_NODISCARD fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t
 #ifdef __cplusplus
 }
 #endif
+#endif /* !__ASSEMBLER__ */
 
 #endif /* FZ_STEP_Q15_H */

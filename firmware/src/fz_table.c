@@ -206,7 +206,7 @@ static inline int16_t fz_lerp_q15(int16_t a, int16_t b, uint16_t f)
  * nx - 1 = 2^kx, u * (nx - 1) = (u >> s) << 16 | (u mod 2^s) << kx, s = 16 - kx.
  */
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
-/* reached only from the assembly below: 'used' keeps it (and its name) under -flto */
+/* reached only from the assembly (fz_table_avr.S): 'used' keeps it (and its name) under -flto */
 int16_t fz_lookup_q15_c(const fz_table_q15_t *t, int16_t x, int16_t y) __attribute__((used));
 #define FZ_LOOKUP_Q15_C fz_lookup_q15_c
 #else
@@ -235,104 +235,13 @@ int16_t FZ_LOOKUP_Q15_C(const fz_table_q15_t *t, int16_t x, int16_t y)
 
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
 /*
- * AVR (cores with MUL): the same arithmetic by hand, about 4x fewer cycles than the compiled C.
- * Tables up to 129 x 129 points (the cell index and nx fit a byte); larger ones go to the C.
- * FZ_LERP a, d, f: d = d - a; a += hi16(d * f + 0x8000) with the 32-bit signed x unsigned
- * product built from four 8x8 multiplies (byte 0 cannot carry, so it is not summed); r28 = 0,
- * r29 and r17:r16 accumulate bytes 1..3. When d - a overflows int16 (V set) the true
- * difference is d -+ 2^16, so the high word is corrected by -+ f.
+ * AVR (cores with MUL): fz_lookup_q15(), fz_lookup_q15_ns() and fz_lookup2_q15() are the
+ * assembly of fz_table_avr.S (the same arithmetic, about 4x fewer cycles than the compiled C),
+ * which reads the table at these offsets.
  */
 typedef char fz_q15_layout_check[(offsetof(fz_table_q15_t, nx) == 0 && offsetof(fz_table_q15_t, ny) == 2
                                   && offsetof(fz_table_q15_t, data) == 34 && offsetof(fz_table_q15_t, mesh) == 36
                                   && sizeof(void *) == 2) ? 1 : -1];
-
-#include "fz_avr_lookup.h"
-
-__asm__(
-    ".section .text.fz_lookup_q15,\"ax\",@progbits\n"
-    ".global fz_lookup_q15\n"
-    ".type fz_lookup_q15, @function\n"
-    "fz_lookup_q15:\n"
-    "    movw r30, r24\n"          /* Z = t */
-    "    FZ_IF_MESH 6f\n"          /* a mesh: fz_mesh_lookup_q15 (fz_mesh_avr.S) */
-    "    ld   r18, Z\n"            /* nx */
-    "    ldd  r19, Z+1\n"
-    "    ldd  r26, Z+2\n"          /* ny */
-    "    ldd  r27, Z+3\n"
-    "    cpi  r18, 130\n"
-    "    cpc  r19, r1\n"
-    "    brsh 8f\n"
-    "    cpi  r26, 130\n"
-    "    cpc  r27, r1\n"
-    "    brlo 7f\n"
-    "8:  " FZ_AVR_JMP " fz_lookup_q15_c\n"
-    "6:  ldd  r24, Z+36\n"        /* t->mesh */
-    "    ldd  r25, Z+37\n"
-    "    " FZ_AVR_JMP " fz_mesh_lookup_q15\n"
-    "7:  push r16\n"
-    "    push r17\n"
-    "    push r28\n"
-    "    push r29\n"
-    "    FZ_LOOKUP1\n"
-    "    pop  r29\n"
-    "    pop  r28\n"
-    "    pop  r17\n"
-    "    pop  r16\n"
-    "    ret\n"
-    ".size fz_lookup_q15, .-fz_lookup_q15\n"
-    /* fz_lookup_q15_ns: fz_lookup_q15() that may also clobber r16, r17, r28, r29 (for the
-     * hand-written FPD step of fz_step_q15.c) */
-    ".section .text.fz_lookup_q15_ns,\"ax\",@progbits\n"
-    ".global fz_lookup_q15_ns\n"
-    ".type fz_lookup_q15_ns, @function\n"
-    "fz_lookup_q15_ns:\n"
-    "    movw r30, r24\n"          /* Z = t */
-    "    FZ_IF_MESH 6f\n"
-    "    ld   r18, Z\n"            /* nx */
-    "    ldd  r19, Z+1\n"
-    "    ldd  r26, Z+2\n"          /* ny */
-    "    ldd  r27, Z+3\n"
-    "    cpi  r18, 130\n"
-    "    cpc  r19, r1\n"
-    "    brsh 8f\n"
-    "    cpi  r26, 130\n"
-    "    cpc  r27, r1\n"
-    "    brlo 7f\n"
-    "8:  " FZ_AVR_JMP " fz_lookup_q15_c\n"
-    "6:  ldd  r24, Z+36\n"        /* t->mesh */
-    "    ldd  r25, Z+37\n"
-    "    " FZ_AVR_JMP " fz_mesh_lookup_q15_ns\n"
-    "7:  FZ_LOOKUP1\n"
-    "    ret\n"
-    ".size fz_lookup_q15_ns, .-fz_lookup_q15_ns\n"
-    ".section .text.fz_lookup2_q15,\"ax\",@progbits\n"
-    ".global fz_lookup2_q15\n"
-    ".type fz_lookup2_q15, @function\n"
-    "fz_lookup2_q15:\n"
-    "    push r2\n"
-    "    push r3\n"
-    "    push r4\n"
-    "    push r5\n"
-    "    push r6\n"
-    "    push r7\n"
-    "    push r16\n"
-    "    push r17\n"
-    "    push r28\n"
-    "    push r29\n"
-    "    FZ_LOOKUP2 1\n"
-    "    pop  r29\n"
-    "    pop  r28\n"
-    "    pop  r17\n"
-    "    pop  r16\n"
-    "    pop  r7\n"
-    "    pop  r6\n"
-    "    pop  r5\n"
-    "    pop  r4\n"
-    "    pop  r3\n"
-    "    pop  r2\n"
-    "    ret\n"
-    ".size fz_lookup2_q15, .-fz_lookup2_q15\n"
-    ".text\n");
 #endif
 
 #endif /* !FZ_Q15_MESH_ONLY */
@@ -344,37 +253,8 @@ __asm__(
  * fz_lookup_q15() is the mesh lookup of t->mesh and the uniform-grid code is left out of the image.
  */
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+/* AVR: fz_lookup_q15(), fz_lookup_q15_ns() and fz_lookup2_q15() in fz_table_avr.S */
 typedef char fz_q15_mesh_layout_check[(offsetof(fz_table_q15_t, mesh) == 36 && sizeof(void *) == 2) ? 1 : -1];
-
-#include "fz_avr_lookup.h"
-
-/* 8 cycles before fz_mesh_lookup_q15 (fz_mesh_avr.S): movw, two ldd, jmp */
-__asm__(
-    ".section .text.fz_lookup_q15,\"ax\",@progbits\n"
-    ".global fz_lookup_q15\n"
-    ".type fz_lookup_q15, @function\n"
-    "fz_lookup_q15:\n"
-    "    movw r30, r24\n"
-    "    ldd  r24, Z+36\n"        /* t->mesh */
-    "    ldd  r25, Z+37\n"
-    "    " FZ_AVR_JMP " fz_mesh_lookup_q15\n"
-    ".size fz_lookup_q15, .-fz_lookup_q15\n"
-    ".section .text.fz_lookup_q15_ns,\"ax\",@progbits\n"
-    ".global fz_lookup_q15_ns\n"
-    ".type fz_lookup_q15_ns, @function\n"
-    "fz_lookup_q15_ns:\n"
-    "    movw r30, r24\n"
-    "    ldd  r24, Z+36\n"
-    "    ldd  r25, Z+37\n"
-    "    " FZ_AVR_JMP " fz_mesh_lookup_q15_ns\n"
-    ".size fz_lookup_q15_ns, .-fz_lookup_q15_ns\n"
-    ".section .text.fz_lookup2_q15,\"ax\",@progbits\n"
-    ".global fz_lookup2_q15\n"
-    ".type fz_lookup2_q15, @function\n"
-    "fz_lookup2_q15:\n"
-    "    " FZ_AVR_JMP " fz_lookup2_q15_c\n"
-    ".size fz_lookup2_q15, .-fz_lookup2_q15\n"
-    ".text\n");
 #else
 int16_t fz_lookup_q15(const fz_table_q15_t *t, int16_t x, int16_t y)
 {
@@ -384,7 +264,7 @@ int16_t fz_lookup_q15(const fz_table_q15_t *t, int16_t x, int16_t y)
 #endif /* FZ_Q15_MESH_ONLY */
 
 #if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
-/* reached only from the assembly above */
+/* reached only from the assembly (fz_table_avr.S) */
 void fz_lookup2_q15_c(const fz_table_q15_t *a, const fz_table_q15_t *b, int16_t x, int16_t y, int16_t out[2])
     __attribute__((used));
 #define FZ_LOOKUP2_Q15_C fz_lookup2_q15_c

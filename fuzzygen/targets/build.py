@@ -29,6 +29,9 @@ from ..errors import FuzzygenError
 WARN = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
         "-Wdouble-promotion", "-Wfloat-equal", "-Wcast-align")
 CORE = ("fz_table.c", "fz_mesh.c", "fz_mixer.c", "fz_step.c")
+# the AVR assembly (cores with MUL; empty elsewhere): the mesh lookup, the uniform-grid lookups and
+# the integer step, beside the portable C they replace
+AVR_ASM = ("fz_mesh_avr.S", "fz_table_avr.S", "fz_step_q15_avr.S")
 M4F = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
 M0P = ("-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft")
 
@@ -153,7 +156,7 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
     if t.kind == "avr":
         if data_header is None:
             raise ValueError("the AVR image needs its fzt_data.h")
-        src += [fw / "src" / "fz_mesh_avr.S", fw / "targets" / "atmega2560" / "fzt_avr_main.c"]
+        src += [fw / "src" / s for s in AVR_ASM] + [fw / "targets" / "atmega2560" / "fzt_avr_main.c"]
         incs.append(Path(data_header).parent)
         ldflags = ["-Wl,--gc-sections"]
     else:

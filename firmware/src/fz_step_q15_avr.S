@@ -1,0 +1,1159 @@
+/*
+ * fz_step_q15() and fz_q15_scale() by hand for AVR cores with MUL (the portable C is in
+ * fz_step_q15.c, which this file replaces on such cores; fz_step_q15.h describes the numbers,
+ * fuzzygen.targets.fixed mirrors them). Same arithmetic, same bits. The routines and macros, one
+ * per concern, each with its register contract and cycle count (counted from the code):
+ *
+ *   FZ_SCALE, fz_q15_scale   the input scale of one table axis (clamp, pre, mul, add, saturate)
+ *   FZ_AXES                  the table inputs of one FPD step (e, the saturated rate de, its gap map)
+ *   FZ_OUT_SCALE             the output scale floor(v k / 2^14)
+ *   FZ_FPD1, FZ_FPD2         one FPD step up to the output scale (the lookups of fz_avr_lookup.h)
+ *   FZ_RATIO                 n / d in Q15 by the reciprocal table fz_recip_q15 (fz_step_q15.c)
+ *   FZ_COMMAND_Q28, FZ_COMMAND_Q15, FZ_PULSE, FZ_PWM_STAGE    the mixer and the ESC pulses
+ *   FZ_SUB_SAT, FZ_E_PSI, FZ_HYST                            saturated errors, hysteresis
+ *   fz_step_q15              the supervisor and the step, with the stages expanded in place
+ *
+ * The struct offsets used below are checked with offsetof in fz_step_q15.c (the typedefs
+ * fz_*_layout_check), and the hysteresis thresholds come from fz_step_q15.h.
+ */
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM)
+
+#include "fz_avr_lookup.h"
+#include "fz_step_q15.h"
+
+
+/*
+ * AVR: fz_q15_scale() by hand (about half the cycles of the compiled C), as the macro FZ_SCALE
+ * off, base: base + off (base Z unless given) points at the fz_q15_scale_t, v in r21:r18, q in
+ * r25:r24; r18..r26, r0 are
+ * clobbered, r1 is cleared. The clamp takes lo or hi by the sign of v when v is outside int16
+ * and compares 16-bit words otherwise, w * pre keeps the low 16 bits (exact by construction),
+ * add + w * mul accumulates in r25:r22 from four 8 x 8 products, and the 16-bit
+ * w + hi16(...) saturates on signed overflow.
+ *
+ * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first and
+ * keeps a copy of e for the second scale (after a dropout the rate's on Y = the gap's map).
+ * FZ_FPD1 / FZ_FPD2 below are the C functions fz_fpd_q15_step1 / _step2 up to the output scale,
+ * which the step does: the table inputs and the lookup (one for a mirrored pair, the joint one
+ * for two independent outputs), expanded in the step with the lookup bodies of
+ * fz_avr_lookup.h inline (no call, no saved register). They clobber r2..r7, r16, r17, r28, r29
+ * besides the call-clobbered registers.
+ */
+
+.macro FZ_SCALE off, base=Z
+    mov  r26, r19              /* v within int16? */
+    lsl  r26
+    sbc  r26, r26
+    cp   r20, r26
+    cpc  r21, r26
+    breq 3f
+    ldd  r24, \base+\off       /* no: w = lo for v < 0, else hi */
+    ldd  r25, \base+\off+1
+    tst  r21
+    brmi 1f
+    ldd  r24, \base+\off+2
+    ldd  r25, \base+\off+3
+    rjmp 1f
+3:  ldd  r24, \base+\off       /* lo */
+    ldd  r25, \base+\off+1
+    cp   r18, r24
+    cpc  r19, r25
+    brlt 1f                    /* v < lo: w = lo */
+    ldd  r24, \base+\off+2     /* hi */
+    ldd  r25, \base+\off+3
+    cp   r24, r18
+    cpc  r25, r19
+    brlt 1f                    /* hi < v: w = hi */
+    movw r24, r18
+1:  ldd  r20, \base+\off+4     /* w *= pre, low 16 bits */
+    ldd  r21, \base+\off+5
+    mul  r24, r20
+    movw r18, r0
+    mul  r24, r21
+    add  r19, r0
+    mul  r25, r20
+    add  r19, r0
+    ldd  r20, \base+\off+6     /* mul */
+    ldd  r21, \base+\off+7
+    ldd  r22, \base+\off+8     /* acc = add */
+    ldd  r23, \base+\off+9
+    ldd  r24, \base+\off+10
+    ldd  r25, \base+\off+11
+    clr  r26
+    mul  r18, r20
+    add  r22, r0
+    adc  r23, r1
+    adc  r24, r26
+    adc  r25, r26
+    mul  r18, r21
+    add  r23, r0
+    adc  r24, r1
+    adc  r25, r26
+    mulsu r19, r20
+    sbc  r25, r26
+    add  r23, r0
+    adc  r24, r1
+    adc  r25, r26
+    mulsu r19, r21
+    add  r24, r0
+    adc  r25, r1
+    clr  r1
+    add  r24, r18              /* q = w + hi16(acc) */
+    adc  r25, r19
+    brvc 2f
+    ldi  r24, 0xFF
+    ldi  r25, 0x7F
+    brmi 2f                    /* wrapped negative: the sum was above 32767 */
+    ldi  r24, 0x00
+    ldi  r25, 0x80
+2:
+.endm
+.section .text.fz_q15_scale,"ax",@progbits
+.global fz_q15_scale
+.type fz_q15_scale, @function
+fz_q15_scale:
+    movw r30, r24
+    movw r18, r20
+    movw r20, r22
+    FZ_SCALE 0
+    ret
+.size fz_q15_scale, .-fz_q15_scale
+/* the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18 (kept in
+ * r5:r2), the lost periods before this step r7:r6 (kept; then de goes through the map
+ * gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
+ * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered */
+.macro FZ_AXES gapoff
+    movw r30, r24              /* Z = c */
+    movw r26, r22              /* X = s */
+    movw r2, r18               /* e, kept for qx */
+    movw r4, r20
+    ld   r22, X+               /* prev_e */
+    ld   r23, X+
+    ld   r24, X+
+    ld   r25, X+
+    ld   r0, X                 /* has_prev */
+    ldi  r16, 1
+    st   X, r16                /* has_prev = 1 */
+    st   -X, r21               /* prev_e = e */
+    st   -X, r20
+    st   -X, r19
+    st   -X, r18
+    tst  r0
+    brne 60f
+    rjmp 64f
+60: sub  r18, r22              /* de = e - prev_e, saturated */
+    sbc  r19, r23
+    sbc  r20, r24
+    sbc  r21, r25
+    brvc 6f
+    lsl  r21
+    sbc  r18, r18
+    mov  r19, r18
+    mov  r20, r18
+    mov  r21, r18
+    subi r21, 0x80
+6:  cp   r6, r1                /* after a dropout (n = r7:r6 lost periods, at most hold_steps): */
+    cpc  r7, r1                /* the gap's rate map, gap_de[k][n - 1] */
+    brne 61f
+    rjmp 5f
+61: movw r28, r10              /* cfg (the step's r11:r10) */
+    subi r28, lo8(-(\gapoff))
+    sbci r29, hi8(-(\gapoff))
+    ld   r16, Y
+    ldd  r17, Y+1
+    movw r28, r16
+    cp   r28, r1               /* NULL: the rate of the last period */
+    cpc  r29, r1
+    brne 66f
+    rjmp 5f
+66:
+    movw r16, r6               /* Y += 13 (n - 1) */
+    subi r16, 1
+    sbc  r17, r1
+    ldi  r26, 13
+    mul  r17, r26
+    add  r29, r0
+    mul  r16, r26
+    add  r28, r0
+    adc  r29, r1
+    clr  r1
+    ldd  r16, Y+12             /* d >>= shift (arithmetic) */
+    andi r16, 31
+    breq 63f
+62: asr  r21
+    ror  r20
+    ror  r19
+    ror  r18
+    dec  r16
+    brne 62b
+63: FZ_SCALE 0, Y              /* qy */
+    rjmp 65f
+64: clr  r18                   /* no previous e: de = 0 */
+    clr  r19
+    movw r20, r18
+5:  FZ_SCALE 12                /* qy */
+65: movw r16, r24
+    movw r18, r2               /* e */
+    movw r20, r4
+    FZ_SCALE 0                 /* qx */
+    movw r22, r24
+    movw r24, r16
+.endm
+/* floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, v >> 1 for k = 2^13,
+ * else the high word of v * 4k, from two products when the low byte of 4k is 0); r18..r23,
+ * r30, r31, r0 clobbered, r1 cleared */
+.macro FZ_OUT_SCALE
+    cpi  r19, 0x20
+    cpc  r18, r1
+    brne 43f
+    asr  r25                   /* k = 2^13 (k_tau * span = 1/2) */
+    ror  r24
+    rjmp 41f
+43: cpi  r19, 0x40
+    brsh 41f
+    movw r22, r24
+    lsl  r18
+    rol  r19
+    lsl  r18
+    rol  r19
+    clr  r21
+    tst  r18
+    breq 42f
+    mulsu r23, r19
+    movw r30, r0
+    mul  r22, r18
+    mov  r20, r1
+    mulsu r23, r18
+    sbc  r31, r21
+    add  r20, r0
+    adc  r30, r1
+    adc  r31, r21
+    mul  r22, r19
+    add  r20, r0
+    adc  r30, r1
+    adc  r31, r21
+    clr  r1
+    movw r24, r30
+    rjmp 41f
+42: mul  r22, r19              /* (v * kh) >> 8 = v_hi * kh + ((v_lo * kh) >> 8) */
+    mov  r20, r1
+    mulsu r23, r19
+    add  r0, r20
+    adc  r1, r21
+    movw r24, r0
+    clr  r1
+41:
+.endm
+/* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
+ * lookups before the output scales, RM in r5:r4, LM in r25:r24; LM = -RM, saturated, with
+ * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of the C below, expanded in the step with
+ * the lookups inline; gapoff: offset of the FPD's gap_de pointer in cfg; c r25:r24, s r23:r22, e r21:r18, gap
+ * r7:r6. Z = c after FZ_AXES */
+.macro FZ_FPD1 gapoff=0
+    FZ_AXES \gapoff
+    ldd  r18, Z+24             /* n_out, without FZ_FPD_Q15_MIRROR */
+    andi r18, 0x7F
+    brne 71f
+    clr  r24                   /* no output */
+    clr  r25
+    rjmp 72f
+71: movw r20, r24
+    ldd  r24, Z+29             /* surface[0] */
+    ldd  r25, Z+30
+    FZ_LOOKUP1_NS
+72:
+.endm
+.macro FZ_FPD2 gapoff
+    FZ_AXES \gapoff
+    ldd  r18, Z+24             /* n_out */
+    sbrs r18, 7
+    rjmp 70f
+    andi r18, 0x7F             /* FZ_FPD_Q15_MIRROR with two outputs: RM's lookup, LM = -RM */
+    cpi  r18, 2
+    brsh 68f
+    rjmp 70f
+68: movw r20, r24              /* y */
+    ldd  r24, Z+29             /* surface[0] */
+    ldd  r25, Z+30
+    FZ_LOOKUP1_NS
+    movw r4, r24
+    com  r25                   /* -RM, 32767 for -32768 */
+    neg  r24
+    sbci r25, 0xFF
+    brvs 69f
+    rjmp 74f
+69: ldi  r24, 0xFF
+    ldi  r25, 0x7F
+    rjmp 74f
+70: andi r18, 0x7F
+    cpi  r18, 2
+    brsh 76f
+    rjmp 73f                   /* beyond the reach of a branch */
+76: movw r18, r24              /* y */
+    movw r20, r22              /* x */
+    ldd  r24, Z+29             /* surface[0], surface[1] */
+    ldd  r25, Z+30
+    ldd  r22, Z+31
+    ldd  r23, Z+32
+    FZ_LOOKUP2 0
+    rjmp 74f
+73: clr  r4                    /* fewer than two outputs: RM only (0 without outputs), LM 0 */
+    clr  r5
+    tst  r18
+    breq 75f
+    movw r20, r24
+    ldd  r24, Z+29
+    ldd  r25, Z+30
+    FZ_CALL fz_lookup_q15_ns
+    movw r4, r24
+75: clr  r24
+    clr  r25
+74:
+.endm
+.text
+
+/*
+ * AVR: the same by hand, as the macro FZ_RATIO (expanded in the PWM stage for each of the two
+ * cases). n in r25:r22, d in r21:r18 -> r25:r24; only the top three bytes of each are shifted
+ * (the fourth cannot reach the top 16 bits for s <= 3); r0, r18..r27 are clobbered, r1
+ * cleared; Z is kept (the PWM stage relies on it).
+ */
+
+/* a <<= 1 and b <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 */
+.macro FZ_SHL24 a0, a1, a2, b0, b1, b2
+    lsl  \a0
+    rol  \a1
+    rol  \a2
+    lsl  \b0
+    rol  \b1
+    rol  \b2
+.endm
+.macro FZ_RATIO
+    sbrc r21, 7                /* normalise: d's bit 31 set by s = 0..3 shifts, n shifted alike */
+    rjmp 62f
+    sbrc r21, 6
+    rjmp 61f
+    sbrc r21, 5
+    rjmp 60f
+    FZ_SHL24 r19, r20, r21, r23, r24, r25
+60: FZ_SHL24 r19, r20, r21, r23, r24, r25
+61: FZ_SHL24 r19, r20, r21, r23, r24, r25
+62: movw r26, r20              /* i = (dh - 2^15) >> 7 in r27, f = dh mod 128 in r20 */
+    lsl  r26
+    rol  r27
+    andi r20, 0x7F
+    movw r18, r30              /* Z kept in r19:r18 */
+    ldi  r30, lo8(fz_recip_q15)
+    ldi  r31, hi8(fz_recip_q15)
+    add  r30, r27
+    adc  r31, r1
+    add  r30, r27
+    adc  r31, r1
+    lpm  r22, Z+               /* k[i] in r23:r22 */
+    lpm  r23, Z+
+    lpm  r26, Z                /* low byte of k[i + 1]: k[i] - k[i + 1] < 256 */
+    movw r30, r18
+    mov  r27, r22
+    sub  r27, r26
+    mul  r27, r20              /* t = ((k[i] - k[i + 1]) f) >> 7 < 256, in r1 */
+    lsl  r0
+    rol  r1
+    sub  r22, r1               /* V = k[i] - t in r23:r22 */
+    sbci r23, 0
+    clr  r21                   /* p = nh * V + 2^15: bytes 1..3 in r20, r26, r27 */
+    mul  r25, r23
+    movw r26, r0
+    mul  r24, r22
+    ldi  r20, 0x80
+    add  r20, r1
+    adc  r26, r21
+    adc  r27, r21
+    mul  r24, r23
+    add  r20, r0
+    adc  r26, r1
+    adc  r27, r21
+    mul  r25, r22
+    add  r20, r0
+    adc  r26, r1
+    adc  r27, r21
+    clr  r1
+    ldi  r22, 0x80
+    cpi  r26, 1                /* at most 2^15 */
+    cpc  r27, r22
+    brlo 63f
+    ldi  r26, 0x00
+    ldi  r27, 0x80
+63: movw r24, r26
+    movw r30, r18
+.endm
+
+/*
+ * AVR: the whole PWM stage by hand, the macro FZ_PWM_STAGE expanded at the end of fz_step_q15():
+ * pwm in Z (the right entry for right and left, offset 24, then the vertical one; the ldd
+ * offsets of one entry reach 23), tn1 r23:r22, rm r21:r20, lm r19:r18, tz r17:r16 (only read),
+ * out in Y (only read); r2..r12 are clobbered besides the call-clobbered registers. The thrusts are 24-bit (sums of two
+ * int16); r10, r11, r12 hold SREG after 0 - t of right, left, vertical (its S bit is t > 0),
+ * r4:r2 t_r, r9:r6 m_l, then r7:r6 r_l. The per-thruster steps are macros (FZ_COMMAND_Q28,
+ * FZ_COMMAND_Q15, FZ_PULSE), with the offset of the entry from Z where they read it.
+ */
+
+/* r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared) */
+.macro FZ_MUL_UU
+    clr  r26
+    mul  r18, r20
+    movw r22, r0
+    mul  r19, r21
+    movw r24, r0
+    mul  r18, r21
+    add  r23, r0
+    adc  r24, r1
+    adc  r25, r26
+    mul  r19, r20
+    add  r23, r0
+    adc  r24, r1
+    adc  r25, r26
+    clr  r1
+.endm
+/* m = |t| * modifier[t > 0 ? 0 : 1], t in r22:r20 -> r25:r22, |t| saturated to 65535
+ * (t = 0 gives 0 with either modifier); Z = the entry; r18..r21, r26, r0 clobbered */
+.macro FZ_COMMAND_Q28 o
+    ldd  r18, Z+\o
+    ldd  r19, Z+\o+1
+    tst  r22
+    brpl 1f
+    ldd  r18, Z+\o+2
+    ldd  r19, Z+\o+3
+    com  r22                   /* -t, 24 bits */
+    com  r21
+    neg  r20
+    sbci r21, 0xFF
+    sbci r22, 0xFF
+    tst  r22
+    breq 1f
+    ldi  r20, 0xFF             /* -t = 65536 */
+    ldi  r21, 0xFF
+1:  FZ_MUL_UU
+.endm
+/* r = m < 2^28 ? (m + 2^12) >> 13 : 2^15, m in r25:r22 -> r25:r24 (r23, r26 clobbered);
+ * sat 0: m <= 2^28 is known, where the rounding alone gives at most 2^15 */
+.macro FZ_COMMAND_Q15 sat
+.if \sat
+    cpi  r25, 0x10
+    brsh 31f
+.endif
+    ldi  r26, 0x10             /* m + 2^12 */
+    add  r23, r26
+    adc  r24, r1
+    adc  r25, r1
+    lsl  r23                   /* bits 13..28 into r25:r24 */
+    rol  r24
+    rol  r25
+    lsl  r23
+    rol  r24
+    rol  r25
+    lsl  r23
+    rol  r24
+    rol  r25
+.if \sat
+    rjmp 32f
+31: ldi  r24, 0x00
+    ldi  r25, 0x80
+32:
+.endif
+.endm
+/* pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered): q19 is
+ * neutral below the zero band, else base[k] +- r * span[k] */
+.macro FZ_PULSE o
+    brtc 33f
+    ldd  r24, Z+\o+4           /* zero_band[0] */
+    ldd  r25, Z+\o+5
+    cp   r18, r24
+    cpc  r19, r25
+    brlo 35f
+    ldd  r20, Z+\o+16          /* span[0] */
+    ldd  r21, Z+\o+17
+    FZ_MUL_UU
+    ldd  r18, Z+\o+8           /* + base[0] */
+    ldd  r19, Z+\o+9
+    ldd  r20, Z+\o+10
+    ldd  r21, Z+\o+11
+    add  r22, r18
+    adc  r23, r19
+    adc  r24, r20
+    adc  r25, r21
+    rjmp 36f
+33: ldd  r24, Z+\o+6           /* zero_band[1] */
+    ldd  r25, Z+\o+7
+    cp   r18, r24
+    cpc  r19, r25
+    brlo 35f
+    ldd  r20, Z+\o+18          /* span[1] */
+    ldd  r21, Z+\o+19
+    FZ_MUL_UU
+    ldd  r18, Z+\o+12          /* base[1] - r * span[1] */
+    ldd  r19, Z+\o+13
+    ldd  r20, Z+\o+14
+    ldd  r21, Z+\o+15
+    sub  r18, r22
+    sbc  r19, r23
+    sbc  r20, r24
+    sbc  r21, r25
+    movw r24, r20
+    rjmp 36f
+35: ldd  r24, Z+\o+22          /* neutral: only bytes 2, 3 matter for the rounding */
+    ldd  r25, Z+\o+23
+36: adiw r24, 4                /* (q19 + 2^18) >> 19 from the high half */
+    lsr  r25
+    ror  r24
+    lsr  r25
+    ror  r24
+    lsr  r25
+    ror  r24
+.endm
+.macro FZ_PWM_STAGE
+    clr  r26                   /* sign extensions of tn1, rm, lm */
+    sbrc r23, 7
+    com  r26
+    clr  r4
+    sbrc r21, 7
+    com  r4
+    clr  r27
+    sbrc r19, 7
+    com  r27
+    movw r2, r22               /* t_r = tn1 + rm */
+    add  r2, r20
+    adc  r3, r21
+    adc  r4, r26
+    movw r20, r22              /* t_l = tn1 + lm */
+    add  r20, r18
+    adc  r21, r19
+    adc  r27, r26
+    mov  r22, r27
+    cp   r1, r2                /* forward flags: S of 0 - t is t > 0 */
+    cpc  r1, r3
+    cpc  r1, r4
+    in   r10, __SREG__
+    cp   r1, r20
+    cpc  r1, r21
+    cpc  r1, r22
+    in   r11, __SREG__
+    cp   r1, r16
+    cpc  r1, r17
+    in   r12, __SREG__
+    FZ_COMMAND_Q28 24          /* left (Z + 24) */
+    movw r6, r22               /* m_l */
+    movw r8, r24
+    movw r20, r2
+    mov  r22, r4
+    FZ_COMMAND_Q28 0           /* right: m_r in r25:r22 */
+    cpi  r22, 1                /* either above 2^28: desaturate */
+    cpc  r23, r1
+    cpc  r24, r1
+    ldi  r26, 0x10
+    cpc  r25, r26
+    brsh 2f
+    ldi  r26, 1
+    cp   r6, r26
+    cpc  r7, r1
+    cpc  r8, r1
+    ldi  r26, 0x10
+    cpc  r9, r26
+    brsh 2f
+    FZ_COMMAND_Q15 0           /* r_r (m_r, m_l <= 2^28 here) */
+    movw r18, r24
+    movw r22, r6
+    movw r24, r8
+    FZ_COMMAND_Q15 0           /* r_l */
+    rjmp 4f
+2:  cp   r22, r6               /* m_r vs m_l */
+    cpc  r23, r7
+    cpc  r24, r8
+    cpc  r25, r9
+    brlo 6f
+    rjmp 3f                    /* beyond the reach of a branch */
+6:  movw r18, r6               /* r_r = ratio(m_r, m_l), r_l = 1.0 */
+    movw r20, r8
+    FZ_RATIO
+    movw r18, r24
+    ldi  r24, 0x00
+    ldi  r25, 0x80
+    rjmp 4f
+3:  brne 7f
+    ldi  r24, 0x00             /* equal: both 1.0 */
+    ldi  r25, 0x80
+    movw r18, r24
+    rjmp 4f
+7:  movw r18, r22              /* r_l = ratio(m_l, m_r), r_r = 1.0 */
+    movw r20, r24
+    movw r22, r6
+    movw r24, r8
+    FZ_RATIO
+    ldi  r18, 0x00
+    ldi  r19, 0x80
+4:  std  Y+6, r18              /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24, kept in r7:r6) */
+    std  Y+7, r19
+    std  Y+8, r24
+    std  Y+9, r25
+    movw r6, r24
+    bst  r10, 4
+    FZ_PULSE 0                 /* pulse right */
+    std  Y+0, r24
+    std  Y+1, r25
+    movw r18, r6
+    bst  r11, 4
+    FZ_PULSE 24                /* pulse left */
+    std  Y+2, r24
+    std  Y+3, r25
+    adiw r30, 48               /* vertical: |T_z| <= 32768, no desaturation */
+    movw r20, r16
+    clr  r22
+    sbrc r17, 7
+    com  r22
+    FZ_COMMAND_Q28 0
+    FZ_COMMAND_Q15 1
+    movw r18, r24
+    std  Y+10, r24
+    std  Y+11, r25
+    bst  r12, 4
+    FZ_PULSE 0
+    std  Y+4, r24
+    std  Y+5, r25
+.endm
+
+/*
+ * AVR: the step itself by hand (the C above, the same results). All callee-saved registers are
+ * saved here once, and the stages (FPD steps, lookups, PWM stage) are expanded in place. cfg is kept
+ * in r11:r10, s in r9:r8 and in Y (restored after each FPD step), in in r13:r12, out in r15:r14;
+ * the controller outputs go to out at once (after their output scale, done here) and are read
+ * back for the PWM stage, the mode goes to s->mode and out->mode. d_hat is kept from the
+ * supervisor for e_d. The gap (blind_steps before this step, at most hold_steps) goes to the
+ * distance and orientation FPD steps in r7:r6 (0 for depth), which map de with its rate map. The PWM
+ * stage gets Y = out and Z = cfg->pwm.
+ */
+
+/* a -= b saturated to int32 (a in upper registers) */
+.macro FZ_SUB_SAT a0, a1, a2, a3, b0, b1, b2, b3
+    sub  \a0, \b0
+    sbc  \a1, \b1
+    sbc  \a2, \b2
+    sbc  \a3, \b3
+    brvc 1f
+    lsl  \a3
+    sbc  \a0, \a0
+    mov  \a1, \a0
+    mov  \a2, \a0
+    mov  \a3, \a0
+    subi \a3, 0x80
+1:
+.endm
+/* e_psi = psi_ref - psi_hat into e0..e3 (Z, r24..r27 clobbered) */
+.macro FZ_E_PSI e0, e1, e2, e3
+    movw r30, r12
+    ldd  r24, Z+4
+    ldd  r25, Z+5
+    ldd  r26, Z+6
+    ldd  r27, Z+7
+    ldd  \e0, Y+19
+    ldd  \e1, Y+20
+    ldd  \e2, Y+21
+    ldd  \e3, Y+22
+    FZ_SUB_SAT \e0, \e1, \e2, \e3, r24, r25, r26, r27
+.endm
+/* the hysteresis of one output: out (Z = r15:r14) + o, s (Y) + d the passing sign; r18..r20,
+ * r24..r27 clobbered */
+.macro FZ_HYST o, d, on, off
+    movw r30, r14
+    ldd  r24, Z+\o
+    ldd  r25, Z+\o+1
+    ldd  r26, Y+\d
+    movw r18, r24              /* a = |v|, unsigned (32768 for -32768) */
+    sbrs r25, 7
+    rjmp 1f
+    com  r19
+    neg  r18
+    sbci r19, 0xFF
+1:  clr  r27                   /* sg */
+    cp   r24, r1
+    cpc  r25, r1
+    breq 2f
+    ldi  r27, 1
+    sbrc r25, 7
+    ldi  r27, 0xFF
+2:  cpi  r18, lo8(\on)         /* a >= on: passes */
+    ldi  r20, hi8(\on)
+    cpc  r19, r20
+    brsh 4f
+    tst  r27                   /* same nonzero sign and a >= off: passes */
+    breq 3f
+    cp   r27, r26
+    brne 3f
+    cpi  r18, lo8(\off)
+    ldi  r20, hi8(\off)
+    cpc  r19, r20
+    brsh 4f
+3:  std  Z+\o, r1              /* else 0, no sign */
+    std  Z+\o+1, r1
+    std  Y+\d, r1
+    rjmp 5f
+4:  std  Y+\d, r27
+5:
+.endm
+.section .text.fz_step_q15,"ax",@progbits
+.global fz_step_q15
+.type fz_step_q15, @function
+fz_step_q15:
+    sbiw r24, 0                /* NULL checks */
+    breq 90f
+    cp   r22, r1
+    cpc  r23, r1
+    breq 90f
+    cp   r20, r1
+    cpc  r21, r1
+    breq 90f
+    cp   r18, r1
+    cpc  r19, r1
+    brne 91f
+90: ldi  r24, 0xFF             /* FZ_ERR_NULL */
+    ldi  r25, 0xFF
+    ret
+23: rjmp 20f                   /* in reach of the branches below */
+33: rjmp 30f
+91: push r2
+    push r3
+    push r4
+    push r5
+    push r6
+    push r7
+    push r8
+    push r9
+    push r10
+    push r11
+    push r12
+    push r13
+    push r14
+    push r15
+    push r16
+    push r17
+    push r28
+    push r29
+    movw r10, r24              /* cfg */
+    movw r28, r22              /* s */
+    movw r8, r22
+    movw r12, r20              /* in */
+    movw r14, r18              /* out */
+    movw r30, r20
+    ldd  r24, Z+16             /* lvs_valid */
+    tst  r24
+    breq 23b
+    ldd  r26, Y+25             /* gap = blind_steps, then 0 */
+    ldd  r27, Y+26
+    std  Y+25, r1
+    std  Y+26, r1
+    ld   r18, Z                /* d_hat (kept for e_d) <= detect_range: AVOID, else CRUISE */
+    ldd  r19, Z+1
+    ldd  r20, Z+2
+    ldd  r21, Z+3
+    movw r30, r10
+    subi r30, lo8(-171)
+    sbci r31, hi8(-171)
+    ld   r22, Z
+    ldd  r23, Z+1
+    ldd  r24, Z+2
+    ldd  r25, Z+3
+    cp   r22, r18
+    cpc  r23, r19
+    cpc  r24, r20
+    cpc  r25, r21
+    brlt 33b
+    ldi  r24, 1                /* AVOID */
+    std  Y+27, r24
+    std  Y+32, r1              /* heading.has_prev = 0 (captured again in CRUISE) */
+    cp   r26, r1               /* gap, for the distance and orientation FPD steps: */
+    cpc  r27, r1               /* at most hold_steps (a longer gap: over hold_steps + 1) */
+    breq 59f
+    movw r30, r10
+    subi r30, lo8(-185)
+    sbci r31, hi8(-185)
+    ld   r24, Z
+    ldd  r25, Z+1
+    cp   r24, r26
+    cpc  r25, r27
+    brsh 59f
+    movw r26, r24
+59: movw r6, r26
+    ldd  r24, Y+15             /* e_d = d_hat - d_ref */
+    ldd  r25, Y+16
+    ldd  r26, Y+17
+    ldd  r27, Y+18
+    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
+44: movw r24, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
+    movw r22, r28
+    FZ_FPD1 189                /* gap_de[0] at cfg + 189 */
+    movw r28, r8
+    movw r30, r10
+    ldd  r18, Z+25             /* k_tau[0] */
+    ldd  r19, Z+26
+    FZ_OUT_SCALE
+    movw r30, r14
+    ldd  r18, Y+27             /* HOLD: reverse only, no orientation step */
+    cpi  r18, 2
+    brne 46f
+    rjmp 45f
+46: std  Z+12, r24             /* t_n1 */
+    std  Z+13, r25
+    FZ_E_PSI r18, r19, r20, r21
+    ldi  r22, 5                /* &s->orientation */
+48: movw r24, r10              /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
+    adiw r24, 33               /* here with e_h, s->heading and no gap) */
+    add  r22, r28
+    mov  r23, r29
+    adc  r23, r1
+    FZ_FPD2 191                /* gap_de[1] at cfg + 191 */
+    movw r28, r8
+    movw r30, r10              /* the output scales: LM (r25:r24) */
+    ldd  r18, Z+60             /* orientation.k_tau[1] */
+    ldd  r19, Z+61
+    FZ_OUT_SCALE
+    movw r30, r14
+    std  Z+16, r24             /* t_n2_lm */
+    std  Z+17, r25
+    movw r24, r4               /* RM */
+    movw r30, r10
+    ldd  r18, Z+58             /* orientation.k_tau[0] */
+    ldd  r19, Z+59
+    FZ_OUT_SCALE
+    movw r30, r14
+    std  Z+14, r24             /* t_n2_rm */
+    std  Z+15, r25
+    rjmp 50f
+45: sbrc r25, 7                /* HOLD: T_N1 kept when negative, else 0 */
+    rjmp 47f
+    clr  r24
+    clr  r25
+47: std  Z+12, r24
+    std  Z+13, r25
+    std  Y+32, r1              /* near HOLD: no heading hold (heading.has_prev = 0) */
+    rjmp 32f
+30: ldd  r24, Y+15             /* CRUISE with a usable frame: e_d and e_psi recorded */
+    ldd  r25, Y+16             /* as the FPDs' previous errors (has_prev = 1) */
+    ldd  r26, Y+17
+    ldd  r27, Y+18
+    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
+    std  Y+0, r18
+    std  Y+1, r19
+    std  Y+2, r20
+    std  Y+3, r21
+    FZ_E_PSI r18, r19, r20, r21
+    std  Y+5, r18
+    std  Y+6, r19
+    std  Y+7, r20
+    std  Y+8, r21
+    ldi  r24, 1
+    std  Y+9, r24
+    ldi  r24, 2                /* distance has_prev = FZ_SEEN_FAR */
+    std  Y+4, r24
+    std  Y+27, r1
+    movw r30, r12              /* wall_heading = heading - (9000 - psi_hat), saturated */
+    ldi  r18, lo8(9000)
+    ldi  r19, hi8(9000)
+    clr  r20
+    clr  r21
+    ldd  r24, Z+4
+    ldd  r25, Z+5
+    ldd  r26, Z+6
+    ldd  r27, Z+7
+    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
+    ldd  r22, Z+19
+    ldd  r23, Z+20
+    ldd  r24, Z+21
+    ldd  r25, Z+22
+    FZ_SUB_SAT r22, r23, r24, r25, r18, r19, r20, r21
+    std  Y+39, r22
+    std  Y+40, r23
+    std  Y+41, r24
+    std  Y+42, r25
+    ldd  r24, Z+18             /* wall_heading_ok = imu_valid */
+    std  Y+43, r24
+    rjmp 37f
+20: ldd  r24, Y+4              /* no measurement: distance has_prev 1 (near wall): HOLD */
+    ldd  r18, Y+25             /* as long as the frames stay lost; 2 (far wall): the same */
+    ldd  r19, Y+26             /* until the heading turns away from it; 0: CRUISE */
+    movw r30, r10
+    subi r30, lo8(-185)
+    sbci r31, hi8(-185)
+    ld   r22, Z                /* hold_steps */
+    ldd  r23, Z+1
+    cpi  r24, 1
+    brne 86f
+    rjmp 24f                   /* beyond the reach of a branch */
+86: cpi  r24, 2
+    breq 87f
+    rjmp 31f
+87: ldd  r25, Y+43             /* far wall: forgotten once the heading is turned 90 deg */
+    tst  r25                   /* away from the one that faces it (both IMU valid) */
+    breq 24f
+    movw r30, r12
+    ldd  r25, Z+18
+    tst  r25
+    breq 24f
+    ldd  r20, Z+19             /* off = heading - wall_heading, saturated */
+    ldd  r21, Z+20
+    ldd  r22, Z+21
+    ldd  r23, Z+22
+    ldd  r24, Y+39
+    ldd  r25, Y+40
+    ldd  r26, Y+41
+    ldd  r27, Y+42
+    FZ_SUB_SAT r20, r21, r22, r23, r24, r25, r26, r27
+    ldi  r24, lo8(18000)       /* 18000 < off: off -= 36000 */
+    ldi  r25, hi8(18000)
+    cp   r24, r20
+    cpc  r25, r21
+    cpc  r1, r22
+    cpc  r1, r23
+    brge 84f
+    subi r20, lo8(36000)
+    sbci r21, hi8(36000)
+    sbci r22, hlo8(36000)
+    sbci r23, hhi8(36000)
+    rjmp 85f
+84: ldi  r24, lo8(-18000)      /* off < -18000: off += 36000 */
+    ldi  r25, hi8(-18000)
+    ldi  r26, 0xFF
+    cp   r20, r24
+    cpc  r21, r25
+    cpc  r22, r26
+    cpc  r23, r26
+    brge 85f
+    subi r20, lo8(-36000)
+    sbci r21, hi8(-36000)
+    sbci r22, hlo8(-36000)
+    sbci r23, hhi8(-36000)
+85: ldi  r24, lo8(9000)        /* off >= 9000: forget it, CRUISE */
+    ldi  r25, hi8(9000)
+    cp   r20, r24
+    cpc  r21, r25
+    cpc  r22, r1
+    cpc  r23, r1
+    brge 31f
+    ldi  r24, lo8(-9000)       /* off <= -9000: likewise */
+    ldi  r25, hi8(-9000)
+    ldi  r26, 0xFF
+    cp   r24, r20
+    cpc  r25, r21
+    cpc  r26, r22
+    cpc  r26, r23
+    brge 31f
+    ldi  r24, 2
+24: subi r18, 0xFF             /* blind_steps + 1, saturated at 0xFFFF */
+    sbci r19, 0xFF
+    brne 21f
+    ldi  r18, 0xFF
+    ldi  r19, 0xFF
+21: std  Y+25, r18
+    std  Y+26, r19
+    ldi  r25, 2                /* HOLD: the FPDs keep their state */
+    std  Y+27, r25
+    cpi  r24, 1                /* near, blind_steps <= hold_steps: the distance FPD at */
+    brne 22f                   /* e = e_last (de = 0, no gap), reverse only */
+    cp   r22, r18
+    cpc  r23, r19
+    brlo 22f
+    ld   r18, Y
+    ldd  r19, Y+1
+    ldd  r20, Y+2
+    ldd  r21, Y+3
+    clr  r6
+    clr  r7
+    rjmp 44b
+22: movw r30, r14              /* later: T_N1 = 0 */
+    std  Z+12, r1
+    std  Z+13, r1
+    ldd  r24, Y+4              /* HOLD after a far sighting: the heading hold */
+    cpi  r24, 2
+    breq 49f
+    std  Y+32, r1              /* near: none (heading.has_prev = 0) */
+    rjmp 32f
+31: std  Y+27, r1              /* CRUISE, nothing seen: FPDs reset, cruise thrust */
+    std  Y+0, r1
+    std  Y+1, r1
+    std  Y+2, r1
+    std  Y+3, r1
+    std  Y+4, r1
+    std  Y+5, r1
+    std  Y+6, r1
+    std  Y+7, r1
+    std  Y+8, r1
+    std  Y+9, r1
+37: ldd  r24, Y+23
+    ldd  r25, Y+24
+    movw r30, r14
+    std  Z+12, r24
+    std  Z+13, r25
+49: movw r30, r12              /* CRUISE, HOLD: the heading hold while imu_valid */
+    ldd  r24, Z+18
+    tst  r24
+    brne 38f
+    std  Y+32, r1              /* no IMU: heading.has_prev = 0, T_N2 = 0 */
+    movw r30, r14
+    rjmp 32f
+38: ldd  r18, Z+19             /* heading */
+    ldd  r19, Z+20
+    ldd  r20, Z+21
+    ldd  r21, Z+22
+    ldd  r24, Y+32             /* first step of the hold: heading_hold = heading */
+    tst  r24
+    brne 39f
+    std  Y+33, r18
+    std  Y+34, r19
+    std  Y+35, r20
+    std  Y+36, r21
+39: ldd  r24, Y+33             /* e_h = heading - heading_hold, saturated */
+    ldd  r25, Y+34
+    ldd  r26, Y+35
+    ldd  r27, Y+36
+    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
+    ldi  r24, lo8(18000)       /* 18000 < e_h: e_h -= 36000 */
+    ldi  r25, hi8(18000)
+    cp   r24, r18
+    cpc  r25, r19
+    cpc  r1, r20
+    cpc  r1, r21
+    brge 34f
+    subi r18, lo8(36000)
+    sbci r19, hi8(36000)
+    sbci r20, hlo8(36000)
+    sbci r21, hhi8(36000)
+    rjmp 35f
+34: ldi  r24, lo8(-18000)      /* e_h < -18000: e_h += 36000 */
+    ldi  r25, hi8(-18000)
+    ldi  r26, 0xFF
+    cp   r18, r24
+    cpc  r19, r25
+    cpc  r20, r26
+    cpc  r21, r26
+    brge 35f
+    subi r18, lo8(-36000)
+    sbci r19, hi8(-36000)
+    sbci r20, hlo8(-36000)
+    sbci r21, hhi8(-36000)
+35: lsl  r18                   /* e_h *= 2, saturated */
+    rol  r19
+    rol  r20
+    rol  r21
+    brvc 36f
+    lsl  r21                   /* wrapped to the other sign: negative means above INT32_MAX */
+    sbc  r18, r18
+    mov  r19, r18
+    mov  r20, r18
+    mov  r21, r18
+    subi r21, 0x80
+36: clr  r6                    /* no gap */
+    clr  r7
+    ldi  r22, 28               /* &s->heading */
+    rjmp 48b
+32: std  Z+14, r1
+    std  Z+15, r1
+    std  Z+16, r1
+    std  Z+17, r1
+50: FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
+    FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15
+    ldd  r27, Y+38             /* T_N2,RM in the band (no passing sign): LM too */
+    tst  r27
+    brne 58f
+    std  Z+16, r1
+    std  Z+17, r1
+58: movw r30, r12              /* depth */
+    ldd  r24, Z+17             /* depth_valid */
+    tst  r24
+    brne 51f
+    rjmp 55f
+51:
+    ldd  r18, Z+12             /* depth_ref - depth */
+    ldd  r19, Z+13
+    ldd  r20, Z+14
+    ldd  r21, Z+15
+    ldd  r24, Z+8
+    ldd  r25, Z+9
+    ldd  r26, Z+10
+    ldd  r27, Z+11
+    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
+    clr  r6                    /* no gap for depth */
+    clr  r7
+    movw r24, r10              /* &cfg->depth, &s->depth */
+    subi r24, lo8(-66)
+    sbci r25, hi8(-66)
+    movw r22, r28
+    subi r22, 0xF6
+    sbci r23, 0xFF
+    FZ_FPD1
+    movw r28, r8
+    movw r30, r10
+    subi r30, lo8(-91)         /* cfg->depth.k_tau[0] */
+    sbci r31, hi8(-91)
+    ld   r18, Z
+    ldd  r19, Z+1
+    FZ_OUT_SCALE
+    movw r30, r10              /* T_z += cfg->vertical_trim, saturated to int16 */
+    subi r30, lo8(-187)
+    sbci r31, hi8(-187)
+    ld   r18, Z
+    ldd  r19, Z+1
+    add  r24, r18
+    adc  r25, r19
+    brvc 57f
+    ldi  r24, 0xFF             /* overflow: the trim's sign says which end */
+    ldi  r25, 0x7F
+    sbrc r19, 7
+    adiw r24, 1
+57: movw r26, r24
+    rjmp 56f
+55: std  Y+10, r1              /* no depth: T_z = 0, FPD reset */
+    std  Y+11, r1
+    std  Y+12, r1
+    std  Y+13, r1
+    std  Y+14, r1
+    clr  r26
+    clr  r27
+56: movw r30, r14              /* PWM stage: cfg->pwm, tn1, rm, lm, tz (r17:r16), out */
+    ldd  r22, Z+12
+    ldd  r23, Z+13
+    ldd  r20, Z+14
+    ldd  r21, Z+15
+    ldd  r18, Z+16
+    ldd  r19, Z+17
+    movw r16, r26
+    ldd  r26, Y+27             /* out->mode = s->mode */
+    std  Z+20, r26
+    std  Z+18, r16             /* t_z */
+    std  Z+19, r17
+    movw r28, r14              /* Y = out, Z = cfg->pwm for the PWM stage */
+    movw r30, r10
+    subi r30, lo8(-99)
+    sbci r31, hi8(-99)
+    FZ_PWM_STAGE
+    clr  r24                   /* FZ_OK */
+    clr  r25
+    pop  r29
+    pop  r28
+    pop  r17
+    pop  r16
+    pop  r15
+    pop  r14
+    pop  r13
+    pop  r12
+    pop  r11
+    pop  r10
+    pop  r9
+    pop  r8
+    pop  r7
+    pop  r6
+    pop  r5
+    pop  r4
+    pop  r3
+    pop  r2
+    ret
+.size fz_step_q15, .-fz_step_q15
+.text
+
+#endif /* __AVR__ && __AVR_HAVE_MUL__ && !FZ_NO_ASM */
