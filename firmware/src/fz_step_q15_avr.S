@@ -266,13 +266,15 @@ fz_q15_scale:
 .macro FZ_FPD2 gapoff
     FZ_AXES \gapoff
     ldd  r18, Z+24             /* n_out */
-    sbrs r18, 7
+    cpi  r18, 0x82             /* FZ_FPD_Q15_MIRROR with two outputs (n_out >= 0x82): RM's lookup, */
+#if defined(FZ_Q15_MESH_ONLY)
+    brlo 70f                   /* LM = -RM */
+#else
+    brsh 68f                   /* the uniform-grid lookup inline: 70 beyond the reach of a branch */
     rjmp 70f
-    andi r18, 0x7F             /* FZ_FPD_Q15_MIRROR with two outputs: RM's lookup, LM = -RM */
-    cpi  r18, 2
-    brsh 68f
-    rjmp 70f
-68: movw r20, r24              /* y */
+68:
+#endif
+    movw r20, r24              /* y */
     ldd  r24, Z+29             /* surface[0] */
     ldd  r25, Z+30
     FZ_LOOKUP1_NS
@@ -659,32 +661,30 @@ fz_q15_scale:
     ldd  \e3, Y+22
     FZ_SUB_SAT \e0, \e1, \e2, \e3, r24, r25, r26, r27
 .endm
-/* the hysteresis of one output: out (Z = r15:r14) + o, s (Y) + d the passing sign; r18..r20,
- * r24..r27 clobbered */
-.macro FZ_HYST o, d, on, off
+/* FZ_HYST o, d, on, off[, o2]: fz_hyst_q15 of the output at out (Z = r15:r14) + o with the passing
+ * sign at s (Y) + d, on and off constants with 0 < off <= on <= 32767 (so v = 0 never passes and
+ * its sign need not be 0); a blocked output is cleared, and with o2 the output at out + o2 too
+ * (LM follows RM's band). a = |v| and sg are formed once, by the sign of v. r18..r20, r26, r27,
+ * Z clobbered. Cycles: 16 when v > 0 passes (a >= on), 19 when v < 0 does; 22-30 in the band */
+.macro FZ_HYST o, d, on, off, o2=-1
+.if (\off <= 0) || (\on < \off) || (\on > 32767)
+.error "FZ_HYST: needs 0 < off <= on <= 32767"
+.endif
     movw r30, r14
-    ldd  r24, Z+\o
-    ldd  r25, Z+\o+1
-    ldd  r26, Y+\d
-    movw r18, r24              /* a = |v|, unsigned (32768 for -32768) */
-    sbrs r25, 7
+    ldd  r18, Z+\o
+    ldd  r19, Z+\o+1
+    ldi  r27, 1                /* sg for v > 0 */
+    sbrs r19, 7
     rjmp 1f
+    ldi  r27, 0xFF             /* v < 0: sg = -1, a = -v (32768 for -32768, unsigned) */
     com  r19
     neg  r18
     sbci r19, 0xFF
-1:  clr  r27                   /* sg */
-    cp   r24, r1
-    cpc  r25, r1
-    breq 2f
-    ldi  r27, 1
-    sbrc r25, 7
-    ldi  r27, 0xFF
-2:  cpi  r18, lo8(\on)         /* a >= on: passes */
+1:  cpi  r18, lo8(\on)         /* a >= on: passes */
     ldi  r20, hi8(\on)
     cpc  r19, r20
     brsh 4f
-    tst  r27                   /* same nonzero sign and a >= off: passes */
-    breq 3f
+    ldd  r26, Y+\d             /* the same sign as before and a >= off (so v != 0): passes */
     cp   r27, r26
     brne 3f
     cpi  r18, lo8(\off)
@@ -693,6 +693,10 @@ fz_q15_scale:
     brsh 4f
 3:  std  Z+\o, r1              /* else 0, no sign */
     std  Z+\o+1, r1
+.if \o2 >= 0
+    std  Z+\o2, r1
+    std  Z+\o2+1, r1
+.endif
     std  Y+\d, r1
     rjmp 5f
 4:  std  Y+\d, r27
@@ -1057,13 +1061,8 @@ fz_step_q15:
     std  Z+16, r1
     std  Z+17, r1
 50: FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
-    FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15
-    ldd  r27, Y+38             /* T_N2,RM in the band (no passing sign): LM too */
-    tst  r27
-    brne 58f
-    std  Z+16, r1
-    std  Z+17, r1
-58: movw r30, r12              /* depth */
+    FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15, 16   /* T_N2,RM in the band: LM too */
+    movw r30, r12              /* depth */
     ldd  r24, Z+17             /* depth_valid */
     tst  r24
     brne 51f
