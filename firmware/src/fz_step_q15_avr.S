@@ -23,13 +23,14 @@
 
 
 /*
- * AVR: fz_q15_scale() by hand (about half the cycles of the compiled C), as the macro FZ_SCALE
- * off, base: base + off (base Z unless given) points at the fz_q15_scale_t, v in r21:r18, q in
- * r25:r24; r18..r26, r0 are
- * clobbered, r1 is cleared. The clamp takes lo or hi by the sign of v when v is outside int16
- * and compares 16-bit words otherwise, w * pre keeps the low 16 bits (exact by construction),
- * add + w * mul accumulates in r25:r22 from four 8 x 8 products, and the 16-bit
- * w + hi16(...) saturates on signed overflow.
+ * FZ_SCALE off, base: fz_q15_scale() (about half the cycles of the compiled C). base + off (base
+ * Z unless given) points at the fz_q15_scale_t (RAM), v in r21:r18 -> q in r25:r24; r18..r26, r0
+ * clobbered, r1 cleared, base and r27 kept. The clamp takes lo or hi by the sign of v when v is
+ * outside int16 and compares 16-bit words otherwise, w * pre keeps the low 16 bits (exact by
+ * construction), add + w * mul accumulates in r25:r22 from four 8 x 8 products, and the 16-bit
+ * w + hi16(...) saturates on signed overflow. Cycles (counted): 74 for v within [lo, hi] (clamp
+ * 22, w * pre 13, the constants 12, the products 23, the sum 4), 65-77 on the other paths.
+ * fz_q15_scale: the C ABI (s r25:r24, v r23:r20 -> r25:r24), 3 + FZ_SCALE + ret.
  *
  * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first and
  * keeps a copy of e for the second scale (after a dropout the rate's on Y = the gap's map).
@@ -118,10 +119,12 @@ fz_q15_scale:
     FZ_SCALE 0
     ret
 .size fz_q15_scale, .-fz_q15_scale
-/* the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18 (kept in
- * r5:r2), the lost periods before this step r7:r6 (kept; then de goes through the map
+/* FZ_AXES gapoff: the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18
+ * (kept in r5:r2), the lost periods before this step r7:r6 (kept; then de goes through the map
  * gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
- * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered */
+ * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered besides the call-clobbered registers.
+ * Cycles (counted): 44 + two FZ_SCALE (192) with a previous e and no gap; after a dropout with a
+ * rate map + 30, + 7 per shift of it; without a previous e (de = 0) 37 + two FZ_SCALE */
 .macro FZ_AXES gapoff
     movw r30, r24              /* Z = c */
     movw r26, r22              /* X = s */
@@ -199,9 +202,10 @@ fz_q15_scale:
     movw r22, r24
     movw r24, r16
 .endm
-/* floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, v >> 1 for k = 2^13,
- * else the high word of v * 4k, from two products when the low byte of 4k is 0); r18..r23,
- * r30, r31, r0 clobbered, r1 cleared */
+/* FZ_OUT_SCALE: floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, v >> 1 for
+ * k = 2^13, else the high word of v * 4k, from two products when the low byte of 4k is 0);
+ * r18..r23, r30, r31, r0 clobbered, r1 cleared. Cycles (counted): 7 for k = 2^13 or 2^14, 26
+ * with two products, 36 with four */
 .macro FZ_OUT_SCALE
     cpi  r19, 0x20
     cpc  r18, r1
@@ -246,9 +250,13 @@ fz_q15_scale:
 .endm
 /* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
  * lookups before the output scales, RM in r5:r4, LM in r25:r24; LM = -RM, saturated, with
- * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of the C below, expanded in the step with
- * the lookups inline; gapoff: offset of the FPD's gap_de pointer in cfg; c r25:r24, s r23:r22, e r21:r18, gap
- * r7:r6. Z = c after FZ_AXES */
+ * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of fz_step_q15.c, expanded in the step with
+ * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg; c r25:r24,
+ * s r23:r22, e r21:r18, gap r7:r6. Z = c after FZ_AXES. Registers: those of FZ_AXES and of the
+ * lookup (under FZ_Q15_MESH_ONLY a call of fz_mesh_lookup_q15_ns, fz_mesh_avr.S, which keeps
+ * r2..r17, r28, r29). Cycles (counted, under FZ_Q15_MESH_ONLY): FZ_FPD1 FZ_AXES + 20 + the mesh
+ * lookup (its ret included); FZ_FPD2 mirrored FZ_AXES + 26 + the mesh lookup, two tables
+ * FZ_AXES + about 48 + two lookups */
 .macro FZ_FPD1 gapoff=0
     FZ_AXES \gapoff
     ldd  r18, Z+24             /* n_out, without FZ_FPD_Q15_MIRROR */
@@ -315,13 +323,15 @@ fz_q15_scale:
 .text
 
 /*
- * AVR: the same by hand, as the macro FZ_RATIO (expanded in the PWM stage for each of the two
- * cases). n in r25:r22, d in r21:r18 -> r25:r24; only the top three bytes of each are shifted
- * (the fourth cannot reach the top 16 bits for s <= 3); r0, r18..r27 are clobbered, r1
- * cleared; Z is kept (the PWM stage relies on it).
+ * FZ_RATIO: fz_ratio_q15() of fz_step_q15.c (expanded in the PWM stage for each of the two
+ * cases), on the knots fz_recip_q15 there. n in r25:r22, d in r21:r18 -> r25:r24; only the top
+ * three bytes of each are shifted (the fourth cannot reach the top 16 bits for s <= 3); r0,
+ * r18..r27 are clobbered, r1 cleared; Z is kept (the PWM stage relies on it). Cycles (counted):
+ * 56 + the normalisation (3 for s = 0, 11, 19, 24 for s = 1, 2, 3).
+ *
+ * FZ_SHL24: a <<= 1 and b <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 (6 cycles).
  */
 
-/* a <<= 1 and b <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 */
 .macro FZ_SHL24 a0, a1, a2, b0, b1, b2
     lsl  \a0
     rol  \a1
@@ -386,20 +396,24 @@ fz_q15_scale:
     ldi  r26, 0x00
     ldi  r27, 0x80
 63: movw r24, r26
-    movw r30, r18
 .endm
 
 /*
- * AVR: the whole PWM stage by hand, the macro FZ_PWM_STAGE expanded at the end of fz_step_q15():
+ * FZ_PWM_STAGE: fz_pwm_q15_stage() of fz_step_q15.c, expanded at the end of fz_step_q15():
  * pwm in Z (the right entry for right and left, offset 24, then the vertical one; the ldd
  * offsets of one entry reach 23), tn1 r23:r22, rm r21:r20, lm r19:r18, tz r17:r16 (only read),
- * out in Y (only read); r2..r12 are clobbered besides the call-clobbered registers. The thrusts are 24-bit (sums of two
- * int16); r10, r11, r12 hold SREG after 0 - t of right, left, vertical (its S bit is t > 0),
- * r4:r2 t_r, r9:r6 m_l, then r7:r6 r_l. The per-thruster steps are macros (FZ_COMMAND_Q28,
- * FZ_COMMAND_Q15, FZ_PULSE), with the offset of the entry from Z where they read it.
+ * out in Y (only read); r2..r12 are clobbered besides the call-clobbered registers. The thrusts
+ * are 24-bit (sums of two int16); r10, r11, r12 hold SREG after 0 - t of right, left, vertical
+ * (its S bit is t > 0), r4:r2 t_r, r9:r6 m_l, then r7:r6 r_l. The per-thruster steps are macros
+ * (FZ_COMMAND_Q28, FZ_COMMAND_Q15, FZ_PULSE), with the offset of the entry from Z where they
+ * read it. Cycles (counted): 361 with every thrust forward, above its zero band and no
+ * desaturation (sums and signs 29, three commands 75, three Q15 roundings 43, three pulses 156,
+ * the rest moves and stores); + 11 per reversed thrust, + 2 per reversed pulse; desaturation
+ * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15.
+ *
+ * FZ_MUL_UU: r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared; 18 cycles).
  */
 
-/* r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared) */
 .macro FZ_MUL_UU
     clr  r26
     mul  r18, r20
@@ -416,8 +430,9 @@ fz_q15_scale:
     adc  r25, r26
     clr  r1
 .endm
-/* m = |t| * modifier[t > 0 ? 0 : 1], t in r22:r20 -> r25:r22, |t| saturated to 65535
- * (t = 0 gives 0 with either modifier); Z = the entry; r18..r21, r26, r0 clobbered */
+/* FZ_COMMAND_Q28 o: m = |t| * modifier[t > 0 ? 0 : 1], t in r22:r20 -> r25:r22, |t| saturated
+ * to 65535 (t = 0 gives 0 with either modifier); Z = the entry; r18..r21, r26, r0 clobbered.
+ * Cycles (counted): 25 for t >= 0, 36 for t < 0 */
 .macro FZ_COMMAND_Q28 o
     ldd  r18, Z+\o
     ldd  r19, Z+\o+1
@@ -436,8 +451,9 @@ fz_q15_scale:
     ldi  r21, 0xFF
 1:  FZ_MUL_UU
 .endm
-/* r = m < 2^28 ? (m + 2^12) >> 13 : 2^15, m in r25:r22 -> r25:r24 (r23, r26 clobbered);
- * sat 0: m <= 2^28 is known, where the rounding alone gives at most 2^15 */
+/* FZ_COMMAND_Q15 sat: r = m < 2^28 ? (m + 2^12) >> 13 : 2^15, m in r25:r22 -> r25:r24 (r23, r26
+ * clobbered); sat 0: m <= 2^28 is known, where the rounding alone gives at most 2^15. Cycles
+ * (counted): 13 (sat 0), 17 (sat 1; 5 when saturated) */
 .macro FZ_COMMAND_Q15 sat
 .if \sat
     cpi  r25, 0x10
@@ -463,8 +479,9 @@ fz_q15_scale:
 32:
 .endif
 .endm
-/* pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered): q19 is
- * neutral below the zero band, else base[k] +- r * span[k] */
+/* FZ_PULSE o: pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered):
+ * q19 is neutral below the zero band, else base[k] +- r * span[k], then (q19 + 2^18) >> 19 from
+ * its high half. Cycles (counted): 52 forward, 54 reverse, 21-22 below the zero band */
 .macro FZ_PULSE o
     brtc 33f
     ldd  r24, Z+\o+4           /* zero_band[0] */
@@ -631,9 +648,18 @@ fz_q15_scale:
  * supervisor for e_d. The gap (blind_steps before this step, at most hold_steps) goes to the
  * distance and orientation FPD steps in r7:r6 (0 for depth), which map de with its rate map. The PWM
  * stage gets Y = out and Z = cfg->pwm.
+ *
+ * fz_step_q15: the C ABI (cfg r25:r24, s r23:r22, in r21:r20, out r19:r18 -> r25:r24; r2..r17,
+ * r28, r29 saved and restored, 72 cycles of push / pop). Cycles of an AVOID step, measured on
+ * the golden vectors of the shipped controller (mean; the step cut short after each stage under
+ * simavr): entry, NULL checks, saves, supervisor and e_d 108; distance FZ_AXES 206 (186-244), its
+ * lookup 268 (the call included), the output scale and e_psi 47; orientation FZ_AXES 209, its
+ * lookup and the negation 256, the two output scales 36; hysteresis 44; depth (error, FPD, lookup) 480, its output
+ * scale and trim 35; FZ_PWM_STAGE 371 (301-451); restores and return 46: 2,104 in all, of which
+ * the three lookups take about 750.
  */
 
-/* a -= b saturated to int32 (a in upper registers) */
+/* FZ_SUB_SAT: a -= b saturated to int32 (a in upper registers; 6 cycles, 11 when saturating) */
 .macro FZ_SUB_SAT a0, a1, a2, a3, b0, b1, b2, b3
     sub  \a0, \b0
     sbc  \a1, \b1
@@ -648,7 +674,8 @@ fz_q15_scale:
     subi \a3, 0x80
 1:
 .endm
-/* e_psi = psi_ref - psi_hat into e0..e3 (Z, r24..r27 clobbered) */
+/* FZ_E_PSI: e_psi = psi_ref - psi_hat into e0..e3 (in r13:r12, s in Y; Z, r24..r27 clobbered;
+ * 23 cycles) */
 .macro FZ_E_PSI e0, e1, e2, e3
     movw r30, r12
     ldd  r24, Z+4
@@ -665,7 +692,8 @@ fz_q15_scale:
  * sign at s (Y) + d, on and off constants with 0 < off <= on <= 32767 (so v = 0 never passes and
  * its sign need not be 0); a blocked output is cleared, and with o2 the output at out + o2 too
  * (LM follows RM's band). a = |v| and sg are formed once, by the sign of v. r18..r20, r26, r27,
- * Z clobbered. Cycles: 16 when v > 0 passes (a >= on), 19 when v < 0 does; 22-30 in the band */
+ * Z clobbered. Cycles (counted): 16 when v > 0 passes (a >= on), 19 when v < 0 does; 24-36
+ * otherwise */
 .macro FZ_HYST o, d, on, off, o2=-1
 .if (\off <= 0) || (\on < \off) || (\on > 32767)
 .error "FZ_HYST: needs 0 < off <= on <= 32767"
