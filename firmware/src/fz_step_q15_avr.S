@@ -407,8 +407,8 @@ fz_q15_scale:
  * (its S bit is t > 0), r4:r2 t_r, r9:r6 m_l, then r7:r6 r_l. The per-thruster steps are macros
  * (FZ_COMMAND_Q28, FZ_COMMAND_Q15, FZ_PULSE), with the offset of the entry from Z where they
  * read it. Cycles (counted): 361 with every thrust forward, above its zero band and no
- * desaturation (sums and signs 29, three commands 75, three Q15 roundings 43, three pulses 156,
- * the rest moves and stores); + 11 per reversed thrust, + 2 per reversed pulse; desaturation
+ * desaturation (sums and signs 29, three commands 78, three Q15 roundings 43, three pulses 153,
+ * the rest moves and stores); + 7 per reversed thrust, + 2 per reversed pulse; desaturation
  * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15.
  *
  * FZ_MUL_UU: r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared; 18 cycles).
@@ -432,13 +432,14 @@ fz_q15_scale:
 .endm
 /* FZ_COMMAND_Q28 o: m = |t| * modifier[t > 0 ? 0 : 1], t in r22:r20 -> r25:r22, |t| saturated
  * to 65535 (t = 0 gives 0 with either modifier); Z = the entry; r18..r21, r26, r0 clobbered.
- * Cycles (counted): 25 for t >= 0, 36 for t < 0 */
+ * Cycles (counted): 26 for t >= 0, 33 for t < 0 */
 .macro FZ_COMMAND_Q28 o
-    ldd  r18, Z+\o
-    ldd  r19, Z+\o+1
     tst  r22
-    brpl 1f
-    ldd  r18, Z+\o+2
+    brmi 2f
+    ldd  r18, Z+\o             /* t >= 0: modifier[0] (t = 0 gives 0 with it too) */
+    ldd  r19, Z+\o+1
+    rjmp 1f
+2:  ldd  r18, Z+\o+2           /* t < 0: modifier[1] */
     ldd  r19, Z+\o+3
     com  r22                   /* -t, 24 bits */
     com  r21
@@ -481,27 +482,10 @@ fz_q15_scale:
 .endm
 /* FZ_PULSE o: pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered):
  * q19 is neutral below the zero band, else base[k] +- r * span[k], then (q19 + 2^18) >> 19 from
- * its high half. Cycles (counted): 52 forward, 54 reverse, 21-22 below the zero band */
+ * its high half. Cycles (counted): 51 forward, 53 reverse, 23-24 below the zero band */
 .macro FZ_PULSE o
-    brtc 33f
-    ldd  r24, Z+\o+4           /* zero_band[0] */
-    ldd  r25, Z+\o+5
-    cp   r18, r24
-    cpc  r19, r25
-    brlo 35f
-    ldd  r20, Z+\o+16          /* span[0] */
-    ldd  r21, Z+\o+17
-    FZ_MUL_UU
-    ldd  r18, Z+\o+8           /* + base[0] */
-    ldd  r19, Z+\o+9
-    ldd  r20, Z+\o+10
-    ldd  r21, Z+\o+11
-    add  r22, r18
-    adc  r23, r19
-    adc  r24, r20
-    adc  r25, r21
-    rjmp 36f
-33: ldd  r24, Z+\o+6           /* zero_band[1] */
+    brts 33f
+    ldd  r24, Z+\o+6           /* reverse: zero_band[1] */
     ldd  r25, Z+\o+7
     cp   r18, r24
     cpc  r19, r25
@@ -521,6 +505,23 @@ fz_q15_scale:
     rjmp 36f
 35: ldd  r24, Z+\o+22          /* neutral: only bytes 2, 3 matter for the rounding */
     ldd  r25, Z+\o+23
+    rjmp 36f
+33: ldd  r24, Z+\o+4           /* forward: zero_band[0] */
+    ldd  r25, Z+\o+5
+    cp   r18, r24
+    cpc  r19, r25
+    brlo 35b
+    ldd  r20, Z+\o+16          /* span[0] */
+    ldd  r21, Z+\o+17
+    FZ_MUL_UU
+    ldd  r18, Z+\o+8           /* + base[0] */
+    ldd  r19, Z+\o+9
+    ldd  r20, Z+\o+10
+    ldd  r21, Z+\o+11
+    add  r22, r18
+    adc  r23, r19
+    adc  r24, r20
+    adc  r25, r21
 36: adiw r24, 4                /* (q19 + 2^18) >> 19 from the high half */
     lsr  r25
     ror  r24
