@@ -274,3 +274,31 @@ def test_no_gap_maps_rate_the_last_period(g, tmp_path):
     normal = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "normal")
     # the distance output differs from the generated configuration's after some dropouts
     assert [r[6] for r in asm.results] != [r[6] for r in normal.results]
+
+
+def test_hold_steps_zero_takes_no_gap_map(g, tmp_path):
+    """hold_steps 0 with the rate maps present (a hand-made configuration): a dropout of any length is
+    rated over the last period only (the gap is cut to 0, no map entry is read), the same in the
+    assembly (which keeps the map entry's offset, 13 (gap - 1), with a flag bit) and in -DFZ_NO_ASM."""
+    import numpy as np
+
+    if g.prefix != "openrov":
+        pytest.skip("the edit assumes the OpenROV files")
+
+    def edit(text):
+        old = "    10u, /* hold_steps */"
+        assert text.count(old) == 1
+        return text.replace(old, "    0u, /* hold_steps */")
+
+    rng = np.random.default_rng(13)
+    out = _dropout_vectors([(int(n), int(x)) for n, x in zip(rng.integers(1, 11, 30),
+                                                             rng.integers(-20000, 20001, 30))], rng)
+    gen = _variant(g, tmp_path, q15_edit=edit)
+    words = [v.words() for v in out]
+    asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
+    c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
+    assert set(asm.status) == {0}
+    assert asm.results == c.results
+    normal = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "normal")
+    # the outputs after a dropout differ from those of the generated configuration (its maps)
+    assert [r[:11] for r in asm.results] != [r[:11] for r in normal.results]

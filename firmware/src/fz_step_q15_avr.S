@@ -120,11 +120,11 @@ fz_q15_scale:
     ret
 .size fz_q15_scale, .-fz_q15_scale
 /* FZ_AXES gapoff: the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18
- * (kept in r5:r2), the lost periods before this step r7:r6 (kept; then de goes through the map
- * gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
+ * (kept in r5:r2), r7:r6 (kept) 0 or, after n lost periods, 0x8000 | 13 (n - 1): then de goes
+ * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
  * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered besides the call-clobbered registers.
- * Cycles (counted): 44 + two FZ_SCALE (192) with a previous e and no gap; after a dropout with a
- * rate map + 30, + 7 per shift of it; without a previous e (de = 0) 37 + two FZ_SCALE */
+ * Cycles (counted): 42 + two FZ_SCALE (190) with a previous e and no gap; after a dropout with a
+ * rate map + 21, + 7 per shift of it; without a previous e (de = 0) 37 + two FZ_SCALE */
 .macro FZ_AXES gapoff
     movw r30, r24              /* Z = c */
     movw r26, r22              /* X = s */
@@ -155,10 +155,8 @@ fz_q15_scale:
     mov  r20, r18
     mov  r21, r18
     subi r21, 0x80
-6:  cp   r6, r1                /* after a dropout (n = r7:r6 lost periods, at most hold_steps): */
-    cpc  r7, r1                /* the gap's rate map, gap_de[k][n - 1] */
-    brne 61f
-    rjmp 5f
+6:  sbrs r7, 7                 /* after a dropout (r7:r6 = 0x8000 | 13 (n - 1) for n lost */
+    rjmp 5f                    /* periods, at most hold_steps): the gap's map, gap_de[k][n - 1] */
 61: movw r28, r10              /* cfg (the step's r11:r10) */
     subi r28, lo8(-(\gapoff))
     sbci r29, hi8(-(\gapoff))
@@ -169,17 +167,9 @@ fz_q15_scale:
     cpc  r29, r1
     brne 66f
     rjmp 5f
-66:
-    movw r16, r6               /* Y += 13 (n - 1) */
-    subi r16, 1
-    sbc  r17, r1
-    ldi  r26, 13
-    mul  r17, r26
-    add  r29, r0
-    mul  r16, r26
-    add  r28, r0
-    adc  r29, r1
-    clr  r1
+66: add  r28, r6               /* Y += 13 (n - 1) */
+    adc  r29, r7
+    subi r29, 0x80
     ldd  r16, Y+12             /* d >>= shift (arithmetic) */
     andi r16, 31
     breq 63f
@@ -647,7 +637,8 @@ fz_q15_scale:
  * the controller outputs go to out at once (after their output scale, done here) and are read
  * back for the PWM stage, the mode goes to s->mode and out->mode. d_hat is kept from the
  * supervisor for e_d. The gap (blind_steps before this step, at most hold_steps) goes to the
- * distance and orientation FPD steps in r7:r6 (0 for depth), which map de with its rate map. The PWM
+ * distance and orientation FPD steps in r7:r6 as 0x8000 | 13 (gap - 1), the offset of the gap's
+ * entry in each rate map (0 without a gap, and for depth), which map de with it. The PWM
  * stage gets Y = out and Z = cfg->pwm.
  *
  * fz_step_q15: the C ABI (cfg r25:r24, s r23:r22, in r21:r20, out r19:r18 -> r25:r24; r2..r17,
@@ -811,8 +802,20 @@ fz_step_q15:
     ldd  r25, Z+1
     cp   r24, r26
     cpc  r25, r27
-    brsh 59f
+    brsh 92f
     movw r26, r24
+92: sbiw r26, 1                /* r7:r6 = 0x8000 | 13 (n - 1), the offset of the gap's map entry */
+    brcc 93f                   /* (below 2^15: the maps are in RAM) and the flag of a gap */
+    adiw r26, 1                /* n = 0 (hold_steps 0): no gap */
+    rjmp 59f
+93: ldi  r24, 13
+    mul  r27, r24
+    mov  r25, r0
+    mul  r26, r24
+    movw r26, r0
+    add  r27, r25
+    clr  r1
+    ori  r27, 0x80
 59: movw r6, r26
     ldd  r24, Y+15             /* e_d = d_hat - d_ref */
     ldd  r25, Y+16
