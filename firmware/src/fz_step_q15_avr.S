@@ -34,10 +34,11 @@
  *
  * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first and
  * keeps a copy of e for the second scale (after a dropout the rate's on Y = the gap's map).
- * FZ_FPD1 / FZ_FPD2 below are the C functions fz_fpd_q15_step1 / _step2 up to the output scale,
- * which the step does: the table inputs and the lookup (one for a mirrored pair, the joint one
- * for two independent outputs), expanded in the step with the lookup bodies of
- * fz_avr_lookup.h inline (no call, no saved register). They clobber r2..r7, r16, r17, r28, r29
+ * FZ_FPD1 / FZ_FPD2 below are the C functions fz_fpd_q15_step1 / _step2 of fz_step_q15.c up to
+ * the output scale, which the step does: the table inputs and the lookup (one for a mirrored
+ * pair, the joint one for two independent outputs), expanded in the step with the lookup
+ * macros of fz_avr_lookup.h (a uniform grid inline; a mesh, under FZ_Q15_MESH_ONLY, a call of
+ * fz_mesh_lookup_q15_ns, which saves no register). They clobber r2..r7, r16, r17, r28, r29
  * besides the call-clobbered registers.
  */
 
@@ -631,7 +632,7 @@ fz_q15_scale:
 .endm
 
 /*
- * AVR: the step itself by hand (the C above, the same results). All callee-saved registers are
+ * AVR: the step itself by hand (fz_step_q15() of fz_step_q15.c, the same results). All callee-saved registers are
  * saved here once, and the stages (FPD steps, lookups, PWM stage) are expanded in place. cfg is kept
  * in r11:r10, s in r9:r8 and in Y (restored after each FPD step), in in r13:r12, out in r15:r14;
  * the controller outputs go to out at once (after their output scale, done here) and are read
