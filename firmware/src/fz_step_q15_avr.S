@@ -397,9 +397,10 @@ fz_q15_scale:
  * are 24-bit (sums of two int16); r10, r11, r12 hold SREG after 0 - t of right, left, vertical
  * (its S bit is t > 0), r4:r2 t_r, r9:r6 m_l, then r7:r6 r_l. The per-thruster steps are macros
  * (FZ_COMMAND_Q28, FZ_COMMAND_Q15, FZ_PULSE), with the offset of the entry from Z where they
- * read it. Cycles (counted): 361 with every thrust forward, above its zero band and no
+ * read it. Cycles (counted): 358 with every thrust forward, above its zero band and no
  * desaturation (sums and signs 29, three commands 78, three Q15 roundings 43, three pulses 153,
- * the rest moves and stores); + 7 per reversed thrust, + 2 per reversed pulse; desaturation
+ * the rest moves and stores); + 7 per reversed left or right thrust, + 2 for a reversed vertical
+ * one (its command on 16 bits), + 2 per reversed pulse; desaturation
  * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15.
  *
  * FZ_MUL_UU: r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared; 18 cycles).
@@ -616,11 +617,18 @@ fz_q15_scale:
     std  Y+2, r24
     std  Y+3, r25
     adiw r30, 48               /* vertical: |T_z| <= 32768, no desaturation */
-    movw r20, r16
-    clr  r22
-    sbrc r17, 7
-    com  r22
-    FZ_COMMAND_Q28 0
+    movw r20, r16              /* FZ_COMMAND_Q28 on 16 bits: |T_z| needs no saturation */
+    tst  r21
+    brmi 2f
+    ldd  r18, Z+0              /* T_z >= 0: modifier[0] */
+    ldd  r19, Z+1
+    rjmp 1f
+2:  ldd  r18, Z+2              /* T_z < 0: modifier[1], |T_z| as uint16 (32768 for -32768) */
+    ldd  r19, Z+3
+    com  r21
+    neg  r20
+    sbci r21, 0xFF
+1:  FZ_MUL_UU
     FZ_COMMAND_Q15 1
     movw r18, r24
     std  Y+10, r24
