@@ -120,15 +120,13 @@ fz_q15_scale:
     FZ_SCALE 0
     ret
 .size fz_q15_scale, .-fz_q15_scale
-/* FZ_AXES gapoff: the table inputs of one FPD step: c r25:r24 (kept in Z), s r23:r22, e r21:r18
+/* FZ_AXES gapoff: the table inputs of one FPD step: c in Z (kept), s in X, e r21:r18
  * (kept in r5:r2), r7:r6 (kept) 0 or, after n lost periods, 0x8000 | 13 (n - 1): then de goes
  * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
  * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered besides the call-clobbered registers.
- * Cycles (counted): 42 + two FZ_SCALE (190) with a previous e and no gap; after a dropout with a
- * rate map + 21, + 7 per shift of it; without a previous e (de = 0) 37 + two FZ_SCALE */
+ * Cycles (counted): 40 + two FZ_SCALE (188) with a previous e and no gap; after a dropout with a
+ * rate map + 21, + 7 per shift of it; without a previous e (de = 0) 35 + two FZ_SCALE */
 .macro FZ_AXES gapoff
-    movw r30, r24              /* Z = c */
-    movw r26, r22              /* X = s */
     movw r2, r18               /* e, kept for qx */
     movw r4, r20
     ld   r22, X+               /* prev_e */
@@ -242,8 +240,8 @@ fz_q15_scale:
 /* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
  * lookups before the output scales, RM in r5:r4, LM in r25:r24; LM = -RM, saturated, with
  * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of fz_step_q15.c, expanded in the step with
- * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg; c r25:r24,
- * s r23:r22, e r21:r18, gap r7:r6. Z = c after FZ_AXES. Registers: those of FZ_AXES and of the
+ * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg; c in Z,
+ * s in X, e r21:r18, gap r7:r6; Z = c after FZ_AXES. Registers: those of FZ_AXES and of the
  * lookup (under FZ_Q15_MESH_ONLY a call of fz_mesh_lookup_q15_ns, fz_mesh_avr.S, which keeps
  * r2..r17, r28, r29). Cycles (counted, under FZ_Q15_MESH_ONLY): FZ_FPD1 FZ_AXES + 20 + the mesh
  * lookup (its ret included); FZ_FPD2 mirrored FZ_AXES + 26 + the mesh lookup, two tables
@@ -831,8 +829,8 @@ fz_step_q15:
     ldd  r26, Y+17
     ldd  r27, Y+18
     FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
-44: movw r24, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
-    movw r22, r28
+44: movw r30, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
+    movw r26, r28
     FZ_FPD1 189                /* gap_de[0] at cfg + 189 */
     movw r28, r8
     movw r30, r10
@@ -848,11 +846,11 @@ fz_step_q15:
     std  Z+13, r25
     FZ_E_PSI r18, r19, r20, r21
     ldi  r22, 5                /* &s->orientation */
-48: movw r24, r10              /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
-    adiw r24, 33               /* here with e_h, s->heading and no gap) */
-    add  r22, r28
-    mov  r23, r29
-    adc  r23, r1
+48: movw r30, r10              /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
+    adiw r30, 33               /* here with e_h, s->heading and no gap) */
+    movw r26, r28
+    add  r26, r22
+    adc  r27, r1
     FZ_FPD2 191                /* gap_de[1] at cfg + 191 */
     movw r28, r8
     movw r30, r10              /* the output scales: LM (r25:r24) */
@@ -1120,12 +1118,11 @@ fz_step_q15:
     FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
     clr  r6                    /* no gap for depth */
     clr  r7
-    movw r24, r10              /* &cfg->depth, &s->depth */
-    subi r24, lo8(-66)
-    sbci r25, hi8(-66)
-    movw r22, r28
-    subi r22, 0xF6
-    sbci r23, 0xFF
+    movw r30, r10              /* &cfg->depth, &s->depth */
+    subi r30, lo8(-66)
+    sbci r31, hi8(-66)
+    movw r26, r28
+    adiw r26, 10
     FZ_FPD1
     movw r28, r8
     movw r30, r10
