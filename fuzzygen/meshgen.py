@@ -123,7 +123,8 @@ def size_system(system: System, *, tolerance_us: float | None = None, tolerance:
                 tol = tolerance_pct / 100.0 * (out.universe.max - out.universe.min)
             designs, uniform = {}, {}
             for dt in kinds:
-                tries = [sizing.design_mesh(system, c, out, tol, b, dt, progress=progress, order=o)
+                tries = [sizing.design_mesh(system, c, out, tol, b, dt, progress=progress, order=o,
+                                            cycle_budget=sizing.DEFAULT_LOOKUP_CYCLES if dt == "q15" else None)
                          for o in orders]
                 met = [d for d in tries if d.met]
                 designs[dt] = min(met, key=lambda d: d.bytes) if met else min(tries, key=lambda d: d.stats.max)
@@ -175,7 +176,8 @@ def size_tables(system: System, c: Controller, progress: Callable[[str], None] |
             if d.met and bounded(d):
                 d15 = d
         if d15 is None:
-            d15 = sizing.design_mesh(system, c, out, tol, b, "q15", progress=progress, order=1, accept=bounded)
+            d15 = sizing.design_mesh(system, c, out, tol, b, "q15", progress=progress, order=1, accept=bounded,
+                                     cycle_budget=sizing.DEFAULT_LOOKUP_CYCLES)
         if first is None:
             first = d15.mesh
         d32 = sizing.measure(system, c, out, d15.mesh, "float32", tol)

@@ -665,9 +665,82 @@ class Design:
         return f"{self.controller.name}_{self.output.name}".lower()
 
 
-def _mesh_for(controller, out, pattern, sampler, span, order=1):
+# ----------------------------------------------------------------------------------------
+# Flat intervals and the ATmega2560's cycles
+# ----------------------------------------------------------------------------------------
+
+#: The ATmega2560 lookup's counted cycles (fz_mesh_avr.S): the longest path with both axes on
+#: a map of <= 8 bits and power-of-two widths, and what a wide map / another width adds.
+AVR_LOOKUP_CYCLES = 246
+AVR_WIDE_MAP_CYCLES = 8
+AVR_RECIP_CYCLES = (38, 34)      # first (x) axis, second (y) axis
+#: The cycle budget of one lookup when the YAML gives none (issue: <= 250 on the ATmega2560).
+DEFAULT_LOOKUP_CYCLES = 250
+
+
+def avr_lookup_cycles(ax: Q15Axis, ay: Q15Axis) -> int:
+    """The longest ATmega2560 path through ``fz_mesh_avr.S`` for these two axes (counted in its
+    comment blocks; a corner difference beyond int16 not included)."""
+    n = AVR_LOOKUP_CYCLES
+    for a, recip in ((ax, AVR_RECIP_CYCLES[0]), (ay, AVR_RECIP_CYCLES[1])):
+        n += AVR_WIDE_MAP_CYCLES if a.mbits > 8 else 0
+        n += recip if np.any(a.recip_c != 32768) else 0
+    return n
+
+
+def flat_intervals(controller: Controller, out: Variable, evaluate: Evaluate, axis: int,
+                   n: int = 33) -> np.ndarray:
+    """Per MF interval of the error (axis 0) or rate (axis 1) input: True where the surface does
+    not depend on that input there (checked on an n x 4n grid of the exact reference, the
+    interval's edges included). A mesh needs no node inside such an interval: linear triangles
+    reproduce a surface constant along one axis exactly from the interval's edge lines."""
+    va, vo = (controller.error, controller.rate) if axis == 0 else (controller.rate, controller.error)
+    m = mf_breakpoints(va)
+    o = np.linspace(vo.universe.min, vo.universe.max, 4 * n + 1)
+    o = np.unique(np.concatenate([o, mf_breakpoints(vo)]))
+    flat = np.zeros(m.size - 1, bool)
+    span = sampling.output_span(out)
+    for k in range(m.size - 1):
+        a = np.linspace(m[k], m[k + 1], n)
+        ga, go = np.meshgrid(a, o)
+        x, y = (ga, go) if axis == 0 else (go, ga)
+        v = evaluate(controller, x, y)[out.name]
+        flat[k] = bool(np.max(np.abs(v - v[:, :1])) <= 1e-12 * span)
+    return flat
+
+
+def fast_axis(nodes: np.ndarray, var: Variable, flat: np.ndarray, split: bool) -> np.ndarray:
+    """``nodes`` without the nodes inside a ``flat`` MF interval (one interval spans it: the
+    lookup there is bit-identical, with fewer bytes), and, with ``split``, such an interval of a
+    width that is not a power of two cut into power-of-two pieces (the largest first), so that
+    the AVR lookup takes no reciprocal multiply there (:func:`avr_lookup_cycles`). The pieces'
+    starts are multiples of the interval's own alignment: the map needs no more bits. Other
+    intervals keep their nodes: there the crease-aligned pattern decides (moving a node off it
+    costs far more error than the multiply costs cycles; README "Measured")."""
+    mf = to_counts(mf_breakpoints(var), var)
+    u = to_counts(nodes, var)
+    k = np.clip(np.searchsorted(mf, u, side="right") - 1, 0, mf.size - 2)
+    inside = (u > mf[k]) & (u < mf[k + 1])
+    u = u[~(inside & flat[k])]
+    extra = []
+    for j in np.nonzero(flat)[0] if split else []:
+        a, w = int(mf[j]), int(mf[j + 1] - mf[j])
+        while w & (w - 1):
+            p = 1 << (w.bit_length() - 1)
+            a += p
+            w -= p
+            extra.append(a)
+    u = np.unique(np.concatenate([u, np.array(extra, dtype=np.int64)]))
+    lo, hi = var.universe.min, var.universe.max
+    return lo + u.astype(np.float64) * ((hi - lo) / 65536.0)
+
+
+def _mesh_for(controller, out, pattern, sampler, span, order=1, layout=None):
     xb = axis_from_pattern(controller.error, pattern, order)
     yb = axis_from_pattern(controller.rate, pattern, order)
+    if layout is not None:       # (flat error intervals, flat rate intervals, split)
+        xb = fast_axis(xb, controller.error, layout[0], layout[2])
+        yb = fast_axis(yb, controller.rate, layout[1], layout[2])
     vals = sampler.grid(xb, yb)[out.name]
     diag = union_jack(xb[::order], yb[::order], controller.error, controller.rate)
     return Mesh(xb, yb, vals, diag, span, order), None
@@ -720,7 +793,7 @@ def design_mesh(system: System, controller: Controller, out: Variable, tolerance
                 budget: int, dtype: str = "q15", evaluate: Evaluate = fast_evaluate,
                 progress: Callable[[str], None] | None = None, max_steps: int = 200,
                 margin: float = 0.95, batch: float = 0.97, order: int = 1,
-                accept: Callable[[Design], bool] | None = None) -> Design:
+                accept: Callable[[Design], bool] | None = None, cycle_budget: int | None = None) -> Design:
     """Greedy symmetric refinement of the mesh pattern until the tolerance or the budget.
 
     Each step bisects every relative interval of the pattern whose error is within ``batch``
@@ -731,6 +804,10 @@ def design_mesh(system: System, controller: Controller, out: Variable, tolerance
     refinement would exceed ``budget`` bytes, the last one measured (``met = False``).
     ``accept``: a further test a measured mesh must pass (e.g. its bound over the domain within
     the tolerance); a mesh that fails it counts as not met and the search goes on.
+    Order 1: no node lies inside an MF interval where the surface does not depend on that input
+    (:func:`flat_intervals`, :func:`fast_axis`); with a ``cycle_budget`` (ATmega2560 cycles per
+    lookup) such an interval is also cut into power-of-two widths when the counted cycles of the
+    lookup (:func:`avr_lookup_cycles`) would exceed the budget otherwise.
     """
     t0 = time.perf_counter()
     span = sampling.output_span(out)
@@ -740,11 +817,19 @@ def design_mesh(system: System, controller: Controller, out: Variable, tolerance
     pattern = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
     trace: list[tuple[int, int, float]] = []
     slack = q15_bound(span) * (1.0 if order == 1 else 1.5) if dtype == "q15" else 0.0
+    layout = None
+    if order == 1:
+        fx, fy = flat_intervals(controller, out, evaluate, 0), flat_intervals(controller, out, evaluate, 1)
+        layout = (fx, fy, False)
+        if cycle_budget is not None and (fx.any() or fy.any()):
+            m0 = _mesh_for(controller, out, pattern, sampler, span, order, layout)[0]
+            if avr_lookup_cycles(q15_axis(m0.ex, controller.error), q15_axis(m0.ey, controller.rate)) > cycle_budget:
+                layout = (fx, fy, True)
     target = margin * tolerance
     last: tuple[Mesh, np.ndarray] | None = None
     result: Design | None = None
     for _ in range(max_steps):
-        mesh, _ = _mesh_for(controller, out, pattern, sampler, span, order)
+        mesh, _ = _mesh_for(controller, out, pattern, sampler, span, order, layout)
         if mesh_bytes(mesh, controller, dtype) > budget:
             break
         # the cells' own centre / diagonal points join the training points of this step
@@ -786,7 +871,8 @@ def design_mesh(system: System, controller: Controller, out: Variable, tolerance
         if last is None:
             from .errors import FuzzygenError
 
-            coarse = _mesh_for(controller, out, np.array([0.0, 0.25, 0.5, 0.75, 1.0]), sampler, span, order)[0]
+            coarse = _mesh_for(controller, out, np.array([0.0, 0.25, 0.5, 0.75, 1.0]), sampler, span, order,
+                               layout)[0]
             raise FuzzygenError(f"{controller.name}.{out.name}: a budget of {budget} bytes does not hold even "
                                 f"the coarsest mesh ({mesh_bytes(coarse, controller, dtype)} bytes as {dtype})")
         result = measure(system, controller, out, last[0], dtype, tolerance, t0, evaluate)

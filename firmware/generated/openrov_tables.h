@@ -14,7 +14,7 @@
  *
  * surface                   grid  float32 bound        Q15 bound            Q15 check max
  * ---------------------------------------------------------------------------------------
- * distance.T_N1          81x41 mesh  0.00179 (0.804 us)   0.00196 (0.88 us)    0.00182 (0.817 us)
+ * distance.T_N1          45x41 mesh  0.00179 (0.804 us)   0.00196 (0.88 us)    0.00182 (0.817 us)
  * orientation.T_N2_RM    73x73 mesh  0.0018 (0.811 us)    0.00191 (0.858 us)   0.00178 (0.803 us)
  * orientation.T_N2_LM    73x73 mesh  0.0018 (0.811 us)    0.00191 (0.858 us)   0.00178 (0.803 us)
  * depth.T_z              73x73 mesh  0.0031 (2.79 us)     0.00325 (2.93 us)    0.00307 (2.76 us)
@@ -43,10 +43,10 @@ extern "C" {
 #define FZ_OPENROV_SHA256 "6caecfcf599640ea51400b5a4f486db25354eb27328cc6a30b0354775f316a73"
 #define FZ_OPENROV_PERIOD_S 0.200000003f
 
-/* distance.T_N1: table scheme "mesh", 81 x 41 nodes (a crease-aligned triangle mesh, fz_mesh.h);
- * x = e_d [-1, 1], y = de_d [-1, 1] normalised; 15294 bytes as float32, 8752 bytes as Q15.
+/* distance.T_N1: table scheme "mesh", 45 x 41 nodes (a crease-aligned triangle mesh, fz_mesh.h);
+ * x = e_d [-1, 1], y = de_d [-1, 1] normalised; 8922 bytes as float32, 5512 bytes as Q15.
  * Max error (bound over the domain): float32 0.00179 (0.804 us), Q15 0.00196 (0.88 us). */
-#define FZ_OPENROV_DISTANCE_T_N1_NX 81u
+#define FZ_OPENROV_DISTANCE_T_N1_NX 45u
 #define FZ_OPENROV_DISTANCE_T_N1_NY 41u
 #define FZ_OPENROV_DISTANCE_T_N1_MAX_ERR_F32 0.00178599998f
 #define FZ_OPENROV_DISTANCE_T_N1_MAX_ERR_Q15 0.00195654994f
