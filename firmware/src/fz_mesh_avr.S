@@ -78,15 +78,15 @@
     sbc  \uH, \tB
     lpm  \tA, Z+               /* pmul */
     lpm  \tB, Z+
-    bst  \tB, 7                /* T: recip != 32768 */
-    andi \tB, 0x7F
-    mul  \uH, \tA              /* d' = d * pmul, the low word, over d */
+    sbrc \tB, 7                /* recip != 32768: out of line */
+    rjmp 7f
+    mul  \uH, \tA              /* s = d' = d * pmul, the low word, over d (d' < 32768) */
     mov  \uH, r0
     mul  \uL, \tB
     add  \uH, r0
     mul  \uL, \tA
     add  \uH, r1
-    mov  \uL, r0               /* s = d' (a power-of-two width: d' < 32768) */
+    mov  \uL, r0
 .if \first
     lpm  r18, Z+               /* off */
     lpm  r25, Z+
@@ -96,9 +96,7 @@
     add  r18, \tA
     adc  r25, \tB
 .endif
-    brtc 8f
-    rjmp 7f                    /* (out of reach of brts) */
-8:
+9:
     .subsection 1
 5:  mul  \uL, \mm              /* mbits 9 .. 15: bucket = uH p + hi(uL p), p = 2^(mbits - 8) */
     mov  \tt, r1
@@ -111,7 +109,80 @@
     clr  r1
     adc  r31, r1
     rjmp 6b
-7:  lpm  r0, Z+                /* recip in r31:r30: s = (d' * recip) >> 15 */
+7:  cpi  \tB, 0x81             /* pmul 0x8100: shift 7 (width 129 .. 255, d < 256) */
+    breq 10f
+    cpi  \tA, 0x80             /* pmul 0x8080: shift 8 (width 257 .. 511, d < 512) */
+    cpc  \tB, \tA
+    brne 11f
+.if \first                     /* s = (d * recip) >> 8 = (d' * recip) >> 15 (d' = d << 7) */
+    lpm  r18, Z+               /* off */
+    lpm  r25, Z+
+.else
+    lpm  \tA, Z+
+    lpm  \tB, Z+
+    add  r18, \tA
+    adc  r25, \tB
+.endif
+    lpm  r0, Z+                /* recip in r31:r30 */
+    lpm  r31, Z
+    mov  r30, r0
+    mul  \uL, r30              /* bytes 1, 2 of dL recip + (dH recip << 8) in uH, r1 */
+    bst  \uH, 0                /* T = dH (0 or 1) */
+    mov  \uH, r1
+    mul  \uL, r31
+    add  \uH, r0
+    clr  \uL                   /* (clr keeps C) */
+    adc  r1, \uL
+    brtc 1f
+    add  \uH, r30
+    adc  r1, r31
+1:  mov  \uL, \uH
+    mov  \uH, r1
+    rjmp 9b
+10:
+.if \first                     /* s = (d * recip) >> 7 = (d' * recip) >> 15 (d' = d << 8, uH = 0) */
+    lpm  r18, Z+               /* off */
+    lpm  r25, Z+
+.else
+    lpm  \tA, Z+
+    lpm  \tB, Z+
+    add  r18, \tA
+    adc  r25, \tB
+.endif
+    lpm  r0, Z+                /* recip in r31:r30 */
+    lpm  r31, Z
+    mov  r30, r0
+    mul  \uL, r30              /* dL recip in r1, uH, T (bit 7 of byte 0) */
+    bst  r0, 7
+    mov  \uH, r1
+    mul  \uL, r31
+    add  \uH, r0
+    clr  r30                   /* (clr keeps C) */
+    adc  r1, r30
+    lsl  \uH                   /* >> 7 */
+    rol  r1
+    bld  \uH, 0
+    mov  \uL, \uH
+    mov  \uH, r1
+    rjmp 9b
+11: andi \tB, 0x7F             /* any other width: d' = d * pmul, then s = (d' recip) >> 15 */
+    mul  \uH, \tA
+    mov  \uH, r0
+    mul  \uL, \tB
+    add  \uH, r0
+    mul  \uL, \tA
+    add  \uH, r1
+    mov  \uL, r0
+.if \first
+    lpm  r18, Z+               /* off */
+    lpm  r25, Z+
+.else
+    lpm  \tA, Z+
+    lpm  \tB, Z+
+    add  r18, \tA
+    adc  r25, \tB
+.endif
+    lpm  r0, Z+                /* recip in r31:r30: s = (d' * recip) >> 15 */
     lpm  r31, Z
     mov  r30, r0
 .if \first
@@ -139,7 +210,7 @@
 .if \first
     pop  r19
 .endif
-    rjmp 8b
+    rjmp 9b
     .subsection 0
 .endm
 
