@@ -669,22 +669,28 @@ class Design:
 # Flat intervals and the ATmega2560's cycles
 # ----------------------------------------------------------------------------------------
 
-#: The ATmega2560 lookup's counted cycles (fz_mesh_avr.S): the longest path with both axes on
-#: a map of <= 8 bits and power-of-two widths, and what a wide map / another width adds.
-AVR_LOOKUP_CYCLES = 246
+#: The ATmega2560 lookup's counted cycles (the comment blocks of fz_mesh_avr.S): the longest path
+#: with both axes on a map of <= 8 bits and power-of-two widths, what a wider map adds, and what
+#: a width that is not a power of two adds: shift 7 (129 .. 255 counts), shift 8 (257 .. 511),
+#: any other (first axis, second axis).
+AVR_LOOKUP_CYCLES = 242
 AVR_WIDE_MAP_CYCLES = 8
-AVR_RECIP_CYCLES = (38, 34)      # first (x) axis, second (y) axis
+AVR_SHIFT7_CYCLES = 16
+AVR_SHIFT8_CYCLES = 19
+AVR_RECIP_CYCLES = (44, 40)
 #: The cycle budget of one lookup when the YAML gives none (issue: <= 250 on the ATmega2560).
 DEFAULT_LOOKUP_CYCLES = 250
 
 
 def avr_lookup_cycles(ax: Q15Axis, ay: Q15Axis) -> int:
     """The longest ATmega2560 path through ``fz_mesh_avr.S`` for these two axes (counted in its
-    comment blocks; a corner difference beyond int16 not included)."""
+    comment blocks; a corner difference beyond int16, about 8 more, not included)."""
     n = AVR_LOOKUP_CYCLES
-    for a, recip in ((ax, AVR_RECIP_CYCLES[0]), (ay, AVR_RECIP_CYCLES[1])):
+    for a, other in ((ax, AVR_RECIP_CYCLES[0]), (ay, AVR_RECIP_CYCLES[1])):
         n += AVR_WIDE_MAP_CYCLES if a.mbits > 8 else 0
-        n += recip if np.any(a.recip_c != 32768) else 0
+        odd = a.recip_c.astype(np.int64) != 32768
+        sh = a.shift.astype(np.int64)[odd]
+        n += max([0] + [AVR_SHIFT7_CYCLES if k == 7 else AVR_SHIFT8_CYCLES if k == 8 else other for k in set(sh.tolist())])
     return n
 
 

@@ -24,6 +24,8 @@ RANDOM_SEED = 20261221
 SYNTH_SEED = 1313
 # Held-out for the call-clobbered lookup body (fixed before that body was written, used nowhere else)
 HELDOUT_SEED = 13250213
+# The short-width paths (shift 7 / 8) on both axes: fixed before those paths were written
+SHORT_SEED = 20261222
 
 
 @pytest.fixture(scope="module")
@@ -205,7 +207,7 @@ def _render(text: str, sym: str, ax: sizing.Q15Axis, ay: sizing.Q15Axis, diag: n
     return text[:a] + arrays + "\n" + struct + text[mm.end():], view
 
 
-def _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng):
+def _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng, extra=()):
     k, m = _meshes(g)[0]
     sym = g.surfaces[k]
     ny, nx = m.data.shape
@@ -228,6 +230,7 @@ def _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng):
     for i in np.flatnonzero(np.diff(sx) < 256)[:40]:
         for _ in range(5):
             probes.append((k, int(rng.integers(sx[i], sx[i + 1])) - 32768, int(rng.integers(0, 65536)) - 32768))
+    probes += [(k, int(x), int(y)) for x, y in extra]
     run = _run(g, p, probes, g.surfaces)
     expect = [int(synth.lookup(np.array([x]), np.array([y]))[0]) for _, x, y in probes]
     bad = [(pr, r, e) for pr, r, e in zip(probes, run.lookups, expect) if r != e]
@@ -296,6 +299,46 @@ def test_fast_only_images_leave_out_the_portable_mesh_lookup(g, tmp_path):
     proc = subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DFZ_TABLE_FORMAT=2", "-DFZ_MESH_FAST_ONLY", "-fsyntax-only",
                            f"-I{fw / 'include'}", f"-I{tmp_path}", str(p)], capture_output=True, text=True)
     assert proc.returncode != 0 and "without the fast flag: build without FZ_MESH_FAST_ONLY" in proc.stderr
+
+
+def _short_axis(rng, n_int: int, mbits: int) -> sizing.Q15Axis:
+    """A fast axis (every breakpoint a bucket edge) whose intervals are mostly 129 .. 511 counts
+    wide (the assembly's shift-7 and shift-8 paths), the rest wide and of any width."""
+    q = 1 << (16 - mbits)
+    n_short = (2 * n_int) // 3
+    short = rng.choice([c for c in range(129, 512) if c % q == 0 and c & (c - 1)], size=n_short)
+    rest = 65536 - int(short.sum())
+    k = np.ones(n_int - n_short, dtype=np.int64)
+    extra = rng.choice(k.size, size=rest // q - k.size, p=rng.dirichlet(np.full(k.size, 0.5)))
+    np.add.at(k, extra, 1)
+    w = np.concatenate([short, k * q])
+    rng.shuffle(w)
+    return _axis_of(np.concatenate([[0], np.cumsum(w)]).astype(np.int64), mbits)
+
+
+def test_synthetic_mesh_short_widths(g, tmp_path):
+    """Widths of shift 7 (129 .. 255 counts) and 8 (257 .. 511), which the assembly turns into a
+    fraction with two multiplies, on both axes (10-bit maps): every d of two cells of each kind
+    per axis, besides the probes of the other synthetic meshes."""
+    k, m = _meshes(g)[0]
+    ny, nx = m.data.shape
+    rng = np.random.default_rng(SHORT_SEED)
+    ax_x, ax_y = _short_axis(rng, nx - 1, 10), _short_axis(rng, ny - 1, 10)
+    for a in (ax_x, ax_y):
+        odd = a.recip != 32768
+        assert np.any(odd & (a.shift == 7)) and np.any(odd & (a.shift == 8))
+    hx, hy = rng.random(nx - 1) < 0.5, rng.random(ny - 1) < 0.5
+    diag = hx[None, :] != hy[:, None]
+    extra = []
+    for a, axis in ((ax_x, 0), (ax_y, 1)):
+        st = np.append(a.start.astype(np.int64), 65536)
+        for sh in (7, 8):   # every d of two such cells per axis, the other input random
+            for i in np.flatnonzero((a.recip != 32768) & (a.shift == sh))[:2]:
+                u = np.arange(st[i], st[i + 1]) - 32768
+                o = rng.integers(-32768, 32768, size=u.size)
+                extra += list(zip(u, o) if axis == 0 else zip(o, u))
+    view = _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng, extra)
+    assert view["fast"] == 0x83, "the assembly must take this mesh"
 
 
 def test_fraction_never_needs_the_clamp():

@@ -288,3 +288,50 @@ def test_fast_only_refuses_meshes_without_the_fast_flag(sized, system, tmp_path)
     assert (proc.returncode != 0) == bool(slow), proc.stderr
     if slow:
         assert "without the fast flag: build without FZ_MESH_FAST_ONLY" in proc.stderr
+
+
+# Held-out points for the flat-interval checks (fixed before fast_axis was written)
+FLAT_SEED = 20261223
+
+
+def test_flat_intervals_carry_no_nodes_and_look_up_the_same(system):
+    """The distance surface does not depend on e_d where N or P is 1 alone (its shoulders): the
+    sizer puts no node inside those MF intervals, cuts them into power-of-two widths for the
+    ATmega2560's cycle budget, and the Q15 lookup there is bit-identical to a mesh that keeps
+    nodes inside (held-out random inputs)."""
+    c = system.controllers["distance"]
+    out = c.outputs[0]
+    fx = sizing.flat_intervals(c, out, sizing.fast_evaluate, 0)
+    fy = sizing.flat_intervals(c, out, sizing.fast_evaluate, 1)
+    assert fx.any() and not fy.all()
+    rng = np.random.default_rng(FLAT_SEED)
+    mf = sizing.mf_breakpoints(c.error)
+    for k in np.flatnonzero(fx):
+        d = rng.uniform(-1.0, 1.0, 400)
+        a = sizing.fast_evaluate(c, rng.uniform(mf[k], mf[k + 1], 400), d)[out.name]
+        b = sizing.fast_evaluate(c, rng.uniform(mf[k], mf[k + 1], 400), d)[out.name]
+        assert np.allclose(a, b, rtol=0, atol=1e-12)
+    tol = meshgen.resolve_tolerance(system, c, out, None, None)
+    design = sizing.design_mesh(system, c, out, tol, 16384, "q15", cycle_budget=sizing.DEFAULT_LOOKUP_CYCLES)
+    m = design.mesh
+    u, mu = sizing.to_counts(m.xb, c.error), sizing.to_counts(mf, c.error)
+    for k in np.flatnonzero(fx):
+        piece = np.diff(u[(u >= mu[k]) & (u <= mu[k + 1])])
+        assert piece.size <= 4 and np.all(piece & (piece - 1) == 0), piece
+    ax = sizing.q15_axis(m.xb, c.error)
+    for k in np.flatnonzero(fx):    # no reciprocal multiply there
+        st = ax.start.astype(np.int64)
+        assert np.all(ax.recip_c[(st >= mu[k]) & (st < mu[k + 1])] == 32768)
+    # the same mesh with 15 more nodes inside every flat interval
+    inner = [np.linspace(mf[k], mf[k + 1], 17)[1:-1] for k in np.flatnonzero(fx)]
+    xb = np.unique(np.concatenate([m.xb, sizing.snap(np.concatenate(inner), c.error)]))
+    full = sizing.Mesh(xb, m.yb, sizing.fast_evaluate(c, *np.meshgrid(xb, m.yb))[out.name],
+                       sizing.union_jack(xb, m.yb, c.error, c.rate), m.span, 1)
+    tq, tf = sizing.mesh_table_q15(m, c), sizing.mesh_table_q15(full, c)
+    for k in np.flatnonzero(fx):
+        qx = rng.integers(mu[k], mu[k + 1], 4000) - 32768
+        qy = rng.integers(-32768, 32768, 4000)
+        assert np.array_equal(tq.lookup(qx, qy), tf.lookup(qx, qy))
+    # and the cycles: counted for this layout against the same nodes without the cut
+    plain = sizing.q15_axis(sizing.fast_axis(m.xb, c.error, fx, False), c.error)
+    assert sizing.avr_lookup_cycles(ax, tq.y) < sizing.avr_lookup_cycles(plain, tq.y)
