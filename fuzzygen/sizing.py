@@ -21,6 +21,9 @@ Two table schemes are served by the C core:
     greedily where the error is largest (bisecting the worst relative interval and its
     mirror). When the two inputs have MF grids of different shape the diagonals no longer
     line up with the creases, but the scheme stays valid (it just converges slower).
+    An MF interval where the surface does not depend on that input gets no node inside
+    (:func:`flat_intervals`, :func:`fast_axis`), and power-of-two widths when the ATmega2560
+    lookup's counted cycles (:func:`avr_lookup_cycles`) would exceed the cycle budget otherwise.
 
 Cell index: per axis an O(1) coarse uniform map (``2^mbits`` buckets, each holding the cell
 that contains its left edge; a short forward scan finishes) or, without the map, an

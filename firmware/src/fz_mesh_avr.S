@@ -16,7 +16,9 @@
  * every breakpoint is a bucket edge); one pointer Z = seg + 8 i then reads start, pmul, off
  * (and recip): d = u - start, d' = d (pmul & 0x7FFF) (the low word: d < 2^(shift + 1)), s = d'
  * when pmul bit 15 is clear (a power-of-two width), else min((d' recip) >> 15, 32768) out of
- * line. off (the data offset i or j nx, bit 15 the axis's half of the diagonal bit) is summed
+ * line: for shift 7 and 8 (widths 129 .. 255, 257 .. 511 counts: d < 512) as (d recip) >> 7 or
+ * >> 8 straight from d (the same value, d' being d << (15 - shift); two multiplies), for any
+ * other width through d' and the 16 x 16 product. off (the data offset i or j nx, bit 15 the axis's half of the diagonal bit) is summed
  * over the two axes in r25:r18: bit 15 of the sum is the cell's diagonal bit (i + j nx < 2^15).
  *
  * The triangle and the cycle counts: at fz_mesh_lookup_q15 below.
@@ -53,8 +55,10 @@
  * tt a free register other than mm, u in uH:uL (biased count) -> the Q15 fraction in uH:uL;
  * first: the interval's off field into r25:r18 (hi:lo), else added to it (through tA, tB); tA,
  * tB, tt, Z, r0, r1 clobbered. The first axis keeps r19 and r24 (the y axis's mmul and the flags).
- * Cycles, counted: 57 (first axis) / 59 (second) for mbits <= 8 and a power-of-two width;
- * mbits > 8: + 8; a width that is not a power of two: + 34 (first axis + 38: r19 saved).
+ * Cycles, counted: 55 (first axis) / 57 (second) for mbits <= 8 and a power-of-two width;
+ * mbits > 8: + 8; a width that is not a power of two: shift 7 + 16, shift 8 + 18 (d < 256) or
+ * + 19, any other + 40 (first axis + 44: r19 saved). fuzzygen.sizing.avr_lookup_cycles holds
+ * these figures (the sizer's cycle budget).
  */
 .macro FZ_MESH_AXIS uL, uH, mm, tt, tA, tB, wide, first
     sbrc r24, \wide
@@ -253,11 +257,11 @@
  * where the unsigned view of a negative base differs, is dropped). A corner difference that
  * overflows int16 is the 17-bit difference d -+ 2^16, corrected by -+ w << 16 afterwards.
  *
- * Cycles, counted (mbits <= 8, power-of-two widths): entry 11, the axes 57 + 59, the triangle
+ * Cycles, counted (mbits <= 8, power-of-two widths): entry 11, the axes 55 + 57, the triangle
  * 108 .. 119: the diagonal bit, data pointer and nx 12, the choice 4 (main diagonal, s >= t),
  * 5 (s < t), 9 (anti-diagonal, near) or 10 (far); the corners 22 / 22 / 23 / 29 (the far one
  * negates s); the differences 9, the jump to the products 2 (not from the far triangle), the
- * products 48, the end with the return 11: 235 .. 246 in all, the C ABI's and the step's alike
+ * products 48, the end with the return 11: 231 .. 242 in all, the C ABI's and the step's alike
  * (simavr, tests/test_mesh_avr.py; benchmarks/bench_mcu.py). A 17-bit difference adds about 8.
  */
     .section .text.fz_mesh_lookup_q15, "ax", @progbits
