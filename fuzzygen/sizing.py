@@ -693,7 +693,8 @@ def avr_lookup_cycles(ax: Q15Axis, ay: Q15Axis) -> int:
         n += AVR_WIDE_MAP_CYCLES if a.mbits > 8 else 0
         odd = a.recip_c.astype(np.int64) != 32768
         sh = a.shift.astype(np.int64)[odd]
-        n += max([0] + [AVR_SHIFT7_CYCLES if k == 7 else AVR_SHIFT8_CYCLES if k == 8 else other for k in set(sh.tolist())])
+        cost = {7: AVR_SHIFT7_CYCLES, 8: AVR_SHIFT8_CYCLES}
+        n += max([0] + [cost.get(k, other) for k in set(sh.tolist())])
     return n
 
 
