@@ -26,6 +26,8 @@ SYNTH_SEED = 1313
 HELDOUT_SEED = 13250213
 # The short-width paths (shift 7 / 8) on both axes: fixed before those paths were written
 SHORT_SEED = 20261222
+# The cells probed for the counted cycles (fixed before the probes were run)
+CYCLES_SEED = 5
 
 
 @pytest.fixture(scope="module")
@@ -339,6 +341,32 @@ def test_synthetic_mesh_short_widths(g, tmp_path):
                 extra += list(zip(u, o) if axis == 0 else zip(o, u))
     view = _synthetic_run(g, tmp_path, ax_x, ax_y, diag, rng, extra)
     assert view["fast"] == 0x83, "the assembly must take this mesh"
+
+
+def test_counted_cycles_bound_every_lookup(g):
+    """sizing.avr_lookup_cycles (the sizer's cycle model, the counts in fz_mesh_avr.S) is not
+    exceeded on any of 4,680 probes per shipped mesh at 1 %, 30 %, 60 % and 99 % of every error
+    interval, in random rate cells on both triangles (simavr cycles, call overhead removed)."""
+    rng = np.random.default_rng(CYCLES_SEED)
+    probes = []
+    for k, m in _meshes(g):
+        sx = np.append(m.x.start.astype(np.int64), 65536)
+        sy = np.append(m.y.start.astype(np.int64), 65536)
+        for i in range(sx.size - 1):
+            for f in (0.99, 0.6, 0.3, 0.01):
+                x = int(sx[i] + f * (sx[i + 1] - sx[i]))
+                for j in rng.integers(0, sy.size - 1, 6):
+                    for gy in (0.02, 0.98, 0.5):
+                        probes.append((k, x - 32768, int(sy[j] + gy * (sy[j + 1] - sy[j])) - 32768))
+    cycles: dict[int, list[int]] = {}
+    for a in range(0, len(probes), 4000):
+        r = avr.run(g.generated_c, [g.vectors[0].words()], probes[a:a + 4000], g.surfaces)
+        assert len(r.cycles_lookup) == len(probes[a:a + 4000])
+        for (k, _, _), c in zip(probes[a:a + 4000], r.cycles_lookup):
+            cycles.setdefault(k, []).append(c)
+    for k, m in _meshes(g):
+        counted = sizing.avr_lookup_cycles(m.x, m.y)
+        assert max(cycles[k]) <= counted, (g.surfaces[k], max(cycles[k]), counted)
 
 
 def test_fraction_never_needs_the_clamp():
