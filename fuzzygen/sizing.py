@@ -701,9 +701,11 @@ def avr_lookup_cycles(ax: Q15Axis, ay: Q15Axis) -> int:
 def flat_intervals(controller: Controller, out: Variable, evaluate: Evaluate, axis: int,
                    n: int = 33) -> np.ndarray:
     """Per MF interval of the error (axis 0) or rate (axis 1) input: True where the surface does
-    not depend on that input there (checked on an n x 4n grid of the exact reference, the
-    interval's edges included). A mesh needs no node inside such an interval: linear triangles
-    reproduce a surface constant along one axis exactly from the interval's edge lines."""
+    not depend on that input there: every term of the input is constant on the interval (8n + 1
+    points; between MF breakpoints the piecewise-linear terms are linear, so that is exact for
+    them) and the exact reference is constant along it on an n x 4n grid, the interval's edges
+    included. A mesh needs no node inside such an interval: linear triangles reproduce a surface
+    constant along one axis exactly from the interval's edge lines."""
     va, vo = (controller.error, controller.rate) if axis == 0 else (controller.rate, controller.error)
     m = mf_breakpoints(va)
     o = np.linspace(vo.universe.min, vo.universe.max, 4 * n + 1)
@@ -711,6 +713,9 @@ def flat_intervals(controller: Controller, out: Variable, evaluate: Evaluate, ax
     flat = np.zeros(m.size - 1, bool)
     span = sampling.output_span(out)
     for k in range(m.size - 1):
+        z = np.linspace(m[k], m[k + 1], 8 * n + 1)
+        if any(np.ptp(reference.membership(t.mf, z)) != 0.0 for t in va.terms):
+            continue
         a = np.linspace(m[k], m[k + 1], n)
         ga, go = np.meshgrid(a, o)
         x, y = (ga, go) if axis == 0 else (go, ga)
