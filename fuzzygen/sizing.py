@@ -701,9 +701,10 @@ def avr_lookup_cycles(ax: Q15Axis, ay: Q15Axis) -> int:
 def flat_intervals(controller: Controller, out: Variable, evaluate: Evaluate, axis: int,
                    n: int = 33) -> np.ndarray:
     """Per MF interval of the error (axis 0) or rate (axis 1) input: True where the surface does
-    not depend on that input there: every term of the input is constant on the interval (8n + 1
-    points; between MF breakpoints the piecewise-linear terms are linear, so that is exact for
-    them) and the exact reference is constant along it on an n x 4n grid, the interval's edges
+    not depend on that input there: every term of the input, as the reference reads it (its
+    values on the sampled universe, interpolated), is constant on the interval (checked on every
+    universe point inside it and 8n + 1 more: exact, the interpolant being linear in between),
+    and the exact reference is constant along it on an n x 4n grid, the interval's edges
     included. A mesh needs no node inside such an interval: linear triangles reproduce a surface
     constant along one axis exactly from the interval's edge lines."""
     va, vo = (controller.error, controller.rate) if axis == 0 else (controller.rate, controller.error)
@@ -712,9 +713,12 @@ def flat_intervals(controller: Controller, out: Variable, evaluate: Evaluate, ax
     o = np.unique(np.concatenate([o, mf_breakpoints(vo)]))
     flat = np.zeros(m.size - 1, bool)
     span = sampling.output_span(out)
+    uni = reference.universe_array(va)
     for k in range(m.size - 1):
+        # as the reference reads a term: its values on the sampled universe, interpolated
         z = np.linspace(m[k], m[k + 1], 8 * n + 1)
-        if any(np.ptp(reference.membership(t.mf, z)) != 0.0 for t in va.terms):
+        z = np.unique(np.concatenate([z, uni[(uni > m[k]) & (uni < m[k + 1])]]))
+        if any(np.ptp(np.interp(z, uni, reference.membership(t.mf, uni))) != 0.0 for t in va.terms):
             continue
         a = np.linspace(m[k], m[k + 1], n)
         ga, go = np.meshgrid(a, o)
