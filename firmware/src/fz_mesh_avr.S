@@ -16,7 +16,9 @@
  * every breakpoint is a bucket edge); one pointer Z = seg + 8 i then reads start, pmul, off
  * (and recip): d = u - start, d' = d (pmul & 0x7FFF) (the low word: d < 2^(shift + 1)), s = d'
  * when pmul bit 15 is clear (a power-of-two width), else min((d' recip) >> 15, 32768) out of
- * line. off (the data offset i or j nx, bit 15 the axis's half of the diagonal bit) is summed
+ * line: for shift 7 and 8 (widths 129 .. 255, 257 .. 511 counts: d < 512) as (d recip) >> 7 or
+ * >> 8 straight from d (the same value, d' being d << (15 - shift); two multiplies), for any
+ * other width through d' and the 16 x 16 product. off (the data offset i or j nx, bit 15 the axis's half of the diagonal bit) is summed
  * over the two axes in r25:r18: bit 15 of the sum is the cell's diagonal bit (i + j nx < 2^15).
  *
  * The triangle and the cycle counts: at fz_mesh_lookup_q15 below.
@@ -53,8 +55,10 @@
  * tt a free register other than mm, u in uH:uL (biased count) -> the Q15 fraction in uH:uL;
  * first: the interval's off field into r25:r18 (hi:lo), else added to it (through tA, tB); tA,
  * tB, tt, Z, r0, r1 clobbered. The first axis keeps r19 and r24 (the y axis's mmul and the flags).
- * Cycles, counted: 57 (first axis) / 59 (second) for mbits <= 8 and a power-of-two width;
- * mbits > 8: + 8; a width that is not a power of two: + 34 (first axis + 38: r19 saved).
+ * Cycles, counted: 55 (first axis) / 57 (second) for mbits <= 8 and a power-of-two width;
+ * mbits > 8: + 8; a width that is not a power of two: shift 7 + 16, shift 8 + 18 (d < 256) or
+ * + 19, any other + 40 (first axis + 44: r19 saved). fuzzygen.sizing.avr_lookup_cycles holds
+ * these figures (the sizer's cycle budget).
  */
 .macro FZ_MESH_AXIS uL, uH, mm, tt, tA, tB, wide, first
     sbrc r24, \wide
@@ -78,15 +82,15 @@
     sbc  \uH, \tB
     lpm  \tA, Z+               /* pmul */
     lpm  \tB, Z+
-    bst  \tB, 7                /* T: recip != 32768 */
-    andi \tB, 0x7F
-    mul  \uH, \tA              /* d' = d * pmul, the low word, over d */
+    sbrc \tB, 7                /* recip != 32768: out of line */
+    rjmp 7f
+    mul  \uH, \tA              /* s = d' = d * pmul, the low word, over d (d' < 32768) */
     mov  \uH, r0
     mul  \uL, \tB
     add  \uH, r0
     mul  \uL, \tA
     add  \uH, r1
-    mov  \uL, r0               /* s = d' (a power-of-two width: d' < 32768) */
+    mov  \uL, r0
 .if \first
     lpm  r18, Z+               /* off */
     lpm  r25, Z+
@@ -96,9 +100,7 @@
     add  r18, \tA
     adc  r25, \tB
 .endif
-    brtc 8f
-    rjmp 7f                    /* (out of reach of brts) */
-8:
+9:
     .subsection 1
 5:  mul  \uL, \mm              /* mbits 9 .. 15: bucket = uH p + hi(uL p), p = 2^(mbits - 8) */
     mov  \tt, r1
@@ -111,7 +113,80 @@
     clr  r1
     adc  r31, r1
     rjmp 6b
-7:  lpm  r0, Z+                /* recip in r31:r30: s = (d' * recip) >> 15 */
+7:  cpi  \tB, 0x81             /* pmul 0x8100: shift 7 (width 129 .. 255, d < 256) */
+    breq 10f
+    cpi  \tA, 0x80             /* pmul 0x8080: shift 8 (width 257 .. 511, d < 512) */
+    cpc  \tB, \tA
+    brne 11f
+.if \first                     /* s = (d * recip) >> 8 = (d' * recip) >> 15 (d' = d << 7) */
+    lpm  r18, Z+               /* off */
+    lpm  r25, Z+
+.else
+    lpm  \tA, Z+
+    lpm  \tB, Z+
+    add  r18, \tA
+    adc  r25, \tB
+.endif
+    lpm  r0, Z+                /* recip in r31:r30 */
+    lpm  r31, Z
+    mov  r30, r0
+    mul  \uL, r30              /* bytes 1, 2 of dL recip + (dH recip << 8) in uH, r1 */
+    bst  \uH, 0                /* T = dH (0 or 1) */
+    mov  \uH, r1
+    mul  \uL, r31
+    add  \uH, r0
+    clr  \uL                   /* (clr keeps C) */
+    adc  r1, \uL
+    brtc 1f
+    add  \uH, r30
+    adc  r1, r31
+1:  mov  \uL, \uH
+    mov  \uH, r1
+    rjmp 9b
+10:
+.if \first                     /* s = (d * recip) >> 7 = (d' * recip) >> 15 (d' = d << 8, uH = 0) */
+    lpm  r18, Z+               /* off */
+    lpm  r25, Z+
+.else
+    lpm  \tA, Z+
+    lpm  \tB, Z+
+    add  r18, \tA
+    adc  r25, \tB
+.endif
+    lpm  r0, Z+                /* recip in r31:r30 */
+    lpm  r31, Z
+    mov  r30, r0
+    mul  \uL, r30              /* dL recip in r1, uH, T (bit 7 of byte 0) */
+    bst  r0, 7
+    mov  \uH, r1
+    mul  \uL, r31
+    add  \uH, r0
+    clr  r30                   /* (clr keeps C) */
+    adc  r1, r30
+    lsl  \uH                   /* >> 7 */
+    rol  r1
+    bld  \uH, 0
+    mov  \uL, \uH
+    mov  \uH, r1
+    rjmp 9b
+11: andi \tB, 0x7F             /* any other width: d' = d * pmul, then s = (d' recip) >> 15 */
+    mul  \uH, \tA
+    mov  \uH, r0
+    mul  \uL, \tB
+    add  \uH, r0
+    mul  \uL, \tA
+    add  \uH, r1
+    mov  \uL, r0
+.if \first
+    lpm  r18, Z+               /* off */
+    lpm  r25, Z+
+.else
+    lpm  \tA, Z+
+    lpm  \tB, Z+
+    add  r18, \tA
+    adc  r25, \tB
+.endif
+    lpm  r0, Z+                /* recip in r31:r30: s = (d' * recip) >> 15 */
     lpm  r31, Z
     mov  r30, r0
 .if \first
@@ -139,7 +214,7 @@
 .if \first
     pop  r19
 .endif
-    rjmp 8b
+    rjmp 9b
     .subsection 0
 .endm
 
@@ -182,11 +257,11 @@
  * where the unsigned view of a negative base differs, is dropped). A corner difference that
  * overflows int16 is the 17-bit difference d -+ 2^16, corrected by -+ w << 16 afterwards.
  *
- * Cycles, counted (mbits <= 8, power-of-two widths): entry 11, the axes 57 + 59, the triangle
+ * Cycles, counted (mbits <= 8, power-of-two widths): entry 11, the axes 55 + 57, the triangle
  * 108 .. 119: the diagonal bit, data pointer and nx 12, the choice 4 (main diagonal, s >= t),
  * 5 (s < t), 9 (anti-diagonal, near) or 10 (far); the corners 22 / 22 / 23 / 29 (the far one
  * negates s); the differences 9, the jump to the products 2 (not from the far triangle), the
- * products 48, the end with the return 11: 235 .. 246 in all, the C ABI's and the step's alike
+ * products 48, the end with the return 11: 231 .. 242 in all, the C ABI's and the step's alike
  * (simavr, tests/test_mesh_avr.py; benchmarks/bench_mcu.py). A 17-bit difference adds about 8.
  */
     .section .text.fz_mesh_lookup_q15, "ax", @progbits
