@@ -121,6 +121,21 @@ _FAST_BLOCK = 1536
 _SEGMENT_ELEMENTS = 131072
 #: points per block of the mom / som / lom chain path (per point a few (terms x slots) arrays)
 _MAXIMA_BLOCK = 1536
+#: Points x universe samples per block of the output membership on the universe when only its
+#: trapezoid sums are needed (centroid on the segment path): two such float64 arrays stay in a
+#: 512 kB L2 cache.
+_MEMBERSHIP_ELEMENTS = 24576
+#: Points per call of the centroid segment path (its crossing bookkeeping is O(points x slots)).
+_SEGMENT_CENTROID_BLOCK = 8192
+#: A term whose positive cuts form more runs of consecutive points than this is applied to
+#: every point of a block (points are sorted by their set of firing terms first, so a term
+#: usually fires on a few runs).
+_MAX_RUNS = 16
+#: Bisector: a cumulative area within rounding of half at a universe point where the output
+#: membership is f > 0 moves the answer by at most (rounding / f) whichever segment skfuzzy's
+#: sums pick; the segment path keeps such points when that is below this fraction of the
+#: output range (else the general path, summed as skfuzzy sums, decides them).
+_BISECTOR_TIE_SHIFT = 1e-12
 
 
 # ----------------------------------------------------------------------------------------
@@ -605,12 +620,25 @@ class _OutputVar:
             return self._general(cuts)
         if self.chain is None:
             P = cuts.shape[1]
-            block = max(64, _SEGMENT_ELEMENTS // self.n)
+            # Points sorted by their set of firing terms: a term then fires on a few runs of
+            # points, and the output membership is built from the firing terms only.
+            perm = self._by_firing_terms(cuts)
+            if perm is not None:
+                cuts = cuts[:, perm]
+            if self.method == "centroid":
+                block = _SEGMENT_CENTROID_BLOCK
+            else:
+                block = max(64, _SEGMENT_ELEMENTS // self.n)
             if P <= block:
-                return self._segmented(cuts)
+                res = self._segmented(cuts)
+            else:
+                res = np.empty(P)
+                for start in range(0, P, block):
+                    res[start:start + block] = self._segmented(cuts[:, start:start + block])
+            if perm is None:
+                return res
             out = np.empty(P)
-            for start in range(0, P, block):
-                out[start:start + block] = self._segmented(cuts[:, start:start + block])
+            out[perm] = res
             return out
         # The fast path works on (rows x points) arrays; numpy is much faster while such
         # temporaries stay small (about 100 kB), so it runs on blocks of points.
@@ -632,18 +660,68 @@ class _OutputVar:
         """The output membership F on the universe (points x n) and skfuzzy's extra points:
         Z (points x slots) sorted per point, de-duplicated and without universe points, +inf
         after the last one (``fin`` marks the finite ones)."""
+        F = self._output_membership(cuts)
+        Z, fin = self._crossings(cuts)
+        return F, Z, fin
+
+    @staticmethod
+    def _by_firing_terms(cuts: np.ndarray) -> np.ndarray | None:
+        """A stable order of the points grouping equal sets of terms with a positive cut, or
+        None when it would not help (one term, more than 62 terms, or already grouped)."""
+        T, P = cuts.shape
+        if T < 2 or T > 62 or P < 2:
+            return None
+        key = ((cuts > 0) * (np.int64(1) << np.arange(T, dtype=np.int64))[:, None]).sum(axis=0)
+        if np.all(key[1:] >= key[:-1]):
+            return None
+        return np.argsort(key, kind="stable")
+
+    def _output_membership(self, cuts: np.ndarray) -> np.ndarray:
+        """The output membership on the universe, F = max(0, max_t min(cut_t, mf_t)) (points x
+        n), as skfuzzy computes it. Only the terms' supports (elsewhere mf <= 0) and the points
+        where their cut is positive (elsewhere min(cut, mf) <= 0) are visited: the max is the
+        same, bit for bit."""
         P = cuts.shape[1]
-        T, n, x = self.m.shape[0], self.n, self.x
-        # Output membership on the universe: max(0, max_t min(cut_t, mf_t)), in skfuzzy's ops.
-        # (only where the term is positive: elsewhere min(cut, 0) does not raise the max)
+        n = self.n
         F = np.zeros((P, n))
         tmp = np.empty((P, n))
         for t, (lo, hi) in enumerate(self.support):
-            g = tmp[:, :hi - lo]
-            np.minimum(cuts[t][:, None], self.m[t, lo:hi], out=g)
-            np.maximum(F[:, lo:hi], g, out=F[:, lo:hi])
-        Z, fin = self._crossings(cuts)
-        return F, Z, fin
+            if hi <= lo:
+                continue
+            c = cuts[t]
+            pos = c > 0
+            edges = np.flatnonzero(pos[1:] != pos[:-1]) + 1
+            if edges.size > 2 * _MAX_RUNS:
+                runs = [(0, P)]
+            else:
+                b = [0] + edges.tolist() + [P]
+                first = bool(pos[0]) if P else False
+                runs = list(zip(b[0 if first else 1::2], b[1 if first else 2::2]))
+            m = self.m[t, lo:hi]
+            for s0, s1 in runs:
+                g = tmp[s0:s1, :hi - lo]
+                np.minimum(c[s0:s1, None], m, out=g)
+                np.maximum(F[s0:s1, lo:hi], g, out=F[s0:s1, lo:hi])
+        return F
+
+    def _membership_at(self, cuts: np.ndarray, rows: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """F[rows, j] of :meth:`_output_membership` for index pairs, without F (the same
+        max of the same mins)."""
+        f = np.zeros(rows.size)
+        for t in range(self.m.shape[0]):
+            np.maximum(f, np.minimum(cuts[t, rows], self.m[t, j]), out=f)
+        return f
+
+    def _trapezoid_sums(self, cuts: np.ndarray) -> np.ndarray:
+        """Area and first moment about x[0] of the output membership on the universe, by the
+        trapezoid rule (points x 2), built in blocks that stay in cache."""
+        P = cuts.shape[1]
+        block = max(16, _MEMBERSHIP_ELEMENTS // self.n)
+        sums = np.empty((P, 2))
+        for start in range(0, P, block):
+            F = self._output_membership(cuts[:, start:start + block])
+            np.matmul(F, self._trapezoid_weights, out=sums[start:start + block])
+        return sums
 
     def _crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``."""
@@ -741,7 +819,13 @@ class _OutputVar:
         """
         P = cuts.shape[1]
         T, n, x = self.m.shape[0], self.n, self.x
-        F, Z, fin = self._knots(cuts)
+        method = self.method
+        if method == "centroid":
+            # only the trapezoid sums of F and F at the ends of segments with extra points
+            F = None
+            Z, fin = self._crossings(cuts)
+        else:
+            F, Z, fin = self._knots(cuts)
         rows, cols = np.nonzero(fin)
         z = Z[rows, cols]
         j = np.searchsorted(x, z, side="right") - 1
@@ -756,7 +840,6 @@ class _OutputVar:
         for t in range(T):
             u = np.interp(z, x, self.m[t], left=0.0, right=0.0)
             np.maximum(fz, np.minimum(cuts[t, rows], u), out=fz)
-        method = self.method
         if method in ("mom", "som", "lom"):
             top = F.max(axis=1)
             if rows.size:
@@ -783,7 +866,10 @@ class _OutputVar:
                 same_prev[1:] = (rows[1:] == rows[:-1]) & (j[1:] == j[:-1])
             last = np.ones(z.size, dtype=bool)
             last[:-1] = ~same_prev[1:]
-            fj, fj1 = F[rows, j], F[rows, j + 1]
+            if F is None:
+                fj, fj1 = self._membership_at(cuts, rows, j), self._membership_at(cuts, rows, j + 1)
+            else:
+                fj, fj1 = F[rows, j], F[rows, j + 1]
             ax = np.where(same_prev, np.roll(z, 1), x[j]) - x0
             ay = np.where(same_prev, np.roll(fz, 1), fj)
             bx = z - x0
@@ -795,7 +881,7 @@ class _OutputVar:
             tail_area = 0.5 * (xb - lz) * (lf + l1)
             chord_area = 0.5 * (xb - xa) * (l0 + l1)
             if method == "centroid":
-                sums = F @ self._trapezoid_weights
+                sums = self._trapezoid_sums(cuts)
                 area, moment = sums[:, 0].copy(), sums[:, 1].copy()
                 tail_mom = (xb - lz) ** 2 * (lf + 2.0 * l1) / 6.0 + lz * tail_area
                 chord_mom = (xb - xa) ** 2 * (l0 + 2.0 * l1) / 6.0 + xa * chord_area
