@@ -125,8 +125,12 @@ _MAXIMA_BLOCK = 1536
 #: trapezoid sums are needed (centroid on the segment path): two such float64 arrays stay in a
 #: 512 kB L2 cache.
 _MEMBERSHIP_ELEMENTS = 24576
-#: Points per call of the centroid segment path (its crossing bookkeeping is O(points x slots)).
+#: Points per call of the centroid / bisector segment path (no points x universe arrays
+#: beyond cache-sized blocks; its crossing bookkeeping is O(points x slots)).
 _SEGMENT_CENTROID_BLOCK = 8192
+#: Segments per block of the bisector's half-area search (cumulative areas at block ends by
+#: one product with fixed weights, then the running sum inside one block).
+_AREA_BLOCK = 16
 #: A term whose positive cuts form more runs of consecutive points than this is applied to
 #: every point of a block (points are sorted by their set of firing terms first, so a term
 #: usually fires on a few runs).
@@ -598,6 +602,14 @@ class _OutputVar:
         W[:-1, 1] += d * d / 6.0 + 0.5 * xs[:-1] * d
         W[1:, 1] += d * d / 3.0 + 0.5 * xs[:-1] * d
         self._trapezoid_weights = W
+        self.x_search = _Searcher([x])
+        # column b: trapezoid weights from x[0] to x[min((b + 1) B, n - 1)] (bisector)
+        ends = np.minimum(np.arange(1, -(-(n - 1) // _AREA_BLOCK) + 1) * _AREA_BLOCK, n - 1)
+        Wb = np.zeros((n, ends.size))
+        for b, e in enumerate(ends):
+            Wb[:e, b] += 0.5 * d[:e]
+            Wb[1:e + 1, b] += 0.5 * d[:e]
+        self._block_area_weights = Wb
 
     @staticmethod
     def _parse_method(method: str, label: str) -> str:
@@ -625,7 +637,7 @@ class _OutputVar:
             perm = self._by_firing_terms(cuts)
             if perm is not None:
                 cuts = cuts[:, perm]
-            if self.method == "centroid":
+            if self.method in ("centroid", "bisector"):
                 block = _SEGMENT_CENTROID_BLOCK
             else:
                 block = max(64, _SEGMENT_ELEMENTS // self.n)
@@ -676,41 +688,93 @@ class _OutputVar:
             return None
         return np.argsort(key, kind="stable")
 
-    def _output_membership(self, cuts: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _firing_runs(cuts: np.ndarray) -> list[list[tuple[int, int]]]:
+        """Per term, the runs [s, e) of consecutive points where its cut is positive (all
+        points as one run when there are more than :data:`_MAX_RUNS`)."""
+        P = cuts.shape[1]
+        runs = []
+        pos = cuts > 0
+        for t in range(cuts.shape[0]):
+            edges = np.flatnonzero(pos[t, 1:] != pos[t, :-1]) + 1
+            if edges.size > 2 * _MAX_RUNS:
+                runs.append([(0, P)])
+                continue
+            b = [0] + edges.tolist() + [P]
+            first = bool(pos[t, 0]) if P else False
+            runs.append(list(zip(b[0 if first else 1::2], b[1 if first else 2::2])))
+        return runs
+
+    def _output_membership(self, cuts: np.ndarray, runs=None, start: int = 0) -> np.ndarray:
         """The output membership on the universe, F = max(0, max_t min(cut_t, mf_t)) (points x
         n), as skfuzzy computes it. Only the terms' supports (elsewhere mf <= 0) and the points
         where their cut is positive (elsewhere min(cut, mf) <= 0) are visited: the max is the
-        same, bit for bit."""
+        same, bit for bit. ``runs`` (from :meth:`_firing_runs` of a larger array whose points
+        ``start:`` these are) saves finding them again."""
         P = cuts.shape[1]
         n = self.n
         F = np.zeros((P, n))
         tmp = np.empty((P, n))
+        if runs is None:
+            runs, start = self._firing_runs(cuts), 0
+        stop = start + P
         for t, (lo, hi) in enumerate(self.support):
             if hi <= lo:
                 continue
             c = cuts[t]
-            pos = c > 0
-            edges = np.flatnonzero(pos[1:] != pos[:-1]) + 1
-            if edges.size > 2 * _MAX_RUNS:
-                runs = [(0, P)]
-            else:
-                b = [0] + edges.tolist() + [P]
-                first = bool(pos[0]) if P else False
-                runs = list(zip(b[0 if first else 1::2], b[1 if first else 2::2]))
             m = self.m[t, lo:hi]
-            for s0, s1 in runs:
+            for s0, s1 in runs[t]:
+                if s1 <= start or s0 >= stop:
+                    continue
+                s0, s1 = max(s0, start) - start, min(s1, stop) - start
                 g = tmp[s0:s1, :hi - lo]
                 np.minimum(c[s0:s1, None], m, out=g)
                 np.maximum(F[s0:s1, lo:hi], g, out=F[s0:s1, lo:hi])
         return F
 
     def _membership_at(self, cuts: np.ndarray, rows: np.ndarray, j: np.ndarray) -> np.ndarray:
-        """F[rows, j] of :meth:`_output_membership` for index pairs, without F (the same
-        max of the same mins)."""
-        f = np.zeros(rows.size)
+        """F[rows, j] of :meth:`_output_membership` for index arrays (broadcast), without F
+        (the same max of the same mins)."""
+        f = np.zeros(np.broadcast_shapes(np.shape(rows), np.shape(j)))
         for t in range(self.m.shape[0]):
             np.maximum(f, np.minimum(cuts[t, rows], self.m[t, j]), out=f)
         return f
+
+    def _segment_memberships(self, cuts: np.ndarray, rows: np.ndarray, j: np.ndarray,
+                             z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For points ``rows`` and universe segments ``j`` (0 <= j <= n - 2) holding ``z``
+        (x[j] <= z < x[j+1]): the output membership at x[j], at x[j+1] and at z, as skfuzzy
+        computes them (max(0, max_t min(cut_t, mf_t)) with ``np.interp``'s formula
+        ``slope * (z - x[j]) + mf[j]`` at z), bit for bit."""
+        f0 = np.zeros(rows.size)
+        f1 = np.zeros(rows.size)
+        fz = np.zeros(rows.size)
+        if rows.size == 0:
+            return f0, f1, fz
+        dz = z - self.x[j]
+        for t in range(self.m.shape[0]):
+            c = cuts[t, rows]
+            m0 = self.m[t, j]
+            np.maximum(f0, np.minimum(c, m0), out=f0)
+            np.maximum(f1, np.minimum(c, self.m[t, j + 1]), out=f1)
+            u = self.slopes[t, j] * dz
+            u += m0
+            np.maximum(fz, np.minimum(c, u, out=u), out=fz)
+        return f0, f1, fz
+
+    def _block_areas(self, cuts: np.ndarray) -> np.ndarray:
+        """Trapezoid areas of the output membership on the universe from x[0] to the end of
+        each block of :data:`_AREA_BLOCK` segments (points x blocks; the last one is the total),
+        built in blocks of points that stay in cache."""
+        P = cuts.shape[1]
+        W = self._block_area_weights
+        block = max(16, _MEMBERSHIP_ELEMENTS // self.n)
+        out = np.empty((P, W.shape[1]))
+        runs = self._firing_runs(cuts)
+        for start in range(0, P, block):
+            F = self._output_membership(cuts[:, start:start + block], runs, start)
+            np.matmul(F, W, out=out[start:start + block])
+        return out
 
     def _trapezoid_sums(self, cuts: np.ndarray) -> np.ndarray:
         """Area and first moment about x[0] of the output membership on the universe, by the
@@ -718,8 +782,9 @@ class _OutputVar:
         P = cuts.shape[1]
         block = max(16, _MEMBERSHIP_ELEMENTS // self.n)
         sums = np.empty((P, 2))
+        runs = self._firing_runs(cuts)
         for start in range(0, P, block):
-            F = self._output_membership(cuts[:, start:start + block])
+            F = self._output_membership(cuts[:, start:start + block], runs, start)
             np.matmul(F, self._trapezoid_weights, out=sums[start:start + block])
         return sums
 
@@ -738,7 +803,8 @@ class _OutputVar:
         Z.sort(axis=1)
         fin = np.isfinite(Z)
         if fin.any():
-            j = np.searchsorted(x, np.where(fin, Z, x[0]), side="right") - 1
+            j = self.x_search.search(np.zeros(Z.shape[0], dtype=np.intp), np.where(fin, Z, x[0]),
+                                     "right") - 1
             on_grid = fin & (j >= 0) & (x[np.clip(j, 0, n - 1)] == Z)
             dup = np.zeros_like(fin)
             dup[:, 1:] = fin[:, 1:] & (Z[:, 1:] == Z[:, :-1])
@@ -820,15 +886,15 @@ class _OutputVar:
         P = cuts.shape[1]
         T, n, x = self.m.shape[0], self.n, self.x
         method = self.method
-        if method == "centroid":
-            # only the trapezoid sums of F and F at the ends of segments with extra points
+        if method in ("centroid", "bisector"):
+            # only sums of F and F at a few universe points per point (from the terms)
             F = None
             Z, fin = self._crossings(cuts)
         else:
             F, Z, fin = self._knots(cuts)
         rows, cols = np.nonzero(fin)
         z = Z[rows, cols]
-        j = np.searchsorted(x, z, side="right") - 1
+        j = self.x_search.search1(0, z, "right") - 1
         out_of_range = (j < 0) | (j > n - 2)
         fallback = np.zeros(P, dtype=bool)
         if out_of_range.any():
@@ -836,10 +902,7 @@ class _OutputVar:
         if fallback.any():
             keep = ~fallback[rows]
             rows, z, j = rows[keep], z[keep], j[keep]
-        fz = np.zeros(z.size)
-        for t in range(T):
-            u = np.interp(z, x, self.m[t], left=0.0, right=0.0)
-            np.maximum(fz, np.minimum(cuts[t, rows], u), out=fz)
+        fj, fj1, fz = self._segment_memberships(cuts, rows, j, z)
         if method in ("mom", "som", "lom"):
             top = F.max(axis=1)
             if rows.size:
@@ -866,10 +929,6 @@ class _OutputVar:
                 same_prev[1:] = (rows[1:] == rows[:-1]) & (j[1:] == j[:-1])
             last = np.ones(z.size, dtype=bool)
             last[:-1] = ~same_prev[1:]
-            if F is None:
-                fj, fj1 = self._membership_at(cuts, rows, j), self._membership_at(cuts, rows, j + 1)
-            else:
-                fj, fj1 = F[rows, j], F[rows, j + 1]
             ax = np.where(same_prev, np.roll(z, 1), x[j]) - x0
             ay = np.where(same_prev, np.roll(fz, 1), fj)
             bx = z - x0
@@ -893,57 +952,103 @@ class _OutputVar:
             else:
                 tail = np.zeros(z.size)
                 tail[last] = tail_area
-                res = self._bisector_segments(F, rows, j, z, fz, d_area, last, tail, chord_area, fallback)
+                res = self._bisector_segments(cuts, rows, j, z, fz, d_area, last, tail, chord_area,
+                                              fallback)
         if fallback.any():
             res[fallback] = self._general(cuts[:, fallback])
         return res
 
-    def _bisector_segments(self, F, rows, j, z, fz, d_area, last, tail, chord_area, fallback) -> np.ndarray:
+    def _bisector_segments(self, cuts, rows, j, z, fz, d_area, last, tail, chord_area, fallback) -> np.ndarray:
         """skfuzzy's bisector (see :func:`_bisector_rows`) from per-segment areas.
 
-        The half-area universe segment comes from the corrected cumulative areas. Where it holds
-        extra points, skfuzzy's upsampled segment is one of its pieces (universe point or extra
-        point to the next): the first whose cumulative area reaches half, from the pieces' own
-        areas. skfuzzy's "previous accumulated area" is 0 where the previous upsampled segment is
+        The half-area universe segment comes from the corrected cumulative areas: at the ends
+        of blocks of :data:`_AREA_BLOCK` segments from the output membership on the universe
+        (one product with fixed weights per cache-sized block of points), then inside the one
+        block that reaches half from its segments. Where that segment holds extra points,
+        skfuzzy's upsampled segment is one of its pieces (universe point or extra point to the
+        next): the first whose cumulative area reaches half, from the pieces' own areas.
+        skfuzzy's "previous accumulated area" is 0 where the previous upsampled segment is
         skipped (no membership at either end, or zero width): that segment is the piece before,
         or the last piece of the universe segment before. Marks in ``fallback`` the points whose
-        cumulative area ties with half within rounding (the general path decides them)."""
+        cumulative area ties with half within rounding where the answer may jump (the general
+        path decides them)."""
         x, dx, n = self.x, self.dx, self.n
-        P = F.shape[0]
+        P = cuts.shape[1]
+        S = n - 1
+        B = _AREA_BLOCK
+        nb = -(-S // B)
         # Skipped segments (no membership at either end, or zero width) have zero area, so
         # the first index with cum >= half (half > 0) is never one of them; skfuzzy's
         # accumulated area is 0 there, which only matters as the "previous" segment below.
-        seg = F[:, :-1] + F[:, 1:]
-        seg *= 0.5 * dx
-        crossed = np.zeros(seg.shape, dtype=bool)
+        corr = d_area.copy()
+        corr[last] += tail[last] - chord_area
+        cb = self._block_areas(cuts)                               # (P, nb) at block ends
         if rows.size:
-            np.add.at(seg, (rows, j), d_area)
-            np.add.at(seg, (rows[last], j[last]), tail[last] - chord_area)
-            crossed[rows, j] = True
-        cum = np.cumsum(seg, axis=1)
-        half = cum[:, -1] / 2.0
-        index = np.argmax(cum >= half[:, None], axis=1)
+            dcb = np.zeros((P, nb))
+            np.add.at(dcb, (rows, j // B), corr)
+            cb += np.cumsum(dcb, axis=1)
+        total = cb[:, -1]
+        half = total / 2.0
         r = np.arange(P)
+        blk = np.argmax(cb >= half[:, None], axis=1)
+        base = np.where(blk == 0, 0.0, cb[r, np.maximum(blk - 1, 0)])
+        # the segments of that block: membership at their ends, areas, extra points' share
+        cols = np.minimum(blk[:, None] * B + np.arange(B + 1), S)   # (P, B + 1)
+        Fw = self._membership_at(cuts, r[:, None], cols)
+        segw = Fw[:, :-1] + Fw[:, 1:]
+        segw *= 0.5 * dx[np.minimum(cols[:, :-1], S - 1)]
+        segw[cols[:, :-1] == cols[:, 1:]] = 0.0                     # past the last segment
+        if rows.size:
+            inb = (j // B) == blk[rows]
+            np.add.at(segw, (rows[inb], j[inb] - blk[rows[inb]] * B), corr[inb])
+        local = np.cumsum(segw, axis=1)
+        local += base[:, None]
+        hit = local >= half[:, None]
+        # the block ends may reach half where the running sum inside the block, rounded
+        # otherwise, stays just below it: then the block's last segment
+        loc = np.where(hit.any(axis=1), np.argmax(hit, axis=1), B - 1)
+        loc = np.minimum(loc, S - 1 - blk * B)
+        index = blk * B + loc
+        cum_at = local[r, loc]
+        before = np.where(loc == 0, base, local[r, np.maximum(loc - 1, 0)])
         prev_i = np.maximum(index - 1, 0)
-        before = np.where(index == 0, 0.0, cum[r, prev_i])
-        # Summed in another order than skfuzzy's (pieces of crossed segments), a cumulative area
-        # within rounding of half may fall on the other side of it, and the answer can jump (a
-        # gap of zero membership follows): such ties go to the general path.
-        tie_tol = 64 * _EPS * cum[:, -1]
-        fallback |= (np.abs(cum[r, index] - half) <= tie_tol) | (np.abs(before - half) <= tie_tol)
-        # the upsampled segment before universe segment `index`: its last piece
-        py1, pwidth = F[r, prev_i], dx[prev_i].copy()
+        nxt_i = np.minimum(index + 1, S - 1)
+        f_idx, f_nxt = Fw[r, loc], Fw[r, loc + 1]                   # F at x[index], x[index+1]
+        f_prev = Fw[r, np.maximum(loc - 1, 0)]
+        first = np.flatnonzero(loc == 0)
+        if first.size:
+            f_prev[first] = self._membership_at(cuts, first, prev_i[first])
         key = rows * n + j                     # crossings sorted by point, then position
-        cp = (index > 0) & crossed[r, prev_i]
+
+        def crossed(i):
+            q = r * n + i
+            return np.searchsorted(key, q, side="right") > np.searchsorted(key, q, side="left")
+
+        c_idx, c_prev, c_nxt = crossed(index), crossed(prev_i), crossed(nxt_i)
+        # Summed in another order than skfuzzy's (pieces of crossed segments, blocks of
+        # segments), a cumulative area within rounding of half may fall on the other side of it.
+        # Where the membership at that universe point is f > 0 and linear on both segments
+        # beside it (no extra points there), either side gives the same point but for
+        # (rounding / f); otherwise the answer can jump (a gap of zero membership follows):
+        # those ties go to the general path.
+        tie_tol = 64 * _EPS * total
+        shift = _BISECTOR_TIE_SHIFT * (x[-1] - x[0])
+        smooth_end = (f_nxt * shift > tie_tol) & ~c_idx & ~c_nxt
+        smooth_start = (f_idx * shift > tie_tol) & ~c_idx & ~c_prev
+        fallback |= (np.abs(cum_at - half) <= tie_tol) & ~smooth_end
+        fallback |= (np.abs(before - half) <= tie_tol) & ~smooth_start
+        # the upsampled segment before universe segment `index`: its last piece
+        py1, pwidth = f_prev, dx[prev_i].copy()
+        cp = (index > 0) & c_prev
         if cp.any():
             pk = np.searchsorted(key, r[cp] * n + prev_i[cp], side="right") - 1   # its last crossing
             py1[cp] = fz[pk]
             pwidth[cp] = x[index[cp]] - z[pk]
-        prev_skipped = ((py1 == 0.0) & (F[r, index] == 0.0)) | (pwidth == 0.0)
+        prev_skipped = ((py1 == 0.0) & (f_idx == 0.0)) | (pwidth == 0.0)
         prev = np.where((index == 0) | prev_skipped, 0.0, before)
         a1, a2 = x[index], x[index + 1]
-        b1, b2 = F[r, index], F[r, index + 1]
-        ci = crossed[r, index]
+        b1, b2 = f_idx, f_nxt
+        ci = c_idx
         if ci.any():
             a1, a2, b1, b2 = a1.copy(), a2.copy(), b1.copy(), b2.copy()
             pa = r[ci]
@@ -974,7 +1079,7 @@ class _OutputVar:
             # the piece before (piece >= 1): from the universe point or the extra point before
             b_i = np.maximum(k0 + piece - 2, 0)
             qx = np.where(piece == 1, x[index[pa]], z[b_i])
-            qy = np.where(piece == 1, F[pa, index[pa]], fz[b_i])
+            qy = np.where(piece == 1, f_idx[pa], fz[b_i])
             q_skip = ((qy == 0.0) & (sy == 0.0)) | (sx - qx == 0.0)
             pv = np.where(mid, np.where(q_skip, 0.0, acc_at), prev[pa])
             prev = prev.copy()
