@@ -125,6 +125,9 @@ _MAXIMA_BLOCK = 1536
 #: trapezoid sums are needed (centroid on the segment path): two such float64 arrays stay in a
 #: 512 kB L2 cache.
 _MEMBERSHIP_ELEMENTS = 24576
+#: Samples x points per block of the bisector's transposed output membership (its operations
+#: run along rows of points, so blocks may be larger than :data:`_MEMBERSHIP_ELEMENTS`).
+_AREA_ELEMENTS = 98304
 #: Points per call of the centroid / bisector segment path (no points x universe arrays
 #: beyond cache-sized blocks; its crossing bookkeeping is O(points x slots)).
 _SEGMENT_CENTROID_BLOCK = 8192
@@ -603,13 +606,6 @@ class _OutputVar:
         W[1:, 1] += d * d / 3.0 + 0.5 * xs[:-1] * d
         self._trapezoid_weights = W
         self.x_search = _Searcher([x])
-        # column b: trapezoid weights from x[0] to x[min((b + 1) B, n - 1)] (bisector)
-        ends = np.minimum(np.arange(1, -(-(n - 1) // _AREA_BLOCK) + 1) * _AREA_BLOCK, n - 1)
-        Wb = np.zeros((n, ends.size))
-        for b, e in enumerate(ends):
-            Wb[:e, b] += 0.5 * d[:e]
-            Wb[1:e + 1, b] += 0.5 * d[:e]
-        self._block_area_weights = Wb
 
     @staticmethod
     def _parse_method(method: str, label: str) -> str:
@@ -762,19 +758,46 @@ class _OutputVar:
             np.maximum(fz, np.minimum(c, u, out=u), out=fz)
         return f0, f1, fz
 
-    def _block_areas(self, cuts: np.ndarray) -> np.ndarray:
-        """Trapezoid areas of the output membership on the universe from x[0] to the end of
-        each block of :data:`_AREA_BLOCK` segments (points x blocks; the last one is the total),
-        built in blocks of points that stay in cache."""
+    def _block_areas(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The output membership on the universe transposed, FT (n x points, as
+        :meth:`_output_membership` but samples first), and its trapezoid areas from x[0] to the
+        end of each block of :data:`_AREA_BLOCK` segments (points x blocks; the last one is the
+        total): per cache-sized block of points, the weighted samples summed block by block
+        (sums over whole rows of points), a running sum over the blocks, plus the half segment
+        before each block end."""
         P = cuts.shape[1]
-        W = self._block_area_weights
-        block = max(16, _MEMBERSHIP_ELEMENTS // self.n)
-        out = np.empty((P, W.shape[1]))
+        n, B = self.n, _AREA_BLOCK
+        S = n - 1
+        nb = -(-S // B)
+        full = (S // B) * B
+        ends = np.minimum(np.arange(1, nb + 1) * B, S)
+        wa = self._trapezoid_weights[:, 0][:, None]
+        half_dx = (0.5 * self.dx[ends - 1])[:, None]
+        FT = np.zeros((n, P))
+        cb = np.empty((P, nb))
         runs = self._firing_runs(cuts)
+        block = max(16, _AREA_ELEMENTS // n)
         for start in range(0, P, block):
-            F = self._output_membership(cuts[:, start:start + block], runs, start)
-            np.matmul(F, W, out=out[start:start + block])
-        return out
+            stop = min(start + block, P)
+            for t, (lo, hi) in enumerate(self.support):
+                if hi <= lo:
+                    continue
+                m = self.m[t, lo:hi, None]
+                for s0, s1 in runs[t]:
+                    s0, s1 = max(s0, start), min(s1, stop)
+                    if s0 >= s1:
+                        continue
+                    g = np.minimum(cuts[t, None, s0:s1], m)
+                    np.maximum(FT[lo:hi, s0:s1], g, out=FT[lo:hi, s0:s1])
+            G = FT[:S, start:stop] * wa[:S]
+            bs = np.empty((nb, stop - start))
+            bs[:S // B] = G[:full].reshape(S // B, B, stop - start).sum(axis=1)
+            if full < S:
+                bs[-1] = G[full:].sum(axis=0)
+            cum = np.cumsum(bs, axis=0)
+            cum += half_dx * FT[ends, start:stop]
+            cb[start:stop] = cum.T
+        return FT, cb
 
     def _trapezoid_sums(self, cuts: np.ndarray) -> np.ndarray:
         """Area and first moment about x[0] of the output membership on the universe, by the
@@ -982,11 +1005,10 @@ class _OutputVar:
         # accumulated area is 0 there, which only matters as the "previous" segment below.
         corr = d_area.copy()
         corr[last] += tail[last] - chord_area
-        cb = self._block_areas(cuts)                               # (P, nb) at block ends
+        FT, cb = self._block_areas(cuts)                           # (P, nb) at block ends
         if rows.size:
-            dcb = np.zeros((P, nb))
-            np.add.at(dcb, (rows, j // B), corr)
-            cb += np.cumsum(dcb, axis=1)
+            dcb = np.bincount(rows * nb + j // B, weights=corr, minlength=P * nb)
+            cb += np.cumsum(dcb.reshape(P, nb), axis=1)
         total = cb[:, -1]
         half = total / 2.0
         r = np.arange(P)
@@ -994,13 +1016,15 @@ class _OutputVar:
         base = np.where(blk == 0, 0.0, cb[r, np.maximum(blk - 1, 0)])
         # the segments of that block: membership at their ends, areas, extra points' share
         cols = np.minimum(blk[:, None] * B + np.arange(B + 1), S)   # (P, B + 1)
-        Fw = self._membership_at(cuts, r[:, None], cols)
+        Fw = FT[cols, r[:, None]]
         segw = Fw[:, :-1] + Fw[:, 1:]
         segw *= 0.5 * dx[np.minimum(cols[:, :-1], S - 1)]
         segw[cols[:, :-1] == cols[:, 1:]] = 0.0                     # past the last segment
         if rows.size:
-            inb = (j // B) == blk[rows]
-            np.add.at(segw, (rows[inb], j[inb] - blk[rows[inb]] * B), corr[inb])
+            inb = np.flatnonzero((j // B) == blk[rows])
+            ri = rows[inb]
+            segw += np.bincount(ri * B + (j[inb] - blk[ri] * B), weights=corr[inb],
+                                minlength=P * B).reshape(P, B)
         local = np.cumsum(segw, axis=1)
         local += base[:, None]
         hit = local >= half[:, None]
@@ -1014,17 +1038,11 @@ class _OutputVar:
         prev_i = np.maximum(index - 1, 0)
         nxt_i = np.minimum(index + 1, S - 1)
         f_idx, f_nxt = Fw[r, loc], Fw[r, loc + 1]                   # F at x[index], x[index+1]
-        f_prev = Fw[r, np.maximum(loc - 1, 0)]
-        first = np.flatnonzero(loc == 0)
-        if first.size:
-            f_prev[first] = self._membership_at(cuts, first, prev_i[first])
+        f_prev = FT[prev_i, r]
         key = rows * n + j                     # crossings sorted by point, then position
-
-        def crossed(i):
-            q = r * n + i
-            return np.searchsorted(key, q, side="right") > np.searchsorted(key, q, side="left")
-
-        c_idx, c_prev, c_nxt = crossed(index), crossed(prev_i), crossed(nxt_i)
+        crossed = np.zeros((P, S), dtype=bool)
+        crossed[rows, j] = True
+        c_idx, c_prev, c_nxt = crossed[r, index], crossed[r, prev_i], crossed[r, nxt_i]
         # Summed in another order than skfuzzy's (pieces of crossed segments, blocks of
         # segments), a cumulative area within rounding of half may fall on the other side of it.
         # Where the membership at that universe point is f > 0 and linear on both segments
