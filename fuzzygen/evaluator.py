@@ -971,7 +971,10 @@ class _OutputVar:
                 area += np.bincount(lr, weights=tail_area - chord_area, minlength=P)
                 moment += np.bincount(rows, weights=d_mom, minlength=P)
                 moment += np.bincount(lr, weights=tail_mom - chord_mom, minlength=P)
-                res = x0 + moment / np.fmax(area, _EPS)
+                # skfuzzy divides the moment about 0 by max(area, eps): below eps (terms cut
+                # at ~1e-20, say) the result is near 0, not near x[0]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    res = np.where(area >= _EPS, x0 + moment / area, (moment + x0 * area) / _EPS)
             else:
                 tail = np.zeros(z.size)
                 tail[last] = tail_area

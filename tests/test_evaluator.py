@@ -806,3 +806,143 @@ def test_bisector_segment_path_on_ties(factory):
     assert np.array_equal(np.isnan(seg), np.isnan(gen))
     ok = ~np.isnan(gen)
     assert np.max(np.abs(seg[ok] - gen[ok])) <= TOL
+
+
+# ----------------------------------------------------------------------------------------
+# Segment path internals: firing terms only, memberships at crossings, bisector ties
+# ----------------------------------------------------------------------------------------
+
+def singleton_output_system(method: str = "centroid") -> ctrl.ControlSystem:
+    """Gaussian output terms beside a singleton (a zero-width triangle, one sample) and a
+    triangle whose support ends between universe samples; ``method`` for the output."""
+    u = np.linspace(0, 1, 21)
+    a = ctrl.Antecedent(u, "a")
+    partition(a, ["lo", "mid", "hi"], kind="trimf")
+    y = ctrl.Consequent(np.linspace(-1, 1, 101), "y", defuzzify_method=method)
+    y["G1"] = fuzz.gaussmf(y.universe, -0.6, 0.2)
+    y["S"] = fuzz.trimf(y.universe, [0.2, 0.2, 0.2])
+    y["N"] = fuzz.trimf(y.universe, [0.31, 0.5, 0.69])
+    y["G2"] = fuzz.gaussmf(y.universe, 0.8, 0.1)
+    rules = [ctrl.Rule(a["lo"], y["G1"]), ctrl.Rule(a["mid"], (y["S"], y["N"])),
+             ctrl.Rule(a["hi"], y["G2"])]
+    return ctrl.ControlSystem(rules)
+
+
+def _dense_membership(out, cuts):
+    F = np.zeros((cuts.shape[1], out.n))
+    for t in range(out.m.shape[0]):
+        F = np.maximum(F, np.minimum(cuts[t][:, None], out.m[t]))
+    return F
+
+
+@pytest.mark.parametrize("factory", [gaussian_centroid_system, crowded_bisector_system,
+                                     gappy_bisector_system, singleton_output_system])
+def test_output_membership_from_firing_terms_is_exact(factory):
+    """The output membership built from the terms with a positive cut only, in runs of points
+    (sorted by firing terms, unsorted, and more runs than _MAX_RUNS), row- and samples-first,
+    is bit-identical to the max over every term; so are the memberships at crossings by
+    np.interp's formula from the known segment."""
+    from fuzzygen import evaluator as E
+    rng = np.random.default_rng(31)
+    (out,) = Evaluator.from_control_system(factory())._outputs
+    cuts = _arbitrary_cuts(rng, out, 3000, [0.0, 1.0, 0.5])
+    cuts[:, :40] = 0.0
+    cuts[0, :40] = 0.3                        # a run where only the first term fires
+    want = _dense_membership(out, cuts)
+    perm = out._by_firing_terms(cuts)
+    assert perm is not None and out._by_firing_terms(cuts[:, perm]) is None
+    P = cuts.shape[1]
+    # unsorted: some term fires on more runs than _MAX_RUNS, so it is applied to all points
+    assert any(r == [(0, P)] and not np.all(cuts[t] > 0) for t, r in enumerate(out._firing_runs(cuts)))
+    assert max(len(r) for r in out._firing_runs(cuts[:, perm])) <= E._MAX_RUNS
+    assert np.array_equal(out._output_membership(cuts), want)
+    assert np.array_equal(out._output_membership(cuts[:, perm]), want[perm])
+    FT, cb = out._block_areas(cuts[:, perm])
+    assert np.array_equal(FT.T, want[perm])
+    total = want[perm] @ out._trapezoid_weights[:, 0]
+    np.testing.assert_allclose(cb[:, -1], total, rtol=1e-13, atol=1e-15)
+    assert np.all(np.diff(cb, axis=1) >= -1e-15)
+    # memberships at points inside segments, as np.interp gives them
+    rows = rng.integers(0, P, 5000)
+    j = rng.integers(0, out.n - 1, 5000)
+    z = out.x[j] + rng.uniform(0, 1, 5000) * (out.x[j + 1] - out.x[j])
+    z = np.minimum(z, np.nextafter(out.x[j + 1], -np.inf))
+    f0, f1, fz = out._segment_memberships(cuts, rows, j, z)
+    want_z = np.zeros(5000)
+    for t in range(out.m.shape[0]):
+        u = np.interp(z, out.x, out.m[t], left=0.0, right=0.0)
+        want_z = np.maximum(want_z, np.minimum(cuts[t, rows], u))
+    assert np.array_equal(fz, want_z)
+    assert np.array_equal(f0, want[rows, j]) and np.array_equal(f1, want[rows, j + 1])
+
+
+@pytest.mark.parametrize("method", ["centroid", "bisector"])
+def test_singleton_terms_on_segment_path(method):
+    """A singleton output term and a triangle with off-sample support ends beside gaussian
+    terms, on the segment path (sorted by firing terms), against skfuzzy's CrispValueCalculator
+    on arbitrary cuts (exact 0 and 1, only the singleton firing, only the triangle firing,
+    equal cuts)."""
+    rng = np.random.default_rng(33)
+    system = singleton_output_system(method)
+    ev = Evaluator.from_control_system(system)
+    (out,) = ev._outputs
+    assert out.chain is None
+    (var,) = system.consequents
+    cuts = _arbitrary_cuts(rng, out, 1200, [0.0, 1.0, 0.5, 1e-12])
+    special = np.zeros((4, 6))
+    special[1, 0] = 1.0                       # only the singleton
+    special[1, 1] = 0.25
+    special[[0, 1], 2] = [0.4, 1.0]
+    special[2, 3] = 0.5                       # only the triangle
+    special[[2, 3], 4] = [0.5, 0.5]
+    special[:, 5] = 1.0
+    cuts = np.concatenate([special, cuts], axis=1)
+    cuts = cuts[:, ~out.empty(cuts)]
+    want = _skfuzzy_defuzz_at_cuts(var, system, cuts, out.labels)
+    got = out.defuzz(cuts)
+    assert np.max(np.abs(got - want)) <= TOL
+
+
+def orientation_bisector_system() -> ctrl.ControlSystem:
+    system = orientation_controller()
+    for c in system.consequents:
+        c.defuzzify_method = "bisector"
+    return system
+
+
+def test_bisector_ties_at_universe_points_stay_on_segment_path(monkeypatch):
+    """On a symmetric grid the half-area point often falls on a universe point within
+    rounding: where the membership there is positive and linear on both sides, either
+    segment gives the same point (the segment path keeps it); where it is 0 the general path
+    decides. Both against scikit-fuzzy's array mode on the grid; the segment path must keep
+    most of the ties (with no tie allowance every one goes to the general path)."""
+    from fuzzygen import evaluator as E
+    system = orientation_bisector_system()
+    ev = Evaluator.from_control_system(system)
+    assert all(o.chain is None and o.method == "bisector" for o in ev._outputs)
+    g = np.linspace(-1, 1, 33)
+    mesh = np.meshgrid(g, g, indexing="ij")
+    points = {a.label: m.ravel() for a, m in zip(system.antecedents, mesh)}
+    sim = ctrl.ControlSystemSimulation(system, clip_to_bounds=True)
+    for k, v in points.items():
+        sim.input[k] = v
+    sim.compute()
+    counted = []
+    general = E._OutputVar._general
+
+    def counting(self, cuts):
+        counted.append(cuts.shape[1])
+        return general(self, cuts)
+
+    monkeypatch.setattr(E._OutputVar, "_general", counting)
+    got = ev.evaluate(points)
+    kept = sum(counted)
+    counted.clear()
+    monkeypatch.setattr(E, "_BISECTOR_TIE_SHIFT", 0.0)
+    strict = ev.evaluate(points)
+    all_ties = sum(counted)
+    for k in ev.output_names:
+        want = np.asarray(sim.output[k])
+        assert np.max(np.abs(got[k] - want)) <= TOL
+        assert np.max(np.abs(strict[k] - want)) <= TOL
+    assert all_ties >= 50 and kept <= all_ties // 4, (kept, all_ties)
