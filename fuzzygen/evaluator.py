@@ -773,10 +773,13 @@ class _OutputVar:
         ends = np.minimum(np.arange(1, nb + 1) * B, S)
         wa = self._trapezoid_weights[:, 0][:, None]
         half_dx = (0.5 * self.dx[ends - 1])[:, None]
-        FT = np.zeros((n, P))
+        # rows padded off a power-of-two stride (4,096 points: cache-set conflicts)
+        FT = np.zeros((n, P + 8))[:, :P]
         cb = np.empty((P, nb))
         runs = self._firing_runs(cuts)
         block = max(16, _AREA_ELEMENTS // n)
+        tmp = np.empty((n, min(block, P)))
+        G = np.empty((S, min(block, P)))
         for start in range(0, P, block):
             stop = min(start + block, P)
             for t, (lo, hi) in enumerate(self.support):
@@ -787,16 +790,17 @@ class _OutputVar:
                     s0, s1 = max(s0, start), min(s1, stop)
                     if s0 >= s1:
                         continue
-                    g = np.minimum(cuts[t, None, s0:s1], m)
+                    g = np.minimum(cuts[t, None, s0:s1], m, out=tmp[:hi - lo, :s1 - s0])
                     np.maximum(FT[lo:hi, s0:s1], g, out=FT[lo:hi, s0:s1])
-            G = FT[:S, start:stop] * wa[:S]
-            bs = np.empty((nb, stop - start))
-            bs[:S // B] = G[:full].reshape(S // B, B, stop - start).sum(axis=1)
+            w = stop - start
+            g = np.multiply(FT[:S, start:stop], wa[:S], out=G[:, :w])
+            bs = np.empty((nb, w))
+            np.sum(g[:full].reshape(S // B, B, w), axis=1, out=bs[:S // B])
             if full < S:
-                bs[-1] = G[full:].sum(axis=0)
-            cum = np.cumsum(bs, axis=0)
-            cum += half_dx * FT[ends, start:stop]
-            cb[start:stop] = cum.T
+                np.sum(g[full:], axis=0, out=bs[-1])
+            np.cumsum(bs, axis=0, out=bs)
+            bs += half_dx * FT[ends, start:stop]
+            cb[start:stop] = bs.T
         return FT, cb
 
     def _trapezoid_sums(self, cuts: np.ndarray) -> np.ndarray:
@@ -811,8 +815,11 @@ class _OutputVar:
             np.matmul(F, self._trapezoid_weights, out=sums[start:start + block])
         return sums
 
-    def _crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``."""
+    def _crossings(self, cuts: np.ndarray, compact: bool = True):
+        """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``. With
+        ``compact=False`` the removed points leave gaps (+inf) among the finite ones, still
+        sorted per point, and the universe segment of each slot (x[j] <= Z < x[j+1]) is
+        returned too: (Z, fin, J)."""
         P = cuts.shape[1]
         n, x = self.n, self.x
         K = self.run_term.size
@@ -832,8 +839,12 @@ class _OutputVar:
             dup = np.zeros_like(fin)
             dup[:, 1:] = fin[:, 1:] & (Z[:, 1:] == Z[:, :-1])
             Z[on_grid | dup] = np.inf
+            if not compact:
+                return Z, fin & ~(on_grid | dup), j
             Z.sort(axis=1)
             fin = np.isfinite(Z)
+        if not compact:
+            return Z, fin, np.zeros(Z.shape, dtype=np.intp)
         return Z, fin
 
     def _raw_crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -912,12 +923,14 @@ class _OutputVar:
         if method in ("centroid", "bisector"):
             # only sums of F and F at a few universe points per point (from the terms)
             F = None
-            Z, fin = self._crossings(cuts)
+            Z, fin, J = self._crossings(cuts, compact=False)
+            rows, cols = np.nonzero(fin)
+            z, j = Z[rows, cols], J[rows, cols]
         else:
             F, Z, fin = self._knots(cuts)
-        rows, cols = np.nonzero(fin)
-        z = Z[rows, cols]
-        j = self.x_search.search1(0, z, "right") - 1
+            rows, cols = np.nonzero(fin)
+            z = Z[rows, cols]
+            j = self.x_search.search1(0, z, "right") - 1
         out_of_range = (j < 0) | (j > n - 2)
         fallback = np.zeros(P, dtype=bool)
         if out_of_range.any():
