@@ -595,6 +595,12 @@ class _OutputVar:
         # searchsorted(values, 0, 'right'): used where the cut is exactly 0
         self.run_right0 = (np.array([np.searchsorted(v, 0.0, side="right") for v in vals],
                                     dtype=np.intp)[:, None] if runs else None)
+        # Runs whose crossing at a cut of exactly 0 (where mf > 0 starts or ends) is a universe
+        # point: every consumer drops such an extra point (np.union1d), so it is not computed.
+        self.run_zero_on_grid = np.zeros((len(runs), 1), dtype=bool)
+        if runs and T:
+            _, kk0, z0, _ = self._raw_crossings(np.zeros((T, 1)))
+            self.run_zero_on_grid[kk0[np.isin(z0, x)], 0] = True
         self.chain = _Chain.build(self) if self.method in ("centroid", "mom", "som", "lom") else None
         # Trapezoid sums on the universe as one product F @ W: column 0 the area, column 1 the
         # first moment about x[0] (segment j: dx^2 (F_j + 2 F_j+1) / 6 + (x_j - x_0) area_j).
@@ -865,6 +871,8 @@ class _OutputVar:
         seg = np.where(self.run_inc, first_true - 1, self.run_start + n_true - 1)
         valid = np.where(self.run_inc, (first_true > self.run_start)
                          & (first_true <= self.run_stop), (n_true > 0) & (n_true < length))
+        if zero.any():
+            valid &= ~(zero & self.run_zero_on_grid)
         kk, pp = np.nonzero(valid)
         sv = seg[kk, pp]
         tk = self.run_term[kk]

@@ -946,3 +946,32 @@ def test_bisector_ties_at_universe_points_stay_on_segment_path(monkeypatch):
         assert np.max(np.abs(got[k] - want)) <= TOL
         assert np.max(np.abs(strict[k] - want)) <= TOL
     assert all_ties >= 50 and kept <= all_ties // 4, (kept, all_ties)
+
+
+@pytest.mark.parametrize("factory", [crowded_output_system, singleton_output_system,
+                                     gappy_bisector_system, methods_controller])
+def test_zero_cut_crossings_on_universe_points_are_not_computed(factory):
+    """A term cut at exactly 0 adds skfuzzy's extra point where its sampled mf > 0 starts or
+    ends; where that is a universe point np.union1d drops it, so the evaluator does not compute
+    it. Against the crossings computed for every run: the ones left out are exactly those on
+    universe points (results against skfuzzy: the arbitrary-cut tests above)."""
+    rng = np.random.default_rng(41)
+    skipped = 0
+    for out in Evaluator.from_control_system(factory())._outputs:
+        cuts = _arbitrary_cuts(rng, out, 400, [0.0, 1.0, 0.5])
+        cuts[:, rng.uniform(size=cuts.shape[1]) < 0.5] *= rng.uniform(size=(len(out.labels), 1)) < 0.5
+        got = out._raw_crossings(cuts)
+        flags = out.run_zero_on_grid
+        out.run_zero_on_grid = np.zeros_like(flags)
+        try:
+            full = out._raw_crossings(cuts)
+        finally:
+            out.run_zero_on_grid = flags
+        key = lambda r: set(zip(r[0].tolist(), r[1].tolist(), r[2].tolist()))  # noqa: E731
+        g, f = key(got), key(full)
+        assert g <= f
+        left_out = f - g
+        assert all(z in set(out.x.tolist()) for _, _, z in left_out)
+        assert all(cuts[out.run_term[k], p] == 0.0 for p, k, _ in left_out)
+        skipped += len(left_out)
+    assert skipped > 0
