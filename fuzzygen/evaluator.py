@@ -47,13 +47,19 @@ Three code paths compute the same thing:
   the general path. ``Evaluator.from_control_system(..., fast=False)`` disables it.
 * The *segment* path serves every other output (and method): the same output membership on
   the universe and the same extra points as the general path, but without merging them into
-  one sorted universe per point. Centroid sums are one product of the membership with fixed
-  trapezoid weights plus, in the few segments holding extra points, the polyline through them
-  minus the segment's chord; mom / som / lom take the maxima over both point sets; bisector
-  finds the half-area segment from the corrected cumulative areas (points whose half-area
-  segment, or the one before it, holds extra points go to the general path). It agrees with the
-  general path to rounding (~1e-14 of the range: sums in another order), in blocks of about
-  65,536 values. ``fast=False`` also disables it.
+  one sorted universe per point. The points are first grouped by their set of terms with a
+  positive cut, so the membership on the universe is built from those terms only (runs of
+  points; bit-identical, since a term cut at 0 cannot raise the max). Centroid sums are one
+  product of that membership, in cache-sized blocks of points, with fixed trapezoid weights,
+  plus, in the few segments holding extra points, the polyline through them minus the
+  segment's chord (the memberships there from the terms, in ``np.interp``'s formula);
+  mom / som / lom take the maxima over both point sets; bisector finds the half-area segment
+  from the corrected cumulative areas at the ends of blocks of 16 segments, then inside one
+  block, and applies skfuzzy's formula there. A cumulative area within rounding of half at a
+  universe point where the membership is positive and linear on both sides moves the answer
+  by at most rounding / membership (kept); elsewhere such ties, and a few other delicate
+  cases, go to the general path. It agrees with the general path to rounding (~1e-14 of the
+  range: sums in another order). ``fast=False`` also disables it.
 
 Deliberate differences from scikit-fuzzy, all for inputs it does not handle meaningfully:
 
