@@ -47,13 +47,19 @@ Three code paths compute the same thing:
   the general path. ``Evaluator.from_control_system(..., fast=False)`` disables it.
 * The *segment* path serves every other output (and method): the same output membership on
   the universe and the same extra points as the general path, but without merging them into
-  one sorted universe per point. Centroid sums are one product of the membership with fixed
-  trapezoid weights plus, in the few segments holding extra points, the polyline through them
-  minus the segment's chord; mom / som / lom take the maxima over both point sets; bisector
-  finds the half-area segment from the corrected cumulative areas (points whose half-area
-  segment, or the one before it, holds extra points go to the general path). It agrees with the
-  general path to rounding (~1e-14 of the range: sums in another order), in blocks of about
-  65,536 values. ``fast=False`` also disables it.
+  one sorted universe per point. The points are first grouped by their set of terms with a
+  positive cut, so the membership on the universe is built from those terms only (runs of
+  points; bit-identical, since a term cut at 0 cannot raise the max). Centroid sums are one
+  product of that membership, in cache-sized blocks of points, with fixed trapezoid weights,
+  plus, in the few segments holding extra points, the polyline through them minus the
+  segment's chord (the memberships there from the terms, in ``np.interp``'s formula);
+  mom / som / lom take the maxima over both point sets; bisector finds the half-area segment
+  from the corrected cumulative areas at the ends of blocks of 16 segments, then inside one
+  block, and applies skfuzzy's formula there. A cumulative area within rounding of half at a
+  universe point where the membership is positive and linear on both sides moves the answer
+  by at most rounding / membership (kept); elsewhere such ties, and a few other delicate
+  cases, go to the general path. It agrees with the general path to rounding (~1e-14 of the
+  range: sums in another order). ``fast=False`` also disables it.
 
 Deliberate differences from scikit-fuzzy, all for inputs it does not handle meaningfully:
 
@@ -121,6 +127,28 @@ _FAST_BLOCK = 1536
 _SEGMENT_ELEMENTS = 131072
 #: points per block of the mom / som / lom chain path (per point a few (terms x slots) arrays)
 _MAXIMA_BLOCK = 1536
+#: Points x universe samples per block of the output membership on the universe when only its
+#: trapezoid sums are needed (centroid on the segment path): two such float64 arrays stay in a
+#: 512 kB L2 cache.
+_MEMBERSHIP_ELEMENTS = 24576
+#: Samples x points per block of the bisector's transposed output membership (its operations
+#: run along rows of points, so blocks may be larger than :data:`_MEMBERSHIP_ELEMENTS`).
+_AREA_ELEMENTS = 98304
+#: Points per call of the centroid / bisector segment path (no points x universe arrays
+#: beyond cache-sized blocks; its crossing bookkeeping is O(points x slots)).
+_SEGMENT_CENTROID_BLOCK = 8192
+#: Segments per block of the bisector's half-area search (cumulative areas at block ends by
+#: one product with fixed weights, then the running sum inside one block).
+_AREA_BLOCK = 16
+#: A term whose positive cuts form more runs of consecutive points than this is applied to
+#: every point of a block (points are sorted by their set of firing terms first, so a term
+#: usually fires on a few runs).
+_MAX_RUNS = 16
+#: Bisector: a cumulative area within rounding of half at a universe point where the output
+#: membership is f > 0 moves the answer by at most (rounding / f) whichever segment skfuzzy's
+#: sums pick; the segment path keeps such points when that is below this fraction of the
+#: output range (else the general path, summed as skfuzzy sums, decides them).
+_BISECTOR_TIE_SHIFT = 1e-12
 
 
 # ----------------------------------------------------------------------------------------
@@ -573,6 +601,12 @@ class _OutputVar:
         # searchsorted(values, 0, 'right'): used where the cut is exactly 0
         self.run_right0 = (np.array([np.searchsorted(v, 0.0, side="right") for v in vals],
                                     dtype=np.intp)[:, None] if runs else None)
+        # Runs whose crossing at a cut of exactly 0 (where mf > 0 starts or ends) is a universe
+        # point: every consumer drops such an extra point (np.union1d), so it is not computed.
+        self.run_zero_on_grid = np.zeros((len(runs), 1), dtype=bool)
+        if runs and T:
+            _, kk0, z0, _ = self._raw_crossings(np.zeros((T, 1)))
+            self.run_zero_on_grid[kk0[np.isin(z0, x)], 0] = True
         self.chain = _Chain.build(self) if self.method in ("centroid", "mom", "som", "lom") else None
         # Trapezoid sums on the universe as one product F @ W: column 0 the area, column 1 the
         # first moment about x[0] (segment j: dx^2 (F_j + 2 F_j+1) / 6 + (x_j - x_0) area_j).
@@ -583,6 +617,7 @@ class _OutputVar:
         W[:-1, 1] += d * d / 6.0 + 0.5 * xs[:-1] * d
         W[1:, 1] += d * d / 3.0 + 0.5 * xs[:-1] * d
         self._trapezoid_weights = W
+        self.x_search = _Searcher([x])
 
     @staticmethod
     def _parse_method(method: str, label: str) -> str:
@@ -605,12 +640,25 @@ class _OutputVar:
             return self._general(cuts)
         if self.chain is None:
             P = cuts.shape[1]
-            block = max(64, _SEGMENT_ELEMENTS // self.n)
+            # Points sorted by their set of firing terms: a term then fires on a few runs of
+            # points, and the output membership is built from the firing terms only.
+            perm = self._by_firing_terms(cuts)
+            if perm is not None:
+                cuts = cuts[:, perm]
+            if self.method in ("centroid", "bisector"):
+                block = _SEGMENT_CENTROID_BLOCK
+            else:
+                block = max(64, _SEGMENT_ELEMENTS // self.n)
             if P <= block:
-                return self._segmented(cuts)
+                res = self._segmented(cuts)
+            else:
+                res = np.empty(P)
+                for start in range(0, P, block):
+                    res[start:start + block] = self._segmented(cuts[:, start:start + block])
+            if perm is None:
+                return res
             out = np.empty(P)
-            for start in range(0, P, block):
-                out[start:start + block] = self._segmented(cuts[:, start:start + block])
+            out[perm] = res
             return out
         # The fast path works on (rows x points) arrays; numpy is much faster while such
         # temporaries stay small (about 100 kB), so it runs on blocks of points.
@@ -632,21 +680,158 @@ class _OutputVar:
         """The output membership F on the universe (points x n) and skfuzzy's extra points:
         Z (points x slots) sorted per point, de-duplicated and without universe points, +inf
         after the last one (``fin`` marks the finite ones)."""
-        P = cuts.shape[1]
-        T, n, x = self.m.shape[0], self.n, self.x
-        # Output membership on the universe: max(0, max_t min(cut_t, mf_t)), in skfuzzy's ops.
-        # (only where the term is positive: elsewhere min(cut, 0) does not raise the max)
-        F = np.zeros((P, n))
-        tmp = np.empty((P, n))
-        for t, (lo, hi) in enumerate(self.support):
-            g = tmp[:, :hi - lo]
-            np.minimum(cuts[t][:, None], self.m[t, lo:hi], out=g)
-            np.maximum(F[:, lo:hi], g, out=F[:, lo:hi])
+        F = self._output_membership(cuts)
         Z, fin = self._crossings(cuts)
         return F, Z, fin
 
-    def _crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``."""
+    @staticmethod
+    def _by_firing_terms(cuts: np.ndarray) -> np.ndarray | None:
+        """A stable order of the points grouping equal sets of terms with a positive cut, or
+        None when it would not help (one term, more than 62 terms, or already grouped)."""
+        T, P = cuts.shape
+        if T < 2 or T > 62 or P < 2:
+            return None
+        key = ((cuts > 0) * (np.int64(1) << np.arange(T, dtype=np.int64))[:, None]).sum(axis=0)
+        if np.all(key[1:] >= key[:-1]):
+            return None
+        return np.argsort(key, kind="stable")
+
+    @staticmethod
+    def _firing_runs(cuts: np.ndarray) -> list[list[tuple[int, int]]]:
+        """Per term, the runs [s, e) of consecutive points where its cut is positive (all
+        points as one run when there are more than :data:`_MAX_RUNS`)."""
+        P = cuts.shape[1]
+        runs = []
+        pos = cuts > 0
+        for t in range(cuts.shape[0]):
+            edges = np.flatnonzero(pos[t, 1:] != pos[t, :-1]) + 1
+            if edges.size > 2 * _MAX_RUNS:
+                runs.append([(0, P)])
+                continue
+            b = [0] + edges.tolist() + [P]
+            first = bool(pos[t, 0]) if P else False
+            runs.append(list(zip(b[0 if first else 1::2], b[1 if first else 2::2])))
+        return runs
+
+    def _output_membership(self, cuts: np.ndarray, runs=None, start: int = 0) -> np.ndarray:
+        """The output membership on the universe, F = max(0, max_t min(cut_t, mf_t)) (points x
+        n), as skfuzzy computes it. Only the terms' supports (elsewhere mf <= 0) and the points
+        where their cut is positive (elsewhere min(cut, mf) <= 0) are visited: the max is the
+        same, bit for bit. ``runs`` (from :meth:`_firing_runs` of a larger array whose points
+        ``start:`` these are) saves finding them again."""
+        P = cuts.shape[1]
+        n = self.n
+        F = np.zeros((P, n))
+        tmp = np.empty((P, n))
+        if runs is None:
+            runs, start = self._firing_runs(cuts), 0
+        stop = start + P
+        for t, (lo, hi) in enumerate(self.support):
+            if hi <= lo:
+                continue
+            c = cuts[t]
+            m = self.m[t, lo:hi]
+            for s0, s1 in runs[t]:
+                if s1 <= start or s0 >= stop:
+                    continue
+                s0, s1 = max(s0, start) - start, min(s1, stop) - start
+                g = tmp[s0:s1, :hi - lo]
+                np.minimum(c[s0:s1, None], m, out=g)
+                np.maximum(F[s0:s1, lo:hi], g, out=F[s0:s1, lo:hi])
+        return F
+
+    def _membership_at(self, cuts: np.ndarray, rows: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """F[rows, j] of :meth:`_output_membership` for index arrays (broadcast), without F
+        (the same max of the same mins)."""
+        f = np.zeros(np.broadcast_shapes(np.shape(rows), np.shape(j)))
+        for t in range(self.m.shape[0]):
+            np.maximum(f, np.minimum(cuts[t, rows], self.m[t, j]), out=f)
+        return f
+
+    def _segment_memberships(self, cuts: np.ndarray, rows: np.ndarray, j: np.ndarray,
+                             z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For points ``rows`` and universe segments ``j`` (0 <= j <= n - 2) holding ``z``
+        (x[j] <= z < x[j+1]): the output membership at x[j], at x[j+1] and at z, as skfuzzy
+        computes them (max(0, max_t min(cut_t, mf_t)) with ``np.interp``'s formula
+        ``slope * (z - x[j]) + mf[j]`` at z), bit for bit."""
+        f0 = np.zeros(rows.size)
+        f1 = np.zeros(rows.size)
+        fz = np.zeros(rows.size)
+        if rows.size == 0:
+            return f0, f1, fz
+        dz = z - self.x[j]
+        for t in range(self.m.shape[0]):
+            c = cuts[t, rows]
+            m0 = self.m[t, j]
+            np.maximum(f0, np.minimum(c, m0), out=f0)
+            np.maximum(f1, np.minimum(c, self.m[t, j + 1]), out=f1)
+            u = self.slopes[t, j] * dz
+            u += m0
+            np.maximum(fz, np.minimum(c, u, out=u), out=fz)
+        return f0, f1, fz
+
+    def _block_areas(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The output membership on the universe transposed, FT (n x points, as
+        :meth:`_output_membership` but samples first), and its trapezoid areas from x[0] to the
+        end of each block of :data:`_AREA_BLOCK` segments (points x blocks; the last one is the
+        total): per cache-sized block of points, the weighted samples summed block by block
+        (sums over whole rows of points), a running sum over the blocks, plus the half segment
+        before each block end."""
+        P = cuts.shape[1]
+        n, B = self.n, _AREA_BLOCK
+        S = n - 1
+        nb = -(-S // B)
+        full = (S // B) * B
+        ends = np.minimum(np.arange(1, nb + 1) * B, S)
+        wa = self._trapezoid_weights[:, 0][:, None]
+        half_dx = (0.5 * self.dx[ends - 1])[:, None]
+        # rows padded off a power-of-two stride (4,096 points: cache-set conflicts)
+        FT = np.zeros((n, P + 8))[:, :P]
+        cb = np.empty((P, nb))
+        runs = self._firing_runs(cuts)
+        block = max(16, _AREA_ELEMENTS // n)
+        tmp = np.empty((n, min(block, P)))
+        G = np.empty((S, min(block, P)))
+        for start in range(0, P, block):
+            stop = min(start + block, P)
+            for t, (lo, hi) in enumerate(self.support):
+                if hi <= lo:
+                    continue
+                m = self.m[t, lo:hi, None]
+                for s0, s1 in runs[t]:
+                    s0, s1 = max(s0, start), min(s1, stop)
+                    if s0 >= s1:
+                        continue
+                    g = np.minimum(cuts[t, None, s0:s1], m, out=tmp[:hi - lo, :s1 - s0])
+                    np.maximum(FT[lo:hi, s0:s1], g, out=FT[lo:hi, s0:s1])
+            w = stop - start
+            g = np.multiply(FT[:S, start:stop], wa[:S], out=G[:, :w])
+            bs = np.empty((nb, w))
+            np.sum(g[:full].reshape(S // B, B, w), axis=1, out=bs[:S // B])
+            if full < S:
+                np.sum(g[full:], axis=0, out=bs[-1])
+            np.cumsum(bs, axis=0, out=bs)
+            bs += half_dx * FT[ends, start:stop]
+            cb[start:stop] = bs.T
+        return FT, cb
+
+    def _trapezoid_sums(self, cuts: np.ndarray) -> np.ndarray:
+        """Area and first moment about x[0] of the output membership on the universe, by the
+        trapezoid rule (points x 2), built in blocks that stay in cache."""
+        P = cuts.shape[1]
+        block = max(16, _MEMBERSHIP_ELEMENTS // self.n)
+        sums = np.empty((P, 2))
+        runs = self._firing_runs(cuts)
+        for start in range(0, P, block):
+            F = self._output_membership(cuts[:, start:start + block], runs, start)
+            np.matmul(F, self._trapezoid_weights, out=sums[start:start + block])
+        return sums
+
+    def _crossings(self, cuts: np.ndarray, compact: bool = True):
+        """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``. With
+        ``compact=False`` the removed points leave gaps (+inf) among the finite ones, still
+        sorted per point, and the universe segment of each slot (x[j] <= Z < x[j+1]) is
+        returned too: (Z, fin, J)."""
         P = cuts.shape[1]
         n, x = self.n, self.x
         K = self.run_term.size
@@ -660,13 +845,18 @@ class _OutputVar:
         Z.sort(axis=1)
         fin = np.isfinite(Z)
         if fin.any():
-            j = np.searchsorted(x, np.where(fin, Z, x[0]), side="right") - 1
+            j = self.x_search.search(np.zeros(Z.shape[0], dtype=np.intp), np.where(fin, Z, x[0]),
+                                     "right") - 1
             on_grid = fin & (j >= 0) & (x[np.clip(j, 0, n - 1)] == Z)
             dup = np.zeros_like(fin)
             dup[:, 1:] = fin[:, 1:] & (Z[:, 1:] == Z[:, :-1])
             Z[on_grid | dup] = np.inf
+            if not compact:
+                return Z, fin & ~(on_grid | dup), j
             Z.sort(axis=1)
             fin = np.isfinite(Z)
+        if not compact:
+            return Z, fin, np.zeros(Z.shape, dtype=np.intp)
         return Z, fin
 
     def _raw_crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -687,6 +877,8 @@ class _OutputVar:
         seg = np.where(self.run_inc, first_true - 1, self.run_start + n_true - 1)
         valid = np.where(self.run_inc, (first_true > self.run_start)
                          & (first_true <= self.run_stop), (n_true > 0) & (n_true < length))
+        if zero.any():
+            valid &= ~(zero & self.run_zero_on_grid)
         kk, pp = np.nonzero(valid)
         sv = seg[kk, pp]
         tk = self.run_term[kk]
@@ -741,10 +933,18 @@ class _OutputVar:
         """
         P = cuts.shape[1]
         T, n, x = self.m.shape[0], self.n, self.x
-        F, Z, fin = self._knots(cuts)
-        rows, cols = np.nonzero(fin)
-        z = Z[rows, cols]
-        j = np.searchsorted(x, z, side="right") - 1
+        method = self.method
+        if method in ("centroid", "bisector"):
+            # only sums of F and F at a few universe points per point (from the terms)
+            F = None
+            Z, fin, J = self._crossings(cuts, compact=False)
+            rows, cols = np.nonzero(fin)
+            z, j = Z[rows, cols], J[rows, cols]
+        else:
+            F, Z, fin = self._knots(cuts)
+            rows, cols = np.nonzero(fin)
+            z = Z[rows, cols]
+            j = self.x_search.search1(0, z, "right") - 1
         out_of_range = (j < 0) | (j > n - 2)
         fallback = np.zeros(P, dtype=bool)
         if out_of_range.any():
@@ -752,11 +952,7 @@ class _OutputVar:
         if fallback.any():
             keep = ~fallback[rows]
             rows, z, j = rows[keep], z[keep], j[keep]
-        fz = np.zeros(z.size)
-        for t in range(T):
-            u = np.interp(z, x, self.m[t], left=0.0, right=0.0)
-            np.maximum(fz, np.minimum(cuts[t, rows], u), out=fz)
-        method = self.method
+        fj, fj1, fz = self._segment_memberships(cuts, rows, j, z)
         if method in ("mom", "som", "lom"):
             top = F.max(axis=1)
             if rows.size:
@@ -783,7 +979,6 @@ class _OutputVar:
                 same_prev[1:] = (rows[1:] == rows[:-1]) & (j[1:] == j[:-1])
             last = np.ones(z.size, dtype=bool)
             last[:-1] = ~same_prev[1:]
-            fj, fj1 = F[rows, j], F[rows, j + 1]
             ax = np.where(same_prev, np.roll(z, 1), x[j]) - x0
             ay = np.where(same_prev, np.roll(fz, 1), fj)
             bx = z - x0
@@ -795,7 +990,7 @@ class _OutputVar:
             tail_area = 0.5 * (xb - lz) * (lf + l1)
             chord_area = 0.5 * (xb - xa) * (l0 + l1)
             if method == "centroid":
-                sums = F @ self._trapezoid_weights
+                sums = self._trapezoid_sums(cuts)
                 area, moment = sums[:, 0].copy(), sums[:, 1].copy()
                 tail_mom = (xb - lz) ** 2 * (lf + 2.0 * l1) / 6.0 + lz * tail_area
                 chord_mom = (xb - xa) ** 2 * (l0 + 2.0 * l1) / 6.0 + xa * chord_area
@@ -803,61 +998,105 @@ class _OutputVar:
                 area += np.bincount(lr, weights=tail_area - chord_area, minlength=P)
                 moment += np.bincount(rows, weights=d_mom, minlength=P)
                 moment += np.bincount(lr, weights=tail_mom - chord_mom, minlength=P)
-                res = x0 + moment / np.fmax(area, _EPS)
+                # skfuzzy divides the moment about 0 by max(area, eps): below eps (terms cut
+                # at ~1e-20, say) the result is near 0, not near x[0]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    res = np.where(area >= _EPS, x0 + moment / area, (moment + x0 * area) / _EPS)
             else:
                 tail = np.zeros(z.size)
                 tail[last] = tail_area
-                res = self._bisector_segments(F, rows, j, z, fz, d_area, last, tail, chord_area, fallback)
+                res = self._bisector_segments(cuts, rows, j, z, fz, d_area, last, tail, chord_area,
+                                              fallback)
         if fallback.any():
             res[fallback] = self._general(cuts[:, fallback])
         return res
 
-    def _bisector_segments(self, F, rows, j, z, fz, d_area, last, tail, chord_area, fallback) -> np.ndarray:
+    def _bisector_segments(self, cuts, rows, j, z, fz, d_area, last, tail, chord_area, fallback) -> np.ndarray:
         """skfuzzy's bisector (see :func:`_bisector_rows`) from per-segment areas.
 
-        The half-area universe segment comes from the corrected cumulative areas. Where it holds
-        extra points, skfuzzy's upsampled segment is one of its pieces (universe point or extra
-        point to the next): the first whose cumulative area reaches half, from the pieces' own
-        areas. skfuzzy's "previous accumulated area" is 0 where the previous upsampled segment is
+        The half-area universe segment comes from the corrected cumulative areas: at the ends
+        of blocks of :data:`_AREA_BLOCK` segments from the output membership on the universe
+        (one product with fixed weights per cache-sized block of points), then inside the one
+        block that reaches half from its segments. Where that segment holds extra points,
+        skfuzzy's upsampled segment is one of its pieces (universe point or extra point to the
+        next): the first whose cumulative area reaches half, from the pieces' own areas.
+        skfuzzy's "previous accumulated area" is 0 where the previous upsampled segment is
         skipped (no membership at either end, or zero width): that segment is the piece before,
         or the last piece of the universe segment before. Marks in ``fallback`` the points whose
-        cumulative area ties with half within rounding (the general path decides them)."""
+        cumulative area ties with half within rounding where the answer may jump (the general
+        path decides them)."""
         x, dx, n = self.x, self.dx, self.n
-        P = F.shape[0]
+        P = cuts.shape[1]
+        S = n - 1
+        B = _AREA_BLOCK
+        nb = -(-S // B)
         # Skipped segments (no membership at either end, or zero width) have zero area, so
         # the first index with cum >= half (half > 0) is never one of them; skfuzzy's
         # accumulated area is 0 there, which only matters as the "previous" segment below.
-        seg = F[:, :-1] + F[:, 1:]
-        seg *= 0.5 * dx
-        crossed = np.zeros(seg.shape, dtype=bool)
+        corr = d_area.copy()
+        corr[last] += tail[last] - chord_area
+        FT, cb = self._block_areas(cuts)                           # (P, nb) at block ends
         if rows.size:
-            np.add.at(seg, (rows, j), d_area)
-            np.add.at(seg, (rows[last], j[last]), tail[last] - chord_area)
-            crossed[rows, j] = True
-        cum = np.cumsum(seg, axis=1)
-        half = cum[:, -1] / 2.0
-        index = np.argmax(cum >= half[:, None], axis=1)
+            dcb = np.bincount(rows * nb + j // B, weights=corr, minlength=P * nb)
+            cb += np.cumsum(dcb.reshape(P, nb), axis=1)
+        total = cb[:, -1]
+        half = total / 2.0
         r = np.arange(P)
+        blk = np.argmax(cb >= half[:, None], axis=1)
+        base = np.where(blk == 0, 0.0, cb[r, np.maximum(blk - 1, 0)])
+        # the segments of that block: membership at their ends, areas, extra points' share
+        cols = np.minimum(blk[:, None] * B + np.arange(B + 1), S)   # (P, B + 1)
+        Fw = FT[cols, r[:, None]]
+        segw = Fw[:, :-1] + Fw[:, 1:]
+        segw *= 0.5 * dx[np.minimum(cols[:, :-1], S - 1)]
+        segw[cols[:, :-1] == cols[:, 1:]] = 0.0                     # past the last segment
+        if rows.size:
+            inb = np.flatnonzero((j // B) == blk[rows])
+            ri = rows[inb]
+            segw += np.bincount(ri * B + (j[inb] - blk[ri] * B), weights=corr[inb],
+                                minlength=P * B).reshape(P, B)
+        local = np.cumsum(segw, axis=1)
+        local += base[:, None]
+        hit = local >= half[:, None]
+        # the block ends may reach half where the running sum inside the block, rounded
+        # otherwise, stays just below it: then the block's last segment
+        loc = np.where(hit.any(axis=1), np.argmax(hit, axis=1), B - 1)
+        loc = np.minimum(loc, S - 1 - blk * B)
+        index = blk * B + loc
+        cum_at = local[r, loc]
+        before = np.where(loc == 0, base, local[r, np.maximum(loc - 1, 0)])
         prev_i = np.maximum(index - 1, 0)
-        before = np.where(index == 0, 0.0, cum[r, prev_i])
-        # Summed in another order than skfuzzy's (pieces of crossed segments), a cumulative area
-        # within rounding of half may fall on the other side of it, and the answer can jump (a
-        # gap of zero membership follows): such ties go to the general path.
-        tie_tol = 64 * _EPS * cum[:, -1]
-        fallback |= (np.abs(cum[r, index] - half) <= tie_tol) | (np.abs(before - half) <= tie_tol)
-        # the upsampled segment before universe segment `index`: its last piece
-        py1, pwidth = F[r, prev_i], dx[prev_i].copy()
+        nxt_i = np.minimum(index + 1, S - 1)
+        f_idx, f_nxt = Fw[r, loc], Fw[r, loc + 1]                   # F at x[index], x[index+1]
+        f_prev = FT[prev_i, r]
         key = rows * n + j                     # crossings sorted by point, then position
-        cp = (index > 0) & crossed[r, prev_i]
+        crossed = np.zeros((P, S), dtype=bool)
+        crossed[rows, j] = True
+        c_idx, c_prev, c_nxt = crossed[r, index], crossed[r, prev_i], crossed[r, nxt_i]
+        # Summed in another order than skfuzzy's (pieces of crossed segments, blocks of
+        # segments), a cumulative area within rounding of half may fall on the other side of it.
+        # Where the membership at that universe point is f > 0 and linear on both segments
+        # beside it (no extra points there), either side gives the same point but for
+        # (rounding / f); otherwise the answer can jump (a gap of zero membership follows):
+        # those ties go to the general path.
+        tie_tol = 64 * _EPS * total
+        shift = _BISECTOR_TIE_SHIFT * (x[-1] - x[0])
+        smooth_end = (f_nxt * shift > tie_tol) & ~c_idx & ~c_nxt
+        smooth_start = (f_idx * shift > tie_tol) & ~c_idx & ~c_prev
+        fallback |= (np.abs(cum_at - half) <= tie_tol) & ~smooth_end
+        fallback |= (np.abs(before - half) <= tie_tol) & ~smooth_start
+        # the upsampled segment before universe segment `index`: its last piece
+        py1, pwidth = f_prev, dx[prev_i].copy()
+        cp = (index > 0) & c_prev
         if cp.any():
             pk = np.searchsorted(key, r[cp] * n + prev_i[cp], side="right") - 1   # its last crossing
             py1[cp] = fz[pk]
             pwidth[cp] = x[index[cp]] - z[pk]
-        prev_skipped = ((py1 == 0.0) & (F[r, index] == 0.0)) | (pwidth == 0.0)
+        prev_skipped = ((py1 == 0.0) & (f_idx == 0.0)) | (pwidth == 0.0)
         prev = np.where((index == 0) | prev_skipped, 0.0, before)
         a1, a2 = x[index], x[index + 1]
-        b1, b2 = F[r, index], F[r, index + 1]
-        ci = crossed[r, index]
+        b1, b2 = f_idx, f_nxt
+        ci = c_idx
         if ci.any():
             a1, a2, b1, b2 = a1.copy(), a2.copy(), b1.copy(), b2.copy()
             pa = r[ci]
@@ -888,7 +1127,7 @@ class _OutputVar:
             # the piece before (piece >= 1): from the universe point or the extra point before
             b_i = np.maximum(k0 + piece - 2, 0)
             qx = np.where(piece == 1, x[index[pa]], z[b_i])
-            qy = np.where(piece == 1, F[pa, index[pa]], fz[b_i])
+            qy = np.where(piece == 1, f_idx[pa], fz[b_i])
             q_skip = ((qy == 0.0) & (sy == 0.0)) | (sx - qx == 0.0)
             pv = np.where(mid, np.where(q_skip, 0.0, acc_at), prev[pa])
             prev = prev.copy()
