@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args) -> int:
-    from . import cbind, model
+    from . import cbind, model, sizing
     from .targets import avr, cortexm, golden, measure
 
     system = model.load_system(args.controller)
@@ -151,14 +151,21 @@ def _run(args) -> int:
               f"{a['hold'].mean:,.0f} (max {a['hold'].max:,}); one lookup mean {a['lookup'].mean:.0f}, max "
               f"{a['lookup'].max} cycles")
         by = a["lookup_by"]
+        # the longest path of each mesh's lookup, counted from fz_mesh_avr.S (sizing's cycle model;
+        # tests/test_mesh_avr.py checks no probe exceeds it): the figure the goal is held to
+        counted = {s: sizing.avr_lookup_cycles(g.q15[s].x, g.q15[s].y) for s in g.surfaces
+                   if isinstance(g.q15.get(s), sizing.MeshTableQ15)}
         print(f"  {'':<28}lookup by surface: " + "; ".join(
-            f"{name.removeprefix(f'fz_{g.prefix}_')} {st.mean:.0f} (max {st.max})" for name, st in by.items()))
+            f"{name.removeprefix(f'fz_{g.prefix}_')} {st.mean:.0f} (max {st.max}"
+            + (f", counted {counted[name]}" if name in counted else "") + ")" for name, st in by.items()))
+        lookup_worst = max([a["lookup"].max, *counted.values()])
         print(f"  {'':<28}goals: AVOID step <= {GOAL_AVR_STEP:,}: {'met' if worst <= GOAL_AVR_STEP else 'NOT MET'}; "
-              f"lookup <= {GOAL_AVR_LOOKUP}: {'met' if a['lookup'].max <= GOAL_AVR_LOOKUP else 'NOT MET'}")
+              f"lookup <= {GOAL_AVR_LOOKUP}: {'met' if lookup_worst <= GOAL_AVR_LOOKUP else 'NOT MET'}"
+              + (f" (counted worst {max(counted.values())})" if counted else ""))
         if worst > GOAL_AVR_STEP:
             failed.append(f"ATmega2560 AVOID step {worst} cycles > {GOAL_AVR_STEP}")
-        if a["lookup"].max > GOAL_AVR_LOOKUP:
-            failed.append(f"ATmega2560 lookup {a['lookup'].max} cycles > {GOAL_AVR_LOOKUP}")
+        if lookup_worst > GOAL_AVR_LOOKUP:
+            failed.append(f"ATmega2560 lookup {lookup_worst} cycles > {GOAL_AVR_LOOKUP}")
     else:
         print("  ATmega2560: simavr / avr-gcc not installed")
     if cortexm.available():
