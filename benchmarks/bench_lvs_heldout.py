@@ -1,8 +1,10 @@
 """Issue 14's acceptance figures on the held-out scene families, each beside its goal.
 
 The held-out set is fixed in :mod:`lvs.families` (``EVAL_SEEDS``, every
-``HELD_OUT`` family, colour and distance: 2,100 frames); the tuning set is
-``TUNING`` families at ``TUNING_SEEDS``.  Frames are rendered once into a
+``HELD_OUT`` family, colour and distance: 2,100 frames); ``--set used``
+measures the previous one (``USED_EVAL_SEEDS``, run three times: for
+comparison only); the tuning set is ``TUNING`` families at ``TUNING_SEEDS``
+(``--seeds A-B`` takes other tuning seeds).  Frames are rendered once into a
 cache directory and measured with the default configuration (the family's
 rig and laser colour written in).  The full held-out run takes longer than
 one sitting on a shared machine, so it runs in parts, each writing a JSON
@@ -32,7 +34,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from lvs import families as fam  # noqa: E402
-from lvs.evaluate import breakdown_table, family_study, row_record  # noqa: E402
+from lvs.evaluate import breakdown_table, family_frames, family_study, row_record  # noqa: E402
 
 GOAL_OK = 0.98
 GOAL_FRAMES = 2000
@@ -79,11 +81,14 @@ def report(recs, label):
 def main(argv=None):
     """Run one part (or merge parts) and print the figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", choices=("held-out", "tuning"), default="held-out")
+    ap.add_argument("--set", choices=("held-out", "used", "tuning"), default="held-out")
+    ap.add_argument("--seeds", metavar="A-B", help="with --set tuning: seeds A..B (inclusive)")
     ap.add_argument("--part", default="1/1", help="K/N: the K-th of N slices of the seeds")
     ap.add_argument("--cache", help="frame cache directory (default: a temporary one)")
     ap.add_argument("--json", help="write the per-frame records here instead of reporting")
     ap.add_argument("--report", nargs="+", metavar="JSON", help="merge parts and report")
+    ap.add_argument("--render-only", action="store_true",
+                    help="only fill --cache with the frames (nothing measured or printed)")
     ap.add_argument("--list-failures", action="store_true",
                     help="also list the visible pairs not ok, with their messages")
     args = ap.parse_args(argv)
@@ -92,16 +97,33 @@ def main(argv=None):
         recs = []
         for p in args.report:
             recs += json.loads(open(p).read())
-        label = "held-out" if all(r["family"] in fam.HELD_OUT for r in recs) else "tuning"
+        label = "held-out families" if all(r["family"] in fam.HELD_OUT for r in recs) else "tuning"
+        sd = sorted({int(r["key"].rsplit("_", 1)[1]) for r in recs})
+        label += f", seeds {sd[0]}..{sd[-1]}"
         report(recs, label)
         return 0
     k, n = (int(x) for x in args.part.split("/"))
     if not 1 <= k <= n:
         ap.error("--part K/N needs 1 <= K <= N")
-    fams, seeds = ((fam.HELD_OUT, fam.EVAL_SEEDS) if args.set == "held-out"
-                   else (fam.TUNING, fam.TUNING_SEEDS))
+    fams, seeds = {"held-out": (fam.HELD_OUT, fam.EVAL_SEEDS),
+                   "used": (fam.HELD_OUT, fam.USED_EVAL_SEEDS),
+                   "tuning": (fam.TUNING, fam.TUNING_SEEDS)}[args.set]
+    if args.seeds:
+        if args.set != "tuning":
+            ap.error("--seeds only with --set tuning (the held-out seeds are fixed)")
+        a, b = (int(x) for x in args.seeds.split("-"))
+        if not 0 <= a <= b < fam.HELD_OUT_FIRST_SEED:
+            ap.error(f"--seeds A-B needs 0 <= A <= B < {fam.HELD_OUT_FIRST_SEED}")
+        seeds = range(a, b + 1)
     seeds = list(seeds)[k - 1::n]
     cache = args.cache or tempfile.mkdtemp(prefix="lvs_frames_")
+    if args.render_only:
+        if not args.cache:
+            ap.error("--render-only needs --cache")
+        os.makedirs(cache, exist_ok=True)
+        n_frames = sum(1 for _ in family_frames(fams, seeds, cache=cache))
+        print(f"{n_frames} frames in {cache}")
+        return 0
     rows = family_study(fams, seeds, cache=cache)
     recs = [row_record(r) for r in rows]
     if args.json:

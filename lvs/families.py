@@ -43,12 +43,14 @@ COLOURS = ("red", "green", "blue")
 DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0)
 #: First seed of the held-out frames; tuning uses seeds below it.
 HELD_OUT_FIRST_SEED = 100000
-#: The acceptance set of issue 14, fixed before the pair checks of
-#: ``docs/lvs.md`` (*Pair checks*) were written and never tuned on: every
-#: :data:`HELD_OUT` family, colour and distance at these seeds (2,100
-#: frames, distractors and bubbles included).  Seeds 100000-100007 had been
-#: looked at before; these had not.
-EVAL_SEEDS = range(200000, 200020)
+#: The acceptance set of issue 14: every :data:`HELD_OUT` family, colour
+#: and distance at these seeds (2,100 frames, distractors and bubbles
+#: included), fixed before the wide-dot sigma and the later changes of
+#: ``docs/lvs.md`` (*A fresh acceptance set*) and measured once, at the end.
+EVAL_SEEDS = range(210000, 210020)
+#: The previous acceptance set (fixed before the pair checks, measured three
+#: times, so used: reported for comparison only, never for a decision).
+USED_EVAL_SEEDS = range(200000, 200020)
 #: The tuning frames the pair checks were chosen on: :data:`TUNING`
 #: families at these seeds (672 frames of base, walls, lighting and bubbles;
 #: 1,008 with rig_c and line_lights, added later).
