@@ -154,6 +154,7 @@ class Detection:
     twin_rescue: bool = True
     twin_white_margin: float = 3.0
     twin_prominence_ratio: float = 2.0
+    twin_window_margin: float = 1.2
 
 
 @dataclass(frozen=True)
@@ -467,6 +468,9 @@ def from_dict(data):
     if not isinstance(det.twin_rescue, bool):
         raise ConfigError("detection.twin_rescue must be true or false")
     _num(det.twin_white_margin, "detection.twin_white_margin", True)
+    if _num(det.twin_window_margin, "detection.twin_window_margin") < 0:
+        raise ConfigError("detection.twin_window_margin must be 0 (off) or more, got "
+                          f"{det.twin_window_margin!r}")
     if not det.twin_prominence_ratio >= 1.0:
         raise ConfigError("detection.twin_prominence_ratio must be at least 1")
     lim = _section(data, "limits", Limits)

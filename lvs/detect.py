@@ -173,6 +173,10 @@ class Detection:
     #: it passed every test but the colour test and is still far from white
     #: (``LineSearch.reserve``), else None.
     reserve: list = dataclasses.field(default_factory=lambda: [None, None])
+    #: Per laser: every peak (most prominent first) that passed every test
+    #: but the colour test, as (Candidate, lift / white): what the laser
+    #: channel's lift is over the lift a white excess would give.
+    reserves: list = dataclasses.field(default_factory=lambda: [[], []])
 
 
 def thresholds(config):
@@ -277,6 +281,7 @@ class LineSearch:
         out = []
         self.crowded = []
         self.reserve = [None, None]
+        self.reserves = [[], []]
         for side, line in enumerate(self.lines):
             if line is None:
                 continue
@@ -319,14 +324,16 @@ class LineSearch:
                 colour = []
                 cand = self._photometry(bgr, cu, cv_, prom, width, rng, colour=colour)
                 if cand is None:
-                    if j == order[0] and colour:
+                    if colour:
+                        c_cross, c_lift, c_white = colour
+                        rc = Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom,
+                                       prom / noise, c_cross, c_lift, rng)
+                        self.reserves[side].append((rc, c_lift / max(c_white, 1e-6)))
                         # the line's strongest peak, of the dot's size,
                         # lifting the laser channel well beyond what white
                         # would: the partner of a twin (Measurer)
-                        c_cross, c_lift, c_white = colour
-                        if c_lift >= float(det.twin_white_margin) * c_white:
-                            self.reserve[side] = Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom,
-                                                           prom / noise, c_cross, c_lift, rng)
+                        if j == order[0] and c_lift >= float(det.twin_white_margin) * c_white:
+                            self.reserve[side] = rc
                     continue
                 n_valid += int(comparable)
                 out.append(Candidate(cu, cv_, max(0.5 * width, 1.0), side, prom, prom / noise,
@@ -528,7 +535,8 @@ class Detector:
         if self.line_search is not None:
             cands = self.line_search.search(bgr)
             return Detection(cands, np.zeros((0, roi.shape[1]), np.uint8), r0, mean_dn, sat,
-                             list(self.line_search.crowded), list(self.line_search.reserve))
+                             list(self.line_search.crowded), list(self.line_search.reserve),
+                             [list(r) for r in self.line_search.reserves])
         mask, white = self._masks(roi)
         # Over-exposed laser cores turn white; keep them when they touch a
         # coloured rim (checked per blob below).

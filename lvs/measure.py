@@ -309,20 +309,36 @@ class Measurer:
         ``detection.twin_prominence_ratio`` and not the same spot.  None
         otherwise."""
         side = 0 if math.isfinite(m.L1) else 1
-        r = det.reserve[1 - side] if det.reserve else None
-        if r is None:
-            return None
         u, v = (m.s1_x, m.s1_y) if side == 0 else (m.s2_x, m.s2_y)
         mine = [c for c in det.candidates if c.side == side]
         if not mine:
             return None
         a = min(mine, key=lambda c: (c.u - u) ** 2 + (c.v - v) ** 2)
         q = float(cfg.detection.twin_prominence_ratio)
-        if not (a.prominence / q <= r.prominence <= a.prominence * q):
+
+        def usable(r):
+            return (a.prominence / q <= r.prominence <= a.prominence * q
+                    and not any(math.hypot(c.u - r.u, c.v - r.v) <= 1.5 * c.radius + 2.0
+                                for c in det.candidates))
+
+        r = det.reserve[1 - side] if det.reserve else None
+        if r is not None and usable(r):
+            return r
+        k = float(cfg.detection.twin_window_margin)
+        if k <= 0 or not det.reserves:
             return None
-        if any(math.hypot(c.u - r.u, c.v - r.v) <= 1.5 * c.radius + 2.0 for c in det.candidates):
-            return None
-        return r
+        # any peak of the other line that only the colour test refused, far
+        # from white, at a range one wall with an angle inside the limits
+        # allows (the pair checks and limits then apply)
+        L = m.L1 if side == 0 else m.L2
+        lim = cfg.limits
+        cot = max(abs(1.0 / math.tan(math.radians(lim.psi_min_deg))),
+                  abs(1.0 / math.tan(math.radians(lim.psi_max_deg))))
+        win = 1.2 * cfg.rig.d_h * cot + 0.05 * L
+        for rc, ratio in det.reserves[1 - side]:
+            if ratio >= k and abs(rc.range_m - L) <= win and usable(rc):
+                return rc
+        return None
 
     def _from_candidates(self, image, cfg, detector, det, cands, source, frame):
         """Refine, pair and check the candidates *cands* of detection *det*."""

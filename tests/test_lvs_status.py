@@ -356,7 +356,8 @@ def test_spot_farther_along_the_beam_than_the_dot_is_refused():
 @pytest.mark.parametrize("key,value", [("max_width_ratio", 0.9), ("max_outward_skew_px", "x"),
                                        ("beam_stops_at_wall", 1), ("crowd_fraction", -1),
                                        ("twin_rescue", "yes"), ("twin_white_margin", 0),
-                                       ("twin_prominence_ratio", 0.5)])
+                                       ("twin_prominence_ratio", 0.5), ("twin_window_margin", -1),
+                                       ("twin_window_margin", "x")])
 def test_pair_check_settings_are_validated(key, value):
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match=key):
@@ -397,6 +398,22 @@ def test_clipped_green_dot_whose_colour_fails_is_found_as_the_twin():
     assert abs(m.d_axis - 0.5 * (t["L1"] + t["L2"])) < 0.01 * t["d"]
     assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
     fr2, off = _family_frame("walls", "green", 0.7, 4, detection={"twin_rescue": False})
+    assert off.measure(fr2.image).status == st.ONE_DOT
+
+
+def test_faint_dot_whose_colour_fails_is_found_as_a_twin_in_the_pair_window():
+    """A tuning frame (walls, blue laser, 2 m): JPEG washes the colour of the
+    faint starboard dot (it lifts the laser channel 2.98 times what a white
+    excess would, under the twin_white_margin of 3 asked of a line's
+    strongest peak anywhere); inside the range window of the port dot and
+    far from white, it is the twin, and the pair is ok and right.  Without twin_window_margin the frame is one_dot."""
+    fr, meas = _family_frame("walls", "blue", 2.0, 4)
+    m = meas.measure(fr.image)
+    assert m.status == st.OK, m.message
+    t = fr.truth
+    assert abs(m.d_axis - 0.5 * (t["L1"] + t["L2"])) < 0.01 * t["d"]
+    assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
+    fr2, off = _family_frame("walls", "blue", 2.0, 4, detection={"twin_window_margin": 0})
     assert off.measure(fr2.image).status == st.ONE_DOT
 
 

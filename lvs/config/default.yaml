@@ -166,6 +166,14 @@ detection:
   twin_rescue: true
   twin_white_margin: 3.0
   twin_prominence_ratio: 2.0
+  # When the line's strongest peak is no twin, any other peak of that line
+  # that only the colour test refused is one if it lifts the laser channel
+  # at least twin_window_margin times more than a white excess would (white
+  # gives 1: lights and highlights on the tuning frames 0.92-1.02, the
+  # walls' dots whose colour JPEG washed out 1.2-3.4), lies at a range one
+  # wall within the psi limits allows, and passes the same prominence test
+  # and every pair check.  0 = off.
+  twin_window_margin: 1.2
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
