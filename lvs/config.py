@@ -155,6 +155,8 @@ class Detection:
     twin_white_margin: float = 3.0
     twin_prominence_ratio: float = 2.0
     twin_window_margin: float = 1.2
+    max_symmetric_offline_px: float = 1.0
+    offline_asymmetry_ratio: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -471,6 +473,9 @@ def from_dict(data):
     if _num(det.twin_window_margin, "detection.twin_window_margin") < 0:
         raise ConfigError("detection.twin_window_margin must be 0 (off) or more, got "
                           f"{det.twin_window_margin!r}")
+    for key in ("max_symmetric_offline_px", "offline_asymmetry_ratio"):
+        if _num(getattr(det, key), f"detection.{key}") < 0:
+            raise ConfigError(f"detection.{key} must be 0 (off) or more, got {getattr(det, key)!r}")
     if not det.twin_prominence_ratio >= 1.0:
         raise ConfigError("detection.twin_prominence_ratio must be at least 1")
     lim = _section(data, "limits", Limits)

@@ -357,7 +357,8 @@ def test_spot_farther_along_the_beam_than_the_dot_is_refused():
                                        ("beam_stops_at_wall", 1), ("crowd_fraction", -1),
                                        ("twin_rescue", "yes"), ("twin_white_margin", 0),
                                        ("twin_prominence_ratio", 0.5), ("twin_window_margin", -1),
-                                       ("twin_window_margin", "x")])
+                                       ("twin_window_margin", "x"), ("max_symmetric_offline_px", -1),
+                                       ("offline_asymmetry_ratio", "x")])
 def test_pair_check_settings_are_validated(key, value):
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match=key):
@@ -415,6 +416,22 @@ def test_faint_dot_whose_colour_fails_is_found_as_a_twin_in_the_pair_window():
     assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
     fr2, off = _family_frame("walls", "blue", 2.0, 4, detection={"twin_window_margin": 0})
     assert off.measure(fr2.image).status == st.ONE_DOT
+
+
+def test_symmetric_light_off_the_laser_line_is_not_paired_as_a_dot():
+    """A tuning frame of line_lights (red, 0.5 m): the port dot, with two
+    lights beside it, is no candidate, and a red light 2.7 px off the port
+    laser's line, nearer than the wall, is paired instead; without the
+    off-line check the frame is ok with d 53 % off (psi untrusted).  The
+    light's profile is symmetric, so it is no dot pulled off the line by a
+    spot: refused, ambiguous."""
+    fr, meas = _family_frame("line_lights", "red", 0.5, 1)
+    m = meas.measure(fr.image)
+    assert m.status == st.AMBIGUOUS and "off its laser's line" in m.message, m.message
+    fr2, off = _family_frame("line_lights", "red", 0.5, 1,
+                             detection={"max_symmetric_offline_px": 0})
+    m2 = off.measure(fr2.image)
+    assert m2.status == st.OK and abs(m2.d - fr.truth["d"]) > 0.05 * fr.truth["d"]
 
 
 def test_white_highlight_on_a_blocked_beams_line_is_not_a_twin(meas):

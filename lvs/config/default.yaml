@@ -174,6 +174,17 @@ detection:
   # wall within the psi limits allows, and passes the same prominence test
   # and every pair check.  0 = off.
   twin_window_margin: 1.2
+  # A beam's dot lies on its laser's line: a chosen dot more than
+  # max_symmetric_offline_px off it (plus twice the calibration's RMS
+  # residual) whose distance from the line is also more than
+  # offline_asymmetry_ratio times its profile's asymmetry (a spot merged
+  # with the dot pulls it off the line only by making it asymmetric) is a
+  # light near the line, and the pair is refused (ambiguous).  On the
+  # tuning frames the beams' dots lie within 0.8 px of their lines; lights
+  # paired as dots were 1.6-2.7 px off with distance / asymmetry 56-96,
+  # dots pulled off by a merged bubble 6-18.  0 = off.
+  max_symmetric_offline_px: 1.0
+  offline_asymmetry_ratio: 30.0
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
