@@ -515,15 +515,20 @@ class Measurer:
         if det_cfg.max_symmetric_offline_px > 0:
             # A beam's dot lies on its line; what overlaps it and pulls it
             # off the line makes its profile asymmetric by a good part of
-            # the pull.  A compact, symmetric spot well off the line is a
-            # light near the line, not the beam's dot.
+            # the pull.  A compact, symmetric spot well off the line while
+            # the other dot is on its own is a light near the line, not the
+            # beam's dot (both off: the rig is not what the configuration
+            # says, which the off-line sigma term reports).
             cam = cfg.camera
             tol = det_cfg.max_symmetric_offline_px + 2.0 * float(cfg.calibration.get("rms_px", 0.0) or 0.0)
+            es = []
             for i, b in enumerate((b1, b2)):
                 ly, lz = (cfg.rig.right, cfg.rig.left)[i]
                 _, e = geometry.inverse_range(b.u - cam.cx, b.v - cam.cy, cam.fx, cam.fy, ly, lz)
-                e = abs(float(e))
-                if e > tol and e > det_cfg.offline_asymmetry_ratio * b.asymmetry_px:
+                es.append(abs(float(e)))
+            for i, b in enumerate((b1, b2)):
+                e = es[i]
+                if e > tol and e > det_cfg.offline_asymmetry_ratio * b.asymmetry_px and es[1 - i] <= tol:
                     return (f"the {_fmt_side(i)} dot lies {e:.2f} px off its laser's line (limit "
                             f"{tol:g} px) with a symmetric profile (asymmetry {b.asymmetry_px:.3f} px): "
                             "a light near the line, not the beam's dot")

@@ -178,8 +178,10 @@ detection:
   # max_symmetric_offline_px off it (plus twice the calibration's RMS
   # residual) whose distance from the line is also more than
   # offline_asymmetry_ratio times its profile's asymmetry (a spot merged
-  # with the dot pulls it off the line only by making it asymmetric) is a
-  # light near the line, and the pair is refused (ambiguous).  On the
+  # with the dot pulls it off the line only by making it asymmetric), while
+  # the other dot is within that limit of its own line, is a light near the
+  # line, and the pair is refused (ambiguous; both dots off: the rig is off,
+  # which uncertainty.line_scale reports).  On the
   # tuning frames the beams' dots lie within 0.8 px of their lines; lights
   # paired as dots were 1.6-2.7 px off with distance / asymmetry 56-96,
   # dots pulled off by a merged bubble 6-18.  0 = off.
