@@ -178,6 +178,7 @@ class Uncertainty:
     noise_scale: float = 4.6
     albedo_scale: float = 14.0
     size_scale: float = 0.004
+    wide_scale: float = 0.0003
     asymmetry_tol_px: float = 0.2
     line_scale: float = 3.0
     line_tol_px: float = 0.05
@@ -491,6 +492,8 @@ def from_dict(data):
     _num(unc.noise_scale, "uncertainty.noise_scale")
     _num(unc.albedo_scale, "uncertainty.albedo_scale")
     _num(unc.size_scale, "uncertainty.size_scale")
+    if _num(unc.wide_scale, "uncertainty.wide_scale") < 0:
+        raise ConfigError(f"uncertainty.wide_scale must be 0 (off) or more, got {unc.wide_scale!r}")
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
     _num(unc.line_scale, "uncertainty.line_scale")
     _num(unc.line_tol_px, "uncertainty.line_tol_px")

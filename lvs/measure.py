@@ -549,6 +549,9 @@ class Measurer:
         # The albedo correction removes the gradient of the ambient-lit wall;
         # where the light, not the wall, makes that gradient it is wrong.
         lone2 += (unc.shift_scale * blob.albedo_shift_px) ** 2
+        # A wide dot (a long lens close up): its centroid errs more than the
+        # linear size term says (uncertainty.wide_scale x width^3).
+        lone2 += (unc.wide_scale * _dot_width(blob) ** 3) ** 2
         # An asymmetric profile (something overlapping the dot) makes the
         # centroid uncertain by about the asymmetry beyond what texture and
         # noise give a lone dot.

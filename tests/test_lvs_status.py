@@ -369,6 +369,9 @@ def test_size_scale_is_validated():
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match="uncertainty.size_scale"):
         load_config(overrides={"uncertainty": {"size_scale": "big"}})
+    for bad in ("big", -1e-4):
+        with pytest.raises(ConfigError, match="uncertainty.wide_scale"):
+            load_config(overrides={"uncertainty": {"wide_scale": bad}})
 
 
 def _family_frame(family, colour, D, seed, **over):
@@ -432,6 +435,22 @@ def test_symmetric_light_off_the_laser_line_is_not_paired_as_a_dot():
                              detection={"max_symmetric_offline_px": 0})
     m2 = off.measure(fr2.image)
     assert m2.status == st.OK and abs(m2.d - fr.truth["d"]) > 0.05 * fr.truth["d"]
+
+
+def test_wide_dot_term_covers_a_wide_dot_close_up():
+    """A tuning frame (lighting, green, 0.3 m; beam 3 mm, dots 4.3 px wide,
+    JPEG quality 71): without the wide-dot term sigma_psi (0.19 deg) is 4.2
+    times smaller than the psi error, a wrong value reported ok; with it
+    the error is within 4 sigma_psi."""
+    fr, meas = _family_frame("lighting", "green", 0.3, 6)
+    m = meas.measure(fr.image)
+    t = fr.truth
+    assert m.status == st.OK, m.message
+    assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
+    fr2, off = _family_frame("lighting", "green", 0.3, 6, uncertainty={"wide_scale": 0})
+    m2 = off.measure(fr2.image)
+    assert m2.status == st.OK and abs(m2.psi - t["psi_deg"]) > 4 * m2.sigma_psi
+    assert m.sigma_psi > m2.sigma_psi
 
 
 def test_white_highlight_on_a_blocked_beams_line_is_not_a_twin(meas):

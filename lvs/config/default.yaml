@@ -228,6 +228,14 @@ uncertainty:
   # project's own frames too generous for test_centroid_error_matches_
   # reported_sigma (docs/lvs.md, "Uncertainty").  0 = off.
   size_scale: 0.004
+  # A term wide_scale times the cube of the dot's fitted width (px), added
+  # to the variance after `scale`: a wide dot (a long lens close up) errs
+  # more than the linear term says.  3e-4: on the tuning frames (seeds 0-7)
+  # psi errors within 2 sigma_psi at 0.3-0.7 m on rig_c 91.5 -> 94.4 %, all
+  # tuning families 97.2 -> 98.0 %; 2.4e-3 px at 2 px width, 0.15 px at
+  # 8 px (the maximum-likelihood fit of a cubic term to the centroid errors
+  # gives 1e-4; 3e-4 is chosen for the psi coverage).  0 = off.
+  wide_scale: 0.0003
   # A dot's centroids in windows of one and two dot widths agree for a lone
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
