@@ -154,6 +154,9 @@ class Detection:
     twin_rescue: bool = True
     twin_white_margin: float = 3.0
     twin_prominence_ratio: float = 2.0
+    twin_window_margin: float = 1.2
+    max_symmetric_offline_px: float = 1.0
+    offline_asymmetry_ratio: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -175,6 +178,7 @@ class Uncertainty:
     noise_scale: float = 4.6
     albedo_scale: float = 14.0
     size_scale: float = 0.004
+    wide_scale: float = 0.0003
     asymmetry_tol_px: float = 0.2
     line_scale: float = 3.0
     line_tol_px: float = 0.05
@@ -467,6 +471,12 @@ def from_dict(data):
     if not isinstance(det.twin_rescue, bool):
         raise ConfigError("detection.twin_rescue must be true or false")
     _num(det.twin_white_margin, "detection.twin_white_margin", True)
+    if _num(det.twin_window_margin, "detection.twin_window_margin") < 0:
+        raise ConfigError("detection.twin_window_margin must be 0 (off) or more, got "
+                          f"{det.twin_window_margin!r}")
+    for key in ("max_symmetric_offline_px", "offline_asymmetry_ratio"):
+        if _num(getattr(det, key), f"detection.{key}") < 0:
+            raise ConfigError(f"detection.{key} must be 0 (off) or more, got {getattr(det, key)!r}")
     if not det.twin_prominence_ratio >= 1.0:
         raise ConfigError("detection.twin_prominence_ratio must be at least 1")
     lim = _section(data, "limits", Limits)
@@ -482,6 +492,8 @@ def from_dict(data):
     _num(unc.noise_scale, "uncertainty.noise_scale")
     _num(unc.albedo_scale, "uncertainty.albedo_scale")
     _num(unc.size_scale, "uncertainty.size_scale")
+    if _num(unc.wide_scale, "uncertainty.wide_scale") < 0:
+        raise ConfigError(f"uncertainty.wide_scale must be 0 (off) or more, got {unc.wide_scale!r}")
     _num(unc.asymmetry_tol_px, "uncertainty.asymmetry_tol_px")
     _num(unc.line_scale, "uncertainty.line_scale")
     _num(unc.line_tol_px, "uncertainty.line_tol_px")

@@ -309,20 +309,36 @@ class Measurer:
         ``detection.twin_prominence_ratio`` and not the same spot.  None
         otherwise."""
         side = 0 if math.isfinite(m.L1) else 1
-        r = det.reserve[1 - side] if det.reserve else None
-        if r is None:
-            return None
         u, v = (m.s1_x, m.s1_y) if side == 0 else (m.s2_x, m.s2_y)
         mine = [c for c in det.candidates if c.side == side]
         if not mine:
             return None
         a = min(mine, key=lambda c: (c.u - u) ** 2 + (c.v - v) ** 2)
         q = float(cfg.detection.twin_prominence_ratio)
-        if not (a.prominence / q <= r.prominence <= a.prominence * q):
+
+        def usable(r):
+            return (a.prominence / q <= r.prominence <= a.prominence * q
+                    and not any(math.hypot(c.u - r.u, c.v - r.v) <= 1.5 * c.radius + 2.0
+                                for c in det.candidates))
+
+        r = det.reserve[1 - side] if det.reserve else None
+        if r is not None and usable(r):
+            return r
+        k = float(cfg.detection.twin_window_margin)
+        if k <= 0 or not det.reserves:
             return None
-        if any(math.hypot(c.u - r.u, c.v - r.v) <= 1.5 * c.radius + 2.0 for c in det.candidates):
-            return None
-        return r
+        # any peak of the other line that only the colour test refused, far
+        # from white, at a range one wall with an angle inside the limits
+        # allows (the pair checks and limits then apply)
+        L = m.L1 if side == 0 else m.L2
+        lim = cfg.limits
+        cot = max(abs(1.0 / math.tan(math.radians(lim.psi_min_deg))),
+                  abs(1.0 / math.tan(math.radians(lim.psi_max_deg))))
+        win = 1.2 * cfg.rig.d_h * cot + 0.05 * L
+        for rc, ratio in det.reserves[1 - side]:
+            if ratio >= k and abs(rc.range_m - L) <= win and usable(rc):
+                return rc
+        return None
 
     def _from_candidates(self, image, cfg, detector, det, cands, source, frame):
         """Refine, pair and check the candidates *cands* of detection *det*."""
@@ -496,6 +512,26 @@ class Measurer:
             if b.asymmetry_px > det_cfg.max_asymmetry_px:
                 return (f"the {_fmt_side(i)} dot's profile is asymmetric ({b.asymmetry_px:.2f} px, "
                         f"limit {det_cfg.max_asymmetry_px:g}): a spot overlaps it")
+        if det_cfg.max_symmetric_offline_px > 0:
+            # A beam's dot lies on its line; what overlaps it and pulls it
+            # off the line makes its profile asymmetric by a good part of
+            # the pull.  A compact, symmetric spot well off the line while
+            # the other dot is on its own is a light near the line, not the
+            # beam's dot (both off: the rig is not what the configuration
+            # says, which the off-line sigma term reports).
+            cam = cfg.camera
+            tol = det_cfg.max_symmetric_offline_px + 2.0 * float(cfg.calibration.get("rms_px", 0.0) or 0.0)
+            es = []
+            for i, b in enumerate((b1, b2)):
+                ly, lz = (cfg.rig.right, cfg.rig.left)[i]
+                _, e = geometry.inverse_range(b.u - cam.cx, b.v - cam.cy, cam.fx, cam.fy, ly, lz)
+                es.append(abs(float(e)))
+            for i, b in enumerate((b1, b2)):
+                e = es[i]
+                if e > tol and e > det_cfg.offline_asymmetry_ratio * b.asymmetry_px and es[1 - i] <= tol:
+                    return (f"the {_fmt_side(i)} dot lies {e:.2f} px off its laser's line (limit "
+                            f"{tol:g} px) with a symmetric profile (asymmetry {b.asymmetry_px:.3f} px): "
+                            "a light near the line, not the beam's dot")
         return ""
 
     def _sigma(self, cfg, blob, side=None):
@@ -513,6 +549,9 @@ class Measurer:
         # The albedo correction removes the gradient of the ambient-lit wall;
         # where the light, not the wall, makes that gradient it is wrong.
         lone2 += (unc.shift_scale * blob.albedo_shift_px) ** 2
+        # A wide dot (a long lens close up): its centroid errs more than the
+        # linear size term says (uncertainty.wide_scale x width^3).
+        lone2 += (unc.wide_scale * _dot_width(blob) ** 3) ** 2
         # An asymmetric profile (something overlapping the dot) makes the
         # centroid uncertain by about the asymmetry beyond what texture and
         # noise give a lone dot.

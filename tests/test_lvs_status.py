@@ -356,7 +356,9 @@ def test_spot_farther_along_the_beam_than_the_dot_is_refused():
 @pytest.mark.parametrize("key,value", [("max_width_ratio", 0.9), ("max_outward_skew_px", "x"),
                                        ("beam_stops_at_wall", 1), ("crowd_fraction", -1),
                                        ("twin_rescue", "yes"), ("twin_white_margin", 0),
-                                       ("twin_prominence_ratio", 0.5)])
+                                       ("twin_prominence_ratio", 0.5), ("twin_window_margin", -1),
+                                       ("twin_window_margin", "x"), ("max_symmetric_offline_px", -1),
+                                       ("offline_asymmetry_ratio", "x")])
 def test_pair_check_settings_are_validated(key, value):
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match=key):
@@ -367,6 +369,9 @@ def test_size_scale_is_validated():
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match="uncertainty.size_scale"):
         load_config(overrides={"uncertainty": {"size_scale": "big"}})
+    for bad in ("big", -1e-4):
+        with pytest.raises(ConfigError, match="uncertainty.wide_scale"):
+            load_config(overrides={"uncertainty": {"wide_scale": bad}})
 
 
 def _family_frame(family, colour, D, seed, **over):
@@ -398,6 +403,54 @@ def test_clipped_green_dot_whose_colour_fails_is_found_as_the_twin():
     assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
     fr2, off = _family_frame("walls", "green", 0.7, 4, detection={"twin_rescue": False})
     assert off.measure(fr2.image).status == st.ONE_DOT
+
+
+def test_faint_dot_whose_colour_fails_is_found_as_a_twin_in_the_pair_window():
+    """A tuning frame (walls, blue laser, 2 m): JPEG washes the colour of the
+    faint starboard dot (it lifts the laser channel 2.98 times what a white
+    excess would, under the twin_white_margin of 3 asked of a line's
+    strongest peak anywhere); inside the range window of the port dot and
+    far from white, it is the twin, and the pair is ok and right.  Without twin_window_margin the frame is one_dot."""
+    fr, meas = _family_frame("walls", "blue", 2.0, 4)
+    m = meas.measure(fr.image)
+    assert m.status == st.OK, m.message
+    t = fr.truth
+    assert abs(m.d_axis - 0.5 * (t["L1"] + t["L2"])) < 0.01 * t["d"]
+    assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
+    fr2, off = _family_frame("walls", "blue", 2.0, 4, detection={"twin_window_margin": 0})
+    assert off.measure(fr2.image).status == st.ONE_DOT
+
+
+def test_symmetric_light_off_the_laser_line_is_not_paired_as_a_dot():
+    """A tuning frame of line_lights (red, 0.5 m): the port dot, with two
+    lights beside it, is no candidate, and a red light 2.7 px off the port
+    laser's line, nearer than the wall, is paired instead; without the
+    off-line check the frame is ok with d 53 % off (psi untrusted).  The
+    light's profile is symmetric, so it is no dot pulled off the line by a
+    spot: refused, ambiguous."""
+    fr, meas = _family_frame("line_lights", "red", 0.5, 1)
+    m = meas.measure(fr.image)
+    assert m.status == st.AMBIGUOUS and "off its laser's line" in m.message, m.message
+    fr2, off = _family_frame("line_lights", "red", 0.5, 1,
+                             detection={"max_symmetric_offline_px": 0})
+    m2 = off.measure(fr2.image)
+    assert m2.status == st.OK and abs(m2.d - fr.truth["d"]) > 0.05 * fr.truth["d"]
+
+
+def test_wide_dot_term_covers_a_wide_dot_close_up():
+    """A tuning frame (lighting, green, 0.3 m; beam 3 mm, dots 4.3 px wide,
+    JPEG quality 71): without the wide-dot term sigma_psi (0.19 deg) is 4.2
+    times smaller than the psi error, a wrong value reported ok; with it
+    the error is within 4 sigma_psi."""
+    fr, meas = _family_frame("lighting", "green", 0.3, 6)
+    m = meas.measure(fr.image)
+    t = fr.truth
+    assert m.status == st.OK, m.message
+    assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
+    fr2, off = _family_frame("lighting", "green", 0.3, 6, uncertainty={"wide_scale": 0})
+    m2 = off.measure(fr2.image)
+    assert m2.status == st.OK and abs(m2.psi - t["psi_deg"]) > 4 * m2.sigma_psi
+    assert m.sigma_psi > m2.sigma_psi
 
 
 def test_white_highlight_on_a_blocked_beams_line_is_not_a_twin(meas):

@@ -166,6 +166,27 @@ detection:
   twin_rescue: true
   twin_white_margin: 3.0
   twin_prominence_ratio: 2.0
+  # When the line's strongest peak is no twin, any other peak of that line
+  # that only the colour test refused is one if it lifts the laser channel
+  # at least twin_window_margin times more than a white excess would (white
+  # gives 1: lights and highlights on the tuning frames 0.92-1.02, the
+  # walls' dots whose colour JPEG washed out 1.2-3.4), lies at a range one
+  # wall within the psi limits allows, and passes the same prominence test
+  # and every pair check.  0 = off.
+  twin_window_margin: 1.2
+  # A beam's dot lies on its laser's line: a chosen dot more than
+  # max_symmetric_offline_px off it (plus twice the calibration's RMS
+  # residual) whose distance from the line is also more than
+  # offline_asymmetry_ratio times its profile's asymmetry (a spot merged
+  # with the dot pulls it off the line only by making it asymmetric), while
+  # the other dot is within that limit of its own line, is a light near the
+  # line, and the pair is refused (ambiguous; both dots off: the rig is off,
+  # which uncertainty.line_scale reports).  On the
+  # tuning frames the beams' dots lie within 0.8 px of their lines; lights
+  # paired as dots were 1.6-2.7 px off with distance / asymmetry 56-96,
+  # dots pulled off by a merged bubble 6-18.  0 = off.
+  max_symmetric_offline_px: 1.0
+  offline_asymmetry_ratio: 30.0
 
 limits:
   # Plausible laser ranges (m) and wall angles (deg) for a dot pair.
@@ -207,6 +228,14 @@ uncertainty:
   # project's own frames too generous for test_centroid_error_matches_
   # reported_sigma (docs/lvs.md, "Uncertainty").  0 = off.
   size_scale: 0.004
+  # A term wide_scale times the cube of the dot's fitted width (px), added
+  # to the variance after `scale`: a wide dot (a long lens close up) errs
+  # more than the linear term says.  3e-4: on the tuning frames (seeds 0-7)
+  # psi errors within 2 sigma_psi at 0.3-0.7 m on rig_c 91.5 -> 94.4 %, all
+  # tuning families 97.2 -> 98.0 %; 2.4e-3 px at 2 px width, 0.15 px at
+  # 8 px (the maximum-likelihood fit of a cubic term to the centroid errors
+  # gives 1e-4; 3e-4 is chosen for the psi coverage).  0 = off.
+  wide_scale: 0.0003
   # A dot's centroids in windows of one and two dot widths agree for a lone
   # (symmetric) dot; a bubble or particle overlapping it pulls them apart.
   # Their distance beyond this tolerance (px) is added to the dot's sigma.
