@@ -617,6 +617,12 @@ class _OutputVar:
         W[:-1, 1] += d * d / 6.0 + 0.5 * xs[:-1] * d
         W[1:, 1] += d * d / 3.0 + 0.5 * xs[:-1] * d
         self._trapezoid_weights = W
+        # Bisector: half the width of each segment of each block of _AREA_BLOCK segments
+        # (blocks x segments), 0 past the last segment.
+        nb = -(-(n - 1) // _AREA_BLOCK)
+        half_dx = np.zeros(nb * _AREA_BLOCK)
+        half_dx[:n - 1] = 0.5 * self.dx
+        self._block_half_dx = half_dx.reshape(nb, _AREA_BLOCK)
         self.x_search = _Searcher([x])
 
     @staticmethod
@@ -810,7 +816,8 @@ class _OutputVar:
             np.sum(g[:full].reshape(S // B, B, w), axis=1, out=bs[:S // B])
             if full < S:
                 np.sum(g[full:], axis=0, out=bs[-1])
-            np.cumsum(bs, axis=0, out=bs)
+            for k in range(1, nb):          # np.cumsum's order; faster on short columns
+                bs[k] += bs[k - 1]
             bs += half_dx * FT[ends, start:stop]
             cb[start:stop] = bs.T
         return FT, cb
@@ -1037,8 +1044,9 @@ class _OutputVar:
         corr[last] += tail[last] - chord_area
         FT, cb = self._block_areas(cuts)                           # (P, nb) at block ends
         if rows.size:
-            dcb = np.bincount(rows * nb + j // B, weights=corr, minlength=P * nb)
-            cb += np.cumsum(dcb.reshape(P, nb), axis=1)
+            dcb = np.bincount(rows * nb + j // B, weights=corr, minlength=P * nb).reshape(P, nb)
+            _cumsum_rows(dcb)
+            cb += dcb
         total = cb[:, -1]
         half = total / 2.0
         r = np.arange(P)
@@ -1046,16 +1054,17 @@ class _OutputVar:
         base = np.where(blk == 0, 0.0, cb[r, np.maximum(blk - 1, 0)])
         # the segments of that block: membership at their ends, areas, extra points' share
         cols = np.minimum(blk[:, None] * B + np.arange(B + 1), S)   # (P, B + 1)
-        Fw = FT[cols, r[:, None]]
+        # FT is a view of a contiguous buffer with rows of `stride` elements: a flat gather
+        stride = FT.strides[0] // FT.itemsize
+        Fw = FT.base.reshape(-1)[cols * stride + r[:, None]]
         segw = Fw[:, :-1] + Fw[:, 1:]
-        segw *= 0.5 * dx[np.minimum(cols[:, :-1], S - 1)]
-        segw[cols[:, :-1] == cols[:, 1:]] = 0.0                     # past the last segment
+        segw *= self._block_half_dx[blk]                            # 0 past the last segment
         if rows.size:
             inb = np.flatnonzero((j // B) == blk[rows])
             ri = rows[inb]
             segw += np.bincount(ri * B + (j[inb] - blk[ri] * B), weights=corr[inb],
                                 minlength=P * B).reshape(P, B)
-        local = np.cumsum(segw, axis=1)
+        local = _cumsum_rows(segw)
         local += base[:, None]
         hit = local >= half[:, None]
         # the block ends may reach half where the running sum inside the block, rounded
@@ -1070,9 +1079,15 @@ class _OutputVar:
         f_idx, f_nxt = Fw[r, loc], Fw[r, loc + 1]                   # F at x[index], x[index+1]
         f_prev = FT[prev_i, r]
         key = rows * n + j                     # crossings sorted by point, then position
-        crossed = np.zeros((P, S), dtype=bool)
-        crossed[rows, j] = True
-        c_idx, c_prev, c_nxt = crossed[r, index], crossed[r, prev_i], crossed[r, nxt_i]
+
+        def crossed(seg):
+            """Whether point r's universe segment seg holds an extra point."""
+            if key.size == 0:
+                return np.zeros(P, dtype=bool)
+            q = r * n + seg
+            return key[np.minimum(np.searchsorted(key, q), key.size - 1)] == q
+
+        c_idx, c_prev, c_nxt = crossed(index), crossed(prev_i), crossed(nxt_i)
         # Summed in another order than skfuzzy's (pieces of crossed segments, blocks of
         # segments), a cumulative area within rounding of half may fall on the other side of it.
         # Where the membership at that universe point is f > 0 and linear on both segments
@@ -1404,6 +1419,14 @@ def _centroid_rows(X: np.ndarray, Y: np.ndarray, valid: np.ndarray) -> np.ndarra
     sum_ma = np.cumsum(ma, axis=1)[:, -1]
     sum_a = np.cumsum(area, axis=1)[:, -1]
     return sum_ma / np.fmax(sum_a, _EPS)
+
+
+def _cumsum_rows(a: np.ndarray) -> np.ndarray:
+    """``np.cumsum(a, axis=1, out=a)`` for a 2-D array with few columns, in the same order
+    (bit for bit), column by column: much faster than numpy's row-by-row loop there."""
+    for k in range(1, a.shape[1]):
+        a[:, k] += a[:, k - 1]
+    return a
 
 
 def _bisector_rows(X: np.ndarray, Y: np.ndarray, valid: np.ndarray) -> np.ndarray:

@@ -35,6 +35,7 @@ from fuzzygen.evaluator import (
     _InputVar,
     _LevelSearcher,
     _Searcher,
+    _cumsum_rows,
 )
 
 # scikit-fuzzy 0.5 calls np.maximum(a, b, out) positionally, which numpy 2 deprecates
@@ -652,6 +653,17 @@ def test_searcher_matches_searchsorted():
                                 np.nextafter(v, -2), [np.inf, -np.inf, 0.0, 1.0, -0.0]])
             for side in ("left", "right"):
                 assert np.array_equal(s.search1(k, q, side), np.searchsorted(v, q, side))
+
+
+def test_cumsum_rows_is_bit_identical_to_cumsum():
+    rng = np.random.default_rng(7)
+    for shape in ((4096, 16), (513, 13), (7, 1), (0, 5), (3, 2)):
+        # magnitudes spread over many binades, so another summation order would show
+        a = rng.uniform(size=shape) * 10.0 ** rng.integers(-12, 3, size=shape)
+        want = np.cumsum(a, axis=1)
+        got = _cumsum_rows(a.copy())
+        assert np.array_equal(got, want)
+        assert got.view(np.uint64).tolist() == want.view(np.uint64).tolist()
 
 
 def test_level_searcher_matches_searchsorted():
