@@ -590,6 +590,25 @@ class _OutputVar:
         for t in range(T):
             pos = np.flatnonzero(self.m[t] > 0)
             self.support.append((int(pos[0]), int(pos[-1]) + 1) if pos.size else (0, 0))
+        # Each support split into runs of samples (a, b, fresh): `fresh` where mf >= 0 and no
+        # earlier term's support reaches, so that the output membership built term by term is
+        # still 0 there and max(0, min(cut, mf)) is min(cut, mf) for a cut >= 0 (bisector:
+        # written for every point, which also sets F = 0 where the cut is 0); `zero_parts`, the
+        # samples fresh for no term, are the only ones to clear first.
+        self.support_parts = []
+        covered = np.zeros(n, dtype=bool)
+        for t, (lo, hi) in enumerate(self.support):
+            fresh = (self.m[t, lo:hi] >= 0) & ~covered[lo:hi]
+            edges = np.flatnonzero(fresh[1:] != fresh[:-1]) + 1
+            b = [0] + edges.tolist() + [hi - lo]
+            self.support_parts.append([(lo + b[k], lo + b[k + 1], bool(fresh[b[k]]))
+                                       for k in range(len(b) - 1)] if hi > lo else [])
+            covered[lo:hi] = True
+        fresh_any = np.zeros(n, dtype=bool)
+        for a, b, fresh in (p for parts in self.support_parts for p in parts):
+            fresh_any[a:b] |= fresh
+        edges = np.flatnonzero(np.diff(np.r_[False, ~fresh_any, False].astype(np.int8)))
+        self.zero_parts = [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
         # Monotone runs of every term (general path): one crossing slot each.
         runs = [(t, a, b, inc) for t in range(T) for a, b, inc in _monotone_runs(self.m[t])]
         self.run_term = np.array([r[0] for r in runs], dtype=np.intp)
@@ -781,8 +800,8 @@ class _OutputVar:
         :meth:`_output_membership` but samples first), and its trapezoid areas from x[0] to the
         end of each block of :data:`_AREA_BLOCK` segments (points x blocks; the last one is the
         total): per cache-sized block of points, the weighted samples summed block by block
-        (sums over whole rows of points), a running sum over the blocks, plus the half segment
-        before each block end."""
+        (sums over whole rows of points, by ``np.einsum``), a running sum over the blocks, plus
+        the half segment before each block end."""
         P = cuts.shape[1]
         n, B = self.n, _AREA_BLOCK
         S = n - 1
@@ -797,25 +816,35 @@ class _OutputVar:
         runs = self._firing_runs(cuts)
         block = max(16, _AREA_ELEMENTS // n)
         tmp = np.empty((n, min(block, P)))
-        G = np.empty((S, min(block, P)))
+        wa_blocks = wa[:full, 0].reshape(S // B, B)
+        if (cuts < 0).any():
+            # a negative cut (custom rule functions) is never written: F from 0, max by max
+            parts = [[(lo, hi, False)] if hi > lo else [] for lo, hi in self.support]
+            zero = [(0, n)]
+        else:
+            parts, zero = self.support_parts, self.zero_parts
         for start in range(0, P, block):
             stop = min(start + block, P)
-            for t, (lo, hi) in enumerate(self.support):
-                if hi <= lo:
-                    continue
-                m = self.m[t, lo:hi, None]
-                for s0, s1 in runs[t]:
+            for t, pieces in enumerate(parts):
+                for s0, s1 in runs[t] if pieces else ():
                     s0, s1 = max(s0, start), min(s1, stop)
                     if s0 >= s1:
                         continue
-                    g = np.minimum(cuts[t, None, s0:s1], m, out=tmp[:hi - lo, :s1 - s0])
-                    np.maximum(FT[lo:hi, s0:s1], g, out=FT[lo:hi, s0:s1])
+                    c = cuts[t, None, s0:s1]
+                    for a, b, fresh in pieces:
+                        m = self.m[t, a:b, None]
+                        if fresh:               # F is 0 here so far: one pass, no max
+                            np.minimum(c, m, out=FT[a:b, s0:s1])
+                        else:
+                            g = np.minimum(c, m, out=tmp[:b - a, :s1 - s0])
+                            np.maximum(FT[a:b, s0:s1], g, out=FT[a:b, s0:s1])
             w = stop - start
-            g = np.multiply(FT[:S, start:stop], wa[:S], out=G[:, :w])
             bs = np.empty((nb, w))
-            np.sum(g[:full].reshape(S // B, B, w), axis=1, out=bs[:S // B])
+            # weighted sums of each block's rows in one pass (einsum's own loop, no temporary)
+            np.einsum("kbw,kb->kw", FT[:full, start:stop].reshape(S // B, B, w), wa_blocks,
+                      out=bs[:S // B])
             if full < S:
-                np.sum(g[full:], axis=0, out=bs[-1])
+                np.einsum("bw,b->w", FT[full:S, start:stop], wa[full:S, 0], out=bs[-1])
             for k in range(1, nb):          # np.cumsum's order; faster on short columns
                 bs[k] += bs[k - 1]
             bs += half_dx * FT[ends, start:stop]

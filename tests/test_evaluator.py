@@ -987,3 +987,59 @@ def test_zero_cut_crossings_on_universe_points_are_not_computed(factory):
         assert all(cuts[out.run_term[k], p] == 0.0 for p, k, _ in left_out)
         skipped += len(left_out)
     assert skipped > 0
+
+
+def _block_end_areas(out, F):
+    """Trapezoid areas of F (points x n) from x[0] to the end of each block of _AREA_BLOCK
+    segments, summed plainly."""
+    from fuzzygen import evaluator as E
+    seg = 0.5 * np.diff(out.x) * (F[:, :-1] + F[:, 1:])
+    cum = np.cumsum(seg, axis=1)
+    ends = np.minimum(np.arange(1, -(-(out.n - 1) // E._AREA_BLOCK) + 1) * E._AREA_BLOCK, out.n - 1)
+    return cum[:, ends - 1]
+
+
+def tiny_bisector_system() -> ctrl.ControlSystem:
+    """A bisector output on 11 samples (fewer segments than one block of _AREA_BLOCK)."""
+    u = np.linspace(0, 1, 21)
+    a = ctrl.Antecedent(u, "a")
+    partition(a, ["lo", "hi"], kind="trimf")
+    y = ctrl.Consequent(np.linspace(0, 1, 11), "y", defuzzify_method="bisector")
+    y["L"] = fuzz.trimf(y.universe, [0, 0, 0.6])
+    y["H"] = fuzz.trimf(y.universe, [0.3, 1, 1])
+    return ctrl.ControlSystem([ctrl.Rule(a["lo"], y["L"]), ctrl.Rule(a["hi"], y["H"])])
+
+
+@pytest.mark.parametrize("factory", [gaussian_centroid_system, crowded_bisector_system,
+                                     gappy_bisector_system, singleton_output_system,
+                                     orientation_bisector_system, tiny_bisector_system])
+def test_block_areas_fresh_samples_and_negative_cuts(factory):
+    """The bisector's samples-first membership writes min(cut, mf) in one pass where no
+    earlier term reaches (F still 0): bit-identical to the max over every term, also with
+    negative cuts (custom rule functions; then every sample is built by max from 0); its
+    block-end areas agree with plain trapezoid sums; with a tiny universe too."""
+    rng = np.random.default_rng(37)
+    for out in Evaluator.from_control_system(factory())._outputs:
+        fresh = [f for parts in out.support_parts for _, _, f in parts]
+        assert any(fresh)
+        if factory in (crowded_bisector_system, orientation_bisector_system):
+            assert not all(fresh)             # overlapping terms: max where they overlap
+        cuts = _arbitrary_cuts(rng, out, 2000, [0.0, 1.0, 0.5])
+        perm = out._by_firing_terms(cuts)
+        perm = np.arange(cuts.shape[1]) if perm is None else perm
+        # sorted by firing terms and unsorted (some term on more runs than _MAX_RUNS is
+        # applied to every point); then a quarter of the cuts negative
+        for c in (cuts[:, perm], cuts, cuts - 0.25, cuts[:, perm] - 0.25):
+            want = _dense_membership(out, c)
+            FT, cb = out._block_areas(c)
+            assert np.array_equal(FT.T, want)
+            np.testing.assert_allclose(cb, _block_end_areas(out, want), rtol=1e-13, atol=1e-15)
+    # the bisector itself on the tiny universe, against skfuzzy
+    system = tiny_bisector_system()
+    ev = Evaluator.from_control_system(system)
+    a = np.linspace(0, 1, 201)
+    got = ev.evaluate({"a": a})["y"]
+    sim = ctrl.ControlSystemSimulation(system, clip_to_bounds=True)
+    sim.input["a"] = a
+    sim.compute()
+    assert np.max(np.abs(got - np.asarray(sim.output["y"]))) <= 1e-9
