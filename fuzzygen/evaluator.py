@@ -774,22 +774,31 @@ class _OutputVar:
         return f
 
     def _segment_memberships(self, cuts: np.ndarray, rows: np.ndarray, j: np.ndarray,
-                             z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                             z: np.ndarray, FT: np.ndarray | None = None
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For points ``rows`` and universe segments ``j`` (0 <= j <= n - 2) holding ``z``
         (x[j] <= z < x[j+1]): the output membership at x[j], at x[j+1] and at z, as skfuzzy
         computes them (max(0, max_t min(cut_t, mf_t)) with ``np.interp``'s formula
-        ``slope * (z - x[j]) + mf[j]`` at z), bit for bit."""
+        ``slope * (z - x[j]) + mf[j]`` at z), bit for bit. With ``FT`` (the same membership on
+        the universe, samples first, from :meth:`_block_areas`) the first two are read from it."""
         f0 = np.zeros(rows.size)
         f1 = np.zeros(rows.size)
         fz = np.zeros(rows.size)
         if rows.size == 0:
             return f0, f1, fz
         dz = z - self.x[j]
+        if FT is not None:
+            flat = FT.base.reshape(-1)
+            at = j * (FT.strides[0] // FT.itemsize) + rows
+            f0 = flat[at]
+            at += FT.strides[0] // FT.itemsize
+            f1 = flat[at]
         for t in range(self.m.shape[0]):
             c = cuts[t, rows]
             m0 = self.m[t, j]
-            np.maximum(f0, np.minimum(c, m0), out=f0)
-            np.maximum(f1, np.minimum(c, self.m[t, j + 1]), out=f1)
+            if FT is None:
+                np.maximum(f0, np.minimum(c, m0), out=f0)
+                np.maximum(f1, np.minimum(c, self.m[t, j + 1]), out=f1)
             u = self.slopes[t, j] * dz
             u += m0
             np.maximum(fz, np.minimum(c, u, out=u), out=fz)
@@ -988,7 +997,12 @@ class _OutputVar:
         if fallback.any():
             keep = ~fallback[rows]
             rows, z, j = rows[keep], z[keep], j[keep]
-        fj, fj1, fz = self._segment_memberships(cuts, rows, j, z)
+        if method == "bisector":
+            # the membership on the universe, samples first, gives F at both segment ends
+            areas = self._block_areas(cuts)
+            fj, fj1, fz = self._segment_memberships(cuts, rows, j, z, areas[0])
+        else:
+            fj, fj1, fz = self._segment_memberships(cuts, rows, j, z)
         if method in ("mom", "som", "lom"):
             top = F.max(axis=1)
             if rows.size:
@@ -1041,13 +1055,14 @@ class _OutputVar:
             else:
                 tail = np.zeros(z.size)
                 tail[last] = tail_area
-                res = self._bisector_segments(cuts, rows, j, z, fz, d_area, last, tail, chord_area,
+                res = self._bisector_segments(cuts, areas, rows, j, z, fz, d_area, last, tail, chord_area,
                                               fallback)
         if fallback.any():
             res[fallback] = self._general(cuts[:, fallback])
         return res
 
-    def _bisector_segments(self, cuts, rows, j, z, fz, d_area, last, tail, chord_area, fallback) -> np.ndarray:
+    def _bisector_segments(self, cuts, areas, rows, j, z, fz, d_area, last, tail, chord_area,
+                           fallback) -> np.ndarray:
         """skfuzzy's bisector (see :func:`_bisector_rows`) from per-segment areas.
 
         The half-area universe segment comes from the corrected cumulative areas: at the ends
@@ -1071,7 +1086,7 @@ class _OutputVar:
         # accumulated area is 0 there, which only matters as the "previous" segment below.
         corr = d_area.copy()
         corr[last] += tail[last] - chord_area
-        FT, cb = self._block_areas(cuts)                           # (P, nb) at block ends
+        FT, cb = areas                             # from _block_areas: (P, nb) at block ends
         if rows.size:
             dcb = np.bincount(rows * nb + j // B, weights=corr, minlength=P * nb).reshape(P, nb)
             _cumsum_rows(dcb)

@@ -886,6 +886,9 @@ def test_output_membership_from_firing_terms_is_exact(factory):
         want_z = np.maximum(want_z, np.minimum(cuts[t, rows], u))
     assert np.array_equal(fz, want_z)
     assert np.array_equal(f0, want[rows, j]) and np.array_equal(f1, want[rows, j + 1])
+    # the bisector's variant: both ends read from the samples-first membership
+    g0, g1, gz = out._segment_memberships(cuts, rows, j, z, out._block_areas(cuts)[0])
+    assert np.array_equal(g0, f0) and np.array_equal(g1, f1) and np.array_equal(gz, fz)
 
 
 @pytest.mark.parametrize("method", ["centroid", "bisector"])
