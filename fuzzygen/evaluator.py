@@ -904,6 +904,27 @@ class _OutputVar:
             return Z, fin, np.zeros(Z.shape, dtype=np.intp)
         return Z, fin
 
+    def _crossing_list(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What ``_crossings(cuts, compact=False)`` gives, as the finite extra points only:
+        their point, value and universe segment (x[j] <= z < x[j+1]), sorted by point, then
+        value, in the same order; the universe is searched for those points only."""
+        P = cuts.shape[1]
+        n, x = self.n, self.x
+        K = self.run_term.size
+        Z = np.full((P, max(K, 1)), np.inf)
+        pp, kk, z, _ = self._raw_crossings(cuts)
+        if pp.size:
+            Z[pp, kk] = z
+        Z.sort(axis=1)
+        fr, fc = np.nonzero(np.isfinite(Z))
+        zf = Z[fr, fc]
+        jf = self.x_search.search1(0, zf, "right") - 1
+        # merged like np.union1d: universe points and repeated values dropped
+        drop = (jf >= 0) & (x[np.clip(jf, 0, n - 1)] == zf)
+        drop[fc > 0] |= Z[fr[fc > 0], fc[fc > 0] - 1] == zf[fc > 0]
+        keep = ~drop
+        return fr[keep], zf[keep], jf[keep]
+
     def _raw_crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
         """The cut crossings before merging: point, slot, value and universe segment of each."""
         x = self.x
@@ -982,9 +1003,7 @@ class _OutputVar:
         if method in ("centroid", "bisector"):
             # only sums of F and F at a few universe points per point (from the terms)
             F = None
-            Z, fin, J = self._crossings(cuts, compact=False)
-            rows, cols = np.nonzero(fin)
-            z, j = Z[rows, cols], J[rows, cols]
+            rows, z, j = self._crossing_list(cuts)
         else:
             F, Z, fin = self._knots(cuts)
             rows, cols = np.nonzero(fin)
