@@ -590,6 +590,25 @@ class _OutputVar:
         for t in range(T):
             pos = np.flatnonzero(self.m[t] > 0)
             self.support.append((int(pos[0]), int(pos[-1]) + 1) if pos.size else (0, 0))
+        # Each support split into runs of samples (a, b, fresh): `fresh` where mf >= 0 and no
+        # earlier term's support reaches, so that the output membership built term by term is
+        # still 0 there and max(0, min(cut, mf)) is min(cut, mf) for a cut >= 0 (bisector:
+        # written for every point, which also sets F = 0 where the cut is 0); `zero_parts`, the
+        # samples fresh for no term, are the only ones to clear first.
+        self.support_parts = []
+        covered = np.zeros(n, dtype=bool)
+        for t, (lo, hi) in enumerate(self.support):
+            fresh = (self.m[t, lo:hi] >= 0) & ~covered[lo:hi]
+            edges = np.flatnonzero(fresh[1:] != fresh[:-1]) + 1
+            b = [0] + edges.tolist() + [hi - lo]
+            self.support_parts.append([(lo + b[k], lo + b[k + 1], bool(fresh[b[k]]))
+                                       for k in range(len(b) - 1)] if hi > lo else [])
+            covered[lo:hi] = True
+        fresh_any = np.zeros(n, dtype=bool)
+        for a, b, fresh in (p for parts in self.support_parts for p in parts):
+            fresh_any[a:b] |= fresh
+        edges = np.flatnonzero(np.diff(np.r_[False, ~fresh_any, False].astype(np.int8)))
+        self.zero_parts = [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
         # Monotone runs of every term (general path): one crossing slot each.
         runs = [(t, a, b, inc) for t in range(T) for a, b, inc in _monotone_runs(self.m[t])]
         self.run_term = np.array([r[0] for r in runs], dtype=np.intp)
@@ -617,6 +636,12 @@ class _OutputVar:
         W[:-1, 1] += d * d / 6.0 + 0.5 * xs[:-1] * d
         W[1:, 1] += d * d / 3.0 + 0.5 * xs[:-1] * d
         self._trapezoid_weights = W
+        # Bisector: half the width of each segment of each block of _AREA_BLOCK segments
+        # (blocks x segments), 0 past the last segment.
+        nb = -(-(n - 1) // _AREA_BLOCK)
+        half_dx = np.zeros(nb * _AREA_BLOCK)
+        half_dx[:n - 1] = 0.5 * self.dx
+        self._block_half_dx = half_dx.reshape(nb, _AREA_BLOCK)
         self.x_search = _Searcher([x])
 
     @staticmethod
@@ -749,22 +774,31 @@ class _OutputVar:
         return f
 
     def _segment_memberships(self, cuts: np.ndarray, rows: np.ndarray, j: np.ndarray,
-                             z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                             z: np.ndarray, FT: np.ndarray | None = None
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For points ``rows`` and universe segments ``j`` (0 <= j <= n - 2) holding ``z``
         (x[j] <= z < x[j+1]): the output membership at x[j], at x[j+1] and at z, as skfuzzy
         computes them (max(0, max_t min(cut_t, mf_t)) with ``np.interp``'s formula
-        ``slope * (z - x[j]) + mf[j]`` at z), bit for bit."""
+        ``slope * (z - x[j]) + mf[j]`` at z), bit for bit. With ``FT`` (the same membership on
+        the universe, samples first, from :meth:`_block_areas`) the first two are read from it."""
         f0 = np.zeros(rows.size)
         f1 = np.zeros(rows.size)
         fz = np.zeros(rows.size)
         if rows.size == 0:
             return f0, f1, fz
         dz = z - self.x[j]
+        if FT is not None:
+            flat = FT.base.reshape(-1)
+            at = j * (FT.strides[0] // FT.itemsize) + rows
+            f0 = flat[at]
+            at += FT.strides[0] // FT.itemsize
+            f1 = flat[at]
         for t in range(self.m.shape[0]):
             c = cuts[t, rows]
             m0 = self.m[t, j]
-            np.maximum(f0, np.minimum(c, m0), out=f0)
-            np.maximum(f1, np.minimum(c, self.m[t, j + 1]), out=f1)
+            if FT is None:
+                np.maximum(f0, np.minimum(c, m0), out=f0)
+                np.maximum(f1, np.minimum(c, self.m[t, j + 1]), out=f1)
             u = self.slopes[t, j] * dz
             u += m0
             np.maximum(fz, np.minimum(c, u, out=u), out=fz)
@@ -775,8 +809,8 @@ class _OutputVar:
         :meth:`_output_membership` but samples first), and its trapezoid areas from x[0] to the
         end of each block of :data:`_AREA_BLOCK` segments (points x blocks; the last one is the
         total): per cache-sized block of points, the weighted samples summed block by block
-        (sums over whole rows of points), a running sum over the blocks, plus the half segment
-        before each block end."""
+        (sums over whole rows of points, by ``np.einsum``), a running sum over the blocks, plus
+        the half segment before each block end."""
         P = cuts.shape[1]
         n, B = self.n, _AREA_BLOCK
         S = n - 1
@@ -791,26 +825,37 @@ class _OutputVar:
         runs = self._firing_runs(cuts)
         block = max(16, _AREA_ELEMENTS // n)
         tmp = np.empty((n, min(block, P)))
-        G = np.empty((S, min(block, P)))
+        wa_blocks = wa[:full, 0].reshape(S // B, B)
+        if (cuts < 0).any():
+            # a negative cut (custom rule functions) is never written: F from 0, max by max
+            parts = [[(lo, hi, False)] if hi > lo else [] for lo, hi in self.support]
+            zero = [(0, n)]
+        else:
+            parts, zero = self.support_parts, self.zero_parts
         for start in range(0, P, block):
             stop = min(start + block, P)
-            for t, (lo, hi) in enumerate(self.support):
-                if hi <= lo:
-                    continue
-                m = self.m[t, lo:hi, None]
-                for s0, s1 in runs[t]:
+            for t, pieces in enumerate(parts):
+                for s0, s1 in runs[t] if pieces else ():
                     s0, s1 = max(s0, start), min(s1, stop)
                     if s0 >= s1:
                         continue
-                    g = np.minimum(cuts[t, None, s0:s1], m, out=tmp[:hi - lo, :s1 - s0])
-                    np.maximum(FT[lo:hi, s0:s1], g, out=FT[lo:hi, s0:s1])
+                    c = cuts[t, None, s0:s1]
+                    for a, b, fresh in pieces:
+                        m = self.m[t, a:b, None]
+                        if fresh:               # F is 0 here so far: one pass, no max
+                            np.minimum(c, m, out=FT[a:b, s0:s1])
+                        else:
+                            g = np.minimum(c, m, out=tmp[:b - a, :s1 - s0])
+                            np.maximum(FT[a:b, s0:s1], g, out=FT[a:b, s0:s1])
             w = stop - start
-            g = np.multiply(FT[:S, start:stop], wa[:S], out=G[:, :w])
             bs = np.empty((nb, w))
-            np.sum(g[:full].reshape(S // B, B, w), axis=1, out=bs[:S // B])
+            # weighted sums of each block's rows in one pass (einsum's own loop, no temporary)
+            np.einsum("kbw,kb->kw", FT[:full, start:stop].reshape(S // B, B, w), wa_blocks,
+                      out=bs[:S // B])
             if full < S:
-                np.sum(g[full:], axis=0, out=bs[-1])
-            np.cumsum(bs, axis=0, out=bs)
+                np.einsum("bw,b->w", FT[full:S, start:stop], wa[full:S, 0], out=bs[-1])
+            for k in range(1, nb):          # np.cumsum's order; faster on short columns
+                bs[k] += bs[k - 1]
             bs += half_dx * FT[ends, start:stop]
             cb[start:stop] = bs.T
         return FT, cb
@@ -858,6 +903,27 @@ class _OutputVar:
         if not compact:
             return Z, fin, np.zeros(Z.shape, dtype=np.intp)
         return Z, fin
+
+    def _crossing_list(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What ``_crossings(cuts, compact=False)`` gives, as the finite extra points only:
+        their point, value and universe segment (x[j] <= z < x[j+1]), sorted by point, then
+        value, in the same order; the universe is searched for those points only."""
+        P = cuts.shape[1]
+        n, x = self.n, self.x
+        K = self.run_term.size
+        Z = np.full((P, max(K, 1)), np.inf)
+        pp, kk, z, _ = self._raw_crossings(cuts)
+        if pp.size:
+            Z[pp, kk] = z
+        Z.sort(axis=1)
+        fr, fc = np.nonzero(np.isfinite(Z))
+        zf = Z[fr, fc]
+        jf = self.x_search.search1(0, zf, "right") - 1
+        # merged like np.union1d: universe points and repeated values dropped
+        drop = (jf >= 0) & (x[np.clip(jf, 0, n - 1)] == zf)
+        drop[fc > 0] |= Z[fr[fc > 0], fc[fc > 0] - 1] == zf[fc > 0]
+        keep = ~drop
+        return fr[keep], zf[keep], jf[keep]
 
     def _raw_crossings(self, cuts: np.ndarray) -> tuple[np.ndarray, ...]:
         """The cut crossings before merging: point, slot, value and universe segment of each."""
@@ -937,9 +1003,7 @@ class _OutputVar:
         if method in ("centroid", "bisector"):
             # only sums of F and F at a few universe points per point (from the terms)
             F = None
-            Z, fin, J = self._crossings(cuts, compact=False)
-            rows, cols = np.nonzero(fin)
-            z, j = Z[rows, cols], J[rows, cols]
+            rows, z, j = self._crossing_list(cuts)
         else:
             F, Z, fin = self._knots(cuts)
             rows, cols = np.nonzero(fin)
@@ -952,7 +1016,12 @@ class _OutputVar:
         if fallback.any():
             keep = ~fallback[rows]
             rows, z, j = rows[keep], z[keep], j[keep]
-        fj, fj1, fz = self._segment_memberships(cuts, rows, j, z)
+        if method == "bisector":
+            # the membership on the universe, samples first, gives F at both segment ends
+            areas = self._block_areas(cuts)
+            fj, fj1, fz = self._segment_memberships(cuts, rows, j, z, areas[0])
+        else:
+            fj, fj1, fz = self._segment_memberships(cuts, rows, j, z)
         if method in ("mom", "som", "lom"):
             top = F.max(axis=1)
             if rows.size:
@@ -1005,13 +1074,14 @@ class _OutputVar:
             else:
                 tail = np.zeros(z.size)
                 tail[last] = tail_area
-                res = self._bisector_segments(cuts, rows, j, z, fz, d_area, last, tail, chord_area,
+                res = self._bisector_segments(cuts, areas, rows, j, z, fz, d_area, last, tail, chord_area,
                                               fallback)
         if fallback.any():
             res[fallback] = self._general(cuts[:, fallback])
         return res
 
-    def _bisector_segments(self, cuts, rows, j, z, fz, d_area, last, tail, chord_area, fallback) -> np.ndarray:
+    def _bisector_segments(self, cuts, areas, rows, j, z, fz, d_area, last, tail, chord_area,
+                           fallback) -> np.ndarray:
         """skfuzzy's bisector (see :func:`_bisector_rows`) from per-segment areas.
 
         The half-area universe segment comes from the corrected cumulative areas: at the ends
@@ -1035,10 +1105,11 @@ class _OutputVar:
         # accumulated area is 0 there, which only matters as the "previous" segment below.
         corr = d_area.copy()
         corr[last] += tail[last] - chord_area
-        FT, cb = self._block_areas(cuts)                           # (P, nb) at block ends
+        FT, cb = areas                             # from _block_areas: (P, nb) at block ends
         if rows.size:
-            dcb = np.bincount(rows * nb + j // B, weights=corr, minlength=P * nb)
-            cb += np.cumsum(dcb.reshape(P, nb), axis=1)
+            dcb = np.bincount(rows * nb + j // B, weights=corr, minlength=P * nb).reshape(P, nb)
+            _cumsum_rows(dcb)
+            cb += dcb
         total = cb[:, -1]
         half = total / 2.0
         r = np.arange(P)
@@ -1046,16 +1117,17 @@ class _OutputVar:
         base = np.where(blk == 0, 0.0, cb[r, np.maximum(blk - 1, 0)])
         # the segments of that block: membership at their ends, areas, extra points' share
         cols = np.minimum(blk[:, None] * B + np.arange(B + 1), S)   # (P, B + 1)
-        Fw = FT[cols, r[:, None]]
+        # FT is a view of a contiguous buffer with rows of `stride` elements: a flat gather
+        stride = FT.strides[0] // FT.itemsize
+        Fw = FT.base.reshape(-1)[cols * stride + r[:, None]]
         segw = Fw[:, :-1] + Fw[:, 1:]
-        segw *= 0.5 * dx[np.minimum(cols[:, :-1], S - 1)]
-        segw[cols[:, :-1] == cols[:, 1:]] = 0.0                     # past the last segment
+        segw *= self._block_half_dx[blk]                            # 0 past the last segment
         if rows.size:
             inb = np.flatnonzero((j // B) == blk[rows])
             ri = rows[inb]
             segw += np.bincount(ri * B + (j[inb] - blk[ri] * B), weights=corr[inb],
                                 minlength=P * B).reshape(P, B)
-        local = np.cumsum(segw, axis=1)
+        local = _cumsum_rows(segw)
         local += base[:, None]
         hit = local >= half[:, None]
         # the block ends may reach half where the running sum inside the block, rounded
@@ -1070,9 +1142,15 @@ class _OutputVar:
         f_idx, f_nxt = Fw[r, loc], Fw[r, loc + 1]                   # F at x[index], x[index+1]
         f_prev = FT[prev_i, r]
         key = rows * n + j                     # crossings sorted by point, then position
-        crossed = np.zeros((P, S), dtype=bool)
-        crossed[rows, j] = True
-        c_idx, c_prev, c_nxt = crossed[r, index], crossed[r, prev_i], crossed[r, nxt_i]
+
+        def crossed(seg):
+            """Whether point r's universe segment seg holds an extra point."""
+            if key.size == 0:
+                return np.zeros(P, dtype=bool)
+            q = r * n + seg
+            return key[np.minimum(np.searchsorted(key, q), key.size - 1)] == q
+
+        c_idx, c_prev, c_nxt = crossed(index), crossed(prev_i), crossed(nxt_i)
         # Summed in another order than skfuzzy's (pieces of crossed segments, blocks of
         # segments), a cumulative area within rounding of half may fall on the other side of it.
         # Where the membership at that universe point is f > 0 and linear on both segments
@@ -1404,6 +1482,14 @@ def _centroid_rows(X: np.ndarray, Y: np.ndarray, valid: np.ndarray) -> np.ndarra
     sum_ma = np.cumsum(ma, axis=1)[:, -1]
     sum_a = np.cumsum(area, axis=1)[:, -1]
     return sum_ma / np.fmax(sum_a, _EPS)
+
+
+def _cumsum_rows(a: np.ndarray) -> np.ndarray:
+    """``np.cumsum(a, axis=1, out=a)`` for a 2-D array with few columns, in the same order
+    (bit for bit), column by column: much faster than numpy's row-by-row loop there."""
+    for k in range(1, a.shape[1]):
+        a[:, k] += a[:, k - 1]
+    return a
 
 
 def _bisector_rows(X: np.ndarray, Y: np.ndarray, valid: np.ndarray) -> np.ndarray:
