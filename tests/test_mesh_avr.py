@@ -381,3 +381,18 @@ def test_fraction_never_needs_the_clamp():
     pow2 = (w & (w - 1)) == 0
     assert np.all(r[pow2] == 32768) and np.all(r[~pow2] < 32768)
     assert np.all((w - 1) << (15 - sh) < 65536)
+
+
+def test_avr_images_leave_out_the_quadratic_lookups_only_without_order2_meshes(tmp_path):
+    """fuzzygen.targets.build passes FZ_MESH_ORDER1_ONLY to its AVR images as the Makefile does:
+    when no generated table writes the order-2 mesh's #error mark (the shipped tables write none),
+    and not when one does (that table's #error would stop the build)."""
+    from conftest import ROOT
+
+    shipped = ROOT / "firmware" / "generated" / "openrov_tables.c"
+    assert build.ORDER2_MESH_MARK not in shipped.read_text()
+    assert build.order1_flags(shipped) == ("-DFZ_MESH_ORDER1_ONLY",)
+    quad = tmp_path / "quad_tables.c"
+    quad.write_text(f'#if defined(FZ_MESH_ORDER1_ONLY)\n#error "q.y is an order-2 mesh: {build.ORDER2_MESH_MARK}"\n#endif\n')
+    assert build.order1_flags(quad) == ()
+    assert f"'{build.ORDER2_MESH_MARK}'" in (ROOT / "Makefile").read_text()   # the Makefile's own test

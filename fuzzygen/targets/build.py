@@ -57,7 +57,7 @@ class Target:
 
 
 TARGETS = {t.name: t for t in (
-    Target("atmega2560", "avr", "avr-gcc", ("-mmcu=atmega2560", "-DF_CPU=16000000UL", "-DFZ_MESH_ORDER1_ONLY"), "q15",
+    Target("atmega2560", "avr", "avr-gcc", ("-mmcu=atmega2560", "-DF_CPU=16000000UL"), "q15",
            "ATmega2560, 16 MHz (OpenROV 2.x)"),
     Target("cortex-m4f", "cortex-m", "arm-none-eabi-gcc", M4F, "f32", "Cortex-M4F, float32 tables"),
     Target("cortex-m4f-q15", "cortex-m", "arm-none-eabi-gcc", M4F, "q15", "Cortex-M4F, Q15 tables"),
@@ -130,6 +130,16 @@ def table_options(text: str) -> tuple[str, ...]:
                  if mark not in text)
 
 
+#: What they write for an order-2 mesh: its #error under FZ_MESH_ORDER1_ONLY.
+ORDER2_MESH_MARK = "build without FZ_MESH_ORDER1_ONLY"
+
+
+def order1_flags(generated_c: str | Path) -> tuple[str, ...]:
+    """``-DFZ_MESH_ORDER1_ONLY`` when no generated table is an order-2 mesh (the quadratic lookups
+    are then left out, fz_mesh.h): what the Makefile passes to the ATmega2560 image."""
+    return () if ORDER2_MESH_MARK in Path(generated_c).read_text() else ("-DFZ_MESH_ORDER1_ONLY",)
+
+
 def mesh_only_flags(generated_c: str | Path) -> tuple[str, ...]:
     """:func:`mesh_only_defines` as compiler flags."""
     return tuple(f"-D{d}" for d in mesh_only_defines(generated_c))
@@ -152,7 +162,8 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
         src += [fw / "src" / "fz_step_q15.c", gen.with_name(f"{prefix}_q15.c")]
     incs = [fw / "include", gen.parent, fw / "targets" / "common"]
     flags = [*WARN, "-Os", *t.arch, f"-DFZ_TABLE_FORMAT={cbind.FORMATS[t.fmt]}", "-ffunction-sections",
-             "-fdata-sections", *(mesh_only_flags(gen) if t.fmt == "q15" else ()), *extra_flags]
+             "-fdata-sections", *(mesh_only_flags(gen) if t.fmt == "q15" else ()),
+             *(order1_flags(gen) if t.kind == "avr" else ()), *extra_flags]
     if t.kind == "avr":
         if data_header is None:
             raise ValueError("the AVR image needs its fzt_data.h")
