@@ -45,36 +45,32 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         return f"{text} (default: %(default)s)"
 
 
-class FpdOldSpelling(argparse.Action):
-    """``--controller NAME``, the old spelling of ``--fpd NAME`` in ``lint`` and ``export``: still
-    accepted (hidden from ``--help``), with a note on standard error, since everywhere else
-    ``--controller`` is a controller file."""
+class OldSpelling(argparse.Action):
+    """An option renamed to the project's convention (e.g. ``lvs render --output-dir DIR``, now
+    ``-o DIR``): still accepted, hidden from ``--help``, with a note on standard error naming the
+    new spelling ``new`` (and ``why``, when given). ``append`` collects repeated values as the new
+    option's ``action="append"`` does."""
 
-    def __init__(self, option_strings, dest, append=False, **kw):
-        self.append = append
+    def __init__(self, option_strings, dest, new: str = "", why: str = "", append: bool = False, **kw):
+        self.new, self.why, self.append = new, why, append
         super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kw)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        print(f"{parser.prog}: note: {option_string} NAME is the old spelling of --fpd NAME "
-              f"(--controller is a controller file in the other commands)", file=sys.stderr)
+        spelled = f"{option_string} {self.metavar}" if self.metavar else option_string
+        why = f" ({self.why})" if self.why else ""
+        print(f"{parser.prog}: note: {spelled} is the old spelling of {self.new}{why}", file=sys.stderr)
         if self.append:
             values = [*(getattr(namespace, self.dest, None) or []), values]
         setattr(namespace, self.dest, values)
 
 
-class OldSpelling(argparse.Action):
-    """An option renamed to the project's convention (e.g. ``lvs render --output-dir DIR``, now
-    ``-o DIR``): still accepted, hidden from ``--help``, with a note on standard error naming the
-    new spelling. ``new`` is that spelling as the note prints it."""
+class FpdOldSpelling(OldSpelling):
+    """``--controller NAME``, the old spelling of ``--fpd NAME`` in ``lint`` and ``export``, since
+    everywhere else ``--controller`` is a controller file."""
 
-    def __init__(self, option_strings, dest, new: str = "", **kw):
-        self.new = new
-        super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kw)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print(f"{parser.prog}: note: {option_string} is the old spelling of {self.new}",
-              file=sys.stderr)
-        setattr(namespace, self.dest, values)
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, new="--fpd NAME",
+                         why="--controller is a controller file in the other commands", **kw)
 
 
 def add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:

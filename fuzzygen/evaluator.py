@@ -872,11 +872,8 @@ class _OutputVar:
             np.matmul(F, self._trapezoid_weights, out=sums[start:start + block])
         return sums
 
-    def _crossings(self, cuts: np.ndarray, compact: bool = True):
-        """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``. With
-        ``compact=False`` the removed points leave gaps (+inf) among the finite ones, still
-        sorted per point, and the universe segment of each slot (x[j] <= Z < x[j+1]) is
-        returned too: (Z, fin, J)."""
+    def _crossings(self, cuts: np.ndarray):
+        """skfuzzy's extra points (see :meth:`_knots`): Z (points x slots), ``fin``."""
         P = cuts.shape[1]
         n, x = self.n, self.x
         K = self.run_term.size
@@ -896,18 +893,14 @@ class _OutputVar:
             dup = np.zeros_like(fin)
             dup[:, 1:] = fin[:, 1:] & (Z[:, 1:] == Z[:, :-1])
             Z[on_grid | dup] = np.inf
-            if not compact:
-                return Z, fin & ~(on_grid | dup), j
             Z.sort(axis=1)
             fin = np.isfinite(Z)
-        if not compact:
-            return Z, fin, np.zeros(Z.shape, dtype=np.intp)
         return Z, fin
 
     def _crossing_list(self, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """What ``_crossings(cuts, compact=False)`` gives, as the finite extra points only:
-        their point, value and universe segment (x[j] <= z < x[j+1]), sorted by point, then
-        value, in the same order; the universe is searched for those points only."""
+        """The finite extra points of ``_crossings(cuts)``: their point, value and universe
+        segment (x[j] <= z < x[j+1]), sorted by point, then value; the universe is searched for
+        those points only."""
         P = cuts.shape[1]
         n, x = self.n, self.x
         K = self.run_term.size

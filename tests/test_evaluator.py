@@ -1053,14 +1053,14 @@ def test_block_areas_fresh_samples_and_negative_cuts(factory):
                                      methods_controller])
 def test_crossing_list_matches_crossings(factory):
     """The segment path's list of extra points (finite ones only, the universe searched for
-    them alone) is what _crossings(compact=False) gives, entry for entry and in its order,
-    including cuts of exactly 0 and 1 and ties between terms."""
+    them alone) is what _crossings gives, entry for entry and in its order, each with the
+    universe segment that holds it, including cuts of exactly 0 and 1 and ties between terms."""
     rng = np.random.default_rng(41)
     for out in Evaluator.from_control_system(factory())._outputs:
         cuts = _arbitrary_cuts(rng, out, 3000, [0.0, 1.0, 0.5], ties=True)
-        Z, fin, J = out._crossings(cuts, compact=False)
+        Z, fin = out._crossings(cuts)
         rows, cols = np.nonzero(fin)
-        got = out._crossing_list(cuts)
+        got_rows, got_z, got_j = out._crossing_list(cuts)
         assert rows.size > 0
-        for a, b in zip(got, (rows, Z[rows, cols], J[rows, cols])):
-            assert np.array_equal(a, b)
+        assert np.array_equal(got_rows, rows) and np.array_equal(got_z, Z[rows, cols])
+        assert np.array_equal(got_j, np.searchsorted(out.x, got_z, side="right") - 1)

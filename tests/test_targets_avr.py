@@ -249,6 +249,22 @@ def test_long_dropouts_and_gap_rate_edges_match(tmp_path):
     assert [r[:11] for r in asm.results] == expected
 
 
+def _dropouts_on_edited_config(g, tmp_path, edit, rng):
+    """30 random dropouts (1-10 lost frames) through a hand-edited Q15 configuration (``edit`` of
+    its text): the assembly's results, checked equal to -DFZ_NO_ASM's, and the generated
+    configuration's results on the same vectors."""
+    out = _dropout_vectors([(int(n), int(x)) for n, x in zip(rng.integers(1, 11, 30),
+                                                             rng.integers(-20000, 20001, 30))], rng)
+    gen = _variant(g, tmp_path, q15_edit=edit)
+    words = [v.words() for v in out]
+    asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
+    c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
+    assert set(asm.status) == {0}
+    assert asm.results == c.results
+    normal = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "normal")
+    return asm, normal
+
+
 def test_no_gap_maps_rate_the_last_period(g, tmp_path):
     """gap_de NULL (a hand-made configuration): after a dropout de spans only the last period, the
     same in the assembly and in -DFZ_NO_ASM."""
@@ -262,16 +278,7 @@ def test_no_gap_maps_rate_the_last_period(g, tmp_path):
         assert text.count(old) == 1
         return text.replace(old, "{ 0, fz_openrov_orientation_gap_de }")
 
-    rng = np.random.default_rng(11)
-    out = _dropout_vectors([(int(n), int(x)) for n, x in zip(rng.integers(1, 11, 30),
-                                                             rng.integers(-20000, 20001, 30))], rng)
-    gen = _variant(g, tmp_path, q15_edit=edit)
-    words = [v.words() for v in out]
-    asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
-    c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
-    assert set(asm.status) == {0}
-    assert asm.results == c.results
-    normal = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "normal")
+    asm, normal = _dropouts_on_edited_config(g, tmp_path, edit, np.random.default_rng(11))
     # the distance output differs from the generated configuration's after some dropouts
     assert [r[6] for r in asm.results] != [r[6] for r in normal.results]
 
@@ -290,15 +297,6 @@ def test_hold_steps_zero_takes_no_gap_map(g, tmp_path):
         assert text.count(old) == 1
         return text.replace(old, "    0u, /* hold_steps */")
 
-    rng = np.random.default_rng(13)
-    out = _dropout_vectors([(int(n), int(x)) for n, x in zip(rng.integers(1, 11, 30),
-                                                             rng.integers(-20000, 20001, 30))], rng)
-    gen = _variant(g, tmp_path, q15_edit=edit)
-    words = [v.words() for v in out]
-    asm = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "asm")
-    c = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "c", extra_flags=("-DFZ_NO_ASM",))
-    assert set(asm.status) == {0}
-    assert asm.results == c.results
-    normal = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "normal")
+    asm, normal = _dropouts_on_edited_config(g, tmp_path, edit, np.random.default_rng(13))
     # the outputs after a dropout differ from those of the generated configuration (its maps)
     assert [r[:11] for r in asm.results] != [r[:11] for r in normal.results]

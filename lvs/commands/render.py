@@ -102,8 +102,8 @@ def add_parser(sub):
 
 def _target(args, n_frames: int) -> tuple[str, Path]:
     """(kind, path) that ``-o`` (or an old spelling) names: ``frame``, ``video`` or ``dir``."""
-    given = [(flag, v) for flag, v in (("-o", args.output), ("--output-dir", getattr(args, "output_dir", None)),
-                                       ("--video", getattr(args, "video", None))) if v]
+    given = [(flag, v) for flag, v in (("-o", args.output), ("--output-dir", args.output_dir),
+                                       ("--video", args.video)) if v]
     if not given:
         raise LvsError("give -o FILE.jpg for one frame, -o DIR for a directory of frames "
                        "or -o FILE.mp4 for a video")
