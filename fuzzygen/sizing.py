@@ -672,29 +672,31 @@ class Design:
 # Flat intervals and the ATmega2560's cycles
 # ----------------------------------------------------------------------------------------
 
-#: The ATmega2560 lookup's counted cycles (the comment blocks of fz_mesh_avr.S): the longest path
-#: with both axes on a map of <= 8 bits and power-of-two widths, what a wider map adds, and what
-#: a width that is not a power of two adds: shift 7 (129 .. 255 counts), shift 8 (257 .. 511),
-#: any other (first axis, second axis).
-AVR_LOOKUP_CYCLES = 242
-AVR_WIDE_MAP_CYCLES = 8
-AVR_SHIFT7_CYCLES = 16
-AVR_SHIFT8_CYCLES = 19
-AVR_RECIP_CYCLES = (44, 40)
+#: The ATmega2560 lookup's counted cycles (the comment blocks of fz_mesh_avr.S, FZ_MESH_FAST_ONLY as
+#: every shipped image): the longest path with both axes on a map of <= 8 bits and power-of-two
+#: widths, then what an axis adds (first axis, second axis) by its map and the widest of its
+#: interval kinds: on a map of <= 8 bits (every width a multiple of 256 counts) a width that is
+#: not a power of two; on a wider map a power of two, shift 7 (129 .. 255 counts), shift 8
+#: (257 .. 511) and any other width that is not a power of two.
+AVR_LOOKUP_CYCLES = 225
+AVR_AXIS_CYCLES = {(False, "pow2"): (0, 0), (False, "odd"): (41, 37),
+                   (True, "pow2"): (10, 10), (True, "shift7"): (23, 23), (True, "shift8"): (25, 25),
+                   (True, "odd"): (51, 47)}
 #: The cycle budget of one lookup when the YAML gives none (issue: <= 250 on the ATmega2560).
 DEFAULT_LOOKUP_CYCLES = 250
 
 
 def avr_lookup_cycles(ax: Q15Axis, ay: Q15Axis) -> int:
     """The longest ATmega2560 path through ``fz_mesh_avr.S`` for these two axes (counted in its
-    comment blocks; a corner difference beyond int16, about 8 more, not included)."""
+    comment blocks; a corner difference beyond int16, 14 .. 26 more, not included)."""
     n = AVR_LOOKUP_CYCLES
-    for a, other in ((ax, AVR_RECIP_CYCLES[0]), (ay, AVR_RECIP_CYCLES[1])):
-        n += AVR_WIDE_MAP_CYCLES if a.mbits > 8 else 0
+    for k, a in enumerate((ax, ay)):
+        wide = a.mbits > 8
         odd = a.recip_c.astype(np.int64) != 32768
-        sh = a.shift.astype(np.int64)[odd]
-        cost = {7: AVR_SHIFT7_CYCLES, 8: AVR_SHIFT8_CYCLES}
-        n += max([0] + [cost.get(k, other) for k in set(sh.tolist())])
+        kinds = {"pow2"}
+        for sh in set(a.shift.astype(np.int64)[odd].tolist()):
+            kinds.add({7: "shift7", 8: "shift8"}.get(sh, "odd") if wide else "odd")
+        n += max(AVR_AXIS_CYCLES[(wide, kind)][k] for kind in kinds)
     return n
 
 

@@ -30,8 +30,8 @@
  *
  * FZ_MESH_FAST_ONLY (a build option; make firmware, fuzzygen.targets.build and the Arduino
  * library's fz_options.h set it when every generated Q15 mesh has the fast flag): on AVR cores
- * with MUL the portable-C Q15 mesh lookup is left out (about 1.4 KB; the assembly's jump for a
- * mesh without the flag gets 0), elsewhere (and with FZ_NO_ASM) the C keeps only the fast
+ * with MUL the portable-C Q15 mesh lookup is left out (about 1.4 KB; the assembly then does not
+ * test the flag, so a hand-made mesh without it must not be passed), elsewhere (and with FZ_NO_ASM) the C keeps only the fast
  * meshes' path (one map read per axis, the separable diagonal, order 1). Generated sources that
  * hold a mesh without the flag refuse to compile with it (#error).
  *

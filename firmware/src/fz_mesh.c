@@ -300,8 +300,9 @@ int16_t fz_mesh_lookup_q15_c(const fz_mesh_q15_t *m, int16_t x, int16_t y) __att
 #if defined(FZ_MESH_C_LEFT_OUT)
 /*
  * FZ_MESH_FAST_ONLY with the assembly: every Q15 mesh of the build has the fast flag (generated
- * tables #error otherwise), so the portable C is left out. The assembly's jump for a mesh without
- * the flag, which no generated table takes, lands here and gets 0, as NaN inputs do.
+ * tables #error otherwise), so the portable C is left out and the assembly does not test the flag
+ * (fz_mesh_avr.S). This stub keeps the name of its jump to the C (0, as NaN inputs give), which
+ * nothing takes under the option.
  */
 int16_t fz_mesh_lookup_q15_c(const fz_mesh_q15_t *m, int16_t x, int16_t y)
 {
