@@ -34,6 +34,18 @@ def test_scales_within_a_count_of_the_exact_map(g):
             assert np.abs(real - s.ideal(w)).max() <= 0.25
 
 
+def test_scales_saturate_at_their_clamps(g):
+    """lo and hi are where q saturates (fz_q15_scale_t): the AVR FZ_SCALE returns -32768 below lo
+    and 32767 above hi without the arithmetic, so every shipped map, the rate maps over a gap
+    included, must give exactly that at its clamps."""
+    n = 0
+    for f in g.fv.fpds:
+        for s in (f.e, f.de, *(gs.map for gs in f.gap_de)):
+            assert s(s.lo) == -32768 and s(s.hi) == 32767, s
+            n += 1
+    assert n > 6   # the gap maps are there too
+
+
 def test_c_scale_matches_mirror(g):
     ffi, lib = g.host_q15
     rng = np.random.default_rng(1)

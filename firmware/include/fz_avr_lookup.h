@@ -137,15 +137,16 @@ __SP_H__ = _SFR_IO_ADDR(SPH)
     clr  r1
 .endm
 #if defined(FZ_Q15_MESH_ONLY)
-/* every table is a mesh (fz_table.c): FZ_LOOKUP1_NS is the call of fz_mesh_lookup_q15_ns on
- * t->mesh (t r25:r24, x r23:r22, y r21:r20 -> r25:r24; 9 cycles besides the mesh lookup), and
+/* every table is a mesh (fz_table.c): FZ_LOOKUP1_NS is the call of fz_mesh_lookup_q15_x on
+ * t->mesh in X (t r25:r24, x r23:r22, y r21:r20 -> r25:r24; 10 cycles besides the mesh lookup,
+ * which then takes one less than fz_mesh_lookup_q15), and
  * FZ_LOOKUP2 0 two calls of fz_mesh_lookup_q15 (the C ABI: r2..r17, r28, r29 kept, so b, x and
  * y wait in r3:r2, r7:r6, r17:r16; 27 cycles besides the two lookups); no uniform-grid code */
 .macro FZ_LOOKUP1_NS
     movw r30, r24
-    ldd  r24, Z+36             /* t->mesh */
-    ldd  r25, Z+37
-    FZ_CALL fz_mesh_lookup_q15_ns
+    ldd  r26, Z+36             /* t->mesh, in X */
+    ldd  r27, Z+37
+    FZ_CALL fz_mesh_lookup_q15_x
 .endm
 .macro FZ_LOOKUP2 save
 .if \save
@@ -172,7 +173,7 @@ __SP_H__ = _SFR_IO_ADDR(SPH)
 /* FZ_LOOKUP1_NS: fz_lookup_q15_ns() inline: t r25:r24, x r23:r22, y r21:r20 -> r25:r24 */
 .macro FZ_LOOKUP1_NS
     movw r30, r24              /* Z = t */
-    FZ_IF_MESH 76f             /* a mesh: fz_mesh_lookup_q15_ns (fz_mesh_avr.S) */
+    FZ_IF_MESH 76f             /* a mesh: fz_mesh_lookup_q15_x (fz_mesh_avr.S) */
     ld   r18, Z                /* nx */
     ldd  r19, Z+1
     ldd  r26, Z+2              /* ny */
@@ -185,9 +186,9 @@ __SP_H__ = _SFR_IO_ADDR(SPH)
     brlo 77f
 78: FZ_CALL fz_lookup_q15_c
     rjmp 79f
-76: ldd  r24, Z+36             /* t->mesh */
-    ldd  r25, Z+37
-    FZ_CALL fz_mesh_lookup_q15_ns
+76: ldd  r26, Z+36             /* t->mesh, in X */
+    ldd  r27, Z+37
+    FZ_CALL fz_mesh_lookup_q15_x
     rjmp 79f
 77: FZ_LOOKUP1
 79:

@@ -89,8 +89,8 @@ extern "C" {
 
 /** Physical input -> Q15 table axis: w = clamp(v, lo, hi) * pre, q = sat16(w + floor((w * mul + add) / 2^16)). */
 typedef struct {
-    int16_t lo;   /**< clamp of the input, input units (q is -32768 there) */
-    int16_t hi;   /**< clamp of the input (q is 32767 there) */
+    int16_t lo;   /**< clamp of the input, input units (q is -32768 there: the AVR assembly gives it below lo without the arithmetic) */
+    int16_t hi;   /**< clamp of the input (q is 32767 there: likewise above hi) */
     uint16_t pre; /**< 2^p, with hi * pre and lo * pre inside int16 */
     uint16_t mul; /**< fraction of the multiplier: counts per input unit = pre * (1 + mul / 2^16) */
     int32_t add;  /**< offset and rounding (0.5 count), times 2^16 */

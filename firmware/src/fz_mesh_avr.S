@@ -317,9 +317,10 @@
 
 /*
  * fz_mesh_lookup_q15 = fz_mesh_lookup_q15_ns: m r25:r24, x r23:r22, y r21:r20 -> r25:r24, the C
- * ABI (r1 cleared, r2..r17, r28, r29 kept). fz_step_q15.c calls the _ns name, whose contract
- * (r16, r17, r28, r29 may be clobbered too) this keeps. Meshes without the fast flag jump to
- * fz_mesh_lookup_q15_c with the arguments untouched.
+ * ABI (r1 cleared, r2..r17, r28, r29 kept); the _ns contract (r16, r17, r28, r29 may be
+ * clobbered too) is kept. fz_mesh_lookup_q15_x (one cycle less) takes m in X instead: what
+ * fz_lookup_q15 and the step call, having read t->mesh. Meshes without the fast flag jump to
+ * fz_mesh_lookup_q15_c with the arguments untouched (m in r25:r24, from X).
  *
  * The triangle: with the Q15 weights the biased barycentric sum is
  * acc = A * 32768 + s (B - A) + t (D - B) (main diagonal, s >= t; the other three triangles
@@ -345,9 +346,12 @@
     .type fz_mesh_lookup_q15, @function
     .global fz_mesh_lookup_q15_ns
     .type fz_mesh_lookup_q15_ns, @function
+    .global fz_mesh_lookup_q15_x
+    .type fz_mesh_lookup_q15_x, @function
 fz_mesh_lookup_q15:
 fz_mesh_lookup_q15_ns:
     movw r26, r24              /* X = m */
+fz_mesh_lookup_q15_x:          /* m in X (fz_lookup_q15, the step: r25:r24 not read) */
     ld   r24, X+               /* fast */
 #if !defined(FZ_MESH_FAST_ONLY)
     sbrs r24, 7

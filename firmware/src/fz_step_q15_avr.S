@@ -25,11 +25,14 @@
 /*
  * FZ_SCALE off, base: fz_q15_scale() (about half the cycles of the compiled C). base + off (base
  * Z unless given) points at the fz_q15_scale_t (RAM), v in r21:r18 -> q in r25:r24; r18..r26, r0
- * clobbered, r1 cleared, base and r27 kept. The clamp takes lo or hi by the sign of v when v is
- * outside int16 and compares 16-bit words otherwise, w * pre keeps the low 16 bits (exact by
- * construction), add + w * mul accumulates in r25:r22 from four 8 x 8 products, and the 16-bit
- * w + hi16(...) saturates on signed overflow. Cycles (counted): 74 for v within [lo, hi] (clamp
- * 22, w * pre 13, the constants 12, the products 23, the sum 4), 65-77 on the other paths.
+ * clobbered, r1 cleared, base and r27 kept. Outside [lo, hi] (by the sign of v when v is outside
+ * int16, else comparing 16-bit words) q is -32768 below lo and 32767 above hi at once: what the
+ * C's clamp and arithmetic give there, lo and hi being where q saturates (fz_q15_scale_t;
+ * fuzzygen.fixed.derive_scale searches them so, tests/test_targets_fixed.py checks it). Within,
+ * w * pre keeps the low 16 bits (exact by construction), add + w * mul accumulates in r25:r22
+ * from four 8 x 8 products, and the 16-bit w + hi16(...) saturates on signed overflow. Cycles
+ * (counted): 74 for v within [lo, hi] (the range checks 22, w * pre 13, the constants 12, the
+ * products 23, the sum 4; 77-78 when the sum saturates), 12-24 outside.
  * fz_q15_scale: the C ABI (s r25:r24, v r23:r20 -> r25:r24), 3 + FZ_SCALE + ret.
  *
  * FZ_AXES (the table inputs of one FPD step) uses it twice: it stores e and has_prev first and
@@ -38,7 +41,7 @@
  * the output scale, which the step does: the table inputs and the lookup (one for a mirrored
  * pair, the joint one for two independent outputs), expanded in the step with the lookup
  * macros of fz_avr_lookup.h (a uniform grid inline; a mesh, under FZ_Q15_MESH_ONLY, a call of
- * fz_mesh_lookup_q15_ns, which saves no register). They clobber r2..r7, r16, r17, r28, r29
+ * fz_mesh_lookup_q15_x, which saves no register). They clobber r2..r7, r16, r17, r28, r29
  * besides the call-clobbered registers.
  */
 
@@ -49,25 +52,21 @@
     cp   r20, r26
     cpc  r21, r26
     breq 3f
-    ldd  r24, \base+\off       /* no: w = lo for v < 0, else hi */
-    ldd  r25, \base+\off+1
-    tst  r21
-    brmi 1f
-    ldd  r24, \base+\off+2
-    ldd  r25, \base+\off+3
-    rjmp 1f
+    tst  r21                   /* no: -32768 for v < 0, else 32767 */
+    brmi .Lfz_scale_lo\@
+    rjmp .Lfz_scale_hi\@
 3:  ldd  r24, \base+\off       /* lo */
     ldd  r25, \base+\off+1
     cp   r18, r24
     cpc  r19, r25
-    brlt 1f                    /* v < lo: w = lo */
+    brlt .Lfz_scale_lo\@                    /* v < lo: -32768 */
     ldd  r24, \base+\off+2     /* hi */
     ldd  r25, \base+\off+3
     cp   r24, r18
     cpc  r25, r19
-    brlt 1f                    /* hi < v: w = hi */
+    brlt .Lfz_scale_hi\@                    /* hi < v: 32767 */
     movw r24, r18
-1:  ldd  r20, \base+\off+4     /* w *= pre, low 16 bits */
+    ldd  r20, \base+\off+4     /* w *= pre, low 16 bits */
     ldd  r21, \base+\off+5
     mul  r24, r20
     movw r18, r0
@@ -103,11 +102,14 @@
     add  r24, r18              /* q = w + hi16(acc) */
     adc  r25, r19
     brvc 2f
-    ldi  r24, 0xFF
-    ldi  r25, 0x7F
-    brmi 2f                    /* wrapped negative: the sum was above 32767 */
+    brmi .Lfz_scale_hi\@                    /* wrapped negative: the sum was above 32767 */
+.Lfz_scale_lo\@:
     ldi  r24, 0x00
     ldi  r25, 0x80
+    rjmp 2f
+.Lfz_scale_hi\@:
+    ldi  r24, 0xFF
+    ldi  r25, 0x7F
 2:
 .endm
 .section .text.fz_q15_scale,"ax",@progbits
@@ -242,7 +244,7 @@ fz_q15_scale:
  * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of fz_step_q15.c, expanded in the step with
  * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg; c in Z,
  * s in X, e r21:r18, gap r7:r6; Z = c after FZ_AXES. Registers: those of FZ_AXES and of the
- * lookup (under FZ_Q15_MESH_ONLY a call of fz_mesh_lookup_q15_ns, fz_mesh_avr.S, which keeps
+ * lookup (under FZ_Q15_MESH_ONLY a call of fz_mesh_lookup_q15_x, fz_mesh_avr.S, which keeps
  * r2..r17, r28, r29). Cycles (counted, under FZ_Q15_MESH_ONLY): FZ_FPD1 FZ_AXES + 20 + the mesh
  * lookup (its ret included); FZ_FPD2 mirrored FZ_AXES + 26 + the mesh lookup, two tables
  * FZ_AXES + about 48 + two lookups */

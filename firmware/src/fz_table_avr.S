@@ -41,9 +41,9 @@ fz_lookup_q15:
     cpc  r27, r1
     brlo 7f
 8:  FZ_JMP fz_lookup_q15_c
-6:  ldd  r24, Z+36             /* t->mesh */
-    ldd  r25, Z+37
-    FZ_JMP fz_mesh_lookup_q15
+6:  ldd  r26, Z+36             /* t->mesh, in X */
+    ldd  r27, Z+37
+    FZ_JMP fz_mesh_lookup_q15_x
 7:  push r16
     push r17
     push r28
@@ -74,9 +74,9 @@ fz_lookup_q15_ns:
     cpc  r27, r1
     brlo 7f
 8:  FZ_JMP fz_lookup_q15_c
-6:  ldd  r24, Z+36             /* t->mesh */
-    ldd  r25, Z+37
-    FZ_JMP fz_mesh_lookup_q15_ns
+6:  ldd  r26, Z+36             /* t->mesh, in X */
+    ldd  r27, Z+37
+    FZ_JMP fz_mesh_lookup_q15_x
 7:  FZ_LOOKUP1
     ret
 .size fz_lookup_q15_ns, .-fz_lookup_q15_ns
@@ -113,7 +113,7 @@ fz_lookup2_q15:
 
 /*
  * FZ_Q15_MESH_ONLY (every Q15 table is a mesh): fz_lookup_q15() is the mesh lookup of t->mesh,
- * 8 cycles before fz_mesh_lookup_q15 (fz_mesh_avr.S): movw, two ldd, jmp; fz_lookup2_q15() is
+ * 8 cycles before fz_mesh_lookup_q15_x (fz_mesh_avr.S, m in X): movw, two ldd, jmp; fz_lookup2_q15() is
  * the C's two lookups.
  */
 .section .text.fz_lookup_q15,"ax",@progbits
@@ -121,18 +121,18 @@ fz_lookup2_q15:
 .type fz_lookup_q15, @function
 fz_lookup_q15:
     movw r30, r24
-    ldd  r24, Z+36             /* t->mesh */
-    ldd  r25, Z+37
-    FZ_JMP fz_mesh_lookup_q15
+    ldd  r26, Z+36             /* t->mesh, in X */
+    ldd  r27, Z+37
+    FZ_JMP fz_mesh_lookup_q15_x
 .size fz_lookup_q15, .-fz_lookup_q15
 .section .text.fz_lookup_q15_ns,"ax",@progbits
 .global fz_lookup_q15_ns
 .type fz_lookup_q15_ns, @function
 fz_lookup_q15_ns:
     movw r30, r24
-    ldd  r24, Z+36
-    ldd  r25, Z+37
-    FZ_JMP fz_mesh_lookup_q15_ns
+    ldd  r26, Z+36
+    ldd  r27, Z+37
+    FZ_JMP fz_mesh_lookup_q15_x
 .size fz_lookup_q15_ns, .-fz_lookup_q15_ns
 .section .text.fz_lookup2_q15,"ax",@progbits
 .global fz_lookup2_q15
