@@ -653,11 +653,14 @@ fz_q15_scale:
  * fz_step_q15: the C ABI (cfg r25:r24, s r23:r22, in r21:r20, out r19:r18 -> r25:r24; r2..r17,
  * r28, r29 saved and restored, 72 cycles of push / pop). Cycles of an AVOID step, measured on
  * the golden vectors of the shipped controller (mean; the step cut short after each stage under
- * simavr): entry, NULL checks, saves, supervisor and e_d 108; distance FZ_AXES 202 (182-245), its
- * lookup 268 (the call included), the output scale and e_psi 47; orientation FZ_AXES 204, its
- * lookup and the negation 256, the two output scales 36; hysteresis 44; depth (error, FPD,
- * lookup) 477, its output scale and trim 35; FZ_PWM_STAGE 363 (302-434); restores and return 46:
- * 2,083 in all, of which the three lookups take about 750.
+ * simavr) before the mesh lookup's rewrite: entry, NULL checks, saves, supervisor and e_d 108;
+ * distance FZ_AXES 202 (182-245), its lookup 268 (the call included), the output scale and e_psi
+ * 47; orientation FZ_AXES 204, its lookup and the negation 256, the two output scales 36;
+ * hysteresis 44; depth (error, FPD, lookup) 477, its output scale and trim 35; FZ_PWM_STAGE 363
+ * (302-434); restores and return 46: 2,083 in all, of which the three lookups took about 750.
+ * Since, each lookup takes 12-14 fewer on average (the mesh lookups 221-231 plus 10 for the call,
+ * fz_avr_lookup.h) and an input outside its map's clamps 12-24 instead of 65-77 (FZ_SCALE): 1,998
+ * on average over the golden vectors (datasheet).
  */
 
 /* FZ_SUB_SAT: a -= b saturated to int32 (a in upper registers; 6 cycles, 11 when saturating) */
