@@ -28,6 +28,8 @@ HELDOUT_SEED = 13250213
 SHORT_SEED = 20261222
 # The cells probed for the counted cycles (fixed before the probes were run)
 CYCLES_SEED = 5
+# The counted cycles of every axis kind on synthetic axes (fixed before the per-kind counts were measured)
+KINDS_SEED = 20261223
 
 
 @pytest.fixture(scope="module")
@@ -367,6 +369,64 @@ def test_counted_cycles_bound_every_lookup(g):
     for k, m in _meshes(g):
         counted = sizing.avr_lookup_cycles(m.x, m.y)
         assert max(cycles[k]) <= counted, (g.surfaces[k], max(cycles[k]), counted)
+
+
+def test_counted_cycles_bound_every_axis_kind(g, tmp_path):
+    """sizing.avr_lookup_cycles per axis kind (maps of <= 8 bits with widths that are powers of
+    two and not, wider maps with powers of two, shift 7, shift 8 and other widths, on either axis)
+    bounds the simavr cycles of the shipped distance axes and of synthetic fast meshes on the first
+    shipped mesh's corner values (no difference beyond int16, which the count leaves out), every
+    result bit-exact; and the bound is reached within 6 cycles (fz_lookup_q15 enters one cycle
+    after the C ABI's count), so it is no loose guess."""
+    k, m = _meshes(g)[0]
+    ny, nx = m.data.shape
+    rng = np.random.default_rng(KINDS_SEED)
+    assert int(np.max(np.abs(np.diff(m.data.astype(np.int64), axis=1)))) <= 32767
+    assert int(np.max(np.abs(np.diff(m.data.astype(np.int64), axis=0)))) <= 32767
+    # the shipped distance axes (wide error axis: shift 7 and 8 and powers of two; narrow rate axis),
+    # and a wide axis of those kinds alone second: its 44 intervals with four pairs of equal
+    # power-of-two neighbours merged, after 44 power-of-two widths of 1 to 4 KB
+    assert (nx, ny) == (m.x.start.size + 1, m.y.start.size + 1) and m.x.mbits > 8
+    st = np.append(m.x.start.astype(np.int64), 65536)
+    w = np.diff(st)
+    pairs = [i for i in range(w.size - 1) if w[i] == w[i + 1] and w[i] & (w[i] - 1) == 0][::2][:4]
+    assert len(pairs) == 4 and all(b - a >= 2 for a, b in zip(pairs, pairs[1:]))
+    wide_y = _axis_of(np.delete(st, [i + 1 for i in pairs]), m.x.mbits) if ny - 1 == w.size - 4 else None
+    pow2_x = _axis_of(np.concatenate([[0], np.cumsum(rng.permutation([1024] * 32 + [2048] * 8 + [4096] * 4))]), 7)
+    cases = [(m.x, m.y)] + ([(pow2_x, wide_y)] if wide_y is not None else []) + [
+             (_grid_axis(rng, nx - 1, 8), _grid_axis(rng, ny - 1, 6)),     # narrow, odd widths on both
+             (_short_axis(rng, nx - 1, 10), _grid_axis(rng, ny - 1, 7)),   # wide shift 7 / 8 first
+             (_grid_axis(rng, nx - 1, 7), _short_axis(rng, ny - 1, 10)),   # and second
+             (_grid_axis(rng, nx - 1, 10), _grid_axis(rng, ny - 1, 9))]    # wide, any width on both
+    for ax_x, ax_y in cases:
+        hx, hy = rng.random(nx - 1) < 0.5, rng.random(ny - 1) < 0.5
+        diag = hx[None, :] != hy[:, None]
+        synth = dataclasses.replace(m, x=ax_x, y=ax_y, diag=diag)
+        src = Path(g.generated_c).parent
+        for f in src.glob(f"{g.prefix}_*"):
+            shutil.copy(f, tmp_path / f.name)
+        p = tmp_path / Path(g.generated_c).name
+        text, view = _render(p.read_text(), g.surfaces[k], ax_x, ax_y, diag, m.data)
+        assert view["fast"] & 0x80
+        p.write_text(text)
+        sx = np.append(ax_x.start.astype(np.int64), 65536)
+        sy = np.append(ax_y.start.astype(np.int64), 65536)
+        probes = []
+        for i in range(sx.size - 1):      # every x interval in random y cells, both triangles
+            for j in rng.integers(0, sy.size - 1, 3):
+                for fx, fy in ((0.99, 0.02), (0.02, 0.98), (0.6, 0.5), (0.3, 0.6)):
+                    probes.append((k, int(sx[i] + fx * (sx[i + 1] - sx[i])) - 32768,
+                                   int(sy[j] + fy * (sy[j + 1] - sy[j])) - 32768))
+        for j in range(sy.size - 1):      # and every y interval
+            for i in rng.integers(0, sx.size - 1, 3):
+                for fx, fy in ((0.99, 0.02), (0.02, 0.98)):
+                    probes.append((k, int(sx[i] + fx * (sx[i + 1] - sx[i])) - 32768,
+                                   int(sy[j] + fy * (sy[j + 1] - sy[j])) - 32768))
+        r = avr.run(p, [g.vectors[0].words()], probes, g.surfaces)
+        expect = [int(synth.lookup(np.array([x]), np.array([y]))[0]) for _, x, y in probes]
+        assert r.lookups == expect
+        counted = sizing.avr_lookup_cycles(ax_x, ax_y)
+        assert counted - 6 <= max(r.cycles_lookup) <= counted, (counted, max(r.cycles_lookup))
 
 
 def test_fraction_never_needs_the_clamp():
