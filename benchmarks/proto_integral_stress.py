@@ -22,6 +22,9 @@ Prints the stress table plus, per condition, the share of runs within +-5 cm of 
 after detection to the end of the run (the campaign's ``in band``, ``in_band_5cm_20s``) and the
 final error (mean of the last 5 s) p5 / median / p95; out.json has every run's metrics
 (``--paired BEFORE.json AFTER.json`` prints the paired collision changes of two such files).
+``--trust CONDITION SEED N`` simulates N runs in one batch and splits the in-band share by how often
+the LVS trusted psi (psi_hat != 90 deg exactly, the `neutral` policy's untrusted value) in the valid
+frames from 20 s after detection on.
 """
 import hashlib
 import json
@@ -44,7 +47,7 @@ DEFS = tuple(f"#define {d.split('=', 1)[0]} {d.split('=', 1)[1]}" for d in os.en
 CONSTANTS = """/* prototype: integral action on the distance loop (benchmarks/proto_integral_stress.py) */
 %s
 #ifndef FZ_INT_KI
-#define FZ_INT_KI 0.05f /* per second, per metre of e_d */
+#define FZ_INT_KI 0.03f /* per second, per metre of e_d */
 #endif
 #ifndef FZ_INT_BAND_M
 #define FZ_INT_BAND_M 0.5f
@@ -145,6 +148,29 @@ def paired(before: str, after: str) -> None:
               f"  in band {100 * ia:.1f} -> {100 * ib:.1f} %")
 
 
+def trust_split(cond: str, seed0: int, n: int) -> None:
+    from fuzzygen.sim.scenario import simulate
+    scn = load_scenario("campaign")
+    c = stress.BY_NAME.get(cond)
+    r = simulate(scn, [stress.stress_setup(c, s, scn.run) for s in range(seed0, seed0 + n)], kind="c")
+    S, t = r.signals, r.t
+    ib, td = np.asarray(r.metrics["in_band_5cm_20s"]), np.asarray(r.metrics["t_detect"])
+    untrusted, over = np.full(n, np.nan), np.full(n, np.nan)
+    for i in range(n):
+        if np.isfinite(td[i]):
+            late = t >= td[i] + 20.0
+            v = S["valid"][i, late].astype(bool)
+            if v.any():
+                untrusted[i] = np.mean(S["psi_hat"][i, late][v] == 90.0)
+                over[i] = np.mean(S["d_hat"][i, late][v] - S["d_true"][i, late][v])
+    ok = np.isfinite(untrusted)
+    for label, sel in (("psi trusted in >= half of the late valid frames", ok & (untrusted <= 0.5)),
+                       ("psi untrusted in more than half", ok & (untrusted > 0.5))):
+        out = sel & (ib == 0)
+        print(f"  {label}: {sel.sum()} runs, in band {100 * np.mean(ib[sel]):.1f} %; out of band: {out.sum()}, "
+              f"d_hat - d (run mean) median {1e3 * np.median(over[out]) if out.any() else np.nan:+.1f} mm")
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "--paired":
         paired(sys.argv[2], sys.argv[3])
@@ -152,6 +178,9 @@ if __name__ == "__main__":
     if ON:
         fw = patched_firmware()
         cbind.firmware_dir = lambda: fw
+    if sys.argv[1] == "--trust":
+        trust_split(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
+        raise SystemExit(0)
     stress.KEEP = stress.KEEP + ("final_error_m", "final_band_m")
     conds = [c for c in sys.argv[1].split(",") if c and c != "baseline"]
     n, seed, out = int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
