@@ -22,6 +22,7 @@ Prints the stress table plus, per condition, the share of runs within +-5 cm of 
 after detection to the end of the run (the campaign's ``in band``, ``in_band_5cm_20s``) and the
 final error (mean of the last 5 s) p5 / median / p95; out.json has every run's metrics
 (``--paired BEFORE.json AFTER.json`` prints the paired collision changes of two such files).
+``--cli ARGS...`` runs ``fuzzygen ARGS`` on the patched tree (e.g. ``--cli simulate fig14 --check``).
 ``--trust CONDITION SEED N`` simulates N runs in one batch and splits the in-band share by how often
 the LVS trusted psi (psi_hat != 90 deg exactly, the `neutral` policy's untrusted value) in the valid
 frames from 20 s after detection on.
@@ -186,6 +187,9 @@ if __name__ == "__main__":
     if ON:
         fw = patched_firmware()
         cbind.firmware_dir = lambda: fw
+    if sys.argv[1] == "--cli":
+        from fuzzygen.cli import main
+        raise SystemExit(main(sys.argv[2:]))
     if sys.argv[1] == "--trust":
         trust_split(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
         raise SystemExit(0)
