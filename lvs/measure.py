@@ -550,8 +550,10 @@ class Measurer:
         # where the light, not the wall, makes that gradient it is wrong.
         lone2 += (unc.shift_scale * blob.albedo_shift_px) ** 2
         # A wide dot (a long lens close up): its centroid errs more than the
-        # linear size term says (uncertainty.wide_scale x width^3).
-        lone2 += (unc.wide_scale * _dot_width(blob) ** 3) ** 2
+        # linear size term says (uncertainty.wide_scale x width^3).  Not part
+        # of the off-line tolerance below: widening it there would shrink the
+        # off-line term of a wide dot that a merged spot pulls off its line.
+        wide2 = (unc.wide_scale * _dot_width(blob) ** 3) ** 2
         # An asymmetric profile (something overlapping the dot) makes the
         # centroid uncertain by about the asymmetry beyond what texture and
         # noise give a lone dot.
@@ -570,7 +572,7 @@ class Measurer:
             # A profile skewed outwards along the line: the dot is pulled
             # outwards (a spot in the beam just before the wall).
             skew = unc.skew_scale * max(_outward_skew(cfg, blob, side) - unc.skew_tol_px, 0.0)
-        return float(math.sqrt(lone2 + extra ** 2 + line ** 2 + skew ** 2))
+        return float(math.sqrt(lone2 + wide2 + extra ** 2 + line ** 2 + skew ** 2))
 
     def _pair(self, b1, b2, cfg, source, frame, n):
         cam, rig, unc = cfg.camera, cfg.rig, cfg.uncertainty

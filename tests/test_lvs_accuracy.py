@@ -357,3 +357,28 @@ def test_size_term_grows_the_centroid_sigma_with_the_dot_width():
     assert m.status == m0.status == "ok"
     assert m.sigma_psi > 1.05 * m0.sigma_psi and m.psi == pytest.approx(m0.psi, abs=0.05)
     assert abs(m.psi - 100) <= 4 * m.sigma_psi
+
+
+def test_wide_dot_term_does_not_widen_the_off_line_tolerance():
+    """The off-line term's tolerance is 3 sigma of the lone-dot model
+    without the wide-dot term: a wide dot pulled off its laser's line (a
+    merged spot) gets the wide-dot variance on top of the full off-line
+    term, never a smaller sigma than with wide_scale 0."""
+    from lvs import geometry
+    from lvs.detect import Blob
+    unc, cam = CFG.uncertainty, CFG.camera
+    ly, lz = CFG.rig.right
+    off = load_config(overrides={"uncertainty": {"wide_scale": 0.0}})
+    w = 6.0
+    # a point on the starboard line at 0.3 m, moved 1.5 px across the line
+    k = np.array([cam.fx * ly, cam.fy * lz])
+    n = np.array([-k[1], k[0]]) / np.hypot(*k)
+    u, v = np.array([cam.cx, cam.cy]) + k / 0.3 + 1.5 * n
+    b = Blob(float(u), float(v), 6.0, 0.004, 1e5, 255.0, width_px=w, albedo_px=0.002)
+    _, e = geometry.inverse_range(b.u - cam.cx, b.v - cam.cy, cam.fx, cam.fy, ly, lz)
+    assert abs(float(e)) == pytest.approx(1.5, abs=1e-6)
+    meas, meas0 = Measurer(CFG), Measurer(off)
+    s, s0 = meas._sigma(CFG, b, 0), meas0._sigma(off, b, 0)
+    assert s0 > 1.0      # the off-line term dominates
+    assert s ** 2 - s0 ** 2 == pytest.approx((unc.wide_scale * w ** 3) ** 2, rel=1e-9)
+    assert unc.wide_scale > 0
