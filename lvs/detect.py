@@ -378,16 +378,14 @@ class LineSearch:
         win = bgr[y0:y1, x0:x1]                     # uint8: float32 only where used
         yy, xx = np.ogrid[y0 - vi:y1 - vi, x0 - ui:x1 - ui]
         rr = xx * xx + yy * yy
-        ring = win[rr >= r_in * r_in]
-        if ring.shape[0] < 8:
-            return no("no background")
-        # the median of whole DN values is exact in float32 (as on a float32 copy)
-        bg = np.median(ring, axis=0).astype(np.float32)
         inner = rr < r_in * r_in
+        bg = _ring_median(win, ~inner)
+        if bg is None:
+            return no("no background")
         clipped_core = bool(np.any(win[..., self.c][inner] >= _CLIP_DN))
         if clipped_core:
             # JPEG smears the white core's chroma over its neighbours
-            wmax = win.max(axis=2)
+            wmax = cv2.max(cv2.max(win[..., 0], win[..., 1]), win[..., 2])
             clip = cv2.dilate((wmax >= _CLIP_DN).astype(np.uint8), np.ones((3, 3), np.uint8))
             exc_c = win[..., self.c].astype(np.float32) - bg[self.c]
             use = inner & (clip == 0) & (exc_c >= 0.2 * prom)
@@ -402,8 +400,10 @@ class LineSearch:
         # least 3 px): the wall's texture at the disc's edge would otherwise
         # outweigh a small, dim dot
         sw = max(0.5 * width, 3.0)
-        wgt = np.exp(rr[use] * (-0.5 / (sw * sw)))
-        e = ((win[use].astype(np.float32) - bg) * wgt[:, None]).sum(axis=0)
+        wgt = np.exp(rr * (-0.5 / (sw * sw)))
+        wgt[~use] = 0.0
+        wgt = wgt.ravel()
+        e = wgt @ win.reshape(-1, 3) - bg * wgt.sum()
         ec = float(e[self.c])
         if ec <= 0:
             return no("no excess")
@@ -425,6 +425,25 @@ class LineSearch:
             return no(f"colour: lift {lift:.2f} < {need:.2f} (white {white:.2f}) and cross "
                       f"{cross:.2f} > {lim:.2f}{' (clipped)' if clipped_core else ''}")
         return cross, lift
+
+
+def _ring_median(win, ring):
+    """Per-channel median (float32) of the pixels of the uint8 BGR window
+    *win* where the boolean *ring* is set, as ``numpy.median(win[ring],
+    axis=0)`` (the mean of the two middle values for an even count), from
+    histograms; None for fewer than 8 pixels."""
+    m = ring.view(np.uint8)
+    n = cv2.countNonZero(m)
+    if n < 8:
+        return None
+    out = np.empty(3, np.float32)
+    lo_k, hi_k = (n - 1) // 2, n // 2
+    for c in range(3):
+        cs = np.cumsum(cv2.calcHist([win], [c], m, [256], [0, 256]).ravel())
+        lo = int(np.searchsorted(cs, lo_k + 0.5))
+        hi = lo if hi_k == lo_k else int(np.searchsorted(cs, hi_k + 0.5))
+        out[c] = 0.5 * (lo + hi)
+    return out
 
 
 class Detector:

@@ -71,3 +71,25 @@ def test_ring_fit_is_the_least_squares_fit():
         np.testing.assert_allclose(C[_POW_Y[:n], _POW_X[:n]], ref, rtol=1e-9, atol=1e-9)
         surface = py[:, :4] @ C @ px[:, :4].T
         np.testing.assert_allclose(surface[ring], design @ ref, rtol=1e-10)
+
+
+def test_ring_median_is_numpys_median_of_the_masked_pixels():
+    """The line search's background (per-channel median of a ring of a
+    uint8 window, from histograms) equals numpy.median of the masked
+    pixels, even and odd counts, views into a larger frame included; fewer
+    than 8 pixels give None."""
+    from lvs.detect import _ring_median
+    rng = np.random.default_rng(5)
+    frame = rng.integers(0, 256, (200, 200, 3), dtype=np.uint8)
+    for t in range(400):
+        h, w = (int(x) for x in rng.integers(3, 70, 2))
+        y, x = (int(x) for x in rng.integers(0, 130, 2))
+        win = frame[y:y + h, x:x + w] if t % 2 else \
+            rng.integers(100, 103, (h, w, 3), dtype=np.uint8)
+        ring = rng.random((h, w)) < rng.random()
+        got = _ring_median(win, ring)
+        if np.count_nonzero(ring) < 8:
+            assert got is None
+        else:
+            assert got.dtype == np.float32
+            np.testing.assert_array_equal(got, np.median(win[ring], axis=0).astype(np.float32))
