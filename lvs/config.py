@@ -157,6 +157,7 @@ class Detection:
     twin_window_margin: float = 1.2
     max_symmetric_offline_px: float = 1.0
     offline_asymmetry_ratio: float = 30.0
+    beyond_reserve_fraction: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -474,7 +475,7 @@ def from_dict(data):
     if _num(det.twin_window_margin, "detection.twin_window_margin") < 0:
         raise ConfigError("detection.twin_window_margin must be 0 (off) or more, got "
                           f"{det.twin_window_margin!r}")
-    for key in ("max_symmetric_offline_px", "offline_asymmetry_ratio"):
+    for key in ("max_symmetric_offline_px", "offline_asymmetry_ratio", "beyond_reserve_fraction"):
         if _num(getattr(det, key), f"detection.{key}") < 0:
             raise ConfigError(f"detection.{key} must be 0 (off) or more, got {getattr(det, key)!r}")
     if not det.twin_prominence_ratio >= 1.0:

@@ -468,10 +468,42 @@ class Measurer:
                               f"vs d = {other[4]:.3f} m, psi = {other[3]:.1f} deg)",
                               source, frame, n)
         _, j, k, _, _ = best
-        why = self._shape_check(blobs[j], blobs[k], cfg)
+        why = self._beyond_reserve(det, (blobs[j], blobs[k]), cfg) or \
+            self._shape_check(blobs[j], blobs[k], cfg)
         if why:
             return failed(st.AMBIGUOUS, why, source, frame, n)
         return self._pair(blobs[j], blobs[k], cfg, source, frame, n)
+
+    @staticmethod
+    def _beyond_reserve(det, pair, cfg):
+        """Why a chosen dot may be nearer than the wall (empty when not): a
+        peak of its line that only the colour test refused (a dot whose
+        colour JPEG washed out), far from white (``twin_window_margin``), at
+        least ``beyond_reserve_fraction`` of the dot's prominence, lies
+        farther along the beam.  A beam stops at the wall."""
+        det_cfg, cam = cfg.detection, cfg.camera
+        q = float(det_cfg.beyond_reserve_fraction)
+        if q <= 0 or not getattr(det, "reserves", None):
+            return ""
+        for side, b in enumerate(pair):
+            mine = [c for c in det.candidates if c.side == side]
+            if not mine:
+                continue
+            a = min(mine, key=lambda c: (c.u - b.u) ** 2 + (c.v - b.v) ** 2)
+            ly, lz = (cfg.rig.right, cfg.rig.left)[side]
+            kn = math.hypot(cam.fx * ly, cam.fy * lz)
+            L = _range_of(cfg, b, side)
+            for rc, ratio in det.reserves[side]:
+                if not (ratio >= det_cfg.twin_window_margin and rc.prominence >= q * a.prominence):
+                    continue
+                # farther along the beam: nearer the principal point on the line
+                gap = kn / L - kn / rc.range_m
+                if gap > 1.5 * rc.radius + 2.0:
+                    return (f"a laser-like peak (prominence {rc.prominence:.0f} DN against the "
+                            f"{_fmt_side(side)} dot's {a.prominence:.0f}, colour washed out) lies "
+                            f"farther along that beam, at {rc.range_m:.2f} m against "
+                            f"{L:.2f} m: the dot may be a lit bubble before the wall")
+        return ""
 
     @staticmethod
     def _shape_check(b1, b2, cfg):

@@ -476,3 +476,33 @@ def test_dot_whose_fine_centroid_does_not_settle_is_refused():
     fr, meas = _family_frame("line_lights", "red", 0.3, 1)
     m = meas.measure(fr.image)
     assert m.status == st.AMBIGUOUS and "fine centroid did not settle" in m.message
+
+
+def test_washed_out_peak_farther_along_a_beam_makes_its_dot_ambiguous():
+    """The starboard beam's dot is drawn as a spot whose colour the JPEG
+    washes out (refused by the colour test alone, far from white) at the
+    wall's range, and a red lit bubble on the same line nearer the camera
+    (0.5 m, wall 0.6 m).  The beam stops at the wall: the bubble is no wall
+    dot, and the frame is ambiguous with that reason; without the check
+    (``beyond_reserve_fraction`` 0) the reason is another one."""
+    cam, (ly, lz) = CFG.camera, CFG.rig.right
+
+    def on_line(L):
+        return cam.cx + cam.fx * ly / L, cam.cy + cam.fy * lz / L
+    fr = render(distance_m=0.6, psi_deg=90, seed=4, laser_gain=(0.0, 1.0),
+                extras=(Spot(*on_line(0.5), 1.2, (1.0, 0.1, 0.05), 800.0),
+                        Spot(*on_line(0.6), 2.0, (1.0, 0.8, 0.75), 300.0)))
+    meas = Measurer(CFG)
+    m = meas.measure(fr.image)
+    assert m.status == st.AMBIGUOUS and "farther along that beam" in m.message, m.message
+    (rc, ratio), = meas.last_detection.reserves[0]
+    assert rc.range_m == pytest.approx(0.6, rel=0.02) and ratio >= CFG.detection.twin_window_margin
+    m0 = Measurer(load_config(overrides={"detection": {"beyond_reserve_fraction": 0}})).measure(fr.image)
+    assert "farther along that beam" not in m0.message
+
+
+def test_beyond_reserve_fraction_is_validated():
+    from lvs.errors import ConfigError
+    for bad in ("many", -0.1):
+        with pytest.raises(ConfigError, match="detection.beyond_reserve_fraction"):
+            load_config(overrides={"detection": {"beyond_reserve_fraction": bad}})

@@ -174,6 +174,15 @@ detection:
   # wall within the psi limits allows, and passes the same prominence test
   # and every pair check.  0 = off.
   twin_window_margin: 1.2
+  # The beam stops at the wall, also for the peaks only the colour test
+  # refused (a wall's dot whose colour JPEG washed out): a chosen dot with
+  # such a peak farther along its line (lifting the laser channel at least
+  # twin_window_margin times what white would, and at least
+  # beyond_reserve_fraction of the dot's prominence) may be a lit bubble
+  # in front of the wall's dot, and the frame is ambiguous.  On the tuning
+  # frames (seeds 0-7) the strongest such peak behind an ok frame's dot had
+  # 0.24 of its prominence.  0 = off.
+  beyond_reserve_fraction: 0.25
   # A beam's dot lies on its laser's line: a chosen dot more than
   # max_symmetric_offline_px off it (plus twice the calibration's RMS
   # residual) whose distance from the line is also more than
