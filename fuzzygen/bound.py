@@ -123,25 +123,137 @@ def q15_rho(values: np.ndarray, span: float, xr: tuple[float, float], yr: tuple[
 
 
 def _stencil_max(a: np.ndarray) -> np.ndarray:
-    """Max over each element's 3 x 3 neighbourhood (edges replicated)."""
-    p = np.pad(a, 1, mode="edge")
-    out = a.copy()
-    for dy in (0, 1, 2):
-        for dx in (0, 1, 2):
-            out = np.maximum(out, p[dy:dy + a.shape[0], dx:dx + a.shape[1]])
+    """Max over each element's 3 x ... x 3 neighbourhood (edges replicated), any dimension."""
+    from scipy.ndimage import maximum_filter
+
+    return maximum_filter(a, size=3, mode="nearest")
+
+
+def _widths(axes: list[np.ndarray], d: int) -> list[np.ndarray]:
+    """Per input k (first input first): the grid's box widths along k, shaped to broadcast over
+    the array of boxes (axes in numpy order: last input first)."""
+    out = []
+    for k, a in enumerate(axes):
+        shape = [1] * d
+        shape[d - 1 - k] = a.size - 1
+        out.append(np.diff(a).reshape(shape))
     return out
+
+
+def _box_bounds_nd(axes: list[np.ndarray], d: np.ndarray, kappa: float) -> np.ndarray:
+    """Upper bound of |D| in each box of the tensor grid ``axes`` (first input first) with D = d
+    on its nodes (``d`` shaped (n_{d-1}, ..., n_0))."""
+    nd = d.ndim
+    a = np.abs(d)
+    corner = a
+    for ax in range(nd):   # max over the 2^d corners: pairwise along each array axis
+        corner = np.maximum(corner.take(np.arange(corner.shape[ax] - 1), axis=ax),
+                            corner.take(np.arange(1, corner.shape[ax]), axis=ax))
+    w = _widths(axes, nd)
+    acc = 0.0
+    for k in range(len(axes)):   # first input first, as the 2-D sum (x, then y)
+        ax = nd - 1 - k
+        q = np.abs(np.diff(d, axis=ax)) / w[k]
+        for other in range(nd):  # the box's edges along k: max over the pairs of the other axes
+            if other != ax:
+                q = np.maximum(q.take(np.arange(q.shape[other] - 1), axis=other),
+                               q.take(np.arange(1, q.shape[other]), axis=other))
+        acc = acc + _stencil_max(q) * w[k]
+    return corner + kappa * acc / 2
 
 
 def _box_bounds(ax: np.ndarray, ay: np.ndarray, d: np.ndarray, kappa: float) -> np.ndarray:
     """Upper bound of |D| in each box of the tensor grid (ax, ay) with D = d on its nodes."""
-    wx, wy = np.diff(ax), np.diff(ay)
-    a = np.abs(d)
-    corner = np.maximum(np.maximum(a[:-1, :-1], a[:-1, 1:]), np.maximum(a[1:, :-1], a[1:, 1:]))
-    qx = np.abs(np.diff(d, axis=1)) / wx[None, :]           # (ny, nx - 1)
-    qy = np.abs(np.diff(d, axis=0)) / wy[:, None]           # (ny - 1, nx)
-    sx = _stencil_max(np.maximum(qx[:-1, :], qx[1:, :]))   # per box
-    sy = _stencil_max(np.maximum(qy[:, :-1], qy[:, 1:]))
-    return corner + kappa * (sx * wx[None, :] + sy * wy[:, None]) / 2
+    return _box_bounds_nd([ax, ay], d, kappa)
+
+
+def _mesh(axes: list[np.ndarray]) -> list[np.ndarray]:
+    """The flattened points of the tensor grid (first input first), the last input slowest."""
+    m = np.meshgrid(*axes[::-1], indexing="ij")
+    return [g.ravel() for g in m[::-1]]
+
+
+PointEval = Callable[[list[np.ndarray]], np.ndarray]
+
+
+def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *, kappa: float = KAPPA,
+              max_depth: int = MAX_DEPTH, rel_tol: float = REL_TOL, rho: float = 0.0,
+              target: float | None = None, truth: np.ndarray | None = None,
+              max_points: int | None = None) -> Bound:
+    """Bound sup |interp - reference| over the box spanned by the dense tensor grid ``axes``
+    (one sorted array per input, first input first; see the module docstring): ``interp`` and
+    ``truth_of`` take one array of coordinates per input. ``truth``: the reference on the grid's
+    points (:func:`_mesh` order), from an earlier call. With ``target`` (the claim, rho included) a
+    box is resolved once its bound is at most the claim, and ``open_boxes`` is 0 exactly when the
+    claim is confirmed everywhere. ``max_points``: stop refining after that many evaluations (the
+    boxes still open then count in the bound)."""
+    nd = len(axes)
+    pts = _mesh(axes)
+    shape = tuple(a.size for a in axes[::-1])
+    if truth is None:
+        truth = truth_of(pts)
+    d = (interp(pts) - truth).reshape(shape)
+    points = d.size
+    k = int(np.argmax(np.abs(d)))
+    found, where = float(np.abs(d).ravel()[k]), tuple(float(p[k]) for p in pts)
+    r = rho
+
+    def threshold() -> float:
+        return target - r if target is not None else found * (1 + rel_tol)
+
+    ub = _box_bounds_nd(axes, d, kappa)
+    idx = np.nonzero(ub > threshold())         # numpy order: last input first
+    closed_max = float(ub[ub <= threshold()].max(initial=0.0))
+    # open boxes: (lo_0, hi_0, lo_1, hi_1, ...) per input, first input first
+    boxes = np.stack([c for k in range(nd) for c in (axes[k][idx[nd - 1 - k]], axes[k][idx[nd - 1 - k] + 1])], axis=1)
+    depth = 0
+    leftover = 0.0
+    fx = np.linspace(0, 1, 3)
+    while (boxes.size and depth < max_depth and not (target is not None and found > threshold())
+           and (max_points is None or points < max_points)):
+        depth += 1
+        n = len(boxes)
+        # a 3 x ... x 3 sub-grid per box: its 2^d children and their own edges
+        sub = [boxes[:, 2 * k:2 * k + 1] + (boxes[:, 2 * k + 1:2 * k + 2] - boxes[:, 2 * k:2 * k + 1]) * fx[None, :]
+               for k in range(nd)]                                               # (n, 3) per input
+        full = (n,) + (3,) * nd
+        p = []
+        for k in range(nd):
+            shp = [n] + [1] * nd
+            shp[nd - k] = 3
+            p.append(np.broadcast_to(sub[k].reshape(shp), full).ravel())
+        t = truth_of(p)
+        dd = (interp(p) - t).reshape(full)
+        points += dd.size
+        a = np.abs(dd)
+        kk = int(np.argmax(a))
+        if a.ravel()[kk] > found:
+            found, where = float(a.ravel()[kk]), tuple(float(q[kk]) for q in p)
+        h = [(boxes[:, 2 * k + 1] - boxes[:, 2 * k]) / 2 for k in range(nd)]
+        # slopes: the steepest quotient of the parent's sub-edges (its neighbourhood at this scale)
+        acc = 0.0
+        for k in range(nd):
+            qk = np.abs(np.diff(dd, axis=nd - k)).reshape(n, -1).max(axis=1) / h[k]
+            acc = acc + qk * h[k]
+        slope_term = kappa * acc / 2
+        child_ub, child_boxes = [], []
+        for bits in np.ndindex(*(2,) * nd):        # numpy order: last input's half first
+            c = [bits[nd - 1 - k] for k in range(nd)]  # per input, first input first
+            corner = None
+            for cb in np.ndindex(*(2,) * nd):
+                sl = (slice(None),) + tuple(bits[j] + cb[j] for j in range(nd))
+                corner = a[sl] if corner is None else np.maximum(corner, a[sl])
+            child_ub.append(corner + slope_term)
+            child_boxes.append(np.stack([col for k in range(nd) for col in (sub[k][:, c[k]], sub[k][:, c[k] + 1])],
+                                        axis=1))
+        cu = np.concatenate(child_ub)
+        cb = np.concatenate(child_boxes)
+        keep = cu > threshold()
+        closed_max = max(closed_max, float(cu[~keep].max(initial=0.0)))
+        boxes = cb[keep]
+        leftover = float(cu[keep].max(initial=0.0))
+    value = max(found, closed_max, leftover if boxes.size else 0.0) + r
+    return Bound(value, found, where, r, points, int(len(boxes)))
 
 
 def search(controller: Controller, interpolants: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]],
@@ -149,68 +261,20 @@ def search(controller: Controller, interpolants: dict[str, Callable[[np.ndarray,
            kappa: float = KAPPA, max_depth: int = MAX_DEPTH, rel_tol: float = REL_TOL,
            rho: dict[str, float] | None = None, target: dict[str, float] | None = None,
            truth: dict[str, np.ndarray] | None = None) -> dict[str, Bound]:
-    """Bound sup |interpolant - reference| for each output (see the module docstring); ``nodes``:
-    the table's node positions (or counts, for uniform tables) along e and de.
+    """Bound sup |interpolant - reference| for each output of a two-input controller
+    (:func:`search_nd` on the dense grid of :func:`dense_axis`); ``nodes``: the table's node
+    positions (or counts, for uniform tables) along e and de.
 
     With ``target`` (a claimed bound per output, rho included) the search proves the claim
     instead: a box is resolved once its bound is at most the claim, and the result's
     ``open_boxes`` is 0 exactly when the claim is confirmed everywhere."""
-    ax = dense_axis(controller.error, nodes[0], per_cell)
-    ay = dense_axis(controller.rate, nodes[1], per_cell)
-    ge, gd = np.meshgrid(ax, ay)
+    axes = [dense_axis(controller.error, nodes[0], per_cell), dense_axis(controller.rate, nodes[1], per_cell)]
     if truth is None:  # else: the reference on this grid, from an earlier call (:func:`dense_grid`)
-        truth = evaluate(controller, ge.ravel(), gd.ravel())
+        truth = evaluate(controller, *_mesh(axes))
     out = {}
     for name, interp in interpolants.items():
-        d = (interp(ge.ravel(), gd.ravel()) - truth[name]).reshape(ge.shape)
-        points = d.size
-        k = int(np.argmax(np.abs(d)))
-        found, where = float(np.abs(d).ravel()[k]), (float(ge.ravel()[k]), float(gd.ravel()[k]))
-        r = (rho or {}).get(name, 0.0)
-
-        def threshold() -> float:
-            return target[name] - r if target else found * (1 + rel_tol)
-
-        ub = _box_bounds(ax, ay, d, kappa)
-        # open boxes: (x0, x1, y0, y1)
-        jy, jx = np.nonzero(ub > threshold())
-        closed_max = float(ub[ub <= threshold()].max(initial=0.0))
-        boxes = np.stack([ax[jx], ax[jx + 1], ay[jy], ay[jy + 1]], axis=1)
-        depth = 0
-        leftover = 0.0
-        while boxes.size and depth < max_depth and not (target and found > threshold()):
-            depth += 1
-            # a 3 x 3 sub-grid per box: the 4 children and their own edges
-            fx = np.linspace(0, 1, 3)
-            sx = boxes[:, 0:1] + (boxes[:, 1:2] - boxes[:, 0:1]) * fx[None, :]     # (n, 3)
-            sy = boxes[:, 2:3] + (boxes[:, 3:4] - boxes[:, 2:3]) * fx[None, :]
-            pe = np.broadcast_to(sx[:, None, :], (len(boxes), 3, 3)).ravel()
-            pd = np.broadcast_to(sy[:, :, None], (len(boxes), 3, 3)).ravel()
-            t = evaluate(controller, pe, pd)[name]
-            dd = (interp(pe, pd) - t).reshape(len(boxes), 3, 3)
-            points += dd.size
-            a = np.abs(dd)
-            kk = int(np.argmax(a))
-            if a.ravel()[kk] > found:
-                found, where = float(a.ravel()[kk]), (float(pe[kk]), float(pd[kk]))
-            hx = (boxes[:, 1] - boxes[:, 0]) / 2
-            hy = (boxes[:, 3] - boxes[:, 2]) / 2
-            # slopes: the steepest quotient of the parent's 12 sub-edges (its neighbourhood at this scale)
-            qx = np.abs(np.diff(dd, axis=2)).reshape(len(boxes), -1).max(axis=1) / hx
-            qy = np.abs(np.diff(dd, axis=1)).reshape(len(boxes), -1).max(axis=1) / hy
-            child_ub, child_boxes = [], []
-            for cy in (0, 1):
-                for cx in (0, 1):
-                    corner = np.maximum(np.maximum(a[:, cy, cx], a[:, cy, cx + 1]),
-                                        np.maximum(a[:, cy + 1, cx], a[:, cy + 1, cx + 1]))
-                    child_ub.append(corner + kappa * (qx * hx + qy * hy) / 2)
-                    child_boxes.append(np.stack([sx[:, cx], sx[:, cx + 1], sy[:, cy], sy[:, cy + 1]], axis=1))
-            cu = np.concatenate(child_ub)
-            cb = np.concatenate(child_boxes)
-            keep = cu > threshold()
-            closed_max = max(closed_max, float(cu[~keep].max(initial=0.0)))
-            boxes = cb[keep]
-            leftover = float(cu[keep].max(initial=0.0))
-        value = max(found, closed_max, leftover if boxes.size else 0.0) + r
-        out[name] = Bound(value, found, where, r, points, int(len(boxes)))
+        out[name] = search_nd(axes, lambda p, f=interp: f(p[0], p[1]),
+                              lambda p, n=name: evaluate(controller, p[0], p[1])[n],
+                              kappa=kappa, max_depth=max_depth, rel_tol=rel_tol, rho=(rho or {}).get(name, 0.0),
+                              target=None if target is None else target[name], truth=truth[name])
     return out
