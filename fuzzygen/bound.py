@@ -185,8 +185,8 @@ def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *,
     ``truth_of`` take one array of coordinates per input. ``truth``: the reference on the grid's
     points (:func:`_mesh` order), from an earlier call. With ``target`` (the claim, rho included) a
     box is resolved once its bound is at most the claim, and ``open_boxes`` is 0 exactly when the
-    claim is confirmed everywhere. ``max_points``: stop refining after that many evaluations (the
-    boxes still open then count in the bound)."""
+    claim is confirmed everywhere. ``max_points``: refine no further when the next split would take
+    the evaluations past it (the boxes still open then count in the bound)."""
     nd = len(axes)
     pts = _mesh(axes)
     shape = tuple(a.size for a in axes[::-1])
@@ -210,7 +210,7 @@ def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *,
     leftover = 0.0
     fx = np.linspace(0, 1, 3)
     while (boxes.size and depth < max_depth and not (target is not None and found > threshold())
-           and (max_points is None or points < max_points)):
+           and (max_points is None or points + len(boxes) * 3 ** nd <= max_points)):
         depth += 1
         n = len(boxes)
         # a 3 x ... x 3 sub-grid per box: its 2^d children and their own edges

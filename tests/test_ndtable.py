@@ -58,53 +58,105 @@ def test_evaluator_matches_scikit_fuzzy(name, dims):
         assert np.max(np.abs(got[o.name] - want[o.name])) <= 1e-9 * (o.universe.max - o.universe.min)
 
 
-@pytest.mark.parametrize("name, dims", CASES)
-def test_c_lookups_against_mirrors_and_scikit_fuzzy(name, dims):
-    c = heldout(name)
-    tabs = ndtable.sample(c)
-    check = ndtable.check_set(c, n=1500)
-    sub = [x[:2500] for x in check]
-    truth = reference.evaluate_at(c, {v.name: x for v, x in zip(c.inputs, sub)})     # scikit-fuzzy
-    reports = {r.output.name: r for r in ndtable.measure(c, check=sub, truth=truth)}
-    lo = [v.universe.min for v in c.inputs]
-    hi = [v.universe.max for v in c.inputs]
+HELDOUT_ND = Path(__file__).resolve().parent / "data" / "heldout_nd"
+
+#: seed of the random points the C lookups are checked on against scikit-fuzzy
+SEED = 1616
+
+
+def _bounded_case(c, n=2000):
+    grid = ndtable.NdGrid.of(c)
+    tabs = ndtable.sample(c, grid)
+    f32 = {k: v.astype(np.float32) for k, v in tabs.items()}
+    q15 = {o.name: ndtable.table_q15(tabs[o.name], o) for o in c.outputs}
+    bnds = ndtable.bounds(c, grid, f32, q15)
+    rng = np.random.default_rng(SEED)
+    x = [rng.uniform(v.universe.min, v.universe.max, n) for v in c.inputs]
+    truth = reference.evaluate_at(c, {v.name: xi for v, xi in zip(c.inputs, x)})     # scikit-fuzzy
+    return grid, tabs, bnds, x, truth
+
+
+def _check_c_against_bound(c):
+    grid, tabs, bnds, x, truth = _bounded_case(c)
     for o in c.outputs:
         t = tabs[o.name]
-        assert t.shape == tuple(c.table.points)[::-1]
-        ct = ndtable.CTable(c, t, o)
-        # float32: C vs the exact multilinear value of the same float32 table, within the bound
-        c32 = ct.f32(sub).astype(np.float64)
-        py = ndtable.lookup(t.astype(np.float32), lo, hi, sub)
-        assert np.max(np.abs(c32 - py)) <= ndtable.f32_bound(t.astype(np.float32))
-        # Q15: C bit-exact with its mirror, within dims / 2 LSB of the exact multilinear value
-        q = ndtable.inputs_q15(c, sub)
+        assert t.shape == grid.shape
+        ct = ndtable.CTable(c, t, o, grid)
+        b32, b15 = bnds[o.name]
+        # float32: C vs the exact multilinear value of the same float32 table on its float32 nodes
+        x32 = [xi.astype(np.float32) for xi in x]
+        c32 = ct.f32(x32).astype(np.float64)
+        py = ndtable.lookup(t.astype(np.float32), grid.nodes_f32(), x32)
+        assert np.max(np.abs(c32 - py)) <= ndtable.f32_rho(t.astype(np.float32), grid)
+        # Q15: C bit-exact with its mirror
+        q = ndtable.inputs_q15(c, x)
         tq = ndtable.table_q15(t, o)
         cq = ct.q15(q)
-        assert np.array_equal(cq, ndtable.lookup_q15(tq, q))
-        axes_q = [(-1.0, 1.0 - 0.0)] * dims
-        exact = ndtable.lookup(tq.astype(np.float64), [a[0] for a in axes_q], [a[1] for a in axes_q],
-                               [np.asarray(qi, dtype=np.float64) / Q15_ONE for qi in q])
-        assert np.max(np.abs(cq - exact)) <= dims / 2 + 1e-9
-        # against scikit-fuzzy: within the table's recorded error plus the lookups' own bound
-        rec = reports[o.name]
-        assert np.max(np.abs(c32 - truth[o.name])) <= rec.f32.max + ndtable.f32_bound(t.astype(np.float32))
+        assert np.array_equal(cq, ndtable.lookup_q15(tq, grid.q15_axes(), q))
+        # against scikit-fuzzy: within the bound the header states (over the whole input box)
+        assert np.max(np.abs(c32 - truth[o.name])) <= b32.value
         off, lsb = ndtable.q15_map(o)
         cq_units = np.float32(off) + cq.astype(np.float32) * np.float32(lsb)
-        assert np.max(np.abs(cq_units - truth[o.name])) <= rec.q15.max + 1e-6 * lsb
+        assert np.max(np.abs(cq_units - truth[o.name])) <= b15.value
+        # the bound is not vacuous where the surface is continuous: within the trivial |B - f| <= range
+        assert b15.value <= (o.universe.max - o.universe.min) + b15.rho
+
+
+@pytest.mark.parametrize("name, dims", CASES)
+def test_c_lookups_against_mirrors_and_scikit_fuzzy(name, dims):
+    _check_c_against_bound(heldout(name))
+
+
+@pytest.mark.parametrize("name", ["still3.yaml", "kiln4.yaml"])
+def test_held_out_nd_controllers_within_their_bounds(name):
+    """tests/data/heldout_nd: chosen before the N-D bound and axes, not tuned on."""
+    (c,) = model.load_system(HELDOUT_ND / name).controllers.values()
+    _check_c_against_bound(c)
+
+
+def test_every_breakpoint_is_a_node():
+    for name, _ in CASES:
+        c = heldout(name)
+        grid = ndtable.NdGrid.of(c)
+        for v, counts in zip(c.inputs, grid.counts):
+            lo, hi = v.universe.min, v.universe.max
+            for t in v.terms:
+                for bp in t.mf.breakpoints():
+                    if lo < bp < hi:
+                        # within half a count of the Q15 axis: the nearest count is a node
+                        k = np.floor((bp - lo) / (hi - lo) * ndtable.COUNTS + 0.5)
+                        assert k in counts, (name, v.name, bp)
+            assert counts[0] == 0 and counts[-1] == ndtable.COUNTS
+            assert np.max(np.diff(counts)) <= ndtable.COUNTS / (c.table.points[0] - 1) + 1
+
+
+def test_bound_search_covers_a_hidden_peak():
+    """A 3-D error with one narrow bump between grid lines: the search's bound covers its height."""
+    from fuzzygen import bound
+
+    axes = [np.linspace(0, 1, 5)] * 3
+    peak = np.array([0.61, 0.37, 0.52])
+
+    def err(p):
+        r2 = sum((pi - c) ** 2 for pi, c in zip(p, peak))
+        return 0.01 + np.exp(-r2 / 0.01)
+
+    b = bound.search_nd(axes, err, lambda p: np.zeros_like(p[0]), max_depth=8)
+    assert b.value >= 1.0 and b.found > 0.95
 
 
 def test_nan_and_out_of_range_inputs():
     c = heldout("washer4.fis")
-    t = ndtable.sample(c, (5, 5, 5, 5))["minutes"]
-    ct = ndtable.CTable(c, t, c.output("minutes"))
+    g = ndtable.NdGrid.of(c, (5, 5, 5, 5))
+    t = ndtable.sample(c, g)["minutes"]
+    ct = ndtable.CTable(c, t, c.output("minutes"), g)
     x = [np.array([np.nan, -1e9, 1e9]), np.array([50.0, -np.inf, np.inf]), np.array([4.0, 4.0, 4.0]),
          np.array([5.0, 5.0, 5.0])]
     got = ct.f32(x)
     assert got[0] == 0.0
     lo = [v.universe.min for v in c.inputs]
-    hi = [v.universe.max for v in c.inputs]
-    assert got[1] == pytest.approx(ndtable.lookup(t, lo, hi, [np.array([lo[0]]), np.array([lo[1]]),
-                                                              np.array([4.0]), np.array([5.0])])[0], rel=1e-6)
+    assert got[1] == pytest.approx(ndtable.lookup(t, g.nodes(), [np.array([lo[0]]), np.array([lo[1]]),
+                                                                 np.array([4.0]), np.array([5.0])])[0], rel=1e-6)
 
 
 @pytest.mark.parametrize("cc", ["gcc", "arm-none-eabi-gcc", "avr-gcc"])
@@ -144,11 +196,13 @@ def test_generate_writes_nd_tables_that_compile_and_regenerate_identically(tmp_p
     out = tmp_path / "gen"
     p = run_cli("generate", str(y), "-o", str(out))
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
-    assert "washer.minutes: 9x9x9x9 table, max error float32" in p.stdout
-    h = (out / "washer_nd.h").read_text()
     c = model.load_system(y).controllers["washer"]
-    (rep,) = ndtable.measure(c)
-    assert f"max error float32 {rep.f32.max:.3g} (" in h and "26244 bytes as float32, 13122 as Q15" in h
+    g = ndtable.NdGrid.of(c)
+    assert f"washer.minutes: {'x'.join(map(str, g.sizes))} table, max error (bound over the input box) float32" in p.stdout
+    h = (out / "washer_nd.h").read_text()
+    ((b32, b15),) = ndtable.table_bounds(c, g).values()
+    assert f"max error (bound over the input box) float32 {b32.value:.3g} (" in h
+    assert f"{g.bytes(4)} bytes as float32, {g.bytes(2)} as Q15" in h
     p = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
                         "-Wdouble-promotion", "-Wfloat-equal", "-Wcast-align", f"-I{ROOT / 'firmware' / 'include'}",
                         f"-I{out}", "-c", str(out / "washer_nd.c"), "-o", str(tmp_path / "w.o")],
@@ -236,19 +290,20 @@ def test_nd_tables_are_sized_to_the_tolerance(tmp_path):
     c = system.controllers["mix"]
     sized = ndtable.size_to_tolerance(system, c)
     assert sized.met and max(sized.worst.values()) <= 1.0
-    (rep,) = ndtable.measure(c, sized.points)
-    assert rep.q15.max <= 0.01 * 2.0                      # 1 % of the output range [-1, 1]
+    ((_, b15),) = ndtable.table_bounds(c, ndtable.NdGrid.of(c, sized.points), ("q15",)).values()
+    assert b15.value <= 0.01 * 2.0                        # 1 % of the output range [-1, 1], bounded
     coarser = [tuple((n - 1) // 2 + 1 if i == k else n for i, n in enumerate(sized.points))
                for k in range(3) if sized.points[k] > 3]
     # not oversized: halving any axis misses the tolerance
-    assert coarser and all(ndtable.measure(c, p)[0].q15.max > 0.01 * 2.0 for p in coarser)
+    assert coarser and all(max(b[1].value for b in ndtable.table_bounds(c, ndtable.NdGrid.of(c, p), ("q15",)).values())
+                           > 0.01 * 2.0 for p in coarser)
     out = tmp_path / "gen"
     p = run_cli("generate", str(y), "-o", str(out))
     assert p.returncode == 0, p.stderr
     assert f"mix.y: {'x'.join(map(str, sized.points))} table" in p.stdout
     assert f"mix: {'x'.join(map(str, sized.points))} points per axis" in p.stderr
     h = (out / "smooth_nd.h").read_text()
-    assert "sampled maxima, not bounds" in h
+    assert "bounds of |table lookup -" in h
 
 
 def test_nd_tolerance_not_met_exits_3_with_the_best_table(tmp_path):
