@@ -1,12 +1,15 @@
-"""Benchmark: how big a uniform multilinear table (fz_ndtable.h) must be for a given error.
+"""Benchmark: how big a multilinear N-input table (fz_ndtable.h, breakpoint-aligned axes) must be
+for a given error, and what its bound costs.
 
-For the held-out 4-input washer (tests/data/heldout/washer4.fis, imported) and a smooth 4-input
+For the held-out 4-input washer (tests/data/heldout/washer4.fis, imported), a smooth 4-input
 PD-like controller (below: 3 triangles per input, output index = the sum of the input indices),
-measures the max error of the float32 and Q15 tables with 2^k + 1 points per axis against the
-exact reference on each controller's check set, and prints the smallest one within
---percent of the output range (default 0.5 %).
+the 1- and 3-input held-out controllers, and the held-out N-D set tests/data/heldout_nd (kiln4,
+still3: chosen before the N-D bound and axes, reported separately), prints per table size the
+nodes, the bytes of one Q15 table (values and axes), the largest float32 / Q15 error on the check
+set (sampled) and the Q15 bound over the input box (fuzzygen.ndtable.bounds) with its runtime, and
+the smallest size whose Q15 bound is within --percent of the output range (default 0.5 %).
 
-    python benchmarks/bench_ndtable.py [--percent 0.5] [--max-points 17]
+    python benchmarks/bench_ndtable.py [--percent 0.5] [--max-points 33] [--only NAME]
 """
 
 from __future__ import annotations
@@ -65,30 +68,63 @@ def washer() -> model.Controller:
     return model.loads_system(text, "washer4.yaml").controllers["washer"]
 
 
+def heldout(name: str) -> model.Controller:
+    d = ROOT / "tests" / "data"
+    if name.endswith(".fis"):
+        text, _ = interop.import_file(d / "heldout" / name)
+        system = model.loads_system(text, name)
+    elif name == "dryer3.yaml":   # its term 'off' quoted (YAML 1.1 reads it as false)
+        text = (d / "heldout" / name).read_text().replace("          off:", '          "off":').replace(
+            "{power: off}", '{power: "off"}')
+        system = model.loads_system(text, name)
+    else:
+        path = d / "heldout_nd" / name if (d / "heldout_nd" / name).exists() else d / "heldout" / name
+        system = model.load_system(path)
+    (c,) = system.controllers.values()
+    return c
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--percent", type=float, default=0.5)
-    ap.add_argument("--max-points", type=int, default=17)
+    ap.add_argument("--max-points", type=int, default=33)
+    ap.add_argument("--only", default=None, help="one case (a label's first word)")
     args = ap.parse_args(argv)
-    for label, c in (("washer4.fis (held out)", washer()), ("smooth 4-input PD (3 triangles, 81 rules)", smooth4())):
-        print(f"{label}: output {c.outputs[0].name}, range {c.outputs[0].universe.max - c.outputs[0].universe.min:g}")
-        print(f"  {'points':>8} {'bytes f32':>10} {'bytes Q15':>10} {'f32 max %':>10} {'Q15 max %':>10} {'time':>6}")
+    cases = [("washer4.fis (development)", washer()), ("smooth4 (3 triangles, 81 rules, development)", smooth4()),
+             ("tipper3.fis (development)", heldout("tipper3.fis")), ("dryer3.yaml (development)", heldout("dryer3.yaml")),
+             ("blender1.yaml (development)", heldout("blender1.yaml")),
+             ("kiln4.yaml (HELD OUT)", heldout("kiln4.yaml")), ("still3.yaml (HELD OUT)", heldout("still3.yaml"))]
+    for label, c in cases:
+        if args.only and not label.startswith(args.only):
+            continue
+        o = c.outputs[0]
+        rng = o.universe.max - o.universe.min
+        print(f"{label}: {c.dims} inputs, output {o.name}, range {rng:g}")
+        print(f"  {'points':>8} {'nodes':>14} {'bytes Q15':>10} {'f32 chk %':>10} {'Q15 chk %':>10} {'Q15 bound %':>11} "
+              f"{'evals':>9} {'open':>5} {'bound s':>8}")
         met = None
         n = 3
         while n <= args.max_points:
+            pts = (n,) * c.dims
+            g = ndtable.NdGrid.of(c, pts)
+            if g.bytes(2) > 4_000_000:
+                break
+            (r,) = ndtable.measure(c, g)
             t0 = time.perf_counter()
-            (r,) = ndtable.measure(c, (n,) * 4)
-            rng = r.output.universe.max - r.output.universe.min
-            pf, pq = 100 * r.f32.max / rng, 100 * r.q15.max / rng
-            print(f"  {f'{n}^4':>8} {r.bytes_f32:>10,} {r.bytes_q15:>10,} {pf:10.3g} {pq:10.3g} "
-                  f"{time.perf_counter() - t0:5.1f}s", flush=True)
-            if met is None and pq <= args.percent:
-                met = (n, r.bytes_q15, r.bytes_f32)
+            ((_, b15),) = ndtable.table_bounds(c, g, ("q15",)).values()
+            dt = time.perf_counter() - t0
+            pb = 100 * b15.value / rng
+            print(f"  {f'{n}^{c.dims}':>8} {'x'.join(map(str, g.sizes)):>14} {g.bytes(2):>10,} {100 * r.f32.max / rng:10.3g} "
+                  f"{100 * r.q15.max / rng:10.3g} {pb:11.3g} {b15.points:>9,} {b15.open_boxes:>5} {dt:8.1f}", flush=True)
+            if met is None and pb <= args.percent:
+                met = (n, g.bytes(2), g.sizes)
+                break
             n = 2 * n - 1
         if met:
-            print(f"  -> {args.percent} % of range: {met[0]}^4 points, {met[1]:,} bytes Q15 ({met[2]:,} float32)")
+            print(f"  -> {args.percent} % of range (Q15 bound): {met[0]} points per axis, nodes "
+                  f"{'x'.join(map(str, met[2]))}, {met[1]:,} bytes Q15")
         else:
-            print(f"  -> {args.percent} % of range: not reached up to {args.max_points}^4")
+            print(f"  -> {args.percent} % of range (Q15 bound): not reached up to {args.max_points} points per axis")
     return 0
 
 

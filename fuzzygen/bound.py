@@ -179,7 +179,7 @@ PointEval = Callable[[list[np.ndarray]], np.ndarray]
 def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *, kappa: float = KAPPA,
               max_depth: int = MAX_DEPTH, rel_tol: float = REL_TOL, rho: float = 0.0,
               target: float | None = None, truth: np.ndarray | None = None,
-              max_points: int | None = None) -> Bound:
+              max_points: int | None = None, cap: float | None = None) -> Bound:
     """Bound sup |interp - reference| over the box spanned by the dense tensor grid ``axes``
     (one sorted array per input, first input first; see the module docstring): ``interp`` and
     ``truth_of`` take one array of coordinates per input. ``truth``: the reference on the grid's
@@ -202,6 +202,8 @@ def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *,
         return target - r if target is not None else found * (1 + rel_tol)
 
     ub = _box_bounds_nd(axes, d, kappa)
+    if cap is not None:
+        ub = np.minimum(ub, cap)
     idx = np.nonzero(ub > threshold())         # numpy order: last input first
     closed_max = float(ub[ub <= threshold()].max(initial=0.0))
     # open boxes: (lo_0, hi_0, lo_1, hi_1, ...) per input, first input first
@@ -247,6 +249,8 @@ def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *,
             child_boxes.append(np.stack([col for k in range(nd) for col in (sub[k][:, c[k]], sub[k][:, c[k] + 1])],
                                         axis=1))
         cu = np.concatenate(child_ub)
+        if cap is not None:
+            cu = np.minimum(cu, cap)
         cb = np.concatenate(child_boxes)
         keep = cu > threshold()
         closed_max = max(closed_max, float(cu[~keep].max(initial=0.0)))

@@ -17,7 +17,6 @@ bilinear tables and meshes (:mod:`fuzzygen.sampling`, ``fz_table.h``, ``fz_mesh.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 from dataclasses import dataclass
 
@@ -307,14 +306,11 @@ def bounds(controller: Controller, grid: NdGrid, f32: dict[str, np.ndarray], q15
                 cache[key] = (ax, reference.evaluate_fast_at(controller, {v.name: x for v, x in zip(controller.inputs, pts)}))
             ax, truth = cache[key]
             tg = None if target is None else target[o.name][key]
-            b = bound.search_nd(ax, lambda p, v=vals, n=nodes: lookup(v, n, p), _truth_fn(controller, o.name),
-                                max_depth=MAX_DEPTH_ND, rel_tol=REL_TOL_ND, rho=rho, target=tg,
-                                truth=truth[o.name], max_points=max_points)
             # both the interpolant and the reference lie in the output's universe: |B - f| <= its width
-            width = o.universe.max - o.universe.min
-            if b.value > width + rho:
-                b = dataclasses.replace(b, value=width + rho)
-            res.append(b)
+            res.append(bound.search_nd(ax, lambda p, v=vals, n=nodes: lookup(v, n, p), _truth_fn(controller, o.name),
+                                       max_depth=MAX_DEPTH_ND, rel_tol=REL_TOL_ND, rho=rho, target=tg,
+                                       truth=truth[o.name], max_points=max_points,
+                                       cap=o.universe.max - o.universe.min))
         out[o.name] = tuple(res)
     return out
 
@@ -575,6 +571,16 @@ def _ints(values, per_line: int = 12, suffix: str = "") -> list[str]:
     return _rows([f"{int(v)}{suffix}" for v in values], per_line)
 
 
+def claim_literal(value: float) -> str:
+    """A C float literal of a claimed bound, rounded up to the next float32 (never below it)."""
+    from .codegen import c_float
+
+    f = np.float32(value)
+    if float(f) < value:
+        f = np.nextafter(f, np.float32(np.inf))
+    return c_float(float(f))
+
+
 def render(system, controllers: list[Controller],
            points: dict[str, tuple[int, ...]] | None = None) -> tuple[dict[str, str], list[str]]:
     """``<name>_nd.h`` / ``<name>_nd.c`` (pure) and one summary line per output: every output of
@@ -642,8 +648,8 @@ def render(system, controllers: list[Controller],
                   f" * {grid.bytes(4)} bytes as float32, {grid.bytes(2)} as Q15 (values and axes). */",
                   f"extern const fz_ndtable_f32_t {base}_f32;",
                   f"extern const fz_ndtable_q15_t {base}_q15;",
-                  f"#define {M}_MAX_ERR_F32 {c_float(b32.value)}",
-                  f"#define {M}_MAX_ERR_Q15 {c_float(b15.value)}",
+                  f"#define {M}_MAX_ERR_F32 {claim_literal(b32.value)}",
+                  f"#define {M}_MAX_ERR_Q15 {claim_literal(b15.value)}",
                   f"#define {M}_F32_LOOKUP_BOUND {c_float(b32.rho)}",
                   f"#define {M}_Q15_OUT_OFFSET {c_float(q15_map(o)[0])} /* output = offset + q * lsb */",
                   f"#define {M}_Q15_OUT_LSB {c_float(q15_map(o)[1])}", ""]

@@ -211,10 +211,129 @@ def _section(text: str, fmt_macro: str) -> str:
     return text[start:end if end > 0 else len(text)]
 
 
+def _nd_array(text: str, path: Path, symbol: str, ctype: str) -> tuple[np.ndarray, int]:
+    m = re.search(rf"static const {ctype} {symbol}\[(\d+)\][^=]*=\s*\{{(.*?)\}};", text, re.S)
+    if m is None:
+        raise FuzzygenError(f"no {ctype} array {symbol}", file=str(path))
+    items = [x.strip().rstrip("uUlLf") for x in m.group(2).replace("\n", " ").split(",") if x.strip()]
+    if len(items) != int(m.group(1)):
+        raise FuzzygenError(f"{symbol} has {len(items)} values, its declaration {m.group(1)}", file=str(path),
+                            line=_line_of(text, m.start()))
+    try:
+        return np.array([float(x) for x in items]), _line_of(text, m.start())
+    except ValueError:
+        raise FuzzygenError(f"{symbol}: a value is not a number", file=str(path), line=_line_of(text, m.start())) from None
+
+
+def verify_nd(system, d: Path, progress=None) -> tuple[list[Check], list[Finding]]:
+    """The N-input tables (``<name>_nd.c`` / ``<name>_nd.h``): per controller the axes and the
+    float32 and Q15 tables are read back from the C, the claims (``*_MAX_ERR_F32`` / ``_Q15``)
+    from the header; the C lookups (the float64 interpolation of the stored float32 values on the
+    stored float32 nodes, and the bit-exact mirror of ``fz_ndlookup_q15``) are compared with the
+    reference on a dense grid twice as fine as the generator's, and the branch and bound of
+    :func:`fuzzygen.ndtable.bounds` is run again on the tables as read with the claims as its
+    targets: a grid point above a claim, or a box the search cannot bring below it, fails."""
+    from . import ndtable
+
+    prefix = system.name.lower()
+    c_path, h_path = d / f"{prefix}_nd.c", d / f"{prefix}_nd.h"
+    c_text, h_text = _read(c_path), _read(h_path)
+    m = re.search(r'#define FZ_\w+_ND_SHA256 "([0-9a-f]{64})"', h_text)
+    if m is None or m.group(1) != system.sha256:
+        raise FuzzygenError(f"the files in {d} were not generated from this version of {system.basename}: "
+                            "regenerate them (fuzzygen generate)", file=str(h_path))
+    findings: list[Finding] = []
+    checks: list[Check] = []
+    for ctrl in system.controllers.values():
+        if ctrl.dims == 2:
+            continue
+        if progress:
+            progress(f"verifying {ctrl.name} (N-D)")
+        cbase = f"fz_{prefix}_{ctrl.name}".lower()
+        n32, counts = [], []
+        for k, v in enumerate(ctrl.inputs):
+            node, _ = _nd_array(c_text, c_path, f"{cbase}_node{k}", "float")
+            start, sl = _nd_array(c_text, c_path, f"{cbase}_start{k}", "uint16_t")
+            recip, _ = _nd_array(c_text, c_path, f"{cbase}_recip{k}", "uint32_t")
+            inv, _ = _nd_array(c_text, c_path, f"{cbase}_inv{k}", "float")
+            cnt = np.append(start, ndtable.COUNTS).astype(np.int64)
+            if (cnt.size != node.size or inv.size != node.size - 1 or recip.size != start.size
+                    or np.any(np.diff(cnt) <= 0) or np.any(np.diff(node) <= 0)
+                    or np.any(recip.astype(np.int64) != np.floor(2.0 ** 31 / np.diff(cnt) + 0.5).astype(np.int64))
+                    or np.any(inv.astype(np.float32) != ndtable.inv_f32(node.astype(np.float32)))):
+                findings.append(Finding(str(c_path), sl, f"{cbase} axis {k} ({v.name}): the node, inverse, start and "
+                                                         f"reciprocal arrays do not describe one increasing axis"))
+                break
+            n32.append(node.astype(np.float32).astype(np.float64))
+            counts.append(cnt)
+        else:
+            grid = ndtable.NdGrid(ctrl, tuple(counts))
+            # the float32 nodes as stored stand for themselves; the bound's grid is built on them
+            for o in ctrl.outputs:
+                base = f"fz_{prefix}_{ctrl.name}_{o.name}".lower()
+                M = base.upper()
+                v32, l32 = _nd_array(c_text, c_path, f"{base}_f32_data", "float")
+                v15, l15 = _nd_array(c_text, c_path, f"{base}_q15_data", "int16_t")
+                size = int(np.prod(grid.sizes))
+                if v32.size != size or v15.size != size:
+                    findings.append(Finding(str(c_path), l32, f"{base}: {v32.size} / {v15.size} values, the axes need {size}"))
+                    continue
+                t32 = v32.astype(np.float32).reshape(grid.shape)
+                t15 = v15.astype(np.int16).reshape(grid.shape)
+                claims = {}
+                for fmt in ("F32", "Q15"):
+                    hm = re.search(rf"#define {M}_MAX_ERR_{fmt} ([0-9.eE+-]+)f", h_text)
+                    if hm is None:
+                        findings.append(Finding(str(h_path), 1, f"{M}_MAX_ERR_{fmt} is missing"))
+                    else:
+                        claims[fmt] = (float(hm.group(1)), _line_of(h_text, hm.start()))
+                if len(claims) < 2:
+                    continue
+                # the C lookups on a dense grid (twice the generator's density)
+                pc = 2 * ndtable.PER_CELL_ND.get(ctrl.dims, 2)
+                ax = ndtable.dense_axes(ctrl, grid.nodes(), pc)
+                pts = bound._mesh(ax)
+                truth = reference.evaluate_fast_at(ctrl, {v.name: x for v, x in zip(ctrl.inputs, pts)})[o.name]
+                e32 = np.abs(ndtable.lookup(t32, n32, [p.astype(np.float32) for p in pts]) - truth)
+                e15 = np.abs(ndtable.eval_q15(ctrl, grid, t15, o, pts) - truth)
+                tgt = {}
+                for fmt, err, line in (("F32", e32, l32), ("Q15", e15, l15)):
+                    claim, cl = claims[fmt]
+                    k = int(np.argmax(err))
+                    if err[k] > claim:
+                        where = ", ".join(f"{p[k]:.6g}" for p in pts)
+                        checks.append(Check(f"{ctrl.name}.{o.name}", fmt.lower(), claim, float(err[k]), float("nan"), 0.0))
+                        findings.append(Finding(str(h_path), cl, f"{M}_MAX_ERR_{fmt}: claims {claim:.6g}, the C lookup "
+                                                                 f"errs by {err[k]:.6g} at ({where}) (table {c_path.name}:{line})"))
+                    else:
+                        tgt[fmt] = (claim, float(err[k]))
+                if not tgt:
+                    continue
+                b = ndtable.bounds(ctrl, grid, {o.name: t32} if "F32" in tgt else {}, {o.name: t15} if "Q15" in tgt else {},
+                                   per_cell=pc, target={o.name: (tgt.get("F32", (0, 0))[0], tgt.get("Q15", (0, 0))[0])})
+                for fmt, res in zip(("F32", "Q15"), b[o.name]):
+                    if res is None:
+                        continue
+                    claim, gmax = tgt[fmt]
+                    checks.append(Check(f"{ctrl.name}.{o.name}", fmt.lower(), claim, gmax, res.found + res.rho, 0.0))
+                    if res.open_boxes or res.found + res.rho > claim:
+                        findings.append(Finding(str(h_path), claims[fmt][1],
+                                                f"{M}_MAX_ERR_{fmt}: claims {claim:.6g}, not confirmed: {res.open_boxes} "
+                                                f"boxes of the search may exceed it (their bound reaches {res.value:.6g}; "
+                                                f"largest error found {res.found:.6g} + C arithmetic {res.rho:.3g})"))
+    return checks, findings
+
+
 def verify(controller_path: str | Path, directory: str | Path, *, progress=None) -> tuple[list[Check], list[Finding]]:
     system = model.load_system(controller_path)
     d = Path(directory)
     prefix = system.name.lower()
+    nd_checks: list[Check] = []
+    nd_findings: list[Finding] = []
+    if any(c.dims != 2 for c in system.controllers.values()):
+        nd_checks, nd_findings = verify_nd(system, d, progress)
+    if all(c.dims != 2 for c in system.controllers.values()):
+        return nd_checks, nd_findings
     c_path, h_path, m_path = d / f"{prefix}_tables.c", d / f"{prefix}_tables.h", d / f"{prefix}.json"
     c_text, h_text = _read(c_path), _read(h_path)
     try:
@@ -229,6 +348,8 @@ def verify(controller_path: str | Path, directory: str | Path, *, progress=None)
                             "regenerate them (fuzzygen generate)", file=str(h_path))
     sections = {"f32": _section(c_text, "FZ_FORMAT_F32"), "q15": _section(c_text, "FZ_FORMAT_Q15")}
     for controller in system.controllers.values():
+        if controller.dims != 2:
+            continue          # verify_nd
         if progress:
             progress(f"verifying {controller.name}")
         nx, ny = controller.table.points
@@ -312,4 +433,4 @@ def verify(controller_path: str | Path, directory: str | Path, *, progress=None)
                                             f"not confirmed: {b.open_boxes} boxes of the search may exceed it (their "
                                             f"bound reaches {b.value:.6g}, {b.value * us:.3g} us; largest error of the "
                                             f"interpolant found {b.found:.6g} + C arithmetic {rho:.3g})"))
-    return checks, findings
+    return checks + nd_checks, findings + nd_findings

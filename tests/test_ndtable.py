@@ -8,6 +8,7 @@ Held out (tests/data/heldout, written before the code): washer4.fis (4 inputs), 
 
 from __future__ import annotations
 
+import re
 import subprocess
 from pathlib import Path
 
@@ -328,3 +329,57 @@ def test_nd_tolerance_not_met_exits_3_with_the_best_table(tmp_path):
     p = run_cli("generate", str(y), "-o", str(tmp_path / "g2"))
     assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
     assert f"{y}:" in p.stderr and "budget_bytes 256 is below the smallest table of 4 inputs" in p.stderr
+
+
+@pytest.fixture(scope="module")
+def smooth3_generated(tmp_path_factory):
+    d = tmp_path_factory.mktemp("smooth3")
+    y = d / "smooth.yaml"
+    y.write_text(SMOOTH3.replace("    table: {tolerance: {percent: 1.0}, dtype: [q15]}\n", ""))
+    out = d / "gen"
+    p = run_cli("generate", str(y), "-o", str(out), "-q")
+    assert p.returncode == 0, p.stderr
+    return y, out
+
+
+def test_verify_confirms_correct_nd_files(smooth3_generated):
+    y, out = smooth3_generated
+    p = run_cli("verify", str(y), str(out))
+    assert p.returncode == 0, p.stderr
+    assert "all 2 claims hold" in p.stdout
+
+
+def _copy(out, tmp_path):
+    import shutil
+
+    dst = tmp_path / "g"
+    shutil.copytree(out, dst)
+    return dst
+
+
+def test_verify_fails_on_a_corrupted_nd_table_entry(smooth3_generated, tmp_path):
+    y, out = smooth3_generated
+    dst = _copy(out, tmp_path)
+    c = dst / "smooth_nd.c"
+    text = c.read_text()
+    start = text.index("static const int16_t fz_smooth_mix_y_q15_data")
+    body = text.index("{", start) + 1
+    first = text.index(",", body)
+    v = int(text[body:first].strip())
+    c.write_text(text[:body] + f"\n    {v + 3000 if v < 0 else v - 3000}" + text[first:])
+    p = run_cli("verify", str(y), str(dst))
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+    assert "smooth_nd.h:" in p.stderr and "FZ_SMOOTH_MIX_Y_MAX_ERR_Q15" in p.stderr
+
+
+def test_verify_fails_on_a_lowered_nd_claim(smooth3_generated, tmp_path):
+    y, out = smooth3_generated
+    dst = _copy(out, tmp_path)
+    h = dst / "smooth_nd.h"
+    text = h.read_text()
+    m = re.search(r"#define FZ_SMOOTH_MIX_Y_MAX_ERR_F32 ([0-9.eE+-]+)f", text)
+    claim = float(m.group(1))
+    h.write_text(text.replace(m.group(0), f"#define FZ_SMOOTH_MIX_Y_MAX_ERR_F32 {0.8 * claim:.9g}f"))
+    p = run_cli("verify", str(y), str(dst))
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+    assert "FZ_SMOOTH_MIX_Y_MAX_ERR_F32: claims" in p.stderr

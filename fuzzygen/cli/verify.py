@@ -27,6 +27,9 @@ def run(args) -> int:
     if not args.quiet:
         print(f"{'surface':<22} {'format':<6} {'claim':>22} {'C lookup, dense grid':>24} {'search: largest found':>24}")
         for c in checks:
+            if not c.us_per_unit:   # N-input tables: output units only
+                print(f"{c.surface:<22} {c.fmt:<6} {c.claim:>10.5g} {'':>10} {c.grid_max:>12.5g} {'':>10} {c.bound:>10.5g}")
+                continue
             print(f"{c.surface:<22} {c.fmt:<6} {c.claim:>10.5f} ({c.claim * c.us_per_unit:6.2f} us) "
                   f"{c.grid_max:>12.5f} ({c.grid_max * c.us_per_unit:6.2f} us) "
                   f"{c.bound:>10.5f} ({c.bound * c.us_per_unit:6.2f} us)")
