@@ -185,8 +185,9 @@ def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *,
     ``truth_of`` take one array of coordinates per input. ``truth``: the reference on the grid's
     points (:func:`_mesh` order), from an earlier call. With ``target`` (the claim, rho included) a
     box is resolved once its bound is at most the claim, and ``open_boxes`` is 0 exactly when the
-    claim is confirmed everywhere. ``max_points``: refine no further when the next split would take
-    the evaluations past it (the boxes still open then count in the bound)."""
+    claim is confirmed everywhere. ``max_points``: when splitting every open box would take the
+    evaluations past it, only the boxes of the largest bounds that fit are split (the others are
+    held, and count in the bound with their own)."""
     nd = len(axes)
     pts = _mesh(axes)
     shape = tuple(a.size for a in axes[::-1])
@@ -208,11 +209,22 @@ def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *,
     closed_max = float(ub[ub <= threshold()].max(initial=0.0))
     # open boxes: (lo_0, hi_0, lo_1, hi_1, ...) per input, first input first
     boxes = np.stack([c for k in range(nd) for c in (axes[k][idx[nd - 1 - k]], axes[k][idx[nd - 1 - k] + 1])], axis=1)
+    bub = ub[idx]                               # each open box's bound
+    held = np.zeros((0, 2 * nd))                # boxes left unsplit by max_points, and their bounds
+    held_ub = np.zeros(0)
     depth = 0
-    leftover = 0.0
+    leftover = float(ub[ub > threshold()].max(initial=0.0))   # the open boxes, if none is split
     fx = np.linspace(0, 1, 3)
-    while (boxes.size and depth < max_depth and not (target is not None and found > threshold())
-           and (max_points is None or points + len(boxes) * 3 ** nd <= max_points)):
+    while boxes.size and depth < max_depth and not (target is not None and found > threshold()):
+        if max_points is not None and points + len(boxes) * 3 ** nd > max_points:
+            # within the evaluation budget: split the boxes of the largest bounds, hold the others
+            room = max(0, (max_points - points) // 3 ** nd)
+            if room == 0:
+                break
+            order = np.argsort(-bub, kind="stable")
+            held = np.concatenate([held, boxes[order[room:]]])
+            held_ub = np.concatenate([held_ub, bub[order[room:]]])
+            boxes, bub = boxes[order[:room]], bub[order[:room]]
         depth += 1
         n = len(boxes)
         # a 3 x ... x 3 sub-grid per box: its 2^d children and their own edges
@@ -255,9 +267,11 @@ def search_nd(axes: list[np.ndarray], interp: PointEval, truth_of: PointEval, *,
         keep = cu > threshold()
         closed_max = max(closed_max, float(cu[~keep].max(initial=0.0)))
         boxes = cb[keep]
+        bub = cu[keep]
         leftover = float(cu[keep].max(initial=0.0))
-    value = max(found, closed_max, leftover if boxes.size else 0.0) + r
-    return Bound(value, found, where, r, points, int(len(boxes)))
+    held_max = float(held_ub[held_ub > threshold()].max(initial=0.0))
+    value = max(found, closed_max, leftover if boxes.size else 0.0, held_max) + r
+    return Bound(value, found, where, r, points, int(len(boxes)) + int(np.count_nonzero(held_ub > threshold())))
 
 
 def search(controller: Controller, interpolants: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]],

@@ -28,12 +28,14 @@ from .sampling import Q15_ONE, ErrorStats, input_to_q15
 
 U32 = 2.0 ** -24   # float32 unit roundoff
 COUNTS = 65536     # the Q15 input axis: u = q + 32768 in [0, COUNTS)
-#: dense-grid sub-intervals per table cell and axis for the N-D bound (the search refines from there)
-PER_CELL_ND = {1: bound.PER_CELL, 3: 2, 4: 1}
+#: dense-grid sub-intervals per table cell and axis for the N-D bound (the search refines from
+#: there); at least 2: on the nodes themselves the table equals the reference, so the slopes the
+#: box bounds use must come from points between them
+PER_CELL_ND = {1: bound.PER_CELL, 3: 2, 4: 2}
 #: halvings of a box the N-D search may make
 MAX_DEPTH_ND = 8
 #: the N-D search stops when a box bound is within this fraction of the largest error found
-REL_TOL_ND = 0.02
+REL_TOL_ND = 0.1
 #: reference evaluations one N-D search may spend refining (boxes still open then count in the bound)
 MAX_POINTS_ND = 3_000_000
 
