@@ -3,7 +3,9 @@
 
 Held out (tests/data/heldout, written before the code): washer4.fis (4 inputs), tipper3.fis
 (3 inputs), blender1.yaml (1 input); dryer3.yaml (3 inputs) as written does not load (its term
-'off' is the YAML 1.1 boolean false), so it is also run with the term quoted.
+'off' is the YAML 1.1 boolean false), so it is also run with the term quoted. Held out for the
+N-D bounds and breakpoint-aligned axes (tests/data/heldout_nd, chosen before that code): kiln4.yaml
+(4 inputs), still3.yaml (3 inputs).
 """
 
 from __future__ import annotations
