@@ -584,8 +584,9 @@ def claim_literal(value: float) -> str:
 
 
 def render(system, controllers: list[Controller],
-           points: dict[str, tuple[int, ...]] | None = None) -> tuple[dict[str, str], list[str]]:
-    """``<name>_nd.h`` / ``<name>_nd.c`` (pure) and one summary line per output: every output of
+           points: dict[str, tuple[int, ...]] | None = None) -> tuple[dict[str, str], list[str], dict]:
+    """``<name>_nd.h`` / ``<name>_nd.c`` (pure), one summary line per output and the manifest's
+    ``nd_tables`` entry (per controller and output: nodes, bytes, both bounds): every output of
     ``controllers`` as an ``fz_ndtable_f32_t`` and an ``fz_ndtable_q15_t`` on breakpoint-aligned
     axes, with the bound of each table's error over the whole input box (:func:`bounds`) in the
     banner and per-table macros. ``points``: per controller name, the points per axis
@@ -607,6 +608,7 @@ def render(system, controllers: list[Controller],
         f"#define {P}_ND_SHA256 \"{system.sha256}\"", ""]
     c = [b.format(file=c_name) for b in banner] + ["#include <stddef.h>", "", f'#include "{h_name}"', ""]
     lines = []
+    manifest: dict = {}
     for ctrl in controllers:
         pts = tuple((points or {}).get(ctrl.name) or ctrl.table.points)
         grid = NdGrid.of(ctrl, pts)
@@ -614,6 +616,7 @@ def render(system, controllers: list[Controller],
         f32s = {o.name: tabs[o.name].astype(np.float32) for o in ctrl.outputs}
         q15s = {o.name: table_q15(tabs[o.name], o) for o in ctrl.outputs}
         bnds = bounds(ctrl, grid, f32s, q15s)
+        pc = PER_CELL_ND.get(ctrl.dims, 2)
         d = ctrl.dims
         n4 = list(grid.sizes) + [1] * (4 - d)
         cbase = f"fz_{prefix}_{ctrl.name}".lower()
@@ -641,6 +644,10 @@ def render(system, controllers: list[Controller],
             f32 = f32s[o.name]
             err = (f"float32 {b32.value:.3g} ({100 * b32.value / rng:.3g} % of range), "
                    f"Q15 {b15.value:.3g} ({100 * b15.value / rng:.3g} % of range)")
+            manifest.setdefault(ctrl.name, {})[o.name] = {
+                "nodes": list(grid.sizes), "bytes_f32": grid.bytes(4), "bytes_q15": grid.bytes(2),
+                "bound_f32": b32.as_dict() | {"value": float(np.float32(claim_literal(b32.value)[:-1])), "per_cell": pc},
+                "bound_q15": b15.as_dict() | {"value": float(np.float32(claim_literal(b15.value)[:-1])), "per_cell": pc}}
             lines.append(f"{ctrl.name}.{o.name}: {'x'.join(map(str, grid.sizes))} table, "
                          f"max error (bound over the input box) {err}")
             axes_txt = ", ".join(f"{v.name} [{v.universe.min:g}, {v.universe.max:g}]" for v in ctrl.inputs)
@@ -675,4 +682,4 @@ def render(system, controllers: list[Controller],
                   f"    {{{st_f}}},", f"    {{{rc_f}}},",
                   f"    {base}_q15_data", "};", ""]
     h += [f"#endif /* {P}_ND_H */", ""]
-    return {h_name: "\n".join(h), c_name: "\n".join(c)}, lines
+    return {h_name: "\n".join(h), c_name: "\n".join(c)}, lines, manifest

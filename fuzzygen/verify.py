@@ -244,6 +244,12 @@ def verify_nd(system, d: Path, progress=None) -> tuple[list[Check], list[Finding
                             "regenerate them (fuzzygen generate)", file=str(h_path))
     findings: list[Finding] = []
     checks: list[Check] = []
+    m_path = d / f"{prefix}.json"
+    try:
+        nd_man = json.loads(_read(m_path)).get("nd_tables", {})
+    except (FuzzygenError, ValueError, AttributeError):
+        raise FuzzygenError("no readable manifest with the N-D tables' bounds (nd_tables): regenerate the files "
+                            "(fuzzygen generate)", file=str(m_path)) from None
     for ctrl in system.controllers.values():
         if ctrl.dims == 2:
             continue
@@ -289,6 +295,12 @@ def verify_nd(system, d: Path, progress=None) -> tuple[list[Check], list[Finding
                         claims[fmt] = (float(hm.group(1)), _line_of(h_text, hm.start()))
                 if len(claims) < 2:
                     continue
+                for fmt in ("F32", "Q15"):
+                    mv = nd_man.get(ctrl.name, {}).get(o.name, {}).get(f"bound_{fmt.lower()}", {}).get("value")
+                    if mv is None or abs(float(mv) - claims[fmt][0]) > 1e-6 * max(claims[fmt][0], 1e-9) + 1e-12:
+                        findings.append(Finding(str(m_path), 1, f"nd_tables.{ctrl.name}.{o.name}.bound_{fmt.lower()}.value "
+                                                                f"{mv} differs from {M}_MAX_ERR_{fmt} {claims[fmt][0]} "
+                                                                f"({h_path.name}:{claims[fmt][1]})"))
                 # the C lookups on a dense grid (twice the generator's density)
                 pc = 2 * ndtable.PER_CELL_ND.get(ctrl.dims, 2)
                 ax = ndtable.dense_axes(ctrl, grid.nodes(), pc)

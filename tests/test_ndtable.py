@@ -349,6 +349,14 @@ def test_verify_confirms_correct_nd_files(smooth3_generated):
     p = run_cli("verify", str(y), str(out))
     assert p.returncode == 0, p.stderr
     assert "all 2 claims hold" in p.stdout
+    import json
+
+    man = json.loads((out / "smooth.json").read_text())["nd_tables"]["mix"]["y"]
+    h = (out / "smooth_nd.h").read_text()
+    for fmt in ("f32", "q15"):
+        claim = float(re.search(rf"#define FZ_SMOOTH_MIX_Y_MAX_ERR_{fmt.upper()} ([0-9.eE+-]+)f", h).group(1))
+        assert man[f"bound_{fmt}"]["value"] == pytest.approx(claim, rel=1e-7)
+        assert man[f"bound_{fmt}"]["open_boxes"] == 0 and man[f"bound_{fmt}"]["found"] <= claim
 
 
 def _copy(out, tmp_path):
@@ -385,3 +393,22 @@ def test_verify_fails_on_a_lowered_nd_claim(smooth3_generated, tmp_path):
     p = run_cli("verify", str(y), str(dst))
     assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
     assert "FZ_SMOOTH_MIX_Y_MAX_ERR_F32: claims" in p.stderr
+    assert "smooth.json:1: error: nd_tables.mix.y.bound_f32.value" in p.stderr   # and the manifest differs
+
+
+def test_verify_fails_when_the_header_and_the_manifest_are_both_lowered(smooth3_generated, tmp_path):
+    import json
+
+    y, out = smooth3_generated
+    dst = _copy(out, tmp_path)
+    h = dst / "smooth_nd.h"
+    text = h.read_text()
+    m = re.search(r"#define FZ_SMOOTH_MIX_Y_MAX_ERR_Q15 ([0-9.eE+-]+)f", text)
+    low = float(np.float32(0.8 * float(m.group(1))))
+    h.write_text(text.replace(m.group(0), f"#define FZ_SMOOTH_MIX_Y_MAX_ERR_Q15 {low:.9g}f"))
+    man = json.loads((dst / "smooth.json").read_text())
+    man["nd_tables"]["mix"]["y"]["bound_q15"]["value"] = low
+    (dst / "smooth.json").write_text(json.dumps(man))
+    p = run_cli("verify", str(y), str(dst))
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+    assert "FZ_SMOOTH_MIX_Y_MAX_ERR_Q15: claims" in p.stderr and "nd_tables" not in p.stderr

@@ -56,8 +56,14 @@ def run(args) -> int:
                     nd_missed.append(f"{c.name} (worst error / tolerance {max(sized.worst.values()):.3g} at "
                                      f"{'x'.join(map(str, sized.points))}, {sized.bytes} bytes per output; "
                                      f"the largest on the check set)")
-            nd_files, nd_lines = ndtable.render(system, nd, nd_points)
+            nd_files, nd_lines, nd_manifest = ndtable.render(system, nd, nd_points)
         files.update(nd_files)
+        import json
+
+        mname = f"{system.name.lower()}.json"   # the N-D bounds in the manifest (N-input-only: its only entry)
+        data = json.loads(files[mname]) if mname in files else {"sha256": system.sha256}
+        data["nd_tables"] = nd_manifest
+        files[mname] = json.dumps(data, indent=2, sort_keys=True) + "\n"
     log.close()
     for r in reports:   # printed even with -q: the table holds a value no rule gave
         for out, where in r.defaults:
@@ -87,7 +93,7 @@ def run(args) -> int:
               f"tolerance {s.describe(s.mesh.tolerance)})"
               for r in reports for s in r.surfaces if s.mesh is not None
               for dt in ("q15", "float32") if not s.mesh.bound_met(dt)]
-    if f"{system.name.lower()}.json" in files:   # N-input-only systems have no manifest yet
+    if f"{system.name.lower()}.json" in files:
         files = seal(files, f"{system.name.lower()}.json")
     if args.check:
         from ..output import stale_files
