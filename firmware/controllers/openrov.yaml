@@ -215,7 +215,9 @@ controllers:
     # sizer's error falls only as h^2 here (4.6 us at 57 x 57 nodes, 2.8 at 73 x 73, 1.8 at
     # 97 x 97, 1.3 at 113 x 113 = 27.9 KB): 1 us needs about 130 x 130 nodes (~36 KB), over the
     # 16 KB budget; 3 us takes 73 x 73 nodes (12.1 KB), and the ATmega2560 image stays within
-    # 40 KB (README "Table schemes")
+    # 40 KB (README "Measured", "Not met yet"). Other widths per interval do not help: the error is spread
+    # over every interval, and free widths per strip still need ~101 x 101 nodes, ~22.6 KB
+    # (docs/tables.md "The depth surface at 1 us")
     table: {points: [65, 65], dtype: [float32, q15], scheme: mesh, tolerance: {us: 3.0}, budget_bytes: 16384}
 
 vehicle:
