@@ -462,12 +462,72 @@ def q15_slack(mesh: Mesh) -> float:
     dx = (mesh.xb[-1] - mesh.xb[0]) / 65536.0
     dy = (mesh.yb[-1] - mesh.yb[0]) / 65536.0
     if mesh.order == 2:
-        # node rounding x Lebesgue constant 5/3, final rounding, weight rounding (<= 10 counts
-        # of 32768 on the element's value range), fraction error on the (2x wider) element
-        lsb = mesh.span / Q15_ONE
-        rng = float(np.max(v) - np.min(v))
-        return (5 / 6 + 0.5 + 1.0) * lsb + 10 * rng / Q15_ONE + 2 * (0.5 + 2.0) * (sx * dx + sy * dy)
+        return q15_p2_slack(mesh)
     return q15_interp_slack(mesh, sx * dx + sy * dy)
+
+
+#: Vertices (s, t) of the order-2 triangles 0..3 (:data:`P2_OFFSETS`) in element fractions.
+P2_VERTICES = np.array([[(0, 0), (1, 0), (1, 1)], [(0, 0), (0, 1), (1, 1)],
+                        [(0, 0), (1, 0), (0, 1)], [(1, 1), (1, 0), (0, 1)]], dtype=float)
+
+
+def _p2_poly(tri, v, s, t):
+    """The quadratic of triangle ``tri`` with node values ``v`` (6 arrays) at (s, t), extended
+    beyond the triangle as the polynomial."""
+    l1, l2, l3 = _p2_lambdas(tri, s, t, 1.0)
+    return (v[0] * l1 * (2 * l1 - 1) + v[1] * l2 * (2 * l2 - 1) + v[2] * l3 * (2 * l3 - 1)
+            + 4 * (v[3] * l1 * l2 + v[4] * l2 * l3 + v[5] * l1 * l3))
+
+
+def p2_element_terms(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per element of an order-2 mesh, over the two triangles its diagonal bit selects: the
+    largest |dp/ds| and |dp/dt| (per unit element fraction) and max |v_k - v_m13| over each
+    triangle's six nodes. The gradient of a quadratic is linear, so its largest magnitude on a
+    triangle is at a vertex; a central difference of half an element is exact for a quadratic."""
+    v = np.asarray(mesh.values, dtype=np.float64)
+    nex, ney = mesh.ex.size - 1, mesh.ey.size - 1
+    jj, ii = np.meshgrid(np.arange(ney), np.arange(nex), indexing="ij")
+    anti = np.asarray(mesh.diag, dtype=bool)[:ney, :nex]
+    gs = np.zeros((ney, nex))
+    gt = np.zeros((ney, nex))
+    dv = np.zeros((ney, nex))
+    for tri in range(4):
+        use = anti if tri >= 2 else ~anti
+        tarr = np.full((ney, nex), tri)
+        nodes = _p2_nodes(v, ii, jj, tarr)
+        for s0, t0 in P2_VERTICES[tri]:
+            a = np.abs(_p2_poly(tarr, nodes, s0 + 0.5, t0) - _p2_poly(tarr, nodes, s0 - 0.5, t0))
+            b = np.abs(_p2_poly(tarr, nodes, s0, t0 + 0.5) - _p2_poly(tarr, nodes, s0, t0 - 0.5))
+            gs = np.where(use, np.maximum(gs, a), gs)
+            gt = np.where(use, np.maximum(gt, b), gt)
+        d = np.max(np.abs(np.array(nodes[:5]) - nodes[5]), axis=0)
+        dv = np.where(use, np.maximum(dv, d), dv)
+    return gs, gt, dv
+
+
+def q15_p2_slack(mesh: Mesh) -> float:
+    """The order-2 Q15 lookup against the exact quadratic interpolation of the unrounded mesh.
+
+    ``fz_mesh_lookup_q15`` (order 2) finds the element exactly and its fractions s, t within 2
+    counts of 32768 (as order 1, :func:`q15_interp_slack`); the barycentric l1 l2 l3 follow
+    exactly. Five weights are floored products (l1^2 >> 14) - l1, (l1 l2) >> 13, ..., each within
+    1 count below the exact one; the sixth is 32768 minus their sum, so the weights still sum to
+    one and the weight error moves the sum by sum_k dw_k (v_k - v_m13) / 32768: < 5 max |v_k -
+    v_m13| / 32768 over the triangle. The sum rounds once (1/2 LSB), the entries' own rounding
+    moves the interpolant by <= 5/3 x 1/2 LSB (the Lebesgue constant of the 6-node triangle),
+    plus 1 LSB for the clip to int16. The fraction error moves the point by < 2 / 32768 of the
+    element along each axis, and the input quantisation of ``fz_input_q15`` (<= 0.51 count of
+    65536) by <= 0.51 count: each times the interpolant's largest slope (:func:`p2_element_terms`,
+    per element fraction; per count divided by the element's width in counts), the largest over
+    all elements (a move may cross an element edge; the interpolant is continuous).
+    """
+    lsb = mesh.span / Q15_ONE
+    gs, gt, dv = p2_element_terms(mesh)
+    cx = np.diff(mesh.ex) * 65536.0 / (mesh.ex[-1] - mesh.ex[0])       # element widths, counts
+    cy = np.diff(mesh.ey) * 65536.0 / (mesh.ey[-1] - mesh.ey[0])
+    per_count = float(np.max(gs / cx[None, :])) + float(np.max(gt / cy[:, None]))
+    frac = 2.0 * (float(gs.max()) + float(gt.max())) / Q15_ONE
+    return (5 / 6 + 0.5 + 1.0) * lsb + 5.0 * float(dv.max()) / Q15_ONE + frac + 0.51 * per_count
 
 
 def q15_interp_slack(mesh: Mesh, slope_per_count: float) -> float:

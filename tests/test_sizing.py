@@ -335,3 +335,63 @@ def test_flat_intervals_carry_no_nodes_and_look_up_the_same(system):
     # and the cycles: counted for this layout against the same nodes without the cut
     plain = sizing.q15_axis(sizing.fast_axis(m.xb, c.error, fx, False), c.error)
     assert sizing.avr_lookup_cycles(ax, tq.y) < sizing.avr_lookup_cycles(plain, tq.y)
+
+
+@pytest.fixture(scope="module")
+def depth_quadratic(system):
+    """The depth surface as an order-2 Q15 mesh at 1 µs within 16 KB (docs/tables.md, "The depth
+    surface at 1 µs")."""
+    c = system.controllers["depth"]
+    out = c.outputs[0]
+    tol = 1.0 / sampling.us_per_unit(system, c, out)
+    return sizing.design_mesh(system, c, out, tol, 16384, "q15", order=2), tol
+
+
+def test_quadratic_q15_slack_holds_on_dense_points(system, depth_quadratic):
+    """|Q15 lookup (the C's bit-exact mirror) - exact quadratic mesh| <= sizing.q15_slack, on
+    random points, the nodes and points just beside them (fractions near 0 and 1)."""
+    d, _ = depth_quadratic
+    m, c = d.mesh, d.controller
+    rng = np.random.default_rng(11)
+    gx, gy = np.meshgrid(m.xb, m.yb)
+    near = rng.uniform(-1e-4, 1e-4, (2, gx.size))
+    e = np.clip(np.concatenate([rng.uniform(-1, 1, 200_000), gx.ravel(), gx.ravel() + near[0]]), -1, 1)
+    de = np.clip(np.concatenate([rng.uniform(-1, 1, 200_000), gy.ravel(), gy.ravel() + near[1]]), -1, 1)
+    err = np.abs(sizing.mesh_eval_q15(m, c, e, de) - sizing.mesh_lookup(m, e, de))
+    slack = sizing.q15_slack(m)
+    assert err.max() <= slack
+    # the derivation is not vacuous: the arithmetic uses a fair part of it
+    assert err.max() >= 0.2 * slack
+
+
+def test_quadratic_element_slopes_bound_the_interpolant(depth_quadratic):
+    """p2_element_terms' largest |dp/ds|, |dp/dt| per element bound finite differences of the
+    interpolant inside every element."""
+    d, _ = depth_quadratic
+    m = d.mesh
+    gs, gt, _ = sizing.p2_element_terms(m)
+    rng = np.random.default_rng(12)
+    n = 100_000
+    i = rng.integers(0, m.ex.size - 1, n)
+    j = rng.integers(0, m.ey.size - 1, n)
+    w, h = np.diff(m.ex)[i], np.diff(m.ey)[j]
+    s, t = rng.uniform(0.01, 0.99, n), rng.uniform(0.01, 0.99, n)
+    k = 1e-3
+    x, y = m.ex[i] + s * w, m.ey[j] + t * h
+    ds = np.abs(sizing.mesh_lookup(m, x + k * w, y) - sizing.mesh_lookup(m, x - k * w, y)) / (2 * k)
+    dt = np.abs(sizing.mesh_lookup(m, x, y + k * h) - sizing.mesh_lookup(m, x, y - k * h)) / (2 * k)
+    assert np.all(ds <= gs[j, i] * (1 + 1e-9) + 1e-12)
+    assert np.all(dt <= gt[j, i] * (1 + 1e-9) + 1e-12)
+    assert ds.max() >= 0.5 * gs.max()
+
+
+def test_depth_one_us_within_16k_needs_the_quadratic_order(system, depth_quadratic):
+    """Order 2 bounds depth at <= 1 µs within 16 KB; order 1 (what the AVR build takes) does not
+    reach it within 16 KB (docs/tables.md)."""
+    d, tol = depth_quadratic
+    assert d.met and d.bytes <= 16384
+    assert meshgen.mesh_bound(d).value <= tol
+    c = system.controllers["depth"]
+    linear = sizing.design_mesh(system, c, c.outputs[0], tol, 16384, "q15", order=1,
+                                cycle_budget=sizing.DEFAULT_LOOKUP_CYCLES)
+    assert not linear.met
