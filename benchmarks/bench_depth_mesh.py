@@ -15,9 +15,11 @@ other surfaces 1 µs. This prints, for the order-1 union-jack mesh the sizer bui
   4. for every surface, the order-1 Q15 mesh at 0.5 µs within 32 KB (bound, bytes, counted cycles);
   5. a held-out check of the shipped tables (firmware/generated/openrov_tables.c, Q15 build,
      C lookups through cffi): random points (seed 20261222) and points around each surface's
-     worst point, every error <= the header's claimed bound.
+     worst point, every error <= the header's claimed bound;
+  6. the same for the order-2 Q15 meshes at 1 us within 16 KB (rendered and built as C), seed
+     20261223, every error <= the design's bound (meshgen.mesh_bound, sizing.q15_p2_slack).
 
-    python benchmarks/bench_depth_mesh.py             # ~1 min
+    python benchmarks/bench_depth_mesh.py             # ~1.5 min; exit 1 if a claim is exceeded
 """
 
 from __future__ import annotations
@@ -186,6 +188,32 @@ def heldout(system):
     return ok
 
 
+def heldout_quadratic(system, tmp: Path):
+    """The order-2 meshes at 1 us within 16 KB rendered to C, looked up through cffi on held-out
+    points (seed HELDOUT_SEED + 1), each error <= the design's bound."""
+    print(f"6. held-out check of the order-2 meshes at 1 us within 16 KB (C lookups, seed {HELDOUT_SEED + 1}):")
+    sized = meshgen.size_system(system, tolerance_us=1.0, budget=16384, dtypes=("q15",), orders=(2,))
+    for name, text in meshgen.render(system, sized).items():
+        (tmp / name).write_text(text)
+    ffi, lib = meshgen.load(tmp / f"{system.name.lower()}_mesh.c", tag="heldout_p2")
+    rng = np.random.default_rng(HELDOUT_SEED + 1)
+    ok = True
+    for s in sized:
+        c, out = s.controller, s.output
+        e = rng.uniform(c.error.universe.min, c.error.universe.max, 300_000)
+        d = rng.uniform(c.rate.universe.min, c.rate.universe.max, 300_000)
+        e, d = e.astype(np.float32).astype(float), d.astype(np.float32).astype(float)
+        err = np.abs(meshgen.c_eval(ffi, lib, meshgen.symbol_of(system, s, "q15"), "q15", e, d)
+                     - sizing.fast_evaluate(c, e, d)[out.name])
+        upu = sampling.us_per_unit(system, c, out)
+        b = s.bound("q15")
+        ok &= bool(err.max() <= b)
+        m = s.designs["q15"].mesh
+        print(f"     {s.title:<20} {m.shape[0]}x{m.shape[1]} {s.designs['q15'].bytes} B  max {err.max() * upu:.3f} us "
+              f"over 300,000 points  bound {b * upu:.3f} us  {'ok' if err.max() <= b else 'EXCEEDED'}")
+    return ok
+
+
 def main() -> int:
     t0 = time.perf_counter()
     system = model.load_system(CONTROLLER)
@@ -197,6 +225,9 @@ def main() -> int:
     sizer_figures(system, c, out, upu)
     half_us(system)
     ok = heldout(system)
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        ok &= heldout_quadratic(system, Path(tmp))
     print(f"({time.perf_counter() - t0:.0f} s)")
     return 0 if ok else 1
 
