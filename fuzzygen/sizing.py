@@ -519,10 +519,15 @@ def q15_p2_slack(mesh: Mesh) -> float:
     element along each axis, and the input quantisation of ``fz_input_q15`` (<= 0.51 count of
     65536) by <= 0.51 count: each times the interpolant's largest slope (:func:`p2_element_terms`,
     per element fraction; per count divided by the element's width in counts), the largest over
-    all elements (a move may cross an element edge; the interpolant is continuous).
+    all elements (a move may cross an element edge; the interpolant is continuous), widened
+    by what the entries' rounding can change in those slopes and differences.
     """
     lsb = mesh.span / Q15_ONE
     gs, gt, dv = p2_element_terms(mesh)
+    # the C interpolates the rounded entries (each <= 1 LSB off, the clip included): their slope
+    # differs by <= 10 LSB per element fraction (sum over the basis of |d phi / ds| <= 10 on every
+    # triangle), their differences to m13 by <= 2 LSB
+    gs, gt, dv = gs + 10.0 * lsb, gt + 10.0 * lsb, dv + 2.0 * lsb
     cx = np.diff(mesh.ex) * 65536.0 / (mesh.ex[-1] - mesh.ex[0])       # element widths, counts
     cy = np.diff(mesh.ey) * 65536.0 / (mesh.ey[-1] - mesh.ey[0])
     per_count = float(np.max(gs / cx[None, :])) + float(np.max(gt / cy[:, None]))
