@@ -21,6 +21,19 @@
 #include "fz_avr_lookup.h"
 #include "fz_step_q15.h"
 
+/* FZ_MARK n: under FZT_PROFILE (the golden-vector firmware of benchmarks/avr_step_profile.py
+ * only) Timer1 into fzt_prof[n], 12 cycles, no register or flag changed; else nothing */
+.macro FZ_MARK n
+#if defined(FZT_PROFILE)
+    push r16
+    lds  r16, 0x84             /* TCNT1L (latches TCNT1H) */
+    sts  fzt_prof+2*\n, r16
+    lds  r16, 0x85
+    sts  fzt_prof+2*\n+1, r16
+    pop  r16
+#endif
+.endm
+
 
 /*
  * FZ_SCALE off, base: fz_q15_scale() (about half the cycles of the compiled C). base + off (base
@@ -248,8 +261,9 @@ fz_q15_scale:
  * r2..r17, r28, r29). Cycles (counted, under FZ_Q15_MESH_ONLY): FZ_FPD1 FZ_AXES + 20 + the mesh
  * lookup (its ret included); FZ_FPD2 mirrored FZ_AXES + 26 + the mesh lookup, two tables
  * FZ_AXES + about 48 + two lookups */
-.macro FZ_FPD1 gapoff=0
+.macro FZ_FPD1 gapoff=0, mark=0
     FZ_AXES \gapoff
+    FZ_MARK \mark
     ldd  r18, Z+24             /* n_out, without FZ_FPD_Q15_MIRROR */
     andi r18, 0x7F
     brne 71f
@@ -264,6 +278,7 @@ fz_q15_scale:
 .endm
 .macro FZ_FPD2 gapoff
     FZ_AXES \gapoff
+    FZ_MARK 5
     ldd  r18, Z+24             /* n_out */
     cpi  r18, 0x82             /* FZ_FPD_Q15_MIRROR with two outputs (n_out >= 0x82): RM's lookup, */
 #if defined(FZ_Q15_MESH_ONLY)
@@ -738,6 +753,7 @@ fz_q15_scale:
 .global fz_step_q15
 .type fz_step_q15, @function
 fz_step_q15:
+    FZ_MARK 0
     sbiw r24, 0                /* NULL checks */
     breq 90f
     cp   r22, r1
@@ -834,10 +850,12 @@ fz_step_q15:
     ldd  r26, Y+17
     ldd  r27, Y+18
     FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
-44: movw r30, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
+44: FZ_MARK 1
+    movw r30, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
     movw r26, r28
-    FZ_FPD1 189                /* gap_de[0] at cfg + 189 */
+    FZ_FPD1 189, 2             /* gap_de[0] at cfg + 189 */
     movw r28, r8
+    FZ_MARK 3
     movw r30, r10
     ldd  r18, Z+25             /* k_tau[0] */
     ldd  r19, Z+26
@@ -851,13 +869,15 @@ fz_step_q15:
     std  Z+13, r25
     FZ_E_PSI r18, r19, r20, r21
     ldi  r22, 5                /* &s->orientation */
-48: movw r30, r10              /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
+48: FZ_MARK 4
+    movw r30, r10              /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
     adiw r30, 33               /* here with e_h, s->heading and no gap) */
     movw r26, r28
     add  r26, r22
     adc  r27, r1
     FZ_FPD2 191                /* gap_de[1] at cfg + 191 */
     movw r28, r8
+    FZ_MARK 6
     movw r30, r10              /* the output scales: LM (r25:r24) */
     ldd  r18, Z+60             /* orientation.k_tau[1] */
     ldd  r19, Z+61
@@ -1104,8 +1124,10 @@ fz_step_q15:
     std  Z+15, r1
     std  Z+16, r1
     std  Z+17, r1
-50: FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
+50: FZ_MARK 7
+    FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
     FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15, 16   /* T_N2,RM in the band: LM too */
+    FZ_MARK 8
     movw r30, r12              /* depth */
     ldd  r24, Z+17             /* depth_valid */
     tst  r24
@@ -1128,8 +1150,9 @@ fz_step_q15:
     sbci r31, hi8(-66)
     movw r26, r28
     adiw r26, 10
-    FZ_FPD1
+    FZ_FPD1 0, 9
     movw r28, r8
+    FZ_MARK 10
     movw r30, r10
     subi r30, lo8(-91)         /* cfg->depth.k_tau[0] */
     sbci r31, hi8(-91)
@@ -1157,7 +1180,8 @@ fz_step_q15:
     std  Y+14, r1
     clr  r26
     clr  r27
-56: movw r30, r14              /* PWM stage: cfg->pwm, tn1, rm, lm, tz (r17:r16), out */
+56: FZ_MARK 11
+    movw r30, r14              /* PWM stage: cfg->pwm, tn1, rm, lm, tz (r17:r16), out */
     ldd  r22, Z+12
     ldd  r23, Z+13
     ldd  r20, Z+14
@@ -1174,6 +1198,7 @@ fz_step_q15:
     subi r30, lo8(-99)
     sbci r31, hi8(-99)
     FZ_PWM_STAGE
+    FZ_MARK 12
     clr  r24                   /* FZ_OK */
     clr  r25
     pop  r29
@@ -1194,6 +1219,7 @@ fz_step_q15:
     pop  r4
     pop  r3
     pop  r2
+    FZ_MARK 13
     ret
 .size fz_step_q15, .-fz_step_q15
 .text

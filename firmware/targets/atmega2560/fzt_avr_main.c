@@ -18,6 +18,10 @@
 #include "fzt_data.h"
 
 static volatile uint16_t fzt_overflows;
+#if defined(FZT_PROFILE)
+/* Timer1 at the FZ_MARK points of fz_step_q15_avr.S (benchmarks/avr_step_profile.py) */
+volatile uint16_t fzt_prof[16];
+#endif
 
 ISR(TIMER1_OVF_vect)
 {
@@ -95,6 +99,11 @@ int main(void)
         memcpy_PF(&fzt_vector, pgm_get_far_address(fzt_vector_words) + (uint32_t)k * sizeof(fzt_vector_t),
                   sizeof(fzt_vector_t));
         fzt_apply(&FZT_VEHICLE, &FZT_VEHICLE_Q15);
+#if defined(FZT_PROFILE)
+        for (i = 0; i < 16u; ++i) {
+            fzt_prof[i] = 0;
+        }
+#endif
         fzt_timer_start();
         rc = fz_step_q15(&FZT_VEHICLE_Q15, &fzt_state_q15, &fzt_input_q15, &fzt_output_q15);
         c_q = fzt_timer_stop();
@@ -111,6 +120,13 @@ int main(void)
         fzt_hex(c_f);
         fzt_hex((uint32_t)rc);
         fzt_putc('\n');
+#if defined(FZT_PROFILE)
+        fzt_putc('P');
+        for (i = 0; i < 16u; ++i) {
+            fzt_hex(fzt_prof[i]);
+        }
+        fzt_putc('\n');
+#endif
     }
     for (k = 0; k < FZT_N_PROBES; ++k) {
         memcpy_PF(probe, pgm_get_far_address(fzt_probe_words) + (uint32_t)k * sizeof probe, sizeof probe);
