@@ -177,8 +177,7 @@ fz_q15_scale:
     ld   r16, Y
     ldd  r17, Y+1
     movw r28, r16
-    cp   r28, r1               /* NULL: the rate of the last period */
-    cpc  r29, r1
+    or   r16, r17              /* NULL: the rate of the last period */
     brne 66f
     rjmp 5f
 66: add  r28, r6               /* Y += 13 (n - 1) */
@@ -208,16 +207,13 @@ fz_q15_scale:
 .endm
 /* FZ_OUT_SCALE: floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, v >> 1 for
  * k = 2^13, else the high word of v * 4k, from two products when the low byte of 4k is 0);
- * r18..r23, r30, r31, r0 clobbered, r1 cleared. Cycles (counted): 7 for k = 2^13 or 2^14, 26
- * with two products, 36 with four */
+ * r18..r23, r30, r31, r0 clobbered, r1 cleared. Cycles (counted): 6 for k = 2^13 or 2^14, 27
+ * with two products, 35 with four */
 .macro FZ_OUT_SCALE
     cpi  r19, 0x20
     cpc  r18, r1
-    brne 43f
-    asr  r25                   /* k = 2^13 (k_tau * span = 1/2) */
-    ror  r24
-    rjmp 41f
-43: cpi  r19, 0x40
+    breq 40f
+    cpi  r19, 0x40
     brsh 41f
     movw r22, r24
     lsl  r18
@@ -250,6 +246,9 @@ fz_q15_scale:
     adc  r1, r21
     movw r24, r0
     clr  r1
+    rjmp 41f
+40: asr  r25                   /* k = 2^13 (k_tau * span = 1/2) */
+    ror  r24
 41:
 .endm
 /* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
@@ -296,8 +295,12 @@ fz_q15_scale:
     com  r25                   /* -RM, 32767 for -32768 */
     neg  r24
     sbci r25, 0xFF
-    brvs 69f
+#if defined(FZ_Q15_MESH_ONLY)
+    brvc 74f
+#else
+    brvs 69f                   /* 74 beyond the reach of a branch */
     rjmp 74f
+#endif
 69: ldi  r24, 0xFF
     ldi  r25, 0x7F
     rjmp 74f
@@ -415,7 +418,7 @@ fz_q15_scale:
  * read it. Cycles (counted): 358 with every thrust forward, above its zero band and no
  * desaturation (sums and signs 29, three commands 78, three Q15 roundings 43, three pulses 153,
  * the rest moves and stores); + 7 per reversed left or right thrust, + 2 for a reversed vertical
- * one (its command on 16 bits), + 2 per reversed pulse; desaturation
+ * one (its command on 16 bits), + 1 per reversed pulse; desaturation
  * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15.
  *
  * FZ_MUL_UU: r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared; 18 cycles).
@@ -487,9 +490,9 @@ fz_q15_scale:
 32:
 .endif
 .endm
-/* FZ_PULSE o: pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered):
+/* FZ_PULSE o: pulse_us from T = forward and r in r19:r18 -> r21:r20 (r18..r26, r0 clobbered):
  * q19 is neutral below the zero band, else base[k] +- r * span[k], then (q19 + 2^18) >> 19 from
- * its high half. Cycles (counted): 51 forward, 53 reverse, 23-24 below the zero band */
+ * its high half. Cycles (counted): 51 forward, 52 reverse, 23-24 below the zero band */
 .macro FZ_PULSE o
     brts 33f
     ldd  r24, Z+\o+6           /* reverse: zero_band[1] */
@@ -508,10 +511,9 @@ fz_q15_scale:
     sbc  r19, r23
     sbc  r20, r24
     sbc  r21, r25
-    movw r24, r20
     rjmp 36f
-35: ldd  r24, Z+\o+22          /* neutral: only bytes 2, 3 matter for the rounding */
-    ldd  r25, Z+\o+23
+35: ldd  r20, Z+\o+22          /* neutral: only bytes 2, 3 matter for the rounding */
+    ldd  r21, Z+\o+23
     rjmp 36f
 33: ldd  r24, Z+\o+4           /* forward: zero_band[0] */
     ldd  r25, Z+\o+5
@@ -525,17 +527,18 @@ fz_q15_scale:
     ldd  r19, Z+\o+9
     ldd  r20, Z+\o+10
     ldd  r21, Z+\o+11
-    add  r22, r18
-    adc  r23, r19
-    adc  r24, r20
-    adc  r25, r21
-36: adiw r24, 4                /* (q19 + 2^18) >> 19 from the high half */
-    lsr  r25
-    ror  r24
-    lsr  r25
-    ror  r24
-    lsr  r25
-    ror  r24
+    add  r18, r22
+    adc  r19, r23
+    adc  r20, r24
+    adc  r21, r25
+36: subi r20, 0xFC             /* (q19 + 2^18) >> 19 from the high half: + 4 */
+    sbci r21, 0xFF
+    lsr  r21
+    ror  r20
+    lsr  r21
+    ror  r20
+    lsr  r21
+    ror  r20
 .endm
 .macro FZ_PWM_STAGE
     clr  r26                   /* sign extensions of tn1, rm, lm */
@@ -624,13 +627,13 @@ fz_q15_scale:
     movw r6, r24
     bst  r10, 4
     FZ_PULSE 0                 /* pulse right */
-    std  Y+0, r24
-    std  Y+1, r25
+    std  Y+0, r20
+    std  Y+1, r21
     movw r18, r6
     bst  r11, 4
     FZ_PULSE 24                /* pulse left */
-    std  Y+2, r24
-    std  Y+3, r25
+    std  Y+2, r20
+    std  Y+3, r21
     adiw r30, 48               /* vertical: |T_z| <= 32768, no desaturation */
     movw r20, r16              /* FZ_COMMAND_Q28 on 16 bits: |T_z| needs no saturation */
     tst  r21
@@ -650,8 +653,8 @@ fz_q15_scale:
     std  Y+11, r25
     bst  r12, 4
     FZ_PULSE 0
-    std  Y+4, r24
-    std  Y+5, r25
+    std  Y+4, r20
+    std  Y+5, r21
 .endm
 
 /*
@@ -711,13 +714,12 @@ fz_q15_scale:
  * sign at s (Y) + d, on and off constants with 0 < off <= on <= 32767 (so v = 0 never passes and
  * its sign need not be 0); a blocked output is cleared, and with o2 the output at out + o2 too
  * (LM follows RM's band). a = |v| and sg are formed once, by the sign of v. r18..r20, r26, r27,
- * Z clobbered. Cycles (counted): 16 when v > 0 passes (a >= on), 19 when v < 0 does; 24-36
- * otherwise */
+ * Z (= out on entry, kept) read. Cycles (counted): 15 when v > 0 passes (a >= on), 18 when v < 0
+ * does; 23-35 otherwise */
 .macro FZ_HYST o, d, on, off, o2=-1
 .if (\off <= 0) || (\on < \off) || (\on > 32767)
 .error "FZ_HYST: needs 0 < off <= on <= 32767"
 .endif
-    movw r30, r14
     ldd  r18, Z+\o
     ldd  r19, Z+\o+1
     ldi  r27, 1                /* sg for v > 0 */
@@ -823,11 +825,8 @@ fz_step_q15:
     cp   r26, r1               /* gap, for the distance and orientation FPD steps: */
     cpc  r27, r1               /* at most hold_steps (a longer gap: over hold_steps + 1) */
     breq 59f
-    movw r30, r10
-    subi r30, lo8(-185)
-    sbci r31, hi8(-185)
-    ld   r24, Z
-    ldd  r25, Z+1
+    ldd  r24, Z+14             /* hold_steps (Z = cfg + 171, detect_range) */
+    ldd  r25, Z+15
     cp   r24, r26
     cpc  r25, r27
     brsh 92f
@@ -1124,7 +1123,7 @@ fz_step_q15:
     std  Z+15, r1
     std  Z+16, r1
     std  Z+17, r1
-50: FZ_MARK 7
+50: FZ_MARK 7                 /* Z = out on every path here */
     FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
     FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15, 16   /* T_N2,RM in the band: LM too */
     FZ_MARK 8
