@@ -137,10 +137,12 @@ fz_q15_scale:
 .size fz_q15_scale, .-fz_q15_scale
 /* FZ_AXES gapoff: the table inputs of one FPD step: c in Z (kept), s in X, e r21:r18
  * (kept in r5:r2), r7:r6 (kept) 0 or, after n lost periods, 0x8000 | 13 (n - 1): then de goes
- * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
- * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered besides the call-clobbered registers.
- * Cycles (counted): 40 + two FZ_SCALE (188) with a previous e and no gap; after a dropout with a
- * rate map + 21, + 7 per shift of it; without a previous e (de = 0) 35 + two FZ_SCALE */
+ * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10;
+ * gapoff -1: no map, r7:r6 not read, the depth FPD) -> qx r23:r22, qy r25:r24; r2..r5, r16, r17,
+ * r28, r29 are clobbered besides the call-clobbered registers. Cycles (counted): 40 + two
+ * FZ_SCALE (188 with both inputs within their clamps) with a previous e and no gap, 37 + two
+ * FZ_SCALE for gapoff -1; after a dropout with a rate map + 20, + 7 per shift of it (the
+ * shipped maps shift by 0 or 1); without a previous e (de = 0) 35 + two FZ_SCALE */
 .macro FZ_AXES gapoff
     movw r2, r18               /* e, kept for qx */
     movw r4, r20
@@ -157,7 +159,14 @@ fz_q15_scale:
     st   -X, r18
     tst  r0
     brne 60f
+.if \gapoff >= 0
     rjmp 64f
+.else
+    clr  r18                   /* no previous e: de = 0 */
+    clr  r19
+    movw r20, r18
+    rjmp 5f
+.endif
 60: sub  r18, r22              /* de = e - prev_e, saturated */
     sbc  r19, r23
     sbc  r20, r24
@@ -169,7 +178,9 @@ fz_q15_scale:
     mov  r20, r18
     mov  r21, r18
     subi r21, 0x80
-6:  sbrs r7, 7                 /* after a dropout (r7:r6 = 0x8000 | 13 (n - 1) for n lost */
+6:
+.if \gapoff >= 0
+    sbrs r7, 7                 /* after a dropout (r7:r6 = 0x8000 | 13 (n - 1) for n lost */
     rjmp 5f                    /* periods, at most hold_steps): the gap's map, gap_de[k][n - 1] */
 61: movw r28, r10              /* cfg (the step's r11:r10) */
     subi r28, lo8(-(\gapoff))
@@ -197,6 +208,7 @@ fz_q15_scale:
 64: clr  r18                   /* no previous e: de = 0 */
     clr  r19
     movw r20, r18
+.endif
 5:  FZ_SCALE 12                /* qy */
 65: movw r16, r24
     movw r18, r2               /* e */
@@ -254,13 +266,14 @@ fz_q15_scale:
 /* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
  * lookups before the output scales, RM in r5:r4, LM in r25:r24; LM = -RM, saturated, with
  * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of fz_step_q15.c, expanded in the step with
- * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg; c in Z,
+ * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg (-1: none,
+ * FZ_FPD1's default); c in Z,
  * s in X, e r21:r18, gap r7:r6; Z = c after FZ_AXES. Registers: those of FZ_AXES and of the
  * lookup (under FZ_Q15_MESH_ONLY a call of fz_mesh_lookup_q15_x, fz_mesh_avr.S, which keeps
  * r2..r17, r28, r29). Cycles (counted, under FZ_Q15_MESH_ONLY): FZ_FPD1 FZ_AXES + 20 + the mesh
  * lookup (its ret included); FZ_FPD2 mirrored FZ_AXES + 26 + the mesh lookup, two tables
  * FZ_AXES + about 48 + two lookups */
-.macro FZ_FPD1 gapoff=0, mark=0
+.macro FZ_FPD1 gapoff=-1, mark=0
     FZ_AXES \gapoff
     FZ_MARK \mark
     ldd  r18, Z+24             /* n_out, without FZ_FPD_Q15_MIRROR */
@@ -1142,14 +1155,12 @@ fz_step_q15:
     ldd  r26, Z+10
     ldd  r27, Z+11
     FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
-    clr  r6                    /* no gap for depth */
-    clr  r7
-    movw r30, r10              /* &cfg->depth, &s->depth */
+    movw r30, r10              /* &cfg->depth, &s->depth (no gap: FZ_FPD1 without its map) */
     subi r30, lo8(-66)
     sbci r31, hi8(-66)
     movw r26, r28
     adiw r26, 10
-    FZ_FPD1 0, 9
+    FZ_FPD1 -1, 9
     movw r28, r8
     FZ_MARK 10
     movw r30, r10
