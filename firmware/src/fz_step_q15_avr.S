@@ -432,7 +432,9 @@ fz_q15_scale:
  * desaturation (sums and signs 29, three commands 78, three Q15 roundings 43, three pulses 153,
  * the rest moves and stores); + 7 per reversed left or right thrust, + 2 for a reversed vertical
  * one (its command on 16 bits), + 1 per reversed pulse; desaturation
- * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15.
+ * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15, and the pulse of its 1.0
+ * side takes 12 fewer (FZ_PULSE one = 1; 2 more for the jump over the common sequence when
+ * m_r > m_l).
  *
  * FZ_MUL_UU: r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared; 18 cycles).
  */
@@ -503,10 +505,24 @@ fz_q15_scale:
 32:
 .endif
 .endm
-/* FZ_PULSE o: pulse_us from T = forward and r in r19:r18 -> r21:r20 (r18..r26, r0 clobbered):
- * q19 is neutral below the zero band, else base[k] +- r * span[k], then (q19 + 2^18) >> 19 from
- * its high half. Cycles (counted): 51 forward, 52 reverse, 23-24 below the zero band */
-.macro FZ_PULSE o
+/* FZ_PULSE o[, one]: pulse_us from T = forward and r in r19:r18 -> r21:r20 (r18..r26, r0
+ * clobbered): q19 is neutral below the zero band, else base[k] +- r * span[k], then
+ * (q19 + 2^18) >> 19 from its high half; one = 1 where r = 32768 is known (a desaturated side):
+ * r * span = span << 15 by a shift. Cycles (counted): 51 forward, 52 reverse (39, 40 with
+ * one = 1), 23-24 below the zero band */
+.macro FZ_SPAN_PRODUCT one      /* r25:r22 = r * span (r19:r18, r21:r20): 18 cycles, 6 for r = 2^15 */
+.if \one
+    movw r24, r20              /* span << 15 */
+    clr  r23
+    lsr  r25
+    ror  r24
+    ror  r23
+    clr  r22
+.else
+    FZ_MUL_UU
+.endif
+.endm
+.macro FZ_PULSE o, one=0
     brts 33f
     ldd  r24, Z+\o+6           /* reverse: zero_band[1] */
     ldd  r25, Z+\o+7
@@ -515,7 +531,7 @@ fz_q15_scale:
     brlo 35f
     ldd  r20, Z+\o+18          /* span[1] */
     ldd  r21, Z+\o+19
-    FZ_MUL_UU
+    FZ_SPAN_PRODUCT \one
     ldd  r18, Z+\o+12          /* base[1] - r * span[1] */
     ldd  r19, Z+\o+13
     ldd  r20, Z+\o+14
@@ -535,7 +551,7 @@ fz_q15_scale:
     brlo 35b
     ldd  r20, Z+\o+16          /* span[0] */
     ldd  r21, Z+\o+17
-    FZ_MUL_UU
+    FZ_SPAN_PRODUCT \one
     ldd  r18, Z+\o+8           /* + base[0] */
     ldd  r19, Z+\o+9
     ldd  r20, Z+\o+10
@@ -552,6 +568,25 @@ fz_q15_scale:
     ror  r20
     lsr  r21
     ror  r20
+.endm
+/* FZ_PULSE_LR one_r, one_l: the commands r_r (r19:r18), r_l (r25:r24) to out (Y) and the right
+ * and left pulses (FZ_PULSE, one = 1 where that command is known to be 1.0); Z = the right
+ * entry; r6, r7 clobbered besides FZ_PULSE's registers. Cycles (counted): 22 + the two pulses */
+.macro FZ_PULSE_LR one_r, one_l
+    std  Y+6, r18              /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24, kept in r7:r6) */
+    std  Y+7, r19
+    std  Y+8, r24
+    std  Y+9, r25
+    movw r6, r24
+    bst  r10, 4
+    FZ_PULSE 0, \one_r         /* pulse right */
+    std  Y+0, r20
+    std  Y+1, r21
+    movw r18, r6
+    bst  r11, 4
+    FZ_PULSE 24, \one_l        /* pulse left */
+    std  Y+2, r20
+    std  Y+3, r21
 .endm
 .macro FZ_PWM_STAGE
     clr  r26                   /* sign extensions of tn1, rm, lm */
@@ -620,7 +655,8 @@ fz_q15_scale:
     movw r18, r24
     ldi  r24, 0x00
     ldi  r25, 0x80
-    rjmp 4f
+    FZ_PULSE_LR 0, 1
+    rjmp 8f
 3:  brne 7f
     ldi  r24, 0x00             /* equal: both 1.0 */
     ldi  r25, 0x80
@@ -633,21 +669,10 @@ fz_q15_scale:
     FZ_RATIO
     ldi  r18, 0x00
     ldi  r19, 0x80
-4:  std  Y+6, r18              /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24, kept in r7:r6) */
-    std  Y+7, r19
-    std  Y+8, r24
-    std  Y+9, r25
-    movw r6, r24
-    bst  r10, 4
-    FZ_PULSE 0                 /* pulse right */
-    std  Y+0, r20
-    std  Y+1, r21
-    movw r18, r6
-    bst  r11, 4
-    FZ_PULSE 24                /* pulse left */
-    std  Y+2, r20
-    std  Y+3, r21
-    adiw r30, 48               /* vertical: |T_z| <= 32768, no desaturation */
+    FZ_PULSE_LR 1, 0
+    rjmp 8f
+4:  FZ_PULSE_LR 0, 0
+8:  adiw r30, 48               /* vertical: |T_z| <= 32768, no desaturation */
     movw r20, r16              /* FZ_COMMAND_Q28 on 16 bits: |T_z| needs no saturation */
     tst  r21
     brmi 2f
