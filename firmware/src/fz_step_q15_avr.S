@@ -930,7 +930,54 @@ fz_step_q15:
     movw r30, r14
     std  Z+14, r24             /* t_n2_rm */
     std  Z+15, r25
-    rjmp 50f
+50: FZ_MARK 7                 /* Z = out on every path here */
+    FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
+    FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15, 16   /* T_N2,RM in the band: LM too */
+    FZ_MARK 8
+    movw r30, r12              /* depth */
+    ldd  r24, Z+17             /* depth_valid */
+    tst  r24
+    brne 51f
+    rjmp 55f
+51:
+    ldd  r18, Z+12             /* depth_ref - depth */
+    ldd  r19, Z+13
+    ldd  r20, Z+14
+    ldd  r21, Z+15
+    ldd  r24, Z+8
+    ldd  r25, Z+9
+    ldd  r26, Z+10
+    ldd  r27, Z+11
+    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
+    movw r30, r10              /* &cfg->depth, &s->depth (no gap: FZ_FPD1 without its map) */
+    subi r30, lo8(-66)
+    sbci r31, hi8(-66)
+    movw r26, r28
+    adiw r26, 10
+    FZ_FPD1 -1, 9
+    movw r28, r8
+    FZ_MARK 10
+    movw r30, r10
+    subi r30, lo8(-91)         /* cfg->depth.k_tau[0] */
+    sbci r31, hi8(-91)
+    ld   r18, Z
+    ldd  r19, Z+1
+    FZ_OUT_SCALE
+    movw r30, r10              /* T_z += cfg->vertical_trim, saturated to int16 */
+    subi r30, lo8(-187)
+    sbci r31, hi8(-187)
+    ld   r18, Z
+    ldd  r19, Z+1
+    add  r24, r18
+    adc  r25, r19
+    brvc 57f
+    ldi  r24, 0xFF             /* overflow: the trim's sign says which end */
+    ldi  r25, 0x7F
+    sbrc r19, 7
+    adiw r24, 1
+57: movw r26, r24
+    rjmp 56f
+/* HOLD and CRUISE, out of the AVOID path (which falls through into 50) */
 45: sbrc r25, 7                /* HOLD: T_N1 kept when negative, else 0 */
     rjmp 47f
     clr  r24
@@ -1161,53 +1208,7 @@ fz_step_q15:
     std  Z+15, r1
     std  Z+16, r1
     std  Z+17, r1
-50: FZ_MARK 7                 /* Z = out on every path here */
-    FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
-    FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15, 16   /* T_N2,RM in the band: LM too */
-    FZ_MARK 8
-    movw r30, r12              /* depth */
-    ldd  r24, Z+17             /* depth_valid */
-    tst  r24
-    brne 51f
-    rjmp 55f
-51:
-    ldd  r18, Z+12             /* depth_ref - depth */
-    ldd  r19, Z+13
-    ldd  r20, Z+14
-    ldd  r21, Z+15
-    ldd  r24, Z+8
-    ldd  r25, Z+9
-    ldd  r26, Z+10
-    ldd  r27, Z+11
-    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
-    movw r30, r10              /* &cfg->depth, &s->depth (no gap: FZ_FPD1 without its map) */
-    subi r30, lo8(-66)
-    sbci r31, hi8(-66)
-    movw r26, r28
-    adiw r26, 10
-    FZ_FPD1 -1, 9
-    movw r28, r8
-    FZ_MARK 10
-    movw r30, r10
-    subi r30, lo8(-91)         /* cfg->depth.k_tau[0] */
-    sbci r31, hi8(-91)
-    ld   r18, Z
-    ldd  r19, Z+1
-    FZ_OUT_SCALE
-    movw r30, r10              /* T_z += cfg->vertical_trim, saturated to int16 */
-    subi r30, lo8(-187)
-    sbci r31, hi8(-187)
-    ld   r18, Z
-    ldd  r19, Z+1
-    add  r24, r18
-    adc  r25, r19
-    brvc 57f
-    ldi  r24, 0xFF             /* overflow: the trim's sign says which end */
-    ldi  r25, 0x7F
-    sbrc r19, 7
-    adiw r24, 1
-57: movw r26, r24
-    rjmp 56f
+    rjmp 50b
 55: std  Y+10, r1              /* no depth: T_z = 0, FPD reset */
     std  Y+11, r1
     std  Y+12, r1
