@@ -349,7 +349,7 @@ fz_q15_scale:
  * cases), on the knots fz_recip_q15 there. n in r25:r22, d in r21:r18 -> r25:r24; only the top
  * three bytes of each are shifted (the fourth cannot reach the top 16 bits for s <= 3); r0,
  * r18..r27 are clobbered, r1 cleared; Z is kept (the PWM stage relies on it). Cycles (counted):
- * 56 + the normalisation (3 for s = 0, 11, 19, 24 for s = 1, 2, 3).
+ * 54 + the normalisation (3 for s = 0, 11, 19, 24 for s = 1, 2, 3).
  *
  * FZ_SHL24: a <<= 1 and b <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 (6 cycles).
  */
@@ -372,10 +372,10 @@ fz_q15_scale:
     FZ_SHL24 r19, r20, r21, r23, r24, r25
 60: FZ_SHL24 r19, r20, r21, r23, r24, r25
 61: FZ_SHL24 r19, r20, r21, r23, r24, r25
-62: movw r26, r20              /* i = (dh - 2^15) >> 7 in r27, f = dh mod 128 in r20 */
+62: movw r26, r20              /* i = (dh - 2^15) >> 7 in r27, 2 f = 2 (dh mod 128) in r20 */
     lsl  r26
     rol  r27
-    andi r20, 0x7F
+    mov  r20, r26
     movw r18, r30              /* Z kept in r19:r18 */
     ldi  r30, lo8(fz_recip_q15)
     ldi  r31, hi8(fz_recip_q15)
@@ -389,9 +389,7 @@ fz_q15_scale:
     movw r30, r18
     mov  r27, r22
     sub  r27, r26
-    mul  r27, r20              /* t = ((k[i] - k[i + 1]) f) >> 7 < 256, in r1 */
-    lsl  r0
-    rol  r1
+    mul  r27, r20              /* t = ((k[i] - k[i + 1]) f) >> 7 = ((k[i] - k[i + 1]) 2 f) >> 8, in r1 */
     sub  r22, r1               /* V = k[i] - t in r23:r22 */
     sbci r23, 0
     clr  r21                   /* p = nh * V + 2^15: bytes 1..3 in r20, r26, r27 */
