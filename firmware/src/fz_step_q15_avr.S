@@ -139,9 +139,9 @@ fz_q15_scale:
  * (kept in r5:r2), r7:r6 (kept) 0 or, after n lost periods, 0x8000 | 13 (n - 1): then de goes
  * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10;
  * gapoff -1: no map, r7:r6 not read, the depth FPD) -> qx r23:r22, qy r25:r24; r2..r5, r16, r17,
- * r28, r29 are clobbered besides the call-clobbered registers. Cycles (counted): 40 + two
- * FZ_SCALE (188 with both inputs within their clamps) with a previous e and no gap, 37 + two
- * FZ_SCALE for gapoff -1; after a dropout with a rate map + 20, + 7 per shift of it (the
+ * r28, r29 are clobbered besides the call-clobbered registers. Cycles (counted): 39 + two
+ * FZ_SCALE (187 with both inputs within their clamps) with a previous e and no gap, 36 + two
+ * FZ_SCALE for gapoff -1 (+ 9 when de saturates); after a dropout with a rate map + 20, + 7 per shift of it (the
  * shipped maps shift by 0 or 1); without a previous e (de = 0) 35 + two FZ_SCALE */
 .macro FZ_AXES gapoff
     movw r2, r18               /* e, kept for qx */
@@ -167,17 +167,18 @@ fz_q15_scale:
     movw r20, r18
     rjmp 5f
 .endif
-60: sub  r18, r22              /* de = e - prev_e, saturated */
-    sbc  r19, r23
-    sbc  r20, r24
-    sbc  r21, r25
-    brvc 6f
-    lsl  r21
+67: lsl  r21                   /* de overflowed int32: saturated (out of the common path) */
     sbc  r18, r18
     mov  r19, r18
     mov  r20, r18
     mov  r21, r18
     subi r21, 0x80
+    rjmp 6f
+60: sub  r18, r22              /* de = e - prev_e, saturated */
+    sbc  r19, r23
+    sbc  r20, r24
+    sbc  r21, r25
+    brvs 67b
 6:
 .if \gapoff >= 0
     sbrs r7, 7                 /* after a dropout (r7:r6 = 0x8000 | 13 (n - 1) for n lost */
