@@ -715,7 +715,12 @@ fz_q15_scale:
  * (302-434); restores and return 46: 2,083 in all, of which the three lookups took about 750.
  * Since, each lookup takes 12-14 fewer on average (the mesh lookups 221-231 plus 10 for the call,
  * fz_avr_lookup.h) and an input outside its map's clamps 12-24 instead of 65-77 (FZ_SCALE): 1,998
- * on average over the golden vectors (datasheet).
+ * on average over the golden vectors (datasheet). Then the worst path shortened (the cuts are in
+ * docs/targets.md): golden mean 1,980, max 2,115; random extremes (datasheet seeds) max 2,143.
+ * The worst steps (benchmarks/avr_step_profile.py, the FZ_MARK points below) are the first AVOID
+ * steps after a dropout, every input scale within its clamps (six FZ_SCALE of 74), with a
+ * desaturation and reversed thrusts: supervisor about 136, each FPD's FZ_AXES 209-216, the
+ * three lookups with their calls about 740, FZ_PWM_STAGE about 450.
  */
 
 /* FZ_SUB_SAT: a -= b saturated to int32 (a in upper registers; 6 cycles, 11 when saturating) */
@@ -788,6 +793,14 @@ fz_q15_scale:
 4:  std  Y+\d, r27
 5:
 .endm
+/* FZ_FAR_JMP: the jumps between the AVOID path and the HOLD / CRUISE blocks placed after the
+ * depth stage: rjmp under FZ_Q15_MESH_ONLY, else (the uniform-grid lookups expanded in the step,
+ * which then spans more than an rjmp's 4 KB) jmp, 1 cycle more */
+#if defined(FZ_Q15_MESH_ONLY) || !defined(__AVR_HAVE_JMP_CALL__)
+#define FZ_FAR_JMP rjmp
+#else
+#define FZ_FAR_JMP jmp
+#endif
 .section .text.fz_step_q15,"ax",@progbits
 .global fz_step_q15
 .type fz_step_q15, @function
@@ -807,8 +820,8 @@ fz_step_q15:
 90: ldi  r24, 0xFF             /* FZ_ERR_NULL */
     ldi  r25, 0xFF
     ret
-23: rjmp 20f                   /* in reach of the branches below */
-33: rjmp 30f
+23: FZ_FAR_JMP 20f             /* in reach of the branches below */
+33: FZ_FAR_JMP 30f
 91: push r2
     push r3
     push r4
@@ -900,7 +913,7 @@ fz_step_q15:
     ldd  r18, Y+27             /* HOLD: reverse only, no orientation step */
     cpi  r18, 2
     brne 46f
-    rjmp 45f
+    FZ_FAR_JMP 45f
 46: std  Z+12, r24             /* t_n1 */
     std  Z+13, r25
     FZ_E_PSI r18, r19, r20, r21
@@ -1116,7 +1129,7 @@ fz_step_q15:
     ldd  r21, Y+3
     clr  r6
     clr  r7
-    rjmp 44b
+    FZ_FAR_JMP 44b
 22: movw r30, r14              /* later: T_N1 = 0 */
     std  Z+12, r1
     std  Z+13, r1
@@ -1202,12 +1215,12 @@ fz_step_q15:
 36: clr  r6                    /* no gap */
     clr  r7
     ldi  r22, 28               /* &s->heading */
-    rjmp 48b
+    FZ_FAR_JMP 48b
 32: std  Z+14, r1
     std  Z+15, r1
     std  Z+16, r1
     std  Z+17, r1
-    rjmp 50b
+    FZ_FAR_JMP 50b
 55: std  Y+10, r1              /* no depth: T_z = 0, FPD reset */
     std  Y+11, r1
     std  Y+12, r1
