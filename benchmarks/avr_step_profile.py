@@ -6,9 +6,10 @@ Builds the golden-vector firmware with -DFZT_PROFILE, under which the FZ_MARK po
 firmware/src/fz_step_q15_avr.S store Timer1 (12 cycles each, subtracted here), runs the random
 extreme steps (fuzzygen.targets.vectors.random_extremes, 500 per seed) under simavr, checks every
 result word against the Python mirror, and prints per stage the mean and max over the AVOID
-steps, then the worst steps stage by stage (with their dropout gap). The profiled image is not
-the shipped one: its totals are the step's plus 12 per mark; the figures per stage are the
-step's own.
+steps (a stage whose mark the step does not pass, the depth FPD's without depth, counts 0 and
+its time goes to the next), then the worst steps stage by stage (with their dropout gap). The
+profiled image is not the shipped one: its stages are the step's own, their sums within a few
+cycles of the unprofiled step's (the marks' 12 cycles each are subtracted).
 """
 
 from __future__ import annotations
@@ -59,8 +60,15 @@ def profile(g, seed: int, n: int = 500):
     for k, (f, m) in enumerate(zip(fres, marks)):
         if f["mode"] != 1:
             continue
+        # a mark not passed (no depth: the depth FPD's) reads 0: its stage counts 0 and the time
+        # goes to the next stage whose mark was passed
         pts = m[:14]
-        stages = [pts[i + 1] - pts[i] - MARK for i in range(13)]
+        stages = [0] * 13
+        last = 0
+        for i in range(1, 14):
+            if pts[i]:
+                stages[i - 1] = pts[i] - pts[last] - MARK
+                last = i
         rows.append((sum(stages), seed, k, f["gap"], stages))
     return rows
 
