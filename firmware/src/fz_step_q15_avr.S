@@ -21,6 +21,19 @@
 #include "fz_avr_lookup.h"
 #include "fz_step_q15.h"
 
+/* FZ_MARK n: under FZT_PROFILE (the golden-vector firmware of benchmarks/avr_step_profile.py
+ * only) Timer1 into fzt_prof[n], 12 cycles, no register or flag changed; else nothing */
+.macro FZ_MARK n
+#if defined(FZT_PROFILE)
+    push r16
+    lds  r16, 0x84             /* TCNT1L (latches TCNT1H) */
+    sts  fzt_prof+2*\n, r16
+    lds  r16, 0x85
+    sts  fzt_prof+2*\n+1, r16
+    pop  r16
+#endif
+.endm
+
 
 /*
  * FZ_SCALE off, base: fz_q15_scale() (about half the cycles of the compiled C). base + off (base
@@ -124,10 +137,12 @@ fz_q15_scale:
 .size fz_q15_scale, .-fz_q15_scale
 /* FZ_AXES gapoff: the table inputs of one FPD step: c in Z (kept), s in X, e r21:r18
  * (kept in r5:r2), r7:r6 (kept) 0 or, after n lost periods, 0x8000 | 13 (n - 1): then de goes
- * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10) -> qx r23:r22,
- * qy r25:r24; r2..r5, r16, r17, r28, r29 are clobbered besides the call-clobbered registers.
- * Cycles (counted): 40 + two FZ_SCALE (188) with a previous e and no gap; after a dropout with a
- * rate map + 21, + 7 per shift of it; without a previous e (de = 0) 35 + two FZ_SCALE */
+ * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10;
+ * gapoff -1: no map, r7:r6 not read, the depth FPD) -> qx r23:r22, qy r25:r24; r2..r5, r16, r17,
+ * r28, r29 are clobbered besides the call-clobbered registers. Cycles (counted): 39 + two
+ * FZ_SCALE (187 with both inputs within their clamps) with a previous e and no gap, 36 + two
+ * FZ_SCALE for gapoff -1 (+ 9 when de saturates); after a dropout with a rate map + 20, + 7 per shift of it (the
+ * shipped maps shift by 0 or 1); without a previous e (de = 0) 35 + two FZ_SCALE */
 .macro FZ_AXES gapoff
     movw r2, r18               /* e, kept for qx */
     movw r4, r20
@@ -144,19 +159,29 @@ fz_q15_scale:
     st   -X, r18
     tst  r0
     brne 60f
+.if \gapoff >= 0
     rjmp 64f
-60: sub  r18, r22              /* de = e - prev_e, saturated */
-    sbc  r19, r23
-    sbc  r20, r24
-    sbc  r21, r25
-    brvc 6f
-    lsl  r21
+.else
+    clr  r18                   /* no previous e: de = 0 */
+    clr  r19
+    movw r20, r18
+    rjmp 5f
+.endif
+67: lsl  r21                   /* de overflowed int32: saturated (out of the common path) */
     sbc  r18, r18
     mov  r19, r18
     mov  r20, r18
     mov  r21, r18
     subi r21, 0x80
-6:  sbrs r7, 7                 /* after a dropout (r7:r6 = 0x8000 | 13 (n - 1) for n lost */
+    rjmp 6f
+60: sub  r18, r22              /* de = e - prev_e, saturated */
+    sbc  r19, r23
+    sbc  r20, r24
+    sbc  r21, r25
+    brvs 67b
+6:
+.if \gapoff >= 0
+    sbrs r7, 7                 /* after a dropout (r7:r6 = 0x8000 | 13 (n - 1) for n lost */
     rjmp 5f                    /* periods, at most hold_steps): the gap's map, gap_de[k][n - 1] */
 61: movw r28, r10              /* cfg (the step's r11:r10) */
     subi r28, lo8(-(\gapoff))
@@ -164,8 +189,7 @@ fz_q15_scale:
     ld   r16, Y
     ldd  r17, Y+1
     movw r28, r16
-    cp   r28, r1               /* NULL: the rate of the last period */
-    cpc  r29, r1
+    or   r16, r17              /* NULL: the rate of the last period */
     brne 66f
     rjmp 5f
 66: add  r28, r6               /* Y += 13 (n - 1) */
@@ -185,6 +209,7 @@ fz_q15_scale:
 64: clr  r18                   /* no previous e: de = 0 */
     clr  r19
     movw r20, r18
+.endif
 5:  FZ_SCALE 12                /* qy */
 65: movw r16, r24
     movw r18, r2               /* e */
@@ -195,16 +220,13 @@ fz_q15_scale:
 .endm
 /* FZ_OUT_SCALE: floor(v * k / 2^14): v r25:r24, k r19:r18 -> r25:r24 (v for k = 2^14, v >> 1 for
  * k = 2^13, else the high word of v * 4k, from two products when the low byte of 4k is 0);
- * r18..r23, r30, r31, r0 clobbered, r1 cleared. Cycles (counted): 7 for k = 2^13 or 2^14, 26
- * with two products, 36 with four */
+ * r18..r23, r30, r31, r0 clobbered, r1 cleared. Cycles (counted): 6 for k = 2^13 or 2^14, 27
+ * with two products, 35 with four */
 .macro FZ_OUT_SCALE
     cpi  r19, 0x20
     cpc  r18, r1
-    brne 43f
-    asr  r25                   /* k = 2^13 (k_tau * span = 1/2) */
-    ror  r24
-    rjmp 41f
-43: cpi  r19, 0x40
+    breq 40f
+    cpi  r19, 0x40
     brsh 41f
     movw r22, r24
     lsl  r18
@@ -237,19 +259,24 @@ fz_q15_scale:
     adc  r1, r21
     movw r24, r0
     clr  r1
+    rjmp 41f
+40: asr  r25                   /* k = 2^13 (k_tau * span = 1/2) */
+    ror  r24
 41:
 .endm
 /* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
  * lookups before the output scales, RM in r5:r4, LM in r25:r24; LM = -RM, saturated, with
  * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of fz_step_q15.c, expanded in the step with
- * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg; c in Z,
+ * the lookups of fz_avr_lookup.h; gapoff: offset of the FPD's gap_de pointer in cfg (-1: none,
+ * FZ_FPD1's default); c in Z,
  * s in X, e r21:r18, gap r7:r6; Z = c after FZ_AXES. Registers: those of FZ_AXES and of the
  * lookup (under FZ_Q15_MESH_ONLY a call of fz_mesh_lookup_q15_x, fz_mesh_avr.S, which keeps
  * r2..r17, r28, r29). Cycles (counted, under FZ_Q15_MESH_ONLY): FZ_FPD1 FZ_AXES + 20 + the mesh
  * lookup (its ret included); FZ_FPD2 mirrored FZ_AXES + 26 + the mesh lookup, two tables
  * FZ_AXES + about 48 + two lookups */
-.macro FZ_FPD1 gapoff=0
+.macro FZ_FPD1 gapoff=-1, mark=0
     FZ_AXES \gapoff
+    FZ_MARK \mark
     ldd  r18, Z+24             /* n_out, without FZ_FPD_Q15_MIRROR */
     andi r18, 0x7F
     brne 71f
@@ -264,6 +291,7 @@ fz_q15_scale:
 .endm
 .macro FZ_FPD2 gapoff
     FZ_AXES \gapoff
+    FZ_MARK 5
     ldd  r18, Z+24             /* n_out */
     cpi  r18, 0x82             /* FZ_FPD_Q15_MIRROR with two outputs (n_out >= 0x82): RM's lookup, */
 #if defined(FZ_Q15_MESH_ONLY)
@@ -281,8 +309,12 @@ fz_q15_scale:
     com  r25                   /* -RM, 32767 for -32768 */
     neg  r24
     sbci r25, 0xFF
-    brvs 69f
+#if defined(FZ_Q15_MESH_ONLY)
+    brvc 74f
+#else
+    brvs 69f                   /* 74 beyond the reach of a branch */
     rjmp 74f
+#endif
 69: ldi  r24, 0xFF
     ldi  r25, 0x7F
     rjmp 74f
@@ -318,7 +350,7 @@ fz_q15_scale:
  * cases), on the knots fz_recip_q15 there. n in r25:r22, d in r21:r18 -> r25:r24; only the top
  * three bytes of each are shifted (the fourth cannot reach the top 16 bits for s <= 3); r0,
  * r18..r27 are clobbered, r1 cleared; Z is kept (the PWM stage relies on it). Cycles (counted):
- * 56 + the normalisation (3 for s = 0, 11, 19, 24 for s = 1, 2, 3).
+ * 54 + the normalisation (3 for s = 0, 11, 19, 24 for s = 1, 2, 3).
  *
  * FZ_SHL24: a <<= 1 and b <<= 1 for the 24-bit a2:a1:a0 and b2:b1:b0 (6 cycles).
  */
@@ -341,10 +373,10 @@ fz_q15_scale:
     FZ_SHL24 r19, r20, r21, r23, r24, r25
 60: FZ_SHL24 r19, r20, r21, r23, r24, r25
 61: FZ_SHL24 r19, r20, r21, r23, r24, r25
-62: movw r26, r20              /* i = (dh - 2^15) >> 7 in r27, f = dh mod 128 in r20 */
+62: movw r26, r20              /* i = (dh - 2^15) >> 7 in r27, 2 f = 2 (dh mod 128) in r20 */
     lsl  r26
     rol  r27
-    andi r20, 0x7F
+    mov  r20, r26
     movw r18, r30              /* Z kept in r19:r18 */
     ldi  r30, lo8(fz_recip_q15)
     ldi  r31, hi8(fz_recip_q15)
@@ -358,9 +390,7 @@ fz_q15_scale:
     movw r30, r18
     mov  r27, r22
     sub  r27, r26
-    mul  r27, r20              /* t = ((k[i] - k[i + 1]) f) >> 7 < 256, in r1 */
-    lsl  r0
-    rol  r1
+    mul  r27, r20              /* t = ((k[i] - k[i + 1]) f) >> 7 = ((k[i] - k[i + 1]) 2 f) >> 8, in r1 */
     sub  r22, r1               /* V = k[i] - t in r23:r22 */
     sbci r23, 0
     clr  r21                   /* p = nh * V + 2^15: bytes 1..3 in r20, r26, r27 */
@@ -400,8 +430,10 @@ fz_q15_scale:
  * read it. Cycles (counted): 358 with every thrust forward, above its zero band and no
  * desaturation (sums and signs 29, three commands 78, three Q15 roundings 43, three pulses 153,
  * the rest moves and stores); + 7 per reversed left or right thrust, + 2 for a reversed vertical
- * one (its command on 16 bits), + 2 per reversed pulse; desaturation
- * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15.
+ * one (its command on 16 bits), + 1 per reversed pulse; desaturation
+ * turns the 31 cycles of the two roundings into one FZ_RATIO + 13-15, and the pulse of its 1.0
+ * side takes 12 fewer (FZ_PULSE one = 1; 2 more for the jump over the common sequence when
+ * m_r > m_l).
  *
  * FZ_MUL_UU: r25:r22 = r19:r18 * r21:r20 (r26 = 0, r1 cleared; 18 cycles).
  */
@@ -472,10 +504,24 @@ fz_q15_scale:
 32:
 .endif
 .endm
-/* FZ_PULSE o: pulse_us from T = forward and r in r19:r18 -> r25:r24 (r18..r26, r0 clobbered):
- * q19 is neutral below the zero band, else base[k] +- r * span[k], then (q19 + 2^18) >> 19 from
- * its high half. Cycles (counted): 51 forward, 53 reverse, 23-24 below the zero band */
-.macro FZ_PULSE o
+/* FZ_PULSE o[, one]: pulse_us from T = forward and r in r19:r18 -> r21:r20 (r18..r26, r0
+ * clobbered): q19 is neutral below the zero band, else base[k] +- r * span[k], then
+ * (q19 + 2^18) >> 19 from its high half; one = 1 where r = 32768 is known (a desaturated side):
+ * r * span = span << 15 by a shift. Cycles (counted): 51 forward, 52 reverse (39, 40 with
+ * one = 1), 23-24 below the zero band */
+.macro FZ_SPAN_PRODUCT one      /* r25:r22 = r * span (r19:r18, r21:r20): 18 cycles, 6 for r = 2^15 */
+.if \one
+    movw r24, r20              /* span << 15 */
+    clr  r23
+    lsr  r25
+    ror  r24
+    ror  r23
+    clr  r22
+.else
+    FZ_MUL_UU
+.endif
+.endm
+.macro FZ_PULSE o, one=0
     brts 33f
     ldd  r24, Z+\o+6           /* reverse: zero_band[1] */
     ldd  r25, Z+\o+7
@@ -484,7 +530,7 @@ fz_q15_scale:
     brlo 35f
     ldd  r20, Z+\o+18          /* span[1] */
     ldd  r21, Z+\o+19
-    FZ_MUL_UU
+    FZ_SPAN_PRODUCT \one
     ldd  r18, Z+\o+12          /* base[1] - r * span[1] */
     ldd  r19, Z+\o+13
     ldd  r20, Z+\o+14
@@ -493,10 +539,9 @@ fz_q15_scale:
     sbc  r19, r23
     sbc  r20, r24
     sbc  r21, r25
-    movw r24, r20
     rjmp 36f
-35: ldd  r24, Z+\o+22          /* neutral: only bytes 2, 3 matter for the rounding */
-    ldd  r25, Z+\o+23
+35: ldd  r20, Z+\o+22          /* neutral: only bytes 2, 3 matter for the rounding */
+    ldd  r21, Z+\o+23
     rjmp 36f
 33: ldd  r24, Z+\o+4           /* forward: zero_band[0] */
     ldd  r25, Z+\o+5
@@ -505,22 +550,42 @@ fz_q15_scale:
     brlo 35b
     ldd  r20, Z+\o+16          /* span[0] */
     ldd  r21, Z+\o+17
-    FZ_MUL_UU
+    FZ_SPAN_PRODUCT \one
     ldd  r18, Z+\o+8           /* + base[0] */
     ldd  r19, Z+\o+9
     ldd  r20, Z+\o+10
     ldd  r21, Z+\o+11
-    add  r22, r18
-    adc  r23, r19
-    adc  r24, r20
-    adc  r25, r21
-36: adiw r24, 4                /* (q19 + 2^18) >> 19 from the high half */
-    lsr  r25
-    ror  r24
-    lsr  r25
-    ror  r24
-    lsr  r25
-    ror  r24
+    add  r18, r22
+    adc  r19, r23
+    adc  r20, r24
+    adc  r21, r25
+36: subi r20, 0xFC             /* (q19 + 2^18) >> 19 from the high half: + 4 */
+    sbci r21, 0xFF
+    lsr  r21
+    ror  r20
+    lsr  r21
+    ror  r20
+    lsr  r21
+    ror  r20
+.endm
+/* FZ_PULSE_LR one_r, one_l: the commands r_r (r19:r18), r_l (r25:r24) to out (Y) and the right
+ * and left pulses (FZ_PULSE, one = 1 where that command is known to be 1.0); Z = the right
+ * entry; r6, r7 clobbered besides FZ_PULSE's registers. Cycles (counted): 22 + the two pulses */
+.macro FZ_PULSE_LR one_r, one_l
+    std  Y+6, r18              /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24, kept in r7:r6) */
+    std  Y+7, r19
+    std  Y+8, r24
+    std  Y+9, r25
+    movw r6, r24
+    bst  r10, 4
+    FZ_PULSE 0, \one_r         /* pulse right */
+    std  Y+0, r20
+    std  Y+1, r21
+    movw r18, r6
+    bst  r11, 4
+    FZ_PULSE 24, \one_l        /* pulse left */
+    std  Y+2, r20
+    std  Y+3, r21
 .endm
 .macro FZ_PWM_STAGE
     clr  r26                   /* sign extensions of tn1, rm, lm */
@@ -589,7 +654,8 @@ fz_q15_scale:
     movw r18, r24
     ldi  r24, 0x00
     ldi  r25, 0x80
-    rjmp 4f
+    FZ_PULSE_LR 0, 1
+    rjmp 8f
 3:  brne 7f
     ldi  r24, 0x00             /* equal: both 1.0 */
     ldi  r25, 0x80
@@ -602,21 +668,10 @@ fz_q15_scale:
     FZ_RATIO
     ldi  r18, 0x00
     ldi  r19, 0x80
-4:  std  Y+6, r18              /* command[0] = r_r (r19:r18), command[1] = r_l (r25:r24, kept in r7:r6) */
-    std  Y+7, r19
-    std  Y+8, r24
-    std  Y+9, r25
-    movw r6, r24
-    bst  r10, 4
-    FZ_PULSE 0                 /* pulse right */
-    std  Y+0, r24
-    std  Y+1, r25
-    movw r18, r6
-    bst  r11, 4
-    FZ_PULSE 24                /* pulse left */
-    std  Y+2, r24
-    std  Y+3, r25
-    adiw r30, 48               /* vertical: |T_z| <= 32768, no desaturation */
+    FZ_PULSE_LR 1, 0
+    rjmp 8f
+4:  FZ_PULSE_LR 0, 0
+8:  adiw r30, 48               /* vertical: |T_z| <= 32768, no desaturation */
     movw r20, r16              /* FZ_COMMAND_Q28 on 16 bits: |T_z| needs no saturation */
     tst  r21
     brmi 2f
@@ -635,8 +690,8 @@ fz_q15_scale:
     std  Y+11, r25
     bst  r12, 4
     FZ_PULSE 0
-    std  Y+4, r24
-    std  Y+5, r25
+    std  Y+4, r20
+    std  Y+5, r21
 .endm
 
 /*
@@ -660,7 +715,12 @@ fz_q15_scale:
  * (302-434); restores and return 46: 2,083 in all, of which the three lookups took about 750.
  * Since, each lookup takes 12-14 fewer on average (the mesh lookups 221-231 plus 10 for the call,
  * fz_avr_lookup.h) and an input outside its map's clamps 12-24 instead of 65-77 (FZ_SCALE): 1,998
- * on average over the golden vectors (datasheet).
+ * on average over the golden vectors (datasheet). Then the worst path shortened (the cuts are in
+ * docs/targets.md): golden mean 1,980, max 2,115; random extremes (datasheet seeds) max 2,143.
+ * The worst steps (benchmarks/avr_step_profile.py, the FZ_MARK points below) are the first AVOID
+ * steps after a dropout, every input scale within its clamps (six FZ_SCALE of 74), with a
+ * desaturation and reversed thrusts: supervisor about 136, each FPD's FZ_AXES 209-216, the
+ * three lookups with their calls about 740, FZ_PWM_STAGE about 450.
  */
 
 /* FZ_SUB_SAT: a -= b saturated to int32 (a in upper registers; 6 cycles, 11 when saturating) */
@@ -696,13 +756,12 @@ fz_q15_scale:
  * sign at s (Y) + d, on and off constants with 0 < off <= on <= 32767 (so v = 0 never passes and
  * its sign need not be 0); a blocked output is cleared, and with o2 the output at out + o2 too
  * (LM follows RM's band). a = |v| and sg are formed once, by the sign of v. r18..r20, r26, r27,
- * Z clobbered. Cycles (counted): 16 when v > 0 passes (a >= on), 19 when v < 0 does; 24-36
- * otherwise */
+ * Z (= out on entry, kept) read. Cycles (counted): 15 when v > 0 passes (a >= on), 18 when v < 0
+ * does; 23-35 otherwise */
 .macro FZ_HYST o, d, on, off, o2=-1
 .if (\off <= 0) || (\on < \off) || (\on > 32767)
 .error "FZ_HYST: needs 0 < off <= on <= 32767"
 .endif
-    movw r30, r14
     ldd  r18, Z+\o
     ldd  r19, Z+\o+1
     ldi  r27, 1                /* sg for v > 0 */
@@ -734,10 +793,19 @@ fz_q15_scale:
 4:  std  Y+\d, r27
 5:
 .endm
+/* FZ_FAR_JMP: the jumps between the AVOID path and the HOLD / CRUISE blocks placed after the
+ * depth stage: rjmp under FZ_Q15_MESH_ONLY, else (the uniform-grid lookups expanded in the step,
+ * which then spans more than an rjmp's 4 KB) jmp, 1 cycle more */
+#if defined(FZ_Q15_MESH_ONLY) || !defined(__AVR_HAVE_JMP_CALL__)
+#define FZ_FAR_JMP rjmp
+#else
+#define FZ_FAR_JMP jmp
+#endif
 .section .text.fz_step_q15,"ax",@progbits
 .global fz_step_q15
 .type fz_step_q15, @function
 fz_step_q15:
+    FZ_MARK 0
     sbiw r24, 0                /* NULL checks */
     breq 90f
     cp   r22, r1
@@ -752,8 +820,8 @@ fz_step_q15:
 90: ldi  r24, 0xFF             /* FZ_ERR_NULL */
     ldi  r25, 0xFF
     ret
-23: rjmp 20f                   /* in reach of the branches below */
-33: rjmp 30f
+23: FZ_FAR_JMP 20f             /* in reach of the branches below */
+33: FZ_FAR_JMP 30f
 91: push r2
     push r3
     push r4
@@ -807,11 +875,8 @@ fz_step_q15:
     cp   r26, r1               /* gap, for the distance and orientation FPD steps: */
     cpc  r27, r1               /* at most hold_steps (a longer gap: over hold_steps + 1) */
     breq 59f
-    movw r30, r10
-    subi r30, lo8(-185)
-    sbci r31, hi8(-185)
-    ld   r24, Z
-    ldd  r25, Z+1
+    ldd  r24, Z+14             /* hold_steps (Z = cfg + 171, detect_range) */
+    ldd  r25, Z+15
     cp   r24, r26
     cpc  r25, r27
     brsh 92f
@@ -834,10 +899,12 @@ fz_step_q15:
     ldd  r26, Y+17
     ldd  r27, Y+18
     FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
-44: movw r30, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
+44: FZ_MARK 1
+    movw r30, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
     movw r26, r28
-    FZ_FPD1 189                /* gap_de[0] at cfg + 189 */
+    FZ_FPD1 189, 2             /* gap_de[0] at cfg + 189 */
     movw r28, r8
+    FZ_MARK 3
     movw r30, r10
     ldd  r18, Z+25             /* k_tau[0] */
     ldd  r19, Z+26
@@ -846,18 +913,20 @@ fz_step_q15:
     ldd  r18, Y+27             /* HOLD: reverse only, no orientation step */
     cpi  r18, 2
     brne 46f
-    rjmp 45f
+    FZ_FAR_JMP 45f
 46: std  Z+12, r24             /* t_n1 */
     std  Z+13, r25
     FZ_E_PSI r18, r19, r20, r21
     ldi  r22, 5                /* &s->orientation */
-48: movw r30, r10              /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
+48: FZ_MARK 4
+    movw r30, r10              /* &cfg->orientation, s + r22 (CRUISE's heading hold joins */
     adiw r30, 33               /* here with e_h, s->heading and no gap) */
     movw r26, r28
     add  r26, r22
     adc  r27, r1
     FZ_FPD2 191                /* gap_de[1] at cfg + 191 */
     movw r28, r8
+    FZ_MARK 6
     movw r30, r10              /* the output scales: LM (r25:r24) */
     ldd  r18, Z+60             /* orientation.k_tau[1] */
     ldd  r19, Z+61
@@ -873,7 +942,54 @@ fz_step_q15:
     movw r30, r14
     std  Z+14, r24             /* t_n2_rm */
     std  Z+15, r25
-    rjmp 50f
+50: FZ_MARK 7                 /* Z = out on every path here */
+    FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
+    FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15, 16   /* T_N2,RM in the band: LM too */
+    FZ_MARK 8
+    movw r30, r12              /* depth */
+    ldd  r24, Z+17             /* depth_valid */
+    tst  r24
+    brne 51f
+    rjmp 55f
+51:
+    ldd  r18, Z+12             /* depth_ref - depth */
+    ldd  r19, Z+13
+    ldd  r20, Z+14
+    ldd  r21, Z+15
+    ldd  r24, Z+8
+    ldd  r25, Z+9
+    ldd  r26, Z+10
+    ldd  r27, Z+11
+    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
+    movw r30, r10              /* &cfg->depth, &s->depth (no gap: FZ_FPD1 without its map) */
+    subi r30, lo8(-66)
+    sbci r31, hi8(-66)
+    movw r26, r28
+    adiw r26, 10
+    FZ_FPD1 -1, 9
+    movw r28, r8
+    FZ_MARK 10
+    movw r30, r10
+    subi r30, lo8(-91)         /* cfg->depth.k_tau[0] */
+    sbci r31, hi8(-91)
+    ld   r18, Z
+    ldd  r19, Z+1
+    FZ_OUT_SCALE
+    movw r30, r10              /* T_z += cfg->vertical_trim, saturated to int16 */
+    subi r30, lo8(-187)
+    sbci r31, hi8(-187)
+    ld   r18, Z
+    ldd  r19, Z+1
+    add  r24, r18
+    adc  r25, r19
+    brvc 57f
+    ldi  r24, 0xFF             /* overflow: the trim's sign says which end */
+    ldi  r25, 0x7F
+    sbrc r19, 7
+    adiw r24, 1
+57: movw r26, r24
+    rjmp 56f
+/* HOLD and CRUISE, out of the AVOID path (which falls through into 50) */
 45: sbrc r25, 7                /* HOLD: T_N1 kept when negative, else 0 */
     rjmp 47f
     clr  r24
@@ -1013,7 +1129,7 @@ fz_step_q15:
     ldd  r21, Y+3
     clr  r6
     clr  r7
-    rjmp 44b
+    FZ_FAR_JMP 44b
 22: movw r30, r14              /* later: T_N1 = 0 */
     std  Z+12, r1
     std  Z+13, r1
@@ -1099,57 +1215,12 @@ fz_step_q15:
 36: clr  r6                    /* no gap */
     clr  r7
     ldi  r22, 28               /* &s->heading */
-    rjmp 48b
+    FZ_FAR_JMP 48b
 32: std  Z+14, r1
     std  Z+15, r1
     std  Z+16, r1
     std  Z+17, r1
-50: FZ_HYST 12, 37, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15
-    FZ_HYST 14, 38, FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15, 16   /* T_N2,RM in the band: LM too */
-    movw r30, r12              /* depth */
-    ldd  r24, Z+17             /* depth_valid */
-    tst  r24
-    brne 51f
-    rjmp 55f
-51:
-    ldd  r18, Z+12             /* depth_ref - depth */
-    ldd  r19, Z+13
-    ldd  r20, Z+14
-    ldd  r21, Z+15
-    ldd  r24, Z+8
-    ldd  r25, Z+9
-    ldd  r26, Z+10
-    ldd  r27, Z+11
-    FZ_SUB_SAT r18, r19, r20, r21, r24, r25, r26, r27
-    clr  r6                    /* no gap for depth */
-    clr  r7
-    movw r30, r10              /* &cfg->depth, &s->depth */
-    subi r30, lo8(-66)
-    sbci r31, hi8(-66)
-    movw r26, r28
-    adiw r26, 10
-    FZ_FPD1
-    movw r28, r8
-    movw r30, r10
-    subi r30, lo8(-91)         /* cfg->depth.k_tau[0] */
-    sbci r31, hi8(-91)
-    ld   r18, Z
-    ldd  r19, Z+1
-    FZ_OUT_SCALE
-    movw r30, r10              /* T_z += cfg->vertical_trim, saturated to int16 */
-    subi r30, lo8(-187)
-    sbci r31, hi8(-187)
-    ld   r18, Z
-    ldd  r19, Z+1
-    add  r24, r18
-    adc  r25, r19
-    brvc 57f
-    ldi  r24, 0xFF             /* overflow: the trim's sign says which end */
-    ldi  r25, 0x7F
-    sbrc r19, 7
-    adiw r24, 1
-57: movw r26, r24
-    rjmp 56f
+    FZ_FAR_JMP 50b
 55: std  Y+10, r1              /* no depth: T_z = 0, FPD reset */
     std  Y+11, r1
     std  Y+12, r1
@@ -1157,7 +1228,8 @@ fz_step_q15:
     std  Y+14, r1
     clr  r26
     clr  r27
-56: movw r30, r14              /* PWM stage: cfg->pwm, tn1, rm, lm, tz (r17:r16), out */
+56: FZ_MARK 11
+    movw r30, r14              /* PWM stage: cfg->pwm, tn1, rm, lm, tz (r17:r16), out */
     ldd  r22, Z+12
     ldd  r23, Z+13
     ldd  r20, Z+14
@@ -1174,6 +1246,7 @@ fz_step_q15:
     subi r30, lo8(-99)
     sbci r31, hi8(-99)
     FZ_PWM_STAGE
+    FZ_MARK 12
     clr  r24                   /* FZ_OK */
     clr  r25
     pop  r29
@@ -1194,6 +1267,7 @@ fz_step_q15:
     pop  r4
     pop  r3
     pop  r2
+    FZ_MARK 13
     ret
 .size fz_step_q15, .-fz_step_q15
 .text
