@@ -4,7 +4,7 @@ The depth surface meets 1 us within 16 KB only as an order-2 mesh (docs/tables.m
 ATmega2560 image is built with FZ_MESH_ORDER1_ONLY because only the order-1 lookup has an
 assembly version (firmware/src/fz_mesh_avr.S, counted <= 250 cycles, the goal). This:
 
-  1. sizes the depth surface as `fuzzygen report --tolerance-us 1 -o DIR` does (meshgen.size_system,
+  1. sizes the depth surface as `fuzzygen report --tolerance-us 1 --budget 16384 -o DIR` does (meshgen.size_system,
      Q15, 16 KB, order 2) and generates the openrov tables with depth on that mesh (the other
      surfaces as shipped: meshgen.size_tables with depth replaced), into a temporary directory;
   2. runs the order-2 portable C lookup (fz_mesh.c, the project's avr-gcc flags) under simavr on
@@ -17,7 +17,7 @@ assembly version (firmware/src/fz_mesh_avr.S, counted <= 250 cycles, the goal). 
      order-2 mesh: flash / RAM, and which flags the build takes;
   5. the golden vectors' step cycles per mode in both harness images.
 
-    python benchmarks/bench_order2_avr.py      # ~2 min; exit 1 if a lookup disagrees with the mirror
+    python benchmarks/bench_order2_avr.py      # under a minute; exit 1 if a lookup disagrees with the mirror
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fuzzygen import cbind, codegen, meshgen, model, sampling, sizing, sil, tables  # noqa: E402
+from fuzzygen import codegen, meshgen, model, sampling, sizing, sil, tables  # noqa: E402
 from fuzzygen.output import seal, write_files  # noqa: E402
 from fuzzygen.targets import avr, build, golden  # noqa: E402
 
@@ -44,6 +44,13 @@ GENERATED = ROOT / "firmware" / "generated"
 PROBE_SEED = 20261230
 N_RANDOM = 3000
 MODES = {0: "CRUISE", 1: "AVOID", 2: "HOLD"}   # fz_step.h fz_mode_t
+#: an order-2 assembly lookup counted from the order-1 assembly's counted costs (fz_mesh_avr.S's
+#: comment block; docs/targets.md "Order-2 meshes on the ATmega2560"): (part, low, high) cycles
+COUNTED_P2 = (("entry", 9, 9), ("two axes", 106, 106), ("diagonal bit, data pointer, nx", 14, 14),
+              ("triangle choice", 3, 8), ("barycentrics", 6, 6),
+              ("five weight products (24 + 5 shift), vertex -l, sixth weight", 163, 163),
+              ("six corners, three rows", 48, 56), ("five node products on differences", 135, 150),
+              ("rounding, int16 saturation, return", 17, 17))
 GOAL = 250          # the order-1 assembly's counted cycles (fz_mesh_avr.S), the goal
 
 
@@ -181,6 +188,10 @@ def main() -> int:
         cc = res[("order 1 shipped, portable C (-DFZ_NO_ASM)", "random")].mean()
         print(f"   ratios (random): order-2 C / order-1 C {c2 / cc:.2f}, order-1 C / order-1 assembly {cc / ca:.2f}; "
               f"order-2 C scaled by the order-1 C/assembly ratio: {c2 * ca / cc:.0f}")
+        lo, hi = sum(p[1] for p in COUNTED_P2), sum(p[2] for p in COUNTED_P2)
+        print(f"   order 2 in assembly, counted estimate (not written, not measured): {lo}..{hi} cycles "
+              f"(x{lo / GOAL:.2f}..x{hi / GOAL:.2f} of the goal {GOAL}): "
+              + ", ".join(f"{n} {a}" + (f"..{b}" if b != a else "") for n, a, b in COUNTED_P2))
         print("3. the Makefile's ATmega2560 image (one step, fz_target_main.c):")
         for label, gd in (("shipped tables", GENERATED), ("depth on the order-2 mesh", gdir)):
             sz, fl, parts = makefile_image(gd, tmp)
