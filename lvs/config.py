@@ -168,6 +168,8 @@ class Limits:
     max_range_m: float = 10.0
     psi_min_deg: float = 20.0
     psi_max_deg: float = 160.0
+    #: psi must lie this many sigma_psi inside [psi_min_deg, psi_max_deg].
+    psi_margin_sigma: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -485,6 +487,8 @@ def from_dict(data):
         raise ConfigError("limits: need 0 < min_range_m < max_range_m")
     if not 0 < lim.psi_min_deg < 90 < lim.psi_max_deg < 180:
         raise ConfigError("limits: need 0 < psi_min_deg < 90 < psi_max_deg < 180")
+    if _num(lim.psi_margin_sigma, "limits.psi_margin_sigma") < 0:
+        raise ConfigError(f"limits.psi_margin_sigma must be 0 (off) or more, got {lim.psi_margin_sigma!r}")
     unc = _section(data, "uncertainty", Uncertainty)
     if unc.sigma_px is not None:
         _num(unc.sigma_px, "uncertainty.sigma_px", True)

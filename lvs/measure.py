@@ -653,6 +653,12 @@ class Measurer:
         elif not (lim.psi_min_deg <= post["psi"] <= lim.psi_max_deg):
             bad = (f"psi = {post['psi']:.1f} deg outside [{lim.psi_min_deg:g}, "
                    f"{lim.psi_max_deg:g}] deg")
+        elif not (lim.psi_min_deg + lim.psi_margin_sigma * post["sigma_psi"] <= post["psi"]
+                  <= lim.psi_max_deg - lim.psi_margin_sigma * post["sigma_psi"]):
+            bad = (f"psi = {post['psi']:.1f} +- {post['sigma_psi']:.1f} deg reaches the limits "
+                   f"[{lim.psi_min_deg:g}, {lim.psi_max_deg:g}] deg within "
+                   f"{lim.psi_margin_sigma:g} sigma: not shown to be inside them (a spot paired "
+                   "with a dot gives an angle near the limits)")
         elif not all(math.isfinite(v) for v in (d, post["psi"], post["sigma_psi"], sigma_d)):
             bad = "the dots give no finite distance or angle"
         if bad is not None:

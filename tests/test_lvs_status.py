@@ -432,7 +432,8 @@ def test_symmetric_light_off_the_laser_line_is_not_paired_as_a_dot():
     m = meas.measure(fr.image)
     assert m.status == st.AMBIGUOUS and "off its laser's line" in m.message, m.message
     fr2, off = _family_frame("line_lights", "red", 0.5, 1,
-                             detection={"max_symmetric_offline_px": 0})
+                             detection={"max_symmetric_offline_px": 0},
+                             limits={"psi_margin_sigma": 0.0})
     m2 = off.measure(fr2.image)
     assert m2.status == st.OK and abs(m2.d - fr.truth["d"]) > 0.05 * fr.truth["d"]
 
@@ -506,3 +507,24 @@ def test_beyond_reserve_fraction_is_validated():
     for bad in ("many", -0.1):
         with pytest.raises(ConfigError, match="detection.beyond_reserve_fraction"):
             load_config(overrides={"detection": {"beyond_reserve_fraction": bad}})
+
+
+def test_psi_reaching_a_limit_within_sigma_is_not_ok():
+    """A frame of the used acceptance set (mixed, blue, 2 m, seed 220018;
+    diagnostic material, no dot visible): two spots on the beams give psi =
+    156 +- 6 deg (true 116), inside [20, 160] but not by one sigma.  With
+    limits.psi_margin_sigma 0 it is a wrong value reported ok."""
+    fr, meas = _family_frame("mixed", "blue", 2.0, 220018)
+    t = fr.truth
+    m = meas.measure(fr.image)
+    assert m.status == st.OUT_OF_RANGE and "reaches the limits" in m.message, m.message
+    fr2, off = _family_frame("mixed", "blue", 2.0, 220018, limits={"psi_margin_sigma": 0.0})
+    m2 = off.measure(fr2.image)
+    assert m2.status == st.OK and abs(m2.d - t["d"]) > 0.05 * t["d"]
+
+
+@pytest.mark.parametrize("value", [-1.0, "x"])
+def test_psi_margin_is_validated(value):
+    from lvs.errors import ConfigError
+    with pytest.raises(ConfigError, match="psi_margin_sigma"):
+        load_config(overrides={"limits": {"psi_margin_sigma": value}})

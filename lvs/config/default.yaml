@@ -203,6 +203,11 @@ limits:
   max_range_m: 10.0
   psi_min_deg: 20.0
   psi_max_deg: 160.0
+  # An ok frame's psi lies psi_margin_sigma sigma_psi inside the limits: a
+  # pair whose angle reaches a limit within its noise is not shown to be
+  # inside it (a lit bubble or light paired with a dot gives a range
+  # difference, hence an angle, near the limits).  0 = the angle alone.
+  psi_margin_sigma: 1.0
 
 uncertainty:
   # Centroid uncertainty per coordinate (px):
