@@ -302,12 +302,15 @@ def test_malformed_fcl(old, new, line, message):
     assert message in exc.value.message, str(exc.value)
 
 
-def test_three_inputs_is_an_error_naming_var_input():
-    text = CONSTRUCTS.replace("    rate : REAL;   /* its rate */", "    rate : REAL;\n    extra : REAL;").replace(
-        "DEFUZZIFY u", "FUZZIFY extra\n    TERM a := (0, 1) (1, 0);\n    TERM b := (0, 0) (1, 1);\nEND_FUZZIFY\n\nDEFUZZIFY u")
+def test_five_inputs_is_an_error_naming_var_input():
+    extra = ["x1", "x2", "x3"]
+    text = CONSTRUCTS.replace("    rate : REAL;   /* its rate */",
+                              "    rate : REAL;\n" + "".join(f"    {n} : REAL;\n" for n in extra)).replace(
+        "DEFUZZIFY u", "".join(f"FUZZIFY {n}\n    TERM a := (0, 1) (1, 0);\n    TERM b := (0, 0) (1, 1);\nEND_FUZZIFY\n\n"
+                               for n in extra) + "DEFUZZIFY u")
     with pytest.raises(FuzzygenError) as exc:
         imported(text)
-    assert "3 input(s) (err, rate, extra)" in exc.value.message and "exactly two inputs" in exc.value.message
+    assert "5 input(s) (err, rate, x1, x2, x3)" in exc.value.message and "1 to 4 inputs" in exc.value.message
     assert exc.value.line == 8
 
 

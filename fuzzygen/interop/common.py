@@ -518,7 +518,7 @@ def to_yaml(fs: FuzzySystem, opts: ImportOptions) -> str:
     if tp or td:
         parts = []
         if tp:
-            parts.append(f"points: [{tp[0]}, {tp[1]}]")
+            parts.append(f"points: [{', '.join(str(n) for n in tp)}]")
         if td:
             parts.append(f"dtype: [{', '.join(td)}]")
         if fs.meta.get("table_scheme"):
@@ -562,9 +562,6 @@ def _basename(path: str) -> str:
 def from_controller(system: System, c: Controller) -> FuzzySystem:
     """The intermediate form of one validated controller, with the YAML's lines and labels."""
     where = f"controllers.{c.name}"
-    from ..model import require_two_inputs
-
-    require_two_inputs(c, "export to .fis / .fcl")
 
     def var(v, kind: str) -> FuzzyVar:
         label = f"{where}.{kind}.{v.name}"
@@ -580,7 +577,7 @@ def from_controller(system: System, c: Controller) -> FuzzySystem:
         return FuzzyVar(v.name, v.universe.min, v.universe.max, terms, v.line, label,
                         defuzzify=v.defuzzify, defuzzify_line=v.line, meta=meta)
 
-    order = {c.error.name: 0, c.rate.name: 1}
+    order = {v.name: i for i, v in enumerate(c.inputs)}
     rules = [FuzzyRule([FuzzyClause(a.variable, a.term, a.negated)
                         for a in sorted(r.antecedents, key=lambda a: order[a.variable])],
                        [FuzzyClause(k.variable, k.term) for k in r.consequents],
@@ -602,6 +599,6 @@ def from_controller(system: System, c: Controller) -> FuzzySystem:
     table_rows = next((r.antecedents[0].variable for r in c.rules if r.origin.startswith("rule table")), None)
     if table_rows:
         meta["table_rows"] = table_rows
-    return FuzzySystem(c.name, [var(c.error, "inputs"), var(c.rate, "inputs")],
+    return FuzzySystem(c.name, [var(v, "inputs") for v in c.inputs],
                        [var(o, "outputs") for o in c.outputs], rules, system.source, "fuzzygen YAML",
                        line=c.line, meta=meta)

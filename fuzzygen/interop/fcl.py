@@ -217,11 +217,10 @@ class _Parser:
         fs = FuzzySystem(fname.text, ins, outs, rules, self.name, "IEC 61131-7 FCL", line=fb.line,
                          rules_line=rules_line or end.line, warnings=warnings)
         self._pragmas(fs)
-        if len(ins) != 2:
+        if not 1 <= len(ins) <= 4:
             first = next(iter(inputs.values()), fb)
             raise self.error(f"VAR_INPUT declares {len(ins)} input(s) ({', '.join(inputs) or 'none'}); a "
-                             f"fuzzygen controller is an FPD controller with exactly two inputs, an error "
-                             f"and its rate", first, "VAR_INPUT")
+                             f"fuzzygen controller has 1 to 4 inputs", first, "VAR_INPUT")
         return fs
 
     def _vars(self, into: dict[str, Tok], block: str, inputs: dict, outputs: dict) -> None:
@@ -583,9 +582,9 @@ def _p_list(v, name, line, key):
 
 def _p_points(v, name, line, key):
     parts = _p_list(v, name, line, key)
-    if len(parts) != 2:
-        raise FuzzygenError(f"fuzzygen comment: {key}={v} takes two numbers (along error, along rate)",
-                            file=name, line=line)
+    if not 1 <= len(parts) <= 4:
+        raise FuzzygenError(f"fuzzygen comment: {key}={v} takes one number per input (two: along error, "
+                            f"along rate)", file=name, line=line)
     return [_p_int(x, name, line, key) for x in parts]
 
 
@@ -672,9 +671,9 @@ def _match(pts, lo, hi):
 
 def mf_to_points(t: FuzzyTerm, lo: float, hi: float, file: str) -> list[tuple[float, float]]:
     """The point list of a trimf / trapmf term on [lo, hi] (constant beyond the end points)."""
-    if t.kind == "gaussmf":
-        raise FuzzygenError(f"term '{t.name}' is a gaussmf, which IEC 61131-7 FCL cannot express: FCL "
-                            f"terms are point lists (use trimf or trapmf to export to FCL)",
+    if t.kind not in ("trimf", "trapmf"):
+        raise FuzzygenError(f"term '{t.name}' is a {t.kind}, which IEC 61131-7 FCL cannot express: FCL "
+                            f"terms are point lists (use trimf or trapmf to export to FCL, or export to .fis)",
                             file=file, line=t.line, field=t.label)
     p = t.params
     a, d = p[0], p[-1]
@@ -708,6 +707,11 @@ def _pragma(target: str | None, items: dict) -> str:
 def write(fs: FuzzySystem) -> str:
     """FCL text of a system from :func:`fuzzygen.interop.common.from_controller`."""
     m = fs.meta
+    if m.get("operators"):   # the reader (and this writer) know AND MIN / OR MAX / ACT MIN / ACCU MAX only
+        k, v = next(iter(m["operators"].items()))
+        raise FuzzygenError(f"operator {k}: {v} is not written to FCL (fuzzygen's FCL has AND : MIN, OR : MAX, "
+                            f"ACT : MIN, ACCU : MAX only); export to .fis, which keeps it",
+                            file=fs.file, line=fs.line or None, field=f"controllers.{fs.name}.operators.{k}")
     out = [f"(* Written by fuzzygen {__version__} from {limits.safe_text(fs.file)}, controller '{fs.name}'.",
            "   Universes are normalised: physical value = scale * normalised (the fuzzygen comments",
            "   carry scales, units and the other fields FCL has no place for). *)",
