@@ -103,7 +103,7 @@ controllers:
 """
 
 
-def nd_fcl_text(dims: int) -> str:
+def nd_fcl_text(dims: int, table: str = "") -> str:
     names = ["a", "b", "c", "d"][:dims]
     inputs = "".join(f"      {n}:\n        scale: 1.0\n        universe: {{min: 0.0, max: {k + 1}.0, points: {101 + 20 * k}}}\n"
                      f"        terms:\n          lo: {{mf: trapmf, params: [0.0, 0.0, {0.2 * (k + 1):.1f}, {0.7 * (k + 1):.1f}]}}\n"
@@ -112,7 +112,7 @@ def nd_fcl_text(dims: int) -> str:
     rules = "".join(f"        - {{if: {{{n}: {t}}}, then: {{u: {o}}}}}\n" for n in names
                     for t, o in (("lo", "neg"), ("hi", "pos")))
     rules += "        - {if: {" + ", ".join(f"{n}: lo" for n in names) + "}, then: {u: zero}, weight: 0.5}\n"
-    return ND_FCL.format(inputs=inputs, rules=rules)
+    return ND_FCL.format(inputs=inputs, rules=rules) + (f"    table: {table}\n" if table else "")
 
 
 @pytest.mark.parametrize("dims", [1, 3, 4])
@@ -145,3 +145,47 @@ def test_fcl_export_refuses_what_it_cannot_write(tmp_path):
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
     assert "is a zmf, which IEC 61131-7 FCL cannot express" in proc.stderr
     assert proc.stderr.startswith(f"{y}:")
+
+
+# ------------------------------------------------------------------------------------------
+# report
+# ------------------------------------------------------------------------------------------
+
+def test_report_three_inputs_met(tmp_path):
+    src = tmp_path / "nd3.yaml"
+    src.write_text(nd_fcl_text(3, "{points: [9, 9, 9]}"))
+    proc = run_cli("report", str(src), "-q", "--tolerance-pct", "5")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    conf = next(x for x in lines if x.startswith("mix.u") and "11x11x11" in x)   # 9 points + 2 breakpoints
+    f = conf.split()
+    assert f[2] == "5576" and f[3] == "2842"      # values + axes: 1331*4 + 33*8, 1331*2 + 30*6 bytes
+    c = model.load_system(src).controllers["mix"]
+    from fuzzygen import ndtable
+    g = ndtable.NdGrid.of(c, c.table.points)
+    assert (g.bytes(4), g.bytes(2)) == (5576, 2842)
+    row = [x for x in lines if x.startswith("mix.u")][-1].split()
+    assert row[-1] == "met" and float(row[2]) == 5.0 and float(row[-2]) <= 5.0   # bound % range <= tolerance
+
+
+def test_report_four_inputs_not_met_exits_3(tmp_path):
+    src = tmp_path / "nd4.yaml"
+    src.write_text(nd_fcl_text(4, "{points: [5, 5, 5, 5]}"))
+    proc = run_cli("report", str(src), "-q", "--tolerance-pct", "5", "--budget", "6000", "--dtype", "float32")
+    assert proc.returncode == 3, proc.stderr
+    row = [x for x in proc.stdout.splitlines() if x.startswith("mix.u")][-1].split()
+    assert row[-2:] == ["NOT", "MET"]
+    assert int(row[-5]) <= 6000 and float(row[-3]) > 5.0     # bytes within the budget, bound above 5 % of range
+    assert "tolerance not met within the budget for: mix.u" in proc.stderr
+
+
+def test_report_nd_errors_are_clear(tmp_path):
+    src = tmp_path / "nd3.yaml"
+    src.write_text(nd_fcl_text(3, "{points: [9, 9, 9]}"))
+    proc = run_cli("report", str(src), "-q", "--tolerance-us", "2")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr and proc.stdout == ""
+    assert proc.stderr.startswith(f"{src}:") and "error: controllers.mix.table.tolerance: table.tolerance in us needs " \
+        "outputs that drive thrusters" in proc.stderr
+    proc = run_cli("report", str(src), "-q", "--budget", "100")
+    assert proc.returncode == 1 and proc.stdout == ""
+    assert "error: controllers.mix.table.budget_bytes: budget 100 bytes is below the smallest table" in proc.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 
@@ -68,11 +69,18 @@ def run(args) -> int:
     from ..output import write_files
 
     system = model.load_system(args.controller)
-    for c in system.controllers.values():   # N-D controllers: generate prints their table errors
-        model.require_two_inputs(c, "report")
     if any(t is not None and t <= 0 for t in (args.tolerance, args.tolerance_us, args.tolerance_pct)):
         raise FuzzygenError("the tolerance must be positive")
     dtypes = ("float32", "q15") if args.dtype == "both" else (args.dtype,)
+    nd = [c for c in system.controllers.values() if c.dims != 2]
+    if nd:
+        nd_missed = report_nd(system, nd, args, dtypes)
+        if len(nd) == len(system.controllers):
+            return EXIT_NOT_MET if nd_missed else 0
+        print()
+        system = dataclasses.replace(system, controllers={k: c for k, c in system.controllers.items() if c.dims == 2})
+    else:
+        nd_missed = []
     n_surf = sum(len(c.outputs) for c in system.controllers.values())
     bar = Progress(len(system.controllers) + n_surf * len(dtypes), quiet=args.quiet)
     t0 = time.perf_counter()
@@ -114,8 +122,92 @@ def run(args) -> int:
     if args.emit:
         for name in write_files(meshgen.render(system, sized), args.emit):
             print(f"wrote {name}")
+    missed = nd_missed + missed
     if missed:
         print(f"fuzzygen: tolerance not met within the budget for: {', '.join(missed)} "
               f"(the best figure reached is shown; raise budget_bytes or the tolerance)", file=sys.stderr)
         return EXIT_NOT_MET
     return 0
+
+
+def _nd_tolerance(args, c):
+    """The (kind, value) tolerance of an N-input controller: the command line's, else its YAML's,
+    else DEFAULT_TOLERANCE_PCT % of each output's range."""
+    if args.tolerance is not None:
+        return ("value", args.tolerance)
+    if args.tolerance_pct is not None:
+        return ("percent", args.tolerance_pct)
+    if args.tolerance_us is not None:
+        return ("us", args.tolerance_us)
+    return c.table.tolerance or ("percent", DEFAULT_TOLERANCE_PCT)
+
+
+def report_nd(system, controllers, args, dtypes) -> list[str]:
+    """The rows of the controllers of 1, 3 or 4 inputs (multilinear N-D tables, fuzzygen.ndtable):
+    the configured table (nodes per axis, bytes, check-set max, the bound over the whole input box)
+    and the smallest table meeting the tolerance within the budget. Returns what missed it."""
+    from .. import limits, ndtable, sizing
+
+    specs = []   # the tolerances first: a bad one is an error before the long part
+    for c in controllers:
+        tol = _nd_tolerance(args, c)
+        spec = dataclasses.replace(c.table, tolerance=tol, dtypes=tuple(d for d in c.table.dtypes if d in dtypes)
+                                   or dtypes)
+        cs = dataclasses.replace(c, table=spec)
+        budget = args.budget or c.table.budget_bytes or DEFAULT_BUDGET
+        smallest = ndtable.NdGrid.of(c, (3,) * c.dims).bytes(4 if "float32" in spec.dtypes else 2)
+        if budget < smallest:
+            raise FuzzygenError(f"budget {budget} bytes is below the smallest table of controller '{c.name}' "
+                                f"({smallest} bytes: 3 points per axis and the breakpoints)",
+                                file=c.source or None, line=c.table.line or c.line or None,
+                                field=f"controllers.{c.name}.table.budget_bytes")
+        specs.append((cs, {o.name: sizing.tolerance_of(system, cs, o) for o in c.outputs}, budget))
+    print(f"{system.name}: N-input tables, configured (multilinear, fz_ndtable.h; max on the check set, "
+          f"bound over the whole input box: ndtable.bounds; errors in output units)")
+    head = (f"{'surface':<20} {'nodes':>15} {'bytes f32':>9} {'bytes Q15':>9}  {'f32 max':>9} {'Q15 max':>9}  "
+            f"{'f32 bound':>9} {'Q15 bound':>9}  {'% range':>7}")
+    print(head)
+    print("-" * len(head))
+    sized = []
+    with limits.evaluation_errors(system):
+        for c, (cs, tols, budget) in zip(controllers, specs):
+            grid = ndtable.NdGrid.of(c, c.table.points)
+            reps = ndtable.measure(c, grid)
+            bnd = ndtable.table_bounds(c, grid, dtypes)
+            for r in reps:
+                o = r.output
+                rng = o.universe.max - o.universe.min
+                b32, bq = bnd[o.name]
+                vals = [b.value for b in (b32, bq) if b is not None]
+                print(f"{c.name + '.' + o.name:<20} {'x'.join(map(str, grid.sizes)):>15} "
+                      f"{r.bytes_f32 if 'float32' in dtypes else '-':>9} {r.bytes_q15 if 'q15' in dtypes else '-':>9}  "
+                      f"{r.f32.max if 'float32' in dtypes else float('nan'):9.3g} "
+                      f"{r.q15.max if 'q15' in dtypes else float('nan'):9.3g}  "
+                      f"{b32.value if b32 is not None else float('nan'):9.3g} "
+                      f"{bq.value if bq is not None else float('nan'):9.3g}  {100 * max(vals) / rng:7.3g}")
+            sized.append((cs, tols, budget, ndtable.size_to_tolerance(system, cs, budget=budget)))
+    print()
+    print(f"{system.name}: smallest N-input tables meeting the tolerance within the budget "
+          f"(ndtable.size_to_tolerance; accepted by the bound, the larger of the formats sized)")
+    head = (f"{'surface':<20} {'tolerance':>10} {'% range':>7} {'budget':>7}  {'points':>15} {'nodes':>15} "
+            f"{'bytes':>7}  {'bound':>9} {'% range':>7}  result")
+    print(head)
+    print("-" * len(head))
+    missed = []
+    for cs, tols, budget, z in sized:
+        for o in cs.outputs:
+            rng = o.universe.max - o.universe.min
+            t = tols[o.name]
+            b = z.worst[o.name] * t
+            ok = z.worst[o.name] <= 1.0
+            print(f"{cs.name + '.' + o.name:<20} {t:10.4g} {100 * t / rng:7.3g} {budget:>7}  "
+                  f"{'x'.join(map(str, z.points)):>15} {'x'.join(map(str, z.nodes)):>15} {z.bytes:>7}  "
+                  f"{b:9.3g} {100 * b / rng:7.3g}  {'met' if ok else 'NOT MET'}")
+            if not ok:
+                missed.append(f"{cs.name}.{o.name} (N-D, bound {100 * b / rng:.3g} % of range)")
+    print("points = the uniform-equivalent 2^k+1 per axis; nodes = with every membership-function breakpoint; "
+          "bytes = one output's values and axes")
+    if missed and len(controllers) == len(system.controllers):
+        print(f"fuzzygen: tolerance not met within the budget for: {', '.join(missed)} "
+              f"(the best figure reached is shown; raise budget_bytes or the tolerance)", file=sys.stderr)
+    return missed
