@@ -189,3 +189,38 @@ def test_report_nd_errors_are_clear(tmp_path):
     proc = run_cli("report", str(src), "-q", "--budget", "100")
     assert proc.returncode == 1 and proc.stdout == ""
     assert "error: controllers.mix.table.budget_bytes: budget 100 bytes is below the smallest table" in proc.stderr
+
+
+# ------------------------------------------------------------------------------------------
+# plot
+# ------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("dims", [1, 3, 4])
+def test_plot_n_inputs_writes_its_figures(dims, tmp_path):
+    src = tmp_path / "nd.yaml"
+    src.write_text(nd_fcl_text(dims, "{points: [" + ", ".join(["5"] * dims) + "]}"))
+    at = ["--at", "b=1.5"] if dims > 1 else []
+    proc = run_cli("plot", str(src), "-o", str(tmp_path / "fig"), "--points", "9", *at)
+    assert proc.returncode == 0, proc.stderr
+    for kind in ("mfs", "surfaces"):
+        f = tmp_path / "fig" / f"nd_mix_{kind}.png"
+        assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 5000
+        assert f"wrote {f}" in proc.stdout
+
+
+def test_held_values_default_to_the_middle_and_take_physical_units():
+    from fuzzygen import ndplot
+    c = model.loads_system(nd_fcl_text(3), "nd.yaml").controllers["mix"]
+    assert ndplot.held_values(c, {}) == {"a": 0.5, "b": 1.0, "c": 1.5}
+    assert ndplot.held_values(c, {"b": 0.25})["b"] == 0.25
+
+
+def test_plot_at_errors(tmp_path):
+    src = tmp_path / "nd.yaml"
+    src.write_text(nd_fcl_text(3, "{points: [5, 5, 5]}"))
+    for at, msg in (("b=9", "b=9 is outside the input's range [0, 2]"), ("q=1", "no input 'q'"),
+                    ("b", "expected INPUT=VALUE")):
+        proc = run_cli("plot", str(src), "-o", str(tmp_path / "fig"), "--at", at)
+        assert proc.returncode == 1 and "Traceback" not in proc.stderr and msg in proc.stderr, proc.stderr
+        assert "error: " in proc.stderr
+    assert not (tmp_path / "fig").exists()
