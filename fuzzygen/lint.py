@@ -26,6 +26,8 @@ FZL014  warning   a cell breaking a requested point symmetry out(-e, -de) = -out
 FZL015  warning   a requested point symmetry fails on the surface (scikit-fuzzy)
 FZL016  info      a term with no mirror image (the symmetry check skips its cells)
 FZL017  info      a requested symmetry that holds (max deviation on the surface)
+FZL018  info      a controller of 1, 3 or 4 inputs: the two-input checks (FZL006 / FZL007, the
+                   symmetries) are skipped; FZL001 and FZL005 run over all its inputs
 ======  ========  ===========================================================================
 
 Monotonicity: terms are ordered by the centre of their membership function (trimf peak,
@@ -319,6 +321,83 @@ class _Linter:
                          f"{c.error.name} = {_fmt(ex[ix[0]])}, {c.rate.name} = {_fmt(rx[iy[0]])}): {what}",
                          out.line, out.name)
 
+    # -- N inputs (1, 3, 4) ---------------------------------------------------------------
+    #: term combinations completeness_nd enumerates at most (beyond: not checked, said so)
+    MAX_COMBINATIONS = 100_000
+
+    def completeness_nd(self) -> None:
+        """Every combination of one term per input that no rule concluding on an output covers
+        (crisply: each input fully in its term), reported once per output with a count and an example."""
+        from itertools import product
+
+        c = self.c
+        total = int(np.prod([len(v.terms) for v in c.inputs]))
+        if total > self.MAX_COMBINATIONS:
+            self.add("info", "FZL018", f"rule-base completeness not checked: {total} term combinations "
+                                       f"(more than {self.MAX_COMBINATIONS})", c.line, c.name)
+            return
+        for out in c.outputs:
+            rules = [r for r in c.rules if any(k.variable == out.name for k in r.consequents)]
+            if not rules:
+                continue
+            missing = []
+            for combo in product(*[[t.name for t in v.terms] for v in c.inputs]):
+                assign = {v.name: t for v, t in zip(c.inputs, combo)}
+                if not any(_crisp(r, assign) for r in rules):
+                    missing.append(combo)
+            if missing:
+                ex = ", ".join(f"{v.name} '{t}'" for v, t in zip(c.inputs, missing[0]))
+                self.add("warning", "FZL001",
+                         f"no rule concludes on '{out.name}' for {len(missing)} of {total} combinations of one term "
+                         f"per input (rule base incomplete; e.g. {ex})", c.line, out.name)
+
+    def firing_nd(self) -> None:
+        """Points of the input box (a tensor grid of every input's breakpoints, midpoints and
+        samples, about 10^6 points in all) where no rule concluding on an output fires."""
+        from .reference import membership, universe_array
+
+        c = self.c
+        cap = {1: 1001, 3: 101, 4: 31}.get(c.dims, 31)
+        xs = {v.name: _axis_points(v, cap) for v in c.inputs}
+        axis = {v.name: k for k, v in enumerate(c.inputs)}
+        shape = tuple(xs[v.name].size for v in c.inputs)
+        mu: dict[tuple[str, str], np.ndarray] = {}
+        for v in c.inputs:
+            u = universe_array(v)
+            for t in v.terms:
+                mu[(v.name, t.name)] = np.interp(xs[v.name], u, np.asarray(membership(t.mf, u), dtype=float))
+        for out in c.outputs:
+            fire = np.zeros(shape)
+            n = 0
+            for r in c.rules:
+                if not any(k.variable == out.name for k in r.consequents):
+                    continue
+                n += 1
+                acc = None
+                for a in r.antecedents:   # > 0 exactly where min / prod (max / probor) is > 0
+                    m = mu[(a.variable, a.term)]
+                    if a.negated:
+                        m = 1.0 - m
+                    sh = [1] * c.dims
+                    sh[axis[a.variable]] = m.size
+                    m = np.broadcast_to(m.reshape(sh), shape)
+                    acc = m if acc is None else (np.fmin(acc, m) if r.connective == "and" else np.fmax(acc, m))
+                fire = np.fmax(fire, acc * r.weight)
+            if n == 0:
+                continue
+            dead = fire <= 0.0
+            if dead.any():
+                idx = np.nonzero(dead)
+                first = [int(i[0]) for i in idx]
+                box = ", ".join(f"{v.name} in [{_fmt(xs[v.name][i.min()])}, {_fmt(xs[v.name][i.max()])}]"
+                                for v, i in zip(c.inputs, idx))
+                eg = ", ".join(f"{v.name} = {_fmt(xs[v.name][k])}" for v, k in zip(c.inputs, first))
+                what = ("there is nothing to defuzzify" if out.default is None
+                        else f"the output is its default {_fmt(out.default)} there")
+                self.add("error" if out.default is None else "warning", "FZL005",
+                         f"no rule concluding on '{out.name}' fires at {int(dead.sum())} of {dead.size} points "
+                         f"with {box} (e.g. {eg}): {what}", out.line, out.name)
+
     # -- monotonicity ---------------------------------------------------------------------
     def monotonicity(self) -> None:
         c = self.c
@@ -532,10 +611,6 @@ def lint(system: System, *, controllers: list[str] | None = None,
     """
     names = controllers or list(system.controllers)
     for n in names:
-        if n in system.controllers:
-            from .model import require_two_inputs
-
-            require_two_inputs(system.controllers[n], "lint")
         if n not in system.controllers:
             raise FuzzygenError(f"no controller named '{n}' (controllers: {', '.join(system.controllers)})",
                                 file=system.source)
@@ -559,10 +634,29 @@ def lint(system: System, *, controllers: list[str] | None = None,
 
     anti = [(owner(s.controller, [s.a, s.b], f"--antisymmetric {s.a}=-{s.b}"), s) for s in antisymmetric]
     point = [(owner(s.controller, [s.output], f"--point-symmetric {s.output}"), s) for s in point_symmetric]
+    for cname, opt in [(n, f"--antisymmetric {s.a}=-{s.b}") for n, s in anti] + \
+                      [(n, f"--point-symmetric {s.output}") for n, s in point]:
+        c = system.controllers[cname]
+        if c.dims != 2:
+            raise FuzzygenError(f"{opt}: controller '{cname}' has {c.dims} input(s); the symmetries are "
+                                f"about (-e, -de) of a two-input (error, rate) controller",
+                                file=system.source, line=c.line or None, field=f"controllers.{cname}")
     findings: list[Finding] = []
     for name in names:
         c = system.controllers[name]
         lt = _Linter(c)
+        if c.dims != 2:
+            lt.usage()
+            lt.coverage()
+            lt.completeness_nd()
+            lt.firing_nd()
+            lt.duplicates()
+            lt.add("info", "FZL018", f"controller '{c.name}' has {c.dims} input(s): the rule-table monotonicity "
+                                     f"(FZL006, FZL007) and symmetry checks (FZL012-FZL017) are for two-input "
+                                     f"controllers and are skipped; completeness (FZL001) and firing (FZL005) "
+                                     f"run over {'its input' if c.dims == 1 else f'all {c.dims} inputs'}", c.line, c.name)
+            findings += lt.findings
+            continue
         lt.usage()
         lt.completeness()
         lt.coverage()

@@ -224,3 +224,59 @@ def test_plot_at_errors(tmp_path):
         assert proc.returncode == 1 and "Traceback" not in proc.stderr and msg in proc.stderr, proc.stderr
         assert "error: " in proc.stderr
     assert not (tmp_path / "fig").exists()
+
+
+# ------------------------------------------------------------------------------------------
+# lint
+# ------------------------------------------------------------------------------------------
+
+HOLE_RULES = """        - {if: {a: lo, b: lo, c: lo}, then: {u: neg}}
+        - {if: {a: hi, b: hi, c: hi}, then: {u: pos}}
+"""
+
+
+def hole_text() -> str:
+    """3 inputs, two rules: nothing fires where a is only 'lo' and b only 'hi'; 6 of the 8 term
+    combinations uncovered; output term 'zero' unused."""
+    text = nd_fcl_text(3)
+    head, _, _ = text.partition("      list:\n")
+    return head + "      list:\n" + HOLE_RULES
+
+
+def test_lint_n_inputs_finds_holes_gaps_and_unused_terms(tmp_path):
+    src = tmp_path / "hole.yaml"
+    src.write_text(hole_text())
+    proc = run_cli("lint", str(src))
+    assert proc.returncode == 3 and "Traceback" not in proc.stderr
+    out = proc.stdout
+    c = model.load_system(src).controllers["mix"]
+    fzl005 = next(x for x in out.splitlines() if " FZL005 " in x)
+    assert fzl005.startswith(f"{src}:{c.output('u').line}: error: FZL005 mix: no rule concluding on 'u' fires at ")
+    assert "there is nothing to defuzzify" in fzl005
+    # the example point it names really fires no rule: the evaluator refuses it
+    import re
+    eg = dict(re.findall(r"(\w) = ([-\d.e]+)", fzl005.split("(e.g. ")[1]))
+    from fuzzygen.errors import FuzzygenError
+    with pytest.raises(FuzzygenError, match="no rule fires for output 'u'"):
+        reference.evaluate_fast_at(c, {k: np.array([float(v)]) for k, v in eg.items()})
+    assert "FZL001 mix: no rule concludes on 'u' for 6 of 8 combinations of one term per input" in out
+    assert "warning: FZL010 mix: term 'zero' of output 'u' is in no rule's conclusion" in out
+    assert "info: FZL018 mix: controller 'mix' has 3 input(s)" in out and " FZL006 " not in out
+
+
+@pytest.mark.parametrize("dims", [1, 4])
+def test_lint_n_inputs_complete_rule_base_has_no_errors(dims, tmp_path):
+    src = tmp_path / "nd.yaml"
+    src.write_text(nd_fcl_text(dims))
+    proc = run_cli("lint", str(src))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert ": error: " not in proc.stdout and "FZL018" in proc.stdout
+    assert " FZL005 " not in proc.stdout and " FZL001 " not in proc.stdout
+
+
+def test_lint_symmetry_on_n_inputs_is_a_clear_error(tmp_path):
+    src = tmp_path / "nd.yaml"
+    src.write_text(nd_fcl_text(3))
+    proc = run_cli("lint", str(src), "--point-symmetric", "u")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert proc.stderr.startswith(f"{src}:5: error: controllers.mix: --point-symmetric u: controller 'mix' has 3 input(s)")

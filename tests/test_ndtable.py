@@ -185,11 +185,12 @@ def test_nd_model_errors():
 
 
 @pytest.mark.parametrize("cmd", ["lint", "plot"])
-def test_two_input_commands_refuse_nd_controllers_clearly(cmd, tmp_path):
+def test_lint_and_plot_run_on_nd_controllers(cmd, tmp_path):
+    """(they refused N-input controllers once; tests/test_nd_cli.py checks what they do on them)"""
     args = [cmd, str(HELDOUT / "blender1.yaml")] + (["-o", str(tmp_path)] if cmd == "plot" else [])
     p = run_cli(*args)
-    assert p.returncode == 1 and "Traceback" not in p.stderr
-    assert "has 1 input(s)" in p.stderr and str(HELDOUT / "blender1.yaml") in p.stderr
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    assert ("FZL018" in p.stdout) if cmd == "lint" else (tmp_path / "blender_speed_surfaces.png").exists()
 
 
 def test_generate_writes_nd_tables_that_compile_and_regenerate_identically(tmp_path):
