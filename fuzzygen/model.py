@@ -944,15 +944,6 @@ def _check_role_outputs(node: Node, roles: dict[str, str], controllers: dict[str
                 f"the {role} controller '{cname}' needs {need}; it has {desc}")
 
 
-def require_two_inputs(controller: Controller, what: str) -> None:
-    """Raise a FuzzygenError if ``controller`` does not have the two inputs ``what`` needs."""
-    if controller.dims != 2:
-        raise FuzzygenError(f"controller '{controller.name}' has {controller.dims} input(s); {what} works on "
-                            f"two-input controllers (N-input ones: fuzzygen.ndtable, fz_ndtable.h)",
-                            file=controller.source or None, line=controller.line or None,
-                            field=f"controllers.{controller.name}.inputs")
-
-
 def output_for(controller: Controller, thruster: str) -> Variable:
     """The output of ``controller`` that drives ``thruster``."""
     return next(o for o in controller.outputs if thruster in o.thrusters)
