@@ -46,6 +46,8 @@ AVR_CC := avr-gcc
 # order-2 lookup code keeps the image inside 40 KB (fz_mesh.h)
 AVR_CFLAGS := $(WARN) -Os -mmcu=atmega2560 -DF_CPU=16000000UL -ffunction-sections -fdata-sections \
               $$(grep -q 'build without FZ_MESH_ORDER1_ONLY' $(GEN_DIR)/openrov_tables.c || echo -DFZ_MESH_ORDER1_ONLY)
+# the AVR step specialised to the generated configuration (its input and output scales as immediates)
+AVR_CFLAGS += -DFZ_Q15_AVR_INC='"openrov_q15_avr.inc"'
 AVR_LDFLAGS := -Wl,--gc-sections
 AVR_SRC := firmware/src/fz_mesh_avr.S firmware/src/fz_table_avr.S firmware/src/fz_step_q15_avr.S
 

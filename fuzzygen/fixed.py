@@ -330,6 +330,23 @@ def view(system: System, mirror: bool = True) -> dict:
         sym = f"fz_{prefix}_{f.role}_gap_de"
         rows = [f"{{ {_scale_c(g.map)}, {g.shift}u }}, /* {n} lost */" for n, g in enumerate(f.gap_de, start=1)]
         gaps.append({"symbol": sym if rows else "0", "rows": rows, "role": f.role})
+    avr = []   # <name>_q15_avr.inc: (symbol, value) of the scales fz_step_q15_avr.S takes as immediates
+    for f, key in zip(fv.fpds, ("d", "o", "z")):
+        for name, sc in (("e", f.e), ("de", f.de)):
+            p = sc.pre.bit_length() - 1
+            avr += [(f"fzq_{key}_{name}_{field}", val) for field, val in
+                    (("lo", sc.lo), ("hi", sc.hi), ("pre", sc.pre), ("p", p), ("mul", sc.mul), ("add", sc.add))]
+        avr += [(f"fzq_{key}_k{i}", k) for i, k in enumerate(f.k_tau)]
+        avr.append((f"fzq_{key}_n_out", len(f.surfaces) | (0x80 if f.mirror else 0)))
+    avr.append(("fzq_trim", fv.vertical_trim))
+    for t, pw in enumerate(fv.pwm):
+        avr += [(f"fzq_pwm{t}_{f}", v) for f, v in (
+            ("mod0", pw.modifier[0]), ("mod1", pw.modifier[1]), ("zb0", pw.zero_band[0]), ("zb1", pw.zero_band[1]),
+            ("base0", pw.base[0]), ("base1", pw.base[1]), ("span0", pw.span[0]), ("span1", pw.span[1]),
+            ("neutral", pw.neutral))]
+    ctx["avr"] = avr
+    ctx["avr_surfaces"] = [(f"fzq_{key}_s{i}", sym) for f, key in zip(fv.fpds, ("d", "o", "z"))
+                           for i, sym in enumerate(f.surfaces[:1 if f.mirror else 2])]
     ctx.update({"fpds": fpds, "pwm": pwm, "gaps": gaps, "detect_range": fv.detect_range, "d_ref": fv.d_ref,
                 "psi_ref": fv.psi_ref, "cruise": fv.cruise_thrust, "hold_steps": fv.hold_steps,
                 "vertical_trim": fv.vertical_trim})
@@ -342,9 +359,11 @@ def render(system: System, env, base: dict, mirror: bool = True) -> dict[str, st
     ctx = dict(base)
     ctx.update(view(system, mirror))
     files = {}
-    for name, template in ((f"{prefix}_q15.h", "q15.h.j2"), (f"{prefix}_q15.c", "q15.c.j2")):
+    for name, template in ((f"{prefix}_q15.h", "q15.h.j2"), (f"{prefix}_q15.c", "q15.c.j2"),
+                           (f"{prefix}_q15_avr.inc", "q15_avr.inc.j2")):
         ctx["file"] = name
-        files[name] = env.get_template(template).render(q15_header=f"{prefix}_q15.h", **ctx)
+        files[name] = env.get_template(template).render(q15_header=f"{prefix}_q15.h",
+                                                        avr_inc=f"{prefix}_q15_avr.inc", **ctx)
     return files
 
 

@@ -98,7 +98,8 @@ typedef enum {
 /** Return codes: 0 is success, negative values are errors. */
 typedef enum {
     FZ_OK = 0,
-    FZ_ERR_NULL = -1 /**< a required pointer was NULL; outputs are not written */
+    FZ_ERR_NULL = -1,  /**< a required pointer was NULL; outputs are not written */
+    FZ_ERR_CONFIG = -2 /**< fz_step_q15 specialised to one configuration (FZ_Q15_AVR_INC) got another; outputs are not written */
 } fz_status_t;
 
 /** One FPD controller: two inputs (e, de), up to FZ_FPD_MAX_OUT surfaces. */

@@ -21,6 +21,15 @@
 #include "fz_avr_lookup.h"
 #include "fz_step_q15.h"
 
+/* FZ_Q15_AVR_INC (a -D flag, or the Arduino library's fz_options.h): the generated include
+ * <name>_q15_avr.inc of the one configuration the step is specialised to (fuzzygen.fixed): its
+ * input scales (FZ_SCALEI) and output scales (FZ_OUT_SCALEI) become immediate operands instead
+ * of loads from cfg. fz_step_q15 then refuses any other cfg (FZ_ERR_CONFIG, outputs not written);
+ * the generated <name>_q15.c checks at compile time that its values are the include's. */
+#if defined(FZ_Q15_AVR_INC)
+#include FZ_Q15_AVR_INC
+#endif
+
 /* FZ_MARK n: under FZT_PROFILE (the golden-vector firmware of benchmarks/avr_step_profile.py
  * only) Timer1 into fzt_prof[n], 12 cycles, no register or flag changed; else nothing */
 .macro FZ_MARK n
@@ -135,6 +144,100 @@ fz_q15_scale:
     FZ_SCALE 0
     ret
 .size fz_q15_scale, .-fz_q15_scale
+
+/*
+ * FZ_SCALEI s (under FZ_Q15_AVR_INC): FZ_SCALE of the scale whose fields are the assembler
+ * symbols s_lo, s_hi, s_p (pre = 2^p), s_mul, s_add of the generated include: the same
+ * arithmetic and registers as FZ_SCALE (v r21:r18 -> q r25:r24; r18..r26, r0 clobbered, r1
+ * cleared), the clamps compared with immediates (a clamp at the int16 end not tested), w * pre
+ * as p shifts, the constants by ldi. Cycles (counted): 74 - 20 + 2 max(p - 8, 0)... for the
+ * shipped scales 47-52 with v within [lo, hi] (the range checks 14, w * pre 1-6, the constants
+ * 6, the products 23, the sum 4), 12-24 outside.
+ */
+.macro FZ_SCALEI s
+.if (1 << \s\()_p) != \s\()_pre
+.error "FZ_SCALEI: pre is not 2^p"
+.endif
+    mov  r26, r19              /* v within int16? */
+    lsl  r26
+    sbc  r26, r26
+    cp   r20, r26
+    cpc  r21, r26
+    breq 3f
+    tst  r21                   /* no: -32768 for v < 0, else 32767 */
+    brmi .Lfz_scalei_lo\@
+    rjmp .Lfz_scalei_hi\@
+3:
+.if \s\()_lo > -32768
+    cpi  r18, lo8(\s\()_lo)    /* v < lo: -32768 */
+    ldi  r24, hi8(\s\()_lo)
+    cpc  r19, r24
+    brlt .Lfz_scalei_lo\@
+.endif
+.if \s\()_hi < 32767
+    cpi  r18, lo8(\s\()_hi + 1) /* hi < v: 32767 */
+    ldi  r24, hi8(\s\()_hi + 1)
+    cpc  r19, r24
+    brge .Lfz_scalei_hi\@
+.endif
+.if \s\()_p >= 8               /* w = v * 2^p, low 16 bits */
+    mov  r19, r18
+    clr  r18
+.rept \s\()_p - 8
+    lsl  r19
+.endr
+.else
+.rept \s\()_p
+    lsl  r18
+    rol  r19
+.endr
+.endif
+    ldi  r20, lo8(\s\()_mul)
+    ldi  r21, hi8(\s\()_mul)
+    ldi  r22, lo8(\s\()_add)   /* acc = add */
+    ldi  r23, hi8(\s\()_add)
+    ldi  r24, hlo8(\s\()_add)
+    ldi  r25, hhi8(\s\()_add)
+    clr  r26
+    mul  r18, r20
+    add  r22, r0
+    adc  r23, r1
+    adc  r24, r26
+    adc  r25, r26
+    mul  r18, r21
+    add  r23, r0
+    adc  r24, r1
+    adc  r25, r26
+    mulsu r19, r20
+    sbc  r25, r26
+    add  r23, r0
+    adc  r24, r1
+    adc  r25, r26
+    mulsu r19, r21
+    add  r24, r0
+    adc  r25, r1
+    clr  r1
+    add  r24, r18              /* q = w + hi16(acc) */
+    adc  r25, r19
+    brvc 2f
+    brmi .Lfz_scalei_hi\@
+.Lfz_scalei_lo\@:
+    ldi  r24, 0x00
+    ldi  r25, 0x80
+    rjmp 2f
+.Lfz_scalei_hi\@:
+    ldi  r24, 0xFF
+    ldi  r25, 0x7F
+2:
+.endm
+/* FZ_SCALE_AT off, s: FZ_SCALEI s under FZ_Q15_AVR_INC, else FZ_SCALE off (the fields at Z + off) */
+.macro FZ_SCALE_AT off, s
+#if defined(FZ_Q15_AVR_INC)
+    FZ_SCALEI \s
+#else
+    FZ_SCALE \off
+#endif
+.endm
 /* FZ_AXES gapoff: the table inputs of one FPD step: c in Z (kept), s in X, e r21:r18
  * (kept in r5:r2), r7:r6 (kept) 0 or, after n lost periods, 0x8000 | 13 (n - 1): then de goes
  * through the map gap_de[k][n - 1], k's pointer at cfg + gapoff with cfg the step's r11:r10;
@@ -143,7 +246,7 @@ fz_q15_scale:
  * FZ_SCALE (187 with both inputs within their clamps) with a previous e and no gap, 36 + two
  * FZ_SCALE for gapoff -1 (+ 9 when de saturates); after a dropout with a rate map + 20, + 7 per shift of it (the
  * shipped maps shift by 0 or 1); without a previous e (de = 0) 35 + two FZ_SCALE */
-.macro FZ_AXES gapoff
+.macro FZ_AXES gapoff, k
     movw r2, r18               /* e, kept for qx */
     movw r4, r20
     ld   r22, X+               /* prev_e */
@@ -210,11 +313,11 @@ fz_q15_scale:
     clr  r19
     movw r20, r18
 .endif
-5:  FZ_SCALE 12                /* qy */
+5:  FZ_SCALE_AT 12, \k\()_de     /* qy */
 65: movw r16, r24
     movw r18, r2               /* e */
     movw r20, r4
-    FZ_SCALE 0                 /* qx */
+    FZ_SCALE_AT 0, \k\()_e       /* qx */
     movw r22, r24
     movw r24, r16
 .endm
@@ -264,6 +367,19 @@ fz_q15_scale:
     ror  r24
 41:
 .endm
+/* FZ_OUT_SCALEI k (under FZ_Q15_AVR_INC): FZ_OUT_SCALE of the constant k: nothing for k = 2^14,
+ * v >> 1 for k = 2^13 (2 cycles), else k by ldi and FZ_OUT_SCALE */
+.macro FZ_OUT_SCALEI k
+.if \k == 16384
+.elseif \k == 8192
+    asr  r25
+    ror  r24
+.else
+    ldi  r18, lo8(\k)
+    ldi  r19, hi8(\k)
+    FZ_OUT_SCALE
+.endif
+.endm
 /* FZ_FPD1 gapoff (the lookup, before the output scale, in r25:r24) / FZ_FPD2 gapoff (the two
  * lookups before the output scales, RM in r5:r4, LM in r25:r24; LM = -RM, saturated, with
  * FZ_FPD_Q15_MIRROR): fz_fpd_q15_step1 / _step2 of fz_step_q15.c, expanded in the step with
@@ -274,9 +390,20 @@ fz_q15_scale:
  * r2..r17, r28, r29). Cycles (counted, under FZ_Q15_MESH_ONLY): FZ_FPD1 FZ_AXES + 20 + the mesh
  * lookup (its ret included); FZ_FPD2 mirrored FZ_AXES + 26 + the mesh lookup, two tables
  * FZ_AXES + about 48 + two lookups */
-.macro FZ_FPD1 gapoff=-1, mark=0
-    FZ_AXES \gapoff
+.macro FZ_FPD1 gapoff, mark, k
+    FZ_AXES \gapoff, \k
     FZ_MARK \mark
+#if defined(FZ_Q15_AVR_INC)
+.if (\k\()_n_out & 0x7F) == 0
+    clr  r24                   /* no output */
+    clr  r25
+.else
+    movw r20, r24
+    ldi  r24, lo8(\k\()_s0)  /* surface[0] */
+    ldi  r25, hi8(\k\()_s0)
+    FZ_LOOKUP1_NS
+.endif
+#else
     ldd  r18, Z+24             /* n_out, without FZ_FPD_Q15_MIRROR */
     andi r18, 0x7F
     brne 71f
@@ -288,10 +415,27 @@ fz_q15_scale:
     ldd  r25, Z+30
     FZ_LOOKUP1_NS
 72:
+#endif
 .endm
-.macro FZ_FPD2 gapoff
-    FZ_AXES \gapoff
+.macro FZ_FPD2 gapoff, k
+    FZ_AXES \gapoff, \k
     FZ_MARK 5
+#if defined(FZ_Q15_AVR_INC)
+.if \k\()_n_out >= 0x82        /* mirrored (the baked n_out): RM's lookup, LM = -RM */
+    movw r20, r24              /* y */
+    ldi  r24, lo8(\k\()_s0)  /* surface[0] */
+    ldi  r25, hi8(\k\()_s0)
+    FZ_LOOKUP1_NS
+    movw r4, r24
+    com  r25                   /* -RM, 32767 for -32768 */
+    neg  r24
+    sbci r25, 0xFF
+    brvc 74f
+    ldi  r24, 0xFF
+    ldi  r25, 0x7F
+    rjmp 74f
+.endif
+#endif
     ldd  r18, Z+24             /* n_out */
     cpi  r18, 0x82             /* FZ_FPD_Q15_MIRROR with two outputs (n_out >= 0x82): RM's lookup, */
 #if defined(FZ_Q15_MESH_ONLY)
@@ -457,14 +601,23 @@ fz_q15_scale:
 /* FZ_COMMAND_Q28 o: m = |t| * modifier[t > 0 ? 0 : 1], t in r22:r20 -> r25:r22, |t| saturated
  * to 65535 (t = 0 gives 0 with either modifier); Z = the entry; r18..r21, r26, r0 clobbered.
  * Cycles (counted): 26 for t >= 0, 33 for t < 0 */
-.macro FZ_COMMAND_Q28 o
+/* FZ_LDK reg, off, val: reg = val (ldi, 1 cycle) under FZ_Q15_AVR_INC, else the byte at Z + off
+ * (ldd, 2 cycles): the PWM stage's constants of cfg->pwm */
+.macro FZ_LDK reg, off, val
+#if defined(FZ_Q15_AVR_INC)
+    ldi  \reg, \val
+#else
+    ldd  \reg, Z+\off
+#endif
+.endm
+.macro FZ_COMMAND_Q28 o, t
     tst  r22
     brmi 2f
-    ldd  r18, Z+\o             /* t >= 0: modifier[0] (t = 0 gives 0 with it too) */
-    ldd  r19, Z+\o+1
+    FZ_LDK r18, \o+0, lo8(fzq_pwm\t\()_mod0)             /* t >= 0: modifier[0] (t = 0 gives 0 with it too) */
+    FZ_LDK r19, \o+1, hi8(fzq_pwm\t\()_mod0)
     rjmp 1f
-2:  ldd  r18, Z+\o+2           /* t < 0: modifier[1] */
-    ldd  r19, Z+\o+3
+2:  FZ_LDK r18, \o+2, lo8(fzq_pwm\t\()_mod1) /* t < 0: modifier[1] */
+    FZ_LDK r19, \o+3, hi8(fzq_pwm\t\()_mod1)
     com  r22                   /* -t, 24 bits */
     com  r21
     neg  r20
@@ -521,40 +674,40 @@ fz_q15_scale:
     FZ_MUL_UU
 .endif
 .endm
-.macro FZ_PULSE o, one=0
+.macro FZ_PULSE o, one, t
     brts 33f
-    ldd  r24, Z+\o+6           /* reverse: zero_band[1] */
-    ldd  r25, Z+\o+7
+    FZ_LDK r24, \o+6, lo8(fzq_pwm\t\()_zb1)           /* reverse: zero_band[1] */
+    FZ_LDK r25, \o+7, hi8(fzq_pwm\t\()_zb1)
     cp   r18, r24
     cpc  r19, r25
     brlo 35f
-    ldd  r20, Z+\o+18          /* span[1] */
-    ldd  r21, Z+\o+19
+    FZ_LDK r20, \o+18, lo8(fzq_pwm\t\()_span1)          /* span[1] */
+    FZ_LDK r21, \o+19, hi8(fzq_pwm\t\()_span1)
     FZ_SPAN_PRODUCT \one
-    ldd  r18, Z+\o+12          /* base[1] - r * span[1] */
-    ldd  r19, Z+\o+13
-    ldd  r20, Z+\o+14
-    ldd  r21, Z+\o+15
+    FZ_LDK r18, \o+12, lo8(fzq_pwm\t\()_base1)          /* base[1] - r * span[1] */
+    FZ_LDK r19, \o+13, hi8(fzq_pwm\t\()_base1)
+    FZ_LDK r20, \o+14, hlo8(fzq_pwm\t\()_base1)
+    FZ_LDK r21, \o+15, hhi8(fzq_pwm\t\()_base1)
     sub  r18, r22
     sbc  r19, r23
     sbc  r20, r24
     sbc  r21, r25
     rjmp 36f
-35: ldd  r20, Z+\o+22          /* neutral: only bytes 2, 3 matter for the rounding */
-    ldd  r21, Z+\o+23
+35: FZ_LDK r20, \o+22, hlo8(fzq_pwm\t\()_neutral) /* neutral: only bytes 2, 3 matter for the rounding */
+    FZ_LDK r21, \o+23, hhi8(fzq_pwm\t\()_neutral)
     rjmp 36f
-33: ldd  r24, Z+\o+4           /* forward: zero_band[0] */
-    ldd  r25, Z+\o+5
+33: FZ_LDK r24, \o+4, lo8(fzq_pwm\t\()_zb0) /* forward: zero_band[0] */
+    FZ_LDK r25, \o+5, hi8(fzq_pwm\t\()_zb0)
     cp   r18, r24
     cpc  r19, r25
     brlo 35b
-    ldd  r20, Z+\o+16          /* span[0] */
-    ldd  r21, Z+\o+17
+    FZ_LDK r20, \o+16, lo8(fzq_pwm\t\()_span0)          /* span[0] */
+    FZ_LDK r21, \o+17, hi8(fzq_pwm\t\()_span0)
     FZ_SPAN_PRODUCT \one
-    ldd  r18, Z+\o+8           /* + base[0] */
-    ldd  r19, Z+\o+9
-    ldd  r20, Z+\o+10
-    ldd  r21, Z+\o+11
+    FZ_LDK r18, \o+8, lo8(fzq_pwm\t\()_base0)           /* + base[0] */
+    FZ_LDK r19, \o+9, hi8(fzq_pwm\t\()_base0)
+    FZ_LDK r20, \o+10, hlo8(fzq_pwm\t\()_base0)
+    FZ_LDK r21, \o+11, hhi8(fzq_pwm\t\()_base0)
     add  r18, r22
     adc  r19, r23
     adc  r20, r24
@@ -578,12 +731,12 @@ fz_q15_scale:
     std  Y+9, r25
     movw r6, r24
     bst  r10, 4
-    FZ_PULSE 0, \one_r         /* pulse right */
+    FZ_PULSE 0, \one_r, 0      /* pulse right */
     std  Y+0, r20
     std  Y+1, r21
     movw r18, r6
     bst  r11, 4
-    FZ_PULSE 24, \one_l        /* pulse left */
+    FZ_PULSE 24, \one_l, 1     /* pulse left */
     std  Y+2, r20
     std  Y+3, r21
 .endm
@@ -617,12 +770,12 @@ fz_q15_scale:
     cp   r1, r16
     cpc  r1, r17
     in   r12, __SREG__
-    FZ_COMMAND_Q28 24          /* left (Z + 24) */
+    FZ_COMMAND_Q28 24, 1       /* left (Z + 24) */
     movw r6, r22               /* m_l */
     movw r8, r24
     movw r20, r2
     mov  r22, r4
-    FZ_COMMAND_Q28 0           /* right: m_r in r25:r22 */
+    FZ_COMMAND_Q28 0, 0        /* right: m_r in r25:r22 */
     cpi  r22, 1                /* either above 2^28: desaturate */
     cpc  r23, r1
     cpc  r24, r1
@@ -675,11 +828,11 @@ fz_q15_scale:
     movw r20, r16              /* FZ_COMMAND_Q28 on 16 bits: |T_z| needs no saturation */
     tst  r21
     brmi 2f
-    ldd  r18, Z+0              /* T_z >= 0: modifier[0] */
-    ldd  r19, Z+1
+    FZ_LDK r18, 0, lo8(fzq_pwm2_mod0) /* T_z >= 0: modifier[0] */
+    FZ_LDK r19, 1, hi8(fzq_pwm2_mod0)
     rjmp 1f
-2:  ldd  r18, Z+2              /* T_z < 0: modifier[1], |T_z| as uint16 (32768 for -32768) */
-    ldd  r19, Z+3
+2:  FZ_LDK r18, 2, lo8(fzq_pwm2_mod1) /* T_z < 0: modifier[1], |T_z| as uint16 (32768 for -32768) */
+    FZ_LDK r19, 3, hi8(fzq_pwm2_mod1)
     com  r21
     neg  r20
     sbci r21, 0xFF
@@ -689,7 +842,7 @@ fz_q15_scale:
     std  Y+10, r24
     std  Y+11, r25
     bst  r12, 4
-    FZ_PULSE 0
+    FZ_PULSE 0, 0, 2
     std  Y+4, r20
     std  Y+5, r21
 .endm
@@ -806,8 +959,10 @@ fz_q15_scale:
 .type fz_step_q15, @function
 fz_step_q15:
     FZ_MARK 0
-    sbiw r24, 0                /* NULL checks */
+#if !defined(FZ_Q15_AVR_INC)
+    sbiw r24, 0                /* NULL checks (cfg's: with FZ_Q15_AVR_INC at 95, as != the baked one) */
     breq 90f
+#endif
     cp   r22, r1
     cpc  r23, r1
     breq 90f
@@ -820,9 +975,23 @@ fz_step_q15:
 90: ldi  r24, 0xFF             /* FZ_ERR_NULL */
     ldi  r25, 0xFF
     ret
+#if defined(FZ_Q15_AVR_INC)
+95: sbiw r24, 0                /* not the baked cfg: FZ_ERR_NULL for NULL, else FZ_ERR_CONFIG */
+    breq 90b
+    ldi  r24, 0xFE
+    ldi  r25, 0xFF
+    ret
+#endif
 23: FZ_FAR_JMP 20f             /* in reach of the branches below */
 33: FZ_FAR_JMP 30f
-91: push r2
+91:
+#if defined(FZ_Q15_AVR_INC)
+    cpi  r24, lo8(FZ_Q15_AVR_CFG) /* the step is specialised to this cfg: refuse any other */
+    ldi  r26, hi8(FZ_Q15_AVR_CFG)
+    cpc  r25, r26
+    brne 95b
+#endif
+    push r2
     push r3
     push r4
     push r5
@@ -902,13 +1071,17 @@ fz_step_q15:
 44: FZ_MARK 1
     movw r30, r10              /* &cfg->distance, &s->distance (HOLD joins here) */
     movw r26, r28
-    FZ_FPD1 189, 2             /* gap_de[0] at cfg + 189 */
+    FZ_FPD1 189, 2, fzq_d      /* gap_de[0] at cfg + 189 */
     movw r28, r8
     FZ_MARK 3
+#if defined(FZ_Q15_AVR_INC)
+    FZ_OUT_SCALEI fzq_d_k0
+#else
     movw r30, r10
     ldd  r18, Z+25             /* k_tau[0] */
     ldd  r19, Z+26
     FZ_OUT_SCALE
+#endif
     movw r30, r14
     ldd  r18, Y+27             /* HOLD: reverse only, no orientation step */
     cpi  r18, 2
@@ -924,21 +1097,29 @@ fz_step_q15:
     movw r26, r28
     add  r26, r22
     adc  r27, r1
-    FZ_FPD2 191                /* gap_de[1] at cfg + 191 */
+    FZ_FPD2 191, fzq_o         /* gap_de[1] at cfg + 191 */
     movw r28, r8
     FZ_MARK 6
+#if defined(FZ_Q15_AVR_INC)
+    FZ_OUT_SCALEI fzq_o_k1     /* the output scales: LM (r25:r24) */
+#else
     movw r30, r10              /* the output scales: LM (r25:r24) */
     ldd  r18, Z+60             /* orientation.k_tau[1] */
     ldd  r19, Z+61
     FZ_OUT_SCALE
+#endif
     movw r30, r14
     std  Z+16, r24             /* t_n2_lm */
     std  Z+17, r25
     movw r24, r4               /* RM */
+#if defined(FZ_Q15_AVR_INC)
+    FZ_OUT_SCALEI fzq_o_k0
+#else
     movw r30, r10
     ldd  r18, Z+58             /* orientation.k_tau[0] */
     ldd  r19, Z+59
     FZ_OUT_SCALE
+#endif
     movw r30, r14
     std  Z+14, r24             /* t_n2_rm */
     std  Z+15, r25
@@ -966,9 +1147,14 @@ fz_step_q15:
     sbci r31, hi8(-66)
     movw r26, r28
     adiw r26, 10
-    FZ_FPD1 -1, 9
+    FZ_FPD1 -1, 9, fzq_z
     movw r28, r8
     FZ_MARK 10
+#if defined(FZ_Q15_AVR_INC)
+    FZ_OUT_SCALEI fzq_z_k0
+    ldi  r18, lo8(fzq_trim)    /* T_z += vertical_trim, saturated to int16 */
+    ldi  r19, hi8(fzq_trim)
+#else
     movw r30, r10
     subi r30, lo8(-91)         /* cfg->depth.k_tau[0] */
     sbci r31, hi8(-91)
@@ -980,6 +1166,7 @@ fz_step_q15:
     sbci r31, hi8(-187)
     ld   r18, Z
     ldd  r19, Z+1
+#endif
     add  r24, r18
     adc  r25, r19
     brvc 57f

@@ -164,6 +164,9 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
     flags = [*WARN, "-Os", *t.arch, f"-DFZ_TABLE_FORMAT={cbind.FORMATS[t.fmt]}", "-ffunction-sections",
              "-fdata-sections", *(mesh_only_flags(gen) if t.fmt == "q15" else ()),
              *(order1_flags(gen) if t.kind == "avr" else ()), *extra_flags]
+    avr_inc = gen.with_name(f"{prefix}_q15_avr.inc")
+    if t.kind == "avr" and t.has_fixed and avr_inc.is_file():   # the step specialised to its configuration
+        flags.append(f'-DFZ_Q15_AVR_INC="{avr_inc.name}"')
     if t.kind == "avr":
         if data_header is None:
             raise ValueError("the AVR image needs its fzt_data.h")
@@ -181,7 +184,7 @@ def build(target: str, generated_c: str | Path, *, data_header: Path | None = No
     for part in [t.cc, *flags, *ldflags, *map(str, src), tag]:
         h.update(part.encode())
     for p in src + sorted((fw / "include").glob("*.h")) + sorted((fw / "targets" / "common").glob("*.h")) + \
-            [gen.with_name(f"{prefix}_tables.h"), gen.with_name(f"{prefix}_q15.h")] + \
+            [gen.with_name(f"{prefix}_tables.h"), gen.with_name(f"{prefix}_q15.h"), avr_inc] + \
             ([Path(data_header)] if data_header else []):
         if p.exists():
             h.update(p.read_bytes())
