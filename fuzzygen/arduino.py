@@ -109,13 +109,15 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
         raise FuzzygenError(f"{header} was generated from another version of {system.basename} "
                             f"(SHA-256 {m.group(1).decode()[:12]}..., the file is {system.sha256[:12]}...): "
                             f"regenerate with fuzzygen generate", file=str(generated / header))
-    q15_header, q15_c = f"{prefix}_q15.h", f"{prefix}_q15.c"
+    q15_header, q15_c, avr_inc = f"{prefix}_q15.h", f"{prefix}_q15.c", f"{prefix}_q15_avr.inc"
     files: dict[str, bytes] = {f"src/{header}": gen_h, f"src/{tables_c}": _read(generated / tables_c),
                                f"src/{q15_header}": _read(generated / q15_header),
                                f"src/{q15_c}": _read(generated / q15_c)}
+    if (generated / avr_inc).is_file():   # the AVR step specialised to this configuration (fz_options.h)
+        files[f"src/{avr_inc}"] = _read(generated / avr_inc)
     man = verify_set(generated, f"{prefix}.json")
     if man is not None:   # a sealed set: the copied files must be the ones its manifest lists
-        for rel in (header, tables_c, q15_header, q15_c):
+        for rel in (header, tables_c, q15_header, q15_c) + ((avr_inc,) if f"src/{avr_inc}" in files else ()):
             if man["files"].get(rel) != sha256(files[f"src/{rel}"]):
                 raise FuzzygenError(f"{rel} does not match the manifest {prefix}.json (an interrupted or "
                                     f"edited set): regenerate with fuzzygen generate", file=str(generated / rel))
@@ -126,7 +128,8 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
         for p in sorted((firmware / sub).glob(pattern)):
             if p.is_file():
                 files[f"src/{p.name}"] = _read(p)
-    files["src/fz_options.h"] = options_header(files[f"src/{tables_c}"].decode("utf-8", "replace"))
+    files["src/fz_options.h"] = options_header(files[f"src/{tables_c}"].decode("utf-8", "replace"),
+                                               avr_inc if f"src/{avr_inc}" in files else None)
     if any(k.lower() == f"src/{name}.h".lower() for k in files):
         raise FuzzygenError(f"library name '{name}' would replace the library's own {name}.h: choose another")
     if not any(k.startswith("src/fz_step") for k in files):
@@ -151,10 +154,11 @@ def library_files(system: model.System, generated: Path, firmware: Path, name: s
     return files
 
 
-def options_header(tables_c: str) -> bytes:
+def options_header(tables_c: str, avr_inc: str | None = None) -> bytes:
     """The library's fz_options.h (firmware/include/fz_options.h): the build options its generated
     tables allow (FZ_Q15_MESH_ONLY, FZ_MESH_FAST_ONLY, decided as make firmware does), so every
-    build of the library leaves out the code they do not need, without -D flags."""
+    build of the library leaves out the code they do not need, without -D flags; with ``avr_inc``
+    also FZ_Q15_AVR_INC, the AVR step specialised to the generated configuration (as make firmware)."""
     from .targets.build import table_options
 
     lines = ["/* fz_options.h of this library, written by fuzzygen from its generated tables (see the",
@@ -162,6 +166,8 @@ def options_header(tables_c: str) -> bytes:
              "#ifndef FZ_OPTIONS_H", "#define FZ_OPTIONS_H", ""]
     for d in table_options(tables_c):
         lines += [f"#ifndef {d}", f"#define {d} 1", "#endif"]
+    if avr_inc:
+        lines += ["#ifndef FZ_Q15_AVR_INC", f'#define FZ_Q15_AVR_INC "{avr_inc}"', "#endif"]
     lines += ["", "#endif /* FZ_OPTIONS_H */", ""]
     return "\n".join(lines).encode()
 

@@ -77,18 +77,60 @@ def test_portable_c_on_avr_matches_too(g):
 
 
 def _variant(g, tmp_path, q15_edit=None, tables_edit=None):
-    """A copy of the generated files with one edit of the configuration or of the table headers."""
+    """A copy of the generated files with one edit of the configuration or of the table headers,
+    without <name>_q15_avr.inc: the AVR step then reads the configuration from cfg (its general
+    paths, which the specialised step of the shipped configuration does not take)."""
     import shutil
     from pathlib import Path
 
     src = Path(g.generated_c).parent
     for f in src.glob(f"{g.prefix}_*"):
-        shutil.copy(f, tmp_path / f.name)
+        if not f.name.endswith("_q15_avr.inc"):
+            shutil.copy(f, tmp_path / f.name)
     for name, edit in ((f"{g.prefix}_q15.c", q15_edit), (f"{g.prefix}_tables.c", tables_edit)):
         if edit:
             p = tmp_path / name
             p.write_text(edit(p.read_text()))
     return tmp_path / Path(g.generated_c).name
+
+
+def test_specialised_step_refuses_another_configuration(g, tmp_path):
+    """The shipped build specialises the AVR step to the generated configuration
+    (<name>_q15_avr.inc, FZ_Q15_AVR_INC): given a copy of it at another address the step returns
+    FZ_ERR_CONFIG and writes no output; without the include the same copy steps as the original."""
+    words = [v.words() for v in g.vectors[:40]]
+    spec = avr.run(g.generated_c, words, g.probes, g.surfaces, work=tmp_path / "spec",
+                   extra_flags=("-DFZT_OTHER_CFG",))
+    assert spec.status == [0xFFFFFFFE] * len(words)   # FZ_ERR_CONFIG (-2) | fz_step's FZ_OK
+    assert all(r[:11] == [0] * 11 for r in spec.results)   # fzt_output_q15 never written (static, zero)
+    (tmp_path / "general").mkdir()
+    gen = _variant(g, tmp_path / "general")
+    plain = avr.run(gen, words, g.probes, g.surfaces, work=tmp_path / "plain", extra_flags=("-DFZT_OTHER_CFG",))
+    assert plain.status == [0] * len(words)
+    assert not vectors.diff(g.expected_q15[:len(words)], plain.results)
+
+
+def test_a_stale_avr_include_does_not_build(g, tmp_path):
+    """<name>_q15.c checks at compile time that the include the step is specialised with holds its
+    values: an include of another configuration (here one clamp changed) stops the build."""
+    import shutil
+    from pathlib import Path
+
+    from fuzzygen.errors import FuzzygenError
+    from fuzzygen.targets import build
+
+    for f in Path(g.generated_c).parent.glob(f"{g.prefix}_*"):
+        shutil.copy(f, tmp_path / f.name)
+    inc = tmp_path / f"{g.prefix}_q15_avr.inc"
+    text = inc.read_text()
+    assert text.count("fzq_d_e_lo, -2400") == 1 and text.count("fzq_d_e_lo (-2400L)") == 1
+    inc.write_text(text.replace("fzq_d_e_lo, -2400", "fzq_d_e_lo, -2399").replace("fzq_d_e_lo (-2400L)",
+                                                                                 "fzq_d_e_lo (-2399L)"))
+    header = tmp_path / "data" / "fzt_data.h"
+    header.parent.mkdir()
+    build.write_avr_data(header, g.prefix, [v.words() for v in g.vectors[:2]], g.probes, g.surfaces)
+    with pytest.raises(FuzzygenError, match="avr_inc_check"):
+        build.build("atmega2560", tmp_path / Path(g.generated_c).name, data_header=header, out_root=tmp_path / "img")
 
 
 def _orientation_outputs(n, mirror=False):

@@ -433,8 +433,7 @@ fz_q15_scale:
     brvc 74f
     ldi  r24, 0xFF
     ldi  r25, 0x7F
-    rjmp 74f
-.endif
+.else
 #endif
     ldd  r18, Z+24             /* n_out */
     cpi  r18, 0x82             /* FZ_FPD_Q15_MIRROR with two outputs (n_out >= 0x82): RM's lookup, */
@@ -485,6 +484,9 @@ fz_q15_scale:
     movw r4, r24
 75: clr  r24
     clr  r25
+#if defined(FZ_Q15_AVR_INC)
+.endif
+#endif
 74:
 .endm
 .text

@@ -73,6 +73,15 @@ static uint32_t fzt_timer_stop(void)
     return ((uint32_t)hi << 16) | lo;
 }
 
+#if defined(FZT_OTHER_CFG)
+/* tests/test_targets_avr.py: the step gets a copy of the configuration at another address (the
+ * step specialised to the generated one, FZ_Q15_AVR_INC, must refuse it: FZ_ERR_CONFIG) */
+static fz_vehicle_q15_t fzt_other_cfg;
+#define FZT_STEP_CFG (&fzt_other_cfg)
+#else
+#define FZT_STEP_CFG (&FZT_VEHICLE_Q15)
+#endif
+
 int main(void)
 {
     uint16_t k;
@@ -91,6 +100,9 @@ int main(void)
     TIMSK1 = _BV(TOIE1);
     sei();
 
+#if defined(FZT_OTHER_CFG)
+    fzt_other_cfg = FZT_VEHICLE_Q15;
+#endif
     fzt_putc('S');
     fzt_hex(FZT_N_VECTORS);
     fzt_hex(FZT_N_PROBES);
@@ -105,7 +117,7 @@ int main(void)
         }
 #endif
         fzt_timer_start();
-        rc = fz_step_q15(&FZT_VEHICLE_Q15, &fzt_state_q15, &fzt_input_q15, &fzt_output_q15);
+        rc = fz_step_q15(FZT_STEP_CFG, &fzt_state_q15, &fzt_input_q15, &fzt_output_q15);
         c_q = fzt_timer_stop();
         fzt_timer_start();
         rc |= fz_step(&FZT_VEHICLE, &fzt_state, &fzt_input, &fzt_output);
