@@ -32,7 +32,8 @@ def test_layout(library):
             "src/fz_step.c"} <= set(core)
     assert files == sorted(["library.properties", "README.md", f"src/{NAME}.h", *core,
                             "src/openrov_tables.h", "src/openrov_tables.c", "src/openrov_q15.h",
-                            "src/openrov_q15.c", "examples/SerialThrusters/SerialThrusters.ino"])
+                            "src/openrov_q15.c", "src/openrov_q15_avr.inc",
+                            "examples/SerialThrusters/SerialThrusters.ino"])
 
 
 def test_sources_are_copied_verbatim(library):
@@ -40,8 +41,10 @@ def test_sources_are_copied_verbatim(library):
         for p in (ROOT / "firmware" / sub).glob(pattern):
             if p.name != "fz_options.h":   # the library's own: the options its tables allow
                 assert (library / "src" / p.name).read_bytes() == p.read_bytes()
-    for g in ("openrov_tables.h", "openrov_tables.c", "openrov_q15.h", "openrov_q15.c"):
+    for g in ("openrov_tables.h", "openrov_tables.c", "openrov_q15.h", "openrov_q15.c", "openrov_q15_avr.inc"):
         assert (library / "src" / g).read_bytes() == (GENERATED / g).read_bytes()
+    # the step specialised to the copied configuration, as make firmware builds it
+    assert '#define FZ_Q15_AVR_INC "openrov_q15_avr.inc"' in (library / "src" / "fz_options.h").read_text()
 
 
 def test_library_properties(library):
