@@ -187,10 +187,10 @@ def test_kill_harness_lands_its_injected_kills(tmp_path):
     kill_outputs = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(kill_outputs)
     fuzzing.preload()
-    # seed 3: kills 1 and 3 are injected before steps 9 and 10 of 10 (5 writes, then 5 renames,
-    # the manifest last): after the journal, so both leave temporaries that recovery rolls forward
+    # seed 3: 12 write steps (6 writes, then 6 renames, the manifest last); the kills land after
+    # the journal, so they leave temporaries that recovery rolls forward
     c = kill_outputs.kill_generate(4, random.Random(3), tmp_path)
-    assert c["write_steps"] == 10
+    assert c["write_steps"] == 12
     assert c["injection_missed"] == 0, c
     assert c["refused"] == 0 and c["old"] + c["new"] == 4
     assert c["temporaries_left"] >= 1 and c["temporaries_left"] == c["cleaned_by_next_run"], c

@@ -213,7 +213,9 @@ void fz_forget_obstacle_q15(fz_state_q15_t *s);
  * Any state and input values are safe (no overflow, no out-of-range access); pulses are always
  * within each thruster's [min_us, max_us].
  *
- * @return FZ_OK, or FZ_ERR_NULL if a pointer is NULL (outputs are not written)
+ * @return FZ_OK, or FZ_ERR_NULL if a pointer is NULL (outputs are not written), or on AVR with the
+ *         step specialised to one generated configuration (FZ_Q15_AVR_INC, fz_step_q15_avr.S)
+ *         FZ_ERR_CONFIG if cfg is not that one (outputs are not written)
  */
 FZ_NODISCARD fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in,
                                      fz_output_q15_t *out);

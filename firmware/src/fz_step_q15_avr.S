@@ -875,7 +875,9 @@ fz_q15_scale:
  * The worst steps (benchmarks/avr_step_profile.py, the FZ_MARK points below) are the first AVOID
  * steps after a dropout, every input scale within its clamps (six FZ_SCALE of 74), with a
  * desaturation and reversed thrusts: supervisor about 136, each FPD's FZ_AXES 209-216, the
- * three lookups with their calls about 740, FZ_PWM_STAGE about 450.
+ * three lookups with their calls about 740, FZ_PWM_STAGE about 450. Under FZ_Q15_AVR_INC (the
+ * step specialised to the generated configuration, every AVR build of the tree): golden mean
+ * 1,780, max 1,943; random extremes (datasheet seeds) max 1,971 (docs/targets.md).
  */
 
 /* FZ_SUB_SAT: a -= b saturated to int32 (a in upper registers; 6 cycles, 11 when saturating) */
