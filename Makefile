@@ -18,7 +18,7 @@ FUZZYGEN := $(VENV)/bin/fuzzygen
 CONTROLLER := firmware/controllers/openrov.yaml
 GEN_DIR := firmware/generated
 GEN := $(GEN_DIR)/openrov_tables.c $(GEN_DIR)/openrov_tables.h $(GEN_DIR)/openrov.json \
-       $(GEN_DIR)/openrov_q15.c $(GEN_DIR)/openrov_q15.h
+       $(GEN_DIR)/openrov_q15.c $(GEN_DIR)/openrov_q15.h $(GEN_DIR)/openrov_q15_avr.inc
 BUILD := build
 
 APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-avr avr-libc binutils-avr simavr arduino-core-avr \
