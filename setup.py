@@ -23,7 +23,7 @@ FIRMWARE = (
     ("host", ("*.c",)),
     ("targets", ("*.c", "*.h", "*.cpp", "*.ld")),
     ("controllers", ("*.yaml",)),
-    ("generated", ("*.c", "*.h", "*.json")),
+    ("generated", ("*.c", "*.h", "*.inc", "*.json")),
 )
 
 
