@@ -148,7 +148,7 @@ def _vehicle_view(system: System, prefix: str) -> dict | None:
     s = v.supervisor
     return {"fpds": fpds, "pwm": pwm, "detect_range": c_float(s.detect_range_m), "d_ref": c_float(s.d_ref_m),
             "psi_ref": c_float(s.psi_ref_deg), "cruise": c_float(s.cruise_thrust), "hold_steps": s.hold_steps,
-            "vertical_trim": c_float(v.vertical_trim)}
+            "vertical_trim": c_float(v.vertical_trim), "brake_k": s.brake_k(system.control_period_s)}
 
 
 def _check_description(reports: list[ControllerReport]) -> str:

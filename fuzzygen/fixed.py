@@ -196,6 +196,7 @@ class FixedVehicle:
     hold_steps: int
     period_s: float
     vertical_trim: int = 0      # Q15
+    brake_k: int = 0            # Q16 mm per (mm per period)^2: the speed entry's stopping distance (0: off)
 
     @property
     def fpds(self) -> tuple[Fpd, Fpd, Fpd]:
@@ -287,7 +288,8 @@ def derive(system: System, mirror: bool = True) -> FixedVehicle:
         psi_ref=_round(s.psi_ref_deg * UNITS_PER_DEG),
         cruise_thrust=min(32767, max(-32768, _round(s.cruise_thrust * Q15_ONE))),
         hold_steps=s.hold_steps, period_s=system.control_period_s,
-        vertical_trim=min(32767, max(-32768, _round(v.vertical_trim * Q15_ONE))))
+        vertical_trim=min(32767, max(-32768, _round(v.vertical_trim * Q15_ONE))),
+        brake_k=s.brake_k(system.control_period_s))
 
 
 # ----------------------------------------------------------------------------------------
@@ -339,6 +341,7 @@ def view(system: System, mirror: bool = True) -> dict:
         avr += [(f"fzq_{key}_k{i}", k) for i, k in enumerate(f.k_tau)]
         avr.append((f"fzq_{key}_n_out", len(f.surfaces) | (0x80 if f.mirror else 0)))
     avr.append(("fzq_trim", fv.vertical_trim))
+    avr.append(("fzq_brake_k", fv.brake_k))
     for t, pw in enumerate(fv.pwm):
         avr += [(f"fzq_pwm{t}_{f}", v) for f, v in (
             ("mod0", pw.modifier[0]), ("mod1", pw.modifier[1]), ("zb0", pw.zero_band[0]), ("zb1", pw.zero_band[1]),
@@ -349,7 +352,7 @@ def view(system: System, mirror: bool = True) -> dict:
                            for i, sym in enumerate(f.surfaces[:1 if f.mirror else 2])]
     ctx.update({"fpds": fpds, "pwm": pwm, "gaps": gaps, "detect_range": fv.detect_range, "d_ref": fv.d_ref,
                 "psi_ref": fv.psi_ref, "cruise": fv.cruise_thrust, "hold_steps": fv.hold_steps,
-                "vertical_trim": fv.vertical_trim})
+                "vertical_trim": fv.vertical_trim, "brake_k": fv.brake_k})
     return ctx
 
 
@@ -438,6 +441,32 @@ HYST_N1_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N1)
 HYST_N2_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N2)
 
 
+#: fz_step.h: the speed entry's margin (mm), the closing step it saturates at (mm per period) and
+#: the domain (mm) where the float step decides it on whole mm exactly
+BRAKE_MARGIN_MM, BRAKE_STEP_MAX_MM, BRAKE_DOMAIN_MM = 100, 255, 100000
+
+
+def brake_entry_f32(brake_k: int, seen_far: bool, gap: int, d_hat: float, d_ref: float, e_last: float | None) -> bool:
+    """fz_step's speed entry (float32 inputs; the decision in whole mm, as fz_step_q15)."""
+    f = np.float32
+    if not (seen_far and e_last is not None and gap == 0 and brake_k):
+        return False
+    d, r, p = f(d_hat), f(d_ref), f(e_last)
+    lim = f(BRAKE_DOMAIN_MM / 1000)
+    if not (d <= lim and -lim <= r <= lim and -2 * lim <= p <= 2 * lim):
+        return False
+
+    def rnd(x):
+        x = f(x)
+        return int(f(x + f(0.5))) if x >= 0 else -int(f(f(0.5) - x))
+    e = rnd(f(d - r) * f(1000.0))
+    st = rnd(p * f(1000.0)) - e
+    if st <= 0:
+        return False
+    st = min(st, BRAKE_STEP_MAX_MM)
+    return e <= st + ((st * st * brake_k) >> 16) + BRAKE_MARGIN_MM
+
+
 def hysteresis(direction: int, v, on, off):
     """(output, new direction): v passes from |v| >= on, then while its sign stays and |v| >= off."""
     sg = (v > 0) - (v < 0)
@@ -509,13 +538,27 @@ class FixedStep:
             return [(y * f.k_tau[0]) >> 14, (min(-y, 32767) * f.k_tau[1]) >> 14]
         return [(lookup_q15(self.tables[s], qx, qy) * k) >> 14 for s, k in zip(f.surfaces, f.k_tau)]
 
+    def _brake_entry(self, d_hat: int, gap: int) -> bool:
+        """Brake for the speed seen: right after a far sighting, a frame beyond detect_range within
+        the stopping distance of the closing step s = e_last - e (fz_step.h)."""
+        prev = self.prev["distance"]
+        if not (self.seen_far and prev is not None and gap == 0 and self.v.brake_k):
+            return False
+        e = _sub_sat(d_hat, self.d_ref)
+        st = _sub_sat(prev, e)
+        if not (st > 0 and d_hat <= BRAKE_DOMAIN_MM and -BRAKE_DOMAIN_MM <= self.d_ref <= BRAKE_DOMAIN_MM
+                and -2 * BRAKE_DOMAIN_MM <= prev <= 2 * BRAKE_DOMAIN_MM):
+            return False
+        st = min(st, BRAKE_STEP_MAX_MM)
+        return e <= st + ((st * st * self.v.brake_k) >> 16) + BRAKE_MARGIN_MM
+
     def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_valid: bool = True,
              depth_valid: bool = True, imu_valid: bool = False, heading: int = 0) -> dict:
         v = self.v
         gap = self.blind_steps
         if lvs_valid:
             self.blind_steps = 0
-            mode = 1 if d_hat <= v.detect_range else 0
+            mode = 1 if d_hat <= v.detect_range or self._brake_entry(d_hat, gap) else 0
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2

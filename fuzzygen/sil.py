@@ -161,6 +161,7 @@ class ReferenceController:
         self.system = system
         self.v = system.vehicle
         self.mode_surfaces = surfaces
+        self._brake_k = self.v.supervisor.brake_k(system.control_period_s)
         roles = self.v.roles
         self.dist = system.controllers[roles["distance"]]
         self.orient = system.controllers[roles["orientation"]]
@@ -235,7 +236,8 @@ class ReferenceController:
         usable = bool(lvs_valid) and math.isfinite(d_hat_m) and math.isfinite(psi_hat_deg)
         if usable:
             self.blind_steps = 0
-            mode = "avoid" if d_hat_m <= sup.detect_range_m else "cruise"
+            mode = "avoid" if d_hat_m <= sup.detect_range_m or fixed.brake_entry_f32(
+                self._brake_k, self.seen_far, gap, d_hat_m, self.d_ref_m, self.prev["distance"]) else "cruise"
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"

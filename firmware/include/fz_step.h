@@ -9,7 +9,13 @@
  *     usable when lvs_valid is set and d_hat and psi_hat are finite.
  *     - usable and d_hat <= detect_range_m: FZ_MODE_AVOID, the distance and orientation
  *       FPD controllers drive the horizontal thrusters;
- *     - usable and d_hat > detect_range_m: FZ_MODE_CRUISE, both horizontal thrusters get
+ *     - usable, d_hat > detect_range_m, after a usable far sighting in the period before (has_prev
+ *       2, no lost frame between) and closing in: FZ_MODE_AVOID when the distance left to d_ref is
+ *       within the stopping distance of the closing step seen (brake for the speed you have):
+ *       e <= s + (s^2 brake_k >> 16) + FZ_BRAKE_MARGIN_MM, in whole mm (e = d_hat - d_ref, s =
+ *       e_last - e per period, at most FZ_BRAKE_STEP_MAX_MM; s + s^2 brake_k / 2^16 = v T + v^2 /
+ *       (2 a_brake) for v = s / T): the same integers as fz_step_q15(), so both decide alike;
+ *     - usable and d_hat > detect_range_m otherwise: FZ_MODE_CRUISE, both horizontal thrusters get
  *       cruise_thrust (plus the heading hold below); the errors e_d and e_psi of the wall seen
  *       are recorded as the FPDs' previous errors (a wall seen is not forgotten);
  *     - not usable after a usable measurement within detect_range_m (the distance FPD's
@@ -80,6 +86,13 @@ extern "C" {
 #define FZ_HYST_N1_OFF 0.0035f /**< |T_N1| below which a passing T_N1 stops */
 #define FZ_HYST_N2_ON 0.08f   /**< |T_N2,RM| that starts passing */
 #define FZ_HYST_N2_OFF 0.04f  /**< |T_N2,RM| below which a passing T_N2 stops */
+/** Brake for the speed seen (fz_step_q15.h too): the stopping distance's margin, mm */
+#define FZ_BRAKE_MARGIN_MM 100
+/** ... and the closing step (mm per period) it saturates at (1.275 m/s at 5 Hz) */
+#define FZ_BRAKE_STEP_MAX_MM 255
+/** the float step tests it only with d_hat, |d_ref| and |e_last| within this (m): whole mm exact in float32 */
+#define FZ_BRAKE_DOMAIN_M 100.0f
+#define FZ_BRAKE_DOMAIN_MM 100000L /**< the same in mm (fz_step_q15()) */
 
 enum {
     FZ_RIGHT = 0,    /**< right horizontal thruster RM */
@@ -130,6 +143,8 @@ typedef struct {
     float cruise_thrust;                  /**< thrust while nothing is in range */
     uint16_t hold_steps;                  /**< longest gap (lost periods) whose rate spans the gap */
     float vertical_trim;                  /**< thrust added to T_z while depth is valid (buoyancy) */
+    uint16_t brake_k;                     /**< 2^16 / (2 brake_decel_mps2 period_s^2 in mm): the
+                                               stopping distance's mm per (mm per period)^2, Q16 */
 } fz_vehicle_config_t;
 
 /** Measurements of one control period. */

@@ -149,6 +149,7 @@ typedef struct {
     /** distance, orientation: the rate maps after n = 1 .. hold_steps lost periods (hold_steps
      *  entries; NULL: the rate spans only the last period) */
     const fz_q15_gap_scale_t *gap_de[2];
+    uint16_t brake_k;                  /**< stopping distance, Q16 mm per (mm per period)^2 (fz_step.h; 0: off) */
 } fz_vehicle_q15_t;
 
 /** Measurements of one control period (integers; see the file comment for the units). */

@@ -212,6 +212,12 @@ void fz_forget_obstacle_q15(fz_state_q15_t *s)
     }
 }
 
+/* a * b for unsigned 16-bit operands. */
+FZ_INLINE uint32_t fz_mul_uu(uint16_t a, uint16_t b)
+{
+    return (uint32_t)a * b;
+}
+
 #if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
 /* fz_step()'s hysteresis: v passes from |v| >= on, then while its sign stays and |v| >= off. */
 static int16_t fz_hyst_q15(int8_t *dir, int16_t v, int16_t on, int16_t off)
@@ -230,8 +236,33 @@ static int16_t fz_hyst_q15(int8_t *dir, int16_t v, int16_t on, int16_t off)
 static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in)
 {
     if (in->lvs_valid) {
+        const uint16_t gap = s->blind_steps;
+
         s->blind_steps = 0u;
-        return (uint8_t)(in->d_hat <= cfg->detect_range ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
+        if (in->d_hat <= cfg->detect_range) {
+            return (uint8_t)FZ_MODE_AVOID;
+        }
+        /* brake for the speed seen (fz_step.h): right after a far sighting, within the stopping
+         * distance of the closing step s = e_last - e: e <= s + (s^2 brake_k >> 16) + margin */
+        if (s->distance.has_prev == FZ_SEEN_FAR && gap == 0u && cfg->brake_k != 0u) {
+            const int32_t e = fz_sub_sat(in->d_hat, s->d_ref);
+            int32_t st = fz_sub_sat(s->distance.prev_e, e);
+
+            if (st > 0 && in->d_hat <= FZ_BRAKE_DOMAIN_MM && s->d_ref <= FZ_BRAKE_DOMAIN_MM
+                && s->d_ref >= -FZ_BRAKE_DOMAIN_MM && s->distance.prev_e <= 2L * FZ_BRAKE_DOMAIN_MM
+                && s->distance.prev_e >= -2L * FZ_BRAKE_DOMAIN_MM) {
+                uint16_t sq;
+
+                if (st > FZ_BRAKE_STEP_MAX_MM) {
+                    st = FZ_BRAKE_STEP_MAX_MM;
+                }
+                sq = (uint16_t)((uint16_t)st * (uint16_t)st);
+                if (e <= st + (int32_t)(fz_mul_uu(sq, cfg->brake_k) >> 16) + FZ_BRAKE_MARGIN_MM) {
+                    return (uint8_t)FZ_MODE_AVOID;
+                }
+            }
+        }
+        return (uint8_t)FZ_MODE_CRUISE;
     }
     if (s->distance.has_prev == FZ_SEEN_NEAR) { /* a near wall is not forgotten: hold */
         if (s->blind_steps < 0xFFFFu) {
@@ -262,12 +293,6 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
     return (uint8_t)FZ_MODE_CRUISE;
 }
 #endif
-
-/* a * b for unsigned 16-bit operands. */
-FZ_INLINE uint32_t fz_mul_uu(uint16_t a, uint16_t b)
-{
-    return (uint32_t)a * b;
-}
 
 /* |t| saturated to 65535 (just under 2 full thrust), for t the sum of two int16. */
 FZ_INLINE uint16_t fz_mag16(int32_t t)

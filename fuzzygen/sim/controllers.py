@@ -163,6 +163,7 @@ class ReferenceBatch:
         self.n = int(n)
         v = system.vehicle
         self.sup = v.supervisor
+        self.brake_k = self.sup.brake_k(system.control_period_s)
         roles = v.roles
         self.dist = system.controllers[roles["distance"]]
         self.orient = system.controllers[roles["orientation"]]
@@ -246,6 +247,10 @@ class ReferenceBatch:
             self.prev[role] = np.where(forget, np.nan, self.prev[role])
         with np.errstate(invalid="ignore"):
             near = usable & (d_hat <= sup.detect_range_m)
+        # brake for the speed seen: right after a far sighting, within the stopping distance
+        for i in np.flatnonzero(usable & ~near & self.far & seen & (self.blind == 0)) if self.brake_k else ():
+            near[i] = fixed.brake_entry_f32(self.brake_k, True, 0, float(d_hat[i]), float(self.d_ref[i]),
+                                            float(self.prev["distance"][i]))
         mode = np.where(near, AVOID, np.where(hold, HOLD, CRUISE)).astype(np.int8)
         periods = np.minimum(self.blind, sup.hold_steps) + 1   # a longer gap: over hold_steps + 1
         self.blind = np.where(usable, 0, np.where(hold, np.minimum(self.blind + 1, 0xFFFF), self.blind))

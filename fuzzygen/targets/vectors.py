@@ -211,6 +211,22 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
         hs = (hs + rng.normal(0, 300)) % 36000
         add(far + rng.normal(0, 100), 9000, 2000, 2000, lvs=rng.random() > 0.3, imu=rng.random() > 0.1,
             heading=hs, reset=(k == 0))
+    # brake for the speed seen: a wall closing in beyond detect_range enters AVOID within the
+    # stopping distance of the closing step (fast: entered, saturated step; slow: cruise; after a
+    # lost frame: no entry; receding; beyond the float step's exact domain; an extreme setpoint)
+    dr = fv.detect_range
+    for seq in ((dr + 700, dr + 450, dr + 300), (dr + 2000, dr + 1400, dr + 700), (dr + 300, dr + 290, dr + 200),
+                (dr + 900, None, dr + 500, dr + 350), (dr + 200, dr + 400, dr + 350),
+                (10 ** 6, 99990, 99800), (dr + 600, dr + 350, None, dr + 250)):
+        for k, d in enumerate(seq):
+            add(d or 0, 9000 + 100 * k, 2000, 2000, lvs=d is not None, reset=(k == 0), imu=True, heading=1000)
+    add(dr + 500, 9000, 2000, 2000, reset=True, d_ref=INT32)
+    add(dr + 400, 9000, 2000, 2000, d_ref=INT32)
+    add(dr + 500, 9000, 2000, 2000, d_ref=-INT32 - 1)
+    add(dr + 300, 9000, 2000, 2000, d_ref=-INT32 - 1)
+    for k in range(24):   # random far approaches at 0-1.5 m/s, frames lost now and then
+        d = dr + rng.uniform(0, 1500) if k % 6 == 0 else d - rng.uniform(0, 300)
+        add(d, 9000, 2000, 2000, lvs=rng.random() > 0.15, reset=(k % 6 == 0))
     return out
 
 
