@@ -442,25 +442,28 @@ HYST_N2_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N2)
 
 
 #: fz_step.h: the speed entry's margin (mm), the closing step it saturates at (mm per period) and
-#: the domain (mm) where the float step decides it on whole mm exactly
-BRAKE_MARGIN_MM, BRAKE_STEP_MAX_MM, BRAKE_DOMAIN_MM = 100, 255, 100000
+#: the range (m) within which the float step rounds its operands to whole mm
+BRAKE_MARGIN_MM, BRAKE_STEP_MAX_MM, BRAKE_DOMAIN_M = 100, 255, 1000.0
 
 
-def brake_entry_f32(brake_k: int, seen_far: bool, gap: int, d_hat: float, d_ref: float, e_last: float | None) -> bool:
+def brake_entry_f32(brake_k: int, seen: bool, gap: int, d_hat: float, d_ref: float, e_last: float | None) -> bool:
     """fz_step's speed entry (float32 inputs; the decision in whole mm, as fz_step_q15)."""
     f = np.float32
-    if not (seen_far and e_last is not None and gap == 0 and brake_k):
+    if not (seen and e_last is not None and gap == 0 and brake_k):
         return False
     d, r, p = f(d_hat), f(d_ref), f(e_last)
-    lim = f(BRAKE_DOMAIN_MM / 1000)
-    if not (d <= lim and -lim <= r <= lim and -2 * lim <= p <= 2 * lim):
+    lim = f(BRAKE_DOMAIN_M)
+    if not (d < lim and -lim < r < lim and -lim < p < lim):
         return False
 
-    def rnd(x):
-        x = f(x)
+    def mm(x):
+        x = f(f(x) * f(1000.0))
         return int(f(x + f(0.5))) if x >= 0 else -int(f(f(0.5) - x))
-    e = rnd(f(d - r) * f(1000.0))
-    st = rnd(p * f(1000.0)) - e
+    dh, dr, el = mm(d), mm(r), mm(p)
+    if not (dh <= 65535 and 0 <= dr <= 65535 and 0 <= el <= 65535):
+        return False
+    e = dh - dr
+    st = el - e
     if st <= 0:
         return False
     st = min(st, BRAKE_STEP_MAX_MM)
@@ -539,15 +542,15 @@ class FixedStep:
         return [(lookup_q15(self.tables[s], qx, qy) * k) >> 14 for s, k in zip(f.surfaces, f.k_tau)]
 
     def _brake_entry(self, d_hat: int, gap: int) -> bool:
-        """Brake for the speed seen: right after a far sighting, a frame beyond detect_range within
-        the stopping distance of the closing step s = e_last - e (fz_step.h)."""
+        """Brake for the speed seen: right after a usable frame, a frame beyond detect_range within
+        the stopping distance of the closing step st = e_last - e (fz_step.h)."""
         prev = self.prev["distance"]
-        if not (self.seen_far and prev is not None and gap == 0 and self.v.brake_k):
+        if not (prev is not None and gap == 0 and self.v.brake_k and d_hat <= 65535
+                and 0 <= self.d_ref <= 65535 and 0 <= prev <= 65535):
             return False
-        e = _sub_sat(d_hat, self.d_ref)
-        st = _sub_sat(prev, e)
-        if not (st > 0 and d_hat <= BRAKE_DOMAIN_MM and -BRAKE_DOMAIN_MM <= self.d_ref <= BRAKE_DOMAIN_MM
-                and -2 * BRAKE_DOMAIN_MM <= prev <= 2 * BRAKE_DOMAIN_MM):
+        e = d_hat - self.d_ref
+        st = prev - e
+        if st <= 0:
             return False
         st = min(st, BRAKE_STEP_MAX_MM)
         return e <= st + ((st * st * self.v.brake_k) >> 16) + BRAKE_MARGIN_MM

@@ -237,7 +237,7 @@ class ReferenceController:
         if usable:
             self.blind_steps = 0
             mode = "avoid" if d_hat_m <= sup.detect_range_m or fixed.brake_entry_f32(
-                self._brake_k, self.seen_far, gap, d_hat_m, self.d_ref_m, self.prev["distance"]) else "cruise"
+                self._brake_k, True, gap, d_hat_m, self.d_ref_m, self.prev["distance"]) else "cruise"
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"

@@ -9,12 +9,13 @@
  *     usable when lvs_valid is set and d_hat and psi_hat are finite.
  *     - usable and d_hat <= detect_range_m: FZ_MODE_AVOID, the distance and orientation
  *       FPD controllers drive the horizontal thrusters;
- *     - usable, d_hat > detect_range_m, after a usable far sighting in the period before (has_prev
- *       2, no lost frame between) and closing in: FZ_MODE_AVOID when the distance left to d_ref is
- *       within the stopping distance of the closing step seen (brake for the speed you have):
+ *     - usable, d_hat > detect_range_m, right after a usable measurement (has_prev set, no lost
+ *       frame between) and closing in: FZ_MODE_AVOID when the distance left to d_ref is within
+ *       the stopping distance of the closing step seen (brake for the speed you have):
  *       e <= s + (s^2 brake_k >> 16) + FZ_BRAKE_MARGIN_MM, in whole mm (e = d_hat - d_ref, s =
  *       e_last - e per period, at most FZ_BRAKE_STEP_MAX_MM; s + s^2 brake_k / 2^16 = v T + v^2 /
- *       (2 a_brake) for v = s / T): the same integers as fz_step_q15(), so both decide alike;
+ *       (2 a_brake) for v = s / T; d_hat, d_ref and e_last in [0, 65535] mm, else no such entry):
+ *       the same integers as fz_step_q15(), so both decide alike; brake_k = 0: off;
  *     - usable and d_hat > detect_range_m otherwise: FZ_MODE_CRUISE, both horizontal thrusters get
  *       cruise_thrust (plus the heading hold below); the errors e_d and e_psi of the wall seen
  *       are recorded as the FPDs' previous errors (a wall seen is not forgotten);
@@ -90,9 +91,9 @@ extern "C" {
 #define FZ_BRAKE_MARGIN_MM 100
 /** ... and the closing step (mm per period) it saturates at (1.275 m/s at 5 Hz) */
 #define FZ_BRAKE_STEP_MAX_MM 255
-/** the float step tests it only with d_hat, |d_ref| and |e_last| within this (m): whole mm exact in float32 */
-#define FZ_BRAKE_DOMAIN_M 100.0f
-#define FZ_BRAKE_DOMAIN_MM 100000L /**< the same in mm (fz_step_q15()) */
+/** the float step rounds d_hat, d_ref and e_last to whole mm only within +-this (m); the test
+ *  itself needs all three in [0, 65535] mm (fz_step_q15() alike) */
+#define FZ_BRAKE_DOMAIN_M 1000.0f
 
 enum {
     FZ_RIGHT = 0,    /**< right horizontal thruster RM */

@@ -87,37 +87,41 @@ static float fz_hysteresis(int8_t *dir, float v, float on, float off)
     return v;
 }
 
-/* x (|x| < 2^23, within 0.5 - 2^-7 of an integer) rounded to the nearest integer */
+/* x (|x| < 2^23) rounded to the nearest integer, halves away from zero */
 static int32_t fz_round_mm(float x)
 {
     return x >= 0.0f ? (int32_t)(x + 0.5f) : -(int32_t)(0.5f - x);
 }
 
 /*
- * Brake for the speed seen: a usable frame beyond detect_range right after a far sighting
- * (has_prev 2, no lost frame between) enters AVOID when the distance left to d_ref is within the
- * stopping distance of the closing step seen. In whole mm, as fz_step_q15() decides (both steps
- * agree on mm inputs); only where float32 holds whole mm exactly (FZ_BRAKE_DOMAIN_M).
+ * Brake for the speed seen: a usable frame beyond detect_range right after a usable one (has_prev
+ * set, no lost frame between) enters (or stays in) AVOID when the distance left to d_ref is within
+ * the stopping distance of the closing step seen. In whole mm, as fz_step_q15() decides (both
+ * steps agree on mm inputs): only with d_hat, d_ref and e_last within [0, 65.535] m.
  */
 static uint8_t fz_brake_entry(const fz_vehicle_config_t *cfg, const fz_state_t *s, float d_hat, uint16_t gap)
 {
     const float e_last = s->distance.prev_e;
 
-    if (s->distance.has_prev == FZ_SEEN_FAR && gap == 0u && cfg->brake_k != 0u && d_hat <= FZ_BRAKE_DOMAIN_M
-        && s->d_ref_m <= FZ_BRAKE_DOMAIN_M && s->d_ref_m >= -FZ_BRAKE_DOMAIN_M
-        && e_last <= 2.0f * FZ_BRAKE_DOMAIN_M && e_last >= -2.0f * FZ_BRAKE_DOMAIN_M) {
-        const int32_t e = fz_round_mm((d_hat - s->d_ref_m) * 1000.0f);
-        int32_t step = fz_round_mm(e_last * 1000.0f) - e;
+    if (s->distance.has_prev != 0u && gap == 0u && cfg->brake_k != 0u && d_hat < FZ_BRAKE_DOMAIN_M
+        && s->d_ref_m > -FZ_BRAKE_DOMAIN_M && s->d_ref_m < FZ_BRAKE_DOMAIN_M && e_last > -FZ_BRAKE_DOMAIN_M
+        && e_last < FZ_BRAKE_DOMAIN_M) {
+        const int32_t dh = fz_round_mm(d_hat * 1000.0f);
+        const int32_t dr = fz_round_mm(s->d_ref_m * 1000.0f);
+        const int32_t el = fz_round_mm(e_last * 1000.0f);
 
-        if (step > 0) {
-            uint32_t stop;
+        if (dh <= 65535L && dr >= 0 && dr <= 65535L && el >= 0 && el <= 65535L) {
+            const int32_t e = dh - dr;
+            int32_t step = el - e;
 
-            if (step > FZ_BRAKE_STEP_MAX_MM) {
-                step = FZ_BRAKE_STEP_MAX_MM;
-            }
-            stop = (uint32_t)step + (((uint32_t)step * (uint32_t)step * cfg->brake_k) >> 16) + FZ_BRAKE_MARGIN_MM;
-            if (e <= (int32_t)stop) {
-                return (uint8_t)FZ_MODE_AVOID;
+            if (step > 0) {
+                if (step > FZ_BRAKE_STEP_MAX_MM) {
+                    step = FZ_BRAKE_STEP_MAX_MM;
+                }
+                if (e <= step + (int32_t)(((uint32_t)step * (uint32_t)step * cfg->brake_k) >> 16)
+                             + FZ_BRAKE_MARGIN_MM) {
+                    return (uint8_t)FZ_MODE_AVOID;
+                }
             }
         }
     }

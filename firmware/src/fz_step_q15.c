@@ -242,15 +242,14 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
         if (in->d_hat <= cfg->detect_range) {
             return (uint8_t)FZ_MODE_AVOID;
         }
-        /* brake for the speed seen (fz_step.h): right after a far sighting, within the stopping
-         * distance of the closing step s = e_last - e: e <= s + (s^2 brake_k >> 16) + margin */
-        if (s->distance.has_prev == FZ_SEEN_FAR && gap == 0u && cfg->brake_k != 0u) {
-            const int32_t e = fz_sub_sat(in->d_hat, s->d_ref);
-            int32_t st = fz_sub_sat(s->distance.prev_e, e);
+        /* brake for the speed seen (fz_step.h): right after a usable frame, within the stopping
+         * distance of the closing step st = e_last - e: e <= st + (st^2 brake_k >> 16) + margin */
+        if (s->distance.has_prev != 0u && gap == 0u && cfg->brake_k != 0u && in->d_hat <= 65535L
+            && s->d_ref >= 0 && s->d_ref <= 65535L && s->distance.prev_e >= 0 && s->distance.prev_e <= 65535L) {
+            const int32_t e = in->d_hat - s->d_ref;
+            int32_t st = s->distance.prev_e - e;
 
-            if (st > 0 && in->d_hat <= FZ_BRAKE_DOMAIN_MM && s->d_ref <= FZ_BRAKE_DOMAIN_MM
-                && s->d_ref >= -FZ_BRAKE_DOMAIN_MM && s->distance.prev_e <= 2L * FZ_BRAKE_DOMAIN_MM
-                && s->distance.prev_e >= -2L * FZ_BRAKE_DOMAIN_MM) {
+            if (st > 0) {
                 uint16_t sq;
 
                 if (st > FZ_BRAKE_STEP_MAX_MM) {

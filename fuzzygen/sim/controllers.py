@@ -248,7 +248,7 @@ class ReferenceBatch:
         with np.errstate(invalid="ignore"):
             near = usable & (d_hat <= sup.detect_range_m)
         # brake for the speed seen: right after a far sighting, within the stopping distance
-        for i in np.flatnonzero(usable & ~near & self.far & seen & (self.blind == 0)) if self.brake_k else ():
+        for i in np.flatnonzero(usable & ~near & seen & (self.blind == 0)) if self.brake_k else ():
             near[i] = fixed.brake_entry_f32(self.brake_k, True, 0, float(d_hat[i]), float(self.d_ref[i]),
                                             float(self.prev["distance"][i]))
         mode = np.where(near, AVOID, np.where(hold, HOLD, CRUISE)).astype(np.int8)
