@@ -561,7 +561,8 @@ class FixedStep:
         gap = self.blind_steps
         if lvs_valid:
             self.blind_steps = 0
-            mode = 1 if d_hat <= v.detect_range or self._brake_entry(d_hat, gap) else 0
+            mode = 1 if d_hat <= v.detect_range else 0
+            brake = mode == 0 and self._brake_entry(d_hat, gap)
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2
@@ -576,6 +577,7 @@ class FixedStep:
             mode = 0
         tn1, tn2 = [0, 0], [0, 0]
         hold_fpd = False
+        brake = lvs_valid and brake
         e_heading = None
         if mode == 1:
             self.seen_far = False
@@ -583,6 +585,9 @@ class FixedStep:
             tn2 = self._fpd(v.orientation, _sub_sat(self.psi_ref, psi_hat), gap)
         elif mode == 0:
             if lvs_valid:   # a wall beyond detect_range: its errors recorded for the rate
+                tn1 = [self.cruise_thrust, 0]
+                if brake:   # braking for the speed seen: the distance FPD, at most the cruise thrust
+                    tn1 = [min(self.cruise_thrust, self._fpd(v.distance, _sub_sat(d_hat, self.d_ref))[0]), 0]
                 self.prev["distance"] = _sub_sat(d_hat, self.d_ref)
                 self.prev["orientation"] = _sub_sat(self.psi_ref, psi_hat)
                 self.seen_far = True
@@ -590,7 +595,7 @@ class FixedStep:
                 self.wall_heading_ok = bool(imu_valid)
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
-            tn1 = [self.cruise_thrust, 0]
+                tn1 = [self.cruise_thrust, 0]
         elif not self.seen_far and self.blind_steps <= v.hold_steps:   # HOLD near: (e_last, 0), reverse only
             hold_fpd = True
             tn1 = [min(0, self._fpd(v.distance, self.prev["distance"])[0]), 0]
@@ -624,7 +629,7 @@ class FixedStep:
         return {"pulse_us": tuple((x + (1 << 18)) >> 19 for x in pq), "command": tuple(r), "t_n1": tn1[0],
                 "t_n2_rm": tn2[0], "t_n2_lm": tn2[1], "t_z": tz[0], "mode": mode, "pulse_q19": tuple(pq),
                 "t": tuple(t), "m": tuple(m), "gap": gap, "hold_fpd": hold_fpd, "e_heading": e_heading,
-                "heading_hold": self.heading_hold, "raw_n1": raw_n1, "raw_n2": raw_n2}
+                "heading_hold": self.heading_hold, "raw_n1": raw_n1, "raw_n2": raw_n2, "brake": brake}
 
 
 __all__ = ["Scale", "GapScale", "MAX_GAP_MAPS", "derive_gap_scales", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
@@ -788,12 +793,16 @@ class BoundTracker:
             tn1 = self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), gap)
             tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat), gap)
         elif mode == 0:
+            tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
+            if fixed_res.get("brake"):
+                # braking for the speed seen: the distance FPD (rate over one period), at most the
+                # cruise thrust on both sides (the min widens the difference by neither)
+                tn1 = [max(tn1[0], self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), 0)[0])]
             if vec.lvs_valid:   # fz_step records the errors of a wall beyond detect_range
                 self.prev["distance"] = vec.d_hat - vec.d_ref
                 self.prev["orientation"] = vec.psi_ref - vec.psi_hat
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
-            tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
         elif fixed_res.get("hold_fpd"):
             # HOLD within hold_steps: the distance FPD at e_last with de = 0 on both sides (min(0, .)
             # does not widen the difference)

@@ -236,8 +236,9 @@ class ReferenceController:
         usable = bool(lvs_valid) and math.isfinite(d_hat_m) and math.isfinite(psi_hat_deg)
         if usable:
             self.blind_steps = 0
-            mode = "avoid" if d_hat_m <= sup.detect_range_m or fixed.brake_entry_f32(
-                self._brake_k, True, gap, d_hat_m, self.d_ref_m, self.prev["distance"]) else "cruise"
+            mode = "avoid" if d_hat_m <= sup.detect_range_m else "cruise"
+            brake = mode == "cruise" and fixed.brake_entry_f32(self._brake_k, True, gap, d_hat_m, self.d_ref_m,
+                                                               self.prev["distance"])
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"
@@ -261,6 +262,9 @@ class ReferenceController:
             tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
         elif mode == "cruise":
             if usable:   # a wall beyond detect_range: its errors recorded for the first AVOID rate
+                tn1 = self.cruise_thrust
+                if brake:   # braking for the speed seen: the distance FPD, at most the cruise thrust
+                    tn1 = min(tn1, self._fpd("distance", self.dist, d_hat_m - self.d_ref_m)[self.dist.outputs[0].name])
                 self.prev["distance"] = d_hat_m - self.d_ref_m
                 self.prev["orientation"] = self.psi_ref_deg - psi_hat_deg
                 self.seen_far = True
@@ -271,7 +275,7 @@ class ReferenceController:
                                                              + np.float32(np.float32(psi_hat_deg) - np.float32(90.0))))
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
-            tn1 = self.cruise_thrust
+                tn1 = self.cruise_thrust
         elif not self.seen_far and self.blind_steps <= sup.hold_steps:
             # hold near the wall, first hold_steps periods: distance table at (e_last, 0), reverse only
             tn1 = min(0.0, self._fpd("distance", self.dist, self.prev["distance"])[self.dist.outputs[0].name])

@@ -6,6 +6,8 @@
 #define FZ_SEEN_FAR 2u
 /* a far wall whose normal is at least this far off the heading no longer lies ahead: forgotten */
 #define FZ_WALL_AHEAD_DEG 90.0f
+/* fz_supervise(): CRUISE, braking for the speed seen (reported as FZ_MODE_CRUISE) */
+#define FZ_BRAKE_CRUISE 3u
 
 void fz_fpd_reset(fz_fpd_state_t *s)
 {
@@ -120,7 +122,7 @@ static uint8_t fz_brake_entry(const fz_vehicle_config_t *cfg, const fz_state_t *
                 }
                 if (e <= step + (int32_t)(((uint32_t)step * (uint32_t)step * cfg->brake_k) >> 16)
                              + FZ_BRAKE_MARGIN_MM) {
-                    return (uint8_t)FZ_MODE_AVOID;
+                    return FZ_BRAKE_CRUISE;
                 }
             }
         }
@@ -180,6 +182,7 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     const fz_pwm_config_t *horizontal[2];
     uint16_t gap;
     uint8_t mode;
+    uint8_t brake;
     uint8_t i;
 
     if (cfg == 0 || s == 0 || in == 0 || out == 0) {
@@ -187,6 +190,10 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     }
     gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise(cfg, s, in);
+    brake = (uint8_t)(mode == FZ_BRAKE_CRUISE);
+    if (brake) {
+        mode = (uint8_t)FZ_MODE_CRUISE;
+    }
     if (gap > cfg->hold_steps) {
         gap = cfg->hold_steps; /* the rate of a longer gap is taken over hold_steps + 1 periods */
     }
@@ -199,6 +206,16 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         if (in->lvs_valid && FZ_ISFINITE(in->d_hat_m) && FZ_ISFINITE(in->psi_hat_deg)) {
             /* a wall seen beyond detect_range: its errors are recorded, so the first AVOID
              * step has the closing rate and a lost frame afterwards holds */
+            if (brake) {
+                /* within the stopping distance of the closing speed seen: the distance FPD's
+                 * thrust (its rate over the last period), never more forward than cruising */
+                fz_fpd_step(&cfg->distance, &s->distance, in->d_hat_m - s->d_ref_m, cfg->period_s, &tn1);
+                if (tn1 > s->cruise_thrust) {
+                    tn1 = s->cruise_thrust;
+                }
+            } else {
+                tn1 = s->cruise_thrust;
+            }
             s->distance.prev_e = in->d_hat_m - s->d_ref_m;
             s->distance.has_prev = FZ_SEEN_FAR;
             /* the heading that faces it (psi_hat > 90: the nose is turned to port of its normal) */
@@ -209,8 +226,8 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         } else {
             fz_fpd_reset(&s->distance);
             fz_fpd_reset(&s->orientation);
+            tn1 = s->cruise_thrust;
         }
-        tn1 = s->cruise_thrust;
     } else if (s->distance.has_prev == FZ_SEEN_NEAR && s->blind_steps <= cfg->hold_steps) {
         /* FZ_MODE_HOLD, the first hold_steps periods: the distance table at the last error with
          * de = 0 (the thrust that held the vehicle there, e.g. against a current), reverse only,

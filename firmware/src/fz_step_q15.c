@@ -100,6 +100,8 @@ int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v)
 #define FZ_SEEN_FAR 2u
 /* a far wall whose normal is at least this far off the heading (0.01 deg) no longer lies ahead */
 #define FZ_WALL_AHEAD 9000L
+/* fz_supervise_q15(): CRUISE, braking for the speed seen (reported as FZ_MODE_CRUISE) */
+#define FZ_BRAKE_CRUISE 3u
 
 static void fz_fpd_q15_reset(fz_fpd_q15_state_t *s)
 {
@@ -257,7 +259,7 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
                 }
                 sq = (uint16_t)((uint16_t)st * (uint16_t)st);
                 if (e <= st + (int32_t)(fz_mul_uu(sq, cfg->brake_k) >> 16) + FZ_BRAKE_MARGIN_MM) {
-                    return (uint8_t)FZ_MODE_AVOID;
+                    return FZ_BRAKE_CRUISE;
                 }
             }
         }
@@ -434,12 +436,17 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     int16_t tz = 0;
     uint16_t gap;
     uint8_t mode;
+    uint8_t brake;
 
     if (cfg == 0 || s == 0 || in == 0 || out == 0) {
         return FZ_ERR_NULL;
     }
     gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise_q15(cfg, s, in);
+    brake = (uint8_t)(mode == FZ_BRAKE_CRUISE);
+    if (brake) {
+        mode = (uint8_t)FZ_MODE_CRUISE;
+    }
     if (mode == (uint8_t)FZ_MODE_AVOID) {
         const int32_t e_d = fz_sub_sat(in->d_hat, s->d_ref);
         const int32_t e_psi = fz_sub_sat(s->psi_ref, in->psi_hat);
@@ -458,6 +465,14 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, e_psi, go);
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
         if (in->lvs_valid) { /* a wall seen beyond detect_range: record its errors */
+            tn1 = s->cruise_thrust;
+            if (brake) { /* braking for the speed seen: the distance FPD, at most the cruise thrust */
+                const int16_t t = fz_fpd_q15_step1(&cfg->distance, &s->distance, fz_sub_sat(in->d_hat, s->d_ref), 0);
+
+                if (t < tn1) {
+                    tn1 = t;
+                }
+            }
             s->distance.prev_e = fz_sub_sat(in->d_hat, s->d_ref);
             s->distance.has_prev = FZ_SEEN_FAR;
             s->orientation.prev_e = fz_sub_sat(s->psi_ref, in->psi_hat);
@@ -467,8 +482,8 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         } else {
             fz_fpd_q15_reset(&s->distance);
             fz_fpd_q15_reset(&s->orientation);
+            tn1 = s->cruise_thrust;
         }
-        tn1 = s->cruise_thrust;
     } else if (s->distance.has_prev == FZ_SEEN_NEAR && s->blind_steps <= cfg->hold_steps) {
         /* FZ_MODE_HOLD near the wall, first hold_steps periods: the distance table at (e_last, de = 0),
          * reverse only */

@@ -247,10 +247,11 @@ class ReferenceBatch:
             self.prev[role] = np.where(forget, np.nan, self.prev[role])
         with np.errstate(invalid="ignore"):
             near = usable & (d_hat <= sup.detect_range_m)
-        # brake for the speed seen: right after a far sighting, within the stopping distance
+        # brake for the speed seen: CRUISE right after a usable frame, within the stopping distance
+        brake = np.zeros(n, dtype=bool)
         for i in np.flatnonzero(usable & ~near & seen & (self.blind == 0)) if self.brake_k else ():
-            near[i] = fixed.brake_entry_f32(self.brake_k, True, 0, float(d_hat[i]), float(self.d_ref[i]),
-                                            float(self.prev["distance"][i]))
+            brake[i] = fixed.brake_entry_f32(self.brake_k, True, 0, float(d_hat[i]), float(self.d_ref[i]),
+                                             float(self.prev["distance"][i]))
         mode = np.where(near, AVOID, np.where(hold, HOLD, CRUISE)).astype(np.int8)
         periods = np.minimum(self.blind, sup.hold_steps) + 1   # a longer gap: over hold_steps + 1
         self.blind = np.where(usable, 0, np.where(hold, np.minimum(self.blind + 1, 0xFFFF), self.blind))
@@ -260,7 +261,7 @@ class ReferenceBatch:
         # HOLD, first hold_steps periods: the distance table at (e_last, de = 0), reverse only
         hold_fpd = held & ~self.far & (self.blind <= sup.hold_steps)
         e_dist = np.where(hold_fpd, self.prev["distance"], e_d)
-        dist = self._fpd("distance", self.dist, e_dist, avoid | hold_fpd, held & ~hold_fpd, periods)
+        dist = self._fpd("distance", self.dist, e_dist, avoid | hold_fpd | brake, held & ~hold_fpd, periods)
         orient = self._fpd("orientation", self.orient, e_psi, avoid, held, periods)
         # CRUISE with a usable frame: the errors of the wall beyond detect_range are recorded
         rec = (mode == CRUISE) & usable
@@ -270,6 +271,7 @@ class ReferenceBatch:
         self.wall_heading = np.where(rec, hd + (psi_hat - 90.0), self.wall_heading)
         t_d = dist[self.dist.outputs[0].name]
         tn1 = np.where(avoid, t_d, np.where(hold_fpd, np.minimum(t_d, 0.0), np.where(mode == CRUISE, self.cruise, 0.0)))
+        tn1 = np.where(brake, np.minimum(t_d, self.cruise), tn1)
         tn2_rm = orient[self.out_rm]
         tn2_lm = orient[self.out_lm]
         # heading hold in CRUISE and HOLD with a valid IMU: the orientation FPD on the heading change
