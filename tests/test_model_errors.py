@@ -193,3 +193,36 @@ def test_bad_vertical_trim_names_its_line(tmp_path, value, fragment):
         load_system(path)
     line = bad[:bad.index("  vertical_trim:")].count("\n") + 1
     assert info.value.line == line and fragment in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize("value, fragment", [
+    ("0", "brake_decel_mps2 is the deceleration of full braking in [0.01, 100] m/s^2, got 0"),
+    ("-1", "got -1"), ("1000", "got 1000"), ("fast", "expected a number")])
+def test_bad_brake_decel_names_its_line(tmp_path, value, fragment):
+    from conftest import CONTROLLER
+
+    text = CONTROLLER.read_text()
+    assert "    brake_decel_mps2: 0.86\n" in text
+    bad = text.replace("    brake_decel_mps2: 0.86\n", f"    brake_decel_mps2: {value}\n")
+    path = tmp_path / "openrov.yaml"
+    path.write_text(bad)
+    with pytest.raises(FuzzygenError) as info:
+        load_system(path)
+    line = bad[:bad.index("    brake_decel_mps2:")].count("\n") + 1
+    assert info.value.line == line and fragment in str(info.value), str(info.value)
+    assert str(info.value).startswith(f"{path}:{line}: error: vehicle.supervisor.brake_decel_mps2"), str(info.value)
+
+
+def test_brake_decel_out_of_the_q16_constant_names_its_line(tmp_path):
+    """A deceleration the step's brake_k (2^16 / (2 a T^2 in mm)) cannot hold, at a long period."""
+    from conftest import CONTROLLER
+
+    text = CONTROLLER.read_text()
+    bad = text.replace("control_period_s: 0.2 ", "control_period_s: 50.0 ")
+    assert bad != text
+    path = tmp_path / "openrov.yaml"
+    path.write_text(bad)
+    with pytest.raises(FuzzygenError) as info:
+        load_system(path)
+    assert info.value.line == bad[:bad.index("    brake_decel_mps2:")].count("\n") + 1
+    assert "brake_k = 0" in str(info.value) and "[1, 65535]" in str(info.value), str(info.value)

@@ -202,6 +202,60 @@ def test_first_avoid_step_has_zero_rate_only_without_a_sighting(system):
     assert abs(want - table(0.98 - d_ref, 0.0)) > 10 * tol, "the test must tell the two rates apart"
 
 
+def _stops_within(system, e_mm: int, step_mm: int) -> bool:
+    """The speed test of fz_step.h in whole mm: e <= s + (s^2 brake_k >> 16) + 100, s <= 255."""
+    k = system.vehicle.supervisor.brake_k(system.control_period_s)
+    s = min(step_mm, 255)
+    return step_mm > 0 and e_mm <= s + ((s * s * k) >> 16) + 100
+
+
+@pytest.mark.parametrize("kind", ["c", "reference"])
+def test_brake_for_the_speed_seen(system, kind):
+    """Beyond detect_range, right after a usable frame: within the stopping distance of the closing
+    step the distance FPD brakes (mode CRUISE, heading hold kept); slower, after a lost frame, or
+    with the speed entry off (no brake_decel_mps2): the cruise thrust."""
+    from fuzzygen import reference
+
+    dist = system.controllers["distance"]
+    T = system.control_period_s
+    d_ref = system.vehicle.supervisor.d_ref_m
+    cruise = system.vehicle.supervisor.cruise_thrust
+    tol = dist.outputs[0].scale * _recorded_bound(system, "distance_t_n1") + 1e-6
+    assert system.vehicle.supervisor.brake_decel_mps2 == 0.86 and _stops_within(system, 950, 250)
+    assert not _stops_within(system, 790, 10) and not _stops_within(system, 1300, 250)
+
+    def table(e, de):
+        out = reference.evaluate(dist, np.array([e / dist.error.scale]), np.array([de / dist.rate.scale]))
+        return dist.outputs[0].scale * out["T_N1"][0]
+
+    def make(sys_):
+        return sil.CController(sys_, "f32") if kind == "c" else sil.ReferenceController(sys_)
+
+    c = make(system)
+    c.step(1.70, 90.0, True, 2.0, 2.0, 10.0)
+    c.step(1.45, 90.0, True, 2.0, 2.0, 10.0)      # e = 950 mm, closing 250 mm a period: brake
+    assert c.last["mode"] == "cruise"
+    want = table(1.45 - d_ref, (1.45 - 1.70) / T)
+    assert want < -0.05 and c.last["t_n1"] == pytest.approx(want, abs=tol)
+    c.step(1.30, 90.0, True, 2.0, 2.0, 10.0)      # e = 800, closing 150: stop 150 + 327 + 100 = 577
+    assert c.last["mode"] == "cruise" and c.last["t_n1"] == pytest.approx(cruise)
+    c.step(1.29, 90.0, True, 2.0, 2.0, 10.0)      # slow: cruise
+    assert c.last["t_n1"] == pytest.approx(cruise)
+    c.step(1.29, 90.0, False, 2.0, 2.0, 10.0)     # lost, then seen closing fast: no rate, cruise
+    c.step(1.05, 90.0, True, 2.0, 2.0, 10.0)
+    assert c.last["mode"] == "cruise" and c.last["t_n1"] == pytest.approx(cruise)
+    c.step(0.95, 90.0, True, 2.0, 2.0, 10.0)      # within detect_range: AVOID
+    c.step(1.02, 90.0, True, 2.0, 2.0, 10.0)      # out of it again, receding: cruise
+    assert c.last["mode"] == "cruise" and c.last["t_n1"] == pytest.approx(cruise)
+    from fuzzygen import model
+    off = model.loads_system(CONTROLLER.read_text().replace("    brake_decel_mps2: 0.86\n", ""), "off.yaml")
+    assert off.vehicle.supervisor.brake_k(T) == 0
+    c = make(off)
+    c.step(1.70, 90.0, True, 2.0, 2.0, 10.0)
+    c.step(1.45, 90.0, True, 2.0, 2.0, 10.0)
+    assert c.last["mode"] == "cruise" and c.last["t_n1"] == pytest.approx(cruise)
+
+
 @pytest.mark.parametrize("lost", [1, 2, 3])
 def test_rate_after_a_dropout_spans_the_gap(system, lost):
     """HOLD keeps the FPD states: the first AVOID step after n lost frames uses

@@ -9,16 +9,18 @@
  *     usable when lvs_valid is set and d_hat and psi_hat are finite.
  *     - usable and d_hat <= detect_range_m: FZ_MODE_AVOID, the distance and orientation
  *       FPD controllers drive the horizontal thrusters;
- *     - usable, d_hat > detect_range_m, right after a usable measurement (has_prev set, no lost
- *       frame between) and closing in: FZ_MODE_AVOID when the distance left to d_ref is within
- *       the stopping distance of the closing step seen (brake for the speed you have):
- *       e <= s + (s^2 brake_k >> 16) + FZ_BRAKE_MARGIN_MM, in whole mm (e = d_hat - d_ref, s =
- *       e_last - e per period, at most FZ_BRAKE_STEP_MAX_MM; s + s^2 brake_k / 2^16 = v T + v^2 /
- *       (2 a_brake) for v = s / T; d_hat, d_ref and e_last in [0, 65535] mm, else no such entry):
- *       the same integers as fz_step_q15(), so both decide alike; brake_k = 0: off;
- *     - usable and d_hat > detect_range_m otherwise: FZ_MODE_CRUISE, both horizontal thrusters get
+ *     - usable and d_hat > detect_range_m: FZ_MODE_CRUISE, both horizontal thrusters get
  *       cruise_thrust (plus the heading hold below); the errors e_d and e_psi of the wall seen
  *       are recorded as the FPDs' previous errors (a wall seen is not forgotten);
+ *       Brake for the speed seen: right after a usable measurement (has_prev set, no lost
+ *       frame between), closing in, and the distance left to d_ref within the stopping distance
+ *       of the closing step seen -- e <= s + (s^2 brake_k >> 16) + FZ_BRAKE_MARGIN_MM in whole mm
+ *       (e = d_hat - d_ref, s = e_last - e per period, at most FZ_BRAKE_STEP_MAX_MM; s + s^2
+ *       brake_k / 2^16 = v T + v^2 / (2 a_brake) for v = s / T; d_hat, d_ref and e_last in [0,
+ *       65535] mm, else no such test) -- T_N1 is the distance FPD's output at (e, de over the
+ *       period), at most cruise_thrust, instead of cruise_thrust; the mode stays FZ_MODE_CRUISE
+ *       (heading hold and the record of the wall as above). The same integers as fz_step_q15(),
+ *       so both decide alike; brake_k = 0 (no vehicle.supervisor.brake_decel_mps2): off;
  *     - not usable after a usable measurement within detect_range_m (the distance FPD's
  *       has_prev is 1): FZ_MODE_HOLD for as long as the frames stay lost -- for the first
  *       hold_steps periods T_N1 = min(0, distance table at (e_last, de = 0)), the thrust that held

@@ -21,7 +21,8 @@
  *    imu_valid; a lost frame after a near sighting holds while the frames stay lost, with
  *    min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one too, neutral, until
  *    off = sat(heading - wall_heading), wrapped once by 36000 into [-18000, 18000], reaches
- *    |off| >= 9000 with imu_valid: then the wall is forgotten, CRUISE).
+ *    |off| >= 9000 with imu_valid: then the wall is forgotten, CRUISE; braking for the speed
+ *    seen in CRUISE with brake_k, in the same whole mm as fz_step()).
  *  - Heading hold in CRUISE and in HOLD after a far sighting (fz_step()'s rule): with imu_valid,
  *    heading_hold = heading on the first such step after AVOID, a near HOLD, an IMU outage or
  *    init (heading.has_prev 0), then

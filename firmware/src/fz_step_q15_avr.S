@@ -987,7 +987,7 @@ fz_step_q15:
     ret
 #endif
 23: FZ_FAR_JMP 20f             /* in reach of the branches below */
-33: FZ_FAR_JMP 30f
+33: FZ_FAR_JMP 27f             /* beyond detect_range: the speed test, then CRUISE */
 91:
 #if defined(FZ_Q15_AVR_INC)
     cpi  r24, lo8(FZ_Q15_AVR_CFG) /* the step is specialised to this cfg: refuse any other */
@@ -1087,9 +1087,9 @@ fz_step_q15:
     FZ_OUT_SCALE
 #endif
     movw r30, r14
-    ldd  r18, Y+27             /* HOLD: reverse only, no orientation step */
+    ldd  r18, Y+27             /* HOLD (2): reverse only, no orientation step; 3: braking in CRUISE */
     cpi  r18, 2
-    brne 46f
+    brlo 46f
     FZ_FAR_JMP 45f
 46: std  Z+12, r24             /* t_n1 */
     std  Z+13, r25
@@ -1181,7 +1181,9 @@ fz_step_q15:
 57: movw r26, r24
     rjmp 56f
 /* HOLD and CRUISE, out of the AVOID path (which falls through into 50) */
-45: sbrc r25, 7                /* HOLD: T_N1 kept when negative, else 0 */
+45: cpi  r18, 3               /* braking in CRUISE (s->mode 3 from the speed test below) */
+    breq 29f
+    sbrc r25, 7                /* HOLD: T_N1 kept when negative, else 0 */
     rjmp 47f
     clr  r24
     clr  r25
@@ -1189,6 +1191,105 @@ fz_step_q15:
     std  Z+13, r25
     std  Y+32, r1              /* near HOLD: no heading hold (heading.has_prev = 0) */
     rjmp 32f
+29: ldd  r18, Y+23             /* braking in CRUISE: T_N1 = min(distance FPD, cruise thrust) */
+    ldd  r19, Y+24
+    cp   r24, r18
+    cpc  r25, r19
+    brlt 28f
+    movw r24, r18
+28: std  Z+12, r24
+    std  Z+13, r25
+    rjmp 88f                   /* the CRUISE record after e_last (the FPD stored e_d); s->mode 3
+                                  makes it skip the cruise thrust at 37 */
+81: rjmp 30f                   /* the speed test's first exits (30 is out of a branch's reach) */
+/* Brake for the speed seen (fz_step.h): a usable frame beyond detect_range right after a usable
+ * one (distance has_prev set, gap 0), with d_hat, d_ref and e_last in [0, 65535] mm: st = e_last
+ * - e (at most 255), R = e - st - 100; braking when R <= 0 or R <= (st^2 brake_k) >> 16. Then the
+ * distance FPD runs as in HOLD from 59, with s->mode 3 until the CRUISE record at 30. In:
+ * r21:r18 d_hat, r27:r26 gap, Z = cfg + 171. */
+27:
+#if defined(FZ_Q15_AVR_INC)
+.if fzq_brake_k
+#endif
+    ldd  r24, Y+4              /* distance has_prev */
+    tst  r24
+    breq 81b
+    or   r26, r27              /* gap 0 (r26 = 0 then) */
+    brne 81b
+    mov  r24, r20              /* d_hat < 2^16 (it is > detect_range >= 0): r20 = r21 = 0 */
+    or   r24, r21
+    brne 81b
+    ldd  r24, Y+17             /* 0 <= d_ref < 2^16 */
+    ldd  r25, Y+18
+    or   r24, r25
+    brne 81b
+    ldd  r24, Y+2              /* 0 <= e_last < 2^16 */
+    ldd  r25, Y+3
+    or   r24, r25
+    brne 30f
+#if defined(FZ_Q15_AVR_INC)
+    ldi  r16, lo8(fzq_brake_k)
+    ldi  r17, hi8(fzq_brake_k)
+#else
+    ldd  r16, Z+22             /* brake_k (cfg + 193); 0: off */
+    ldd  r17, Z+23
+    mov  r24, r16
+    or   r24, r17
+    breq 30f
+#endif
+    ldd  r24, Y+15             /* e = d_hat - d_ref in r24:r22 (24-bit) */
+    ldd  r25, Y+16
+    movw r22, r18
+    sub  r22, r24
+    sbc  r23, r25
+    sbc  r24, r24
+    ldd  r26, Y+0              /* st = e_last - e in r25:r26 (24-bit) */
+    ldd  r27, Y+1
+    sub  r26, r22
+    sbc  r27, r23
+    ldi  r25, 0
+    sbc  r25, r24
+    brmi 30f                   /* st < 0: not closing */
+    or   r25, r27
+    breq 26f
+    ldi  r26, 0xFF             /* st > 255: 255 */
+26: tst  r26
+    breq 30f                   /* st = 0 */
+    sub  r22, r26              /* R = e - st - 100 */
+    sbc  r23, r20
+    sbc  r24, r20
+    subi r22, 100              /* FZ_BRAKE_MARGIN_MM (fz_step_q15.c checks it is 100) */
+    sbci r23, 0
+    sbci r24, 0
+    brmi 25f                   /* R < 0: brake */
+    breq 25f                   /* R = 0 */
+    mul  r26, r26              /* sq = st^2 */
+    movw r26, r0
+    mul  r26, r16              /* (sq brake_k) >> 16 in r31:r30 (r20 = 0) */
+    mov  r25, r1
+    mul  r27, r17
+    movw r30, r0
+    mul  r26, r17
+    add  r25, r0
+    adc  r30, r1
+    adc  r31, r20
+    mul  r27, r16
+    add  r25, r0
+    adc  r30, r1
+    adc  r31, r20
+    clr  r1
+    cp   r30, r22              /* R <= (sq brake_k) >> 16: brake */
+    cpc  r31, r23
+    cpc  r20, r24
+    brlo 30f
+25: ldi  r24, 3                /* braking: the distance FPD as in HOLD, gap 0 */
+    std  Y+27, r24
+    clr  r26
+    clr  r27
+    FZ_FAR_JMP 59b
+#if defined(FZ_Q15_AVR_INC)
+.endif
+#endif
 30: ldd  r24, Y+15             /* CRUISE with a usable frame: e_d and e_psi recorded */
     ldd  r25, Y+16             /* as the FPDs' previous errors (has_prev = 1) */
     ldd  r26, Y+17
@@ -1198,7 +1299,7 @@ fz_step_q15:
     std  Y+1, r19
     std  Y+2, r20
     std  Y+3, r21
-    FZ_E_PSI r18, r19, r20, r21
+88: FZ_E_PSI r18, r19, r20, r21
     std  Y+5, r18
     std  Y+6, r19
     std  Y+7, r20
@@ -1207,7 +1308,6 @@ fz_step_q15:
     std  Y+9, r24
     ldi  r24, 2                /* distance has_prev = FZ_SEEN_FAR */
     std  Y+4, r24
-    std  Y+27, r1
     movw r30, r12              /* wall_heading = heading - (9000 - psi_hat), saturated */
     ldi  r18, lo8(9000)
     ldi  r19, hi8(9000)
@@ -1229,7 +1329,12 @@ fz_step_q15:
     std  Y+42, r25
     ldd  r24, Z+18             /* wall_heading_ok = imu_valid */
     std  Y+43, r24
+    ldd  r24, Y+27             /* 3: braking, T_N1 stored at 28 */
+    std  Y+27, r1              /* CRUISE */
+    cpi  r24, 3
+    breq 83f
     rjmp 37f
+83: rjmp 49f
 20: ldd  r24, Y+4              /* no measurement: distance has_prev 1 (near wall): HOLD */
     ldd  r18, Y+25             /* as long as the frames stay lost; 2 (far wall): the same */
     ldd  r19, Y+26             /* until the heading turns away from it; 0: CRUISE */

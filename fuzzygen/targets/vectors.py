@@ -224,9 +224,9 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
     add(dr + 400, 9000, 2000, 2000, d_ref=INT32)
     add(dr + 500, 9000, 2000, 2000, d_ref=-INT32 - 1)
     add(dr + 300, 9000, 2000, 2000, d_ref=-INT32 - 1)
-    for k in range(24):   # random far approaches at 0-1.5 m/s, frames lost now and then
-        d = dr + rng.uniform(0, 1500) if k % 6 == 0 else d - rng.uniform(0, 300)
-        add(d, 9000, 2000, 2000, lvs=rng.random() > 0.15, reset=(k % 6 == 0))
+    for k in range(6):   # a random far approach at 0-1.5 m/s (the AVR harness holds at most 546 vectors)
+        d = dr + rng.uniform(600, 1500) if k == 0 else d - rng.uniform(0, 300)
+        add(d, 9000, 2000, 2000, lvs=rng.random() > 0.15, reset=(k == 0))
     return out
 
 
