@@ -443,7 +443,7 @@ HYST_N2_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N2)
 
 #: fz_step.h: the speed entry's margin (mm), the closing step it saturates at (mm per period) and
 #: the range (m) within which the float step rounds its operands to whole mm
-BRAKE_MARGIN_MM, BRAKE_STEP_MAX_MM, BRAKE_DOMAIN_M = 100, 255, 1000.0
+BRAKE_MARGIN_MM, BRAKE_STEP_MAX_MM, BRAKE_DOMAIN_M = 500, 255, 1000.0
 
 
 def brake_entry_f32(brake_k: int, seen: bool, gap: int, d_hat: float, d_ref: float, e_last: float | None) -> bool:

@@ -100,7 +100,9 @@ def test_needs_a_vehicle_and_whole_milliseconds(tmp_path):
     with pytest.raises(FuzzygenError, match="needs a 'vehicle' section"):
         arduino.package(novehicle, tmp_path / "x", generated=GENERATED)
     odd = tmp_path / "odd.yaml"
-    odd.write_text(text.replace("control_period_s: 0.2 ", "control_period_s: 0.0125 "))
+    # (without brake_decel_mps2, whose brake_k = 2^16 / (2 a T^2 in mm) would not fit 16 bits at 12.5 ms)
+    odd.write_text(text.replace("control_period_s: 0.2 ", "control_period_s: 0.0125 ")
+                   .replace("    brake_decel_mps2: 0.86\n", ""))
     with pytest.raises(FuzzygenError, match="generated from another version"):
         arduino.package(odd, tmp_path / "y", generated=GENERATED)
     system = dataclasses.replace(model.load_system(CONTROLLER), control_period_s=0.0125)

@@ -203,10 +203,10 @@ def test_first_avoid_step_has_zero_rate_only_without_a_sighting(system):
 
 
 def _stops_within(system, e_mm: int, step_mm: int) -> bool:
-    """The speed test of fz_step.h in whole mm: e <= s + (s^2 brake_k >> 16) + 100, s <= 255."""
+    """The speed test of fz_step.h in whole mm: e <= s + (s^2 brake_k >> 16) + 500, s <= 255."""
     k = system.vehicle.supervisor.brake_k(system.control_period_s)
     s = min(step_mm, 255)
-    return step_mm > 0 and e_mm <= s + ((s * s * k) >> 16) + 100
+    return step_mm > 0 and e_mm <= s + ((s * s * k) >> 16) + 500
 
 
 @pytest.mark.parametrize("kind", ["c", "reference"])
@@ -222,7 +222,7 @@ def test_brake_for_the_speed_seen(system, kind):
     cruise = system.vehicle.supervisor.cruise_thrust
     tol = dist.outputs[0].scale * _recorded_bound(system, "distance_t_n1") + 1e-6
     assert system.vehicle.supervisor.brake_decel_mps2 == 0.86 and _stops_within(system, 950, 250)
-    assert not _stops_within(system, 790, 10) and not _stops_within(system, 1300, 250)
+    assert not _stops_within(system, 890, 10) and not _stops_within(system, 900, 50) and not _stops_within(system, 1700, 250)
 
     def table(e, de):
         out = reference.evaluate(dist, np.array([e / dist.error.scale]), np.array([de / dist.rate.scale]))
@@ -237,11 +237,11 @@ def test_brake_for_the_speed_seen(system, kind):
     assert c.last["mode"] == "cruise"
     want = table(1.45 - d_ref, (1.45 - 1.70) / T)
     assert want < -0.05 and c.last["t_n1"] == pytest.approx(want, abs=tol)
-    c.step(1.30, 90.0, True, 2.0, 2.0, 10.0)      # e = 800, closing 150: stop 150 + 327 + 100 = 577
+    c.step(1.40, 90.0, True, 2.0, 2.0, 10.0)      # e = 900, closing 50: stop 50 + 36 + 500 = 586
     assert c.last["mode"] == "cruise" and c.last["t_n1"] == pytest.approx(cruise)
-    c.step(1.29, 90.0, True, 2.0, 2.0, 10.0)      # slow: cruise
+    c.step(1.39, 90.0, True, 2.0, 2.0, 10.0)      # slow: cruise
     assert c.last["t_n1"] == pytest.approx(cruise)
-    c.step(1.29, 90.0, False, 2.0, 2.0, 10.0)     # lost, then seen closing fast: no rate, cruise
+    c.step(1.39, 90.0, False, 2.0, 2.0, 10.0)     # lost, then seen closing fast: no rate, cruise
     c.step(1.05, 90.0, True, 2.0, 2.0, 10.0)
     assert c.last["mode"] == "cruise" and c.last["t_n1"] == pytest.approx(cruise)
     c.step(0.95, 90.0, True, 2.0, 2.0, 10.0)      # within detect_range: AVOID

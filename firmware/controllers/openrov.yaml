@@ -242,7 +242,7 @@ vehicle:
     cruise_thrust: 0.3         # forward thrust while no obstacle is in range
     hold_steps: 10             # LVS dropouts tolerated (holding still) before cruising again
     # Brake for the speed seen: a frame beyond detect_range right after a far sighting enters AVOID
-    # when d_hat - d_ref <= s + s^2 / (2 a T^2) + 0.1 m (s: the closing step seen per period).
+    # when d_hat - d_ref <= s + s^2 / (2 a T^2) + 0.5 m (s: the closing step seen per period).
     # a = the distance FPD's full reverse on the simulated OpenROV: T_N1 = -0.833 k_tau = -0.417 on
     # both thrusters (reverse_modifier 2 undoes the props' half thrust in reverse, so -0.417 is
     # 0.417 x 3.88 N each), 3.23 N on 2.5 kg + 1.26 kg added mass (X_udot), drag neglected

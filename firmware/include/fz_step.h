@@ -90,7 +90,7 @@ extern "C" {
 #define FZ_HYST_N2_ON 0.08f   /**< |T_N2,RM| that starts passing */
 #define FZ_HYST_N2_OFF 0.04f  /**< |T_N2,RM| below which a passing T_N2 stops */
 /** Brake for the speed seen (fz_step_q15.h too): the stopping distance's margin, mm */
-#define FZ_BRAKE_MARGIN_MM 100
+#define FZ_BRAKE_MARGIN_MM 500
 /** ... and the closing step (mm per period) it saturates at (1.275 m/s at 5 Hz) */
 #define FZ_BRAKE_STEP_MAX_MM 255
 /** the float step rounds d_hat, d_ref and e_last to whole mm only within +-this (m); the test

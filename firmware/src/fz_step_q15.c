@@ -543,7 +543,7 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_vehicle_q15_t, vertical_trim) == 187
                                        && offsetof(fz_vehicle_q15_t, gap_de) == 189
                                        && offsetof(fz_vehicle_q15_t, brake_k) == 193
-                                       && FZ_BRAKE_MARGIN_MM == 100 && FZ_BRAKE_STEP_MAX_MM == 255
+                                       && FZ_BRAKE_MARGIN_MM == 500 && FZ_BRAKE_STEP_MAX_MM == 255
                                        && sizeof(fz_q15_gap_scale_t) == 13
                                        && offsetof(fz_q15_gap_scale_t, shift) == 12
                                        && offsetof(fz_state_q15_t, orientation) == 5 && offsetof(fz_state_q15_t, depth) == 10

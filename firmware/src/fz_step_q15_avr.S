@@ -1204,7 +1204,7 @@ fz_step_q15:
 81: rjmp 30f                   /* the speed test's first exits (30 is out of a branch's reach) */
 /* Brake for the speed seen (fz_step.h): a usable frame beyond detect_range right after a usable
  * one (distance has_prev set, gap 0), with d_hat, d_ref and e_last in [0, 65535] mm: st = e_last
- * - e (at most 255), R = e - st - 100; braking when R <= 0 or R <= (st^2 brake_k) >> 16. Then the
+ * - e (at most 255), R = e - st - 500; braking when R <= 0 or R <= (st^2 brake_k) >> 16. Then the
  * distance FPD runs as in HOLD from 59, with s->mode 3 until the CRUISE record at 30. In:
  * r21:r18 d_hat, r27:r26 gap, Z = cfg + 171. */
 27:
@@ -1255,11 +1255,11 @@ fz_step_q15:
     ldi  r26, 0xFF             /* st > 255: 255 */
 26: tst  r26
     breq 30f                   /* st = 0 */
-    sub  r22, r26              /* R = e - st - 100 */
+    sub  r22, r26              /* R = e - st - 500 */
     sbc  r23, r20
     sbc  r24, r20
-    subi r22, 100              /* FZ_BRAKE_MARGIN_MM (fz_step_q15.c checks it is 100) */
-    sbci r23, 0
+    subi r22, lo8(500)         /* FZ_BRAKE_MARGIN_MM (fz_step_q15.c checks it is 500) */
+    sbci r23, hi8(500)
     sbci r24, 0
     brmi 25f                   /* R < 0: brake */
     breq 25f                   /* R = 0 */
