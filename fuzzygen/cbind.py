@@ -48,7 +48,7 @@ typedef struct { float prev_e; uint8_t has_prev; ...; } fz_fpd_state_t;
 typedef struct { float period_s; fz_fpd_config_t distance; fz_fpd_config_t orientation; fz_fpd_config_t depth;
                  fz_pwm_config_t pwm[3]; float detect_range_m; float d_ref_m; float psi_ref_deg;
                  float cruise_thrust; uint16_t hold_steps; ...; } fz_vehicle_config_t;
-typedef struct { float d_hat_m; float psi_hat_deg; uint8_t lvs_valid; float depth_m; float depth_ref_m;
+typedef struct { float d_hat_m; float psi_hat_deg; uint8_t lvs_status; float depth_m; float depth_ref_m;
                  float heading_deg; uint8_t imu_valid; ...; } fz_input_t;
 typedef struct { uint16_t pulse_us[3]; float pulse[3]; float thrust[3]; float t_n1; float t_n2_rm;
                  float t_n2_lm; float t_z; float gain; uint8_t mode; ...; } fz_output_t;
@@ -57,6 +57,7 @@ typedef struct { fz_fpd_state_t distance; fz_fpd_state_t orientation; fz_fpd_sta
                  fz_fpd_state_t heading; float heading_hold_deg; ...; } fz_state_t;
 typedef enum { FZ_OK = 0, FZ_ERR_NULL = -1 } fz_status_t;
 typedef enum { FZ_MODE_CRUISE = 0, FZ_MODE_AVOID = 1, FZ_MODE_HOLD = 2 } fz_mode_t;
+enum { FZ_LVS_NO_FRAME = 0, FZ_LVS_NO_WALL = 1, FZ_LVS_D_ONLY = 2, FZ_LVS_D_PSI = 3 };
 
 float fz_lookup_f32(const fz_table_f32_t *t, float x, float y);
 int16_t fz_lookup_q15(const fz_table_q15_t *t, int16_t x, int16_t y);

@@ -27,6 +27,10 @@ UNITS_PER_DEG = 100
 ROLE_UNITS = {"distance": UNITS_PER_M, "orientation": UNITS_PER_DEG, "depth": UNITS_PER_M}
 THRUSTERS = ("right", "left", "vertical")
 MODES = ("cruise", "avoid", "hold")
+#: fz_input_q15_t.lvs_status (FZ_LVS_* of fz_step.h): no frame, a frame with nothing in range,
+#: d_hat valid with psi_hat untrusted, d_hat and psi_hat trusted
+LVS_NO_FRAME, LVS_NO_WALL, LVS_D_ONLY, LVS_D_PSI = 0, 1, 2, 3
+LVS_STATUS = ("no_frame", "no_wall", "d_only", "d_psi")
 
 Q15_ONE = 32768
 Q28_ONE = 1 << 28
@@ -509,11 +513,13 @@ class FixedStep:
             return [(y * f.k_tau[0]) >> 14, (min(-y, 32767) * f.k_tau[1]) >> 14]
         return [(lookup_q15(self.tables[s], qx, qy) * k) >> 14 for s, k in zip(f.surfaces, f.k_tau)]
 
-    def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_valid: bool = True,
+    def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_status: int = LVS_D_PSI,
              depth_valid: bool = True, imu_valid: bool = False, heading: int = 0) -> dict:
         v = self.v
         gap = self.blind_steps
-        if lvs_valid:
+        usable = lvs_status in (LVS_D_ONLY, LVS_D_PSI)
+        psi_ok = lvs_status == LVS_D_PSI
+        if usable:
             self.blind_steps = 0
             mode = 1 if d_hat <= v.detect_range else 0
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
@@ -525,38 +531,49 @@ class FixedStep:
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2
         else:
-            if self.prev["distance"] is not None:   # turned away from the far wall: cruise
+            if self.prev["distance"] is not None:   # turned away from the far wall: forgotten
                 self.prev["distance"] = self.prev["orientation"] = None
-            mode = 0
+            if lvs_status == LVS_NO_WALL:
+                mode = 0
+            else:   # nothing seen and no frame: HOLD, never CRUISE blind
+                self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
+                mode = 2
         tn1, tn2 = [0, 0], [0, 0]
         hold_fpd = False
         e_heading = None
         if mode == 1:
             self.seen_far = False
             tn1 = self._fpd(v.distance, _sub_sat(d_hat, self.d_ref), gap) + [0]
-            tn2 = self._fpd(v.orientation, _sub_sat(self.psi_ref, psi_hat), gap)
+            if psi_ok:
+                tn2 = self._fpd(v.orientation, _sub_sat(self.psi_ref, psi_hat), gap)
+            else:   # psi_hat untrusted: the heading hold below
+                self.prev["orientation"] = None
         elif mode == 0:
-            if lvs_valid:   # a wall beyond detect_range: its errors recorded for the rate
+            if usable:   # a wall beyond detect_range: its errors recorded for the rate
                 self.prev["distance"] = _sub_sat(d_hat, self.d_ref)
-                self.prev["orientation"] = _sub_sat(self.psi_ref, psi_hat)
+                self.prev["orientation"] = _sub_sat(self.psi_ref, psi_hat) if psi_ok else None
                 self.seen_far = True
-                self.wall_heading = _sub_sat(heading, _sub_sat(9000, psi_hat))
+                self.wall_heading = _sub_sat(heading, _sub_sat(9000, psi_hat)) if psi_ok else heading
                 self.wall_heading_ok = bool(imu_valid)
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = [self.cruise_thrust, 0]
-        elif not self.seen_far and self.blind_steps <= v.hold_steps:   # HOLD near: (e_last, 0), reverse only
+        elif self.prev["distance"] is not None and not self.seen_far and self.blind_steps <= v.hold_steps:
+            # HOLD near: (e_last, 0), reverse only
             hold_fpd = True
             tn1 = [min(0, self._fpd(v.distance, self.prev["distance"])[0]), 0]
-        if (mode == 0 or (mode == 2 and self.seen_far)) and imu_valid:
-            # heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
-            # heading change since the hold began
+        if mode == 1:
+            hold_heading = not psi_ok
+        else:   # CRUISE, HOLD far or with nothing seen, a near HOLD after an untrusted AVOID step
+            hold_heading = self.prev["distance"] is None or self.seen_far or self.prev["heading"] is not None
+        if hold_heading and imu_valid:
+            # heading hold: the orientation FPD on the heading change since the hold began
             if self.prev["heading"] is None:
                 self.heading_hold = heading
             e_heading = _dbl_sat(wrap_heading(_sub_sat(heading, self.heading_hold)))
             tn2 = self._fpd(v.orientation, e_heading, key="heading")
         else:
-            self.prev["heading"] = None    # AVOID or no IMU: captured again afterwards
+            self.prev["heading"] = None    # trusted AVOID, near HOLD or no IMU: captured again afterwards
         raw_n1, raw_n2 = tn1[0], tn2[0]
         tn1[0], self.dir_n1 = hysteresis(self.dir_n1, tn1[0], *HYST_N1_Q15)
         _, self.dir_n2 = hysteresis(self.dir_n2, tn2[0], *HYST_N2_Q15)
@@ -582,6 +599,7 @@ class FixedStep:
 
 
 __all__ = ["Scale", "GapScale", "MAX_GAP_MAPS", "derive_gap_scales", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
+           "LVS_NO_FRAME", "LVS_NO_WALL", "LVS_D_ONLY", "LVS_D_PSI", "LVS_STATUS",
            "view", "render", "lookup_q15", "UNITS_PER_M", "UNITS_PER_DEG", "ROLE_UNITS"]
 
 
@@ -736,15 +754,19 @@ class BoundTracker:
             self.reset()
         # periods without a usable measurement before this step, when the rate spans them
         gap = fixed_res["gap"] if self.prev["distance"] is not None else 0
-        if mode == 1 or not getattr(vec, "imu_valid", False):
+        psi_ok = vec.lvs_status == LVS_D_PSI
+        if fixed_res.get("e_heading") is None:   # no heading hold this step: captured again afterwards
             self.prev["heading"] = None
         if mode == 1:
             tn1 = self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), gap)
-            tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat), gap)
+            if psi_ok:
+                tn2 = self._fpd(v.orientation, vec.psi_ref - vec.psi_hat, (vec.psi_ref, vec.psi_hat), gap)
+            else:   # psi_hat untrusted: the heading hold below, orientation FPD reset
+                self.prev["orientation"] = None
         elif mode == 0:
-            if vec.lvs_valid:   # fz_step records the errors of a wall beyond detect_range
+            if vec.lvs_status in (LVS_D_ONLY, LVS_D_PSI):   # fz_step records the errors of a wall beyond detect_range
                 self.prev["distance"] = vec.d_hat - vec.d_ref
-                self.prev["orientation"] = vec.psi_ref - vec.psi_hat
+                self.prev["orientation"] = vec.psi_ref - vec.psi_hat if psi_ok else None
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]

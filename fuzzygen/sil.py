@@ -7,9 +7,13 @@ Python mirrors of the table lookups (``"f32"``/``"q15"``), so a difference betwe
 reference points at one stage. Both have the same interface::
 
     c = CController.from_yaml("firmware/controllers/openrov.yaml")
-    rm_us, lm_us, v_us = c.step(d_hat_m, psi_hat_deg, lvs_valid, depth_m, depth_ref_m)
+    rm_us, lm_us, v_us = c.step(d_hat_m, psi_hat_deg, lvs_status, depth_m, depth_ref_m)
     c.last            # dict of the step's intermediate signals (mode, T_N1, T_N2, thrust, pulse)
     c.psi_ref_deg = 150.0   # setpoints may be changed between steps (turn-away manoeuvre)
+
+``lvs_status`` is one of fuzzygen.fixed.LVS_NO_FRAME, LVS_NO_WALL, LVS_D_ONLY, LVS_D_PSI (the
+FZ_LVS_* of fz_step.h: no frame, a frame with nothing in range, d_hat with psi_hat untrusted,
+both trusted); a bool is refused (TypeError), since True would read as LVS_NO_WALL.
 """
 
 from __future__ import annotations
@@ -27,6 +31,13 @@ from .model import PwmSpec, System, output_for
 from .output import seal, verify_set, write_files
 
 MODES = ("cruise", "avoid", "hold")
+
+
+def lvs_status_of(lvs_status) -> int:
+    """The FZ_LVS_* value (int); a bool is refused, it would silently mean no frame / no wall."""
+    if isinstance(lvs_status, (bool, np.bool_)):
+        raise TypeError("lvs_status is an FZ_LVS_* value (fuzzygen.fixed.LVS_*), not a bool")
+    return int(lvs_status)
 
 
 @functools.lru_cache(maxsize=1)
@@ -129,12 +140,13 @@ class CController:
     def cruise_thrust(self, v: float) -> None:
         self.state.cruise_thrust = v
 
-    def step(self, d_hat_m: float, psi_hat_deg: float, lvs_valid: bool, depth_m: float,
+    def step(self, d_hat_m: float, psi_hat_deg: float, lvs_status: int, depth_m: float,
              depth_ref_m: float, heading_deg: float | None = None) -> tuple[int, int, int]:
-        """One control step; returns the (right, left, vertical) pulses in µs. ``heading_deg``:
-        the IMU heading (clockwise, deg), None for no valid IMU."""
+        """One control step; returns the (right, left, vertical) pulses in µs. ``lvs_status``:
+        FZ_LVS_* (fixed.LVS_*); ``heading_deg``: the IMU heading (clockwise, deg), None for no
+        valid IMU."""
         i = self._in
-        i.d_hat_m, i.psi_hat_deg, i.lvs_valid = d_hat_m, psi_hat_deg, 1 if lvs_valid else 0
+        i.d_hat_m, i.psi_hat_deg, i.lvs_status = d_hat_m, psi_hat_deg, lvs_status_of(lvs_status) & 0xFF
         i.depth_m, i.depth_ref_m = depth_m, depth_ref_m
         i.heading_deg, i.imu_valid = (0.0, 0) if heading_deg is None else (heading_deg, 1)
         o = self._out
@@ -228,11 +240,13 @@ class ReferenceController:
         vals = self._surface(controller, e / controller.error.scale, de / controller.rate.scale)
         return {o.name: o.scale * vals[o.name] for o in controller.outputs}
 
-    def step(self, d_hat_m: float, psi_hat_deg: float, lvs_valid: bool, depth_m: float,
+    def step(self, d_hat_m: float, psi_hat_deg: float, lvs_status: int, depth_m: float,
              depth_ref_m: float, heading_deg: float | None = None) -> tuple[int, int, int]:
         sup = self.v.supervisor
         gap = self.blind_steps
-        usable = bool(lvs_valid) and math.isfinite(d_hat_m) and math.isfinite(psi_hat_deg)
+        st = lvs_status_of(lvs_status) & 0xFF
+        usable = st in (fixed.LVS_D_ONLY, fixed.LVS_D_PSI) and math.isfinite(d_hat_m)
+        psi_ok = st == fixed.LVS_D_PSI and math.isfinite(psi_hat_deg)
         if usable:
             self.blind_steps = 0
             mode = "avoid" if d_hat_m <= sup.detect_range_m else "cruise"
@@ -247,45 +261,57 @@ class ReferenceController:
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"
         else:
-            if self.prev["distance"] is not None:   # turned away from the far wall: cruise
+            if self.prev["distance"] is not None:   # turned away from the far wall: forgotten
                 self.prev["distance"] = self.prev["orientation"] = None
-            mode = "cruise"
+            if st == fixed.LVS_NO_WALL:
+                mode = "cruise"
+            else:   # nothing seen and no frame: HOLD (neutral, heading held), never CRUISE blind
+                self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
+                mode = "hold"
         gap = min(gap, sup.hold_steps)             # a longer gap is rated over hold_steps + 1
         tn1 = tn2_rm = tn2_lm = 0.0
         if mode == "avoid":
             self.seen_far = False
             tn1 = self._fpd("distance", self.dist, d_hat_m - self.d_ref_m, gap + 1)[self.dist.outputs[0].name]
-            o = self._fpd("orientation", self.orient, self.psi_ref_deg - psi_hat_deg, gap + 1)
-            tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
+            if psi_ok:
+                o = self._fpd("orientation", self.orient, self.psi_ref_deg - psi_hat_deg, gap + 1)
+                tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
+            else:   # psi_hat untrusted: the heading hold below
+                self.prev["orientation"] = None
         elif mode == "cruise":
             if usable:   # a wall beyond detect_range: its errors recorded for the first AVOID rate
                 self.prev["distance"] = d_hat_m - self.d_ref_m
-                self.prev["orientation"] = self.psi_ref_deg - psi_hat_deg
+                self.prev["orientation"] = self.psi_ref_deg - psi_hat_deg if psi_ok else None
                 self.seen_far = True
-                # the heading that faces it (fz_step: float32 heading + (psi_hat - 90))
+                # the heading that faces it (fz_step: float32 heading + (psi_hat - 90); psi_hat
+                # untrusted: the heading, the wall taken as ahead)
                 self.wall_heading_ok = heading_deg is not None and math.isfinite(heading_deg)
                 if self.wall_heading_ok:
                     self.wall_heading_deg = float(np.float32(np.float32(heading_deg)
-                                                             + np.float32(np.float32(psi_hat_deg) - np.float32(90.0))))
+                                                             + np.float32(np.float32(psi_hat_deg) - np.float32(90.0)))) \
+                        if psi_ok else float(np.float32(heading_deg))
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
             tn1 = self.cruise_thrust
-        elif not self.seen_far and self.blind_steps <= sup.hold_steps:
+        elif self.prev["distance"] is not None and not self.seen_far and self.blind_steps <= sup.hold_steps:
             # hold near the wall, first hold_steps periods: distance table at (e_last, 0), reverse only
             tn1 = min(0.0, self._fpd("distance", self.dist, self.prev["distance"])[self.dist.outputs[0].name])
         # hold: the distance and orientation FPDs keep their last error
-        if (mode == "cruise" or (mode == "hold" and self.seen_far)) and heading_deg is not None \
-                and math.isfinite(heading_deg):
-            # heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
-            # heading change since the hold began (captured on the first such step after AVOID, a
-            # near HOLD, a reset or an IMU outage)
+        if mode == "avoid":
+            hold_heading = not psi_ok
+        else:   # CRUISE, HOLD far or with nothing seen, a near HOLD after an untrusted AVOID step
+            hold_heading = self.prev["distance"] is None or self.seen_far or self.prev["heading"] is not None
+        if hold_heading and heading_deg is not None and math.isfinite(heading_deg):
+            # heading hold: the orientation FPD on the heading change since the hold began
+            # (captured on the first such step after a trusted AVOID step, a near HOLD, a reset
+            # or an IMU outage)
             if self.prev["heading"] is None:
                 self.heading_hold_deg = heading_deg
             # twice the heading error: the orientation tables with k_e / 2 and k_de / 2
             o = self._fpd("heading", self.orient, 2.0 * wrap_deg(heading_deg - self.heading_hold_deg))
             tn2_rm, tn2_lm = o[output_for(self.orient, "right").name], o[output_for(self.orient, "left").name]
         else:
-            self.prev["heading"] = None    # AVOID or no IMU: captured again afterwards
+            self.prev["heading"] = None    # trusted AVOID, near HOLD or no IMU: captured again afterwards
         # no chatter: T_N1 and T_N2,RM through the hysteresis (LM with RM)
         tn1, self.dir_n1 = fixed.hysteresis(self.dir_n1, tn1, *fixed.HYST_N1)
         tn2_rm, self.dir_n2 = fixed.hysteresis(self.dir_n2, tn2_rm, *fixed.HYST_N2)

@@ -16,10 +16,15 @@ from .config import load_config
 from .errors import ControlError
 
 #: Keys of the dict returned by :func:`to_step_inputs`.
-STEP_KEYS = ("d_hat_m", "psi_hat_deg", "lvs_valid")
+STEP_KEYS = ("d_hat_m", "psi_hat_deg", "lvs_status")
+
+#: ``lvs_status`` values: the step's FZ_LVS_* (firmware/include/fz_step.h). lvs always has a
+#: frame, so it sends LVS_NO_WALL (nothing usable), LVS_D_ONLY (the distance, the angle not
+#: trusted) or LVS_D_PSI (both trusted); LVS_NO_FRAME is for a frame that never arrived.
+LVS_NO_FRAME, LVS_NO_WALL, LVS_D_ONLY, LVS_D_PSI = 0, 1, 2, 3
 
 #: Extra record fields written by ``lvs measure --control``.
-PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_valid", "gate_innovation", "depth_m", "depth_ref_m", "rm_us", "lm_us", "vm_us")
+PULSE_FIELDS = ("d_hat_m", "psi_hat_deg", "lvs_status", "gate_innovation", "depth_m", "depth_ref_m", "rm_us", "lm_us", "vm_us")
 
 
 def _get(m, key):
@@ -97,7 +102,8 @@ def trust(ok, d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2, control,
     -------
     tuple of ndarray
         ``d_hat_m``, ``psi_hat_deg`` (finite: 0.0 m and 90.0 deg where not valid) and
-        ``lvs_valid`` (bool).
+        ``lvs_status`` (uint8: LVS_NO_WALL where not valid, LVS_D_ONLY where the distance is
+        sent with the angle untrusted, LVS_D_PSI where both are trusted).
     """
     psi_ok = _trusted(psi, sigma_psi, control.max_sigma_psi_deg, ok)
     d_ok = _trusted(d, sigma_d, control.max_sigma_d_m, ok)
@@ -117,7 +123,9 @@ def trust(ok, d, sigma_d, psi, sigma_psi, d_axis, sigma_d_axis, L1, L2, control,
     with np.errstate(invalid="ignore"):
         d_hat = np.where(np.isfinite(d_hat), d_hat, 0.0)
         psi_hat = np.where(np.isfinite(psi_hat), psi_hat, 90.0)
-    return d_hat, psi_hat, np.asarray(valid, dtype=bool)
+    valid = np.asarray(valid, dtype=bool)
+    status = np.where(valid, np.where(psi_ok, LVS_D_PSI, LVS_D_ONLY), LVS_NO_WALL).astype(np.uint8)
+    return d_hat, psi_hat, status
 
 
 def validity(measurement, config=None):
@@ -149,10 +157,12 @@ def validity(measurement, config=None):
 def to_step_inputs(measurement, config=None):
     """Turn a measurement into the inputs of the controller's step function (:func:`trust`).
 
-    With ``control.psi_policy: invalidate`` ``lvs_valid`` is True only when
-    the status is ok and both sigma_d and sigma_psi are within their limits.
-    With ``neutral`` (the default), a frame whose angle is not trusted but
-    whose axial range is still sends ``lvs_valid = True`` with
+    ``lvs_status`` is the step's FZ_LVS_* (firmware/include/fz_step.h): with
+    ``control.psi_policy: invalidate`` it is LVS_D_PSI only when the status is
+    ok and both sigma_d and sigma_psi are within their limits, else LVS_NO_WALL
+    (a frame arrived, nothing usable). With ``neutral`` (the default), a frame
+    whose angle is not trusted but whose axial range is still sends
+    ``lvs_status = LVS_D_ONLY`` with
     ``d_hat_m = d_axis`` (``control.untrusted_distance: axial``, the default)
     or the safe distance (``safe``, :func:`safe_distance`: the smaller laser
     range times the worst-case geometry over ``psi +- untrusted_psi_sigmas
@@ -169,14 +179,14 @@ def to_step_inputs(measurement, config=None):
     Returns
     -------
     dict
-        ``d_hat_m`` (float), ``psi_hat_deg`` (float), ``lvs_valid`` (bool).
+        ``d_hat_m`` (float), ``psi_hat_deg`` (float), ``lvs_status`` (int).
     """
     cfg = config or load_config()
     g = lambda k: _get(measurement, k)  # noqa: E731
-    d, psi, valid = trust(_status(measurement) == st.OK, g("d"), g("sigma_d"), g("psi"), g("sigma_psi"),
+    d, psi, status = trust(_status(measurement) == st.OK, g("d"), g("sigma_d"), g("psi"), g("sigma_psi"),
                           g("d_axis"), g("sigma_d_axis"), g("L1"), g("L2"), cfg.control,
                           (cfg.limits.psi_min_deg, cfg.limits.psi_max_deg))
-    return {"d_hat_m": float(d), "psi_hat_deg": float(psi), "lvs_valid": bool(valid)}
+    return {"d_hat_m": float(d), "psi_hat_deg": float(psi), "lvs_status": int(status)}
 
 
 def new_gate(config=None):
@@ -191,10 +201,10 @@ def new_gate(config=None):
 def gated_step_inputs(measurement, gate, frame=None, config=None):
     """:func:`to_step_inputs` of one frame of a sequence, through the outlier gate.
 
-    ``lvs_valid`` is also False while the gate does not trust the frame (a jump against the
-    track, until the next frame confirms it); a frame with no track to test it against (the
+    ``lvs_status`` is also LVS_NO_WALL while the gate does not trust the frame (a jump against
+    the track, until the next frame confirms it); a frame with no track to test it against (the
     first of a sequence or after ``max_gap_frames`` lost ones) keeps its distance and is sent
-    with ``psi_hat_deg = 90``. Returns the
+    with ``psi_hat_deg = 90`` and LVS_D_ONLY. Returns the
     inputs dict with ``gate_innovation`` (NaN where the frame was not tested) added.
     """
     inputs = to_step_inputs(measurement, config)
@@ -203,9 +213,13 @@ def gated_step_inputs(measurement, gate, frame=None, config=None):
     g = lambda k: _get(measurement, k)  # noqa: E731
     trusted, nu = gate.update(_status(measurement) == st.OK, g("d"), g("d_axis"), g("psi"), g("sigma_d"),
                               g("sigma_d_axis"), g("sigma_psi"), frame)
+    usable = inputs["lvs_status"] in (LVS_D_ONLY, LVS_D_PSI)
     if gate.fresh[0]:      # no track to test it against: the distance is sent, the angle is not
         inputs["psi_hat_deg"] = 90.0
-    inputs["lvs_valid"] = bool(inputs["lvs_valid"] and (trusted[0] or gate.fresh[0]))
+        if usable:
+            inputs["lvs_status"] = LVS_D_ONLY
+    elif usable and not trusted[0]:
+        inputs["lvs_status"] = LVS_NO_WALL
     return {**inputs, "gate_innovation": float(nu[0])}
 
 
@@ -258,7 +272,7 @@ def step(controller, inputs, depth_m=0.0, depth_ref_m=0.0):
     """
     try:
         out = tuple(controller.step(float(inputs["d_hat_m"]), float(inputs["psi_hat_deg"]),
-                                    bool(inputs["lvs_valid"]), float(depth_m),
+                                    int(inputs["lvs_status"]), float(depth_m),
                                     float(depth_ref_m)))
     except Exception as exc:  # the bindings' own errors, reported to the user
         raise ControlError(f"controller step failed: {exc}") from exc

@@ -7,6 +7,7 @@ import statistics
 
 import pytest
 
+from fuzzygen import fixed
 from fuzzygen.targets import avr, golden, vectors
 
 from conftest import FIGURES
@@ -237,10 +238,11 @@ def _dropout_vectors(cases, rng):
     out = []
     for gap, delta in cases:
         psi, d = int(rng.integers(-30000, 30001)), int(rng.integers(200, 900))
-        out.append(vectors.Vector(True, d, psi, 2000, 2000, True, True, 500, 9000))   # each case from init
-        out += [vectors.Vector(False, d, psi, 2000, 2000, False, True, 500, 9000)] * gap
+        ok, lost = fixed.LVS_D_PSI, fixed.LVS_NO_FRAME
+        out.append(vectors.Vector(True, d, psi, 2000, 2000, ok, True, 500, 9000))   # each case from init
+        out += [vectors.Vector(False, d, psi, 2000, 2000, lost, True, 500, 9000)] * gap
         out.append(vectors.Vector(False, max(-vectors.INT32 - 1, min(900, d + delta // 3)),
-                                  max(-vectors.INT32 - 1, min(vectors.INT32, psi + delta)), 2000, 2000, True, True,
+                                  max(-vectors.INT32 - 1, min(vectors.INT32, psi + delta)), 2000, 2000, ok, True,
                                   500, 9000))
     assert len(out) <= 2 * 540  # the vectors of each of the two images stay below 32 KB (60 bytes each)
     return out
@@ -286,7 +288,7 @@ def test_long_dropouts_and_gap_rate_edges_match(tmp_path):
         c_results += c.results
     assert asm_results == c_results
     asm.results = asm_results
-    assert [r[10] for r in asm.results] == [1 if v.lvs_valid else 2 for v in out]
+    assert [r[10] for r in asm.results] == [1 if v.usable else 2 for v in out]
     expected = [vectors.fixed_words(r) for r in vectors.expected_fixed(g64.fv, g64.q15, out)]
     assert [r[:11] for r in asm.results] == expected
 

@@ -96,7 +96,7 @@ def test_c_step_matches_mirror_on_golden_vectors(g):
         if v.reset:
             step.reset()
         step.state.d_ref, step.state.psi_ref = v.d_ref, v.psi_ref
-        got = step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_valid, v.depth_valid, v.imu_valid, v.heading)
+        got = step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_status, v.depth_valid, v.imu_valid, v.heading)
         assert got == {k: exp[k] for k in got}
 
 
@@ -160,7 +160,8 @@ def _trajectories(fv, n_episodes=200, seed=3):
             d += rng.normal(0, 40)
             psi += rng.normal(0, 500)
             z += rng.normal(0, 80)
-            out.append(vectors.Vector(k == 0, int(d), int(psi), int(z), int(zr), bool(rng.random() > 0.05),
+            out.append(vectors.Vector(k == 0, int(d), int(psi), int(z), int(zr),
+                                      fixed.LVS_D_PSI if rng.random() > 0.05 else fixed.LVS_NO_FRAME,
                                       bool(rng.random() > 0.02), fv.d_ref,
                                       fv.psi_ref if ep % 5 else int(rng.uniform(3000, 15000))))
     return out
@@ -274,37 +275,71 @@ def test_a_wall_seen_is_not_forgotten_in_fixed_point(g):
     for step in (host.HostFixed(*g.host_q15), fixed.FixedStep(fv, g.q15)):
         step.step(fv.detect_range - 100, 9000, 2000, 2000)          # seen within detect_range
         for _ in range(5 * fv.hold_steps):
-            r = step.step(0, 0, 2000, 2000, lvs_valid=False)
+            r = step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME)
             assert r["mode"] == 2 and r["t_n1"] == 0 and r["t_n2_rm"] == r["t_n2_lm"] == 0
         assert step.step(fv.detect_range + 500, 9000, 2000, 2000)["mode"] == 0
         for _ in range(5 * fv.hold_steps):                          # seen beyond: held too (no IMU)
-            r = step.step(0, 0, 2000, 2000, lvs_valid=False)
+            r = step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME)
             assert r["mode"] == 2 and r["t_n1"] == 0
         # with the IMU: forgotten once the heading is 90 deg from the one that faced the wall
         # (seen at heading 35000 with psi_hat 10000: its normal at 36000, i.e. 0)
         assert step.step(fv.detect_range + 500, 10000, 2000, 2000, imu_valid=True, heading=35000)["mode"] == 0
         for h in (35000, 2000, 8999, 27001, -8999, 35999):
-            assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=h)["mode"] == 2, h
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=False, heading=18000)["mode"] == 2
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=9000)["mode"] == 0
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=0)["mode"] == 0
+            assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME, imu_valid=True, heading=h)["mode"] == 2, h
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME, imu_valid=False, heading=18000)["mode"] == 2
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_WALL, imu_valid=True, heading=9000)["mode"] == 0
+        # forgotten on a missing frame: as with nothing seen, HOLD (never CRUISE on a missing frame)
+        assert step.step(fv.detect_range + 500, 10000, 2000, 2000, imu_valid=True, heading=35000)["mode"] == 0
+        r = step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME, imu_valid=True, heading=9000)
+        assert r["mode"] == 2 and r["t_n1"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_WALL, imu_valid=True, heading=9000)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_WALL, imu_valid=True, heading=0)["mode"] == 0
         assert step.step(fv.detect_range + 500, 8000, 2000, 2000, imu_valid=True, heading=100)["mode"] == 0
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=-17900)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_WALL, imu_valid=True, heading=-17900)["mode"] == 0
         # saturated extremes: the offset saturates, wraps once and is far from the wall
         assert step.step(fv.detect_range + 500, -2**31, 2000, 2000, imu_valid=True, heading=2**31 - 1)["mode"] == 0
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=-2**31)["mode"] == 0
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_WALL, imu_valid=True, heading=-2**31)["mode"] == 0
         assert step.step(fv.detect_range + 500, 9000, 2000, 2000, imu_valid=True, heading=-2**31)["mode"] == 0
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False, imu_valid=True, heading=-2**31)["mode"] == 2
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME, imu_valid=True, heading=-2**31)["mode"] == 2
         step.reset()
-        assert step.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0   # nothing seen: cruise
+        # nothing seen: a frame with nothing in range cruises, a missing frame holds (neutral)
+        assert step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_WALL)["mode"] == 0
+        r = step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME)
+        assert r["mode"] == 2 and r["t_n1"] == 0
+        for bad in (4, 17, 255):   # an unknown status byte is a missing frame
+            assert step.step(0, 0, 2000, 2000, lvs_status=bad)["mode"] == 2
     c = host.HostFixed(*g.host_q15)
     c.step(500, 9000, 2000, 2000)
     c.state.blind_steps = 0xFFFE
     for _ in range(3):
-        assert c.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 2
+        assert c.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME)["mode"] == 2
     assert c.state.blind_steps == 0xFFFF
     c.lib.fz_forget_obstacle_q15(c.state)
-    assert c.step(0, 0, 2000, 2000, lvs_valid=False)["mode"] == 0
+    assert c.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_WALL)["mode"] == 0
+    c.lib.fz_forget_obstacle_q15(c.state)
+    assert c.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME)["mode"] == 2
+
+
+def test_untrusted_psi_holds_the_heading_in_fixed_point(g):
+    """fz_step_q15 (C and mirror): psi_hat untrusted (FZ_LVS_D_ONLY) in AVOID holds the heading of
+    the first such step (T_N2 against a heading change, psi_hat ignored), and so does the near
+    HOLD after it; a trusted step (FZ_LVS_D_PSI) is the orientation FPD on psi_hat again, and a
+    near HOLD after it has no yaw action."""
+    fv = g.fv
+    d = fv.detect_range - 100
+    for step in (host.HostFixed(*g.host_q15), fixed.FixedStep(fv, g.q15)):
+        r0 = step.step(d, 12000, 2000, 2000, lvs_status=fixed.LVS_D_ONLY, imu_valid=True, heading=1000)
+        assert r0["mode"] == 1 and r0["t_n2_rm"] == 0            # the hold captured: no error yet
+        r = step.step(d, 3000, 2000, 2000, lvs_status=fixed.LVS_D_ONLY, imu_valid=True, heading=2500)
+        assert r["mode"] == 1 and r["t_n2_rm"] < 0 < r["t_n2_lm"] or r["t_n2_rm"] > 0 > r["t_n2_lm"]
+        same = step.step(d, 15000, 2000, 2000, lvs_status=fixed.LVS_D_ONLY, imu_valid=True, heading=2500)
+        assert same["mode"] == 1 and same["t_n2_rm"] != 0        # psi_hat ignored, the heading error stays
+        h = step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME, imu_valid=True, heading=2500)
+        assert h["mode"] == 2 and h["t_n2_rm"] != 0              # near HOLD after it: still held
+        back = step.step(d, 9000, 2000, 2000, lvs_status=fixed.LVS_D_PSI, imu_valid=True, heading=2500)
+        assert back["mode"] == 1 and back["t_n2_rm"] == 0        # psi on the setpoint, de = 0
+        h = step.step(0, 0, 2000, 2000, lvs_status=fixed.LVS_NO_FRAME, imu_valid=True, heading=5000)
+        assert h["mode"] == 2 and h["t_n2_rm"] == 0              # near HOLD after a trusted step: none
 
 
 def test_hysteresis_thresholds_agree_with_the_headers():

@@ -53,14 +53,14 @@ int main(int argc, char **argv)
         }
         in.d_hat_m = v[0];
         in.psi_hat_deg = v[1];
-        in.lvs_valid = (v[2] > 0.5f || v[2] < -0.5f) ? 1u : 0u;
+        in.lvs_status = (v[2] >= 0.0f && v[2] <= 255.0f) ? (uint8_t)v[2] : (uint8_t)FZ_LVS_NO_FRAME;
         in.depth_m = v[3];
         in.depth_ref_m = v[4];
         in.imu_valid = 0u; /* no IMU in the demo input */
         return run_step(&st, &in);
     }
     if (argc != 1) {
-        fprintf(stderr, "usage: %s [D_HAT_M PSI_HAT_DEG LVS_VALID DEPTH_M DEPTH_REF_M]\n"
+        fprintf(stderr, "usage: %s [D_HAT_M PSI_HAT_DEG LVS_STATUS DEPTH_M DEPTH_REF_M]\n"
                         "       (without arguments: one step per stdin line of those 5 numbers)\n", argv[0]);
         return 2;
     }
@@ -72,12 +72,12 @@ int main(int argc, char **argv)
             continue;
         }
         if (sscanf(buf, "%f %f %d %f %f", &v[0], &v[1], &valid, &v[3], &v[4]) != 5) {
-            fprintf(stderr, "fz_demo: stdin:%lu: expected 5 numbers: d_hat psi_hat valid depth depth_ref\n", line);
+            fprintf(stderr, "fz_demo: stdin:%lu: expected 5 numbers: d_hat psi_hat lvs_status depth depth_ref\n", line);
             return 2;
         }
         in.d_hat_m = v[0];
         in.psi_hat_deg = v[1];
-        in.lvs_valid = valid != 0 ? 1u : 0u;
+        in.lvs_status = (valid >= 0 && valid <= 255) ? (uint8_t)valid : (uint8_t)FZ_LVS_NO_FRAME;
         in.depth_m = v[3];
         in.depth_ref_m = v[4];
         in.imu_valid = 0u; /* no IMU in the demo input */

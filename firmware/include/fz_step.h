@@ -5,8 +5,11 @@
  *
  * One call of fz_step() per control period turns the measurements into three ESC pulses:
  *
- *  1. Supervisor (the paper's Fig. 10, with a memory of the wall). The LVS measurement is
- *     usable when lvs_valid is set and d_hat and psi_hat are finite.
+ *  1. Supervisor (the paper's Fig. 10, with a memory of the wall). lvs_status says what the
+ *     LVS delivered this period (FZ_LVS_*): the measurement is usable when it is FZ_LVS_D_ONLY
+ *     or FZ_LVS_D_PSI and d_hat is finite; psi_hat is trusted (read at all) only with
+ *     FZ_LVS_D_PSI and psi_hat finite. A status of FZ_LVS_NO_FRAME, any value above
+ *     FZ_LVS_D_PSI, or a non-finite d_hat is a missing frame.
  *     - usable and d_hat <= detect_range_m: FZ_MODE_AVOID, the distance and orientation
  *       FPD controllers drive the horizontal thrusters;
  *     - usable and d_hat > detect_range_m: FZ_MODE_CRUISE, both horizontal thrusters get
@@ -24,15 +27,25 @@
  *       from wall_heading_deg, the heading that faced it at the last sighting (heading + psi_hat
  *       - 90): the wall no longer lies ahead. Without a valid IMU (now or at the sighting) it is
  *       never forgotten this way: a dead sensor ends in HOLD;
- *     - not usable otherwise: FZ_MODE_CRUISE (nothing has been seen).
+ *     - not usable otherwise (nothing has been seen): FZ_MODE_CRUISE when a frame arrived and
+ *       saw nothing in range (FZ_LVS_NO_WALL); on a missing frame FZ_MODE_HOLD, T_N1 = 0
+ *       (heading held), so a camera dead from the start, or dead while nothing was in range,
+ *       stops the vehicle instead of cruising blind: never CRUISE on a missing frame.
+ *     psi_hat untrusted (FZ_LVS_D_ONLY) in AVOID: no orientation FPD step (its state is
+ *     reset, so the next trusted step has de = 0); the heading hold below holds the heading
+ *     of the first untrusted step instead, and keeps holding it in the near HOLD that follows
+ *     (a near HOLD after a trusted step has no yaw action, as before). A far sighting with
+ *     psi_hat untrusted records e_d only (orientation FPD reset) and wall_heading_deg =
+ *     heading (the wall taken as ahead).
  *     The first AVOID step after CRUISE or HOLD rates the change since the last usable
  *     measurement, de = (e - e_last) / ((n + 1) period_s) after n lost periods (n capped at
  *     hold_steps), so neither a dropped frame nor the entry into AVOID erases the closing
  *     speed while braking. Only with nothing seen (after fz_state_init(), fz_forget_obstacle()
  *     or a far wall forgotten) does the first
  *     AVOID step have de = 0.
- *     Heading hold (FZ_MODE_CRUISE, and FZ_MODE_HOLD after a far sighting -- distance has_prev
- *     2 --, while imu_valid is set and heading_deg is finite): the first such step captures
+ *     Heading hold (FZ_MODE_CRUISE, FZ_MODE_HOLD after a far sighting -- distance has_prev
+ *     2 -- or with nothing seen, FZ_MODE_AVOID with psi_hat untrusted and the near HOLD after
+ *     it, while imu_valid is set and heading_deg is finite): the first such step captures
  *     heading_hold_deg = heading_deg (at start, after every AVOID or near-HOLD step and after an
  *     IMU outage); then the orientation FPD (its
  *     tables, k_e, k_de, k_tau; its own state s->heading, no gap rate) gets e = 2 (heading_deg -
@@ -92,8 +105,16 @@ enum {
 typedef enum {
     FZ_MODE_CRUISE = 0, /**< no obstacle in range: cruise_thrust forward */
     FZ_MODE_AVOID = 1,  /**< obstacle in range: distance + orientation FPD */
-    FZ_MODE_HOLD = 2    /**< lost sight of an obstacle: T_N1 reverse only or 0, heading held */
+    FZ_MODE_HOLD = 2    /**< lost sight of an obstacle, or no frame: T_N1 reverse only or 0, heading held */
 } fz_mode_t;
+
+/** What the LVS delivered in one control period: fz_input_t.lvs_status, fz_input_q15_t.lvs_status. */
+enum {
+    FZ_LVS_NO_FRAME = 0, /**< no frame arrived (dropped, camera dead): d_hat, psi_hat ignored; never CRUISE */
+    FZ_LVS_NO_WALL = 1,  /**< a frame arrived and saw nothing usable in range: d_hat, psi_hat ignored */
+    FZ_LVS_D_ONLY = 2,   /**< d_hat valid, psi_hat not trusted (ignored) */
+    FZ_LVS_D_PSI = 3     /**< d_hat valid and psi_hat trusted */
+};
 
 /** Return codes: 0 is success, negative values are errors. */
 typedef enum {
@@ -136,7 +157,7 @@ typedef struct {
 typedef struct {
     float d_hat_m;      /**< LVS distance to the wall */
     float psi_hat_deg;  /**< LVS orientation to the wall */
-    uint8_t lvs_valid;  /**< nonzero when d_hat and psi_hat are valid */
+    uint8_t lvs_status; /**< FZ_LVS_NO_FRAME, FZ_LVS_NO_WALL, FZ_LVS_D_ONLY or FZ_LVS_D_PSI */
     float depth_m;      /**< measured depth, positive down */
     float depth_ref_m;  /**< depth to hold */
     float heading_deg;  /**< IMU heading (yaw), deg, increasing clockwise seen from above, always in [0, 360) or always in [-180, 180) */
@@ -166,7 +187,7 @@ typedef struct {
     float cruise_thrust; /**< thrust in FZ_MODE_CRUISE */
     uint16_t blind_steps;/**< periods without a usable LVS measurement */
     uint8_t mode;        /**< fz_mode_t of the last step */
-    fz_fpd_state_t heading; /**< the orientation FPD's state for the heading hold in CRUISE */
+    fz_fpd_state_t heading; /**< the orientation FPD's state for the heading hold */
     float heading_hold_deg; /**< heading held in CRUISE (captured when heading.has_prev is 0) */
     int8_t dir_n1;       /**< sign of T_N1 passed by the hysteresis (0: none) */
     int8_t dir_n2;       /**< sign of T_N2,RM passed by the hysteresis (0: none) */

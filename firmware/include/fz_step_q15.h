@@ -21,13 +21,20 @@
  *    imu_valid; a lost frame after a near sighting holds while the frames stay lost, with
  *    min(0, T_N1(e_last, 0)) for hold_steps periods; after a far one too, neutral, until
  *    off = sat(heading - wall_heading), wrapped once by 36000 into [-18000, 18000], reaches
- *    |off| >= 9000 with imu_valid: then the wall is forgotten, CRUISE).
+ *    |off| >= 9000 with imu_valid: then the wall is forgotten, CRUISE). lvs_status: usable
+ *    with FZ_LVS_D_ONLY or FZ_LVS_D_PSI, psi_hat read only with FZ_LVS_D_PSI; nothing seen
+ *    and a missing frame (FZ_LVS_NO_FRAME or a value above FZ_LVS_D_PSI): HOLD, neutral,
+ *    heading held; nothing seen and FZ_LVS_NO_WALL: CRUISE. A far sighting with FZ_LVS_D_ONLY
+ *    records e_d, resets the orientation FPD and sets wall_heading = heading.
  *  - Heading hold in CRUISE and in HOLD after a far sighting (fz_step()'s rule): with imu_valid,
  *    heading_hold = heading on the first such step after AVOID, a near HOLD, an IMU outage or
  *    init (heading.has_prev 0), then
  *    e = sat(heading - heading_hold), minus 36000 above 18000, plus 36000 below -18000, doubled
- *    (saturated to int32), goes through the orientation FPD (its maps, no gap map) with the state s->heading. Every
- *    AVOID step, near HOLD step and step without imu_valid clears heading.has_prev.
+ *    (saturated to int32), goes through the orientation FPD (its maps, no gap map) with the state s->heading. The
+ *    same hold runs in HOLD with nothing seen, in AVOID with FZ_LVS_D_ONLY (instead of the
+ *    orientation FPD, whose state is reset) and in a near HOLD while heading.has_prev is set
+ *    (the AVOID step before it held the heading). Every other AVOID step and near HOLD step,
+ *    and every step without imu_valid, clears heading.has_prev.
  *  - No chatter (fz_step()'s rule): T_N1 and T_N2,RM pass only from |T| >= FZ_HYST_*_ON_Q15 on
  *    and while their sign stays and |T| >= FZ_HYST_*_OFF_Q15, else they are 0 (LM with RM);
  *    the passing signs are s->dir_n1, s->dir_n2.
@@ -157,7 +164,7 @@ typedef struct {
     int32_t psi_hat;     /**< LVS orientation to the wall, 0.01 deg */
     int32_t depth;       /**< measured depth, mm, positive down */
     int32_t depth_ref;   /**< depth to hold, mm */
-    uint8_t lvs_valid;   /**< nonzero when d_hat and psi_hat are valid */
+    uint8_t lvs_status;  /**< FZ_LVS_NO_FRAME, FZ_LVS_NO_WALL, FZ_LVS_D_ONLY or FZ_LVS_D_PSI (fz_step.h) */
     uint8_t depth_valid; /**< nonzero when depth and depth_ref are valid (else T_z = 0, FPD reset) */
     uint8_t imu_valid;   /**< nonzero when heading is valid (else no heading hold) */
     int32_t heading;     /**< IMU heading, 0.01 deg, clockwise seen from above, in [0, 36000) or [-18000, 18000) */

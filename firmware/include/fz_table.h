@@ -27,7 +27,7 @@ extern "C" {
 #endif
 
 /** Layout version of the generated tables; generated files check it with #error. */
-#define FZ_TABLE_ABI 4
+#define FZ_TABLE_ABI 5
 
 #define FZ_FORMAT_F32 1 /**< float32 tables (FPU targets, host) */
 #define FZ_FORMAT_Q15 2 /**< Q15 int16 tables (AVR, Cortex-M0+) */

@@ -87,9 +87,16 @@ static float fz_hysteresis(int8_t *dir, float v, float on, float off)
     return v;
 }
 
+/* lvs_status (fz_step.h): d_hat usable (FZ_LVS_D_ONLY or FZ_LVS_D_PSI, d_hat finite) */
+static int fz_lvs_usable(const fz_input_t *in)
+{
+    return (in->lvs_status == (uint8_t)FZ_LVS_D_ONLY || in->lvs_status == (uint8_t)FZ_LVS_D_PSI)
+           && FZ_ISFINITE(in->d_hat_m);
+}
+
 static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_input_t *in)
 {
-    const int usable = in->lvs_valid && FZ_ISFINITE(in->d_hat_m) && FZ_ISFINITE(in->psi_hat_deg);
+    const int usable = fz_lvs_usable(in);
 
     if (usable) {
         s->blind_steps = 0u;
@@ -102,6 +109,8 @@ static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const
         return (uint8_t)FZ_MODE_HOLD;
     }
     if (s->distance.has_prev == FZ_SEEN_FAR) {
+        int away = 0;
+
         if (s->wall_heading_ok && in->imu_valid && FZ_ISFINITE(in->heading_deg)) {
             float off = in->heading_deg - s->wall_heading_deg;
 
@@ -110,20 +119,29 @@ static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const
             } else if (off < -180.0f) {
                 off += 360.0f;
             }
-            if (off >= FZ_WALL_AHEAD_DEG || off <= -FZ_WALL_AHEAD_DEG) {
-                /* the vehicle has turned away from the far wall (it no longer lies ahead): cruise */
-                fz_fpd_reset(&s->distance);
-                fz_fpd_reset(&s->orientation);
-                return (uint8_t)FZ_MODE_CRUISE;
+            away = off >= FZ_WALL_AHEAD_DEG || off <= -FZ_WALL_AHEAD_DEG;
+        }
+        if (!away) {
+            /* a far wall lost: HOLD (neutral, heading held) for as long as the frames stay lost */
+            if (s->blind_steps < 0xFFFFu) {
+                s->blind_steps++;
             }
+            return (uint8_t)FZ_MODE_HOLD;
         }
-        /* a far wall lost: HOLD (neutral, heading held) for as long as the frames stay lost */
-        if (s->blind_steps < 0xFFFFu) {
-            s->blind_steps++;
-        }
-        return (uint8_t)FZ_MODE_HOLD;
+        /* the vehicle has turned away from the far wall (it no longer lies ahead): forgotten,
+         * then as with nothing seen */
+        fz_fpd_reset(&s->distance);
+        fz_fpd_reset(&s->orientation);
     }
-    return (uint8_t)FZ_MODE_CRUISE;
+    if (in->lvs_status == (uint8_t)FZ_LVS_NO_WALL) {
+        return (uint8_t)FZ_MODE_CRUISE; /* a frame arrived and saw nothing in range */
+    }
+    /* nothing seen and no frame (a camera dead from the start, or since nothing was in range):
+     * HOLD, neutral, heading held -- never CRUISE on a missing frame */
+    if (s->blind_steps < 0xFFFFu) {
+        s->blind_steps++;
+    }
+    return (uint8_t)FZ_MODE_HOLD;
 }
 
 fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_input_t *in, fz_output_t *out)
@@ -135,10 +153,13 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     uint16_t gap;
     uint8_t mode;
     uint8_t i;
+    int psi_ok;
 
     if (cfg == 0 || s == 0 || in == 0 || out == 0) {
         return FZ_ERR_NULL;
     }
+    /* psi_hat trusted this period (else the heading hold replaces the orientation FPD in AVOID) */
+    psi_ok = in->lvs_status == (uint8_t)FZ_LVS_D_PSI && FZ_ISFINITE(in->psi_hat_deg);
     gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise(cfg, s, in);
     if (gap > cfg->hold_steps) {
@@ -148,18 +169,27 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         /* after a dropout the rate spans the whole gap since the last measurement */
         const float dt = cfg->period_s * (float)((uint32_t)gap + 1u);
         fz_fpd_step(&cfg->distance, &s->distance, in->d_hat_m - s->d_ref_m, dt, &tn1);
-        fz_fpd_step(&cfg->orientation, &s->orientation, s->psi_ref_deg - in->psi_hat_deg, dt, tn2);
+        if (psi_ok) {
+            fz_fpd_step(&cfg->orientation, &s->orientation, s->psi_ref_deg - in->psi_hat_deg, dt, tn2);
+        } else {
+            fz_fpd_reset(&s->orientation); /* psi_hat untrusted: the heading hold below */
+        }
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
-        if (in->lvs_valid && FZ_ISFINITE(in->d_hat_m) && FZ_ISFINITE(in->psi_hat_deg)) {
+        if (fz_lvs_usable(in)) {
             /* a wall seen beyond detect_range: its errors are recorded, so the first AVOID
              * step has the closing rate and a lost frame afterwards holds */
             s->distance.prev_e = in->d_hat_m - s->d_ref_m;
             s->distance.has_prev = FZ_SEEN_FAR;
             /* the heading that faces it (psi_hat > 90: the nose is turned to port of its normal) */
             s->wall_heading_ok = (uint8_t)(in->imu_valid && FZ_ISFINITE(in->heading_deg));
-            s->wall_heading_deg = in->heading_deg + (in->psi_hat_deg - 90.0f);
-            s->orientation.prev_e = s->psi_ref_deg - in->psi_hat_deg;
-            s->orientation.has_prev = 1u;
+            s->wall_heading_deg = in->heading_deg;
+            if (psi_ok) {
+                s->wall_heading_deg += in->psi_hat_deg - 90.0f;
+                s->orientation.prev_e = s->psi_ref_deg - in->psi_hat_deg;
+                s->orientation.has_prev = 1u;
+            } else {
+                fz_fpd_reset(&s->orientation); /* psi_hat untrusted: the wall taken as ahead */
+            }
         } else {
             fz_fpd_reset(&s->distance);
             fz_fpd_reset(&s->orientation);
@@ -175,11 +205,13 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         }
     }
     /* FZ_MODE_HOLD after hold_steps: T_N1 = 0 (a dead sensor ends here) */
-    if ((mode == (uint8_t)FZ_MODE_CRUISE || s->distance.has_prev == FZ_SEEN_FAR) && in->imu_valid
-        && FZ_ISFINITE(in->heading_deg)) {
-        /* heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
-         * heading change since the hold began (captured on the first such step after AVOID, a
-         * near HOLD, init or an IMU outage) */
+    if ((mode == (uint8_t)FZ_MODE_AVOID ? !psi_ok
+                                        : (s->distance.has_prev != FZ_SEEN_NEAR || s->heading.has_prev))
+        && in->imu_valid && FZ_ISFINITE(in->heading_deg)) {
+        /* heading hold in CRUISE, in HOLD after a far sighting or with nothing seen, in AVOID
+         * with psi_hat untrusted and in the near HOLD after such a step: the orientation FPD on
+         * the heading change since the hold began (captured on the first such step after a
+         * trusted AVOID step, a near HOLD, init or an IMU outage) */
         float e_h;
 
         if (!s->heading.has_prev) {
@@ -194,7 +226,7 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         /* twice the heading error (and so its rate): the orientation tables with k_e / 2, k_de / 2 */
         fz_fpd_step(&cfg->orientation, &s->heading, 2.0f * e_h, cfg->period_s, tn2);
     } else {
-        fz_fpd_reset(&s->heading); /* AVOID, near HOLD or no IMU: captured again afterwards */
+        fz_fpd_reset(&s->heading); /* trusted AVOID, near HOLD or no IMU: captured again afterwards */
     }
     tn1 = fz_hysteresis(&s->dir_n1, tn1, FZ_HYST_N1_ON, FZ_HYST_N1_OFF);
     tn2[0] = fz_hysteresis(&s->dir_n2, tn2[0], FZ_HYST_N2_ON, FZ_HYST_N2_OFF);

@@ -229,7 +229,7 @@ static int16_t fz_hyst_q15(int8_t *dir, int16_t v, int16_t on, int16_t off)
 
 static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in)
 {
-    if (in->lvs_valid) {
+    if (in->lvs_status == (uint8_t)FZ_LVS_D_ONLY || in->lvs_status == (uint8_t)FZ_LVS_D_PSI) {
         s->blind_steps = 0u;
         return (uint8_t)(in->d_hat <= cfg->detect_range ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
     }
@@ -240,6 +240,8 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
         return (uint8_t)FZ_MODE_HOLD;
     }
     if (s->distance.has_prev == FZ_SEEN_FAR) {
+        int away = 0;
+
         if (s->wall_heading_ok && in->imu_valid) {
             int32_t off = fz_sub_sat(in->heading, s->wall_heading);
 
@@ -248,18 +250,24 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
             } else if (off < -18000L) {
                 off += 36000L;
             }
-            if (off >= FZ_WALL_AHEAD || off <= -FZ_WALL_AHEAD) {
-                fz_fpd_q15_reset(&s->distance); /* turned away from the far wall: cruise */
-                fz_fpd_q15_reset(&s->orientation);
-                return (uint8_t)FZ_MODE_CRUISE;
+            away = off >= FZ_WALL_AHEAD || off <= -FZ_WALL_AHEAD;
+        }
+        if (!away) {
+            if (s->blind_steps < 0xFFFFu) { /* a far wall lost: HOLD while the frames stay lost */
+                s->blind_steps++;
             }
+            return (uint8_t)FZ_MODE_HOLD;
         }
-        if (s->blind_steps < 0xFFFFu) { /* a far wall lost: HOLD while the frames stay lost */
-            s->blind_steps++;
-        }
-        return (uint8_t)FZ_MODE_HOLD;
+        fz_fpd_q15_reset(&s->distance); /* turned away from the far wall: forgotten, then as */
+        fz_fpd_q15_reset(&s->orientation); /* with nothing seen */
     }
-    return (uint8_t)FZ_MODE_CRUISE;
+    if (in->lvs_status == (uint8_t)FZ_LVS_NO_WALL) {
+        return (uint8_t)FZ_MODE_CRUISE; /* a frame arrived and saw nothing in range */
+    }
+    if (s->blind_steps < 0xFFFFu) { /* nothing seen, no frame: HOLD, never CRUISE blind */
+        s->blind_steps++;
+    }
+    return (uint8_t)FZ_MODE_HOLD;
 }
 #endif
 
@@ -431,15 +439,25 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
             go = cfg->gap_de[1] != 0 ? &cfg->gap_de[1][gap - 1u] : 0;
         }
         tn1 = fz_fpd_q15_step1(&cfg->distance, &s->distance, e_d, gd);
-        tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, e_psi, go);
+        if (in->lvs_status == (uint8_t)FZ_LVS_D_PSI) {
+            tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->orientation, e_psi, go);
+        } else {
+            fz_fpd_q15_reset(&s->orientation); /* psi_hat untrusted: the heading hold below */
+        }
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
-        if (in->lvs_valid) { /* a wall seen beyond detect_range: record its errors */
+        if (in->lvs_status == (uint8_t)FZ_LVS_D_ONLY || in->lvs_status == (uint8_t)FZ_LVS_D_PSI) {
+            /* a wall seen beyond detect_range: record its errors */
             s->distance.prev_e = fz_sub_sat(in->d_hat, s->d_ref);
             s->distance.has_prev = FZ_SEEN_FAR;
-            s->orientation.prev_e = fz_sub_sat(s->psi_ref, in->psi_hat);
-            s->wall_heading = fz_sub_sat(in->heading, fz_sub_sat(9000L, in->psi_hat));
             s->wall_heading_ok = in->imu_valid;
-            s->orientation.has_prev = 1u;
+            if (in->lvs_status == (uint8_t)FZ_LVS_D_PSI) {
+                s->orientation.prev_e = fz_sub_sat(s->psi_ref, in->psi_hat);
+                s->wall_heading = fz_sub_sat(in->heading, fz_sub_sat(9000L, in->psi_hat));
+                s->orientation.has_prev = 1u;
+            } else {
+                fz_fpd_q15_reset(&s->orientation); /* psi_hat untrusted: the wall taken as ahead */
+                s->wall_heading = in->heading;
+            }
         } else {
             fz_fpd_q15_reset(&s->distance);
             fz_fpd_q15_reset(&s->orientation);
@@ -454,8 +472,11 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         }
     }
     /* FZ_MODE_HOLD after hold_steps: T_N1 = 0; the FPDs keep their last error */
-    if ((mode == (uint8_t)FZ_MODE_CRUISE || s->distance.has_prev == FZ_SEEN_FAR) && in->imu_valid) {
-        /* heading hold in CRUISE and in HOLD after a far sighting: the orientation FPD on the
+    if ((mode == (uint8_t)FZ_MODE_AVOID ? in->lvs_status != (uint8_t)FZ_LVS_D_PSI
+                                        : (s->distance.has_prev != FZ_SEEN_NEAR || s->heading.has_prev))
+        && in->imu_valid) {
+        /* heading hold in CRUISE, in HOLD after a far sighting or with nothing seen, in AVOID
+         * with psi_hat untrusted and the near HOLD after it: the orientation FPD on the
          * heading change */
         int32_t e_h;
 
@@ -472,7 +493,7 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         e_h = e_h > INT32_MAX / 2 ? INT32_MAX : (e_h < INT32_MIN / 2 ? INT32_MIN : e_h * 2);
         tn2 = fz_fpd_q15_step2(&cfg->orientation, &s->heading, e_h, 0);
     } else {
-        s->heading.has_prev = 0u; /* AVOID, near HOLD or no IMU: captured again afterwards */
+        s->heading.has_prev = 0u; /* trusted AVOID, near HOLD or no IMU: captured again afterwards */
     }
     tn1 = fz_hyst_q15(&s->dir_n1, tn1, FZ_HYST_N1_ON_Q15, FZ_HYST_N1_OFF_Q15);
     if (fz_hyst_q15(&s->dir_n2, fz_s16((uint16_t)tn2), FZ_HYST_N2_ON_Q15, FZ_HYST_N2_OFF_Q15) == 0) {
@@ -511,7 +532,9 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_state_q15_t, blind_steps) == 25 && offsetof(fz_state_q15_t, mode) == 27
                                        && offsetof(fz_input_q15_t, psi_hat) == 4 && offsetof(fz_input_q15_t, depth) == 8
                                        && offsetof(fz_input_q15_t, depth_ref) == 12
-                                       && offsetof(fz_input_q15_t, lvs_valid) == 16
+                                       && offsetof(fz_input_q15_t, lvs_status) == 16
+                                       && FZ_LVS_NO_FRAME == 0 && FZ_LVS_NO_WALL == 1
+                                       && FZ_LVS_D_ONLY == 2 && FZ_LVS_D_PSI == 3
                                        && offsetof(fz_input_q15_t, depth_valid) == 17
                                        && offsetof(fz_input_q15_t, imu_valid) == 18
                                        && offsetof(fz_input_q15_t, heading) == 19

@@ -1019,9 +1019,10 @@ fz_step_q15:
     movw r12, r20              /* in */
     movw r14, r18              /* out */
     movw r30, r20
-    ldd  r24, Z+16             /* lvs_valid */
-    tst  r24
-    breq 23b
+    ldd  r24, Z+16             /* lvs_status: usable with FZ_LVS_D_ONLY (2), FZ_LVS_D_PSI (3) */
+    subi r24, 2
+    cpi  r24, 2
+    brsh 23b
     ldd  r26, Y+25             /* gap = blind_steps, then 0 */
     ldd  r27, Y+26
     std  Y+25, r1
@@ -1044,7 +1045,6 @@ fz_step_q15:
     brlt 33b
     ldi  r24, 1                /* AVOID */
     std  Y+27, r24
-    std  Y+32, r1              /* heading.has_prev = 0 (captured again in CRUISE) */
     cp   r26, r1               /* gap, for the distance and orientation FPD steps: */
     cpc  r27, r1               /* at most hold_steps (a longer gap: over hold_steps + 1) */
     breq 59f
@@ -1091,8 +1091,14 @@ fz_step_q15:
     cpi  r18, 2
     brne 46f
     FZ_FAR_JMP 45f
+79: FZ_FAR_JMP 78f             /* in reach of the branch below */
 46: std  Z+12, r24             /* t_n1 */
     std  Z+13, r25
+    movw r30, r12              /* psi_hat untrusted (lvs_status not FZ_LVS_D_PSI): the heading */
+    ldd  r18, Z+16             /* hold instead of the orientation FPD */
+    cpi  r18, 3
+    brne 79b
+    std  Y+32, r1              /* trusted: heading.has_prev = 0 (captured again afterwards) */
     FZ_E_PSI r18, r19, r20, r21
     ldi  r22, 5                /* &s->orientation */
 48: FZ_MARK 4
@@ -1187,8 +1193,17 @@ fz_step_q15:
     clr  r25
 47: std  Z+12, r24
     std  Z+13, r25
-    std  Y+32, r1              /* near HOLD: no heading hold (heading.has_prev = 0) */
+    ldd  r24, Y+32             /* near HOLD: the heading hold only after an untrusted AVOID */
+    tst  r24                   /* step (heading.has_prev set), else none */
+    brne 1f
     rjmp 32f
+1:  rjmp 49f
+78: std  Y+5, r1               /* AVOID, psi_hat untrusted: orientation FPD reset, heading hold */
+    std  Y+6, r1
+    std  Y+7, r1
+    std  Y+8, r1
+    std  Y+9, r1
+    rjmp 49f
 30: ldd  r24, Y+15             /* CRUISE with a usable frame: e_d and e_psi recorded */
     ldd  r25, Y+16             /* as the FPDs' previous errors (has_prev = 1) */
     ldd  r26, Y+17
@@ -1198,16 +1213,30 @@ fz_step_q15:
     std  Y+1, r19
     std  Y+2, r20
     std  Y+3, r21
-    FZ_E_PSI r18, r19, r20, r21
+    ldi  r24, 2                /* distance has_prev = FZ_SEEN_FAR */
+    std  Y+4, r24
+    std  Y+27, r1
+    movw r30, r12
+    ldd  r24, Z+16             /* psi_hat untrusted: orientation FPD reset, wall_heading = heading */
+    cpi  r24, 3
+    breq 77f
+    std  Y+5, r1
+    std  Y+6, r1
+    std  Y+7, r1
+    std  Y+8, r1
+    std  Y+9, r1
+    ldd  r22, Z+19
+    ldd  r23, Z+20
+    ldd  r24, Z+21
+    ldd  r25, Z+22
+    rjmp 76f
+77: FZ_E_PSI r18, r19, r20, r21
     std  Y+5, r18
     std  Y+6, r19
     std  Y+7, r20
     std  Y+8, r21
     ldi  r24, 1
     std  Y+9, r24
-    ldi  r24, 2                /* distance has_prev = FZ_SEEN_FAR */
-    std  Y+4, r24
-    std  Y+27, r1
     movw r30, r12              /* wall_heading = heading - (9000 - psi_hat), saturated */
     ldi  r18, lo8(9000)
     ldi  r19, hi8(9000)
@@ -1223,7 +1252,7 @@ fz_step_q15:
     ldd  r24, Z+21
     ldd  r25, Z+22
     FZ_SUB_SAT r22, r23, r24, r25, r18, r19, r20, r21
-    std  Y+39, r22
+76: std  Y+39, r22
     std  Y+40, r23
     std  Y+41, r24
     std  Y+42, r25
@@ -1243,7 +1272,7 @@ fz_step_q15:
     rjmp 24f                   /* beyond the reach of a branch */
 86: cpi  r24, 2
     breq 87f
-    rjmp 31f
+    rjmp 88f
 87: ldd  r25, Y+43             /* far wall: forgotten once the heading is turned 90 deg */
     tst  r25                   /* away from the one that faces it (both IMU valid) */
     breq 24f
@@ -1290,7 +1319,7 @@ fz_step_q15:
     cpc  r21, r25
     cpc  r22, r1
     cpc  r23, r1
-    brge 31f
+    brge 88f
     ldi  r24, lo8(-9000)       /* off <= -9000: likewise */
     ldi  r25, hi8(-9000)
     ldi  r26, 0xFF
@@ -1298,7 +1327,7 @@ fz_step_q15:
     cpc  r25, r21
     cpc  r26, r22
     cpc  r26, r23
-    brge 31f
+    brge 88f
     ldi  r24, 2
 24: subi r18, 0xFF             /* blind_steps + 1, saturated at 0xFFFF */
     sbci r19, 0xFF
@@ -1324,11 +1353,29 @@ fz_step_q15:
 22: movw r30, r14              /* later: T_N1 = 0 */
     std  Z+12, r1
     std  Z+13, r1
-    ldd  r24, Y+4              /* HOLD after a far sighting: the heading hold */
-    cpi  r24, 2
-    breq 49f
-    std  Y+32, r1              /* near: none (heading.has_prev = 0) */
+    ldd  r24, Y+4              /* HOLD after a far sighting or with nothing seen: the heading */
+    cpi  r24, 1                /* hold; near: only after an untrusted AVOID step (heading.has_prev) */
+    brne 49f
+    ldd  r24, Y+32
+    tst  r24
+    brne 49f
     rjmp 32f
+88: movw r30, r12              /* nothing seen (or a far wall forgotten): CRUISE on a frame with */
+    ldd  r25, Z+16             /* nothing in range (FZ_LVS_NO_WALL), else HOLD, neutral, */
+    cpi  r25, 1                /* heading held, FPDs reset: never CRUISE on a missing frame */
+    breq 31f
+    std  Y+0, r1
+    std  Y+1, r1
+    std  Y+2, r1
+    std  Y+3, r1
+    std  Y+4, r1
+    std  Y+5, r1
+    std  Y+6, r1
+    std  Y+7, r1
+    std  Y+8, r1
+    std  Y+9, r1
+    clr  r24
+    rjmp 24b
 31: std  Y+27, r1              /* CRUISE, nothing seen: FPDs reset, cruise thrust */
     std  Y+0, r1
     std  Y+1, r1

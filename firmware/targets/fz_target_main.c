@@ -34,7 +34,7 @@ int main(void)
         in.depth_ref = fz_in_depth_ref;
         in.imu_valid = 0u;
         in.heading = 0;
-        in.lvs_valid = 1u;
+        in.lvs_status = (uint8_t)FZ_LVS_D_PSI;
         in.depth_valid = 1u;
         if (fz_step_q15(&fz_openrov_vehicle_q15, &st, &in, &out) == FZ_OK) {
             for (i = 0u; i < (uint8_t)FZ_N_THRUSTERS; ++i) {
@@ -63,7 +63,7 @@ int main(void)
     for (;;) {
         in.d_hat_m = fz_in_d;
         in.psi_hat_deg = fz_in_psi;
-        in.lvs_valid = 1u;
+        in.lvs_status = (uint8_t)FZ_LVS_D_PSI;
         in.depth_m = fz_in_depth;
         in.depth_ref_m = fz_in_depth_ref;
         in.imu_valid = 0u;

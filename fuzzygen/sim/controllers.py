@@ -11,7 +11,8 @@
 
 Every batch has ``n``, ``reset()``, ``set_psi_ref(array)``, ``set_cruise_thrust(array)``,
 ``forget_obstacle(mask)`` (``fz_forget_obstacle`` on the runs where mask is true) and
-``step(d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict`` of arrays (``heading``: the
+``step(d_hat, psi_hat, status, depth, depth_ref, heading=None) -> dict`` of arrays (``status``: the
+``lvs_status`` FZ_LVS_* per run, fuzzygen.fixed.LVS_*; ``heading``: the
 IMU heading in degrees, clockwise, NaN where the IMU is not valid; None: no IMU): ``mode`` (0 cruise,
 1 avoid, 2 hold as ``fz_mode_t``), ``t_n1``, ``t_n2_rm``, ``t_n2_lm``, ``t_z``, ``gain``,
 ``thrust`` (n, 3), ``pulse`` (n, 3) and ``pulse_us`` (n, 3).
@@ -81,18 +82,18 @@ class CBatch:
                 p.heading.prev_e = float(2.0 * wrap_deg(float(x) - float(h)))
                 p.heading.has_prev = 1
 
-    def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
+    def step(self, d_hat, psi_hat, status, depth, depth_ref, heading=None) -> dict:
         res = _empty(self.n)
         i_, o = self._in, self._out
         step = self.lib.fz_step
         cfg = self.cfg
         mode, tn1, tr, tl, tz, gain = (res[k] for k in ("mode", "t_n1", "t_n2_rm", "t_n2_lm", "t_z", "gain"))
         thrust, pulse, pulse_us = res["thrust"], res["pulse"], res["pulse_us"]
-        dh, ph, va = d_hat.tolist(), psi_hat.tolist(), valid.tolist()
+        dh, ph, va = d_hat.tolist(), psi_hat.tolist(), _status(status, self.n).tolist()
         dz, dr = depth.tolist(), np.broadcast_to(depth_ref, (self.n,)).tolist()
         hd = [float("nan")] * self.n if heading is None else np.broadcast_to(heading, (self.n,)).tolist()
         for k, ptr in enumerate(self._ptrs):
-            i_.d_hat_m, i_.psi_hat_deg, i_.lvs_valid = dh[k], ph[k], 1 if va[k] else 0
+            i_.d_hat_m, i_.psi_hat_deg, i_.lvs_status = dh[k], ph[k], va[k]
             i_.depth_m, i_.depth_ref_m = dz[k], dr[k]
             i_.heading_deg, i_.imu_valid = (hd[k], 1) if hd[k] == hd[k] else (0.0, 0)
             if step(cfg, ptr, i_, o) != 0:
@@ -135,13 +136,14 @@ class ScalarBatch:
             if m and math.isfinite(h) and math.isfinite(x):
                 c.set_heading_hold(float(h), float(x))
 
-    def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
+    def step(self, d_hat, psi_hat, status, depth, depth_ref, heading=None) -> dict:
         res = _empty(self.n)
         dr = np.broadcast_to(depth_ref, (self.n,))
+        st = _status(status, self.n)
         hd = np.full(self.n, np.nan) if heading is None else np.broadcast_to(heading, (self.n,))
         for k, c in enumerate(self.ctrls):
             h = float(hd[k])
-            c.step(float(d_hat[k]), float(psi_hat[k]), bool(valid[k]), float(depth[k]), float(dr[k]),
+            c.step(float(d_hat[k]), float(psi_hat[k]), int(st[k]), float(depth[k]), float(dr[k]),
                    h if math.isfinite(h) else None)
             last = c.last
             res["mode"][k] = MODES.index(last["mode"])
@@ -229,19 +231,25 @@ class ReferenceBatch:
                 outs[o.name][idx] = o.scale * vals[o.name]
         return outs
 
-    def step(self, d_hat, psi_hat, valid, depth, depth_ref, heading=None) -> dict:
+    def step(self, d_hat, psi_hat, status, depth, depth_ref, heading=None) -> dict:
         n, sup = self.n, self.sup
         d_hat = np.asarray(d_hat, dtype=float)
         psi_hat = np.asarray(psi_hat, dtype=float)
-        usable = np.asarray(valid, dtype=bool) & np.isfinite(d_hat) & np.isfinite(psi_hat)
+        st = _status(status, n)
+        usable = ((st == fixed.LVS_D_ONLY) | (st == fixed.LVS_D_PSI)) & np.isfinite(d_hat)
+        psi_ok = (st == fixed.LVS_D_PSI) & np.isfinite(psi_hat)
         seen = ~np.isnan(self.prev["distance"])
         hd = np.full(n, np.nan) if heading is None else np.broadcast_to(np.asarray(heading, dtype=float), (n,))
         # a wall seen is not forgotten (HOLD while the frames stay lost), unless it was far and the
         # heading has turned away from it (NaN: no IMU at the sighting or now, never turned away)
         with np.errstate(invalid="ignore"):
             away = self.far & (np.abs(wrap_deg(hd - self.wall_heading)) >= fixed.WALL_AHEAD_DEG)
-        hold = ~usable & seen & ~away
-        forget = ~usable & seen & ~hold
+        # nothing seen and no frame (not a frame with nothing in range): HOLD, never CRUISE blind
+        # (also once a far wall is forgotten)
+        hold_seen = ~usable & seen & ~away
+        forget = ~usable & seen & away
+        blind = ~usable & ~hold_seen & (st != fixed.LVS_NO_WALL)
+        hold = hold_seen | blind
         for role in ("distance", "orientation"):
             self.prev[role] = np.where(forget, np.nan, self.prev[role])
         with np.errstate(invalid="ignore"):
@@ -253,23 +261,27 @@ class ReferenceBatch:
         held = mode == HOLD
         e_d, e_psi = d_hat - self.d_ref, self.psi_ref - psi_hat
         # HOLD, first hold_steps periods: the distance table at (e_last, de = 0), reverse only
-        hold_fpd = held & ~self.far & (self.blind <= sup.hold_steps)
+        hold_fpd = held & seen & ~self.far & (self.blind <= sup.hold_steps)
         e_dist = np.where(hold_fpd, self.prev["distance"], e_d)
         dist = self._fpd("distance", self.dist, e_dist, avoid | hold_fpd, held & ~hold_fpd, periods)
-        orient = self._fpd("orientation", self.orient, e_psi, avoid, held, periods)
+        # psi_hat untrusted in AVOID: no orientation FPD step (its state reset), the heading hold
+        orient = self._fpd("orientation", self.orient, e_psi, avoid & psi_ok, held, periods)
         # CRUISE with a usable frame: the errors of the wall beyond detect_range are recorded
+        # (psi_hat untrusted: e_d only, the wall taken as ahead)
         rec = (mode == CRUISE) & usable
         self.prev["distance"] = np.where(rec, e_d, self.prev["distance"])
-        self.prev["orientation"] = np.where(rec, e_psi, self.prev["orientation"])
+        self.prev["orientation"] = np.where(rec, np.where(psi_ok, e_psi, np.nan), self.prev["orientation"])
         self.far = np.where(rec, True, np.where(avoid, False, self.far))
-        self.wall_heading = np.where(rec, hd + (psi_hat - 90.0), self.wall_heading)
+        self.wall_heading = np.where(rec, np.where(psi_ok, hd + (psi_hat - 90.0), hd), self.wall_heading)
         t_d = dist[self.dist.outputs[0].name]
         tn1 = np.where(avoid, t_d, np.where(hold_fpd, np.minimum(t_d, 0.0), np.where(mode == CRUISE, self.cruise, 0.0)))
         tn2_rm = orient[self.out_rm]
         tn2_lm = orient[self.out_lm]
         # heading hold in CRUISE and HOLD with a valid IMU: the orientation FPD on the heading change
         # since the hold began (captured when the heading state is empty); other rows: state reset
-        hh = ((mode == CRUISE) | ((mode == HOLD) & self.far)) & np.isfinite(hd)
+        # (CRUISE, HOLD far or with nothing seen, AVOID with psi_hat untrusted, the near HOLD after it)
+        seen_now = ~np.isnan(self.prev["distance"])
+        hh = np.where(avoid, ~psi_ok, ~seen_now | self.far | ~np.isnan(self.prev["heading"])) & np.isfinite(hd)
         self.heading_hold = np.where(hh & np.isnan(self.prev["heading"]), hd, self.heading_hold)
         with np.errstate(invalid="ignore"):
             e_h = 2.0 * wrap_deg(hd - self.heading_hold)     # twice the heading error
@@ -295,6 +307,14 @@ class ReferenceBatch:
         pulse = np.stack([_pwm_pulse(self.pwm[i], thrust[:, i]) for i in range(3)], axis=1)
         return {"mode": mode, "t_n1": tn1, "t_n2_rm": tn2_rm, "t_n2_lm": tn2_lm, "t_z": tz, "gain": gain,
                 "thrust": thrust, "pulse": pulse, "pulse_us": np.floor(pulse + 0.5).astype(np.int32)}
+
+
+def _status(status, n: int) -> np.ndarray:
+    """lvs_status as n uint8 values (FZ_LVS_*); a bool array is refused (it would read as 0 / 1)."""
+    a = np.asarray(status)
+    if a.dtype == bool:
+        raise TypeError("status is an lvs_status (FZ_LVS_*) array, not a bool array")
+    return np.broadcast_to(a, (n,)).astype(np.int64) & 0xFF
 
 
 def _hysteresis(direction: np.ndarray, v: np.ndarray, on: float, off: float):

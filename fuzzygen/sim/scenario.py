@@ -39,6 +39,7 @@ import numpy as np
 import yaml
 
 from .. import model
+from ..fixed import LVS_D_ONLY
 from ..model import System
 from . import controllers as ctl
 from .imu import ImuSensor
@@ -347,7 +348,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
     depth_ref = np.full(n, np.nan if scn.depth_ref_m is None else float(scn.depth_ref_m))
 
     names = ("x", "y", "z", "heading_deg", "u", "v", "w", "r_deg_s", "f_right", "f_left", "f_vertical",
-             "d_true", "psi_true", "clearance", "d_hat", "psi_hat", "valid", "depth_meas", "mode",
+             "d_true", "psi_true", "clearance", "d_hat", "psi_hat", "valid", "lvs_status", "depth_meas", "mode",
              "t_n1", "t_n2_rm", "t_n2_lm", "t_z", "thrust_rm", "thrust_lm", "thrust_v",
              "pulse_rm", "pulse_lm", "pulse_v", "psi_ref", "phase")
     S = {k: np.empty((n, K)) for k in names}
@@ -376,9 +377,10 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
         t = k * T
         t_act[:, k] = t_run
         x, y, z, psi = (np.asarray(state[i], dtype=float).reshape(n) for i in range(4))
-        d_hat, psi_hat, valid, _, _ = sensor.measure(x, y, psi, wall, normals[:, k, :4], drops[:, k],
-                                                     sigma_px=sig_px, dropout=p_drop,
-                                                     outlier_px=stress["outlier"][:, k, :], gate=gate)
+        d_hat, psi_hat, lvs_status, _, _ = sensor.measure(x, y, psi, wall, normals[:, k, :4], drops[:, k],
+                                                          sigma_px=sig_px, dropout=p_drop,
+                                                          outlier_px=stress["outlier"][:, k, :], gate=gate)
+        valid = lvs_status >= LVS_D_ONLY    # d_hat usable
         depth_meas = scn.depth_sensor.measure(z, normals[:, k, 4])
         heading_meas = scn.imu.measure(psi, t, imu_bias, imu_noise[:, k])
 
@@ -417,7 +419,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
             psi_ref = np.where(rearm, ta.resume_psi_ref_deg, psi_ref)
             batch.set_psi_ref(psi_ref)
 
-        out = batch.step(d_hat, psi_hat, valid, depth_meas, depth_ref, heading_meas)
+        out = batch.step(d_hat, psi_hat, lvs_status, depth_meas, depth_ref, heading_meas)
         last_mode = out["mode"]
 
         S["x"][:, k], S["y"][:, k], S["z"][:, k] = x, y, z
@@ -430,6 +432,7 @@ def simulate(scn: Scenario, setups: list[RunSetup] | None = None, kind: str | No
         S["psi_true"][:, k] = wall.psi_hat_of(psi)
         S["clearance"][:, k] = _clearance(vehicle, wall, x, y, psi, np)
         S["d_hat"][:, k], S["psi_hat"][:, k], S["valid"][:, k] = d_hat, psi_hat, valid
+        S["lvs_status"][:, k] = lvs_status
         S["depth_meas"][:, k] = depth_meas
         S["mode"][:, k] = out["mode"]
         for key in ("t_n1", "t_n2_rm", "t_n2_lm", "t_z"):

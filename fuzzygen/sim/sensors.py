@@ -15,10 +15,13 @@ recovered from the noisy centroids by the LVS geometry:
 :func:`_solve` below, which implements the same formulas). Range noise therefore grows as
 L^2 like the real triangulation (sigma_L = L^2 sigma_px / (fx |(y_i, z_i)|)).
 
-A dot is missing -- ``lvs_valid`` False, d_hat and psi_hat NaN -- when its range is outside
+Each frame gets the step's ``lvs_status`` (FZ_LVS_*, fuzzygen.fixed.LVS_*): a random dropout
+frame (and a stress burst) never arrived, LVS_NO_FRAME; a frame that arrived with nothing
+usable is LVS_NO_WALL; a usable one LVS_D_PSI, or LVS_D_ONLY when the trust policy sends the
+distance without a trusted angle. A dot is missing -- LVS_NO_WALL, d_hat and psi_hat NaN -- when its range is outside
 [min_range_m, max_range_m], when the laser hits the wall at more than max_incidence_deg from
 the normal (grazing dots are too faint and smeared; 70 deg matches the LVS plausibility window
-psi 20..160 deg), when the vehicle faces away from the wall, or in a random dropout frame.
+psi 20..160 deg) or when the vehicle faces away from the wall.
 Like the LVS, the measurement is also rejected when the *measured* ranges or psi_hat fall
 outside those limits (far away the noisy ranges no longer resolve psi, and a wild psi_hat
 would make d_hat = L sin(psi_hat) look close).
@@ -32,6 +35,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ..fixed import LVS_D_ONLY, LVS_D_PSI, LVS_NO_FRAME, LVS_NO_WALL
 
 # --- the LVS geometry: the package's own code when it is available ----------------------------
 
@@ -134,9 +139,9 @@ class LaserSensor:
     psi_max_deg: float = 160.0
     dropout: float = 0.0            # probability that a frame has a dot missing
     # The LVS tool's own trust policy, applied by its own code (lvs.control.trust): None = off
-    # (raw geometry); "invalidate" = lvs_valid False when sigma_psi > max_sigma_psi_deg or
+    # (raw geometry); "invalidate" = LVS_NO_WALL when sigma_psi > max_sigma_psi_deg or
     # sigma_d > max_sigma_d_m; "neutral" (default, as the lvs tool's default config) = an
-    # untrusted angle sends psi_hat = 90 and d_hat = (L1 + L2) / 2 instead (untrusted_distance
+    # untrusted angle sends LVS_D_ONLY, psi_hat = 90 and d_hat = (L1 + L2) / 2 instead (untrusted_distance
     # "safe": min(L1, L2) times the worst-case sin(psi) over psi_hat +- untrusted_psi_sigmas
     # sigma_psi within psi_min_deg..psi_max_deg; untrusted_angle "bound": the end of that
     # interval nearest 90 deg).
@@ -199,13 +204,15 @@ class LaserSensor:
         [0, 1); ``sigma_px``/``dropout`` optional per-run arrays overriding the sensor's;
         ``outlier_px`` (n, 4) optional centroid displacements (outlier frames, stress campaign);
         ``gate``: the runs' outlier gate (:meth:`new_gate`, one call per frame in order).
-        Returns ``d_hat``, ``psi_hat`` (NaN where invalid), ``valid`` (bool) and the true L1, L2.
+        Returns ``d_hat``, ``psi_hat`` (NaN where not usable), ``status`` (uint8 lvs_status:
+        LVS_NO_FRAME for a dropped frame, LVS_NO_WALL, LVS_D_ONLY, LVS_D_PSI) and the true L1, L2.
         """
         sig = self.sigma_px if sigma_px is None else np.asarray(sigma_px)
         pdrop = self.dropout if dropout is None else np.asarray(dropout)
         L1, L2, cos_inc = self.ranges(x, y, psi, wall)
         cos_max = math.cos(math.radians(self.max_incidence_deg))
-        seen = (cos_inc >= cos_max) & (drop >= pdrop)
+        arrived = drop >= pdrop
+        seen = (cos_inc >= cos_max) & arrived
         for L in (L1, L2):
             seen &= (L >= self.min_range_m) & (L <= self.max_range_m)
         # image the dots (where a range is not finite, use a placeholder; they are invalid)
@@ -228,19 +235,25 @@ class LaserSensor:
                          & (out["psi"] >= self.psi_min_deg) & (out["psi"] <= self.psi_max_deg))
         valid = seen & plausible & np.isfinite(out["d"]) & np.isfinite(out["psi"])
         d_est, psi_est = out["d"], out["psi"]
+        psi_ok = np.ones(np.shape(valid), dtype=bool)
         if self.lvs_policy is not None:
-            d_est, psi_est, trusted = self._policy(out, sig)
+            d_est, psi_est, st = self._policy(out, sig)
+            trusted = st >= LVS_D_ONLY
+            psi_ok = st == LVS_D_PSI
             if gate is not None:
                 f = self.fields(out, sig)
                 confirmed, _ = gate.update(valid, f["d"], f["d_axis"], f["psi"], f["sigma_d"], f["sigma_d_axis"],
                                            f["sigma_psi"])
                 # a frame with no track yet: its distance is sent, its angle is not (90 deg)
                 psi_est = np.where(gate.fresh, 90.0, psi_est)
+                psi_ok = psi_ok & ~gate.fresh
                 trusted = trusted & (confirmed | gate.fresh)
             valid &= trusted
         d_hat = np.where(valid, d_est, np.nan)
         psi_hat = np.where(valid, psi_est, np.nan)
-        return d_hat, psi_hat, valid, L1, L2
+        status = np.where(valid, np.where(psi_ok, LVS_D_PSI, LVS_D_ONLY),
+                          np.where(arrived, LVS_NO_WALL, LVS_NO_FRAME)).astype(np.uint8)
+        return d_hat, psi_hat, status, L1, L2
 
     def fields(self, out, sig) -> dict:
         """The LVS record fields of frames (arrays): L1, L2, d, psi and the sensor model's sigmas.

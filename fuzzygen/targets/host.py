@@ -24,7 +24,7 @@ typedef struct { uint16_t modifier[2]; uint16_t zero_band[2]; int32_t base[2]; u
 typedef struct { fz_fpd_q15_config_t distance; fz_fpd_q15_config_t orientation; fz_fpd_q15_config_t depth;
                  fz_pwm_q15_t pwm[3]; int32_t detect_range; int32_t d_ref; int32_t psi_ref;
                  int16_t cruise_thrust; uint16_t hold_steps; ...; } fz_vehicle_q15_t;
-typedef struct { int32_t d_hat; int32_t psi_hat; int32_t depth; int32_t depth_ref; uint8_t lvs_valid;
+typedef struct { int32_t d_hat; int32_t psi_hat; int32_t depth; int32_t depth_ref; uint8_t lvs_status;
                  uint8_t depth_valid; uint8_t imu_valid; int32_t heading; ...; } fz_input_q15_t;
 typedef struct { uint16_t pulse_us[3]; uint16_t command[3]; int16_t t_n1; int16_t t_n2_rm; int16_t t_n2_lm;
                  int16_t t_z; uint8_t mode; ...; } fz_output_q15_t;
@@ -173,11 +173,11 @@ class HostFixed:
     def reset(self) -> None:
         self.lib.fz_state_q15_init(self.state, self.cfg)
 
-    def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_valid: bool = True,
+    def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_status: int = 3,
              depth_valid: bool = True, imu_valid: bool = False, heading: int = 0) -> dict:
         i, o = self._in, self._out
         i.d_hat, i.psi_hat, i.depth, i.depth_ref = d_hat, psi_hat, depth, depth_ref
-        i.lvs_valid, i.depth_valid = 1 if lvs_valid else 0, 1 if depth_valid else 0
+        i.lvs_status, i.depth_valid = int(lvs_status) & 0xFF, 1 if depth_valid else 0
         i.imu_valid, i.heading = 1 if imu_valid else 0, heading
         if self.lib.fz_step_q15(self.cfg, self.state, i, o) != 0:
             raise RuntimeError("fz_step_q15 failed")

@@ -20,7 +20,8 @@ import numpy as np
 
 from .. import fixed
 
-RESET, LVS_VALID, DEPTH_VALID, IMU_VALID = 1, 2, 4, 8
+RESET, DEPTH_VALID, IMU_VALID = 1, 4, 8
+LVS_SHIFT = 4   # flags bits 4-7: lvs_status (fzt_harness.h FZT_LVS_SHIFT)
 RESULT_WORDS = 22
 INT32 = (1 << 31) - 1
 
@@ -46,18 +47,27 @@ class Vector:
     psi_hat: int        # 0.01 deg
     depth: int          # mm
     depth_ref: int      # mm
-    lvs_valid: bool
+    lvs_status: int     # fixed.LVS_NO_FRAME .. LVS_D_PSI (any byte: others are missing frames)
     depth_valid: bool
     d_ref: int          # mm
     psi_ref: int        # 0.01 deg
-    nan_lvs: bool = False   # the float inputs carry NaN for d_hat and psi_hat (lvs_valid is then 0)
+    nan_lvs: bool = False   # the float inputs carry NaN for d_hat and psi_hat (lvs_status is then not usable)
     imu_valid: bool = False
     heading: int = 0        # 0.01 deg (IMU heading, clockwise)
 
+    def __post_init__(self) -> None:
+        if isinstance(self.lvs_status, (bool, np.bool_)):
+            raise TypeError("Vector.lvs_status is an FZ_LVS_* value (fixed.LVS_*), not a bool")
+
     @property
     def flags(self) -> int:
-        return (RESET if self.reset else 0) | (LVS_VALID if self.lvs_valid else 0) | \
+        return (RESET if self.reset else 0) | ((self.lvs_status & 0xFF) << LVS_SHIFT) | \
             (DEPTH_VALID if self.depth_valid else 0) | (IMU_VALID if self.imu_valid else 0)
+
+    @property
+    def usable(self) -> bool:
+        """d_hat is usable (FZ_LVS_D_ONLY or FZ_LVS_D_PSI)."""
+        return self.lvs_status in (fixed.LVS_D_ONLY, fixed.LVS_D_PSI)
 
     @property
     def f_heading(self) -> float:
@@ -98,13 +108,23 @@ def random_extremes(n: int = 400, seed: int = 5) -> list[Vector]:
             return int(rng.choice(big)) if rng.random() < 0.3 else int(near + rng.integers(-spread, spread + 1))
         lvs = not (k % 17 < 1 + (k // 17) % 12) if k % 5 else bool(rng.random() > 0.3)
         out.append(Vector(k % 97 == 0, pick(600, 700), pick(9000, 9000), pick(2000, 3000),
-                          pick(2000, 3000), lvs, bool(rng.random() > 0.1),
+                          pick(2000, 3000), int(lvs), bool(rng.random() > 0.1),
                           pick(500, 0) if k % 23 == 0 else 500, pick(9000, 0) if k % 29 == 0 else 9000))
     # the IMU heading, from its own generator (the draws above are unchanged)
     rng_h = np.random.default_rng([seed, 0x1311])
     for k, v in enumerate(out):
         h = int(rng_h.choice(big)) if rng_h.random() < 0.2 else int(rng_h.integers(-18000, 36000))
         out[k] = replace(v, imu_valid=bool(rng_h.random() > 0.15), heading=h)
+    # lvs_status, from its own generator: a usable frame is d_hat only (psi_hat untrusted) one
+    # time in three; a lost one is no frame, a frame with nothing in range, or an unknown byte
+    rng_s = np.random.default_rng([seed, 0x15])
+    for k, v in enumerate(out):
+        r = rng_s.random()
+        if v.lvs_status:
+            st = fixed.LVS_D_ONLY if r < 1 / 3 else fixed.LVS_D_PSI
+        else:
+            st = fixed.LVS_NO_FRAME if r < 0.45 else (fixed.LVS_NO_WALL if r < 0.9 else int(rng_s.integers(4, 256)))
+        out[k] = replace(v, lvs_status=st)
     return out
 
 
@@ -115,8 +135,15 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
 
     def add(d, psi, z, zr, lvs=True, dv=True, d_ref=fv.d_ref, psi_ref=fv.psi_ref, nan=False, reset=False,
             imu=False, heading=0):
-        out.append(Vector(reset, _clip32(d), _clip32(psi), _clip32(z), _clip32(zr), lvs, dv, _clip32(d_ref),
-                          _clip32(psi_ref), nan and not lvs, imu, _clip32(heading)))
+        # lvs: an lvs_status, or True (d_hat and psi_hat trusted) / False (a lost frame: no frame
+        # when the float side has NaN, else a frame with nothing in range)
+        if lvs is True or lvs is False:
+            st = fixed.LVS_D_PSI if lvs else (fixed.LVS_NO_FRAME if nan else fixed.LVS_NO_WALL)
+        else:
+            st = int(lvs)
+        usable = st in (fixed.LVS_D_ONLY, fixed.LVS_D_PSI)
+        out.append(Vector(reset, _clip32(d), _clip32(psi), _clip32(z), _clip32(zr), st, dv, _clip32(d_ref),
+                          _clip32(psi_ref), nan and not usable, imu, _clip32(heading)))
 
     # approach a wall from beyond the detection range, yawing, while diving to the setpoint depth
     for k in range(48):
@@ -206,6 +233,24 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
         add(d0, psi0, 2000, 2000, imu=True, heading=h0, reset=True)
         for k, h in enumerate(hs_):
             add(far, 9000, 2000, 2000, lvs=False, imu=(k != 1), heading=h, nan=(k % 2 == 0))
+    # lvs_status: no frame from the start (HOLD, neutral, heading held), a frame with nothing in
+    # range (CRUISE), no frame again (HOLD), an unknown status byte (a missing frame); then AVOID
+    # with psi_hat untrusted (the heading of the first such step held), the near HOLD after it
+    # (still held), trusted again (the orientation FPD, de = 0), untrusted far sightings (the wall
+    # taken as ahead) and without the IMU
+    NF, NW, DO, DP = fixed.LVS_NO_FRAME, fixed.LVS_NO_WALL, fixed.LVS_D_ONLY, fixed.LVS_D_PSI
+    for k, (st, h) in enumerate(((NF, 1000), (NF, 1300), (NF, 700), (NW, 900), (NW, 1500), (NF, 1500),
+                                 (NF, 2500), (200, 2600), (NW, 2600))):
+        add(far, 9000, 2000, 2000, lvs=st, imu=True, heading=h, reset=(k == 0), nan=(k % 2 == 0))
+    for k, (d, psi, st, h, imu) in enumerate((
+            (far, 9000, DO, 3000, True), (fv.detect_range - 50, 9000, DO, 3100, True),
+            (fv.detect_range - 120, 9000, DO, 3600, True), (fv.detect_range - 200, 12000, DO, 2400, True),
+            (fv.detect_range - 240, 9000, NF, 1800, True), (fv.detect_range - 240, 9000, NW, 1500, True),
+            (fv.detect_range - 260, 9400, DP, 1500, True), (fv.detect_range - 280, 9000, DO, 1700, True),
+            (fv.detect_range - 300, 9000, DO, 900, False), (fv.detect_range - 300, 9000, NF, 900, True),
+            (fv.detect_range - 310, 8800, DP, 1000, True), (fv.detect_range - 320, 9000, NF, 1200, True),
+            (far, 9000, DO, 1200, True), (far, 9000, NF, 9000, True), (far, 9000, NF, 12000, True))):
+        add(d, psi, 2000, 2000, lvs=st, imu=imu, heading=h, reset=(k == 0), nan=(st == NF))
     hs = rng.uniform(0, 36000)
     for k in range(40):
         hs = (hs + rng.normal(0, 300)) % 36000
@@ -247,7 +292,7 @@ def expected_fixed(fv: fixed.FixedVehicle, tables: dict, vectors: list[Vector]) 
         if v.reset:
             step.reset()
         step.d_ref, step.psi_ref = v.d_ref, v.psi_ref
-        res.append(step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_valid, v.depth_valid, v.imu_valid,
+        res.append(step.step(v.d_hat, v.psi_hat, v.depth, v.depth_ref, v.lvs_status, v.depth_valid, v.imu_valid,
                              v.heading))
     return res
 
@@ -272,7 +317,7 @@ class HostFloat:
                 self.lib.fz_state_init(s, self.cfg)
             fd, fp, fz, fzr, fdr, fpr = v.floats()
             s.d_ref_m, s.psi_ref_deg = fdr, fpr
-            i.d_hat_m, i.psi_hat_deg, i.lvs_valid, i.depth_m, i.depth_ref_m = fd, fp, int(v.lvs_valid), fz, fzr
+            i.d_hat_m, i.psi_hat_deg, i.lvs_status, i.depth_m, i.depth_ref_m = fd, fp, v.lvs_status & 0xFF, fz, fzr
             i.heading_deg, i.imu_valid = v.f_heading, int(v.imu_valid)
             if self.lib.fz_step(self.cfg, s, i, o) != 0:
                 raise RuntimeError("fz_step failed")

@@ -45,7 +45,7 @@ void fzt_apply(const fz_vehicle_config_t *cfg, const void *cfg_q15)
     fzt_state.psi_ref_deg = v->f_psi_ref;
     fzt_input.d_hat_m = v->f_d_hat;
     fzt_input.psi_hat_deg = v->f_psi_hat;
-    fzt_input.lvs_valid = (uint8_t)((v->flags & FZT_LVS_VALID) ? 1u : 0u);
+    fzt_input.lvs_status = (uint8_t)((v->flags >> FZT_LVS_SHIFT) & 0xFFu);
     fzt_input.depth_m = v->f_depth;
     fzt_input.depth_ref_m = v->f_depth_ref;
     fzt_input.imu_valid = (uint8_t)((v->flags & FZT_IMU_VALID) ? 1u : 0u);
@@ -57,7 +57,7 @@ void fzt_apply(const fz_vehicle_config_t *cfg, const void *cfg_q15)
     fzt_input_q15.psi_hat = v->psi_hat;
     fzt_input_q15.depth = v->depth;
     fzt_input_q15.depth_ref = v->depth_ref;
-    fzt_input_q15.lvs_valid = fzt_input.lvs_valid;
+    fzt_input_q15.lvs_status = fzt_input.lvs_status;
     fzt_input_q15.depth_valid = (uint8_t)((v->flags & FZT_DEPTH_VALID) ? 1u : 0u);
     fzt_input_q15.imu_valid = fzt_input.imu_valid;
     fzt_input_q15.heading = v->heading;

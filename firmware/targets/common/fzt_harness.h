@@ -16,9 +16,9 @@
 #endif
 
 #define FZT_RESET 1u       /* initialise both states before this step */
-#define FZT_LVS_VALID 2u   /* lvs_valid */
 #define FZT_DEPTH_VALID 4u /* depth_valid (the float inputs carry NaN when it is clear) */
 #define FZT_IMU_VALID 8u   /* imu_valid (the heading) */
+#define FZT_LVS_SHIFT 4u   /* flags bits 4-11: lvs_status (FZ_LVS_*, any byte) */
 
 /* 15 words, no padding on any of the targets. */
 typedef struct {

@@ -94,7 +94,7 @@ static void fzt_float_step(fzt_stream_t *s, fz_state_t *st)
 
     in.d_hat_m = fzt_take_f32(s);
     in.psi_hat_deg = fzt_take_f32(s);
-    in.lvs_valid = (uint8_t)(flags & 1u);
+    in.lvs_status = (uint8_t)(flags >> 4); /* 0..15: every FZ_LVS_* and unknown values */
     in.depth_m = fzt_take_f32(s);
     in.depth_ref_m = fzt_take_f32(s);
     in.imu_valid = (uint8_t)((flags >> 3) & 1u);
@@ -111,7 +111,8 @@ static void fzt_float_step(fzt_stream_t *s, fz_state_t *st)
         fzt_fail("unknown mode");
     }
     if (out.mode == (uint8_t)FZ_MODE_AVOID
-        && !(in.lvs_valid && isfinite(in.d_hat_m) && isfinite(in.psi_hat_deg))) {
+        && !((in.lvs_status == (uint8_t)FZ_LVS_D_ONLY || in.lvs_status == (uint8_t)FZ_LVS_D_PSI)
+             && isfinite(in.d_hat_m))) {
         fzt_fail("AVOID without a usable LVS measurement");
     }
     if (!(isfinite(in.depth_m) && isfinite(in.depth_ref_m))) {
@@ -136,7 +137,7 @@ static void fzt_fixed_step(fzt_stream_t *s, fz_state_q15_t *st)
     in.psi_hat = fzt_take_i32(s);
     in.depth = fzt_take_i32(s);
     in.depth_ref = fzt_take_i32(s);
-    in.lvs_valid = (uint8_t)(flags & 1u);
+    in.lvs_status = (uint8_t)(flags >> 4);
     in.depth_valid = (uint8_t)((flags >> 1) & 1u);
     in.imu_valid = (uint8_t)((flags >> 3) & 1u);
     in.heading = in.imu_valid ? fzt_take_i32(s) : 0;
@@ -149,7 +150,9 @@ static void fzt_fixed_step(fzt_stream_t *s, fz_state_q15_t *st)
     }
     ++fzt_steps;
     fzt_check_pulses(out.pulse_us);
-    if (out.mode > (uint8_t)FZ_MODE_HOLD || (out.mode == (uint8_t)FZ_MODE_AVOID && !in.lvs_valid)) {
+    if (out.mode > (uint8_t)FZ_MODE_HOLD || (out.mode == (uint8_t)FZ_MODE_AVOID
+                                             && in.lvs_status != (uint8_t)FZ_LVS_D_ONLY
+                                             && in.lvs_status != (uint8_t)FZ_LVS_D_PSI)) {
         fzt_fail("fixed-point mode");
     }
     if (!in.depth_valid && (out.t_z != 0 || out.pulse_us[FZ_VERTICAL] != fzt_round_us(FZT_VEHICLE.pwm[2].neutral_us))) {
