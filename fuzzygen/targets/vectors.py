@@ -128,8 +128,9 @@ def random_extremes(n: int = 400, seed: int = 5) -> list[Vector]:
     return out
 
 
-def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes: int = 8) -> list[Vector]:
-    """The deterministic golden vector set (a few hundred control periods)."""
+def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes: int = 7) -> list[Vector]:
+    """The deterministic golden vector set (a few hundred control periods; 510, so the AVR image's
+    vector array stays within the 32 KB it reads from flash: the lvs_status episodes took one random walk's place)."""
     rng = np.random.default_rng(seed)
     out: list[Vector] = []
 
