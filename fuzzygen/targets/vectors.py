@@ -128,9 +128,10 @@ def random_extremes(n: int = 400, seed: int = 5) -> list[Vector]:
     return out
 
 
-def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes: int = 7) -> list[Vector]:
-    """The deterministic golden vector set (a few hundred control periods; 510, so the AVR image's
-    vector array stays within the 32 KB it reads from flash: the lvs_status episodes took one random walk's place)."""
+def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes: int = 6) -> list[Vector]:
+    """The deterministic golden vector set (a few hundred control periods). The lvs_status
+    episodes took two random walks' place: with them the uniform-table AVR images of
+    tests/test_targets_avr.py did not finish under simavr at 534 (nor 510) vectors."""
     rng = np.random.default_rng(seed)
     out: list[Vector] = []
 
