@@ -34,15 +34,15 @@ def test_valid_close_measurement(near):
     assert near.sigma_psi < CFG.control.max_sigma_psi_deg
     inp = control.to_step_inputs(near, CFG)
     assert set(inp) == set(control.STEP_KEYS)
-    assert inp == {"d_hat_m": near.d, "psi_hat_deg": near.psi, "lvs_valid": True}
-    assert isinstance(inp["lvs_valid"], bool)
+    assert inp == {"d_hat_m": near.d, "psi_hat_deg": near.psi, "lvs_status": control.LVS_D_PSI}
+    assert type(inp["lvs_status"]) is int
 
 
 def test_psi_invalid_when_sigma_psi_too_large(far):
     assert far.status == "ok" and far.sigma_psi > CFG.control.max_sigma_psi_deg
     strict = load_config(overrides={"control": {"psi_policy": "invalidate"}})
     inp = control.to_step_inputs(far, strict)
-    assert inp["lvs_valid"] is False and inp["d_hat_m"] == far.d
+    assert inp["lvs_status"] == control.LVS_NO_WALL and inp["d_hat_m"] == far.d
     v = control.validity(far, CFG)
     assert v == {"d_valid": v["d_valid"], "psi_valid": False, "d_axis_valid": True}
 
@@ -50,20 +50,20 @@ def test_psi_invalid_when_sigma_psi_too_large(far):
 def test_threshold_comes_from_config(far):
     loose = load_config(overrides={"control": {"max_sigma_psi_deg": 90.0, "psi_policy": "invalidate",
                                                "max_sigma_d_m": 1.0}})
-    assert control.to_step_inputs(far, loose)["lvs_valid"] is True
+    assert control.to_step_inputs(far, loose)["lvs_status"] == control.LVS_D_PSI
 
 
 def test_neutral_policy_keeps_distance(far):
     cfg = load_config(overrides={"control": {"psi_policy": "neutral"}})
     inp = control.to_step_inputs(far, cfg)
-    assert inp == {"d_hat_m": far.d_axis, "psi_hat_deg": 90.0, "lvs_valid": True}
+    assert inp == {"d_hat_m": far.d_axis, "psi_hat_deg": 90.0, "lvs_status": control.LVS_D_ONLY}
     assert CFG.control.psi_policy == "neutral", "the shipped default (matches the simulation's)"
     assert control.to_step_inputs(far, CFG) == inp
 
 
 def test_failed_measurement_gives_safe_numbers():
     inp = control.to_step_inputs(failed("no_dots", "none"), CFG)
-    assert inp == {"d_hat_m": 0.0, "psi_hat_deg": 90.0, "lvs_valid": False}
+    assert inp == {"d_hat_m": 0.0, "psi_hat_deg": 90.0, "lvs_status": control.LVS_NO_WALL}
 
 
 def test_record_dict_is_accepted(near):
@@ -97,9 +97,9 @@ def test_cli_control_path_with_stand_in_bindings(tmp_path, monkeypatch, near):
     assert rc == 0
     rec = json.loads(out.read_text())
     d, psi, valid, depth, depth_ref = _FakeController.calls[-1]
-    assert (depth, depth_ref) == (0.0, 0.0) and valid is True
+    assert (depth, depth_ref) == (0.0, 0.0) and valid in (control.LVS_D_ONLY, control.LVS_D_PSI)
     assert rec["rm_us"] == 1500 + int(100 * d) and rec["vm_us"] == 1500
-    assert rec["d_hat_m"] == pytest.approx(d) and rec["lvs_valid"] is True
+    assert rec["d_hat_m"] == pytest.approx(d) and rec["lvs_status"] == valid
 
 
 def test_cli_control_takes_depth_and_depth_ref(tmp_path, monkeypatch, capsys):
@@ -157,7 +157,7 @@ def test_real_bindings(tmp_path):
     header, row = out.read_text().splitlines()
     rec = dict(zip(header.split(","), row.split(",")))
     ctl.reset()
-    want = ctl.step(float(rec["d_hat_m"]), float(rec["psi_hat_deg"]), rec["lvs_valid"] == "True", 2.0, 2.5)
+    want = ctl.step(float(rec["d_hat_m"]), float(rec["psi_hat_deg"]), int(rec["lvs_status"]), 2.0, 2.5)
     assert int(float(rec["vm_us"])) == want[2] > 1500
 
 
@@ -188,7 +188,7 @@ def test_untrusted_options_change_what_is_sent(far):
     safe = load_config(overrides={"control": {"untrusted_distance": "safe", "untrusted_angle": "bound"}})
     inp = control.to_step_inputs(far, safe)
     k = safe.control.untrusted_psi_sigmas
-    assert inp["lvs_valid"] is True
+    assert inp["lvs_status"] == control.LVS_D_ONLY
     assert inp["d_hat_m"] == pytest.approx(float(control.safe_distance(far.L1, far.L2, far.psi, far.sigma_psi, k)))
     assert inp["d_hat_m"] < far.d_axis
     assert inp["psi_hat_deg"] == float(control.safe_angle(far.psi, far.sigma_psi, k))
@@ -205,7 +205,7 @@ def test_untrusted_options_are_validated(key, value):
 
 
 def test_gated_step_inputs_hold_back_an_outlier_frame():
-    """lvs measure --control over a sequence: one jumping frame is sent with lvs_valid False."""
+    """lvs measure --control over a sequence: one jumping frame is sent as nothing usable (LVS_NO_WALL)."""
     gate = control.new_gate(CFG)
     recs = []
     for k in range(8):
@@ -215,8 +215,9 @@ def test_gated_step_inputs_hold_back_an_outlier_frame():
                      "sigma_d_axis": 0.002, "L1": d, "L2": d})
     out = [control.gated_step_inputs(r, gate, k, CFG) for k, r in enumerate(recs)]
     # frame 0 has no track to test it against: its distance goes, its angle does not (90 deg)
-    assert [o["lvs_valid"] for o in out] == [True, True, True, True, True, False, True, True]
+    DO, DP, NW = control.LVS_D_ONLY, control.LVS_D_PSI, control.LVS_NO_WALL
+    assert [o["lvs_status"] for o in out] == [DO, DP, DP, DP, DP, NW, DP, DP]
     assert out[0]["psi_hat_deg"] == 90.0 and out[1]["psi_hat_deg"] == 88.0
     assert out[5]["gate_innovation"] > CFG.tracking.step_gate_sigma
-    assert all(control.to_step_inputs(r, CFG)["lvs_valid"] for r in recs)   # the frame alone looks fine
-    assert control.gated_step_inputs(recs[5], None, 0, CFG)["lvs_valid"] is True
+    assert all(control.to_step_inputs(r, CFG)["lvs_status"] == DP for r in recs)   # the frame alone looks fine
+    assert control.gated_step_inputs(recs[5], None, 0, CFG)["lvs_status"] == DP

@@ -33,6 +33,7 @@ def test_noise_free_measurement_is_the_true_geometry(normal_deg, psi_hat):
     s = LaserSensor(sigma_px=0.0)
     x, y, h = _pose(wall, s, 0.8, psi_hat, lateral=0.4)
     d_hat, p_hat, valid, L1, L2 = _measure(s, wall, x, y, h)
+    valid = valid >= 2   # lvs_status: d_hat usable
     assert valid[0]
     assert d_hat[0] == pytest.approx(0.8, abs=1e-9)
     assert p_hat[0] == pytest.approx(psi_hat, abs=1e-7)
@@ -68,6 +69,7 @@ def test_range_noise_grows_with_the_square_of_the_range():
         x, y, h = _pose(wall, s, d, 90.0)
         n = 20000
         _, _, valid, _, _ = _measure(s, wall, x, y, h, n=n, seed=3)
+        valid = valid >= 2   # lvs_status: d_hat usable
         rng = np.random.default_rng(3)
         noise = rng.standard_normal((n, 4))
         out = sensors.solve_centroids(s.fx_px * s.right_y_m / d + s.sigma_px * noise[:, 0],
@@ -84,15 +86,15 @@ def test_limits_and_dropouts_invalidate():
     wall = Wall()
     s = LaserSensor(sigma_px=0.0)
     x, y, h = _pose(wall, s, 3.2, 90.0)             # beyond max_range_m
-    assert not _measure(s, wall, x, y, h)[2][0]
+    assert not _measure(s, wall, x, y, h)[2][0] >= 2
     x, y, h = _pose(wall, s, 0.5, 90.0 + 75.0)      # incidence 75 deg > 70 deg
-    assert not _measure(s, wall, x, y, h)[2][0]
+    assert _measure(s, wall, x, y, h)[2][0] == 1     # the frame arrived, nothing usable: LVS_NO_WALL
     x, y, h = _pose(wall, s, 0.5, 90.0)
     d_hat, p_hat, valid, _, _ = s.with_(dropout=1.0).measure(x, y, h, wall, np.zeros((1, 4)), np.array([0.5]))
-    assert not valid[0] and np.isnan(d_hat[0]) and np.isnan(p_hat[0])
+    assert valid[0] == 0 and np.isnan(d_hat[0]) and np.isnan(p_hat[0])   # a dropped frame: LVS_NO_FRAME
     # facing away from the wall
     x, y, h = _pose(wall, s, 0.5, 90.0)
-    assert not s.measure(x, y, h + math.pi, wall, np.zeros((1, 4)), np.ones(1))[2][0]
+    assert not s.measure(x, y, h + math.pi, wall, np.zeros((1, 4)), np.ones(1))[2][0] >= 2
 
 
 def test_lvs_policy_invalidates_far_noisy_angles():
@@ -105,11 +107,12 @@ def test_lvs_policy_invalidates_far_noisy_angles():
     near, far = 0.95 * l_max, 1.05 * l_max
     for d, expect in ((near, True), (far, False)):
         x, y, h = _pose(wall, s, d, 90.0)
-        v = s.measure(x, y, h, wall, np.zeros((1, 4)), np.ones(1), sigma_px=np.array([0.1]))[2][0]
+        v = s.measure(x, y, h, wall, np.zeros((1, 4)), np.ones(1), sigma_px=np.array([0.1]))[2][0] >= 2
         assert v == expect, d
     s = s.with_(lvs_policy="neutral")
     x, y, h = _pose(wall, s, far, 100.0)
     d_hat, p_hat, valid, L1, L2 = s.measure(x, y, h, wall, np.zeros((1, 4)), np.ones(1), sigma_px=np.array([0.1]))
+    valid = valid >= 2   # lvs_status: d_hat usable
     assert valid[0] and p_hat[0] == 90.0 and d_hat[0] == pytest.approx(0.5 * (L1[0] + L2[0]), rel=1e-9)
 
 
@@ -156,17 +159,18 @@ def test_lvs_policy_matches_to_step_inputs_frame_by_frame():
     noise = rng.standard_normal((n, 4))
     d_hat, p_hat, valid, _, _ = s.measure(x, y, h, wall, noise, np.ones(n))
     raw = s.with_(lvs_policy=None).measure(x, y, h, wall, noise, np.ones(n))
-    assert valid.any() and (~valid).any() and np.any(valid & (p_hat == 90.0))
+    # valid: the lvs_status of each frame (every frame arrived: no LVS_NO_FRAME)
+    assert set(np.unique(valid)) == {1, 2, 3} and np.all((valid == 2) == ((p_hat == 90.0) & (valid >= 2)))
     # each frame as an lvs record (status ok) of the sensor model's fields, through the scalar path
     out = sensors.solve_centroids(*_centroids(s, x, y, h, wall, noise), s.fx_px, 0.0, 0.0, s.right_y_m,
                                   s.laser_z_m, s.left_y_m, s.laser_z_m)
     f = s.fields(out, s.sigma_px)
     checked = 0
-    for i in np.flatnonzero(raw[2]):
+    for i in np.flatnonzero(raw[2] >= 2):
         rec = {"status": "ok", **{k: float(v[i]) for k, v in f.items()}}
         inp = control.to_step_inputs(rec, cfg)
-        assert inp["lvs_valid"] == bool(valid[i]), i
-        if valid[i]:
+        assert inp["lvs_status"] == int(valid[i]), i
+        if valid[i] >= 2:
             assert inp["d_hat_m"] == d_hat[i] and inp["psi_hat_deg"] == p_hat[i], i
         checked += 1
     assert checked > 300
@@ -203,7 +207,9 @@ def test_sensor_gate_holds_back_one_moved_dot():
             moved[:, 0], moved[:, 1] = 5.0 * sign * s.right_y_m / r, 5.0 * sign * s.laser_z_m / r
         d_hat, p_hat, valid, _, _ = s.measure(X, Y, H, wall, rng.standard_normal((n, 4)), np.ones(n),
                                               outlier_px=moved, gate=gate)
-        raw = s.measure(X, Y, H, wall, rng.standard_normal((n, 4)), np.ones(n), outlier_px=moved)[2]
+        assert np.all((valid == 2) == (p_hat == 90.0))   # psi_hat untrusted: LVS_D_ONLY
+        valid = valid >= 2
+        raw = s.measure(X, Y, H, wall, rng.standard_normal((n, 4)), np.ones(n), outlier_px=moved)[2] >= 2
         if k == 0:                                     # no track yet: distance sent, angle not
             assert valid.all() and raw.all() and np.all(p_hat == 90.0)
         elif k == 6:

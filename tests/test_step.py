@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fuzzygen import sil
+from fuzzygen.fixed import LVS_D_ONLY as DO, LVS_D_PSI as DP, LVS_NO_FRAME as NF, LVS_NO_WALL as NW
 
 from conftest import CONTROLLER, FIGURES
 
@@ -27,6 +28,9 @@ def _sequence(rng, n):
         psi = float(np.clip(psi + rng.normal(0, 4), 30, 150))
         depth = float(np.clip(depth + rng.normal(0, 0.05), 0, 10))
         valid = rng.random() > 0.1
+        # lvs_status: a usable frame with psi_hat untrusted one time in three, a lost one is no
+        # frame or a frame with nothing in range
+        valid = (DP if k % 3 else DO) if valid else (NF if k % 2 else NW)
         dd, pp = d, psi
         if rng.random() < 0.02:
             dd = math.nan
@@ -103,42 +107,47 @@ def test_supervisor_modes(system):
     sup = system.vehicle.supervisor
     trim_us = int(math.floor(sil.pwm_pulse(system.vehicle.pwm["vertical"], system.vehicle.vertical_trim) + 0.5))
     # cruise: 0.3 forward; depth on target: the vertical thruster holds the trim
-    assert c.step(3.0, 90.0, True, 2.0, 2.0) == (1685, 1685, trim_us)
+    assert c.step(3.0, 90.0, DP, 2.0, 2.0) == (1685, 1685, trim_us)
     assert c.last["mode"] == "cruise"
-    c.step(sup.detect_range_m - 0.01, 90.0, True, 2.0, 2.0)
+    c.step(sup.detect_range_m - 0.01, 90.0, DP, 2.0, 2.0)
     assert c.last["mode"] == "avoid"
     # a dead sensor next to the wall: HOLD (horizontal neutral, depth held) for as long as the
     # frames stay lost -- far beyond hold_steps -- never cruise forward into what it last saw
     for k in range(10 * sup.hold_steps + 7):
-        assert c.step(math.nan, 90.0, True, 2.0, 2.0) == (1500, 1500, trim_us)
+        assert c.step(math.nan, 90.0, DP, 2.0, 2.0) == (1500, 1500, trim_us)
         assert c.last["mode"] == "hold"
-    c.step(0.7, 90.0, False, 2.0, 2.0)
+    c.step(0.7, 90.0, NW, 2.0, 2.0)
     assert c.last["mode"] == "hold", "an invalid frame after a sighting is not 'nothing in range'"
-    c.step(2.5, 90.0, True, 2.0, 2.0)
+    c.step(2.5, 90.0, DP, 2.0, 2.0)
     assert c.last["mode"] == "cruise", "a usable frame beyond detect_range cruises again"
     # a wall seen beyond detect_range and lost: HOLD (neutral: slow down) for as long as the
     # frames stay lost too -- a long gap never drives forward (no IMU: never forgotten)
     for k in range(10 * sup.hold_steps + 7):
-        assert c.step(0.7, 90.0, False, 2.0, 2.0)[:2] == (1500, 1500)
+        assert c.step(0.7, 90.0, NW, 2.0, 2.0)[:2] == (1500, 1500)
         assert c.last["mode"] == "hold"
     # with the IMU: forgotten once the heading is turned 90 deg away from the one that faced it
     # (seen at heading 350 with psi_hat 100: the wall's normal lies at heading 0)
-    c.step(2.5, 100.0, True, 2.0, 2.0, 350.0)
+    c.step(2.5, 100.0, DP, 2.0, 2.0, 350.0)
     assert c.last["mode"] == "cruise"
     for h in (350.0, 20.0, 60.0, 89.5, 271.0):
-        c.step(0.7, 90.0, False, 2.0, 2.0, h)
+        c.step(0.7, 90.0, NW, 2.0, 2.0, h)
         assert c.last["mode"] == "hold", h
-    c.step(0.7, 90.0, False, 2.0, 2.0, 90.5)
+    c.step(0.7, 90.0, NW, 2.0, 2.0, 90.5)
     assert c.last["mode"] == "cruise", "turned away from the far wall: it no longer lies ahead"
-    c.step(0.7, 90.0, False, 2.0, 2.0, 0.0)
+    c.step(0.7, 90.0, NW, 2.0, 2.0, 0.0)
     assert c.last["mode"] == "cruise", "forgotten: turning back does not bring it back"
-    c.step(2.5, 100.0, True, 2.0, 2.0, 350.0)
-    c.step(0.7, 90.0, False, 2.0, 2.0, 269.5)
+    c.step(2.5, 100.0, DP, 2.0, 2.0, 350.0)
+    c.step(0.7, 90.0, NW, 2.0, 2.0, 269.5)
     assert c.last["mode"] == "cruise", "turned 90.5 deg the other way"
     c.reset()
     for _ in range(3):
-        c.step(0.7, 90.0, False, 2.0, 2.0)
-        assert c.last["mode"] == "cruise", "never saw a wall: invalid LVS means nothing detected"
+        c.step(0.7, 90.0, NW, 2.0, 2.0)
+        assert c.last["mode"] == "cruise", "never saw a wall: a frame with nothing in range cruises"
+    for st in (NF, 4, 255):
+        assert c.step(0.7, 90.0, st, 2.0, 2.0)[:2] == (1500, 1500)
+        assert c.last["mode"] == "hold", "never saw a wall: a missing frame holds, never cruises blind"
+    with pytest.raises(TypeError):
+        c.step(0.7, 90.0, True, 2.0, 2.0)
 
 
 def test_hold_keeps_reverse_thrust_only_and_ends_neutral(system):
@@ -150,17 +159,17 @@ def test_hold_keeps_reverse_thrust_only_and_ends_neutral(system):
     dist = system.controllers["distance"]
     for kind in ("c", "mirror"):
         c = sil.CController(system, "f32") if kind == "c" else sil.ReferenceController(system)
-        c.step(0.36, 97.0, True, 2.0, 2.0)
+        c.step(0.36, 97.0, DP, 2.0, 2.0)
         e = (0.36 - sup.d_ref_m) / dist.error.scale
         want = dist.outputs[0].scale * reference.evaluate(dist, np.array([e]), np.array([0.0]))["T_N1"][0]
         assert want < -0.05
         for k in range(sup.hold_steps):
-            c.step(math.nan, math.nan, False, 2.0, 2.0)
+            c.step(math.nan, math.nan, NF, 2.0, 2.0)
             assert c.last["mode"] == "hold"
             assert c.last["t_n1"] == pytest.approx(want, abs=0.01) and c.last["t_n2_rm"] == c.last["t_n2_lm"] == 0
             assert c.last["pulse_us"][0] == c.last["pulse_us"][1] < 1450
         for k in range(3):
-            c.step(math.nan, math.nan, False, 2.0, 2.0)
+            c.step(math.nan, math.nan, NF, 2.0, 2.0)
             assert c.last["mode"] == "hold" and c.last["pulse_us"][:2] == (1500, 1500)
 
 
@@ -188,14 +197,14 @@ def test_first_avoid_step_has_zero_rate_only_without_a_sighting(system):
 
     d_ref = system.vehicle.supervisor.d_ref_m
     c = sil.CController(system, "f32")
-    c.step(0.8, 90.0, False, 2.0, 2.0)
-    c.step(0.8, 90.0, True, 2.0, 2.0)
+    c.step(0.8, 90.0, NW, 2.0, 2.0)
+    c.step(0.8, 90.0, DP, 2.0, 2.0)
     assert c.last["mode"] == "avoid"
     assert c.last["t_n1"] == pytest.approx(table(0.8 - d_ref, 0.0), abs=tol)
     c.reset()
-    c.step(1.1, 90.0, True, 2.0, 2.0)
+    c.step(1.1, 90.0, DP, 2.0, 2.0)
     assert c.last["mode"] == "cruise"
-    c.step(0.98, 90.0, True, 2.0, 2.0)
+    c.step(0.98, 90.0, DP, 2.0, 2.0)
     assert c.last["mode"] == "avoid"
     want = table(0.98 - d_ref, (0.98 - 1.1) / T)
     assert c.last["t_n1"] == pytest.approx(want, abs=tol)
@@ -210,11 +219,11 @@ def test_rate_after_a_dropout_spans_the_gap(system, lost):
 
     c = sil.CController(system, "f32")
     d0, d1, psi0, psi1 = 0.70, 0.58, 125.0, 118.0   # T_N2 beyond the no-chatter band
-    c.step(d0, psi0, True, 2.0, 2.0)
+    c.step(d0, psi0, DP, 2.0, 2.0)
     for _ in range(lost):
-        c.step(math.nan, math.nan, False, 2.0, 2.0)
+        c.step(math.nan, math.nan, NF, 2.0, 2.0)
         assert c.last["mode"] == "hold"
-    c.step(d1, psi1, True, 2.0, 2.0)
+    c.step(d1, psi1, DP, 2.0, 2.0)
     assert c.last["mode"] == "avoid"
     T = system.control_period_s
     dist, orient = system.controllers["distance"], system.controllers["orientation"]
@@ -243,29 +252,29 @@ def test_vertical_trim_is_added_while_depth_is_valid(system):
     trim = system.vehicle.vertical_trim
     assert trim > 0
     c = sil.CController(system, "f32")
-    c.step(3.0, 90.0, True, 2.0, 2.0)
-    c.step(3.0, 90.0, True, 2.0, 2.0)
+    c.step(3.0, 90.0, DP, 2.0, 2.0)
+    c.step(3.0, 90.0, DP, 2.0, 2.0)
     assert c.last["t_z"] == pytest.approx(trim, abs=1e-6)
     assert c.last["pulse_us"][2] > 1500 + system.vehicle.pwm["vertical"].deadband_us
-    c.step(3.0, 90.0, True, math.nan, 2.0)
+    c.step(3.0, 90.0, DP, math.nan, 2.0)
     assert c.last["t_z"] == 0.0 and c.last["pulse_us"][2] == 1500
 
 
 def test_signs_follow_the_conventions(system):
     c = sil.CController(system, "f32")
-    c.step(0.9, 90.0, True, 2.0, 2.0)   # enter avoid, far side of d_ref
+    c.step(0.9, 90.0, DP, 2.0, 2.0)   # enter avoid, far side of d_ref
     assert c.last["t_n1"] > 0, "wall farther than d_ref: forward"
     c.reset()
-    c.step(0.3, 90.0, True, 2.0, 2.0)
+    c.step(0.3, 90.0, DP, 2.0, 2.0)
     assert c.last["t_n1"] < 0, "wall nearer than d_ref: reverse"
     c.reset()
-    c.step(0.5, 60.0, True, 2.0, 2.0)   # psi < 90: e_psi > 0: left turn, RM forward, LM reverse
+    c.step(0.5, 60.0, DP, 2.0, 2.0)   # psi < 90: e_psi > 0: left turn, RM forward, LM reverse
     assert c.last["t_n2_rm"] > 0 > c.last["t_n2_lm"]
     c.reset()
-    c.step(0.5, 120.0, True, 2.0, 2.0)
+    c.step(0.5, 120.0, DP, 2.0, 2.0)
     assert c.last["t_n2_rm"] < 0 < c.last["t_n2_lm"]
     c.reset()
-    c.step(3.0, 90.0, True, 1.0, 2.0)   # too shallow: push down, vertical pulse above neutral
+    c.step(3.0, 90.0, DP, 1.0, 2.0)   # too shallow: push down, vertical pulse above neutral
     assert c.last["t_z"] > 0 and c.last["pulse_us"][2] > 1500
 
 
@@ -289,7 +298,7 @@ def test_pulses_always_within_limits(system):
     vals = [math.nan, math.inf, -math.inf, 0.0, -0.0, 1e30, -1e30, 1e-30]
     for _ in range(20000):
         meas = [float(rng.choice(vals)) if rng.random() < 0.2 else float(rng.uniform(-10, 200)) for _ in range(5)]
-        meas[2] = bool(rng.random() < 0.8)
+        meas[2] = int(rng.integers(0, 6))   # every lvs_status and unknown ones
         for p in c.step(*meas):
             assert 1000 <= p <= 2000
 
@@ -302,9 +311,9 @@ def test_demo_program(tmp_path):
     demo = Path(CONTROLLER).parents[2] / "build" / "host" / "fz_demo"
     if not demo.exists():
         pytest.skip("build/host/fz_demo not built (make firmware builds it)")
-    out = subprocess.run([str(demo), "0.8", "80", "1", "2", "2.5"], capture_output=True, text=True, check=True)
+    out = subprocess.run([str(demo), "0.8", "80", "3", "2", "2.5"], capture_output=True, text=True, check=True)
     c = sil.CController.from_yaml(CONTROLLER)
-    rm, lm, v = c.step(0.8, 80.0, True, 2.0, 2.5)
+    rm, lm, v = c.step(0.8, 80.0, DP, 2.0, 2.5)
     assert out.stdout.split()[:4] == ["avoid", str(rm), str(lm), str(v)]
-    bad = subprocess.run([str(demo), "x", "80", "1", "2", "2.5"], capture_output=True, text=True)
+    bad = subprocess.run([str(demo), "x", "80", "3", "2", "2.5"], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a number" in bad.stderr
