@@ -1091,13 +1091,13 @@ fz_step_q15:
     cpi  r18, 2
     brne 46f
     FZ_FAR_JMP 45f
-79: FZ_FAR_JMP 78f             /* in reach of the branch below */
+80: FZ_FAR_JMP 81f             /* in reach of the branch below */
 46: std  Z+12, r24             /* t_n1 */
     std  Z+13, r25
     movw r30, r12              /* psi_hat untrusted (lvs_status not FZ_LVS_D_PSI): the heading */
     ldd  r18, Z+16             /* hold instead of the orientation FPD */
     cpi  r18, 3
-    brne 79b
+    brne 80b
     std  Y+32, r1              /* trusted: heading.has_prev = 0 (captured again afterwards) */
     FZ_E_PSI r18, r19, r20, r21
     ldi  r22, 5                /* &s->orientation */
@@ -1198,7 +1198,7 @@ fz_step_q15:
     brne 1f
     rjmp 32f
 1:  rjmp 49f
-78: std  Y+5, r1               /* AVOID, psi_hat untrusted: orientation FPD reset, heading hold */
+81: std  Y+5, r1               /* AVOID, psi_hat untrusted: orientation FPD reset, heading hold */
     std  Y+6, r1
     std  Y+7, r1
     std  Y+8, r1
@@ -1219,7 +1219,7 @@ fz_step_q15:
     movw r30, r12
     ldd  r24, Z+16             /* psi_hat untrusted: orientation FPD reset, wall_heading = heading */
     cpi  r24, 3
-    breq 77f
+    breq 82f
     std  Y+5, r1
     std  Y+6, r1
     std  Y+7, r1
@@ -1229,8 +1229,8 @@ fz_step_q15:
     ldd  r23, Z+20
     ldd  r24, Z+21
     ldd  r25, Z+22
-    rjmp 76f
-77: FZ_E_PSI r18, r19, r20, r21
+    rjmp 83f
+82: FZ_E_PSI r18, r19, r20, r21
     std  Y+5, r18
     std  Y+6, r19
     std  Y+7, r20
@@ -1252,7 +1252,7 @@ fz_step_q15:
     ldd  r24, Z+21
     ldd  r25, Z+22
     FZ_SUB_SAT r22, r23, r24, r25, r18, r19, r20, r21
-76: std  Y+39, r22
+83: std  Y+39, r22
     std  Y+40, r23
     std  Y+41, r24
     std  Y+42, r25
