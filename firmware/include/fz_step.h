@@ -52,8 +52,8 @@
  *     heading_hold_deg), the difference wrapped once into [-180, 180] (e > 0: turned to
  *     starboard, turn left, as e_psi; twice the error: the tables at k_e / 2, k_de / 2) and gives T_N2,RM / T_N2,LM, added to CRUISE's cruise_thrust or HOLD's T_N1 = 0. So a
  *     thrust mismatch does not turn the vehicle while it cruises, and a vehicle that is unstable
- *     in yaw does not spin while it coasts after losing a far wall. A HOLD after a near sighting
- *     has no yaw action (a turn-away that lost the wall keeps turning). Without a valid IMU,
+ *     in yaw does not spin while it coasts after losing a far wall. A HOLD after a trusted near
+ *     sighting has no yaw action (a turn-away that lost the wall keeps turning). Without a valid IMU,
  *     CRUISE and HOLD have T_N2 = 0 (as before the IMU input existed).
  *  2. FPD: e and de = (e - e_prev) / period_s, normalised by k_e and k_de, looked up in
  *     the tables, scaled by k_tau:
