@@ -130,8 +130,8 @@ def random_extremes(n: int = 400, seed: int = 5) -> list[Vector]:
 
 def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes: int = 6) -> list[Vector]:
     """The deterministic golden vector set (a few hundred control periods). The lvs_status
-    episodes took two random walks' place: with them the uniform-table AVR images of
-    tests/test_targets_avr.py did not finish under simavr at 534 (nor 510) vectors."""
+    episodes took two random walks' place (486 vectors, 29 KB in the AVR test images: an AVR
+    object stays below 32 KB)."""
     rng = np.random.default_rng(seed)
     out: list[Vector] = []
 
