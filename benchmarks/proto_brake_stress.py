@@ -42,20 +42,20 @@ class ProtoC(ctl.CBatch):
         for k, ptr in enumerate(self._ptrs):
             hp = ptr.distance.has_prev
             v = 0.0
-            if va[k] and hp and dh[k] == dh[k] and (MODE == "all" or hp == 2):
+            if va[k] >= 2 and hp and dh[k] == dh[k] and (MODE == "all" or hp == 2):
                 v = (ptr.distance.prev_e - (dh[k] - ptr.d_ref_m)) / (T * (min(ptr.blind_steps, H) + 1))
                 v = min(max(v, 0.0), V_MAX)
-            if MODE == "latch" and va[k] and hp == 1:   # in AVOID: leave only beyond R + t_brake * V_MAX
+            if MODE == "latch" and va[k] >= 2 and hp == 1:   # in AVOID: leave only beyond R + t_brake * V_MAX
                 v = V_MAX
             coast = False
             if MODE == "coast":   # detection unchanged; CRUISE thrust replaced while d_hat - v t_brake <= R < d_hat
-                coast = va[k] and dh[k] == dh[k] and dh[k] > R and dh[k] - T_BRAKE * v <= R
+                coast = va[k] >= 2 and dh[k] == dh[k] and dh[k] > R and dh[k] - T_BRAKE * v <= R
                 if coast:
                     ct = ptr.cruise_thrust
                     ptr.cruise_thrust = COAST
             else:
                 cfg.detect_range_m = R + T_BRAKE * v
-            i_.d_hat_m, i_.psi_hat_deg, i_.lvs_valid = dh[k], ph[k], 1 if va[k] else 0
+            i_.d_hat_m, i_.psi_hat_deg, i_.lvs_status = dh[k], ph[k], int(va[k]) & 0xFF   # lvs_status
             i_.depth_m, i_.depth_ref_m = dz[k], dr[k]
             i_.heading_deg, i_.imu_valid = (hd[k], 1) if hd[k] == hd[k] else (0.0, 0)
             r = step(cfg, ptr, i_, o)

@@ -109,11 +109,8 @@ PATCHES = (
      "        fz_fpd_step(&cfg->distance, &s->distance, s->distance.prev_e, cfg->period_s, &tn1);\n",
      "        fz_fpd_step(&cfg->distance, &s->distance, s->distance.prev_e, cfg->period_s, &tn1);\n"
      "        if (FZ_INT_HOLD != 0) {\n            tn1 += s->i_n1;\n        }\n"),
-    ("src/fz_step.c",
-     "    if ((mode == (uint8_t)FZ_MODE_CRUISE || s->distance.has_prev == FZ_SEEN_FAR) && in->imu_valid\n",
-     "    if ((mode == (uint8_t)FZ_MODE_CRUISE || s->distance.has_prev == FZ_SEEN_FAR\n"
-     "         || (FZ_PROTO_AVOID_HEADING && mode == (uint8_t)FZ_MODE_AVOID && in->psi_hat_deg == 90.0f))\n"
-     "        && in->imu_valid\n"),
+    # FZ_PROTO_AVOID_HEADING: shipped since as lvs_status FZ_LVS_D_ONLY (README Deviations 19);
+    # the constant is kept (no effect) so that the recorded PROTO_DEFS still parse
     ("src/fz_step.c",
      "    /* FZ_MODE_HOLD after hold_steps: T_N1 = 0 (a dead sensor ends here) */\n",
      "    else if (FZ_INT_HOLD == 2 && mode == (uint8_t)FZ_MODE_HOLD && s->distance.has_prev == FZ_SEEN_NEAR) {\n"
