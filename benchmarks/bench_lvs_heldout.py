@@ -2,9 +2,9 @@
 
 The held-out set is fixed in :mod:`lvs.families` (``EVAL_SEEDS``, every
 ``HELD_OUT`` family, colour and distance: 2,100 frames); ``--set used``
-measures the previous one (``USED_EVAL_SEEDS``, seeds 220000-220019: for
-comparison only), ``--set used-210000`` and ``--set used-200000`` the ones
-before it; the tuning set is ``TUNING`` families at ``TUNING_SEEDS``
+measures the previous one (``USED_EVAL_SEEDS``, seeds 230000-230019: for
+comparison only), ``--set used-220000``, ``--set used-210000`` and
+``--set used-200000`` the ones before it; the tuning set is ``TUNING`` families at ``TUNING_SEEDS``
 (``--seeds A-B`` takes other tuning seeds).  Frames are rendered once into a
 cache directory and measured with the default configuration (the family's
 rig and laser colour written in).  The full held-out run takes longer than
@@ -82,7 +82,7 @@ def report(recs, label):
 def main(argv=None):
     """Run one part (or merge parts) and print the figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", choices=("held-out", "used", "used-210000", "used-200000", "tuning"), default="held-out")
+    ap.add_argument("--set", choices=("held-out", "used", "used-220000", "used-210000", "used-200000", "tuning"), default="held-out")
     ap.add_argument("--seeds", metavar="A-B", help="with --set tuning: seeds A..B (inclusive)")
     ap.add_argument("--part", default="1/1", help="K/N: the K-th of N slices of the seeds")
     ap.add_argument("--cache", help="frame cache directory (default: a temporary one)")
@@ -108,8 +108,9 @@ def main(argv=None):
         ap.error("--part K/N needs 1 <= K <= N")
     fams, seeds = {"held-out": (fam.HELD_OUT, fam.EVAL_SEEDS),
                    "used": (fam.HELD_OUT, fam.USED_EVAL_SEEDS),
-                   "used-210000": (fam.HELD_OUT, fam.OLDER_USED_EVAL_SEEDS),
-                   "used-200000": (fam.HELD_OUT, fam.OLDEST_USED_EVAL_SEEDS),
+                   "used-220000": (fam.HELD_OUT, fam.OLDER_USED_EVAL_SEEDS),
+                   "used-210000": (fam.HELD_OUT, fam.OLDEST_USED_EVAL_SEEDS),
+                   "used-200000": (fam.HELD_OUT, fam.FIRST_USED_EVAL_SEEDS),
                    "tuning": (fam.TUNING, fam.TUNING_SEEDS)}[args.set]
     if args.seeds:
         if args.set != "tuning":

@@ -46,18 +46,21 @@ HELD_OUT_FIRST_SEED = 100000
 #: The acceptance set of issue 14: every :data:`HELD_OUT` family, colour
 #: and distance at these seeds (2,100 frames, distractors and bubbles
 #: included), fixed before the changes of ``docs/lvs.md`` (*Seeds
-#: 230000-230019*) and measured once, at the end.
-EVAL_SEEDS = range(230000, 230020)
-#: The previous acceptance set (fixed before the off-line tolerance without
-#: the wide-dot term, measured once for accuracy and once for speed, then
-#: looked into: used, reported for comparison only).
-USED_EVAL_SEEDS = range(220000, 220020)
-#: The acceptance set before that (fixed before the wide-dot sigma, measured
-#: three times and looked into): comparison only.
-OLDER_USED_EVAL_SEEDS = range(210000, 210020)
-#: The first acceptance set (fixed before the pair checks, measured four
-#: times): comparison only.
-OLDEST_USED_EVAL_SEEDS = range(200000, 200020)
+#: 240000-240019*) and measured once, at the end.
+EVAL_SEEDS = range(240000, 240020)
+#: The previous acceptance set (fixed before the psi margin, measured once
+#: for accuracy and once for speed, then looked into: used, reported for
+#: comparison only).
+USED_EVAL_SEEDS = range(230000, 230020)
+#: The acceptance set before that (fixed before the off-line tolerance
+#: without the wide-dot term, measured twice and looked into): comparison
+#: only.
+OLDER_USED_EVAL_SEEDS = range(220000, 220020)
+#: Earlier acceptance sets (fixed before the wide-dot sigma, measured three
+#: times; fixed before the pair checks, measured four times): comparison
+#: only.
+OLDEST_USED_EVAL_SEEDS = range(210000, 210020)
+FIRST_USED_EVAL_SEEDS = range(200000, 200020)
 #: The tuning frames the pair checks were chosen on: :data:`TUNING`
 #: families at these seeds (672 frames of base, walls, lighting and bubbles;
 #: 1,008 with rig_c and line_lights, added later).
