@@ -294,8 +294,14 @@ class LineSearch:
             dif = np.diff(prof)
             noise = max(1.4826 * float(np.median(np.abs(dif - np.median(dif)))) / np.sqrt(2), 0.5)
             thr = max(float(det.min_contrast_dn), float(det.min_snr) * noise)
+            wlen = int(det.line_wlen_px)
+            # A plateau (a flat stretch of the profile: a dark, quantised
+            # wall) longer than 2 (wlen // 2) - 1 samples has no lower
+            # sample on one side within the prominence window centred on
+            # it, so its prominence would be 0 (below any threshold, and
+            # SciPy warns): such plateaus are not peaks.
             peaks, props = find_peaks(prof, prominence=thr, width=0, rel_height=0.5,
-                                      wlen=int(det.line_wlen_px))
+                                      wlen=wlen, plateau_size=(None, max(2 * (wlen // 2) - 1, 1)))
             if peaks.size == 0:
                 continue
             order = np.argsort(-props["prominences"])
@@ -824,16 +830,34 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     corr = 0.0
     inv = -0.5 / sig2
     bx, by = np.stack([np.ones(w), x1], axis=1), np.stack([np.ones(h), y1])
+    # The windowed centroid F(u) is a contraction towards the fixed point
+    # (by ~1/2 per step for a Gaussian dot under a window of its width);
+    # the steps are lengthened by the secant estimate of the contraction
+    # from the last two residuals F(u) - u, which reaches the same fixed
+    # point in a few iterations instead of a dozen.
+    last = None
     for _ in range(iters):
         gx, gy = np.exp(inv * (x1 - u) ** 2), np.exp(inv * (y1 - v) ** 2)
         (m0, mx), (my, _) = ((by * gy) @ s_in @ (bx * gx[:, None])).tolist()
         if m0 <= 0:
             return None
-        nu, nv = mx / m0, my / m0
-        done = abs(nu - u) < 1e-4 and abs(nv - v) < 1e-4
-        u, v = nu, nv
-        if done:
+        ru, rv = mx / m0 - u, my / m0 - v
+        if abs(ru) < 1e-4 and abs(rv) < 1e-4:
+            u, v = u + ru, v + rv
             break
+        step = 1.0
+        if last is not None:
+            # slope of the residual along the last move: c - 1 for F's
+            # contraction c (in (-1, 0) for a contraction)
+            (pu, pv, qu, qv) = last
+            du, dv = u - pu, v - pv
+            dd = du * du + dv * dv
+            if dd > 0:
+                k = ((ru - qu) * du + (rv - qv) * dv) / dd
+                if k < -0.25:
+                    step = min(-1.0 / k, 4.0)
+        last = (u, v, ru, rv)
+        u, v = u + step * ru, v + step * rv
     # Symmetry: a dot's profile is symmetric about its centre, so a window
     # twice as wide must give the same centroid; a bubble or particle
     # overlapping the dot makes them differ.

@@ -93,3 +93,42 @@ def test_ring_median_is_numpys_median_of_the_masked_pixels():
         else:
             assert got.dtype == np.float32
             np.testing.assert_array_equal(got, np.median(win[ring], axis=0).astype(np.float32))
+
+
+def _flat_frame_with_dots(cfg, range_m=1.0, amp=150.0, sigma=2.0):
+    """A dark grey wall quantised to two values (9 DN in a ring 150-500 px
+    from the principal point, 8 DN elsewhere: along each laser's line a
+    long flat stretch with lower values on both sides) with a Gaussian red
+    dot on each laser's line at *range_m*."""
+    cam = cfg.camera
+    yy, xx = np.mgrid[0:cam.height, 0:cam.width]
+    r = np.hypot(xx - cam.cx, yy - cam.cy)
+    img = np.repeat(np.where((r >= 150) & (r <= 500), 9.0, 8.0)[..., None], 3, axis=2)
+    dots = []
+    for ly, lz in (cfg.rig.right, cfg.rig.left):
+        u, v = cam.cx + cam.fx * ly / range_m, cam.cy + cam.fy * lz / range_m
+        img[..., 2] += amp * np.exp(-((xx - u) ** 2 + (yy - v) ** 2) / (2 * sigma ** 2))
+        dots.append((u, v))
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8), dots
+
+
+def test_line_search_on_a_flat_wall_finds_the_dots_without_warnings():
+    """A flat stretch of the line profile longer than the prominence window
+    is no peak: SciPy would give it prominence 0 and warn; the line search
+    leaves such plateaus out and still finds both dots."""
+    import warnings
+    from scipy.signal import find_peaks
+    img, dots = _flat_frame_with_dots(CFG)
+    det = Detector(CFG)
+    # the frame does hold such a plateau: without the plateau limit SciPy warns
+    s, mx, my = det.line_search.lines[0][:3]
+    prof = cv2.remap(img, mx, my, cv2.INTER_LINEAR)[..., 0].astype(np.float32).max(axis=0)
+    with pytest.warns(RuntimeWarning, match="prominence of 0"):
+        find_peaks(prof, prominence=1.0, wlen=int(CFG.detection.line_wlen_px))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cands = det.detect(img).candidates
+    assert sorted(c.side for c in cands) == [0, 1]
+    for c in cands:
+        u, v = dots[c.side]
+        assert abs(c.u - u) <= 1.0 and abs(c.v - v) <= 1.0
