@@ -158,6 +158,7 @@ class Detection:
     max_symmetric_offline_px: float = 1.0
     offline_asymmetry_ratio: float = 30.0
     beyond_reserve_fraction: float = 0.25
+    beyond_reserve_pair: bool = True
 
 
 @dataclass(frozen=True)
@@ -480,6 +481,8 @@ def from_dict(data):
     for key in ("max_symmetric_offline_px", "offline_asymmetry_ratio", "beyond_reserve_fraction"):
         if _num(getattr(det, key), f"detection.{key}") < 0:
             raise ConfigError(f"detection.{key} must be 0 (off) or more, got {getattr(det, key)!r}")
+    if not isinstance(det.beyond_reserve_pair, bool):
+        raise ConfigError("detection.beyond_reserve_pair must be true or false")
     if not det.twin_prominence_ratio >= 1.0:
         raise ConfigError("detection.twin_prominence_ratio must be at least 1")
     lim = _section(data, "limits", Limits)

@@ -7,6 +7,7 @@ whatever the frame holds: a frame that cannot be measured gets a status from
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -290,13 +291,17 @@ class Measurer:
             return failed(st.AMBIGUOUS, f"more than {det_cfg.max_line_dots} laser-like spots "
                           f"on the {side} laser's line (bubbles, lights): cannot pick its dot",
                           source, frame, n)
-        m = self._from_candidates(image, cfg, detector, det, list(det.candidates), source, frame)
+        # refined blobs of this frame by (candidate, window bound): the twin
+        # pass refines the same candidates again
+        refined = {}
+        m = self._from_candidates(image, cfg, detector, det, list(det.candidates), source, frame,
+                                  refined)
         if m.status == st.ONE_DOT and det_cfg.twin_rescue:
             twin = self._twin(m, det, cfg)
             if twin is not None:
                 blobs = self.last_blobs
                 m2 = self._from_candidates(image, cfg, detector, det,
-                                           list(det.candidates) + [twin], source, frame)
+                                           list(det.candidates) + [twin], source, frame, refined)
                 if m2.status == st.OK:
                     return m2
                 self.last_blobs = blobs
@@ -340,8 +345,10 @@ class Measurer:
                 return rc
         return None
 
-    def _from_candidates(self, image, cfg, detector, det, cands, source, frame):
-        """Refine, pair and check the candidates *cands* of detection *det*."""
+    def _from_candidates(self, image, cfg, detector, det, cands, source, frame, refined=None):
+        """Refine, pair and check the candidates *cands* of detection *det*
+        (*refined*: a dict of this frame's refined blobs to reuse and fill,
+        keyed by the candidate's centre and radius and the window bound)."""
         det_cfg, lim, cam, rig = cfg.detection, cfg.limits, cfg.camera, cfg.rig
         n = len(cands)
         if n == 0:
@@ -372,10 +379,17 @@ class Measurer:
             others = np.hypot(cu - cu[i], cv_ - cv_[i])
             others[i] = np.inf
             nearest = others.min() if n > 1 else np.inf
-            b = detector.refine(image, cands[i],
-                                None if not np.isfinite(nearest) else 0.5 * nearest)
+            bound = None if not np.isfinite(nearest) else 0.5 * nearest
+            c = cands[i]
+            key = (c.u, c.v, c.radius, bound)      # all that refine() reads
+            if refined is not None and key in refined:
+                b = refined[key]
+            else:
+                b = detector.refine(image, c, bound)
+                if refined is not None:
+                    refined[key] = b
             if b is not None:
-                blobs.append(b)
+                blobs.append(dataclasses.replace(b))
         blobs = dedupe_blobs(blobs)
         self.last_blobs = blobs
         if not blobs:
@@ -503,6 +517,46 @@ class Measurer:
                             f"{_fmt_side(side)} dot's {a.prominence:.0f}, colour washed out) lies "
                             f"farther along that beam, at {rc.range_m:.2f} m against "
                             f"{L:.2f} m: the dot may be a lit bubble before the wall")
+        if det_cfg.beyond_reserve_pair:
+            return Measurer._beyond_reserve_pair(det, pair, cfg)
+        return ""
+
+    @staticmethod
+    def _beyond_reserve_pair(det, pair, cfg):
+        """Why the chosen pair may be nearer than the wall (empty when not):
+        on each line a peak that only the colour test refused (any colour
+        lift: a clipped core turns white), at least
+        ``beyond_reserve_fraction`` of that line's dot's prominence, lies
+        farther along the beam, and the two peaks' ranges fit one wall at
+        an angle inside the limits (5 % of the range allowed for noise).
+        Two lights placing themselves so by chance are rare; the wall's two
+        dots with their colour washed out behind two lit bubbles are not."""
+        det_cfg, cam, rig, lim = cfg.detection, cfg.camera, cfg.rig, cfg.limits
+        q = float(det_cfg.beyond_reserve_fraction)
+        behind = []
+        for side, b in enumerate(pair):
+            mine = [c for c in det.candidates if c.side == side]
+            if not mine:
+                return ""
+            a = min(mine, key=lambda c: (c.u - b.u) ** 2 + (c.v - b.v) ** 2)
+            ly, lz = (rig.right, rig.left)[side]
+            kn = math.hypot(cam.fx * ly, cam.fy * lz)
+            L = _range_of(cfg, b, side)
+            behind.append([(rc, L) for rc, _ in det.reserves[side]
+                           if rc.prominence >= q * a.prominence
+                           and kn / L - kn / rc.range_m > 1.5 * rc.radius + 2.0])
+        delta_lo = rig.d_h / math.tan(math.radians(lim.psi_max_deg))
+        delta_hi = rig.d_h / math.tan(math.radians(lim.psi_min_deg))
+        for r1, L1 in behind[0]:
+            for r2, L2 in behind[1]:
+                if math.hypot(r1.u - r2.u, r1.v - r2.v) <= 1.5 * max(r1.radius, r2.radius) + 2.0:
+                    continue            # one spot where the lines meet
+                slack = 0.05 * 0.5 * (r1.range_m + r2.range_m)
+                if delta_lo - slack <= r1.range_m - r2.range_m <= delta_hi + slack:
+                    return (f"a pair of laser-like peaks with their colour washed out lies farther "
+                            f"along both beams (at {r1.range_m:.2f} / {r2.range_m:.2f} m against "
+                            f"{L1:.2f} / {L2:.2f} m), where one wall fits them: the dots may be "
+                            "lit bubbles before the wall")
         return ""
 
     @staticmethod

@@ -358,7 +358,7 @@ def test_spot_farther_along_the_beam_than_the_dot_is_refused():
                                        ("twin_rescue", "yes"), ("twin_white_margin", 0),
                                        ("twin_prominence_ratio", 0.5), ("twin_window_margin", -1),
                                        ("twin_window_margin", "x"), ("max_symmetric_offline_px", -1),
-                                       ("offline_asymmetry_ratio", "x")])
+                                       ("offline_asymmetry_ratio", "x"), ("beyond_reserve_pair", 1)])
 def test_pair_check_settings_are_validated(key, value):
     from lvs.errors import ConfigError
     with pytest.raises(ConfigError, match=key):
@@ -403,6 +403,32 @@ def test_clipped_green_dot_whose_colour_fails_is_found_as_the_twin():
     assert abs(m.psi - t["psi_deg"]) <= 4 * m.sigma_psi
     fr2, off = _family_frame("walls", "green", 0.7, 4, detection={"twin_rescue": False})
     assert off.measure(fr2.image).status == st.ONE_DOT
+
+
+def test_twin_pass_reuses_the_refined_blobs(monkeypatch):
+    """The twin pass refines the frame's candidates again only where the
+    twin changes a window bound: each (candidate, bound) is refined once,
+    and the measurement is the one without the reuse."""
+    from lvs.detect import Detector
+    fr, meas = _family_frame("walls", "green", 0.7, 4)
+    plain = meas.measure(fr.image)
+    assert plain.status == st.OK, plain.message
+    calls = []
+    refine = Detector.refine
+
+    def counted(self, bgr, cand, max_half=None):
+        calls.append((cand.u, cand.v, cand.radius, max_half))
+        return refine(self, bgr, cand, max_half)
+    monkeypatch.setattr(Detector, "refine", counted)
+    m = meas.measure(fr.image)
+    assert len(calls) == len(set(calls)) >= len(meas.last_detection.candidates) + 1
+    # without the reuse the first pass's candidates are refined twice
+    n_first = len(meas.last_detection.candidates)
+    calls.clear()
+    meas._from_candidates(fr.image, meas.config, meas._by_size[(fr.image.shape[1], fr.image.shape[0])][1],
+                          meas.last_detection, list(meas.last_detection.candidates), "", 0)
+    assert len(calls) == n_first
+    assert (m.status, m.psi, m.d, m.sigma_psi) == (plain.status, plain.psi, plain.d, plain.sigma_psi)
 
 
 def test_faint_dot_whose_colour_fails_is_found_as_a_twin_in_the_pair_window():
@@ -519,6 +545,23 @@ def test_psi_reaching_a_limit_within_sigma_is_not_ok():
     m = meas.measure(fr.image)
     assert m.status == st.OUT_OF_RANGE and "reaches the limits" in m.message, m.message
     fr2, off = _family_frame("mixed", "blue", 2.0, 220018, limits={"psi_margin_sigma": 0.0})
+    m2 = off.measure(fr2.image)
+    assert m2.status == st.OK and abs(m2.d - t["d"]) > 0.05 * t["d"]
+
+
+def test_washed_out_pair_farther_along_both_beams_makes_the_pair_ambiguous():
+    """A frame of the used acceptance set (mixed, green, 0.5 m, seed 230001;
+    diagnostic material): both wall dots have clipped cores whose colour the
+    JPEG washes out (refused by the colour test alone), and a green lit
+    bubble in each beam nearer the camera is paired instead (d 0.32 m
+    against 0.5).  The two washed-out peaks lie farther along both beams at
+    ranges one wall fits: ambiguous, with that reason.  Without the check
+    (``beyond_reserve_pair`` false) the frame is ok with the wrong d."""
+    fr, meas = _family_frame("mixed", "green", 0.5, 230001)
+    t = fr.truth
+    m = meas.measure(fr.image)
+    assert m.status == st.AMBIGUOUS and "farther along both beams" in m.message, m.message
+    fr2, off = _family_frame("mixed", "green", 0.5, 230001, detection={"beyond_reserve_pair": False})
     m2 = off.measure(fr2.image)
     assert m2.status == st.OK and abs(m2.d - t["d"]) > 0.05 * t["d"]
 

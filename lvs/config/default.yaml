@@ -183,6 +183,15 @@ detection:
   # frames (seeds 0-7) the strongest such peak behind an ok frame's dot had
   # 0.24 of its prominence.  0 = off.
   beyond_reserve_fraction: 0.25
+  # Two such peaks whatever their colour lift, one farther along each beam
+  # than its chosen dot (each at least beyond_reserve_fraction of that dot's
+  # prominence), whose ranges fit one wall at an angle inside the limits:
+  # the wall's two dots with their colour washed out (a clipped core turns
+  # white), the chosen pair lit bubbles before it, and the frame is
+  # ambiguous.  On tuning seeds 0-7 and 8-11 and the used sets 220000 and
+  # 230000 it met 3 of the 27 wrong values ok and none of the 3,842 right
+  # ones.
+  beyond_reserve_pair: true
   # A beam's dot lies on its laser's line: a chosen dot more than
   # max_symmetric_offline_px off it (plus twice the calibration's RMS
   # residual) whose distance from the line is also more than
