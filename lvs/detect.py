@@ -585,6 +585,14 @@ class Detector:
         cands = _dedupe(cands)
         return Detection(cands, mask_all, r0, mean_dn, sat)
 
+    def window_half(self, cand, max_half=None):
+        """Half-size (px) of :meth:`refine`'s window for *cand*: what the
+        refined blob depends on besides the candidate's centre."""
+        half = int(np.ceil(self.config.detection.centroid_window * cand.radius)) + 3
+        if max_half is not None:
+            half = max(min(half, int(max_half)), 3)
+        return half
+
     def refine(self, bgr, cand, max_half=None):
         """Sub-pixel centroid of a candidate.
 
@@ -612,9 +620,7 @@ class Detector:
         """
         H, W = bgr.shape[:2]
         det = self.config.detection
-        half = int(np.ceil(det.centroid_window * cand.radius)) + 3
-        if max_half is not None:
-            half = max(min(half, int(max_half)), 3)
+        half = self.window_half(cand, max_half)
         u, v = cand.u, cand.v
         blob = None
         for _ in range(2):
@@ -689,7 +695,8 @@ def _combined_fine(win, u0, v0, sig2_hint, psf_sigma, albedo, channel):
     lw = np.zeros(3, np.float32)
     lw[channel] = 1.0
     a = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo)
-    b = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo, weights=lw)
+    # the laser channel's shape is not used beside the luma's
+    b = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo, weights=lw, shape=a is None)
     if a is None or b is None:
         return a or b
     va = _FLOOR_LUMA ** 2 + (_NOISE_GAIN * a.sigma_noise) ** 2
@@ -731,7 +738,7 @@ def _ring_fit(px, py, mom, values, n):
 
 
 def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
-                  weights=None):
+                  weights=None, shape=True):
     """Precise centroid of a laser dot in a small BGR window.
 
     * Signal: the luma ``0.299 R + 0.587 G + 0.114 B``.  JPEG keeps luma at
@@ -771,6 +778,9 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
         Maximum iterations of the windowed centroid.
     weights : sequence of 3 float, optional
         (B, G, R) weights of the signal instead of the luma.
+    shape : bool
+        Compute the ellipticity and the albedo term (NaN otherwise: a
+        caller that takes them from another estimate saves the work).
 
     Returns
     -------
@@ -876,18 +886,21 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     n_x, n_y = (np.stack([gy_sq, gy_sq * dy * dy]) @ inside
                 @ np.stack([gx_sq * dx * dx, gx_sq], axis=1)).diagonal()
     su = float(nY * np.sqrt(n_x + n_y) / m0)
-    # Shape: ellipticity of the windowed second moments (0 for a round dot).
-    (_, _, mxx), (_, mxy, _), (myy, _, _) = (
-        np.stack([gy, gy * dy, gy * dy * dy]) @ s_in
-        @ np.stack([gx, gx * dx, gx * dx * dx], axis=1)).tolist()
-    tr = mxx + myy
-    ell = float(np.hypot(mxx - myy, 2.0 * mxy) / tr) if tr > 0 else 1.0
+    ell = float("nan")
+    if shape:
+        # Shape: ellipticity of the windowed second moments (0 for a round dot).
+        (_, _, mxx), (_, mxy, _), (myy, _, _) = (
+            np.stack([gy, gy * dy, gy * dy * dy]) @ s_in
+            @ np.stack([gx, gx * dx, gx * dx * dx], axis=1)).tolist()
+        tr = mxx + myy
+        ell = float(np.hypot(mxx - myy, 2.0 * mxy) / tr) if tr > 0 else 1.0
     sb2 = max(sig2 - psf_sigma ** 2, 0.0)
     # What the albedo correction leaves (FineCentroid.albedo).
-    albedo_term = 0.0
+    albedo_term = 0.0 if shape else float("nan")
     if fit_ring:
         S = f @ _SUM_BGR
         ring_u8 = ring.view(np.uint8)
+    if fit_ring and shape:
         mean_S, std_S = (float(a[0, 0]) for a in cv2.meanStdDev(S, mask=ring_u8))
         if mean_S > 0:
             kappa = std_S / mean_S

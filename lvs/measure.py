@@ -348,7 +348,7 @@ class Measurer:
     def _from_candidates(self, image, cfg, detector, det, cands, source, frame, refined=None):
         """Refine, pair and check the candidates *cands* of detection *det*
         (*refined*: a dict of this frame's refined blobs to reuse and fill,
-        keyed by the candidate's centre and radius and the window bound)."""
+        keyed by the candidate's centre and the refining window's size)."""
         det_cfg, lim, cam, rig = cfg.detection, cfg.limits, cfg.camera, cfg.rig
         n = len(cands)
         if n == 0:
@@ -381,7 +381,7 @@ class Measurer:
             nearest = others.min() if n > 1 else np.inf
             bound = None if not np.isfinite(nearest) else 0.5 * nearest
             c = cands[i]
-            key = (c.u, c.v, c.radius, bound)      # all that refine() reads
+            key = (c.u, c.v, c.radius, detector.window_half(c, bound))   # all refine() reads
             if refined is not None and key in refined:
                 b = refined[key]
             else:

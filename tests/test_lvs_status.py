@@ -406,9 +406,10 @@ def test_clipped_green_dot_whose_colour_fails_is_found_as_the_twin():
 
 
 def test_twin_pass_reuses_the_refined_blobs(monkeypatch):
-    """The twin pass refines the frame's candidates again only where the
-    twin changes a window bound: each (candidate, bound) is refined once,
-    and the measurement is the one without the reuse."""
+    """A tuning frame rescued by the twin (walls, green, 0.7 m): the twin
+    pass refines again only the candidates whose refining window the twin
+    changes; each (candidate, window) is refined once, fewer than the two
+    passes' sum, and the measurement is the same."""
     from lvs.detect import Detector
     fr, meas = _family_frame("walls", "green", 0.7, 4)
     plain = meas.measure(fr.image)
@@ -417,17 +418,12 @@ def test_twin_pass_reuses_the_refined_blobs(monkeypatch):
     refine = Detector.refine
 
     def counted(self, bgr, cand, max_half=None):
-        calls.append((cand.u, cand.v, cand.radius, max_half))
+        calls.append((cand.u, cand.v, cand.radius, self.window_half(cand, max_half)))
         return refine(self, bgr, cand, max_half)
     monkeypatch.setattr(Detector, "refine", counted)
     m = meas.measure(fr.image)
-    assert len(calls) == len(set(calls)) >= len(meas.last_detection.candidates) + 1
-    # without the reuse the first pass's candidates are refined twice
     n_first = len(meas.last_detection.candidates)
-    calls.clear()
-    meas._from_candidates(fr.image, meas.config, meas._by_size[(fr.image.shape[1], fr.image.shape[0])][1],
-                          meas.last_detection, list(meas.last_detection.candidates), "", 0)
-    assert len(calls) == n_first
+    assert len(calls) == len(set(calls)) < n_first + (n_first + 1)
     assert (m.status, m.psi, m.d, m.sigma_psi) == (plain.status, plain.psi, plain.d, plain.sigma_psi)
 
 
