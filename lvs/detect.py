@@ -382,9 +382,7 @@ class LineSearch:
         ui, vi = int(round(u)), int(round(v))
         x0, x1, y0, y1 = max(ui - r_out, 0), min(ui + r_out + 1, W), max(vi - r_out, 0), min(vi + r_out + 1, H)
         win = bgr[y0:y1, x0:x1]                     # uint8: float32 only where used
-        yy, xx = np.ogrid[y0 - vi:y1 - vi, x0 - ui:x1 - ui]
-        rr = xx * xx + yy * yy
-        inner = rr < r_in * r_in
+        rr, inner = _disc(y0 - vi, y1 - vi, x0 - ui, x1 - ui, r_in)
         bg = _ring_median(win, ~inner)
         if bg is None:
             return no("no background")
@@ -431,6 +429,19 @@ class LineSearch:
             return no(f"colour: lift {lift:.2f} < {need:.2f} (white {white:.2f}) and cross "
                       f"{cross:.2f} > {lim:.2f}{' (clipped)' if clipped_core else ''}")
         return cross, lift
+
+
+@functools.lru_cache(maxsize=512)
+def _disc(ya, yb, xa, xb, r_in):
+    """Squared distances from the centre of the window rows ya..yb-1 and
+    columns xa..xb-1 (offsets from the centre pixel), and the disc of
+    radius *r_in* (read-only arrays, shared by the line peaks)."""
+    yy, xx = np.ogrid[ya:yb, xa:xb]
+    rr = xx * xx + yy * yy
+    inner = rr < r_in * r_in
+    rr.flags.writeable = False
+    inner.flags.writeable = False
+    return rr, inner
 
 
 def _ring_median(win, ring):
