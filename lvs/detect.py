@@ -382,8 +382,8 @@ class LineSearch:
         ui, vi = int(round(u)), int(round(v))
         x0, x1, y0, y1 = max(ui - r_out, 0), min(ui + r_out + 1, W), max(vi - r_out, 0), min(vi + r_out + 1, H)
         win = bgr[y0:y1, x0:x1]                     # uint8: float32 only where used
-        rr, inner = _disc(y0 - vi, y1 - vi, x0 - ui, x1 - ui, r_in)
-        bg = _ring_median(win, ~inner)
+        inner, outer = _disc(y0 - vi, y1 - vi, x0 - ui, x1 - ui, r_in)
+        bg = _ring_median(win, outer)
         if bg is None:
             return no("no background")
         clipped_core = bool(np.any(win[..., self.c][inner] >= _CLIP_DN))
@@ -404,7 +404,10 @@ class LineSearch:
         # least 3 px): the wall's texture at the disc's edge would otherwise
         # outweigh a small, dim dot
         sw = max(0.5 * width, 3.0)
-        wgt = np.exp(rr * (-0.5 / (sw * sw)))
+        k = -0.5 / (sw * sw)
+        # separable: exp(k (x^2 + y^2)) = exp(k y^2) exp(k x^2)
+        wgt = np.outer(np.exp(k * np.arange(y0 - vi, y1 - vi) ** 2),
+                       np.exp(k * np.arange(x0 - ui, x1 - ui) ** 2))
         wgt[~use] = 0.0
         wgt = wgt.ravel()
         e = wgt @ win.reshape(-1, 3) - bg * wgt.sum()
@@ -433,15 +436,15 @@ class LineSearch:
 
 @functools.lru_cache(maxsize=512)
 def _disc(ya, yb, xa, xb, r_in):
-    """Squared distances from the centre of the window rows ya..yb-1 and
-    columns xa..xb-1 (offsets from the centre pixel), and the disc of
-    radius *r_in* (read-only arrays, shared by the line peaks)."""
+    """The disc of radius *r_in* about the centre pixel in the window rows
+    ya..yb-1 and columns xa..xb-1 (offsets from the centre pixel), and its
+    complement (read-only boolean arrays, shared by the line peaks)."""
     yy, xx = np.ogrid[ya:yb, xa:xb]
-    rr = xx * xx + yy * yy
-    inner = rr < r_in * r_in
-    rr.flags.writeable = False
-    inner.flags.writeable = False
-    return rr, inner
+    inner = xx * xx + yy * yy < r_in * r_in
+    outer = ~inner
+    for a in (inner, outer):
+        a.flags.writeable = False
+    return inner, outer
 
 
 def _ring_median(win, ring):
