@@ -191,8 +191,6 @@ class Uncertainty:
     shift_scale: float = 0.2
     width_scale: float = 1.0
     width_tol: float = 1.35
-    ellipticity_scale: float = 2.0
-    ellipticity_tol: float = 0.1
     sigma_px: float | None = None
     psi_prior_sigma_deg: float | None = 30.0
 
@@ -513,9 +511,6 @@ def from_dict(data):
     _num(unc.width_scale, "uncertainty.width_scale")
     if not unc.width_tol >= 1.0:
         raise ConfigError("uncertainty.width_tol must be at least 1")
-    for key in ("ellipticity_scale", "ellipticity_tol"):
-        if _num(getattr(unc, key), f"uncertainty.{key}") < 0:
-            raise ConfigError(f"uncertainty.{key} must be 0 or more, got {getattr(unc, key)!r}")
     if unc.psi_prior_sigma_deg is not None:
         _num(unc.psi_prior_sigma_deg, "uncertainty.psi_prior_sigma_deg", True)
     ctl = _section(data, "control", Control)

@@ -671,15 +671,6 @@ class Measurer:
             _, k12 = _width_ratio(cfg, b1, b2)
             s1 = math.hypot(s1, unc.width_scale * max(b1.width_px - unc.width_tol * k12 * b2.width_px, 0.0))
             s2 = math.hypot(s2, unc.width_scale * max(b2.width_px - unc.width_tol / k12 * b1.width_px, 0.0))
-        if unc.sigma_px is None and unc.ellipticity_scale > 0 and math.isfinite(b1.ellipticity) \
-                and math.isfinite(b2.ellipticity) and math.isfinite(b1.width_px) \
-                and math.isfinite(b2.width_px):
-            # a dot more elongated than the other one (one wall stretches
-            # both alike) has a spot merged with it, which pulls it by about
-            # the elongation times its width
-            de = b1.ellipticity - b2.ellipticity
-            s1 = math.hypot(s1, unc.ellipticity_scale * max(de - unc.ellipticity_tol, 0.0) * b1.width_px)
-            s2 = math.hypot(s2, unc.ellipticity_scale * max(-de - unc.ellipticity_tol, 0.0) * b2.width_px)
         vals, sig, cov = geometry.propagate(b1.u, b1.v, b2.u, b2.v, s1, s2, cam, rig,
                                             cfg.calib_cov)
         c11, c22, c12 = cov[0, 0], cov[1, 1], cov[0, 1]

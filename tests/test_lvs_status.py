@@ -304,8 +304,7 @@ def test_white_highlight_on_a_laser_line_is_not_a_dot():
 _UNCHECKED = load_config(overrides={
     "detection": {"max_outward_skew_px": 99.0, "max_asymmetry_px": 99.0, "max_width_ratio": 99.0,
                   "beam_stops_at_wall": False},
-    "uncertainty": {"skew_scale": 0.0, "width_scale": 0.0, "shift_scale": 0.0,
-                    "ellipticity_scale": 0.0}})
+    "uncertainty": {"skew_scale": 0.0, "width_scale": 0.0, "shift_scale": 0.0}})
 
 
 def _bubble_before_wall(D, frac, peak):
@@ -561,34 +560,6 @@ def test_washed_out_pair_farther_along_both_beams_makes_the_pair_ambiguous():
     fr2, off = _family_frame("mixed", "green", 0.5, 230001, detection={"beyond_reserve_pair": False})
     m2 = off.measure(fr2.image)
     assert m2.status == st.OK and abs(m2.d - t["d"]) > 0.05 * t["d"]
-
-
-def test_elongated_dot_raises_its_sigma_until_it_covers_the_error():
-    """A frame of the used acceptance set (mixed, red, 1.5 m, seed 230009;
-    diagnostic material): a light merged with the starboard dot elongates
-    it (ellipticity 0.28 against the port dot's 0.01) and pulls it 1.3 px
-    along its line: psi 131 deg against 83.  The ellipticity term raises
-    that dot's sigma until sigma_psi covers the error (within 4 sigma, psi
-    untrusted); without it (``uncertainty.ellipticity_scale`` 0) the frame
-    is a wrong value reported ok."""
-    from lvs import families as fam
-    fr, meas = _family_frame("mixed", "red", 1.5, 230009)
-    t = fr.truth
-    m = meas.measure(fr.image)
-    assert m.status == st.OK, m.message
-    assert abs(m.psi - t["psi_deg"]) <= fam.psi_error_limit(m.sigma_psi)
-    assert m.sigma_psi > CFG.control.max_sigma_psi_deg
-    fr2, off = _family_frame("mixed", "red", 1.5, 230009, uncertainty={"ellipticity_scale": 0.0})
-    m2 = off.measure(fr2.image)
-    assert m2.status == st.OK and abs(m2.psi - t["psi_deg"]) > fam.psi_error_limit(m2.sigma_psi)
-    assert m.sigma_px1 > 2 * m2.sigma_px1 and m.sigma_px2 == pytest.approx(m2.sigma_px2)
-
-
-@pytest.mark.parametrize("key,value", [("ellipticity_scale", -1.0), ("ellipticity_tol", "x")])
-def test_ellipticity_term_is_validated(key, value):
-    from lvs.errors import ConfigError
-    with pytest.raises(ConfigError, match=key):
-        load_config(overrides={"uncertainty": {key: value}})
 
 
 @pytest.mark.parametrize("value", [-1.0, "x"])

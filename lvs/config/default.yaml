@@ -288,12 +288,6 @@ uncertainty:
   # merged with it moves its centroid by about as much as it widens it).
   width_scale: 1.0
   width_tol: 1.35
-  # A dot more elliptical than the other one by more than ellipticity_tol
-  # (the two dots of one wall are stretched alike): ellipticity_scale times
-  # the excess times its width (px) is added to its sigma (a spot merged
-  # with it elongates it towards the spot).  0 = off.
-  ellipticity_scale: 2.0
-  ellipticity_tol: 0.1
   # Set a number to use a fixed centroid uncertainty instead.
   sigma_px: null
   # Prior on psi: Gaussian around 90 deg with this standard deviation (the
