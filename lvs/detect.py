@@ -294,8 +294,14 @@ class LineSearch:
             dif = np.diff(prof)
             noise = max(1.4826 * float(np.median(np.abs(dif - np.median(dif)))) / np.sqrt(2), 0.5)
             thr = max(float(det.min_contrast_dn), float(det.min_snr) * noise)
+            wlen = int(det.line_wlen_px)
+            # A plateau (a flat stretch of the profile: a dark, quantised
+            # wall) longer than 2 (wlen // 2) - 1 samples has no lower
+            # sample on one side within the prominence window centred on
+            # it, so its prominence would be 0 (below any threshold, and
+            # SciPy warns): such plateaus are not peaks.
             peaks, props = find_peaks(prof, prominence=thr, width=0, rel_height=0.5,
-                                      wlen=int(det.line_wlen_px))
+                                      wlen=wlen, plateau_size=(None, max(2 * (wlen // 2) - 1, 1)))
             if peaks.size == 0:
                 continue
             order = np.argsort(-props["prominences"])
@@ -376,10 +382,8 @@ class LineSearch:
         ui, vi = int(round(u)), int(round(v))
         x0, x1, y0, y1 = max(ui - r_out, 0), min(ui + r_out + 1, W), max(vi - r_out, 0), min(vi + r_out + 1, H)
         win = bgr[y0:y1, x0:x1]                     # uint8: float32 only where used
-        yy, xx = np.ogrid[y0 - vi:y1 - vi, x0 - ui:x1 - ui]
-        rr = xx * xx + yy * yy
-        inner = rr < r_in * r_in
-        bg = _ring_median(win, ~inner)
+        inner, outer = _disc(y0 - vi, y1 - vi, x0 - ui, x1 - ui, r_in)
+        bg = _ring_median(win, outer)
         if bg is None:
             return no("no background")
         clipped_core = bool(np.any(win[..., self.c][inner] >= _CLIP_DN))
@@ -400,7 +404,10 @@ class LineSearch:
         # least 3 px): the wall's texture at the disc's edge would otherwise
         # outweigh a small, dim dot
         sw = max(0.5 * width, 3.0)
-        wgt = np.exp(rr * (-0.5 / (sw * sw)))
+        k = -0.5 / (sw * sw)
+        # separable: exp(k (x^2 + y^2)) = exp(k y^2) exp(k x^2)
+        wgt = np.outer(np.exp(k * np.arange(y0 - vi, y1 - vi) ** 2),
+                       np.exp(k * np.arange(x0 - ui, x1 - ui) ** 2))
         wgt[~use] = 0.0
         wgt = wgt.ravel()
         e = wgt @ win.reshape(-1, 3) - bg * wgt.sum()
@@ -425,6 +432,19 @@ class LineSearch:
             return no(f"colour: lift {lift:.2f} < {need:.2f} (white {white:.2f}) and cross "
                       f"{cross:.2f} > {lim:.2f}{' (clipped)' if clipped_core else ''}")
         return cross, lift
+
+
+@functools.lru_cache(maxsize=512)
+def _disc(ya, yb, xa, xb, r_in):
+    """The disc of radius *r_in* about the centre pixel in the window rows
+    ya..yb-1 and columns xa..xb-1 (offsets from the centre pixel), and its
+    complement (read-only boolean arrays, shared by the line peaks)."""
+    yy, xx = np.ogrid[ya:yb, xa:xb]
+    inner = xx * xx + yy * yy < r_in * r_in
+    outer = ~inner
+    for a in (inner, outer):
+        a.flags.writeable = False
+    return inner, outer
 
 
 def _ring_median(win, ring):
@@ -579,6 +599,14 @@ class Detector:
         cands = _dedupe(cands)
         return Detection(cands, mask_all, r0, mean_dn, sat)
 
+    def window_half(self, cand, max_half=None):
+        """Half-size (px) of :meth:`refine`'s window for *cand*: what the
+        refined blob depends on besides the candidate's centre."""
+        half = int(np.ceil(self.config.detection.centroid_window * cand.radius)) + 3
+        if max_half is not None:
+            half = max(min(half, int(max_half)), 3)
+        return half
+
     def refine(self, bgr, cand, max_half=None):
         """Sub-pixel centroid of a candidate.
 
@@ -606,9 +634,7 @@ class Detector:
         """
         H, W = bgr.shape[:2]
         det = self.config.detection
-        half = int(np.ceil(det.centroid_window * cand.radius)) + 3
-        if max_half is not None:
-            half = max(min(half, int(max_half)), 3)
+        half = self.window_half(cand, max_half)
         u, v = cand.u, cand.v
         blob = None
         for _ in range(2):
@@ -683,7 +709,8 @@ def _combined_fine(win, u0, v0, sig2_hint, psf_sigma, albedo, channel):
     lw = np.zeros(3, np.float32)
     lw[channel] = 1.0
     a = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo)
-    b = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo, weights=lw)
+    # the laser channel's shape is not used beside the luma's
+    b = fine_centroid(win, u0, v0, sig2_hint, psf_sigma, albedo, weights=lw, shape=a is None)
     if a is None or b is None:
         return a or b
     va = _FLOOR_LUMA ** 2 + (_NOISE_GAIN * a.sigma_noise) ** 2
@@ -725,7 +752,7 @@ def _ring_fit(px, py, mom, values, n):
 
 
 def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
-                  weights=None):
+                  weights=None, shape=True):
     """Precise centroid of a laser dot in a small BGR window.
 
     * Signal: the luma ``0.299 R + 0.587 G + 0.114 B``.  JPEG keeps luma at
@@ -765,6 +792,9 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
         Maximum iterations of the windowed centroid.
     weights : sequence of 3 float, optional
         (B, G, R) weights of the signal instead of the luma.
+    shape : bool
+        Compute the ellipticity and the albedo term (NaN otherwise: a
+        caller that takes them from another estimate saves the work).
 
     Returns
     -------
@@ -824,16 +854,34 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     corr = 0.0
     inv = -0.5 / sig2
     bx, by = np.stack([np.ones(w), x1], axis=1), np.stack([np.ones(h), y1])
+    # The windowed centroid F(u) is a contraction towards the fixed point
+    # (by ~1/2 per step for a Gaussian dot under a window of its width);
+    # the steps are lengthened by the secant estimate of the contraction
+    # from the last two residuals F(u) - u, which reaches the same fixed
+    # point in a few iterations instead of a dozen.
+    last = None
     for _ in range(iters):
         gx, gy = np.exp(inv * (x1 - u) ** 2), np.exp(inv * (y1 - v) ** 2)
         (m0, mx), (my, _) = ((by * gy) @ s_in @ (bx * gx[:, None])).tolist()
         if m0 <= 0:
             return None
-        nu, nv = mx / m0, my / m0
-        done = abs(nu - u) < 1e-4 and abs(nv - v) < 1e-4
-        u, v = nu, nv
-        if done:
+        ru, rv = mx / m0 - u, my / m0 - v
+        if abs(ru) < 1e-4 and abs(rv) < 1e-4:
+            u, v = u + ru, v + rv
             break
+        step = 1.0
+        if last is not None:
+            # slope of the residual along the last move: c - 1 for F's
+            # contraction c (in (-1, 0) for a contraction)
+            (pu, pv, qu, qv) = last
+            du, dv = u - pu, v - pv
+            dd = du * du + dv * dv
+            if dd > 0:
+                k = ((ru - qu) * du + (rv - qv) * dv) / dd
+                if k < -0.25:
+                    step = min(-1.0 / k, 4.0)
+        last = (u, v, ru, rv)
+        u, v = u + step * ru, v + step * rv
     # Symmetry: a dot's profile is symmetric about its centre, so a window
     # twice as wide must give the same centroid; a bubble or particle
     # overlapping the dot makes them differ.
@@ -852,18 +900,21 @@ def fine_centroid(win, u0, v0, sig2_hint, psf_sigma=0.0, albedo=True, iters=12,
     n_x, n_y = (np.stack([gy_sq, gy_sq * dy * dy]) @ inside
                 @ np.stack([gx_sq * dx * dx, gx_sq], axis=1)).diagonal()
     su = float(nY * np.sqrt(n_x + n_y) / m0)
-    # Shape: ellipticity of the windowed second moments (0 for a round dot).
-    (_, _, mxx), (_, mxy, _), (myy, _, _) = (
-        np.stack([gy, gy * dy, gy * dy * dy]) @ s_in
-        @ np.stack([gx, gx * dx, gx * dx * dx], axis=1)).tolist()
-    tr = mxx + myy
-    ell = float(np.hypot(mxx - myy, 2.0 * mxy) / tr) if tr > 0 else 1.0
+    ell = float("nan")
+    if shape:
+        # Shape: ellipticity of the windowed second moments (0 for a round dot).
+        (_, _, mxx), (_, mxy, _), (myy, _, _) = (
+            np.stack([gy, gy * dy, gy * dy * dy]) @ s_in
+            @ np.stack([gx, gx * dx, gx * dx * dx], axis=1)).tolist()
+        tr = mxx + myy
+        ell = float(np.hypot(mxx - myy, 2.0 * mxy) / tr) if tr > 0 else 1.0
     sb2 = max(sig2 - psf_sigma ** 2, 0.0)
     # What the albedo correction leaves (FineCentroid.albedo).
-    albedo_term = 0.0
+    albedo_term = 0.0 if shape else float("nan")
     if fit_ring:
         S = f @ _SUM_BGR
         ring_u8 = ring.view(np.uint8)
+    if fit_ring and shape:
         mean_S, std_S = (float(a[0, 0]) for a in cv2.meanStdDev(S, mask=ring_u8))
         if mean_S > 0:
             kappa = std_S / mean_S
