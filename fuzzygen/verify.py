@@ -107,7 +107,7 @@ def _mesh_struct(text: str, path: Path, symbol: str, ctype: str) -> tuple[int, i
 
 def _mesh_struct_q15(text: str, path: Path, symbol: str):
     """(fast, (x_mmul, y_mmul), nx, ny, mbits_x, mbits_y, order, has a diag bitmap) of a generated
-    fz_mesh_q15_t (table ABI 4)."""
+    fz_mesh_q15_t (layout since table ABI 4)."""
     m = re.search(rf"static const fz_mesh_q15_t {symbol} = \{{\s*(\d+)u, (\d+)u, (\d+)u,\s*(\w+), \w+, (\w+), \w+, \w+,"
                   rf"\s*(\d+)u, (\d+)u, (\d+)u, (\d+)u, (\d+)u,[^}}]*?,\s*(\w+)\s*\}};", text)
     if m is None:

@@ -77,7 +77,7 @@ typedef struct {
 } fz_mesh_f32_t;
 
 /**
- * One interval of a Q15 mesh axis (table ABI 4: the fields a lookup needs, side by side, so one
+ * One interval of a Q15 mesh axis (layout since table ABI 4: the fields a lookup needs, side by side, so one
  * pointer walks them). With the biased count u = q + 32768 (0 .. 65535 across the axis) the
  * interval holds start <= u < the next interval's start (65536 after the last), and the Q15
  * fraction inside it is, with d = u - start, d' = (uint16_t)(d * (pmul & 0x7FFF)):
@@ -103,7 +103,7 @@ typedef struct {
 #define FZ_MESH_FAST_YWIDE 0x02u
 
 /**
- * A Q15 mesh (table ABI 4). Inputs are Q15 on [-1, 1) as for fz_table_q15_t; interval i of an
+ * A Q15 mesh (layout since table ABI 4). Inputs are Q15 on [-1, 1) as for fz_table_q15_t; interval i of an
  * axis is x_seg[i] (fz_mesh_seg_q15_t); the map (2^mbits uint8 entries: the interval holding each
  * bucket u >> (16 - mbits)) finds it in O(1): fuzzygen chooses mbits so that no bucket holds a
  * breakpoint inside it where that costs <= 10 bits (then no scan step follows), else the lookup
