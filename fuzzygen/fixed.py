@@ -200,6 +200,7 @@ class FixedVehicle:
     hold_steps: int
     period_s: float
     vertical_trim: int = 0      # Q15
+    brake_k: int = 0            # Q16 mm per (mm per period)^2: the speed entry's stopping distance (0: off)
 
     @property
     def fpds(self) -> tuple[Fpd, Fpd, Fpd]:
@@ -291,7 +292,8 @@ def derive(system: System, mirror: bool = True) -> FixedVehicle:
         psi_ref=_round(s.psi_ref_deg * UNITS_PER_DEG),
         cruise_thrust=min(32767, max(-32768, _round(s.cruise_thrust * Q15_ONE))),
         hold_steps=s.hold_steps, period_s=system.control_period_s,
-        vertical_trim=min(32767, max(-32768, _round(v.vertical_trim * Q15_ONE))))
+        vertical_trim=min(32767, max(-32768, _round(v.vertical_trim * Q15_ONE))),
+        brake_k=s.brake_k(system.control_period_s))
 
 
 # ----------------------------------------------------------------------------------------
@@ -343,6 +345,7 @@ def view(system: System, mirror: bool = True) -> dict:
         avr += [(f"fzq_{key}_k{i}", k) for i, k in enumerate(f.k_tau)]
         avr.append((f"fzq_{key}_n_out", len(f.surfaces) | (0x80 if f.mirror else 0)))
     avr.append(("fzq_trim", fv.vertical_trim))
+    avr.append(("fzq_brake_k", fv.brake_k))
     for t, pw in enumerate(fv.pwm):
         avr += [(f"fzq_pwm{t}_{f}", v) for f, v in (
             ("mod0", pw.modifier[0]), ("mod1", pw.modifier[1]), ("zb0", pw.zero_band[0]), ("zb1", pw.zero_band[1]),
@@ -353,7 +356,7 @@ def view(system: System, mirror: bool = True) -> dict:
                            for i, sym in enumerate(f.surfaces[:1 if f.mirror else 2])]
     ctx.update({"fpds": fpds, "pwm": pwm, "gaps": gaps, "detect_range": fv.detect_range, "d_ref": fv.d_ref,
                 "psi_ref": fv.psi_ref, "cruise": fv.cruise_thrust, "hold_steps": fv.hold_steps,
-                "vertical_trim": fv.vertical_trim})
+                "vertical_trim": fv.vertical_trim, "brake_k": fv.brake_k})
     return ctx
 
 
@@ -442,6 +445,35 @@ HYST_N1_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N1)
 HYST_N2_Q15 = tuple(int(math.floor(x * 32768 + 0.5)) for x in HYST_N2)
 
 
+#: fz_step.h: the speed entry's margin (mm), the closing step it saturates at (mm per period) and
+#: the range (m) within which the float step rounds its operands to whole mm
+BRAKE_MARGIN_MM, BRAKE_STEP_MAX_MM, BRAKE_DOMAIN_M = 500, 255, 1000.0
+
+
+def brake_entry_f32(brake_k: int, seen: bool, gap: int, d_hat: float, d_ref: float, e_last: float | None) -> bool:
+    """fz_step's speed entry (float32 inputs; the decision in whole mm, as fz_step_q15)."""
+    f = np.float32
+    if not (seen and e_last is not None and gap == 0 and brake_k):
+        return False
+    d, r, p = f(d_hat), f(d_ref), f(e_last)
+    lim = f(BRAKE_DOMAIN_M)
+    if not (d < lim and -lim < r < lim and -lim < p < lim):
+        return False
+
+    def mm(x):
+        x = f(f(x) * f(1000.0))
+        return int(f(x + f(0.5))) if x >= 0 else -int(f(f(0.5) - x))
+    dh, dr, el = mm(d), mm(r), mm(p)
+    if not (dh <= 65535 and 0 <= dr <= 65535 and 0 <= el <= 65535):
+        return False
+    e = dh - dr
+    st = el - e
+    if st <= 0:
+        return False
+    st = min(st, BRAKE_STEP_MAX_MM)
+    return e <= st + ((st * st * brake_k) >> 16) + BRAKE_MARGIN_MM
+
+
 def hysteresis(direction: int, v, on, off):
     """(output, new direction): v passes from |v| >= on, then while its sign stays and |v| >= off."""
     sg = (v > 0) - (v < 0)
@@ -513,6 +545,20 @@ class FixedStep:
             return [(y * f.k_tau[0]) >> 14, (min(-y, 32767) * f.k_tau[1]) >> 14]
         return [(lookup_q15(self.tables[s], qx, qy) * k) >> 14 for s, k in zip(f.surfaces, f.k_tau)]
 
+    def _brake_entry(self, d_hat: int, gap: int) -> bool:
+        """Brake for the speed seen: right after a usable frame, a frame beyond detect_range within
+        the stopping distance of the closing step st = e_last - e (fz_step.h)."""
+        prev = self.prev["distance"]
+        if not (prev is not None and gap == 0 and self.v.brake_k and d_hat <= 65535
+                and 0 <= self.d_ref <= 65535 and 0 <= prev <= 65535):
+            return False
+        e = d_hat - self.d_ref
+        st = prev - e
+        if st <= 0:
+            return False
+        st = min(st, BRAKE_STEP_MAX_MM)
+        return e <= st + ((st * st * self.v.brake_k) >> 16) + BRAKE_MARGIN_MM
+
     def step(self, d_hat: int, psi_hat: int, depth: int, depth_ref: int, lvs_status: int = LVS_D_PSI,
              depth_valid: bool = True, imu_valid: bool = False, heading: int = 0) -> dict:
         v = self.v
@@ -522,6 +568,7 @@ class FixedStep:
         if usable:
             self.blind_steps = 0
             mode = 1 if d_hat <= v.detect_range else 0
+            brake = mode == 0 and self._brake_entry(d_hat, gap)
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = 2
@@ -540,6 +587,7 @@ class FixedStep:
                 mode = 2
         tn1, tn2 = [0, 0], [0, 0]
         hold_fpd = False
+        brake = usable and brake
         e_heading = None
         if mode == 1:
             self.seen_far = False
@@ -550,6 +598,9 @@ class FixedStep:
                 self.prev["orientation"] = None
         elif mode == 0:
             if usable:   # a wall beyond detect_range: its errors recorded for the rate
+                tn1 = [self.cruise_thrust, 0]
+                if brake:   # braking for the speed seen: the distance FPD, at most the cruise thrust
+                    tn1 = [min(self.cruise_thrust, self._fpd(v.distance, _sub_sat(d_hat, self.d_ref))[0]), 0]
                 self.prev["distance"] = _sub_sat(d_hat, self.d_ref)
                 self.prev["orientation"] = _sub_sat(self.psi_ref, psi_hat) if psi_ok else None
                 self.seen_far = True
@@ -557,7 +608,7 @@ class FixedStep:
                 self.wall_heading_ok = bool(imu_valid)
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
-            tn1 = [self.cruise_thrust, 0]
+                tn1 = [self.cruise_thrust, 0]
         elif self.prev["distance"] is not None and not self.seen_far and self.blind_steps <= v.hold_steps:
             # HOLD near: (e_last, 0), reverse only
             hold_fpd = True
@@ -595,7 +646,7 @@ class FixedStep:
         return {"pulse_us": tuple((x + (1 << 18)) >> 19 for x in pq), "command": tuple(r), "t_n1": tn1[0],
                 "t_n2_rm": tn2[0], "t_n2_lm": tn2[1], "t_z": tz[0], "mode": mode, "pulse_q19": tuple(pq),
                 "t": tuple(t), "m": tuple(m), "gap": gap, "hold_fpd": hold_fpd, "e_heading": e_heading,
-                "heading_hold": self.heading_hold, "raw_n1": raw_n1, "raw_n2": raw_n2}
+                "heading_hold": self.heading_hold, "raw_n1": raw_n1, "raw_n2": raw_n2, "brake": brake}
 
 
 __all__ = ["Scale", "GapScale", "MAX_GAP_MAPS", "derive_gap_scales", "Fpd", "Pwm", "FixedVehicle", "FixedStep", "NotRepresentable", "derive", "derive_scale",
@@ -764,12 +815,16 @@ class BoundTracker:
             else:   # psi_hat untrusted: the heading hold below, orientation FPD reset
                 self.prev["orientation"] = None
         elif mode == 0:
+            tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
+            if fixed_res.get("brake"):
+                # braking for the speed seen: the distance FPD (rate over one period), at most the
+                # cruise thrust on both sides (the min widens the difference by neither)
+                tn1 = [max(tn1[0], self._fpd(v.distance, vec.d_hat - vec.d_ref, (vec.d_hat, vec.d_ref), 0)[0])]
             if vec.lvs_status in (LVS_D_ONLY, LVS_D_PSI):   # fz_step records the errors of a wall beyond detect_range
                 self.prev["distance"] = vec.d_hat - vec.d_ref
                 self.prev["orientation"] = vec.psi_ref - vec.psi_hat if psi_ok else None
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
-            tn1 = [abs(v.cruise_thrust / 32768 - self.cruise_f) + U32]
         elif fixed_res.get("hold_fpd"):
             # HOLD within hold_steps: the distance FPD at e_last with de = 0 on both sides (min(0, .)
             # does not widen the difference)

@@ -173,6 +173,7 @@ class ReferenceController:
         self.system = system
         self.v = system.vehicle
         self.mode_surfaces = surfaces
+        self._brake_k = self.v.supervisor.brake_k(system.control_period_s)
         roles = self.v.roles
         self.dist = system.controllers[roles["distance"]]
         self.orient = system.controllers[roles["orientation"]]
@@ -250,6 +251,8 @@ class ReferenceController:
         if usable:
             self.blind_steps = 0
             mode = "avoid" if d_hat_m <= sup.detect_range_m else "cruise"
+            brake = mode == "cruise" and fixed.brake_entry_f32(self._brake_k, True, gap, d_hat_m, self.d_ref_m,
+                                                               self.prev["distance"])
         elif self.prev["distance"] is not None and not self.seen_far:   # a near wall: hold
             self.blind_steps = min(self.blind_steps + 1, 0xFFFF)
             mode = "hold"
@@ -280,6 +283,9 @@ class ReferenceController:
                 self.prev["orientation"] = None
         elif mode == "cruise":
             if usable:   # a wall beyond detect_range: its errors recorded for the first AVOID rate
+                tn1 = self.cruise_thrust
+                if brake:   # braking for the speed seen: the distance FPD, at most the cruise thrust
+                    tn1 = min(tn1, self._fpd("distance", self.dist, d_hat_m - self.d_ref_m)[self.dist.outputs[0].name])
                 self.prev["distance"] = d_hat_m - self.d_ref_m
                 self.prev["orientation"] = self.psi_ref_deg - psi_hat_deg if psi_ok else None
                 self.seen_far = True
@@ -292,7 +298,7 @@ class ReferenceController:
                         if psi_ok else float(np.float32(heading_deg))
             else:
                 self.prev["distance"] = self.prev["orientation"] = None
-            tn1 = self.cruise_thrust
+                tn1 = self.cruise_thrust
         elif self.prev["distance"] is not None and not self.seen_far and self.blind_steps <= sup.hold_steps:
             # hold near the wall, first hold_steps periods: distance table at (e_last, 0), reverse only
             tn1 = min(0.0, self._fpd("distance", self.dist, self.prev["distance"])[self.dist.outputs[0].name])

@@ -15,6 +15,15 @@
  *     - usable and d_hat > detect_range_m: FZ_MODE_CRUISE, both horizontal thrusters get
  *       cruise_thrust (plus the heading hold below); the errors e_d and e_psi of the wall seen
  *       are recorded as the FPDs' previous errors (a wall seen is not forgotten);
+ *       Brake for the speed seen: right after a usable measurement (has_prev set, no lost
+ *       frame between), closing in, and the distance left to d_ref within the stopping distance
+ *       of the closing step seen -- e <= s + (s^2 brake_k >> 16) + FZ_BRAKE_MARGIN_MM in whole mm
+ *       (e = d_hat - d_ref, s = e_last - e per period, at most FZ_BRAKE_STEP_MAX_MM; s + s^2
+ *       brake_k / 2^16 = v T + v^2 / (2 a_brake) for v = s / T; d_hat, d_ref and e_last in [0,
+ *       65535] mm, else no such test) -- T_N1 is the distance FPD's output at (e, de over the
+ *       period), at most cruise_thrust, instead of cruise_thrust; the mode stays FZ_MODE_CRUISE
+ *       (heading hold and the record of the wall as above). The same integers as fz_step_q15(),
+ *       so both decide alike; brake_k = 0 (no vehicle.supervisor.brake_decel_mps2): off;
  *     - not usable after a usable measurement within detect_range_m (the distance FPD's
  *       has_prev is 1): FZ_MODE_HOLD for as long as the frames stay lost -- for the first
  *       hold_steps periods T_N1 = min(0, distance table at (e_last, de = 0)), the thrust that held
@@ -93,6 +102,13 @@ extern "C" {
 #define FZ_HYST_N1_OFF 0.0035f /**< |T_N1| below which a passing T_N1 stops */
 #define FZ_HYST_N2_ON 0.08f   /**< |T_N2,RM| that starts passing */
 #define FZ_HYST_N2_OFF 0.04f  /**< |T_N2,RM| below which a passing T_N2 stops */
+/** Brake for the speed seen (fz_step_q15.h too): the stopping distance's margin, mm */
+#define FZ_BRAKE_MARGIN_MM 500
+/** ... and the closing step (mm per period) it saturates at (1.275 m/s at 5 Hz) */
+#define FZ_BRAKE_STEP_MAX_MM 255
+/** the float step rounds d_hat, d_ref and e_last to whole mm only within +-this (m); the test
+ *  itself needs all three in [0, 65535] mm (fz_step_q15() alike) */
+#define FZ_BRAKE_DOMAIN_M 1000.0f
 
 enum {
     FZ_RIGHT = 0,    /**< right horizontal thruster RM */
@@ -151,6 +167,8 @@ typedef struct {
     float cruise_thrust;                  /**< thrust while nothing is in range */
     uint16_t hold_steps;                  /**< longest gap (lost periods) whose rate spans the gap */
     float vertical_trim;                  /**< thrust added to T_z while depth is valid (buoyancy) */
+    uint16_t brake_k;                     /**< 2^16 / (2 brake_decel_mps2 period_s^2 in mm): the
+                                               stopping distance's mm per (mm per period)^2, Q16 */
 } fz_vehicle_config_t;
 
 /** Measurements of one control period. */

@@ -25,7 +25,8 @@
  *    with FZ_LVS_D_ONLY or FZ_LVS_D_PSI, psi_hat read only with FZ_LVS_D_PSI; nothing seen
  *    and a missing frame (FZ_LVS_NO_FRAME or a value above FZ_LVS_D_PSI): HOLD, neutral,
  *    heading held; nothing seen and FZ_LVS_NO_WALL: CRUISE. A far sighting with FZ_LVS_D_ONLY
- *    records e_d, resets the orientation FPD and sets wall_heading = heading.
+ *    records e_d, resets the orientation FPD and sets wall_heading = heading. Braking for the
+ *    speed seen in CRUISE with brake_k, in the same whole mm as fz_step().
  *  - Heading hold in CRUISE and in HOLD after a far sighting (fz_step()'s rule): with imu_valid,
  *    heading_hold = heading on the first such step after AVOID, a near HOLD, an IMU outage or
  *    init (heading.has_prev 0), then
@@ -156,6 +157,7 @@ typedef struct {
     /** distance, orientation: the rate maps after n = 1 .. hold_steps lost periods (hold_steps
      *  entries; NULL: the rate spans only the last period) */
     const fz_q15_gap_scale_t *gap_de[2];
+    uint16_t brake_k;                  /**< stopping distance, Q16 mm per (mm per period)^2 (fz_step.h; 0: off) */
 } fz_vehicle_q15_t;
 
 /** Measurements of one control period (integers; see the file comment for the units). */

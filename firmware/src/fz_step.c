@@ -6,6 +6,8 @@
 #define FZ_SEEN_FAR 2u
 /* a far wall whose normal is at least this far off the heading no longer lies ahead: forgotten */
 #define FZ_WALL_AHEAD_DEG 90.0f
+/* fz_supervise(): CRUISE, braking for the speed seen (reported as FZ_MODE_CRUISE) */
+#define FZ_BRAKE_CRUISE 3u
 
 void fz_fpd_reset(fz_fpd_state_t *s)
 {
@@ -87,6 +89,47 @@ static float fz_hysteresis(int8_t *dir, float v, float on, float off)
     return v;
 }
 
+/* x (|x| < 2^23) rounded to the nearest integer, halves away from zero */
+static int32_t fz_round_mm(float x)
+{
+    return x >= 0.0f ? (int32_t)(x + 0.5f) : -(int32_t)(0.5f - x);
+}
+
+/*
+ * Brake for the speed seen: a usable frame beyond detect_range right after a usable one (has_prev
+ * set, no lost frame between) enters (or stays in) AVOID when the distance left to d_ref is within
+ * the stopping distance of the closing step seen. In whole mm, as fz_step_q15() decides (both
+ * steps agree on mm inputs): only with d_hat, d_ref and e_last within [0, 65.535] m.
+ */
+static uint8_t fz_brake_entry(const fz_vehicle_config_t *cfg, const fz_state_t *s, float d_hat, uint16_t gap)
+{
+    const float e_last = s->distance.prev_e;
+
+    if (s->distance.has_prev != 0u && gap == 0u && cfg->brake_k != 0u && d_hat < FZ_BRAKE_DOMAIN_M
+        && s->d_ref_m > -FZ_BRAKE_DOMAIN_M && s->d_ref_m < FZ_BRAKE_DOMAIN_M && e_last > -FZ_BRAKE_DOMAIN_M
+        && e_last < FZ_BRAKE_DOMAIN_M) {
+        const int32_t dh = fz_round_mm(d_hat * 1000.0f);
+        const int32_t dr = fz_round_mm(s->d_ref_m * 1000.0f);
+        const int32_t el = fz_round_mm(e_last * 1000.0f);
+
+        if (dh <= 65535L && dr >= 0 && dr <= 65535L && el >= 0 && el <= 65535L) {
+            const int32_t e = dh - dr;
+            int32_t step = el - e;
+
+            if (step > 0) {
+                if (step > FZ_BRAKE_STEP_MAX_MM) {
+                    step = FZ_BRAKE_STEP_MAX_MM;
+                }
+                if (e <= step + (int32_t)(((uint32_t)step * (uint32_t)step * cfg->brake_k) >> 16)
+                             + FZ_BRAKE_MARGIN_MM) {
+                    return FZ_BRAKE_CRUISE;
+                }
+            }
+        }
+    }
+    return (uint8_t)FZ_MODE_CRUISE;
+}
+
 /* lvs_status (fz_step.h): d_hat usable (FZ_LVS_D_ONLY or FZ_LVS_D_PSI, d_hat finite) */
 static int fz_lvs_usable(const fz_input_t *in)
 {
@@ -99,8 +142,13 @@ static uint8_t fz_supervise(const fz_vehicle_config_t *cfg, fz_state_t *s, const
     const int usable = fz_lvs_usable(in);
 
     if (usable) {
+        const uint16_t gap = s->blind_steps;
+
         s->blind_steps = 0u;
-        return (uint8_t)(in->d_hat_m <= cfg->detect_range_m ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
+        if (in->d_hat_m <= cfg->detect_range_m) {
+            return (uint8_t)FZ_MODE_AVOID;
+        }
+        return fz_brake_entry(cfg, s, in->d_hat_m, gap);
     }
     if (s->distance.has_prev == FZ_SEEN_NEAR) {
         if (s->blind_steps < 0xFFFFu) {
@@ -152,6 +200,7 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     const fz_pwm_config_t *horizontal[2];
     uint16_t gap;
     uint8_t mode;
+    uint8_t brake;
     uint8_t i;
     int psi_ok;
 
@@ -162,6 +211,10 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
     psi_ok = in->lvs_status == (uint8_t)FZ_LVS_D_PSI && FZ_ISFINITE(in->psi_hat_deg);
     gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise(cfg, s, in);
+    brake = (uint8_t)(mode == FZ_BRAKE_CRUISE);
+    if (brake) {
+        mode = (uint8_t)FZ_MODE_CRUISE;
+    }
     if (gap > cfg->hold_steps) {
         gap = cfg->hold_steps; /* the rate of a longer gap is taken over hold_steps + 1 periods */
     }
@@ -178,6 +231,16 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         if (fz_lvs_usable(in)) {
             /* a wall seen beyond detect_range: its errors are recorded, so the first AVOID
              * step has the closing rate and a lost frame afterwards holds */
+            if (brake) {
+                /* within the stopping distance of the closing speed seen: the distance FPD's
+                 * thrust (its rate over the last period), never more forward than cruising */
+                fz_fpd_step(&cfg->distance, &s->distance, in->d_hat_m - s->d_ref_m, cfg->period_s, &tn1);
+                if (tn1 > s->cruise_thrust) {
+                    tn1 = s->cruise_thrust;
+                }
+            } else {
+                tn1 = s->cruise_thrust;
+            }
             s->distance.prev_e = in->d_hat_m - s->d_ref_m;
             s->distance.has_prev = FZ_SEEN_FAR;
             /* the heading that faces it (psi_hat > 90: the nose is turned to port of its normal) */
@@ -193,8 +256,8 @@ fz_status_t fz_step(const fz_vehicle_config_t *cfg, fz_state_t *s, const fz_inpu
         } else {
             fz_fpd_reset(&s->distance);
             fz_fpd_reset(&s->orientation);
+            tn1 = s->cruise_thrust;
         }
-        tn1 = s->cruise_thrust;
     } else if (s->distance.has_prev == FZ_SEEN_NEAR && s->blind_steps <= cfg->hold_steps) {
         /* FZ_MODE_HOLD, the first hold_steps periods: the distance table at the last error with
          * de = 0 (the thrust that held the vehicle there, e.g. against a current), reverse only,

@@ -100,6 +100,8 @@ int16_t fz_q15_scale(const fz_q15_scale_t *s, int32_t v)
 #define FZ_SEEN_FAR 2u
 /* a far wall whose normal is at least this far off the heading (0.01 deg) no longer lies ahead */
 #define FZ_WALL_AHEAD 9000L
+/* fz_supervise_q15(): CRUISE, braking for the speed seen (reported as FZ_MODE_CRUISE) */
+#define FZ_BRAKE_CRUISE 3u
 
 static void fz_fpd_q15_reset(fz_fpd_q15_state_t *s)
 {
@@ -212,6 +214,12 @@ void fz_forget_obstacle_q15(fz_state_q15_t *s)
     }
 }
 
+/* a * b for unsigned 16-bit operands. */
+FZ_INLINE uint32_t fz_mul_uu(uint16_t a, uint16_t b)
+{
+    return (uint32_t)a * b;
+}
+
 #if !(defined(__AVR__) && defined(__AVR_HAVE_MUL__) && !defined(FZ_NO_ASM))
 /* fz_step()'s hysteresis: v passes from |v| >= on, then while its sign stays and |v| >= off. */
 static int16_t fz_hyst_q15(int8_t *dir, int16_t v, int16_t on, int16_t off)
@@ -230,8 +238,32 @@ static int16_t fz_hyst_q15(int8_t *dir, int16_t v, int16_t on, int16_t off)
 static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz_input_q15_t *in)
 {
     if (in->lvs_status == (uint8_t)FZ_LVS_D_ONLY || in->lvs_status == (uint8_t)FZ_LVS_D_PSI) {
+        const uint16_t gap = s->blind_steps;
+
         s->blind_steps = 0u;
-        return (uint8_t)(in->d_hat <= cfg->detect_range ? FZ_MODE_AVOID : FZ_MODE_CRUISE);
+        if (in->d_hat <= cfg->detect_range) {
+            return (uint8_t)FZ_MODE_AVOID;
+        }
+        /* brake for the speed seen (fz_step.h): right after a usable frame, within the stopping
+         * distance of the closing step st = e_last - e: e <= st + (st^2 brake_k >> 16) + margin */
+        if (s->distance.has_prev != 0u && gap == 0u && cfg->brake_k != 0u && in->d_hat <= 65535L
+            && s->d_ref >= 0 && s->d_ref <= 65535L && s->distance.prev_e >= 0 && s->distance.prev_e <= 65535L) {
+            const int32_t e = in->d_hat - s->d_ref;
+            int32_t st = s->distance.prev_e - e;
+
+            if (st > 0) {
+                uint16_t sq;
+
+                if (st > FZ_BRAKE_STEP_MAX_MM) {
+                    st = FZ_BRAKE_STEP_MAX_MM;
+                }
+                sq = (uint16_t)((uint16_t)st * (uint16_t)st);
+                if (e <= st + (int32_t)(fz_mul_uu(sq, cfg->brake_k) >> 16) + FZ_BRAKE_MARGIN_MM) {
+                    return FZ_BRAKE_CRUISE;
+                }
+            }
+        }
+        return (uint8_t)FZ_MODE_CRUISE;
     }
     if (s->distance.has_prev == FZ_SEEN_NEAR) { /* a near wall is not forgotten: hold */
         if (s->blind_steps < 0xFFFFu) {
@@ -270,12 +302,6 @@ static uint8_t fz_supervise_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, 
     return (uint8_t)FZ_MODE_HOLD;
 }
 #endif
-
-/* a * b for unsigned 16-bit operands. */
-FZ_INLINE uint32_t fz_mul_uu(uint16_t a, uint16_t b)
-{
-    return (uint32_t)a * b;
-}
 
 /* |t| saturated to 65535 (just under 2 full thrust), for t the sum of two int16. */
 FZ_INLINE uint16_t fz_mag16(int32_t t)
@@ -418,12 +444,17 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     int16_t tz = 0;
     uint16_t gap;
     uint8_t mode;
+    uint8_t brake;
 
     if (cfg == 0 || s == 0 || in == 0 || out == 0) {
         return FZ_ERR_NULL;
     }
     gap = s->blind_steps; /* periods without a usable measurement before this one */
     mode = fz_supervise_q15(cfg, s, in);
+    brake = (uint8_t)(mode == FZ_BRAKE_CRUISE);
+    if (brake) {
+        mode = (uint8_t)FZ_MODE_CRUISE;
+    }
     if (mode == (uint8_t)FZ_MODE_AVOID) {
         const int32_t e_d = fz_sub_sat(in->d_hat, s->d_ref);
         const int32_t e_psi = fz_sub_sat(s->psi_ref, in->psi_hat);
@@ -447,6 +478,14 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
     } else if (mode == (uint8_t)FZ_MODE_CRUISE) {
         if (in->lvs_status == (uint8_t)FZ_LVS_D_ONLY || in->lvs_status == (uint8_t)FZ_LVS_D_PSI) {
             /* a wall seen beyond detect_range: record its errors */
+            tn1 = s->cruise_thrust;
+            if (brake) { /* braking for the speed seen: the distance FPD, at most the cruise thrust */
+                const int16_t t = fz_fpd_q15_step1(&cfg->distance, &s->distance, fz_sub_sat(in->d_hat, s->d_ref), 0);
+
+                if (t < tn1) {
+                    tn1 = t;
+                }
+            }
             s->distance.prev_e = fz_sub_sat(in->d_hat, s->d_ref);
             s->distance.has_prev = FZ_SEEN_FAR;
             s->wall_heading_ok = in->imu_valid;
@@ -461,8 +500,8 @@ fz_status_t fz_step_q15(const fz_vehicle_q15_t *cfg, fz_state_q15_t *s, const fz
         } else {
             fz_fpd_q15_reset(&s->distance);
             fz_fpd_q15_reset(&s->orientation);
+            tn1 = s->cruise_thrust;
         }
-        tn1 = s->cruise_thrust;
     } else if (s->distance.has_prev == FZ_SEEN_NEAR && s->blind_steps <= cfg->hold_steps) {
         /* FZ_MODE_HOLD near the wall, first hold_steps periods: the distance table at (e_last, de = 0),
          * reverse only */
@@ -524,6 +563,8 @@ typedef char fz_step_q15_layout_check[(offsetof(fz_vehicle_q15_t, orientation) =
                                        && offsetof(fz_vehicle_q15_t, hold_steps) == 185
                                        && offsetof(fz_vehicle_q15_t, vertical_trim) == 187
                                        && offsetof(fz_vehicle_q15_t, gap_de) == 189
+                                       && offsetof(fz_vehicle_q15_t, brake_k) == 193
+                                       && FZ_BRAKE_MARGIN_MM == 500 && FZ_BRAKE_STEP_MAX_MM == 255
                                        && sizeof(fz_q15_gap_scale_t) == 13
                                        && offsetof(fz_q15_gap_scale_t, shift) == 12
                                        && offsetof(fz_state_q15_t, orientation) == 5 && offsetof(fz_state_q15_t, depth) == 10

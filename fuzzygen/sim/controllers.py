@@ -165,6 +165,7 @@ class ReferenceBatch:
         self.n = int(n)
         v = system.vehicle
         self.sup = v.supervisor
+        self.brake_k = self.sup.brake_k(system.control_period_s)
         roles = v.roles
         self.dist = system.controllers[roles["distance"]]
         self.orient = system.controllers[roles["orientation"]]
@@ -254,6 +255,11 @@ class ReferenceBatch:
             self.prev[role] = np.where(forget, np.nan, self.prev[role])
         with np.errstate(invalid="ignore"):
             near = usable & (d_hat <= sup.detect_range_m)
+        # brake for the speed seen: CRUISE right after a usable frame, within the stopping distance
+        brake = np.zeros(n, dtype=bool)
+        for i in np.flatnonzero(usable & ~near & seen & (self.blind == 0)) if self.brake_k else ():
+            brake[i] = fixed.brake_entry_f32(self.brake_k, True, 0, float(d_hat[i]), float(self.d_ref[i]),
+                                             float(self.prev["distance"][i]))
         mode = np.where(near, AVOID, np.where(hold, HOLD, CRUISE)).astype(np.int8)
         periods = np.minimum(self.blind, sup.hold_steps) + 1   # a longer gap: over hold_steps + 1
         self.blind = np.where(usable, 0, np.where(hold, np.minimum(self.blind + 1, 0xFFFF), self.blind))
@@ -263,7 +269,7 @@ class ReferenceBatch:
         # HOLD, first hold_steps periods: the distance table at (e_last, de = 0), reverse only
         hold_fpd = held & seen & ~self.far & (self.blind <= sup.hold_steps)
         e_dist = np.where(hold_fpd, self.prev["distance"], e_d)
-        dist = self._fpd("distance", self.dist, e_dist, avoid | hold_fpd, held & ~hold_fpd, periods)
+        dist = self._fpd("distance", self.dist, e_dist, avoid | hold_fpd | brake, held & ~hold_fpd, periods)
         # psi_hat untrusted in AVOID: no orientation FPD step (its state reset), the heading hold
         orient = self._fpd("orientation", self.orient, e_psi, avoid & psi_ok, held, periods)
         # CRUISE with a usable frame: the errors of the wall beyond detect_range are recorded
@@ -275,6 +281,7 @@ class ReferenceBatch:
         self.wall_heading = np.where(rec, np.where(psi_ok, hd + (psi_hat - 90.0), hd), self.wall_heading)
         t_d = dist[self.dist.outputs[0].name]
         tn1 = np.where(avoid, t_d, np.where(hold_fpd, np.minimum(t_d, 0.0), np.where(mode == CRUISE, self.cruise, 0.0)))
+        tn1 = np.where(brake, np.minimum(t_d, self.cruise), tn1)
         tn2_rm = orient[self.out_rm]
         tn2_lm = orient[self.out_lm]
         # heading hold in CRUISE and HOLD with a valid IMU: the orientation FPD on the heading change
