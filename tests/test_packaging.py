@@ -77,7 +77,7 @@ def test_installed_package_runs_the_c_from_another_directory(wheel, tmp_path):
     env.update(PYTHONPATH=str(target), XDG_CACHE_HOME=str(tmp_path / "xdg"))
     code = ("import fuzzygen, fuzzygen.cbind as c, fuzzygen.sil as s\n"
             "ctl = s.CController.from_yaml(c.firmware_dir() / 'controllers' / 'openrov.yaml')\n"
-            "out = ctl.step(0.8, 80.0, True, 2.0, 2.5)\n"
+            "out = ctl.step(0.8, 80.0, 3, 2.0, 2.5)\n"
             "print(fuzzygen.__file__); print(c.firmware_dir()); print(c.cache_root()); print(list(out))\n")
     proc = subprocess.run([sys.executable, "-c", code], cwd=work, env=env, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
@@ -88,8 +88,8 @@ def test_installed_package_runs_the_c_from_another_directory(wheel, tmp_path):
     assert list((Path(cache) / "cffi").glob("_fz_openrov_f32_*.so"))
     before = {p for p in target.rglob("*") if "__pycache__" not in p.parts}
     assert not [p for p in before if p.suffix == ".so" and "_fz_" in p.name]
-    # the same step as the source tree's C (build/host/fz_demo 0.8 80 1 2.0 2.5 in the README)
+    # the same step as the source tree's C (build/host/fz_demo 0.8 80 3 2.0 2.5 in the README)
     from fuzzygen.sil import CController
 
-    ref = CController.from_yaml(ROOT / "firmware" / "controllers" / "openrov.yaml").step(0.8, 80.0, True, 2.0, 2.5)
+    ref = CController.from_yaml(ROOT / "firmware" / "controllers" / "openrov.yaml").step(0.8, 80.0, 3, 2.0, 2.5)
     assert pulses == str(list(ref))

@@ -139,7 +139,7 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
             imu=False, heading=0):
         # lvs: an lvs_status, or True (d_hat and psi_hat trusted) / False (a lost frame: no frame
         # when the float side has NaN, else a frame with nothing in range)
-        if lvs is True or lvs is False:
+        if isinstance(lvs, (bool, np.bool_)):
             st = fixed.LVS_D_PSI if lvs else (fixed.LVS_NO_FRAME if nan else fixed.LVS_NO_WALL)
         else:
             st = int(lvs)
