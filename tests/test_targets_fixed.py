@@ -100,6 +100,14 @@ def test_c_step_matches_mirror_on_golden_vectors(g):
         assert got == {k: exp[k] for k in got}
 
 
+def test_vector_status_from_a_boolean_is_a_sighting_or_a_lost_frame():
+    # numpy's booleans (a random draw) too: int(numpy.True_) would read as 1, "no wall"
+    assert vectors.lvs_status_of(np.True_, False) == vectors.lvs_status_of(True, False) == fixed.LVS_D_PSI
+    assert vectors.lvs_status_of(np.False_, True) == vectors.lvs_status_of(False, True) == fixed.LVS_NO_FRAME
+    assert vectors.lvs_status_of(np.False_, False) == vectors.lvs_status_of(False, False) == fixed.LVS_NO_WALL
+    assert vectors.lvs_status_of(fixed.LVS_D_ONLY, True) == fixed.LVS_D_ONLY
+
+
 def test_c_step_matches_mirror_on_random_steps(g):
     rng = np.random.default_rng(11)
     c, py = host.HostFixed(*g.host_q15), fixed.FixedStep(g.fv, g.q15)

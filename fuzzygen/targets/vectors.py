@@ -128,6 +128,15 @@ def random_extremes(n: int = 400, seed: int = 5) -> list[Vector]:
     return out
 
 
+def lvs_status_of(lvs, nan: bool) -> int:
+    """A vector's lvs_status: an lvs_status as given, or a boolean (Python's or numpy's): true is
+    d_hat and psi_hat trusted, false a lost frame (no frame when the float side has NaN, else a
+    frame with nothing in range)."""
+    if isinstance(lvs, (bool, np.bool_)):
+        return fixed.LVS_D_PSI if lvs else (fixed.LVS_NO_FRAME if nan else fixed.LVS_NO_WALL)
+    return int(lvs)
+
+
 def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes: int = 6) -> list[Vector]:
     """The deterministic golden vector set (a few hundred control periods). The lvs_status
     episodes took two random walks' place (486 vectors, 29 KB in the AVR test images: an AVR
@@ -137,12 +146,7 @@ def golden_vectors(fv: fixed.FixedVehicle, seed: int = 20240611, random_episodes
 
     def add(d, psi, z, zr, lvs=True, dv=True, d_ref=fv.d_ref, psi_ref=fv.psi_ref, nan=False, reset=False,
             imu=False, heading=0):
-        # lvs: an lvs_status, or True (d_hat and psi_hat trusted) / False (a lost frame: no frame
-        # when the float side has NaN, else a frame with nothing in range)
-        if isinstance(lvs, (bool, np.bool_)):
-            st = fixed.LVS_D_PSI if lvs else (fixed.LVS_NO_FRAME if nan else fixed.LVS_NO_WALL)
-        else:
-            st = int(lvs)
+        st = lvs_status_of(lvs, nan)
         usable = st in (fixed.LVS_D_ONLY, fixed.LVS_D_PSI)
         out.append(Vector(reset, _clip32(d), _clip32(psi), _clip32(z), _clip32(zr), st, dv, _clip32(d_ref),
                           _clip32(psi_ref), nan and not usable, imu, _clip32(heading)))
